@@ -1,0 +1,75 @@
+"""Exceptions of slipplan.
+
+Every failure a user can cause raises a subclass of :class:`SlipplanError`, so a
+caller can catch one type; each also subclasses the matching built-in type, as
+python-control does, so ``except ValueError`` keeps working.
+"""
+
+from __future__ import annotations
+
+__all__ = [
+    "SlipplanError",
+    "ProblemError",
+    "CourseError",
+    "InfeasibleError",
+    "SolverError",
+]
+
+
+class SlipplanError(Exception):
+    """Base class of every error raised by slipplan."""
+
+
+class ProblemError(SlipplanError, ValueError):
+    """A problem file or problem description is invalid.
+
+    The message names the file (when there is one), the key path (for example
+    ``objects[1].mu_static``) and the offending value.
+
+    Parameters
+    ----------
+    message : str
+        What is wrong and what to change.
+    source : str, optional
+        The file the value came from.
+    key : str, optional
+        The key path of the bad value.
+    """
+
+    def __init__(self, message: str, source: str | None = None, key: str | None = None):
+        self.source = source
+        self.key = key
+        self.detail = message
+        prefix = ""
+        if source:
+            prefix += f"{source}: "
+        if key:
+            prefix += f"{key}: "
+        super().__init__(prefix + message)
+
+
+class CourseError(ProblemError):
+    """A course cannot be built from the given geometry."""
+
+
+class InfeasibleError(SlipplanError, RuntimeError):
+    """No velocity profile satisfies every constraint.
+
+    Parameters
+    ----------
+    message : str
+        Human-readable reason, naming where along the course and which constraint.
+    s : float, optional
+        Arc length (m) where the problem first becomes infeasible.
+    constraint : str, optional
+        Label of the constraint responsible (for example ``"friction:cup"``).
+    """
+
+    def __init__(self, message: str, s: float | None = None, constraint: str | None = None):
+        self.s = s
+        self.constraint = constraint
+        super().__init__(message)
+
+
+class SolverError(SlipplanError, RuntimeError):
+    """A numerical solver failed on a problem that was not shown infeasible."""
