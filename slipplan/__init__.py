@@ -1,0 +1,1 @@
+"""slipplan: the fastest velocity profile that keeps a robot's load from slipping."""

@@ -1,0 +1,560 @@
+"""The slip model: the one place where the physics of the carried objects lives.
+
+Everything that needs an object's acceleration (both planners, the online limiter,
+the simulator, the plots) calls this module. Equation numbers are those of Mukono and
+Minami, "Fastest Guidance Control Avoiding Slipping of Carrying Objects"; the path
+form follows ``physics.md``.
+
+Notation (SI units):
+
+- ``kappa`` signed curvature (1/m), ``dkappa`` = d kappa / d s (1/m^2);
+- ``v`` speed of the reference point (axle midpoint, m/s), ``a`` = dv/dt (m/s^2);
+- in the TOPP plane ``u = a`` and ``x = v^2``;
+- ``(px, py)`` an object's centre of mass in the robot frame (x forward, y left), m.
+
+All functions are vectorised with numpy broadcasting over their array arguments.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from slipplan.robot import CarriedObject, Robot
+
+__all__ = [
+    "rigid_acceleration",
+    "sliding_acceleration",
+    "path_coefficients",
+    "object_acceleration",
+    "yaw_rate",
+    "yaw_acceleration",
+    "wheel_speeds",
+    "wheel_accelerations",
+    "rotational_limit",
+    "friction_utilisation",
+    "rotational_utilisation",
+    "tipping_utilisation",
+    "eq25_bounds",
+    "Eq25Bounds",
+    "PathConstraints",
+    "path_constraints",
+]
+
+
+# ---------------------------------------------------------------------------
+# Kinematics of a point fixed on the robot (Eq. 10)
+# ---------------------------------------------------------------------------
+def rigid_acceleration(dvdt, v, omega, domega, px, py) -> np.ndarray:
+    """Inertial acceleration of a point fixed to the robot, in the robot frame (Eq. 10).
+
+    ``a = [dv/dt, v omega] + (d omega/dt) [-py, px] - omega^2 [px, py]``: the
+    acceleration of the reference point (tangential and centripetal; the reference
+    point moves purely forward, Eq. 3), the yaw-acceleration term and the centripetal
+    term of the robot's rotation.
+
+    Parameters
+    ----------
+    dvdt : array_like
+        Acceleration of the reference point along its heading, m/s^2.
+    v : array_like
+        Speed of the reference point, m/s.
+    omega : array_like
+        Yaw rate, rad/s.
+    domega : array_like
+        Yaw acceleration, rad/s^2.
+    px, py : array_like
+        Position of the point in the robot frame, m.
+
+    Returns
+    -------
+    ndarray, shape (..., 2)
+        ``(a_x, a_y)`` in the robot frame, m/s^2.
+    """
+    ax = dvdt - domega * py - omega * omega * px
+    ay = v * omega + domega * px - omega * omega * py
+    return np.stack(np.broadcast_arrays(ax, ay), axis=-1)
+
+
+def sliding_acceleration(dvdt, v, omega, domega, r, rho, mu_kinetic, g) -> np.ndarray:
+    """Acceleration of a sliding object relative to the robot, robot frame (Eq. 19-20).
+
+    From ``m (a_rigid(r) + 2 omega z x rho + d rho/dt) = f`` with Coulomb friction
+    ``f = -mu_k m g rho / |rho|`` (Eq. 19).
+
+    Parameters
+    ----------
+    dvdt, v, omega, domega : float or array_like
+        Robot motion as in :func:`rigid_acceleration`.
+    r : array_like, shape (..., 2)
+        Object position in the robot frame, m.
+    rho : array_like, shape (..., 2)
+        Object velocity relative to the robot, robot frame, m/s (non-zero).
+    mu_kinetic : float
+        Sliding friction coefficient.
+    g : float
+        Gravity, m/s^2.
+
+    Returns
+    -------
+    ndarray, shape (..., 2)
+        ``d rho / dt``, m/s^2.
+    """
+    r = np.asarray(r, dtype=float)
+    rho = np.asarray(rho, dtype=float)
+    base = rigid_acceleration(dvdt, v, omega, domega, r[..., 0], r[..., 1])
+    speed = np.linalg.norm(rho, axis=-1, keepdims=True)
+    friction = -mu_kinetic * g * rho / np.where(speed > 0, speed, 1.0)
+    coriolis = 2.0 * np.asarray(omega)[..., None] * np.stack([-rho[..., 1], rho[..., 0]], -1)
+    return friction - base - coriolis
+
+
+def yaw_rate(kappa, v) -> np.ndarray:
+    """Yaw rate ``omega = kappa v`` on the course, rad/s (Eq. 21 with r_c = 1/kappa)."""
+    return np.asarray(kappa) * np.asarray(v)
+
+
+def yaw_acceleration(kappa, dkappa, v, a) -> np.ndarray:
+    """Yaw acceleration ``d omega/dt = kappa' v^2 + kappa a`` on the course, rad/s^2."""
+    v = np.asarray(v)
+    return np.asarray(dkappa) * v * v + np.asarray(kappa) * np.asarray(a)
+
+
+def path_coefficients(kappa, dkappa, px, py) -> tuple[np.ndarray, np.ndarray]:
+    """Coefficients of an object's acceleration in the TOPP plane: ``a = A_u u + A_x x``.
+
+    Derived from :func:`rigid_acceleration` with ``omega = kappa v`` and
+    ``d omega/dt = kappa' x + kappa u`` (``physics.md``):
+    ``A_u = [1 - kappa py, kappa px]``,
+    ``A_x = [-(kappa' py + kappa^2 px), kappa + kappa' px - kappa^2 py]``.
+
+    Parameters
+    ----------
+    kappa, dkappa : array_like
+        Curvature (1/m) and its arc-length derivative (1/m^2).
+    px, py : array_like
+        Object position in the robot frame, m.
+
+    Returns
+    -------
+    A_u : ndarray, shape (..., 2)
+        Acceleration per unit path acceleration u (dimensionless).
+    A_x : ndarray, shape (..., 2)
+        Acceleration per unit squared speed x = v^2, 1/m.
+    """
+    kappa = np.asarray(kappa, dtype=float)
+    dkappa = np.asarray(dkappa, dtype=float)
+    # a is linear in (u, x): evaluate the rigid-body formula at (u, v) = (1, 0) and (0, 1).
+    a_u = rigid_acceleration(1.0, 0.0, 0.0, kappa, px, py)
+    a_x = rigid_acceleration(0.0, 1.0, kappa, dkappa, px, py)
+    return a_u, a_x
+
+
+def object_acceleration(kappa, dkappa, v, a, px, py) -> np.ndarray:
+    """Acceleration of an object that sticks to the robot on the course (Eq. 10), m/s^2.
+
+    Parameters
+    ----------
+    kappa, dkappa : array_like
+        Curvature (1/m) and d kappa/ds (1/m^2) at the robot's position.
+    v, a : array_like
+        Speed (m/s) and path acceleration (m/s^2).
+    px, py : array_like
+        Object position in the robot frame, m.
+
+    Returns
+    -------
+    ndarray, shape (..., 2)
+        ``(a_x, a_y)`` in the robot frame, m/s^2.
+    """
+    v = np.asarray(v, dtype=float)
+    kappa = np.asarray(kappa, dtype=float)
+    return rigid_acceleration(a, v, kappa * v, yaw_acceleration(kappa, dkappa, v, a), px, py)
+
+
+def wheel_speeds(kappa, v, tread: float) -> tuple[np.ndarray, np.ndarray]:
+    """Left and right wheel speeds ``v (1 -/+ kappa T/2)`` (Eq. 22), m/s."""
+    kappa = np.asarray(kappa, dtype=float)
+    v = np.asarray(v, dtype=float)
+    half = 0.5 * tread * kappa
+    return v * (1.0 - half), v * (1.0 + half)
+
+
+def wheel_accelerations(kappa, dkappa, v, a, tread: float) -> tuple[np.ndarray, np.ndarray]:
+    """Left and right wheel accelerations on the course, m/s^2.
+
+    ``a_R = a (1 + kappa T/2) + (T/2) kappa' v^2``, ``a_L = a (1 - kappa T/2) - (T/2) kappa' v^2``.
+    """
+    kappa = np.asarray(kappa, dtype=float)
+    a = np.asarray(a, dtype=float)
+    x = np.asarray(v, dtype=float) ** 2
+    half = 0.5 * tread
+    turn = half * np.asarray(dkappa, dtype=float) * x
+    return a * (1.0 - half * kappa) - turn, a * (1.0 + half * kappa) + turn
+
+
+# ---------------------------------------------------------------------------
+# Limits of one object
+# ---------------------------------------------------------------------------
+def rotational_limit(obj: CarriedObject, g: float, mu: float | None = None) -> float:
+    """Largest yaw acceleration the object's footprint holds (Eq. 14, 18), rad/s^2.
+
+    ``|I_z d omega/dt| <= gamma`` with ``gamma = mu m g rho`` (uniform pressure, ``rho``
+    the mean contact radius) gives ``|d omega/dt| <= mu g rho / (I_z/m)``; a disc of
+    radius R gives ``4 mu g / (3 R)``. Translation and rotation are checked separately,
+    as in the paper (a real contact couples them through its limit surface).
+
+    Parameters
+    ----------
+    obj : CarriedObject
+        Must have a footprint.
+    g : float
+        Gravity, m/s^2.
+    mu : float, optional
+        Friction coefficient to use, default ``obj.mu_static``.
+    """
+    mu = obj.mu_static if mu is None else mu
+    return mu * g * obj.mean_contact_radius() / obj.polar_radius_of_gyration2()
+
+
+def _placements(obj: CarriedObject) -> np.ndarray:
+    return obj.points
+
+
+def friction_utilisation(obj: CarriedObject, kappa, dkappa, v, a, g: float) -> np.ndarray:
+    """``|a| / (mu_static g)`` of the worst placement of ``obj`` (Eq. 13, 17, 23).
+
+    Returns
+    -------
+    ndarray
+        Utilisation (dimensionless): the object slips above 1.
+    """
+    pts = _placements(obj)
+    acc = object_acceleration(
+        np.asarray(kappa)[..., None],
+        np.asarray(dkappa)[..., None],
+        np.asarray(v)[..., None],
+        np.asarray(a)[..., None],
+        pts[:, 0],
+        pts[:, 1],
+    )
+    return np.linalg.norm(acc, axis=-1).max(axis=-1) / (obj.mu_static * g)
+
+
+def rotational_utilisation(obj: CarriedObject, kappa, dkappa, v, a, g: float) -> np.ndarray:
+    """``|d omega/dt| / rotational_limit`` (Eq. 14, 18); zeros if there is no footprint."""
+    dw = yaw_acceleration(kappa, dkappa, v, a)
+    if not obj.has_footprint:
+        return np.zeros(np.shape(dw))
+    return np.abs(dw) / rotational_limit(obj, g)
+
+
+def tipping_utilisation(obj: CarriedObject, kappa, dkappa, v, a, g: float) -> np.ndarray:
+    """Tipping utilisation of the worst placement (physics.md, not in the paper).
+
+    Rectangle: ``max(|a_x| h / (g b_x), |a_y| h / (g b_y))``; disc: ``|a| h / (g R)``.
+    Zeros when the object has no ``height``.
+    """
+    if not obj.can_tip:
+        return np.zeros(np.broadcast(kappa, dkappa, v, a).shape)
+    pts = _placements(obj)
+    acc = object_acceleration(
+        np.asarray(kappa)[..., None],
+        np.asarray(dkappa)[..., None],
+        np.asarray(v)[..., None],
+        np.asarray(a)[..., None],
+        pts[:, 0],
+        pts[:, 1],
+    )
+    h = obj.height
+    if obj.footprint_radius is not None:
+        util = np.linalg.norm(acc, axis=-1) * h / (g * obj.footprint_radius)
+    else:
+        bx, by = obj.footprint
+        util = np.maximum(np.abs(acc[..., 0]) * h / (g * bx), np.abs(acc[..., 1]) * h / (g * by))
+    return util.max(axis=-1)
+
+
+# ---------------------------------------------------------------------------
+# The online limiter's bounds (Eq. 25) in curvature form
+# ---------------------------------------------------------------------------
+@dataclass(frozen=True)
+class Eq25Bounds:
+    """Result of :func:`eq25_bounds`; arrays broadcast over the inputs.
+
+    Attributes
+    ----------
+    dvdt_max, dvdt_min : ndarray
+        The acceleration interval that keeps ``|a| <= mu g``, m/s^2; NaN where D < 0.
+    D : ndarray
+        The discriminant of Eq. 25, (m/s^2)^2 scaled by A; negative when no
+        acceleration avoids slip.
+    least_slip : ndarray
+        ``-B/A``, the acceleration that minimises ``|a|``, m/s^2.
+    """
+
+    dvdt_max: np.ndarray
+    dvdt_min: np.ndarray
+    D: np.ndarray
+    least_slip: np.ndarray
+
+
+def eq25_bounds(kappa, dkappa_dt, v, px, py, mu: float, g: float) -> Eq25Bounds:
+    """Acceleration bounds that keep an object from slipping (Eq. 25, curvature form).
+
+    With ``omega = kappa V`` and ``d omega/dt = (d kappa/dt) V + kappa dV/dt`` the
+    object's acceleration is ``a = alpha dV/dt + beta`` (from :func:`rigid_acceleration`);
+    ``|a|^2 = (mu g)^2`` is a quadratic in dV/dt with ``A = |alpha|^2``,
+    ``B = alpha . beta``, ``C = |beta|^2 - (mu g)^2``, ``D = B^2 - A C`` and roots
+    ``(-B +- sqrt(D)) / A``. Substituting ``kappa = 1/r_c`` gives the paper's Eq. 25.
+
+    Parameters
+    ----------
+    kappa : array_like
+        Curvature of the guidance circle, 1/m.
+    dkappa_dt : array_like
+        Its time derivative, 1/(m s).
+    v : array_like
+        Robot speed, m/s.
+    px, py : array_like
+        Object position in the robot frame, m.
+    mu : float
+        Friction coefficient (static), dimensionless.
+    g : float
+        Gravity, m/s^2.
+
+    Returns
+    -------
+    Eq25Bounds
+    """
+    kappa = np.asarray(kappa, dtype=float)
+    v = np.asarray(v, dtype=float)
+    omega = kappa * v
+    domega0 = np.asarray(dkappa_dt, dtype=float) * v
+    beta = rigid_acceleration(0.0, v, omega, domega0, px, py)
+    alpha = rigid_acceleration(1.0, v, omega, domega0 + kappa, px, py) - beta
+    A = np.sum(alpha * alpha, axis=-1)
+    B = np.sum(alpha * beta, axis=-1)
+    C = np.sum(beta * beta, axis=-1) - (mu * g) ** 2
+    D = B * B - A * C
+    with np.errstate(invalid="ignore", divide="ignore"):
+        root = np.sqrt(np.where(D >= 0, D, np.nan))
+        # A >= (1 - kappa py)^2 + (kappa px)^2 vanishes only at the centre of the circle.
+        safe_A = np.where(A > 1e-300, A, np.nan)
+        dvdt_max = (-B + root) / safe_A
+        dvdt_min = (-B - root) / safe_A
+        least = -B / safe_A
+    degenerate = ~(A > 1e-300)
+    if np.any(degenerate):
+        # The object sits at the circle's centre: dV/dt does not change its acceleration.
+        free = degenerate & (C <= 0)
+        dvdt_max = np.where(free, np.inf, dvdt_max)
+        dvdt_min = np.where(free, -np.inf, dvdt_min)
+        least = np.where(degenerate, 0.0, least)
+        D = np.where(degenerate, np.where(C <= 0, 0.0, -1.0), D)
+    return Eq25Bounds(dvdt_max=dvdt_max, dvdt_min=dvdt_min, D=D, least_slip=least)
+
+
+# ---------------------------------------------------------------------------
+# All constraints in the TOPP plane, for the planners
+# ---------------------------------------------------------------------------
+@dataclass(frozen=True)
+class PathConstraints:
+    """Every constraint of a problem on a set of course points, in the TOPP plane.
+
+    Three families, all convex in ``(u, x)``; ``P`` is the number of points:
+
+    - cones: ``|Au[p, j] u + Ax[p, j] x| <= cone_radius[j]`` (2-vector norm): friction
+      circles (one per object placement) and disc tipping;
+    - rows: ``|alpha[p, j] u + beta[p, j] x| <= row_bound[j]``: wheel accelerations,
+      rotational slip and rectangle tipping;
+    - ``0 <= x <= x_upper[p]``: wheel speeds and the speed limit.
+
+    Attributes
+    ----------
+    cone_Au, cone_Ax : ndarray, shape (P, n_cones, 2)
+    cone_radius : ndarray, shape (n_cones,)
+        m/s^2.
+    cone_label : tuple of str
+        For example ``"friction:cup"``, ``"tipping:bottle"``.
+    row_alpha, row_beta : ndarray, shape (P, n_rows)
+    row_bound : ndarray, shape (n_rows,)
+    row_label : tuple of str
+        ``"wheel_accel"``, ``"rotation:<name>"``, ``"tipping:<name>"``.
+    x_upper : ndarray, shape (P,)
+        (m/s)^2.
+    x_upper_label : ndarray of str, shape (P,)
+        ``"wheel_speed"`` or ``"max_speed"``.
+    """
+
+    cone_Au: np.ndarray
+    cone_Ax: np.ndarray
+    cone_radius: np.ndarray
+    cone_label: tuple[str, ...]
+    row_alpha: np.ndarray
+    row_beta: np.ndarray
+    row_bound: np.ndarray
+    row_label: tuple[str, ...]
+    x_upper: np.ndarray
+    x_upper_label: np.ndarray
+
+    @property
+    def n_points(self) -> int:
+        """Number of course points P."""
+        return self.x_upper.shape[0]
+
+    def utilisation(self, u, x) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Utilisation of every constraint at states ``(u[p], x[p])``.
+
+        Returns
+        -------
+        cones : ndarray, shape (P, n_cones)
+        rows : ndarray, shape (P, n_rows)
+        speed : ndarray, shape (P,)
+            ``sqrt(x / x_upper)``, the speed as a fraction of its limit.
+        """
+        u = np.asarray(u, dtype=float)
+        x = np.asarray(x, dtype=float)
+        acc = self.cone_Au * u[:, None, None] + self.cone_Ax * x[:, None, None]
+        cones = np.linalg.norm(acc, axis=-1) / self.cone_radius
+        rows = np.abs(self.row_alpha * u[:, None] + self.row_beta * x[:, None]) / self.row_bound
+        with np.errstate(divide="ignore", invalid="ignore"):
+            speed = np.sqrt(np.maximum(x, 0.0) / self.x_upper)
+        speed = np.where(self.x_upper > 0, speed, np.where(x > 0, np.inf, 0.0))
+        return cones, rows, speed
+
+    def max_velocity_curve(self) -> dict[str, np.ndarray]:
+        """Largest ``x = v^2`` each constraint family allows at some ``u``, (m/s)^2.
+
+        A cone ``|A_u u + A_x x| <= r`` admits a ``u`` iff the line ``x A_x + t A_u``
+        passes within r of the origin: ``x <= r |A_u| / |A_u x A_x|``.
+
+        Returns
+        -------
+        dict
+            ``"friction"`` (over cones labelled friction), ``"tipping"``, ``"rows"``
+            and ``"speed"`` (wheel speed and max speed); each shape (P,), inf where
+            the family does not limit x.
+        """
+        cross = np.abs(
+            self.cone_Au[..., 0] * self.cone_Ax[..., 1]
+            - self.cone_Au[..., 1] * self.cone_Ax[..., 0]
+        )
+        norm_u = np.linalg.norm(self.cone_Au, axis=-1)
+        with np.errstate(divide="ignore"):
+            x_cone = np.where(cross > 0, self.cone_radius * norm_u / cross, np.inf)
+        x_cone = np.where(
+            norm_u > 0,
+            x_cone,
+            (self.cone_radius / np.linalg.norm(self.cone_Ax, axis=-1).clip(1e-300)),
+        )
+        out: dict[str, np.ndarray] = {}
+        for kind in ("friction", "tipping"):
+            cols = [j for j, lab in enumerate(self.cone_label) if lab.startswith(kind + ":")]
+            out[kind] = x_cone[:, cols].min(axis=1) if cols else np.full(self.n_points, np.inf)
+        with np.errstate(divide="ignore"):
+            x_row = np.where(
+                np.abs(self.row_alpha) > 0,
+                np.inf,
+                self.row_bound / np.abs(self.row_beta).clip(1e-300),
+            )
+        out["rows"] = x_row.min(axis=1) if x_row.shape[1] else np.full(self.n_points, np.inf)
+        out["speed"] = self.x_upper.copy()
+        return out
+
+
+def path_constraints(
+    kappa: np.ndarray,
+    dkappa: np.ndarray,
+    robot: Robot,
+    objects: Sequence[CarriedObject],
+    g: float,
+    friction_margin: float = 1.0,
+) -> PathConstraints:
+    """Assemble every constraint of the problem at the given course points.
+
+    Parameters
+    ----------
+    kappa, dkappa : ndarray, shape (P,)
+        Curvature (1/m) and d kappa/ds (1/m^2) at the points.
+    robot : Robot
+    objects : sequence of CarriedObject
+    g : float
+        Gravity, m/s^2.
+    friction_margin : float, optional
+        Plan with ``mu_static / friction_margin`` (>= 1 is conservative). Applies to
+        translational and rotational slip, not to tipping.
+
+    Returns
+    -------
+    PathConstraints
+    """
+    kappa = np.asarray(kappa, dtype=float)
+    dkappa = np.asarray(dkappa, dtype=float)
+    P = kappa.shape[0]
+    au_list, ax_list, radius, cone_label = [], [], [], []
+    alpha_list, beta_list, bound, row_label = [], [], [], []
+
+    for obj in objects:
+        mu = obj.mu_static / friction_margin
+        pts = obj.points
+        A_u, A_x = path_coefficients(kappa[:, None], dkappa[:, None], pts[:, 0], pts[:, 1])
+        # Eq. 23: one friction circle per placement vertex.
+        for j in range(len(pts)):
+            au_list.append(A_u[:, j])
+            ax_list.append(A_x[:, j])
+            radius.append(mu * g)
+            cone_label.append(f"friction:{obj.name}")
+        if obj.has_footprint:
+            # Eq. 14/18: |kappa u + kappa' x| <= rotational limit.
+            alpha_list.append(kappa)
+            beta_list.append(dkappa)
+            bound.append(rotational_limit(obj, g, mu))
+            row_label.append(f"rotation:{obj.name}")
+        if obj.can_tip:
+            h = obj.height
+            if obj.footprint_radius is not None:
+                for j in range(len(pts)):
+                    au_list.append(A_u[:, j])
+                    ax_list.append(A_x[:, j])
+                    radius.append(g * obj.footprint_radius / h)
+                    cone_label.append(f"tipping:{obj.name}")
+            else:
+                for j in range(len(pts)):
+                    for axis, half in enumerate(obj.footprint):
+                        alpha_list.append(A_u[:, j, axis])
+                        beta_list.append(A_x[:, j, axis])
+                        bound.append(g * half / h)
+                        row_label.append(f"tipping:{obj.name}")
+
+    if math.isfinite(robot.max_wheel_accel):
+        half = 0.5 * robot.tread
+        for sign in (1.0, -1.0):  # right wheel, left wheel
+            alpha_list.append(1.0 + sign * half * kappa)
+            beta_list.append(sign * half * dkappa)
+            bound.append(robot.max_wheel_accel)
+            row_label.append("wheel_accel")
+
+    x_wheel = (robot.max_wheel_speed / (1.0 + 0.5 * robot.tread * np.abs(kappa))) ** 2
+    x_speed = np.full(P, robot.max_speed**2)
+    x_upper = np.minimum(x_wheel, x_speed)
+    x_label = np.where(x_wheel <= x_speed, "wheel_speed", "max_speed")
+
+    def stack(items, shape):
+        return np.stack(items, axis=1) if items else np.zeros(shape)
+
+    return PathConstraints(
+        cone_Au=stack(au_list, (P, 0, 2)),
+        cone_Ax=stack(ax_list, (P, 0, 2)),
+        cone_radius=np.asarray(radius, dtype=float),
+        cone_label=tuple(cone_label),
+        row_alpha=stack(alpha_list, (P, 0)),
+        row_beta=stack(beta_list, (P, 0)),
+        row_bound=np.asarray(bound, dtype=float),
+        row_label=tuple(row_label),
+        x_upper=x_upper,
+        x_upper_label=x_label,
+    )
