@@ -1,0 +1,59 @@
+"""Writing output files all-or-nothing.
+
+Every file is first written under a temporary name in its target directory; only when
+all of them have been written are they renamed into place. A failure therefore never
+leaves a half-written or partial set of outputs behind.
+"""
+
+from __future__ import annotations
+
+import os
+import tempfile
+from collections.abc import Callable, Sequence
+from pathlib import Path
+
+__all__ = ["write_all", "write_text"]
+
+Writer = Callable[[str], None]
+
+
+def _umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
+
+
+def write_all(outputs: Sequence[tuple[str | Path, Writer]]) -> None:
+    """Write several files atomically as a set.
+
+    Parameters
+    ----------
+    outputs : sequence of (path, writer)
+        ``writer(tmp_path)`` writes the whole file at ``tmp_path``.
+    """
+    staged: list[tuple[str, Path]] = []
+    mode = 0o666 & ~_umask()
+    try:
+        for path, writer in outputs:
+            path = Path(path)
+            fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent)
+            os.close(fd)
+            staged.append((tmp, path))
+            writer(tmp)
+            os.chmod(tmp, mode)
+        for tmp, path in staged:
+            os.replace(tmp, path)
+    finally:
+        for tmp, _ in staged:
+            if os.path.exists(tmp):
+                os.unlink(tmp)
+
+
+def write_text(path: str | Path, text: str) -> None:
+    """Write a text file atomically (UTF-8, no newline translation)."""
+
+    def writer(tmp: str) -> None:
+        with open(tmp, "w", encoding="utf-8", newline="") as fh:
+            fh.write(text)
+
+    write_all([(path, writer)])

@@ -1,0 +1,235 @@
+"""CasADi backend: direct transcription with exact friction circles, solved by IPOPT.
+
+Decision variables are the speeds ``v_i`` at the grid points and the path
+accelerations ``u_i`` of the stages; ``x_i = v_i^2``. The problem is the same
+discretisation TOPP-RA solves (:mod:`.discretisation`), with the friction and
+disc-tipping circles kept exact as second-order cones:
+
+- minimise ``sum 2 Delta_i / (v_i + v_{i+1})`` (the traversal time of constant-u stages);
+- ``v_{i+1}^2 = v_i^2 + 2 Delta_i u_i``;
+- ``|A_u u_i + A_x x_i|^2 <= r^2`` and ``|A_u' u_i + A_x' x_{i+1}|^2 <= r^2`` for each
+  circle, at both stage ends;
+- ``|alpha u + beta x| <= gamma`` rows at both ends; ``0 <= v_i <= sqrt(x_upper_i)``;
+- ``v_0, v_N`` fixed, or ``v_0 = v_N`` for a periodic lap.
+
+The coefficients are NLP *parameters*, so the IPOPT solver built for one problem
+structure (N, number of circles and rows, periodic or not) is cached and reused: a
+re-plan of a changed problem only re-solves. The start point is a previous plan
+(``warm_start``) or a profile below the maximum-velocity curve, ramped at the ends.
+New constraints that TOPP-RA cannot take (jerk, on differences of ``u``) belong in
+:func:`_build_solver`.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections import OrderedDict
+
+import numpy as np
+
+from slipplan.errors import InfeasibleError, SolverError
+from slipplan.planning.discretisation import Discretisation
+
+__all__ = ["solve_casadi", "IPOPT_OPTIONS"]
+
+#: IPOPT options (documented in the IPOPT manual); tolerances are tight so that the
+#: two backends can be compared to well below their 0.5 % agreement target.
+IPOPT_OPTIONS = {
+    "ipopt.print_level": 0,
+    "ipopt.sb": "yes",
+    "print_time": False,
+    "ipopt.tol": 1e-9,
+    "ipopt.constr_viol_tol": 1e-9,
+    "ipopt.acceptable_tol": 1e-7,
+    "ipopt.max_iter": 3000,
+    # The monotone barrier update converged in 20-80 iterations on every bundled
+    # problem where the adaptive one sometimes took thousands.
+    "ipopt.mu_strategy": "monotone",
+}
+_CACHE_SIZE = 8
+_SOLVERS: OrderedDict = OrderedDict()
+
+
+def _build_solver(N: int, n_cones: int, n_rows: int, periodic: bool):
+    import casadi as ca
+
+    v = ca.SX.sym("v", N + 1)
+    u = ca.SX.sym("u", N)
+    delta = ca.SX.sym("delta", N)
+    cone = ca.SX.sym("cone", N, 8 * n_cones)
+    row = ca.SX.sym("row", N, 4 * n_rows)
+    x0 = v[:-1] ** 2
+    x1 = v[1:] ** 2
+    g = [x1 - x0 - 2 * delta * u]
+    for j in range(n_cones):
+        c = cone[:, 8 * j : 8 * j + 8]
+        for off, xx in ((0, x0), (4, x1)):
+            ex = c[:, off] * u + c[:, off + 2] * xx
+            ey = c[:, off + 1] * u + c[:, off + 3] * xx
+            g.append(ex * ex + ey * ey)
+    for j in range(n_rows):
+        r = row[:, 4 * j : 4 * j + 4]
+        g.append(r[:, 0] * u + r[:, 1] * x0)
+        g.append(r[:, 2] * u + r[:, 3] * x1)
+    if periodic:
+        g.append(v[0] - v[N])
+    f = ca.sum1(2 * delta / (v[:-1] + v[1:]))
+    nlp = {
+        "x": ca.vertcat(v, u),
+        "p": ca.vertcat(delta, ca.vec(cone), ca.vec(row)),
+        "f": f,
+        "g": ca.vertcat(*g),
+    }
+    solver = ca.nlpsol("slipplan_topp", "ipopt", nlp, IPOPT_OPTIONS)
+    n_cone_g = 2 * n_cones * N
+    n_row_g = 2 * n_rows * N
+    lbg = np.concatenate(
+        [np.zeros(N), np.full(n_cone_g, -np.inf), -np.ones(n_row_g), np.zeros(1 if periodic else 0)]
+    )
+    ubg = np.concatenate(
+        [np.zeros(N), np.ones(n_cone_g), np.ones(n_row_g), np.zeros(1 if periodic else 0)]
+    )
+    return solver, lbg, ubg
+
+
+def _solver(N: int, n_cones: int, n_rows: int, periodic: bool):
+    key = (N, n_cones, n_rows, periodic)
+    if key in _SOLVERS:
+        _SOLVERS.move_to_end(key)
+        return _SOLVERS[key], True
+    built = _build_solver(*key)
+    _SOLVERS[key] = built
+    if len(_SOLVERS) > _CACHE_SIZE:
+        _SOLVERS.popitem(last=False)
+    return built, False
+
+
+def _parameters(disc: Discretisation) -> np.ndarray:
+    N = disc.n_stages
+    st, en = disc.start, disc.end
+    n_cones = len(st.cone_radius)
+    n_rows = len(st.row_bound)
+    cone = np.empty((N, 8 * n_cones))
+    for j in range(n_cones):
+        r = st.cone_radius[j]
+        cone[:, 8 * j + 0 : 8 * j + 2] = st.cone_Au[:-1, j] / r
+        cone[:, 8 * j + 2 : 8 * j + 4] = st.cone_Ax[:-1, j] / r
+        cone[:, 8 * j + 4 : 8 * j + 6] = en.cone_Au[1:, j] / r
+        cone[:, 8 * j + 6 : 8 * j + 8] = en.cone_Ax[1:, j] / r
+    row = np.empty((N, 4 * n_rows))
+    for j in range(n_rows):
+        gam = st.row_bound[j]
+        row[:, 4 * j + 0] = st.row_alpha[:-1, j] / gam
+        row[:, 4 * j + 1] = st.row_beta[:-1, j] / gam
+        row[:, 4 * j + 2] = en.row_alpha[1:, j] / gam
+        row[:, 4 * j + 3] = en.row_beta[1:, j] / gam
+    # casadi's vec() stacks columns (column-major)
+    return np.concatenate([disc.deltas, cone.ravel(order="F"), row.ravel(order="F")])
+
+
+def initial_profile(
+    disc: Discretisation, x_start: float, x_end: float, periodic: bool
+) -> np.ndarray:
+    """A start point for IPOPT: speeds below the maximum-velocity curve, ramped at rest points.
+
+    Returns
+    -------
+    ndarray, shape (N+1,)
+        Speeds, m/s.
+    """
+    s = disc.s
+    x_cap = disc.x_upper.copy()
+    for pc in (disc.start, disc.end):
+        mvc = pc.max_velocity_curve()
+        for key in ("friction", "tipping", "rows"):
+            x_cap = np.minimum(x_cap, mvc[key])
+    a0 = 0.3 * float(np.min(disc.start.cone_radius)) if len(disc.start.cone_radius) else 1.0
+    rests = [float(s[i]) for i in np.flatnonzero(disc.x_upper == 0.0)]
+    x = 0.8 * x_cap
+    if not periodic:
+        x = np.minimum(x, x_start + 2 * a0 * s)
+        x = np.minimum(x, x_end + 2 * a0 * (s[-1] - s))
+    for r in rests:
+        x = np.minimum(x, 2 * a0 * np.abs(s - r))
+    v = np.sqrt(np.maximum(x, 0.0))
+    if not periodic:
+        v[0], v[-1] = math.sqrt(x_start), math.sqrt(x_end)
+    return v
+
+
+def solve_casadi(
+    disc: Discretisation,
+    *,
+    x_start: float | None,
+    x_end: float | None,
+    periodic: bool,
+    warm_start=None,
+) -> tuple[np.ndarray, np.ndarray, dict]:
+    """Solve the discretised problem with IPOPT.
+
+    Parameters
+    ----------
+    disc : Discretisation
+    x_start, x_end : float or None
+        Squared end speeds, (m/s)^2 (ignored when periodic).
+    periodic : bool
+    warm_start : Plan, optional
+        Start from this plan's speeds (and its multipliers when it came from CasADi on
+        the same grid).
+
+    Returns
+    -------
+    x, u, info
+        As :func:`slipplan.planning.toppra_backend.solve_toppra`; ``info`` also holds
+        IPOPT's ``return_status``, ``iterations`` and whether the solver was reused.
+    """
+    t0 = time.perf_counter()
+    N = disc.n_stages
+    n_cones = len(disc.start.cone_radius)
+    n_rows = len(disc.start.row_bound)
+    (solver, lbg, ubg), reused = _solver(N, n_cones, n_rows, periodic)
+    p = _parameters(disc)
+    ub_v = np.sqrt(disc.x_upper)
+    lb_v = np.zeros(N + 1)
+    if not periodic:
+        lb_v[0] = ub_v[0] = math.sqrt(x_start)
+        lb_v[-1] = ub_v[-1] = math.sqrt(x_end)
+    lbx = np.concatenate([lb_v, np.full(N, -np.inf)])
+    ubx = np.concatenate([ub_v, np.full(N, np.inf)])
+    args: dict = {}
+    if warm_start is not None:
+        v0 = np.asarray(warm_start.speed_at(disc.s), dtype=float)
+        lam = warm_start.extras.get("casadi_multipliers")
+        if (
+            lam is not None
+            and len(warm_start.s) == len(disc.s)
+            and np.allclose(warm_start.s, disc.s)
+        ):
+            args["lam_x0"], args["lam_g0"] = lam
+    else:
+        v0 = initial_profile(disc, x_start or 0.0, x_end or 0.0, periodic)
+    v0 = np.clip(v0, lb_v, ub_v)
+    u0 = np.diff(v0**2) / (2 * disc.deltas)
+    t1 = time.perf_counter()
+    sol = solver(x0=np.concatenate([v0, u0]), p=p, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg, **args)
+    t2 = time.perf_counter()
+    stats = solver.stats()
+    status = stats.get("return_status", "unknown")
+    z = np.asarray(sol["x"]).ravel()
+    v = z[: N + 1]
+    x = np.maximum(v, 0.0) ** 2
+    u = np.diff(x) / (2 * disc.deltas)
+    info = {
+        "build_time": t1 - t0,
+        "solve_time": t2 - t1,
+        "return_status": status,
+        "iterations": stats.get("iter_count"),
+        "solver_reused": reused,
+        "casadi_multipliers": (np.asarray(sol["lam_x"]).ravel(), np.asarray(sol["lam_g"]).ravel()),
+    }
+    if status in ("Infeasible_Problem_Detected", "Restoration_Failed"):
+        raise InfeasibleError(f"IPOPT reports the problem infeasible ({status})")
+    if not stats.get("success", False) and status != "Solved_To_Acceptable_Level":
+        raise SolverError(f"IPOPT failed: {status} after {stats.get('iter_count')} iterations")
+    return x, u, info

@@ -1,0 +1,393 @@
+"""The plan: a velocity profile along the course and everything derived from it."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from slipplan import slipmodel as sm
+from slipplan.errors import SolverError
+from slipplan.outputs import write_text
+from slipplan.planning.discretisation import Discretisation
+from slipplan.problem import Problem
+
+__all__ = ["Plan", "build_plan", "CSV_BASE_COLUMNS", "BINDING_THRESHOLD", "FEASIBILITY_TOL"]
+
+#: The columns every CSV starts with, in this order (SI units in the names).
+CSV_BASE_COLUMNS = (
+    "t_s",
+    "s_m",
+    "x_m",
+    "y_m",
+    "theta_rad",
+    "kappa_radpm",
+    "v_mps",
+    "a_mps2",
+    "omega_radps",
+    "v_left_mps",
+    "v_right_mps",
+)
+#: A constraint counts as binding at a sample when its utilisation is at least this.
+BINDING_THRESHOLD = 0.995
+#: Largest utilisation a backend's solution may show at the grid points before the
+#: plan is rejected as wrong (relative, on top of 1).
+FEASIBILITY_TOL = 1e-4
+
+
+@dataclass(frozen=True, eq=False)
+class Plan:
+    """A time-optimal velocity profile along a course.
+
+    Every array has one entry per grid point (N+1). The path acceleration is constant
+    on each stage, so ``a[i]`` is the acceleration leaving sample i (the last sample
+    repeats the last stage's).
+
+    Attributes
+    ----------
+    s, t : ndarray
+        Arc length (m) and time (s).
+    x, y, theta, kappa : ndarray
+        Course position (m), heading (rad) and signed curvature (1/m).
+    v, a, omega : ndarray
+        Speed (m/s), path acceleration (m/s^2) and yaw rate (rad/s).
+    v_left, v_right : ndarray
+        Wheel speeds, m/s.
+    slip_util : dict of str to ndarray
+        Friction utilisation ``|a|/(mu_static g)`` of each object (worst placement,
+        nominal mu, worst of the two stages meeting at the sample).
+    tip_util, rot_util : dict of str to ndarray
+        Tipping and rotational-slip utilisation of objects that have them.
+    binding : ndarray of str
+        The constraint that binds at each sample (``"friction:cup"``,
+        ``"wheel_speed"``, ...), or ``"none"``.
+    traversal_time : float
+        s.
+    backend : str
+    status : str
+    build_time, solve_time : float
+        Wall time spent building the constraints and in the backend, s.
+    periodic : bool
+        True for the periodic lap profile of a closed course.
+    stops : tuple of float
+        Arc lengths where the plan stops at a curvature jump, m.
+    friction_margin : float
+        The margin the plan was computed with.
+    """
+
+    problem: Problem = field(repr=False)
+    discretisation: Discretisation = field(repr=False)
+    s: np.ndarray = field(repr=False)
+    t: np.ndarray = field(repr=False)
+    x: np.ndarray = field(repr=False)
+    y: np.ndarray = field(repr=False)
+    theta: np.ndarray = field(repr=False)
+    kappa: np.ndarray = field(repr=False)
+    v: np.ndarray = field(repr=False)
+    a: np.ndarray = field(repr=False)
+    omega: np.ndarray = field(repr=False)
+    v_left: np.ndarray = field(repr=False)
+    v_right: np.ndarray = field(repr=False)
+    slip_util: dict[str, np.ndarray] = field(repr=False)
+    tip_util: dict[str, np.ndarray] = field(repr=False)
+    rot_util: dict[str, np.ndarray] = field(repr=False)
+    binding: np.ndarray = field(repr=False)
+    traversal_time: float
+    backend: str
+    status: str
+    build_time: float
+    solve_time: float
+    periodic: bool
+    stops: tuple[float, ...]
+    friction_margin: float
+    extras: dict = field(default_factory=dict, repr=False)
+
+    @property
+    def n_points(self) -> int:
+        """Number of samples."""
+        return len(self.s)
+
+    @property
+    def max_friction_utilisation(self) -> float:
+        """Largest friction utilisation over objects and samples (nominal mu)."""
+        return max(float(np.max(u)) for u in self.slip_util.values())
+
+    @property
+    def margin_achieved(self) -> float:
+        """``1 / max_friction_utilisation``: the factor by which mu could drop, nominal."""
+        peak = self.max_friction_utilisation
+        return math.inf if peak <= 0 else 1.0 / peak
+
+    @property
+    def total_time(self) -> float:
+        """Build plus solve time, s."""
+        return self.build_time + self.solve_time
+
+    def speed_at(self, s) -> np.ndarray:
+        """Planned speed at arc length(s) ``s`` (m), m/s; exact for constant u per stage.
+
+        On a closed course, ``s`` is taken modulo the lap length.
+        """
+        s = np.asarray(s, dtype=float)
+        if self.periodic:
+            s = np.mod(s, self.s[-1])
+        s = np.clip(s, self.s[0], self.s[-1])
+        i = np.clip(np.searchsorted(self.s, s, side="right") - 1, 0, len(self.s) - 2)
+        x = self.v[i] ** 2 + 2.0 * self.a[i] * (s - self.s[i])
+        return np.sqrt(np.maximum(x, 0.0))
+
+    def acceleration_at(self, s) -> np.ndarray:
+        """Planned path acceleration at arc length(s) ``s`` (m), m/s^2."""
+        s = np.asarray(s, dtype=float)
+        if self.periodic:
+            s = np.mod(s, self.s[-1])
+        i = np.clip(np.searchsorted(self.s, s, side="right") - 1, 0, len(self.s) - 2)
+        return self.a[i]
+
+    def columns(self) -> dict[str, np.ndarray]:
+        """The CSV columns, in order: the base columns, then per-object utilisations."""
+        cols = dict(
+            zip(
+                CSV_BASE_COLUMNS,
+                (
+                    self.t,
+                    self.s,
+                    self.x,
+                    self.y,
+                    self.theta,
+                    self.kappa,
+                    self.v,
+                    self.a,
+                    self.omega,
+                    self.v_left,
+                    self.v_right,
+                ),
+                strict=True,
+            )
+        )
+        for name, util in self.slip_util.items():
+            cols[f"slip_util_{name}"] = util
+        for name, util in self.tip_util.items():
+            cols[f"tip_util_{name}"] = util
+        for name, util in self.rot_util.items():
+            cols[f"rot_util_{name}"] = util
+        return cols
+
+    def to_csv(self, path: str | Path) -> None:
+        """Write the plan as CSV: a header row with SI units, one row per sample.
+
+        The file is written to a temporary name and renamed, so a failure never leaves a
+        half-written file. A last column ``binding`` names the binding constraint.
+        """
+        write_text(path, self.csv_text())
+
+    def csv_text(self) -> str:
+        """The CSV document as a string."""
+        cols = self.columns()
+        names = list(cols) + ["binding"]
+        data = np.column_stack(list(cols.values()))
+        lines = [",".join(names)]
+        for row, bind in zip(data, self.binding, strict=True):
+            lines.append(",".join(f"{v:.9g}" for v in row) + f",{bind}")
+        return "\n".join(lines) + "\n"
+
+    def summary(self) -> str:
+        """One line: traversal time, peak speed, peak utilisation, backend, timing."""
+        txt = (
+            f"{self.backend}: traversal time {self.traversal_time:.4f} s over "
+            f"{self.s[-1]:.4g} m, peak speed {np.max(self.v):.4g} m/s, peak friction "
+            f"utilisation {self.max_friction_utilisation:.4f} (margin achieved "
+            f"{self.margin_achieved:.3g} x nominal mu), {self.n_points} points, "
+            f"planned in {1e3 * self.total_time:.1f} ms"
+        )
+        if self.periodic:
+            txt += ", periodic lap"
+        if self.stops:
+            txt += f", stops at curvature jumps s = {', '.join(f'{s:.4g}' for s in self.stops)} m"
+        return txt
+
+
+def stage_utilisation(disc: Discretisation, u: np.ndarray, x: np.ndarray):
+    """Utilisation of every constraint at both ends of every stage.
+
+    Returns
+    -------
+    start, end : tuple of (cones, rows, speed)
+        ``start`` at ``(u_i, x_i)`` with right limits, shape (N, ...); ``end`` at
+        ``(u_i, x_{i+1})`` with left limits.
+    """
+    N = disc.n_stages
+
+    def take(pc: sm.PathConstraints, idx: slice) -> sm.PathConstraints:
+        return sm.PathConstraints(
+            pc.cone_Au[idx],
+            pc.cone_Ax[idx],
+            pc.cone_radius,
+            pc.cone_label,
+            pc.row_alpha[idx],
+            pc.row_beta[idx],
+            pc.row_bound,
+            pc.row_label,
+            pc.x_upper[idx],
+            pc.x_upper_label[idx],
+        )
+
+    start = take(disc.start, slice(0, N)).utilisation(u, x[:-1])
+    end = take(disc.end, slice(1, N + 1)).utilisation(u, x[1:])
+    return start, end
+
+
+def max_violation(disc: Discretisation, u: np.ndarray, x: np.ndarray) -> tuple[float, int, str]:
+    """Largest utilisation over every constraint and stage end, with where and what."""
+    (c0, r0, _), (c1, r1, _) = stage_utilisation(disc, u, x)
+    worst, where, what = 0.0, 0, "none"
+    for arr, labels, offset in (
+        (c0, disc.start.cone_label, 0),
+        (c1, disc.end.cone_label, 1),
+        (r0, disc.start.row_label, 0),
+        (r1, disc.end.row_label, 1),
+    ):
+        if arr.size:
+            i, j = np.unravel_index(int(np.argmax(arr)), arr.shape)
+            if arr[i, j] > worst:
+                worst, where, what = float(arr[i, j]), int(i) + offset, labels[j]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        speed = np.where(disc.x_upper > 0, x / disc.x_upper, np.where(x > 0, np.inf, 0.0))
+    i = int(np.argmax(speed))
+    if speed[i] > worst:
+        worst, where, what = float(speed[i]), i, "speed"
+    return worst, where, what
+
+
+def build_plan(
+    problem: Problem,
+    disc: Discretisation,
+    x: np.ndarray,
+    *,
+    backend: str,
+    build_time: float,
+    solve_time: float,
+    periodic: bool,
+    status: str = "optimal",
+    extras: dict | None = None,
+) -> Plan:
+    """Assemble a :class:`Plan` from a backend's ``x = v^2`` on the grid.
+
+    The stage accelerations are taken from ``x`` itself, ``u_i = (x_{i+1} - x_i) /
+    (2 Delta_i)``, so that the plan is exactly consistent; the constraints are then
+    checked on that profile.
+
+    Raises
+    ------
+    SolverError
+        If the solution violates a constraint by more than :data:`FEASIBILITY_TOL`
+        at a grid point: a plan is never returned silently wrong.
+    """
+    x = np.maximum(np.asarray(x, dtype=float), 0.0)
+    s = disc.s
+    u = np.diff(x) / (2.0 * np.diff(s))
+    worst, where, what = max_violation(disc, u, x)
+    if not np.all(np.isfinite(x)) or not np.all(np.isfinite(u)) or worst > 1 + FEASIBILITY_TOL:
+        raise SolverError(
+            f"{backend} returned a profile that violates {what} by "
+            f"{100 * (worst - 1):.3g} % at s = {s[where]:.4g} m; refusing it"
+        )
+    v = np.sqrt(x)
+    deltas = np.diff(s)
+    vsum = v[:-1] + v[1:]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        dt = np.where(vsum > 0, 2.0 * deltas / vsum, np.inf)
+    if not np.all(np.isfinite(dt)):
+        i = int(np.argmin(np.isfinite(dt)))
+        raise SolverError(f"{backend} returned a profile at rest on the stage at s = {s[i]:.4g} m")
+    t = np.concatenate([[0.0], np.cumsum(dt)])
+    a = np.concatenate([u, u[-1:]])
+    pts = disc.right
+    omega = sm.yaw_rate(pts.kappa, v)
+    v_left, v_right = sm.wheel_speeds(pts.kappa, v, problem.robot.tread)
+
+    # Per-sample utilisations: worst of the stage arriving (left limits, u_{i-1}) and
+    # the stage leaving (right limits, u_i). At the ends of an open course (or of a
+    # lap that is not periodic) only one stage meets the sample; on a periodic lap the
+    # last stage arrives at sample 0 and the first leaves sample N.
+    a_in = np.concatenate([u[-1:] if periodic else u[:1], u])
+    a_out = np.concatenate([u, u[:1] if periodic else u[-1:]])
+    left_k, left_dk = disc.left.kappa.copy(), disc.left.dkappa.copy()
+    right_k, right_dk = pts.kappa.copy(), pts.dkappa.copy()
+    if not periodic:
+        left_k[0], left_dk[0] = right_k[0], right_dk[0]
+        right_k[-1], right_dk[-1] = left_k[-1], left_dk[-1]
+    slip, tip, rot = {}, {}, {}
+    g = problem.g
+    for obj in problem.objects:
+
+        def worst_of(fn, obj=obj):
+            return np.maximum(
+                fn(obj, left_k, left_dk, v, a_in, g), fn(obj, right_k, right_dk, v, a_out, g)
+            )
+
+        slip[obj.name] = worst_of(sm.friction_utilisation)
+        if obj.can_tip:
+            tip[obj.name] = worst_of(sm.tipping_utilisation)
+        if obj.has_footprint:
+            rot[obj.name] = worst_of(sm.rotational_utilisation)
+
+    binding = _binding_labels(disc, u, x)
+    return Plan(
+        problem=problem,
+        discretisation=disc,
+        s=s.copy(),
+        t=t,
+        x=np.asarray(pts.x, dtype=float),
+        y=np.asarray(pts.y, dtype=float),
+        theta=np.asarray(pts.theta, dtype=float),
+        kappa=np.asarray(pts.kappa, dtype=float),
+        v=v,
+        a=a,
+        omega=omega,
+        v_left=v_left,
+        v_right=v_right,
+        slip_util=slip,
+        tip_util=tip,
+        rot_util=rot,
+        binding=binding,
+        traversal_time=float(t[-1]),
+        backend=backend,
+        status=status,
+        build_time=float(build_time),
+        solve_time=float(solve_time),
+        periodic=periodic,
+        stops=disc.stops,
+        friction_margin=disc.friction_margin,
+        extras=extras or {},
+    )
+
+
+def _binding_labels(disc: Discretisation, u: np.ndarray, x: np.ndarray) -> np.ndarray:
+    """Label of the most utilised constraint at each sample, ``"none"`` below threshold."""
+    (c0, r0, sp0), (c1, r1, sp1) = stage_utilisation(disc, u, x)
+    N = disc.n_stages
+    labels = np.array(
+        list(disc.start.cone_label) + list(disc.start.row_label) + ["speed"], dtype=object
+    )
+
+    def stack(c, r, sp):
+        return np.concatenate([c, r, sp[:, None]], axis=1)
+
+    leave = stack(c0, r0, sp0)  # samples 0..N-1
+    arrive = stack(c1, r1, sp1)  # samples 1..N
+    util = np.zeros((N + 1, leave.shape[1]))
+    util[:N] = leave
+    util[1:] = np.maximum(util[1:], arrive)
+    j = np.argmax(util, axis=1)
+    peak = util[np.arange(N + 1), j]
+    out = labels[j].astype(object)
+    speed_idx = leave.shape[1] - 1
+    speed_label = np.where(
+        disc.start.x_upper_label == "max_speed", "max_speed", "wheel_speed"
+    ).astype(object)
+    out = np.where(j == speed_idx, speed_label, out)
+    out = np.where(disc.x_upper == 0.0, "stop", out)
+    return np.where((peak >= BINDING_THRESHOLD) | (disc.x_upper == 0.0), out, "none").astype(str)

@@ -1,0 +1,365 @@
+"""TOPP-RA backend: reachability analysis with the ``toppra`` package.
+
+The constraints of :mod:`slipplan.planning.discretisation` are handed to toppra
+through its :class:`toppra.constraint.LinearConstraint` interface and solved with its
+Seidel LP solver:
+
+- each friction circle (and disc-tipping circle) ``|A_u u + A_x x| <= r`` becomes the
+  polygon with M sides inscribed in it (M = ``plan.polygon_sides``, default 64). The
+  polygon is conservative and gives away a factor ``cos(pi/M)`` of the friction budget
+  (M = 64: 0.12 %; the speed where friction binds is then at most 0.06 % low). In each
+  stage the acceleration is expressed in the frame that turns ``A_u`` onto the first
+  axis, where ``x >= 0`` is the upper half plane: only the M/2 faces of the upper half
+  can be active, so only they are handed to toppra;
+- the absolute-value rows (wheel accelerations, rotational slip, rectangle tipping)
+  become pairs of linear rows;
+- the wheel-speed and speed limits, and the stops, are toppra's ``xbound``.
+
+toppra imports matplotlib when it is imported, so it is imported here lazily, when a
+plan is computed, never by ``import slipplan``.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import time
+
+import numpy as np
+
+from slipplan.errors import InfeasibleError, SolverError
+from slipplan.planning.discretisation import Discretisation
+
+__all__ = ["solve_toppra", "polygon_faces"]
+
+#: Relative tolerance of the bisection for the periodic lap speed.
+PERIODIC_RTOL = 1e-7
+#: Relative reductions of the periodic seam speed tried in turn (see solve_toppra).
+PERIODIC_BACKOFF = (1e-6, 1e-5, 1e-4, 1e-3, 1e-2)
+
+
+def polygon_faces(sides: int) -> np.ndarray:
+    """Outward unit normals of the upper-half faces of the inscribed M-gon.
+
+    The polygon has vertices at angles ``2 pi j / M`` (so 0 and pi are vertices and the
+    polygon is symmetric about the first axis); its faces with both vertices in the
+    upper half plane are returned, shape (M/2, 2). Each face lies at distance
+    ``r cos(pi/M)`` from the centre.
+    """
+    if sides % 2:
+        sides += 1
+    mid = (np.arange(sides // 2) + 0.5) * (2.0 * math.pi / sides)
+    return np.stack([np.cos(mid), np.sin(mid)], axis=1)
+
+
+def _frames(A_u: np.ndarray, A_x: np.ndarray) -> np.ndarray:
+    """Per-point orthogonal maps Q (P, 2, 2) with Q A_u on +e1 and Q A_x in the upper half."""
+    nu = np.linalg.norm(A_u, axis=-1)
+    e1 = A_u / np.where(nu > 0, nu, 1.0)[:, None]
+    e1 = np.where((nu > 0)[:, None], e1, np.array([1.0, 0.0]))
+    e2 = np.stack([-e1[:, 1], e1[:, 0]], axis=1)
+    # reflect where A_x points to the lower half so that x >= 0 maps to v_2 >= 0
+    flip = np.sum(A_x * e2, axis=1) < 0
+    e2 = np.where(flip[:, None], -e2, e2)
+    return np.stack([e1, e2], axis=1)
+
+
+def _make_constraint_classes():
+    """Define the toppra constraint classes (needs toppra imported)."""
+    from toppra.constraint import DiscretizationType, LinearConstraint
+
+    class FrictionPolygonConstraint(LinearConstraint):
+        """One friction (or tipping) circle as an inscribed polygon, at both stage ends.
+
+        ``v = [Q_i a(s_i; u, x_i), Q'_{i+1} a(s_{i+1}; u, x_i + 2 Delta_i u)]`` with the
+        half-polygon faces ``F`` on each part; identical ``F`` at every stage.
+        """
+
+        def __init__(self, a, b, F, h, xbound=None):
+            super().__init__()
+            self.identical = True
+            self.discretization_type = DiscretizationType.Collocation
+            self._params = (a, b, np.zeros_like(a), F, h, None, xbound)
+
+        def compute_constraint_params(self, path, gridpoints, *args, **kwargs):
+            return self._params
+
+    class AbsRowsConstraint(LinearConstraint):
+        """Rows ``|alpha u + beta x| <= gamma`` at both stage ends."""
+
+        def __init__(self, a, b, F, h):
+            super().__init__()
+            self.identical = True
+            self.discretization_type = DiscretizationType.Collocation
+            self._params = (a, b, np.zeros_like(a), F, h, None, None)
+
+        def compute_constraint_params(self, path, gridpoints, *args, **kwargs):
+            return self._params
+
+    class SpeedBoundConstraint(LinearConstraint):
+        """The bounds ``0 <= x <= x_upper`` only."""
+
+        def __init__(self, xbound):
+            super().__init__()
+            self.identical = True
+            self.discretization_type = DiscretizationType.Collocation
+            self._xbound = xbound
+
+        def compute_constraint_params(self, path, gridpoints, *args, **kwargs):
+            return None, None, None, None, None, None, self._xbound
+
+    return FrictionPolygonConstraint, AbsRowsConstraint, SpeedBoundConstraint
+
+
+_CLASSES = None
+
+
+def _classes():
+    global _CLASSES
+    if _CLASSES is None:
+        _CLASSES = _make_constraint_classes()
+    return _CLASSES
+
+
+class _Interval:
+    """The minimal geometric-path object toppra's algorithm asks for: its s-interval."""
+
+    def __init__(self, length: float):
+        self.path_interval = np.array([0.0, length])
+        self._length = length
+
+    def get_duration(self) -> float:
+        return self._length
+
+
+def build_constraints(disc: Discretisation, polygon_sides: int) -> list:
+    """The toppra constraint objects of a discretised problem (vectorised over stages)."""
+    Friction, Rows, Speed = _classes()
+    N = disc.n_stages
+    deltas = disc.deltas
+    faces = polygon_faces(polygon_sides)
+    nf = len(faces)
+    cos_half = math.cos(math.pi / (2 * nf))
+    F = np.zeros((2 * nf, 4))
+    F[:nf, :2] = faces
+    F[nf:, 2:] = faces
+    out = []
+    st, en = disc.start, disc.end
+    for j in range(len(st.cone_radius)):
+        a = np.empty((N + 1, 4))
+        b = np.empty((N + 1, 4))
+        Q0 = _frames(st.cone_Au[:, j], st.cone_Ax[:, j])
+        Q1 = _frames(en.cone_Au[:, j], en.cone_Ax[:, j])
+        a0 = np.einsum("pij,pj->pi", Q0, st.cone_Au[:, j])
+        b0 = np.einsum("pij,pj->pi", Q0, st.cone_Ax[:, j])
+        a1 = np.einsum("pij,pj->pi", Q1, en.cone_Au[:, j])
+        b1 = np.einsum("pij,pj->pi", Q1, en.cone_Ax[:, j])
+        a[:, :2], b[:, :2] = a0, b0
+        a[:-1, 2:] = a1[1:] + 2.0 * deltas[:, None] * b1[1:]
+        b[:-1, 2:] = b1[1:]
+        a[-1, 2:], b[-1, 2:] = a0[-1], b0[-1]
+        h = np.full(2 * nf, st.cone_radius[j] * cos_half)
+        out.append(Friction(a, b, F, h))
+    n_rows = len(st.row_bound)
+    if n_rows:
+        a = np.empty((N + 1, 2 * n_rows))
+        b = np.empty((N + 1, 2 * n_rows))
+        a[:, :n_rows], b[:, :n_rows] = st.row_alpha, st.row_beta
+        a[:-1, n_rows:] = en.row_alpha[1:] + 2.0 * deltas[:, None] * en.row_beta[1:]
+        b[:-1, n_rows:] = en.row_beta[1:]
+        a[-1, n_rows:], b[-1, n_rows:] = st.row_alpha[-1], st.row_beta[-1]
+        eye = np.eye(2 * n_rows)
+        Fr = np.vstack([eye, -eye])
+        hr = np.tile(st.row_bound, 4)
+        out.append(Rows(a, b, Fr, hr))
+    xbound = np.stack([np.zeros(N + 1), disc.x_upper], axis=1)
+    out.append(Speed(xbound))
+    return out
+
+
+def _instance(disc: Discretisation, constraints: list):
+    import toppra.algorithm as ta
+
+    return ta.TOPPRA(
+        constraints, _Interval(float(disc.s[-1])), gridpoints=disc.s, solver_wrapper="seidel"
+    )
+
+
+def _quiet_toppra():
+    # toppra logs a warning for every uncontrollable instance; slipplan raises instead.
+    logging.getLogger("toppra").setLevel(logging.ERROR)
+
+
+def solve_toppra(
+    disc: Discretisation,
+    *,
+    x_start: float | None,
+    x_end: float | None,
+    periodic: bool,
+    polygon_sides: int = 64,
+) -> tuple[np.ndarray, np.ndarray, dict]:
+    """Solve the discretised problem with TOPP-RA.
+
+    Parameters
+    ----------
+    disc : Discretisation
+    x_start, x_end : float or None
+        Squared speeds at the ends, (m/s)^2 (ignored when ``periodic``).
+    periodic : bool
+        Find the fastest lap with equal speed at both ends.
+    polygon_sides : int
+        M of the inscribed friction polygons.
+
+    Returns
+    -------
+    x : ndarray, shape (N+1,)
+    u : ndarray, shape (N,)
+    info : dict
+        ``build_time`` (constraint objects and toppra set-up, s), ``solve_time``
+        (toppra's own passes, s), ``x_periodic`` for periodic plans.
+
+    Raises
+    ------
+    InfeasibleError
+        If no profile satisfies the constraints, with where and which constraint.
+    """
+    _quiet_toppra()
+    t0 = time.perf_counter()
+    constraints = build_constraints(disc, polygon_sides)
+    inst = _instance(disc, constraints)
+    t1 = time.perf_counter()
+    info: dict = {}
+    if periodic:
+        x_star = _periodic_speed(inst, disc)
+        # At x* itself the lap only just closes (the reachable set at s = L touches x*),
+        # and toppra's forward pass, which trims each step by 1e-8, may miss a single
+        # point it reaches tangentially: back off by a tiny relative amount until it
+        # lands (1e-6 in x costs 5e-7 of the seam speed).
+        for backoff in PERIODIC_BACKOFF:
+            x_start = x_end = x_star * (1.0 - backoff)
+            sdd, sd, _, K = inst.compute_parameterization(
+                math.sqrt(x_start), math.sqrt(x_end), return_data=True
+            )
+            if sd is not None and not np.isnan(sd).any():
+                break
+        info["x_periodic"] = x_start
+        info["periodic_backoff"] = backoff
+    else:
+        sdd, sd, _, K = inst.compute_parameterization(
+            math.sqrt(x_start), math.sqrt(x_end), return_data=True
+        )
+    t2 = time.perf_counter()
+    if sd is None or sdd is None or np.isnan(sd).any():
+        _raise_infeasible(inst, disc, K, x_start, x_end)
+    x = np.asarray(sd, dtype=float) ** 2
+    u = np.asarray(sdd, dtype=float)
+    info["build_time"] = t1 - t0
+    info["solve_time"] = t2 - t1
+    info["controllable_sets"] = K
+    return x, u, info
+
+
+def _controllable_upper(inst, x_target: float) -> tuple[float, float]:
+    K = inst.compute_controllable_sets(math.sqrt(x_target), math.sqrt(x_target))
+    if np.isnan(K[0]).any():
+        return -1.0, -1.0
+    return float(K[0, 0]), float(K[0, 1])
+
+
+def _periodic_speed(inst, disc: Discretisation) -> float:
+    """Largest x0 with a feasible profile from x0 at s = 0 back to x0 at s = L.
+
+    The pointwise maximum of two feasible profiles is feasible, so the time-optimal
+    periodic profile starts from the largest such x0. Feasibility of x0 is
+    ``x0 in K_0(x0)`` (the controllable set at s = 0 for the target x_N = x0); it holds
+    on an interval [0, x*] found by bisection.
+    """
+    hi = float(min(disc.x_upper[0], disc.x_upper[-1]))
+    lo_k, hi_k = _controllable_upper(inst, hi)
+    if lo_k - 1e-12 <= hi <= hi_k + 1e-12:
+        return hi
+    lo = 0.0
+    lo_k, hi_k = _controllable_upper(inst, lo)
+    if not (lo_k <= 1e-12):
+        raise InfeasibleError(
+            "no periodic lap exists: the course cannot be driven even from rest to rest",
+            s=0.0,
+        )
+    while hi - lo > PERIODIC_RTOL * max(hi, 1e-12):
+        mid = 0.5 * (lo + hi)
+        k_lo, k_hi = _controllable_upper(inst, mid)
+        if k_lo - 1e-12 <= mid <= k_hi + 1e-12:
+            lo = mid
+        else:
+            hi = mid
+    return lo
+
+
+def _raise_infeasible(inst, disc: Discretisation, K, x_start: float, x_end: float) -> None:
+    """Locate why TOPP-RA found no profile and raise InfeasibleError."""
+    from slipplan.planning.diagnose import explain_point
+
+    s = disc.s
+    v_start, v_end = math.sqrt(x_start), math.sqrt(x_end)
+    if K is not None and np.isnan(K).any():
+        # The controllable sets become empty at the first NaN stage (counting backward).
+        bad = np.flatnonzero(np.isnan(K).any(axis=1))
+        i = int(bad.max())
+        label, detail = explain_point(
+            disc, min(i + 1, disc.n_stages), x_end if i + 1 >= disc.n_stages else None
+        )
+        raise InfeasibleError(
+            f"no speed profile can end at v_end = {v_end:.4g} m/s: the course cannot be "
+            f"driven from s = {s[i]:.4g} m on ({detail})",
+            s=float(s[i]),
+            constraint=label,
+        )
+    if K is not None:
+        lo, hi = float(K[0, 0]), float(K[0, 1])
+        if x_start > hi:
+            label, where, detail = _first_unbrakeable(inst, disc, x_start)
+            raise InfeasibleError(
+                f"v_start = {v_start:.4g} m/s is too fast: the fastest start that can reach "
+                f"v_end = {v_end:.4g} m/s is {math.sqrt(max(hi, 0.0)):.4g} m/s; braking "
+                f"from v_start fails at s = {where:.4g} m ({detail})",
+                s=where,
+                constraint=label,
+            )
+        if x_start < lo:
+            raise InfeasibleError(
+                f"v_start = {v_start:.4g} m/s is too slow to reach v_end = {v_end:.4g} m/s "
+                f"within the course: the slowest start that can is "
+                f"{math.sqrt(lo):.4g} m/s",
+                s=float(s[-1]),
+                constraint="v_end",
+            )
+    raise SolverError("TOPP-RA failed in its forward pass on a controllable problem")
+
+
+def _first_unbrakeable(inst, disc: Discretisation, x_start: float) -> tuple[str, float, str]:
+    """Brake as hard as allowed from x_start: where does it fail, and what limits it?"""
+    from collections import Counter
+
+    from slipplan.planning.diagnose import explain_point
+    from slipplan.planning.result import _binding_labels
+
+    sw = inst.solver_wrapper
+    sw.setup_solver()
+    x = x_start
+    deltas = disc.deltas
+    g = np.array([1.0, 0.0])  # minimise u
+    xs = [x]
+    for i in range(disc.n_stages):
+        res = sw.solve_stagewise_optim(i, None, g, x, x, np.nan, np.nan)
+        if np.isnan(res[0]):
+            label, detail = explain_point(disc, i, x)
+            return label, float(disc.s[i]), detail
+        x = max(x + 2.0 * deltas[i] * float(res[0]), 0.0)
+        xs.append(x)
+    # Braking held every constraint but arrives too fast: name what limited the braking.
+    xs_arr = np.asarray(xs)
+    u = np.diff(xs_arr) / (2.0 * deltas)
+    labels = [lab for lab in _binding_labels(disc, u, xs_arr) if lab not in ("none", "stop")]
+    label = Counter(labels).most_common(1)[0][0] if labels else "unknown"
+    detail = f"braking as hard as {label} allows still arrives at {math.sqrt(xs_arr[-1]):.4g} m/s"
+    return label, float(disc.s[-1]), detail
