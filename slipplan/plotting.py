@@ -17,6 +17,9 @@ if TYPE_CHECKING:  # pragma: no cover
 
 __all__ = ["plan_figure", "save_figure", "limit_curves"]
 
+#: Rotational-slip utilisations are drawn only when they reach this level somewhere.
+ROTATION_PLOT_THRESHOLD = 0.2
+
 
 def _pyplot():
     import matplotlib
@@ -98,7 +101,8 @@ def plan_figure(plan: Plan):
     for name, util in plan.tip_util.items():
         ax_u.plot(plan.s, util, lw=1.2, ls="-.", label=f"tipping {name}")
     for name, util in plan.rot_util.items():
-        ax_u.plot(plan.s, util, lw=1.0, ls=":", label=f"rotation {name}")
+        if np.max(util) > ROTATION_PLOT_THRESHOLD:  # keep the panel readable
+            ax_u.plot(plan.s, util, lw=1.0, ls=":", label=f"rotation {name}")
     ax_u.axhline(1.0, color="k", lw=0.8)
     if plan.friction_margin > 1:
         ax_u.axhline(
@@ -112,7 +116,7 @@ def plan_figure(plan: Plan):
     ax_u.set_xlabel("arc length s [m]")
     ax_v.set_xlabel("arc length s [m]")
     ax_u.set_ylabel("utilisation [-]")
-    ax_u.set_title("Friction utilisation |a| / (mu g) per object (1 = about to slip)")
+    ax_u.set_title("Utilisation per object (1 = about to slip / tip)")
     ax_u.legend(loc="lower right", fontsize=8)
     ax_u.grid(alpha=0.3)
 

@@ -340,8 +340,6 @@ class Tray:
 
     def __post_init__(self) -> None:
         poly = _points(self.outline, "outline", 3)
-        if abs(_polygon_area(poly)) < 1e-12:
-            raise ProblemError(f"must enclose an area, got {self.outline!r}", key="outline")
         n = len(poly)
         for i in range(n):
             for j in range(i + 2, n):
@@ -352,6 +350,8 @@ class Tray:
                         f"edges {i} and {j} cross: the outline must be a simple polygon",
                         key="outline",
                     )
+        if abs(_polygon_area(poly)) < 1e-12:
+            raise ProblemError(f"must enclose an area, got {self.outline!r}", key="outline")
         object.__setattr__(self, "outline", tuple((float(a), float(b)) for a, b in poly))
         poly.setflags(write=False)
         object.__setattr__(self, "polygon", poly)

@@ -406,6 +406,14 @@ class PathConstraints:
         """Number of course points P."""
         return self.x_upper.shape[0]
 
+    def take(self, index) -> PathConstraints:
+        """The constraints at a subset of the points (a slice or an index array)."""
+        return PathConstraints(
+            self.cone_Au[index], self.cone_Ax[index], self.cone_radius, self.cone_label,
+            self.row_alpha[index], self.row_beta[index], self.row_bound, self.row_label,
+            self.x_upper[index], self.x_upper_label[index],
+        )
+
     def utilisation(self, u, x) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Utilisation of every constraint at states ``(u[p], x[p])``.
 

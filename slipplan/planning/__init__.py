@@ -169,7 +169,8 @@ def plan(
         raise SolverError(
             f"{backend} reported the problem infeasible, but TOPP-RA found a profile: {err}"
         ) from None
-    return build_plan(
+    t_post = time.perf_counter()
+    result = build_plan(
         problem,
         disc,
         x,
@@ -179,3 +180,8 @@ def plan(
         periodic=periodic,
         extras=info,
     )
+    timings = dict(info.get("timings", {}))
+    timings["discretise"] = t_disc
+    timings["postprocess"] = time.perf_counter() - t_post
+    result.extras["timings"] = timings
+    return result

@@ -1,16 +1,22 @@
 """CasADi backend: direct transcription with exact friction circles, solved by IPOPT.
 
-Decision variables are the speeds ``v_i`` at the grid points and the path
-accelerations ``u_i`` of the stages; ``x_i = v_i^2``. The problem is the same
-discretisation TOPP-RA solves (:mod:`.discretisation`), with the friction and
-disc-tipping circles kept exact as second-order cones:
+Decision variables are the squared speeds ``x_i = v_i^2`` at the grid points, the
+path accelerations ``u_i`` of the stages and auxiliary ``c_i <= sqrt(x_i)``. The problem
+is the same discretisation TOPP-RA solves (:mod:`.discretisation`), with the friction
+and disc-tipping circles kept exact as second-order cones, and it is convex (the
+formulation of Verscheure et al. and Lipp and Boyd for time-optimal path following):
 
-- minimise ``sum 2 Delta_i / (v_i + v_{i+1})`` (the traversal time of constant-u stages);
-- ``v_{i+1}^2 = v_i^2 + 2 Delta_i u_i``;
+- minimise ``sum 2 Delta_i / (c_i + c_{i+1})`` (at the optimum ``c = sqrt(x)``, and this
+  is the traversal time of constant-u stages);
+- ``c_i^2 <= x_i``, ``x_{i+1} = x_i + 2 Delta_i u_i``;
 - ``|A_u u_i + A_x x_i|^2 <= r^2`` and ``|A_u' u_i + A_x' x_{i+1}|^2 <= r^2`` for each
   circle, at both stage ends;
-- ``|alpha u + beta x| <= gamma`` rows at both ends; ``0 <= v_i <= sqrt(x_upper_i)``;
-- ``v_0, v_N`` fixed, or ``v_0 = v_N`` for a periodic lap.
+- ``|alpha u + beta x| <= gamma`` rows at both ends; ``0 <= x_i <= x_upper_i``;
+- ``x_0, x_N`` fixed, or ``x_0 = x_N`` for a periodic lap.
+
+Convexity matters in practice: with the speeds themselves as variables the Hessian is
+indefinite and IPOPT's inertia corrections made large grids (N = 4000) a hundred times
+slower.
 
 The coefficients are NLP *parameters*, so the IPOPT solver built for one problem
 structure (N, number of circles and rows, periodic or not) is cached and reused: a
@@ -43,9 +49,9 @@ IPOPT_OPTIONS = {
     "ipopt.constr_viol_tol": 1e-9,
     "ipopt.acceptable_tol": 1e-7,
     "ipopt.max_iter": 3000,
-    # The monotone barrier update converged in 20-80 iterations on every bundled
-    # problem where the adaptive one sometimes took thousands.
-    "ipopt.mu_strategy": "monotone",
+    # Measured on the bundled problems and the benchmark (convex formulation): the
+    # adaptive barrier update needs about 40 % fewer iterations than the monotone one.
+    "ipopt.mu_strategy": "adaptive",
 }
 _CACHE_SIZE = 8
 _SOLVERS: OrderedDict = OrderedDict()
@@ -54,29 +60,31 @@ _SOLVERS: OrderedDict = OrderedDict()
 def _build_solver(N: int, n_cones: int, n_rows: int, periodic: bool):
     import casadi as ca
 
-    v = ca.SX.sym("v", N + 1)
-    u = ca.SX.sym("u", N)
+    x = ca.SX.sym("x", N + 1)  # squared speeds
+    u = ca.SX.sym("u", N)  # stage accelerations
+    c = ca.SX.sym("c", N + 1)  # c_i <= sqrt(x_i): keeps the problem convex
     delta = ca.SX.sym("delta", N)
     cone = ca.SX.sym("cone", N, 8 * n_cones)
     row = ca.SX.sym("row", N, 4 * n_rows)
-    x0 = v[:-1] ** 2
-    x1 = v[1:] ** 2
+    x0 = x[:-1]
+    x1 = x[1:]
     g = [x1 - x0 - 2 * delta * u]
     for j in range(n_cones):
-        c = cone[:, 8 * j : 8 * j + 8]
+        cj = cone[:, 8 * j: 8 * j + 8]
         for off, xx in ((0, x0), (4, x1)):
-            ex = c[:, off] * u + c[:, off + 2] * xx
-            ey = c[:, off + 1] * u + c[:, off + 3] * xx
+            ex = cj[:, off] * u + cj[:, off + 2] * xx
+            ey = cj[:, off + 1] * u + cj[:, off + 3] * xx
             g.append(ex * ex + ey * ey)
     for j in range(n_rows):
-        r = row[:, 4 * j : 4 * j + 4]
+        r = row[:, 4 * j: 4 * j + 4]
         g.append(r[:, 0] * u + r[:, 1] * x0)
         g.append(r[:, 2] * u + r[:, 3] * x1)
+    g.append(c * c - x)
     if periodic:
-        g.append(v[0] - v[N])
-    f = ca.sum1(2 * delta / (v[:-1] + v[1:]))
+        g.append(x[0] - x[N])
+    f = ca.sum1(2 * delta / (c[:-1] + c[1:]))
     nlp = {
-        "x": ca.vertcat(v, u),
+        "x": ca.vertcat(x, u, c),
         "p": ca.vertcat(delta, ca.vec(cone), ca.vec(row)),
         "f": f,
         "g": ca.vertcat(*g),
@@ -84,12 +92,11 @@ def _build_solver(N: int, n_cones: int, n_rows: int, periodic: bool):
     solver = ca.nlpsol("slipplan_topp", "ipopt", nlp, IPOPT_OPTIONS)
     n_cone_g = 2 * n_cones * N
     n_row_g = 2 * n_rows * N
-    lbg = np.concatenate(
-        [np.zeros(N), np.full(n_cone_g, -np.inf), -np.ones(n_row_g), np.zeros(1 if periodic else 0)]
-    )
-    ubg = np.concatenate(
-        [np.zeros(N), np.ones(n_cone_g), np.ones(n_row_g), np.zeros(1 if periodic else 0)]
-    )
+    n_per = 1 if periodic else 0
+    lbg = np.concatenate([np.zeros(N), np.full(n_cone_g, -np.inf), -np.ones(n_row_g),
+                          np.full(N + 1, -np.inf), np.zeros(n_per)])
+    ubg = np.concatenate([np.zeros(N), np.ones(n_cone_g), np.ones(n_row_g),
+                          np.zeros(N + 1), np.zeros(n_per)])
     return solver, lbg, ubg
 
 
@@ -189,36 +196,34 @@ def solve_casadi(
     n_cones = len(disc.start.cone_radius)
     n_rows = len(disc.start.row_bound)
     (solver, lbg, ubg), reused = _solver(N, n_cones, n_rows, periodic)
+    t_nlp = time.perf_counter()
     p = _parameters(disc)
-    ub_v = np.sqrt(disc.x_upper)
-    lb_v = np.zeros(N + 1)
+    ub_x = disc.x_upper.copy()
+    lb_x = np.zeros(N + 1)
     if not periodic:
-        lb_v[0] = ub_v[0] = math.sqrt(x_start)
-        lb_v[-1] = ub_v[-1] = math.sqrt(x_end)
-    lbx = np.concatenate([lb_v, np.full(N, -np.inf)])
-    ubx = np.concatenate([ub_v, np.full(N, np.inf)])
+        lb_x[0] = ub_x[0] = x_start
+        lb_x[-1] = ub_x[-1] = x_end
+    lbz = np.concatenate([lb_x, np.full(N, -np.inf), np.zeros(N + 1)])
+    ubz = np.concatenate([ub_x, np.full(N, np.inf), np.sqrt(ub_x)])
     args: dict = {}
     if warm_start is not None:
         v0 = np.asarray(warm_start.speed_at(disc.s), dtype=float)
         lam = warm_start.extras.get("casadi_multipliers")
-        if (
-            lam is not None
-            and len(warm_start.s) == len(disc.s)
-            and np.allclose(warm_start.s, disc.s)
-        ):
+        if lam is not None and len(warm_start.s) == len(disc.s) and np.allclose(warm_start.s, disc.s):
             args["lam_x0"], args["lam_g0"] = lam
     else:
         v0 = initial_profile(disc, x_start or 0.0, x_end or 0.0, periodic)
-    v0 = np.clip(v0, lb_v, ub_v)
-    u0 = np.diff(v0**2) / (2 * disc.deltas)
+    x_init = np.clip(v0**2, lb_x, ub_x)
+    u_init = np.diff(x_init) / (2 * disc.deltas)
+    c_init = np.sqrt(x_init)
     t1 = time.perf_counter()
-    sol = solver(x0=np.concatenate([v0, u0]), p=p, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg, **args)
+    sol = solver(x0=np.concatenate([x_init, u_init, c_init]), p=p, lbx=lbz, ubx=ubz,
+                 lbg=lbg, ubg=ubg, **args)
     t2 = time.perf_counter()
     stats = solver.stats()
     status = stats.get("return_status", "unknown")
     z = np.asarray(sol["x"]).ravel()
-    v = z[: N + 1]
-    x = np.maximum(v, 0.0) ** 2
+    x = np.maximum(z[: N + 1], 0.0)
     u = np.diff(x) / (2 * disc.deltas)
     info = {
         "build_time": t1 - t0,
@@ -226,6 +231,7 @@ def solve_casadi(
         "return_status": status,
         "iterations": stats.get("iter_count"),
         "solver_reused": reused,
+        "timings": {"nlp_setup": t_nlp - t0, "parameters": t1 - t_nlp, "ipopt_solve": t2 - t1},
         "casadi_multipliers": (np.asarray(sol["lam_x"]).ravel(), np.asarray(sol["lam_g"]).ravel()),
     }
     if status in ("Infeasible_Problem_Detected", "Restoration_Failed"):

@@ -33,11 +33,11 @@ def _least_utilisation(disc: Discretisation, i: int, x: float) -> list[tuple[flo
 def max_speed_at(disc: Discretisation, i: int) -> tuple[float, str]:
     """The largest speed any acceleration allows at grid point i, and what limits it."""
     best, what = math.inf, "none"
-    curves = [disc.start.max_velocity_curve(), disc.end.max_velocity_curve()]
-    for mvc in curves:
+    for pc in (disc.start, disc.end):
+        mvc = pc.take(slice(i, i + 1)).max_velocity_curve()
         for key in ("friction", "tipping", "rows"):
-            if mvc[key][i] < best:
-                best, what = float(mvc[key][i]), key
+            if mvc[key][0] < best:
+                best, what = float(mvc[key][0]), key
     if disc.x_upper[i] < best:
         best, what = float(disc.x_upper[i]), str(disc.start.x_upper_label[i])
     return math.sqrt(best), what

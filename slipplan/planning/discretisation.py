@@ -54,6 +54,9 @@ AUTO_LENGTH_FRACTION = 1.0 / 200.0
 AUTO_SCALE_PER_TOL = 8.0
 #: Default relative accuracy of the traversal time.
 DEFAULT_GRID_TOLERANCE = 1e-3
+#: Stages between two consecutive knots, at least: a piece between two stops needs two
+#: so that the profile can rise between them.
+MIN_STAGES_PER_PIECE = 2
 #: Points of the probe sample that measures how fast the curvature changes.
 PROBE_POINTS = 8001
 
@@ -155,7 +158,7 @@ def _build_grid(
             step = L / max(n_points - 1, 1)
         pieces = []
         for a, b in zip(knots[:-1], knots[1:], strict=True):
-            n = max(1, math.ceil((b - a) / step - 1e-9))
+            n = max(MIN_STAGES_PER_PIECE, math.ceil((b - a) / step - 1e-9))
             pieces.append(np.linspace(a, b, n + 1)[:-1])
         pieces.append(np.array([L]))
         return np.concatenate(pieces)
@@ -173,7 +176,7 @@ def _build_grid(
     pieces = []
     for a, b in zip(knots[:-1], knots[1:], strict=True):
         ca, cb = np.interp([a, b], s_probe, cum)
-        n = max(1, math.ceil(cb - ca - 1e-9))
+        n = max(MIN_STAGES_PER_PIECE, math.ceil(cb - ca - 1e-9))
         targets = np.linspace(ca, cb, n + 1)[:-1]
         pts = np.interp(targets, cum, s_probe)
         pts[0] = a

@@ -122,8 +122,9 @@ class Plan:
 
     @property
     def total_time(self) -> float:
-        """Build plus solve time, s."""
-        return self.build_time + self.solve_time
+        """End-to-end planning time: build, solve and assembling the plan, s."""
+        post = self.extras.get("timings", {}).get("postprocess", 0.0)
+        return self.build_time + self.solve_time + post
 
     def speed_at(self, s) -> np.ndarray:
         """Planned speed at arc length(s) ``s`` (m), m/s; exact for constant u per stage.
@@ -219,29 +220,19 @@ def stage_utilisation(disc: Discretisation, u: np.ndarray, x: np.ndarray):
         ``(u_i, x_{i+1})`` with left limits.
     """
     N = disc.n_stages
-
-    def take(pc: sm.PathConstraints, idx: slice) -> sm.PathConstraints:
-        return sm.PathConstraints(
-            pc.cone_Au[idx],
-            pc.cone_Ax[idx],
-            pc.cone_radius,
-            pc.cone_label,
-            pc.row_alpha[idx],
-            pc.row_beta[idx],
-            pc.row_bound,
-            pc.row_label,
-            pc.x_upper[idx],
-            pc.x_upper_label[idx],
-        )
-
-    start = take(disc.start, slice(0, N)).utilisation(u, x[:-1])
-    end = take(disc.end, slice(1, N + 1)).utilisation(u, x[1:])
+    start = disc.start.take(slice(0, N)).utilisation(u, x[:-1])
+    end = disc.end.take(slice(1, N + 1)).utilisation(u, x[1:])
     return start, end
 
 
-def max_violation(disc: Discretisation, u: np.ndarray, x: np.ndarray) -> tuple[float, int, str]:
-    """Largest utilisation over every constraint and stage end, with where and what."""
-    (c0, r0, _), (c1, r1, _) = stage_utilisation(disc, u, x)
+def max_violation(
+    disc: Discretisation, u: np.ndarray, x: np.ndarray, util=None
+) -> tuple[float, int, str]:
+    """Largest utilisation over every constraint and stage end, with where and what.
+
+    ``util`` is the result of :func:`stage_utilisation` when already computed.
+    """
+    (c0, r0, _), (c1, r1, _) = util if util is not None else stage_utilisation(disc, u, x)
     worst, where, what = 0.0, 0, "none"
     for arr, labels, offset in (
         (c0, disc.start.cone_label, 0),
@@ -288,7 +279,8 @@ def build_plan(
     x = np.maximum(np.asarray(x, dtype=float), 0.0)
     s = disc.s
     u = np.diff(x) / (2.0 * np.diff(s))
-    worst, where, what = max_violation(disc, u, x)
+    util = stage_utilisation(disc, u, x)
+    worst, where, what = max_violation(disc, u, x, util)
     if not np.all(np.isfinite(x)) or not np.all(np.isfinite(u)) or worst > 1 + FEASIBILITY_TOL:
         raise SolverError(
             f"{backend} returned a profile that violates {what} by "
@@ -334,7 +326,7 @@ def build_plan(
         if obj.has_footprint:
             rot[obj.name] = worst_of(sm.rotational_utilisation)
 
-    binding = _binding_labels(disc, u, x)
+    binding = _binding_labels(disc, u, x, util)
     return Plan(
         problem=problem,
         discretisation=disc,
@@ -365,9 +357,9 @@ def build_plan(
     )
 
 
-def _binding_labels(disc: Discretisation, u: np.ndarray, x: np.ndarray) -> np.ndarray:
+def _binding_labels(disc: Discretisation, u: np.ndarray, x: np.ndarray, util=None) -> np.ndarray:
     """Label of the most utilised constraint at each sample, ``"none"`` below threshold."""
-    (c0, r0, sp0), (c1, r1, sp1) = stage_utilisation(disc, u, x)
+    (c0, r0, sp0), (c1, r1, sp1) = util if util is not None else stage_utilisation(disc, u, x)
     N = disc.n_stages
     labels = np.array(
         list(disc.start.cone_label) + list(disc.start.row_label) + ["speed"], dtype=object

@@ -226,6 +226,7 @@ def solve_toppra(
     _quiet_toppra()
     t0 = time.perf_counter()
     constraints = build_constraints(disc, polygon_sides)
+    t_c = time.perf_counter()
     inst = _instance(disc, constraints)
     t1 = time.perf_counter()
     info: dict = {}
@@ -255,6 +256,7 @@ def solve_toppra(
     u = np.asarray(sdd, dtype=float)
     info["build_time"] = t1 - t0
     info["solve_time"] = t2 - t1
+    info["timings"] = {"constraints": t_c - t0, "toppra_setup": t1 - t_c, "toppra_solve": t2 - t1}
     info["controllable_sets"] = K
     return x, u, info
 
