@@ -153,7 +153,8 @@ def test_chord_sum_converges_to_length(course):
         p = course.sample(n + 1)
         sums.append(np.hypot(np.diff(p.x), np.diff(p.y)).sum())
     richardson = (4 * sums[1] - sums[0]) / 3  # chord sums err by O(1/n^2)
-    assert sums[0] <= sums[1] <= course.length * (1 + 1e-12)
+    # inscribed chords only grow under refinement (equal on a straight line, to rounding)
+    assert sums[0] <= sums[1] * (1 + 1e-15) <= course.length * (1 + 1e-12)
     assert abs(richardson - course.length) < 1e-9 * course.length
 
 
