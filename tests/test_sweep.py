@@ -1,0 +1,46 @@
+"""The sweep helper: parallel results equal serial ones, in order."""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+
+from slipplan.course import Line
+from slipplan.problem import Problem
+from slipplan.robot import CarriedObject, Robot
+from slipplan.sweep import default_jobs, sweep, traversal_time
+
+G = 9.81
+
+
+def _problem(mu: float) -> Problem:
+    obj = CarriedObject(name="cup", position=(0.1, 0.0), mu_static=mu)
+    return Problem(course=Line(2.0), robot=Robot(0.3, 50.0), objects=(obj,))
+
+
+def test_parallel_sweep_matches_serial_and_closed_form():
+    mus = [0.1, 0.2, 0.3, 0.4, 0.5]
+    problems = [_problem(mu) for mu in mus]
+    parallel = sweep(traversal_time, problems, n_jobs=2)
+    serial = sweep(traversal_time, problems, n_jobs=1)
+    assert parallel == serial
+    # bang-bang on a line with the inscribed 64-gon: T = 2 sqrt(L / (mu g cos(pi/64)))
+    for mu, t in zip(mus, parallel, strict=True):
+        assert t == pytest.approx(2 * math.sqrt(2.0 / (mu * G * math.cos(math.pi / 64))),
+                                  rel=5e-3)
+
+
+def test_infeasible_case_gives_nan():
+    p = _problem(0.3).replace(plan=_problem(0.3).plan.__class__(v_start=10.0))
+    assert math.isnan(traversal_time(p))
+
+
+def test_jobs_from_environment(monkeypatch):
+    monkeypatch.setenv("SLIPPLAN_JOBS", "3")
+    assert default_jobs() == 3
+    monkeypatch.setenv("SLIPPLAN_JOBS", "many")
+    with pytest.raises(ValueError, match="SLIPPLAN_JOBS"):
+        default_jobs()
+    monkeypatch.delenv("SLIPPLAN_JOBS")
+    assert default_jobs() == -1
