@@ -4,6 +4,8 @@
 >>> problem = slipplan.load_problem("problems/paper_sine.toml")
 >>> plan = slipplan.plan(problem, backend="toppra")      # or backend="casadi"
 >>> plan.traversal_time, plan.max_friction_utilisation   # doctest: +SKIP
+>>> run = slipplan.simulate(problem, controller="plan")  # closed loop, stick-slip load
+>>> run.metrics()["completion_time_s"]                   # doctest: +SKIP
 
 ``import slipplan`` imports neither matplotlib nor toppra nor casadi; they are loaded
 when a plot is drawn or a backend runs.
@@ -33,6 +35,7 @@ from slipplan.errors import (
 from slipplan.planning import BACKENDS, Plan, plan
 from slipplan.problem import PlanSettings, Problem, TrackingSettings, load_problem, parse_problem
 from slipplan.robot import CarriedObject, Robot, Tray
+from slipplan.tracking import Run, compare, simulate
 
 __version__ = "0.1.0"
 
@@ -43,4 +46,5 @@ __all__ = [
     "BACKENDS", "Plan", "plan",
     "PlanSettings", "Problem", "TrackingSettings", "load_problem", "parse_problem",
     "CarriedObject", "Robot", "Tray",
+    "Run", "compare", "simulate",
 ]

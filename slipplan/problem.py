@@ -101,7 +101,8 @@ class TrackingSettings:
     epsilon : float
         The limiter's epsilon of Eq. 27, m/s^2.
     limiter : bool
-        Whether the acceleration limiter of Sec. 5 is on.
+        Whether the acceleration limiter of Sec. 5 is on for the ``greedy`` and ``plan``
+        controllers (the ``curvature`` baseline runs without it unless asked).
     d_negative : str
         What the limiter does when D < 0: ``"paper"`` (dV/dt_max = 1.0) or
         ``"least_slip"`` (dV/dt = -B/A).
@@ -117,7 +118,8 @@ class TrackingSettings:
     servo_time_constant : float
         Time constant of each wheel's first-order servo, s.
     servo_max_accel : float
-        Acceleration saturation of each wheel servo, m/s^2 (inf: none).
+        Acceleration saturation of each wheel servo, m/s^2 (inf: the robot's
+        ``max_wheel_accel``, no saturation if that is unset too).
     pose_noise : float
         Standard deviation of the measured position noise, m (0: none).
     heading_noise : float
@@ -129,6 +131,30 @@ class TrackingSettings:
         incomplete, s. ``None``: chosen from the plan.
     laps : int
         Laps driven on a closed course.
+    plan_friction_margin : float
+        Extra friction margin (>= 1) of the plan the ``plan`` controller tracks: it
+        tracks ``slipplan.plan(problem, friction_margin=[plan].friction_margin *
+        plan_friction_margin)``, so that tracking errors (servo lag, the guidance arc
+        cutting into a bend) do not make an object slip. Dimensionless.
+    plan_epsilon : float or None
+        The limiter's epsilon (Eq. 27) for the ``plan`` controller, m/s^2; there the
+        limiter is a safety net. ``None``: 0.1 times the lowest ``mu_static g`` of the
+        load (``slipplan.tracking.simulator.PLAN_EPSILON_FRACTION``), which covers what
+        Eq. 25 does not see: the servo's acceleration ripple under step commands (10 %
+        at the default control period and servo) and its yaw-rate lag behind the
+        guidance circle.
+    plan_preview : float or None
+        Preview time of the ``plan`` controller, s: it commands the plan's speed that
+        much ahead, ``v(s) + a(s) * plan_preview``, which cancels the lag of a
+        first-order wheel servo. ``None``: ``servo_time_constant``.
+    curvature_lateral_accel : float or None
+        a_lat_max of the ``curvature`` baseline ``v <= sqrt(a_lat_max / |kappa_c|)``,
+        m/s^2. ``None``: the lowest ``mu_static * g`` of the load.
+    curvature_accel, curvature_decel : float or None
+        The baseline's fixed acceleration and deceleration limits (positive numbers),
+        m/s^2. ``None``: the lowest ``mu_static g`` of the load, capped at the robot's
+        ``max_wheel_accel``: the friction budget a user of a navigation stack who knows
+        the load would enter for each axis.
     """
 
     lookahead: float = 0.1
@@ -150,6 +176,12 @@ class TrackingSettings:
     seed: int = 0
     time_limit: float | None = None
     laps: int = 2
+    plan_friction_margin: float = 1.15
+    plan_epsilon: float | None = None
+    plan_preview: float | None = None
+    curvature_lateral_accel: float | None = None
+    curvature_accel: float | None = None
+    curvature_decel: float | None = None
 
 
 @dataclass(frozen=True)
@@ -438,6 +470,12 @@ _TRACKING = {
     "seed": _Key("int", check=_ge0),
     "time_limit": _Key("float", check=_gt0),
     "laps": _Key("int", check=lambda v: None if v >= 1 else "must be >= 1"),
+    "plan_friction_margin": _Key("float", check=_ge1),
+    "plan_epsilon": _Key("float", check=_ge0),
+    "plan_preview": _Key("float", check=_ge0),
+    "curvature_lateral_accel": _Key("float", check=_gt0),
+    "curvature_accel": _Key("float", check=_gt0),
+    "curvature_decel": _Key("float", check=_gt0),
 }
 
 

@@ -28,6 +28,9 @@ from slipplan.robot import CarriedObject, Robot
 __all__ = [
     "rigid_acceleration",
     "sliding_acceleration",
+    "breakaway_acceleration",
+    "sliding_yaw_acceleration",
+    "rotational_accel_bounds",
     "path_coefficients",
     "object_acceleration",
     "yaw_rate",
@@ -110,6 +113,101 @@ def sliding_acceleration(dvdt, v, omega, domega, r, rho, mu_kinetic, g) -> np.nd
     friction = -mu_kinetic * g * rho / np.where(speed > 0, speed, 1.0)
     coriolis = 2.0 * np.asarray(omega)[..., None] * np.stack([-rho[..., 1], rho[..., 0]], -1)
     return friction - base - coriolis
+
+
+def breakaway_acceleration(a_rigid, mu_kinetic, g) -> np.ndarray:
+    """Relative acceleration of an object at the instant it breaks free (Eq. 17, 19).
+
+    At break-away the relative velocity is zero, so Eq. 19 gives no direction; the
+    object starts to move opposite to the friction force ``f* = m a_rigid`` it needed
+    (Eq. 13) and kinetic friction acts along ``f*``:
+    ``d rho/dt = -a_rigid (1 - mu_k g / |a_rigid|)``.
+
+    Parameters
+    ----------
+    a_rigid : array_like, shape (..., 2)
+        The acceleration a stuck object would need, from :func:`rigid_acceleration`,
+        robot frame, m/s^2 (non-zero).
+    mu_kinetic : float
+        Sliding friction coefficient.
+    g : float
+        Gravity, m/s^2.
+
+    Returns
+    -------
+    ndarray, shape (..., 2)
+        ``d rho / dt`` relative to the robot, robot frame, m/s^2.
+    """
+    a_rigid = np.asarray(a_rigid, dtype=float)
+    norm = np.linalg.norm(a_rigid, axis=-1, keepdims=True)
+    return -a_rigid * (1.0 - mu_kinetic * g / np.where(norm > 0, norm, np.inf))
+
+
+def sliding_yaw_acceleration(domega, spin, limit_kinetic) -> np.ndarray:
+    """Yaw acceleration of a spinning object relative to the robot (Eq. 14, 20), rad/s^2.
+
+    ``I_z (d omega/dt + d spin/dt) = -sign(spin) gamma_k`` (Coulomb torque of the
+    footprint, Eq. 20), so ``d spin/dt = -d omega/dt - sign(spin) limit_kinetic`` with
+    ``limit_kinetic = gamma_k / I_z`` (:func:`rotational_limit` with ``mu_kinetic``).
+    At ``spin = 0`` (break-away) the object starts to turn against the robot's yaw
+    acceleration: ``d spin/dt = -sign(d omega/dt) (|d omega/dt| - limit_kinetic)``.
+
+    Parameters
+    ----------
+    domega : array_like
+        The robot's yaw acceleration, rad/s^2.
+    spin : array_like
+        The object's yaw rate relative to the robot, rad/s.
+    limit_kinetic : float
+        Kinetic torque over the moment of inertia, rad/s^2.
+
+    Returns
+    -------
+    ndarray
+        d spin / dt, rad/s^2.
+    """
+    domega = np.asarray(domega, dtype=float)
+    spin = np.asarray(spin, dtype=float)
+    sliding = -domega - np.sign(spin) * limit_kinetic
+    start = -np.sign(domega) * (np.abs(domega) - limit_kinetic)
+    return np.where(spin != 0.0, sliding, start)
+
+
+def rotational_accel_bounds(kappa, dkappa_dt, v, limit) -> tuple[np.ndarray, np.ndarray]:
+    """Acceleration interval that keeps the yaw acceleration within a limit (Eq. 14, 18).
+
+    Online, ``d omega/dt = (d kappa/dt) V + kappa dV/dt`` (the guidance circle's
+    curvature and its rate); ``|d omega/dt| <= limit`` is an interval of dV/dt. On a
+    straight circle (``kappa = 0``) dV/dt does not matter: the interval is the whole
+    line or empty.
+
+    Parameters
+    ----------
+    kappa : array_like
+        Curvature, 1/m.
+    dkappa_dt : array_like
+        Its time derivative, 1/(m s).
+    v : array_like
+        Speed, m/s.
+    limit : float
+        Largest yaw acceleration, rad/s^2 (:func:`rotational_limit`).
+
+    Returns
+    -------
+    dvdt_min, dvdt_max : ndarray
+        m/s^2; ``dvdt_min > dvdt_max`` (``+inf, -inf``) when no acceleration keeps the
+        yaw acceleration within the limit.
+    """
+    kappa = np.asarray(kappa, dtype=float)
+    turn = np.asarray(dkappa_dt, dtype=float) * np.asarray(v, dtype=float)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        lo = (-limit - turn) / kappa
+        hi = (limit - turn) / kappa
+    straight = kappa == 0.0
+    free = np.abs(turn) <= limit
+    dv_min = np.where(straight, np.where(free, -np.inf, np.inf), np.minimum(lo, hi))
+    dv_max = np.where(straight, np.where(free, np.inf, -np.inf), np.maximum(lo, hi))
+    return dv_min, dv_max
 
 
 def yaw_rate(kappa, v) -> np.ndarray:

@@ -8,7 +8,6 @@ import numpy as np
 import pytest
 from conftest import BASE
 
-from slipplan import slipmodel as sm
 from slipplan.cli import main
 from slipplan.course import Arc, ClothoidSegment, Line, LineSegment, Segments, Sine
 from slipplan.errors import ProblemError
@@ -22,8 +21,12 @@ REGION = ((0.05, -0.02), (0.20, -0.02), (0.20, 0.10), (0.05, 0.10))
 
 
 def make(course, objects, robot=None, **plan_kw):
-    return Problem(course=course, robot=robot or Robot(0.3, 50.0), objects=tuple(objects),
-                   plan=PlanSettings(**plan_kw))
+    return Problem(
+        course=course,
+        robot=robot or Robot(0.3, 50.0),
+        objects=tuple(objects),
+        plan=PlanSettings(**plan_kw),
+    )
 
 
 def at(p, mu=0.3, name="glass", **kw):
@@ -76,8 +79,9 @@ def test_non_convex_region_uses_its_hull():
 @pytest.mark.parametrize("backend", ["toppra", "casadi"])
 def test_tall_narrow_bottle_is_limited_by_tipping_on_a_line(backend):
     L, h, bx = 2.0, 0.25, 0.03
-    bottle = CarriedObject(name="bottle", position=(0.1, 0.0), mu_static=1.2,
-                           footprint=(bx, 0.03), height=h)
+    bottle = CarriedObject(
+        name="bottle", position=(0.1, 0.0), mu_static=1.2, footprint=(bx, 0.03), height=h
+    )
     r = plan(make(Line(L), [bottle]), backend)
     a_tip = G * bx / h  # |a_x| h <= g b_x
     assert a_tip < 1.2 * G  # tipping, not slip, is the tighter limit
@@ -90,8 +94,9 @@ def test_tall_narrow_bottle_is_limited_by_tipping_on_a_line(backend):
 
 def test_disc_tipping_closed_form_and_csv_column(tmp_path):
     L, h, R = 2.0, 0.2, 0.03
-    bottle = CarriedObject(name="bottle", position=(0.0, 0.0), mu_static=1.5,
-                           footprint_radius=R, height=h)
+    bottle = CarriedObject(
+        name="bottle", position=(0.0, 0.0), mu_static=1.5, footprint_radius=R, height=h
+    )
     r = plan(make(Line(L), [bottle]), "casadi")
     assert r.traversal_time == pytest.approx(2 * math.sqrt(L * h / (G * R)), rel=5e-3)
     header = r.csv_text().splitlines()[0].split(",")
@@ -176,8 +181,9 @@ def test_friction_margin_plans_with_reduced_mu_and_reports_achieved_margin(capsy
     L = 3.0
     nominal = plan(make(Line(L), [at((0.1, 0.0))]))
     careful = plan(make(Line(L), [at((0.1, 0.0))], friction_margin=1.25))
-    assert careful.traversal_time == pytest.approx(nominal.traversal_time * math.sqrt(1.25),
-                                                   rel=1e-3)
+    assert careful.traversal_time == pytest.approx(
+        nominal.traversal_time * math.sqrt(1.25), rel=1e-3
+    )
     assert careful.margin_achieved == pytest.approx(1.25, rel=1e-3)
     assert careful.margin_achieved >= 1.25 * (1 - 1e-6)
     assert main(["plan", "problems/waiter_tray.toml"]) == 0
@@ -201,36 +207,83 @@ def test_tray_rejects_objects_outside_it():
 
 
 def _obj(extra: str) -> str:
-    return BASE.replace('position = [0.1, 0.05]\n', extra)
+    return BASE.replace("position = [0.1, 0.05]\n", extra)
 
 
 BAD = [
-    ("region-two-points", _obj('region = [[0.0, 0.0], [0.1, 0.0]]\n'), "objects[0].region",
-     "at least 3"),
-    ("region-collinear", _obj('region = [[0.0, 0.0], [0.1, 0.0], [0.2, 0.0]]\n'),
-     "objects[0].region", "area"),
-    ("region-nan", _obj('region = [[0.0, 0.0], [0.1, nan], [0.2, 0.1]]\n'),
-     "objects[0].region[1]", "finite"),
-    ("height-without-footprint", _obj('position = [0.1, 0.05]\nheight = 0.2\n'),
-     "objects[0].height", "footprint"),
-    ("negative-height", _obj('position = [0.1, 0.05]\nfootprint_radius = 0.02\nheight = -0.2\n'),
-     "objects[0].height", "> 0"),
-    ("zero-footprint-radius", _obj('position = [0.1, 0.05]\nfootprint_radius = 0.0\n'),
-     "objects[0].footprint_radius", "> 0"),
-    ("negative-footprint-half-length", _obj('position = [0.1, 0.05]\nfootprint = [0.02, -0.01]\n'),
-     "objects[0].footprint[1]", "> 0"),
-    ("two-footprints",
-     _obj('position = [0.1, 0.05]\nfootprint = [0.02, 0.01]\nfootprint_radius = 0.02\n'),
-     "objects[0].footprint", "at most one"),
+    (
+        "region-two-points",
+        _obj("region = [[0.0, 0.0], [0.1, 0.0]]\n"),
+        "objects[0].region",
+        "at least 3",
+    ),
+    (
+        "region-collinear",
+        _obj("region = [[0.0, 0.0], [0.1, 0.0], [0.2, 0.0]]\n"),
+        "objects[0].region",
+        "area",
+    ),
+    (
+        "region-nan",
+        _obj("region = [[0.0, 0.0], [0.1, nan], [0.2, 0.1]]\n"),
+        "objects[0].region[1]",
+        "finite",
+    ),
+    (
+        "height-without-footprint",
+        _obj("position = [0.1, 0.05]\nheight = 0.2\n"),
+        "objects[0].height",
+        "footprint",
+    ),
+    (
+        "negative-height",
+        _obj("position = [0.1, 0.05]\nfootprint_radius = 0.02\nheight = -0.2\n"),
+        "objects[0].height",
+        "> 0",
+    ),
+    (
+        "zero-footprint-radius",
+        _obj("position = [0.1, 0.05]\nfootprint_radius = 0.0\n"),
+        "objects[0].footprint_radius",
+        "> 0",
+    ),
+    (
+        "negative-footprint-half-length",
+        _obj("position = [0.1, 0.05]\nfootprint = [0.02, -0.01]\n"),
+        "objects[0].footprint[1]",
+        "> 0",
+    ),
+    (
+        "two-footprints",
+        _obj("position = [0.1, 0.05]\nfootprint = [0.02, 0.01]\nfootprint_radius = 0.02\n"),
+        "objects[0].footprint",
+        "at most one",
+    ),
     ("margin-nan", BASE + "[plan]\nfriction_margin = nan\n", "plan.friction_margin", "finite"),
-    ("margin-string", BASE + '[plan]\nfriction_margin = "1.25"\n', "plan.friction_margin",
-     "number"),
-    ("tray-crossing", BASE + "[tray]\noutline = [[0, 0], [1, 1], [1, 0], [0, 1]]\n",
-     "tray.outline", "simple polygon"),
-    ("tray-unknown-key", BASE + "[tray]\noutlines = [[0, 0], [1, 0], [0, 1]]\n",
-     "tray.outlines", "unknown key"),
-    ("object-off-tray", BASE + "[tray]\noutline = [[-0.05, -0.05], [0.05, -0.05], [0.05, 0.05]]\n",
-     "objects[0].position", "outside the tray"),
+    (
+        "margin-string",
+        BASE + '[plan]\nfriction_margin = "1.25"\n',
+        "plan.friction_margin",
+        "number",
+    ),
+    (
+        "tray-crossing",
+        BASE + "[tray]\noutline = [[0, 0], [1, 1], [1, 0], [0, 1]]\n",
+        "tray.outline",
+        "simple polygon",
+    ),
+    (
+        "tray-unknown-key",
+        BASE + "[tray]\noutlines = [[0, 0], [1, 0], [0, 1]]\n",
+        "tray.outlines",
+        "unknown key",
+    ),
+    (
+        "object-off-tray",
+        BASE + "[tray]\noutline = [[-0.05, -0.05], [0.05, -0.05], [0.05, 0.05]]\n",
+        "objects[0].position",
+        "outside the tray",
+    ),
 ]
 
 

@@ -70,13 +70,13 @@ def _build_solver(N: int, n_cones: int, n_rows: int, periodic: bool):
     x1 = x[1:]
     g = [x1 - x0 - 2 * delta * u]
     for j in range(n_cones):
-        cj = cone[:, 8 * j: 8 * j + 8]
+        cj = cone[:, 8 * j : 8 * j + 8]
         for off, xx in ((0, x0), (4, x1)):
             ex = cj[:, off] * u + cj[:, off + 2] * xx
             ey = cj[:, off + 1] * u + cj[:, off + 3] * xx
             g.append(ex * ex + ey * ey)
     for j in range(n_rows):
-        r = row[:, 4 * j: 4 * j + 4]
+        r = row[:, 4 * j : 4 * j + 4]
         g.append(r[:, 0] * u + r[:, 1] * x0)
         g.append(r[:, 2] * u + r[:, 3] * x1)
     g.append(c * c - x)
@@ -93,10 +93,18 @@ def _build_solver(N: int, n_cones: int, n_rows: int, periodic: bool):
     n_cone_g = 2 * n_cones * N
     n_row_g = 2 * n_rows * N
     n_per = 1 if periodic else 0
-    lbg = np.concatenate([np.zeros(N), np.full(n_cone_g, -np.inf), -np.ones(n_row_g),
-                          np.full(N + 1, -np.inf), np.zeros(n_per)])
-    ubg = np.concatenate([np.zeros(N), np.ones(n_cone_g), np.ones(n_row_g),
-                          np.zeros(N + 1), np.zeros(n_per)])
+    lbg = np.concatenate(
+        [
+            np.zeros(N),
+            np.full(n_cone_g, -np.inf),
+            -np.ones(n_row_g),
+            np.full(N + 1, -np.inf),
+            np.zeros(n_per),
+        ]
+    )
+    ubg = np.concatenate(
+        [np.zeros(N), np.ones(n_cone_g), np.ones(n_row_g), np.zeros(N + 1), np.zeros(n_per)]
+    )
     return solver, lbg, ubg
 
 
@@ -209,7 +217,11 @@ def solve_casadi(
     if warm_start is not None:
         v0 = np.asarray(warm_start.speed_at(disc.s), dtype=float)
         lam = warm_start.extras.get("casadi_multipliers")
-        if lam is not None and len(warm_start.s) == len(disc.s) and np.allclose(warm_start.s, disc.s):
+        if (
+            lam is not None
+            and len(warm_start.s) == len(disc.s)
+            and np.allclose(warm_start.s, disc.s)
+        ):
             args["lam_x0"], args["lam_g0"] = lam
     else:
         v0 = initial_profile(disc, x_start or 0.0, x_end or 0.0, periodic)
@@ -217,8 +229,9 @@ def solve_casadi(
     u_init = np.diff(x_init) / (2 * disc.deltas)
     c_init = np.sqrt(x_init)
     t1 = time.perf_counter()
-    sol = solver(x0=np.concatenate([x_init, u_init, c_init]), p=p, lbx=lbz, ubx=ubz,
-                 lbg=lbg, ubg=ubg, **args)
+    sol = solver(
+        x0=np.concatenate([x_init, u_init, c_init]), p=p, lbx=lbz, ubx=ubz, lbg=lbg, ubg=ubg, **args
+    )
     t2 = time.perf_counter()
     stats = solver.stats()
     status = stats.get("return_status", "unknown")

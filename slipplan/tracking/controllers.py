@@ -1,0 +1,272 @@
+"""The three ways of choosing the speed command V_0d.
+
+Every control period the simulator asks the speed command for the desired speed V_0d
+(before the limiter); the guidance turns it into wheel commands. Three commands, in a
+small registry (:data:`SPEED_COMMANDS`):
+
+- ``"greedy"`` -- the paper's online method (Sec. 6.1): ``V_0d = (dV_0d/dt) t``, then a
+  stop command (:class:`GreedyCommand`). With the limiter off it reproduces the paper's
+  unrestricted runs.
+- ``"plan"`` -- the time-optimal plan of :func:`slipplan.plan`, read at the projected arc
+  length with a preview that cancels the servo lag (:class:`PlanCommand`).
+- ``"curvature"`` -- the rule of standard pure-pursuit navigation stacks:
+  ``v <= sqrt(a_lat_max / |kappa_c|)`` with fixed acceleration and deceleration limits
+  (:class:`CurvatureCommand`).
+
+Each command also states whether the limiter is on by default (``default_limiter``):
+``greedy`` and ``plan`` follow ``[tracking].limiter`` (on unless the file turns it off);
+``curvature`` is common practice, which has no slip limiter, so it is off unless asked
+for.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from slipplan.planning.result import Plan
+from slipplan.problem import Problem, TrackingSettings
+
+__all__ = [
+    "SPEED_COMMANDS",
+    "ControlInput",
+    "CurvatureCommand",
+    "GreedyCommand",
+    "PlanCommand",
+    "TrackedPlans",
+]
+
+
+@dataclass(frozen=True)
+class ControlInput:
+    """What a speed command sees in one control period.
+
+    Attributes
+    ----------
+    t : float
+        Time since the start, s.
+    progress : float
+        Distance driven along the course, m: the projected arc length, counted on over
+        laps of a closed course.
+    remaining : float
+        Distance left to the end of an open course, m (inf on a closed course).
+    v : float
+        Measured speed, m/s.
+    kappa_c : float
+        Curvature of the guidance circle, 1/m.
+    v_cap : float
+        The speed cap on this circle: the robot's ``max_speed`` and the speed at which
+        the outer wheel reaches ``max_wheel_speed``, m/s. The simulator applies it to
+        every command.
+    """
+
+    t: float
+    progress: float
+    remaining: float
+    v: float
+    kappa_c: float
+    v_cap: float = math.inf
+
+
+@dataclass(frozen=True)
+class TrackedPlans:
+    """The plans a ``plan`` run tracks (and every run is compared against).
+
+    Attributes
+    ----------
+    first : Plan
+        Open course: the plan from rest to rest. Closed course: the standing-start lap,
+        from rest into the periodic lap's seam speed.
+    periodic : Plan or None
+        Closed course: the periodic lap, driven from the second lap on.
+    friction_margin : float
+        The friction margin both were planned with.
+    """
+
+    first: Plan
+    periodic: Plan | None
+    friction_margin: float
+
+    def reference_time(self, laps: int) -> float:
+        """Traversal time of the tracked plans over the run, s (laps on a closed course)."""
+        if self.periodic is None:
+            return self.first.traversal_time
+        return self.first.traversal_time + (laps - 1) * self.periodic.traversal_time
+
+    def plan_at(self, progress: float, length: float) -> tuple[Plan, float]:
+        """The plan that applies at ``progress`` (m) and the arc length along it, m."""
+        if self.periodic is None or progress < length:
+            return self.first, progress
+        return self.periodic, (progress - length) % length
+
+
+class GreedyCommand:
+    """The paper's greedy online method (Sec. 6.1).
+
+    ``V_0d(t) = (dV_0d/dt) t`` with ``dV_0d/dt = greedy_accel``, until a stop command:
+
+    - at ``stop_time`` or once the robot has driven ``stop_distance``: from then on
+      ``V_0d`` falls at ``greedy_decel`` from the speed the robot has at the stop
+      command (the paper gives dV_0d/dt = -0.04 m/s^2 at t = 8.0 s);
+    - by default, on an open course: as soon as the distance left is what stopping
+      at ``greedy_decel`` needs, ``V^2 / (2 greedy_decel)``; then
+      ``V_0d = sqrt(2 greedy_decel remaining)``, the same constant deceleration anchored
+      to the end of the course, so that the robot comes to rest there.
+
+    On a closed course without a stop setting the ramp never stops (Sec. 6.3).
+    """
+
+    name = "greedy"
+
+    def __init__(self, problem: Problem, settings: TrackingSettings):
+        self.accel = settings.greedy_accel
+        self.decel = settings.greedy_decel
+        self.stop_time = settings.stop_time
+        self.stop_distance = settings.stop_distance
+        self.closed = problem.course.closed
+        self._stop_at: float | None = None
+        self._stop_speed = 0.0
+        self._to_end = False
+
+    @staticmethod
+    def default_limiter(settings: TrackingSettings) -> bool:
+        """Whether the limiter is on unless the caller says otherwise."""
+        return settings.limiter
+
+    @property
+    def stopping(self) -> bool:
+        """True once the stop command has been given."""
+        return self._stop_at is not None
+
+    def desired_speed(self, inp: ControlInput) -> float:
+        """V_0d, m/s."""
+        if self._stop_at is None:
+            if self.stop_time is not None:
+                trigger = inp.t >= self.stop_time
+            elif self.stop_distance is not None:
+                trigger = inp.progress >= self.stop_distance
+            else:
+                trigger = not self.closed and inp.remaining <= inp.v * inp.v / (2 * self.decel)
+                self._to_end = trigger
+            if trigger:
+                self._stop_at = inp.t
+                self._stop_speed = inp.v
+        if self._stop_at is None:
+            return self.accel * inp.t
+        if self._to_end:
+            return math.sqrt(2.0 * self.decel * max(inp.remaining, 0.0))
+        return max(0.0, self._stop_speed - self.decel * (inp.t - self._stop_at))
+
+
+def _plan_time_at(plan: Plan, s: float) -> float:
+    """Time (s) at which the plan passes arc length ``s`` (m); exact for constant a per stage."""
+    i = min(max(int(np.searchsorted(plan.s, s, side="right")) - 1, 0), len(plan.s) - 2)
+    ds = s - plan.s[i]
+    v_i = plan.v[i]
+    v = math.sqrt(max(v_i * v_i + 2.0 * plan.a[i] * ds, 0.0))
+    return float(plan.t[i]) + (2.0 * ds / (v_i + v) if v_i + v > 0 else 0.0)
+
+
+def _plan_speed_at_time(plan: Plan, t: float) -> float:
+    """The plan's speed (m/s) at time ``t`` (s) from its start."""
+    i = min(max(int(np.searchsorted(plan.t, t, side="right")) - 1, 0), len(plan.t) - 2)
+    return max(0.0, float(plan.v[i] + plan.a[i] * (t - plan.t[i])))
+
+
+class PlanCommand:
+    """Track the time-optimal plan.
+
+    ``V_0d = v_plan(t_plan(s) + tau_p)``: the speed the plan has ``tau_p`` seconds after
+    it passes the projected arc length s, with ``tau_p = plan_preview`` (default the
+    servo time constant). A first-order servo of time constant tau trails a speed ramp
+    by ``a tau``, so this preview cancels the lag (to first order it is
+    ``v(s) + a(s) tau_p``). Reading the preview in time, not in arc length, also starts
+    the robot from rest, at the start and after a stop the plan makes at a curvature
+    jump. On a closed course the standing-start plan is tracked over the first lap,
+    then the periodic lap plan (the preview runs on across the seam). Past the end of an
+    open course the command is 0.
+    """
+
+    name = "plan"
+
+    def __init__(self, problem: Problem, settings: TrackingSettings, plans: TrackedPlans):
+        self.plans = plans
+        self.preview = (
+            settings.servo_time_constant if settings.plan_preview is None else settings.plan_preview
+        )
+        self.length = problem.course.length
+        self.closed = problem.course.closed
+
+    @staticmethod
+    def default_limiter(settings: TrackingSettings) -> bool:
+        """Whether the limiter is on unless the caller says otherwise."""
+        return settings.limiter
+
+    def desired_speed(self, inp: ControlInput) -> float:
+        """V_0d, m/s."""
+        if not self.closed and inp.progress >= self.length:
+            return 0.0
+        plan, s = self.plans.plan_at(inp.progress, self.length)
+        t = _plan_time_at(plan, s) + self.preview
+        if t <= plan.traversal_time:
+            return _plan_speed_at_time(plan, t)
+        if self.plans.periodic is None:
+            return 0.0
+        lap = self.plans.periodic
+        return _plan_speed_at_time(lap, (t - plan.traversal_time) % lap.traversal_time)
+
+
+class CurvatureCommand:
+    """The curvature-regulated speed rule of pure-pursuit navigation stacks (baseline).
+
+    The target speed is the smallest of the speed cap (``ControlInput.v_cap``),
+    ``sqrt(a_lat_max / |kappa_c|)`` with ``kappa_c`` the curvature of the pure-pursuit
+    arc to the look-ahead point (the guidance circle, as regulated pure pursuit uses),
+    and, on an open course, ``sqrt(2 decel remaining)`` (approach to the goal). The
+    command then moves towards it by at most ``accel dt`` up and ``decel dt`` down per
+    control period, as a velocity smoother does.
+
+    Defaults: ``a_lat_max`` is the lowest ``mu_static g`` of the load; ``accel`` and
+    ``decel`` are the same number, capped at the robot's ``max_wheel_accel``: the
+    friction budget, entered for each axis on its own, which is how a user of a
+    navigation stack who knows the load (and the drives) sets the limits.
+    The rule looks neither at the yaw acceleration nor at where the objects stand, and
+    it lets the tangential and lateral accelerations add up.
+    """
+
+    name = "curvature"
+
+    def __init__(self, problem: Problem, settings: TrackingSettings):
+        mu_g = min(obj.mu_static for obj in problem.objects) * problem.g
+        self.lateral = (
+            mu_g if settings.curvature_lateral_accel is None else settings.curvature_lateral_accel
+        )
+        axis = min(mu_g, problem.robot.max_wheel_accel)
+        self.accel = axis if settings.curvature_accel is None else settings.curvature_accel
+        self.decel = axis if settings.curvature_decel is None else settings.curvature_decel
+        self.dt = settings.control_period
+        self.closed = problem.course.closed
+        self._last = 0.0
+
+    @staticmethod
+    def default_limiter(settings: TrackingSettings) -> bool:
+        """Whether the limiter is on unless the caller says otherwise (never: baseline)."""
+        return False
+
+    def desired_speed(self, inp: ControlInput) -> float:
+        """V_0d, m/s."""
+        target = inp.v_cap
+        k = abs(inp.kappa_c)
+        if k > 0:
+            target = min(target, math.sqrt(self.lateral / k))
+        if not self.closed:
+            target = min(target, math.sqrt(2.0 * self.decel * max(inp.remaining, 0.0)))
+        cmd = min(max(target, self._last - self.decel * self.dt), self._last + self.accel * self.dt)
+        self._last = cmd
+        return cmd
+
+
+#: Controller name -> speed-command class.
+SPEED_COMMANDS = {"greedy": GreedyCommand, "plan": PlanCommand, "curvature": CurvatureCommand}

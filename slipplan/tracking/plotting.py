@@ -1,0 +1,123 @@
+"""Figures of simulated runs: what the paper's Fig. 7-11 and 13-19 show.
+
+matplotlib is imported inside the functions (via :mod:`slipplan.plotting`), so importing
+the tracking package stays free of it.
+"""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from slipplan.plotting import _pyplot
+
+if TYPE_CHECKING:  # pragma: no cover
+    from slipplan.tracking.run import Run
+
+__all__ = ["run_figure", "ACCEL_AXIS_LIMIT"]
+
+#: The acceleration panel is clipped to this many times the largest friction budget
+#: ``mu_static g`` of the load (the paper's "indeterminate" 1.0 m/s^2 would squash it).
+ACCEL_AXIS_LIMIT = 2.0
+#: Samples of the course drawn under the trajectory.
+_COURSE_SAMPLES = 600
+
+
+def _shade(ax, intervals, t_end: float, color: str, label: str) -> None:
+    first = True
+    for a, b in intervals:
+        ax.axvspan(a, t_end if b is None else b, color=color, alpha=0.18, lw=0,
+                   label=label if first else None)
+        first = False
+
+
+def run_figure(run: Run):
+    """Trajectory against the course, speeds, acceleration against the limiter's bounds,
+    and the objects' displacement on the tray.
+
+    Parameters
+    ----------
+    run : Run
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
+    plt = _pyplot()
+    problem = run.problem
+    fig, axes = plt.subplots(2, 2, figsize=(13, 8.5), layout="constrained")
+    ax_xy, ax_v, ax_a, ax_d = axes[0, 0], axes[0, 1], axes[1, 0], axes[1, 1]
+    name = problem.name or "run"
+    status = (
+        f"completed in {run.completion_time:.2f} s"
+        if run.completed
+        else f"not completed ({run.end_reason} at {run.simulated_time:.1f} s)"
+    )
+    if run.reference_time:
+        status += f"; tracked plan {run.reference_time:.2f} s"
+    fig.suptitle(
+        f"{name}: {run.controller} speed command, limiter {'on' if run.limiter else 'off'}, "
+        f"{status}"
+    )
+    t = run.t
+    t_end = float(t[-1])
+    slips = [(a, b) for o in run.objects for a, b in o.slip_intervals]
+
+    # Trajectory against the course (the paper's Fig. 8, 13a, 17).
+    pts = problem.course.sample(_COURSE_SAMPLES)
+    ax_xy.plot(pts.x, pts.y, color="0.55", lw=3.0, alpha=0.6, label="course")
+    ax_xy.plot(run.x, run.y, color="tab:blue", lw=1.2, label="robot (axle midpoint)")
+    ax_xy.plot(run.x[0], run.y[0], "ko", ms=5, label="start")
+    if slips:
+        idx = np.searchsorted(t, [a for a, _ in slips])
+        idx = np.clip(idx, 0, len(t) - 1)
+        ax_xy.plot(run.x[idx], run.y[idx], "x", color="tab:red", ms=9, mew=2, label="slip starts")
+    ax_xy.set_aspect("equal", adjustable="datalim")
+    ax_xy.set_xlabel("x [m]")
+    ax_xy.set_ylabel("y [m]")
+    worst = 1e3 * float(np.max(np.abs(run.cross_track)))
+    ax_xy.set_title(f"Trajectory against the course (cross-track max {worst:.1f} mm)")
+    ax_xy.grid(alpha=0.3)
+    ax_xy.legend(loc="best", fontsize=8)
+
+    # Speeds (the paper's Fig. 7, 19).
+    ax_v.plot(t, run.v_desired, color="tab:gray", lw=1.0, ls="--", label="desired V_0d")
+    ax_v.plot(t, run.v_command, color="tab:orange", lw=1.0, label="command after limiter (Eq. 28)")
+    ax_v.plot(t, run.v, color="tab:blue", lw=1.6, label="speed V")
+    _shade(ax_v, slips, t_end, "tab:red", "an object slips")
+    ax_v.set_xlabel("t [s]")
+    ax_v.set_ylabel("speed [m/s]")
+    ax_v.set_title("Translational velocity")
+    ax_v.grid(alpha=0.3)
+    ax_v.legend(loc="best", fontsize=8)
+
+    # Commanded acceleration against the limiter's bounds (the paper's Fig. 9, 13b, 18).
+    top = ACCEL_AXIS_LIMIT * max(o.mu_static for o in problem.objects) * problem.g
+    ax_a.plot(t, np.clip(run.accel_max, -top, top), color="tab:red", lw=1.0,
+              label="dV/dt_max (Eq. 25)")
+    ax_a.plot(t, np.clip(run.accel_min, -top, top), color="tab:purple", lw=1.0,
+              label="dV/dt_min (Eq. 25)")
+    ax_a.plot(t, np.clip(run.accel_command, -top, top), color="tab:blue", lw=1.3,
+              label="commanded dV/dt (Eq. 27)")
+    _shade(ax_a, run.d_negative_intervals, t_end, "k", "D < 0")
+    ax_a.set_ylim(-1.05 * top, 1.05 * top)
+    ax_a.set_xlabel("t [s]")
+    ax_a.set_ylabel("acceleration [m/s^2]")
+    ax_a.set_title(f"Acceleration and the limiter's bounds (clipped at +-{top:.2g} m/s^2)")
+    ax_a.grid(alpha=0.3)
+    ax_a.legend(loc="best", fontsize=8)
+
+    # Object displacement on the tray (the paper's Fig. 11).
+    for o in run.objects:
+        (line,) = ax_d.plot(t, 1e3 * o.displacement, lw=1.5, label=o.name)
+        if o.fell_off_time is not None:
+            ax_d.axvline(o.fell_off_time, color=line.get_color(), ls=":", lw=1.0)
+            ax_d.plot([], [], color=line.get_color(), ls=":", label=f"{o.name} falls off")
+    _shade(ax_d, slips, t_end, "tab:red", "slipping")
+    ax_d.set_xlabel("t [s]")
+    ax_d.set_ylabel("displacement on the tray [mm]")
+    ax_d.set_title("Carried objects: distance from where they stood")
+    ax_d.grid(alpha=0.3)
+    ax_d.legend(loc="best", fontsize=8)
+    return fig
