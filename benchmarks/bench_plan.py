@@ -26,9 +26,8 @@ import platform
 import statistics
 import sys
 import time
-from pathlib import Path
-
 from importlib.metadata import version
+from pathlib import Path
 
 import casadi
 import numpy as np

@@ -3,12 +3,13 @@
 Run from the repository root:  python benchmarks/grid_convergence.py
 
 For every bundled problem, TOPP-RA plans on the automatic grid for a range of
-tolerances; the error is measured against a reference at a 4 times smaller tolerance. The discretisation
-(constant acceleration per stage, constraints at both stage ends) is conservative and
-converges at first order, so the error halves when the grid spacing halves. The
-constant in ``error ~ C * Delta / ell`` (``ell = 1/max(|kappa|, sqrt|kappa'|)``, the
-local length over which the curvature changes) that this measures is what
-``slipplan.planning.discretisation`` uses to turn a wanted accuracy into a grid.
+tolerances; the error is measured against a reference at a 4 times smaller
+tolerance. The discretisation (constant acceleration per stage, constraints at both
+stage ends) is conservative and converges at first order: the error halves when the
+grid spacing halves. The constant in ``error ~ C * Delta / ell`` (``ell = 1 /
+max(|kappa|, sqrt|kappa'|)``, the local length over which the curvature changes) that
+this measures is what ``slipplan.planning.discretisation`` uses to turn a wanted
+accuracy into a grid.
 """
 
 from __future__ import annotations

@@ -155,6 +155,11 @@ class TrackingSettings:
         m/s^2. ``None``: the lowest ``mu_static g`` of the load, capped at the robot's
         ``max_wheel_accel``: the friction budget a user of a navigation stack who knows
         the load would enter for each axis.
+    friction_scale : float
+        The true friction of the simulated contacts as a fraction of the file's
+        ``mu_static`` and ``mu_kinetic`` (> 0). Only the objects' physics in the
+        simulator uses it; the plans, the limiter and the baseline still believe the
+        file's values, as a robot would that does not know today's tray. Dimensionless.
     """
 
     lookahead: float = 0.1
@@ -182,6 +187,7 @@ class TrackingSettings:
     curvature_lateral_accel: float | None = None
     curvature_accel: float | None = None
     curvature_decel: float | None = None
+    friction_scale: float = 1.0
 
 
 @dataclass(frozen=True)
@@ -476,6 +482,7 @@ _TRACKING = {
     "curvature_lateral_accel": _Key("float", check=_gt0),
     "curvature_accel": _Key("float", check=_gt0),
     "curvature_decel": _Key("float", check=_gt0),
+    "friction_scale": _Key("float", check=_gt0),
 }
 
 

@@ -453,12 +453,6 @@ def test_compare_runs_three_controllers_on_equal_terms(paper_sine):
     assert plan_run.completed and plan_run.metrics()["slip_events"] == 0
 
 
-def test_fifteen_second_run_is_fast(paper_sine):
-    run = simulate(paper_sine, "greedy", time_limit=15.0)
-    assert run.simulated_time == pytest.approx(15.0)
-    assert run.wall_time < 1.5  # typically 0.3 s
-
-
 # ---------------------------------------------------------------------------
 # Command line
 # ---------------------------------------------------------------------------

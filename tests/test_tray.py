@@ -298,3 +298,25 @@ def test_new_keys_reject_bad_values(case, text, key, fragment, write_problem, ca
     assert main(["check", str(path)]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and key in err
+
+
+# ---------------------------------------------------------------------------
+# The friction margin in closed loop
+# ---------------------------------------------------------------------------
+@pytest.mark.parametrize("name", ["paper_sine", "waiter_tray"])
+def test_margin_plan_survives_lower_true_friction_in_simulation(name):
+    # The true mu is 20 % below the file's; the controller, its plans and its limiter do
+    # not know it (friction_scale acts on the simulated contacts only).
+    import dataclasses
+
+    from slipplan.tracking import simulate
+
+    nominal = load_problem(f"problems/{name}.toml")
+    slips = {}
+    for margin in (1.25, 1.0):
+        planned = nominal.replace(plan=dataclasses.replace(nominal.plan, friction_margin=margin))
+        run = simulate(planned, "plan", friction_scale=0.8)
+        assert run.completed
+        slips[margin] = run.metrics()["slip_events"]
+    assert slips[1.25] == 0
+    assert slips[1.0] > 0

@@ -185,8 +185,13 @@ class PlanCommand:
     ``v(s) + a(s) tau_p``). Reading the preview in time, not in arc length, also starts
     the robot from rest, at the start and after a stop the plan makes at a curvature
     jump. On a closed course the standing-start plan is tracked over the first lap,
-    then the periodic lap plan (the preview runs on across the seam). Past the end of an
-    open course the command is 0.
+    then the periodic lap plan (the preview runs on across the seam). At the end of an
+    open course (once the preview runs past the plan's end, or the robot past the
+    course's end) the command keeps braking at the plan's final deceleration,
+    ``V_0d = V - a_end tau_p``, until the robot is at rest: a jump of the command to 0
+    would make the servo brake at ``V / tau``, harder than the plan allows. Likewise, on
+    the plan's last braking arc the command never asks for more than the plan's own
+    deceleration there (``V_0d >= V + a(s) tau_p``).
     """
 
     name = "plan"
@@ -198,22 +203,40 @@ class PlanCommand:
         )
         self.length = problem.course.length
         self.closed = problem.course.closed
+        #: The last stage's deceleration of the (open-course) plan, m/s^2.
+        self.final_decel = abs(float(plans.first.a[-1]))
+        #: Arc length where the plan's last braking arc (down to rest) begins, m.
+        accelerating = np.flatnonzero(plans.first.a[:-1] >= 0.0)
+        self.final_braking_start = (
+            float(plans.first.s[accelerating[-1] + 1]) if accelerating.size else 0.0
+        )
 
     @staticmethod
     def default_limiter(settings: TrackingSettings) -> bool:
         """Whether the limiter is on unless the caller says otherwise."""
         return settings.limiter
 
+    def _final_braking(self, v: float) -> float:
+        """Command that brakes a first-order servo at the plan's final deceleration, m/s."""
+        return max(0.0, v - self.final_decel * self.preview)
+
     def desired_speed(self, inp: ControlInput) -> float:
         """V_0d, m/s."""
         if not self.closed and inp.progress >= self.length:
-            return 0.0
+            return self._final_braking(inp.v)
         plan, s = self.plans.plan_at(inp.progress, self.length)
         t = _plan_time_at(plan, s) + self.preview
         if t <= plan.traversal_time:
-            return _plan_speed_at_time(plan, t)
+            v_cmd = _plan_speed_at_time(plan, t)
+            if plan is self.plans.first and not self.closed and s >= self.final_braking_start:
+                # On the plan's last braking arc, never ask the servo for more than the
+                # plan's own deceleration: where the braking curve steepens towards the
+                # stop, a robot slightly ahead of the plan would brake at (V - V_0d)/tau.
+                a_here = float(plan.acceleration_at(s))
+                v_cmd = max(v_cmd, inp.v + min(a_here, 0.0) * self.preview)
+            return v_cmd
         if self.plans.periodic is None:
-            return 0.0
+            return self._final_braking(inp.v)
         lap = self.plans.periodic
         return _plan_speed_at_time(lap, (t - plan.traversal_time) % lap.traversal_time)
 

@@ -131,6 +131,17 @@ def resolve_settings(problem: Problem, **overrides) -> TrackingSettings:
     return dataclasses.replace(problem.tracking, **values)
 
 
+def _true_friction(problem: Problem, scale: float) -> Problem:
+    """``problem`` with every object's friction scaled: the contacts the simulator sees."""
+    if scale == 1.0:
+        return problem
+    objects = tuple(
+        dataclasses.replace(o, mu_static=o.mu_static * scale, mu_kinetic=o.mu_kinetic * scale)
+        for o in problem.objects
+    )
+    return problem.replace(objects=objects)
+
+
 def tracked_plans(problem: Problem, settings: TrackingSettings | None = None) -> TrackedPlans:
     """The plans a ``plan`` run tracks, planned with the tracking margin.
 
@@ -358,7 +369,7 @@ def _run(
         horizon,
         epsilon_lower=0.0 if controller == "plan" else None,
     )
-    bank = ObjectBank(problem)
+    bank = ObjectBank(_true_friction(problem, settings.friction_scale))
     n_obj = len(bank)
     noisy = settings.pose_noise > 0 or settings.heading_noise > 0
     rng = np.random.default_rng(settings.seed)
