@@ -526,3 +526,13 @@ def test_public_api_exports_tracking():
     assert slipplan.simulate is simulate and slipplan.compare is compare
     assert slipplan.Run.__name__ == "Run"
     assert Path(slipplan.tracking.__file__).parent.name == "tracking"
+
+
+def test_casadi_plan_tracks_like_the_toppra_plan(paper_sine):
+    from slipplan.tracking import tracked_plans
+
+    a = simulate(paper_sine, "plan", plans=tracked_plans(paper_sine, backend="toppra"))
+    b = simulate(paper_sine, "plan", plans=tracked_plans(paper_sine, backend="casadi"))
+    assert b.reference_time <= a.reference_time * (1 + 1e-6)
+    assert b.completion_time == pytest.approx(a.completion_time, rel=5e-3)
+    assert a.metrics()["slip_events"] == b.metrics()["slip_events"] == 0

@@ -142,8 +142,13 @@ def _true_friction(problem: Problem, scale: float) -> Problem:
     return problem.replace(objects=objects)
 
 
-def tracked_plans(problem: Problem, settings: TrackingSettings | None = None) -> TrackedPlans:
+def tracked_plans(
+    problem: Problem, settings: TrackingSettings | None = None, backend: str = "toppra"
+) -> TrackedPlans:
     """The plans a ``plan`` run tracks, planned with the tracking margin.
+
+    ``backend`` is the planner backend (``"toppra"`` or ``"casadi"``); pass the result
+    to :func:`simulate` as ``plans=`` to track a CasADi plan.
 
     Both are planned with ``friction_margin = [plan].friction_margin *
     [tracking].plan_friction_margin``. Open course: from rest to rest (whatever
@@ -160,11 +165,12 @@ def tracked_plans(problem: Problem, settings: TrackingSettings | None = None) ->
     settings = problem.tracking if settings is None else settings
     margin = problem.plan.friction_margin * settings.plan_friction_margin
     if problem.course.closed:
-        periodic = plan(problem, periodic=True, friction_margin=margin)
+        periodic = plan(problem, backend, periodic=True, friction_margin=margin)
         seam = float(periodic.v[0])
-        first = plan(problem, v_start=0.0, v_end=seam, periodic=False, friction_margin=margin)
+        first = plan(problem, backend, v_start=0.0, v_end=seam, periodic=False,
+                     friction_margin=margin)
         return TrackedPlans(first=first, periodic=periodic, friction_margin=margin)
-    first = plan(problem, v_start=0.0, v_end=0.0, periodic=False, friction_margin=margin)
+    first = plan(problem, backend, v_start=0.0, v_end=0.0, periodic=False, friction_margin=margin)
     return TrackedPlans(first=first, periodic=None, friction_margin=margin)
 
 
