@@ -51,6 +51,15 @@ def _check_output(path: str | None, flag: str) -> None:
         raise ProblemError(f"{path!r} is a directory", key=flag)
 
 
+def _emit(outputs: list, summary: str) -> int:
+    """Write every output (all or nothing), then print the summary and what was written."""
+    write_all(outputs)
+    print(summary)
+    for path, _ in outputs:
+        print(f"wrote {path}")
+    return EXIT_OK
+
+
 def _text_writer(text: str):
     def writer(tmp: str) -> None:
         with open(tmp, "w", encoding="utf-8", newline="") as fh:
@@ -86,11 +95,7 @@ def _cmd_plan(args: argparse.Namespace) -> int:
         from slipplan.plotting import plan_figure
 
         outputs.append((args.plot, _figure_writer(plan_figure(result))))
-    write_all(outputs)
-    print(result.summary())
-    for path, _ in outputs:
-        print(f"wrote {path}")
-    return EXIT_OK
+    return _emit(outputs, result.summary())
 
 
 def _positive_float(text: str) -> float:
@@ -172,11 +177,7 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
         from slipplan.tracking.plotting import run_figure
 
         outputs.append((args.plot, _figure_writer(run_figure(run))))
-    write_all(outputs)
-    print(run.summary())
-    for path, _ in outputs:
-        print(f"wrote {path}")
-    return EXIT_OK
+    return _emit(outputs, run.summary())
 
 
 def _cmd_compare(args: argparse.Namespace) -> int:
