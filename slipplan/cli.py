@@ -194,11 +194,7 @@ def _cmd_compare(args: argparse.Namespace) -> int:
     if args.json:
         text = json.dumps([r.metrics() for r in runs], indent=2, allow_nan=False) + "\n"
         outputs.append((args.json, _text_writer(text)))
-    write_all(outputs)
-    print(comparison_table(runs))
-    for path, _ in outputs:
-        print(f"wrote {path}")
-    return EXIT_OK
+    return _emit(outputs, comparison_table(runs))
 
 
 def build_parser() -> argparse.ArgumentParser:
