@@ -7,7 +7,7 @@ import math
 import pytest
 
 from slipplan.course import Line
-from slipplan.problem import Problem
+from slipplan.problem import PlanSettings, Problem
 from slipplan.robot import CarriedObject, Robot
 from slipplan.sweep import default_jobs, sweep, traversal_time
 
@@ -32,7 +32,7 @@ def test_parallel_sweep_matches_serial_and_closed_form():
 
 
 def test_infeasible_case_gives_nan():
-    p = _problem(0.3).replace(plan=_problem(0.3).plan.__class__(v_start=10.0))
+    p = _problem(0.3).replace(plan=PlanSettings(v_start=10.0))  # cannot brake within 2 m
     assert math.isnan(traversal_time(p))
 
 
