@@ -272,3 +272,13 @@ def test_cli_plan_writes_csv_with_required_columns(tmp_path):
     # wheel speeds consistent with v and omega (Eq. 22)
     np.testing.assert_allclose((data[:, 9] + data[:, 10]) / 2, data[:, 6], atol=1e-6)
     assert png.stat().st_size > 10_000 and png.read_bytes()[:4] == b"\x89PNG"
+
+
+def test_casadi_warm_start_reaches_the_same_optimum_faster():
+    p = load_problem("problems/paper_sine.toml")
+    cold = plan(p, "casadi")
+    seeded = plan(p, "casadi", warm_start=plan(p, "toppra"))
+    again = plan(p, "casadi", warm_start=cold)  # same grid: its multipliers are reused too
+    for r in (seeded, again):
+        assert r.traversal_time == pytest.approx(cold.traversal_time, rel=1e-6)
+    assert again.extras["iterations"] < cold.extras["iterations"]
