@@ -108,6 +108,11 @@ class TrackingSettings:
         ``"least_slip"`` (dV/dt = -B/A).
     greedy_accel : float
         dV_0d/dt of the greedy ramp V_0d = dV_0d/dt t, m/s^2 (Sec. 6.1).
+    greedy_ramp : str
+        How the greedy ramp is read: ``"time"``, ``V_0d = greedy_accel t`` (Sec. 6.1), or
+        ``"speed"``, a desired acceleration from the measured speed, ``V_0d = V +
+        greedy_accel h`` (Sec. 6.3's wording; see
+        :class:`slipplan.tracking.controllers.GreedyCommand`).
     greedy_decel : float
         Deceleration of the stop command, m/s^2 (positive number).
     stop_time : float or None
@@ -171,6 +176,7 @@ class TrackingSettings:
     limiter: bool = True
     d_negative: str = "paper"
     greedy_accel: float = 0.03
+    greedy_ramp: str = "time"
     greedy_decel: float = 0.04
     stop_time: float | None = None
     stop_distance: float | None = None
@@ -466,6 +472,7 @@ _TRACKING = {
     "limiter": _Key("bool"),
     "d_negative": _Key("str", choices=("paper", "least_slip")),
     "greedy_accel": _Key("float", check=_gt0),
+    "greedy_ramp": _Key("str", choices=("time", "speed")),
     "greedy_decel": _Key("float", check=_gt0),
     "stop_time": _Key("float", check=_gt0),
     "stop_distance": _Key("float", check=_gt0),

@@ -536,3 +536,33 @@ def test_casadi_plan_tracks_like_the_toppra_plan(paper_sine):
     assert b.reference_time <= a.reference_time * (1 + 1e-6)
     assert b.completion_time == pytest.approx(a.completion_time, rel=5e-3)
     assert a.metrics()["slip_events"] == b.metrics()["slip_events"] == 0
+
+
+def test_speed_ramp_requests_the_greedy_acceleration():
+    # greedy_ramp = "time": V_0d = a t, which a first-order servo follows at exactly a.
+    # greedy_ramp = "speed": V_0d = V + a h with h = tau (the limiter's horizon, which
+    # bounds the servo's peak acceleration), re-issued every dt from the measured speed:
+    # the servo's mean acceleration is then a tau (1 - exp(-dt/tau)) / dt.
+    obj = CarriedObject(name="box", position=(0.0, 0.0), mu_static=0.5)
+    problem = Problem(course=Line(5.0), robot=Robot(0.3, 5.0), objects=(obj,))
+    dt, tau, a = problem.tracking.control_period, problem.tracking.servo_time_constant, 0.2
+    expected = {"time": a, "speed": a * tau * (1 - math.exp(-dt / tau)) / dt}
+    for ramp, accel in expected.items():
+        run = simulate(problem, "greedy", limiter=False, greedy_ramp=ramp, greedy_accel=a,
+                       stop_distance=4.0)
+        window = (run.t > 1.0) & (run.t < 4.0)
+        slope = np.polyfit(run.t[window], run.v[window], 1)[0]
+        assert slope == pytest.approx(accel, rel=5e-3), ramp
+
+
+def test_paper_round_speed_saturates_without_slip():
+    # Sec. 6.3: with the file's settings (the ramp as a desired acceleration) the greedy
+    # method goes round lap after lap, the speed saturates, and the block does not slip.
+    problem = load_problem(ROOT / "problems" / "paper_round.toml")
+    assert problem.tracking.greedy_ramp == "speed"
+    run = simulate(problem, "greedy", laps=4)
+    m = run.metrics()
+    assert m["completed"] and m["slip_events"] == 0
+    laps = m["lap_times_s"]
+    assert abs(laps[-1] - laps[-2]) / laps[-1] < 0.01  # saturated: equal laps
+    assert laps[0] > laps[1]  # the first lap starts from rest

@@ -116,11 +116,24 @@ class GreedyCommand:
       to the end of the course, so that the robot comes to rest there.
 
     On a closed course without a stop setting the ramp never stops (Sec. 6.3).
+
+    ``greedy_ramp`` says how the ramp is read. ``"time"`` (default) is Sec. 6.1's
+    ``V_0d(t) = (dV_0d/dt) t``: after the limiter has slowed the robot in a bend, the gap
+    to ``a t`` is closed on the next straight at the limiter's bound. ``"speed"`` reads
+    dV_0d/dt as what Sec. 6.3 calls it, a desired acceleration: ``V_0d = V + (dV_0d/dt)
+    h`` from the measured speed V, with h the limiter's prediction horizon, so that
+    Eq. 26 requests exactly dV_0d/dt (h = tau bounds the servo's peak acceleration; its
+    mean over a control period is ``tau (1 - exp(-dt/tau)) / dt``, 0.91 at the defaults,
+    of that). Stop commands are the same in both.
     """
 
     name = "greedy"
 
     def __init__(self, problem: Problem, settings: TrackingSettings):
+        from slipplan.tracking.limiter import prediction_horizon
+
+        self.ramp = settings.greedy_ramp
+        self.horizon = prediction_horizon(settings.control_period, settings.servo_time_constant)
         self.accel = settings.greedy_accel
         self.decel = settings.greedy_decel
         self.stop_time = settings.stop_time
@@ -154,6 +167,8 @@ class GreedyCommand:
                 self._stop_at = inp.t
                 self._stop_speed = inp.v
         if self._stop_at is None:
+            if self.ramp == "speed":
+                return inp.v + self.accel * self.horizon
             return self.accel * inp.t
         if self._to_end:
             return math.sqrt(2.0 * self.decel * max(inp.remaining, 0.0))
