@@ -1,0 +1,463 @@
+"""Shared helpers of the study notebooks (``notebooks/*.ipynb``) and ``benchmarks/headline.py``.
+
+Nothing here is part of the ``slipplan`` package: it is the glue the studies share, kept
+in one place so that a notebook cell stays short and the headline script computes its
+numbers exactly as notebook 04 does.
+
+- **Quick mode**: ``SLIPPLAN_NOTEBOOK_QUICK=1`` (set by ``tests/test_notebooks.py``) makes
+  :func:`pick` return the smaller sweep grids; every cell still runs.
+- **Problems**: :func:`bundled` loads every ``problems/*.toml``; all numbers (friction,
+  object positions, servo, look-ahead) are read from the problem objects, never copied.
+- **Studies**: the look-ahead rule of notebook 02 (:func:`lookahead_rule`), the
+  relative greedy ramp of notebook 03 (:class:`RelativeRampCommand`), the planned-vs-greedy
+  comparison of notebook 04 and the headline script (:func:`compare_course`).
+- **Output**: a pandas-free markdown table (:func:`markdown_table`) and a few plotting
+  helpers (matplotlib only).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import os
+from collections.abc import Iterable, Sequence
+from functools import partial
+from pathlib import Path
+
+import numpy as np
+
+import slipplan
+from slipplan.sweep import run_metrics, sweep
+from slipplan.tracking import tracked_plans
+
+ROOT = Path(__file__).resolve().parents[1]
+PROBLEM_DIR = ROOT / "problems"
+
+#: Environment variable that shrinks the sweeps (the notebook test sets it).
+QUICK_ENV = "SLIPPLAN_NOTEBOOK_QUICK"
+QUICK = os.environ.get(QUICK_ENV, "").strip() not in ("", "0", "false", "False")
+
+
+def pick(full, quick):
+    """``quick`` in quick mode, else ``full`` (a sweep grid, a lap count, ...)."""
+    return quick if QUICK else full
+
+
+# ---------------------------------------------------------------------------
+# Problems
+# ---------------------------------------------------------------------------
+def load(stem: str) -> slipplan.Problem:
+    """``problems/<stem>.toml``."""
+    return slipplan.load_problem(PROBLEM_DIR / f"{stem}.toml")
+
+
+def bundled(closed: bool | None = None) -> dict[str, slipplan.Problem]:
+    """Every bundled problem by file stem, sorted; ``closed`` filters by course type."""
+    out = {}
+    for path in sorted(PROBLEM_DIR.glob("*.toml")):
+        problem = slipplan.load_problem(path)
+        if closed is None or problem.course.closed == closed:
+            out[path.stem] = problem
+    return out
+
+
+def mu_g(problem: slipplan.Problem) -> float:
+    """The smallest friction budget of the load, ``min mu_static * g``, m/s^2."""
+    return min(o.mu_static for o in problem.objects) * problem.g
+
+
+def without_stop(problem: slipplan.Problem) -> slipplan.Problem:
+    """The problem with the file's greedy ``stop_time``/``stop_distance`` cleared.
+
+    The greedy command then stops where the rest of the course needs it, so a faster
+    ramp still ends at the course's end. (``simulate(stop_time=None)`` leaves the file's
+    value in place, hence this.)
+    """
+    tracking = dataclasses.replace(problem.tracking, stop_time=None, stop_distance=None)
+    return problem.replace(tracking=tracking)
+
+
+def with_speed_cap(problem: slipplan.Problem, v_max: float) -> slipplan.Problem:
+    """The problem with the robot's ``max_speed`` set to ``v_max`` (m/s)."""
+    return problem.replace(robot=dataclasses.replace(problem.robot, max_speed=v_max))
+
+
+def with_margin(problem: slipplan.Problem, margin: float) -> slipplan.Problem:
+    """The problem with ``[plan] friction_margin = margin``."""
+    return problem.replace(plan=dataclasses.replace(problem.plan, friction_margin=margin))
+
+
+def with_friction_factor(problem: slipplan.Problem, factor: float) -> slipplan.Problem:
+    """Every object's ``mu_static`` and ``mu_kinetic`` multiplied by ``factor``."""
+    objects = tuple(
+        dataclasses.replace(o, mu_static=o.mu_static * factor, mu_kinetic=o.mu_kinetic * factor)
+        for o in problem.objects
+    )
+    return problem.replace(objects=objects)
+
+
+def with_object_at(problem: slipplan.Problem, position: tuple[float, float], index: int = 0):
+    """The problem with object ``index`` moved to ``position`` (robot frame, m)."""
+    objects = list(problem.objects)
+    objects[index] = dataclasses.replace(objects[index], position=tuple(position), region=None)
+    return problem.replace(objects=tuple(objects))
+
+
+def speed_limit_profile(problem: slipplan.Problem):
+    """Where the load allows which steady speed: ``(s, v_limit)`` in m and m/s.
+
+    The pointwise speed limit of friction, tipping and rotational slip (the planner's
+    maximum-velocity curves at the nominal mu, no margin), without the wheel and speed
+    caps. Above it no acceleration keeps every object in place.
+    """
+    from slipplan.plotting import limit_curves
+
+    nominal = with_margin(problem, 1.0)
+    plan = slipplan.plan(nominal, "toppra")
+    curves = limit_curves(plan)
+    limit = np.min([v for key, v in curves.items() if key != "wheel"], axis=0)
+    return plan.s, limit
+
+
+def admissible_speed(problem: slipplan.Problem, fraction: float = 0.85) -> float:
+    """A cruise speed every point of the course admits, m/s.
+
+    ``fraction`` of the lowest steady speed limit of :func:`speed_limit_profile`, or the
+    robot's ``max_speed`` if that is lower.
+    """
+    _, limit = speed_limit_profile(problem)
+    return min(fraction * float(np.min(limit)), problem.robot.max_speed)
+
+
+# ---------------------------------------------------------------------------
+# Notebook 02: the look-ahead rule
+# ---------------------------------------------------------------------------
+#: Floor L_f of the proposed look-ahead, m (the paper's L of Sec. 6.1).
+RULE_FLOOR = 0.1
+#: Share of the friction budget the guidance may spend on a curvature jump's yaw
+#: acceleration.
+RULE_JUMP_SHARE = 0.5
+
+
+@dataclasses.dataclass(frozen=True)
+class LookaheadRule:
+    """``L(V) = floor + gain V^2`` (the package's ``lookahead`` and ``lookahead_gain``).
+
+    Attributes
+    ----------
+    floor : float
+        L_f, m.
+    gain : float
+        c, s^2/m: the larger of ``lag_gain`` and ``jump_gain``.
+    lag_gain : float
+        ``tau_e^2 / L_f`` with ``tau_e`` the servo time constant plus the control
+        period: it makes ``L >= 2 V tau_e`` at every speed (AM-GM).
+    jump_gain : float
+        ``dkappa_jump max_i(r_i / mu_i) / (RULE_JUMP_SHARE g)``: the guidance spreads a
+        curvature jump over about L of travel, so the yaw acceleration it commands at an
+        object r_i from the axle midpoint, ``r_i V^2 dkappa_jump / L``, stays within
+        ``RULE_JUMP_SHARE`` of that object's friction budget ``mu_i g``.
+    tau_e : float
+        s.
+    jump : float
+        Largest curvature jump of the course, 1/m (0 when curvature is continuous).
+    """
+
+    floor: float
+    gain: float
+    lag_gain: float
+    jump_gain: float
+    tau_e: float
+    jump: float
+
+    def __call__(self, v):
+        """L at speed ``v`` (m/s), m."""
+        return self.floor + self.gain * np.asarray(v, dtype=float) ** 2
+
+    def options(self) -> dict:
+        """The ``simulate`` keywords that apply the rule."""
+        return {"lookahead": self.floor, "lookahead_gain": self.gain}
+
+
+def lookahead_rule(problem: slipplan.Problem, floor: float = RULE_FLOOR) -> LookaheadRule:
+    """The look-ahead rule of notebook 02 for ``problem`` (formula in the notebook)."""
+    tracking = problem.tracking
+    tau_e = tracking.servo_time_constant + tracking.control_period
+    lag_gain = tau_e**2 / floor
+    jump = max(
+        (abs(j.kappa_after - j.kappa_before) for j in problem.course.curvature_jumps),
+        default=0.0,
+    )
+    reach_per_mu = max(
+        float(np.max(np.hypot(o.points[:, 0], o.points[:, 1]))) / o.mu_static
+        for o in problem.objects
+    )
+    jump_gain = jump * reach_per_mu / (RULE_JUMP_SHARE * problem.g)
+    return LookaheadRule(
+        floor=floor,
+        gain=max(lag_gain, jump_gain),
+        lag_gain=lag_gain,
+        jump_gain=jump_gain,
+        tau_e=tau_e,
+        jump=jump,
+    )
+
+
+#: Look-ahead policies compared in notebook 02: name -> (L0 [m], c [s^2/m]) or "rule".
+LOOKAHEAD_POLICIES = {
+    "L = 0.05 m": (0.05, 0.0),
+    "L = 0.1 m": (0.1, 0.0),
+    "L = 0.3 m": (0.3, 0.0),
+    "paper 0.07 + 1.9 V^2": (0.07, 1.9),
+    "rule": "rule",
+}
+
+
+def policy_options(problem: slipplan.Problem, policy) -> dict:
+    """``simulate`` keywords of a look-ahead policy (see :data:`LOOKAHEAD_POLICIES`)."""
+    if policy == "rule":
+        return lookahead_rule(problem).options()
+    base, gain = policy
+    return {"lookahead": base, "lookahead_gain": gain}
+
+
+def cruise_case(problem: slipplan.Problem, speed: float, options: dict) -> tuple:
+    """A :func:`run_metrics` case: the greedy method capped at a constant ``speed`` (m/s).
+
+    The ramp (and the stop) use half the load's friction budget; the limiter is on. On a
+    closed course one lap is driven.
+    """
+    budget = mu_g(problem)
+    opts = {"greedy_accel": 0.5 * budget, "greedy_decel": 0.5 * budget, **options}
+    if problem.course.closed:
+        opts["laps"] = 1
+    return (with_speed_cap(without_stop(problem), speed), "greedy", opts)
+
+
+# ---------------------------------------------------------------------------
+# Notebook 04 and the headline: planned vs greedy
+# ---------------------------------------------------------------------------
+#: dV_0d/dt of the greedy sweep as fractions of the load's friction budget mu_min g.
+GREEDY_FRACTIONS_FULL = tuple(float(f) for f in np.geomspace(0.01, 1.0, 13))
+GREEDY_FRACTIONS_QUICK = (0.01, 0.03, 0.1, 0.3, 1.0)
+#: Bisection steps (in log dV_0d/dt) that refine the fastest slip-free greedy setting.
+REFINE_STEPS_FULL = 3
+REFINE_STEPS_QUICK = 1
+
+
+def greedy_case(problem: slipplan.Problem, accel: float, plans=None) -> tuple:
+    """A :func:`run_metrics` case: the greedy ramp ``accel`` (m/s^2) both up and down.
+
+    The stop command brakes at the same rate (``greedy_decel = greedy_accel``) and starts
+    where the rest of the course needs it (:func:`without_stop`).
+    """
+    options = {"greedy_accel": accel, "greedy_decel": accel}
+    if plans is not None:
+        options["plans"] = plans
+    return (without_stop(problem), "greedy", options)
+
+
+def slip_free(record: dict) -> bool:
+    """A completed run in which nothing slipped or fell off."""
+    return bool(record["completed"]) and record["slip_events"] == 0 and not record["fell_off"]
+
+
+def fastest_slip_free(records: Sequence[dict]) -> dict | None:
+    """The slip-free record with the shortest completion time (None if there is none)."""
+    good = [r for r in records if slip_free(r)]
+    return min(good, key=lambda r: r["completion_time_s"]) if good else None
+
+
+def _refine(problem, plans, accels: list[float], records: list[dict], steps: int) -> None:
+    """Bisect (geometrically) between the fastest slip-free ramp and the next one up."""
+    for _ in range(steps):
+        best = fastest_slip_free(records)
+        if best is None:
+            return
+        a_best = best["greedy_accel_mps2"]
+        higher = sorted(a for a in accels if a > a_best)
+        if not higher:
+            return
+        a_mid = math.sqrt(a_best * higher[0])
+        rec = run_metrics(greedy_case(problem, a_mid, plans))
+        rec["greedy_accel_mps2"] = a_mid
+        accels.append(a_mid)
+        records.append(rec)
+
+
+def compare_course(
+    problem: slipplan.Problem,
+    fractions: Sequence[float],
+    refine_steps: int = 0,
+    casadi_plans=None,
+    n_jobs: int | None = None,
+) -> dict:
+    """Every run of the planned-vs-greedy study on one course.
+
+    Returns a dict with ``"plan_toppra"``, ``"plan_casadi"`` (None without
+    ``casadi_plans``), ``"curvature"`` (metric records), ``"greedy"`` (records sorted by
+    dV_0d/dt, each with ``greedy_accel_mps2``) and ``"fastest_greedy"`` (the fastest
+    slip-free greedy record, or None).
+    """
+    plans = tracked_plans(problem)
+    cases = [(problem, "plan", {"plans": plans}), (problem, "curvature", {"plans": plans})]
+    if casadi_plans is not None:
+        cases.append((problem, "plan", {"plans": casadi_plans}))
+    budget = mu_g(problem)
+    accels = [f * budget for f in fractions]
+    cases += [greedy_case(problem, a, plans) for a in accels]
+    records = sweep(run_metrics, cases, n_jobs=n_jobs)
+    fixed = 3 if casadi_plans is not None else 2
+    greedy = records[fixed:]
+    for rec, a in zip(greedy, accels, strict=True):
+        rec["greedy_accel_mps2"] = a
+    _refine(problem, plans, accels, greedy, refine_steps)
+    greedy.sort(key=lambda r: r["greedy_accel_mps2"])
+    return {
+        "problem": problem,
+        "plans": plans,
+        "plan_toppra": records[0],
+        "curvature": records[1],
+        "plan_casadi": records[2] if casadi_plans is not None else None,
+        "greedy": greedy,
+        "fastest_greedy": fastest_slip_free(greedy),
+        "mu_g": budget,
+    }
+
+
+def casadi_tracked_plans(problems: Iterable[slipplan.Problem], n_jobs: int | None = None):
+    """``tracked_plans(p, backend="casadi")`` for every problem, in parallel."""
+    return sweep(partial(tracked_plans, backend="casadi"), list(problems), n_jobs=n_jobs)
+
+
+#: Binding labels of a plan that are the robot's own limits, not the load's.
+ROBOT_LIMITS = ("max_speed", "wheel_speed", "wheel_accel", "speed", "stop", "none")
+
+
+def load_limited_share(plan) -> float:
+    """Share of a plan's traversal time in which a load constraint binds (friction,
+    tipping, rotation), not the robot's speed or wheel limits; 0..1."""
+    dt = np.diff(plan.t)
+    labels = np.asarray(plan.binding[:-1]).astype(str)
+    load = np.array([not lab.startswith(ROBOT_LIMITS) for lab in labels])
+    return float(dt[load].sum() / dt.sum()) if dt.sum() > 0 else 0.0
+
+
+def time_saved(study: dict, key: str = "plan_toppra") -> tuple[float, float] | None:
+    """Seconds and percent the tracked plan saves over the fastest slip-free greedy run."""
+    best = study["fastest_greedy"]
+    plan = study[key]
+    if best is None or plan is None or not slip_free(plan):
+        return None
+    dt = best["completion_time_s"] - plan["completion_time_s"]
+    return dt, 100.0 * dt / best["completion_time_s"]
+
+
+# ---------------------------------------------------------------------------
+# Output
+# ---------------------------------------------------------------------------
+def fmt(value, spec: str = ".2f", none: str = "-") -> str:
+    """A number formatted with ``spec``, or ``none`` for None/NaN."""
+    if value is None or (isinstance(value, float) and not math.isfinite(value)):
+        return none
+    return format(value, spec)
+
+
+def markdown_table(headers: Sequence[str], rows: Iterable[Sequence], align: str = "") -> str:
+    """A markdown table; ``align`` has one letter per column (``l``, ``r``), default left."""
+    rows = [[str(c) for c in row] for row in rows]
+    align = align or "l" * len(headers)
+    rule = ["---:" if a == "r" else "---" for a in align]
+    lines = ["| " + " | ".join(headers) + " |", "| " + " | ".join(rule) + " |"]
+    lines += ["| " + " | ".join(row) + " |" for row in rows]
+    return "\n".join(lines)
+
+
+def show_markdown(text: str) -> None:
+    """Display markdown in a notebook (print it elsewhere)."""
+    try:
+        from IPython import get_ipython
+        from IPython.display import Markdown, display
+
+        if get_ipython() is not None:
+            display(Markdown(text))
+            return
+    except ImportError:  # pragma: no cover - IPython is there in a kernel
+        pass
+    print(text)
+
+
+def shade(ax, intervals, t_end: float, color: str, label: str, alpha: float = 0.18) -> None:
+    """Shade time intervals ``(start, end or None)`` on ``ax``; label the first one."""
+    for i, (a, b) in enumerate(intervals):
+        ax.axvspan(a, t_end if b is None else b, color=color, alpha=alpha, lw=0,
+                   label=label if i == 0 else None)
+
+
+def plot_course(ax, problem: slipplan.Problem, samples: int = 800, **style) -> None:
+    """The course centre line on ``ax`` (world frame, m)."""
+    pts = problem.course.sample(samples)
+    kw = {"color": "0.6", "lw": 3.0, "alpha": 0.6, "label": "course"}
+    kw.update(style)
+    ax.plot(pts.x, pts.y, **kw)
+
+
+def patch_handle(label: str, color) -> object:
+    """A plain legend entry for bars of ``color`` (immune to later hatching)."""
+    from matplotlib.patches import Patch
+
+    return Patch(facecolor=color, label=label)
+
+
+def hatch_handle(label: str):
+    """A legend entry for hatched (marked) bars."""
+    from matplotlib.patches import Patch
+
+    return Patch(facecolor="white", edgecolor="k", hatch="xx", label=label)
+
+
+def label_axes(ax, title: str, xlabel: str, ylabel: str, legend: bool = True,
+               extra_handles: Sequence = ()) -> None:
+    """Title, axis labels (with units), a light grid and a legend (plus ``extra_handles``)."""
+    ax.set_title(title)
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel(ylabel)
+    ax.grid(alpha=0.3)
+    handles, _ = ax.get_legend_handles_labels()
+    handles = list(handles) + list(extra_handles)
+    if legend and handles:
+        ax.legend(handles=handles, fontsize=8, loc="best")
+
+
+def time_at(run, s: float) -> float:
+    """When the run's progress first reached arc length ``s`` (m), s."""
+    i = int(np.searchsorted(run.s, s))
+    return float(run.t[min(i, len(run.t) - 1)])
+
+
+def course_position_at_time(run, t: float) -> tuple[float, float, float]:
+    """Progress s (m) and position x, y (m) of a run at time ``t`` (s)."""
+    i = min(int(np.searchsorted(run.t, t)), len(run.t) - 1)
+    return float(run.s[i]), float(run.x[i]), float(run.y[i])
+
+
+def flag_intervals(flags, t) -> list[tuple[float, float]]:
+    """Start and end times (s) of the runs of True in ``flags``, sampled at times ``t``."""
+    flags = np.asarray(flags, dtype=bool)
+    if not flags.any():
+        return []
+    edges = np.diff(np.concatenate([[0], flags.astype(np.int8), [0]]))
+    starts = np.flatnonzero(edges == 1)
+    ends = np.flatnonzero(edges == -1) - 1
+    return [(float(t[a]), float(t[b])) for a, b in zip(starts, ends, strict=True)]
+
+
+def intervals_text(intervals, unit: str = "s", digits: int = 2) -> str:
+    """``"9.85-10.38 s, 12.0-12.5 s"`` or ``"none"``."""
+    if not intervals:
+        return "none"
+    parts = []
+    for a, b in intervals:
+        end = "end" if b is None else f"{b:.{digits}f}"
+        parts.append(f"{a:.{digits}f}-{end} {unit}")
+    return ", ".join(parts)

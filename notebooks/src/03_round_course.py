@@ -1,0 +1,249 @@
+# %% [markdown]
+# # 03 · Continuous laps on the round course (Sec. 6.3)
+#
+# In Sec. 6.3 the paper drives its greedy method lap after lap around a closed course
+# (its Fig. 16) with a small positive ramp, dV_0d/dt = 0.005 m/s^2, and the
+# speed-scheduled look-ahead L = 0.07 + 1.9 V^2. It reports that the speed *saturates*:
+# the limiter slows the robot in every corner, the ramp speeds it up on every straight,
+# and the two balance, without slip (Figs. 17-19).
+#
+# This notebook drives `problems/paper_round.toml` for several laps (the `laps` option),
+# draws the counterparts of Figs. 17-19 and the lap times, and checks the saturation
+# claim. It finds that saturation depends on how the ramp is read, and shows both
+# readings.
+
+# %%
+# Jupyter runs the kernel in notebooks/: slipstudy imports from there, and finds the
+# problem files from its own location.
+import matplotlib.pyplot as plt
+import numpy as np
+import slipstudy as ss  # notebooks/slipstudy.py, the studies' shared helpers
+
+import slipplan
+from slipplan.sweep import run_metrics, sweep
+from slipplan.tracking import tracked_plans
+
+print(f"repository: {ss.ROOT}; quick mode: {ss.QUICK}")
+
+# %%
+problem = ss.load("paper_round")
+tracking = problem.tracking
+lap_length = problem.course.length
+N_LAPS = ss.pick(6, 5)
+print(problem.summary())
+print(f"lap {lap_length:.3f} m; look-ahead L = {tracking.lookahead} + {tracking.lookahead_gain} "
+      f"V^2 m; ramp {tracking.greedy_accel} m/s^2; epsilon {tracking.epsilon} m/s^2; "
+      f"{N_LAPS} laps")
+plans = tracked_plans(problem)
+print(f"tracked plan: standing-start lap {plans.first.traversal_time:.2f} s, periodic lap "
+      f"{plans.periodic.traversal_time:.2f} s")
+
+
+def per_lap(run):
+    """Per lap: time, peak speed, slip starts, D < 0 starts, time with the limiter acting."""
+    starts = np.concatenate([[0.0], np.cumsum(run.lap_times)])
+    lap_of = np.clip(np.searchsorted(starts, run.t, side="right") - 1, 0, len(run.lap_times))
+    dt = float(run.t[1] - run.t[0])
+    rows = []
+    for k, lap_time in enumerate(run.lap_times):
+        mask = lap_of == k
+        slips = [a for a, _ in run.objects[0].slip_intervals if starts[k] <= a < starts[k + 1]]
+        d_neg = [a for a, _ in run.d_negative_intervals if starts[k] <= a < starts[k + 1]]
+        sliding = any(a < starts[k + 1] and (b is None or b >= starts[k + 1])
+                      for a, b in run.objects[0].slip_intervals)
+        rows.append({"lap": k + 1, "time": lap_time, "v_peak": float(run.v[mask].max()),
+                     "slips": len(slips), "sliding_at_end": sliding, "d_negative": len(d_neg),
+                     "limiter_s": float(run.limiter_active[mask].sum() * dt)})
+    return rows
+
+
+def lap_table(run):
+    """A markdown table of :func:`per_lap`."""
+    rows = [[r["lap"], f"{r['time']:.2f}", f"{r['v_peak']:.3f}", r["slips"],
+             "yes" if r["sliding_at_end"] else "no", r["d_negative"], f"{r['limiter_s']:.1f}"]
+            for r in per_lap(run)]
+    return ss.markdown_table(["lap", "lap time [s]", "peak speed [m/s]", "slips started",
+                              "block sliding at lap end", "D < 0 events", "limiter acting [s]"],
+                             rows, "rrrrlrr")
+
+
+# %% [markdown]
+# ## The ramp in time: V_0d = (dV_0d/dt) t
+#
+# slipplan's `greedy` command with `greedy_ramp = "time"` is the formula of Sec. 6.1 taken
+# literally: the desired speed is a ramp in time. It is run here with the paper's epsilon.
+
+# %%
+PAPER_EPSILON = 0.1  # m/s^2, the epsilon of Sec. 6.1-6.3
+absolute = slipplan.simulate(problem, "greedy", laps=N_LAPS, plans=plans, greedy_ramp="time",
+                             epsilon=PAPER_EPSILON)
+print(absolute.summary())
+ss.show_markdown(lap_table(absolute))
+
+# %% [markdown]
+# **Finding.** With the ramp in time the speed does not saturate: each lap is faster than
+# the last (table). V_0d = (dV_0d/dt) t keeps growing, and after every corner in which the
+# limiter held the robot back, the gap to V_0d is closed on the next straight at the
+# limiter's bound, so the robot enters each corner faster than the one before until the
+# corner's friction limit is passed (the table shows when D < 0 and slip begin). The tray
+# of this problem has no outline, so a block that has started to slide is never lost; it
+# may slide on for the rest of the run (last-but-two column).
+
+# %% [markdown]
+# ## The ramp as an acceleration request: V_0d = V + (dV_0d/dt) h
+#
+# The paper calls dV_0d/dt the *desired acceleration* and says the controller "always
+# tries to increase the translational velocity". Read that way, the command asks each
+# control period for dV_0d/dt on top of the measured speed (h is the limiter's
+# prediction horizon, so Eq. 26 requests exactly dV_0d/dt): `greedy_ramp = "speed"`, the
+# reading `paper_round.toml` uses. Below it is run with the paper's epsilon and with
+# larger ones (the file's epsilon is among them).
+
+# %%
+epsilon_factors = ss.pick((1.0, 1.25, 1.5, 2.0), (1.0, 1.5))
+epsilons = [factor * PAPER_EPSILON for factor in epsilon_factors]  # m/s^2
+cases = [(problem, "greedy", {"laps": N_LAPS, "epsilon": e, "plans": plans,
+                              "greedy_ramp": "speed"})
+         for e in epsilons]
+relative_records = sweep(run_metrics, cases)
+rows = []
+for e, rec in zip(epsilons, relative_records, strict=True):
+    laps = rec["lap_times_s"]
+    rows.append([f"{e:.3f}", rec["slip_events"], rec["d_negative_events"],
+                 " / ".join(f"{x:.1f}" for x in laps),
+                 f"{100 * abs(laps[-1] - laps[-2]) / laps[-1]:.2f}"])
+ss.show_markdown(ss.markdown_table(
+    ["epsilon [m/s^2]", "slips", "D < 0 events", "lap times [s]",
+     "change of the last lap [%]"], rows, "rrrlr"))
+
+# %%
+slip_free_eps = [e for e, r in zip(epsilons, relative_records, strict=True)
+                 if r["slip_events"] == 0]
+eps_shown = min(slip_free_eps) if slip_free_eps else max(epsilons)
+relative_paper_eps = slipplan.simulate(problem, "greedy", laps=N_LAPS, plans=plans,
+                                       greedy_ramp="speed", epsilon=PAPER_EPSILON)
+relative = slipplan.simulate(problem, "greedy", laps=N_LAPS, plans=plans, greedy_ramp="speed",
+                             epsilon=eps_shown)
+planned = slipplan.simulate(problem, "plan", laps=N_LAPS, plans=plans)
+print(f"file: greedy_ramp = {tracking.greedy_ramp!r}, epsilon = {tracking.epsilon} m/s^2")
+print(f"relative ramp, paper epsilon:  {relative_paper_eps.summary()}")
+print(f"relative ramp, epsilon {eps_shown:.3f}: {relative.summary()}")
+print(f"tracked plan:                  {planned.summary()}")
+print("smallest slip-free epsilon in the grid: "
+      + (f"{eps_shown:.3f} m/s^2" if slip_free_eps else "none"))
+ss.show_markdown(lap_table(relative))
+
+# %% [markdown]
+# **Finding.** Read as an acceleration request, the ramp can saturate as the paper reports:
+# where no lap slipped, the lap times converge (last column of the first table). Whether
+# it gets there without slip depends on epsilon, the margin Eq. 27 keeps from the bounds:
+# the printout gives the smallest value in the grid at which no lap slipped. With a
+# smaller one the limiter meets D < 0 at a corner entry (it has no preview), the paper's
+# D < 0 rule then allows dV/dt_max = 1.0 m/s^2, and the speed runs away. The figures
+# below use the smallest slip-free setting.
+
+# %% [markdown]
+# ### Fig. 17 counterpart: trajectory
+
+# %%
+fig, (ax_xy, ax_xt) = plt.subplots(1, 2, figsize=(13, 4.8), layout="constrained",
+                                   gridspec_kw={"width_ratios": [1.3, 1]})
+ss.plot_course(ax_xy, problem)
+starts = np.concatenate([[0.0], np.cumsum(relative.lap_times)])
+for k in (0, len(relative.lap_times) - 1):
+    mask = (relative.t >= starts[k]) & (relative.t <= starts[k + 1])
+    ax_xy.plot(relative.x[mask], relative.y[mask], lw=1.2, label=f"lap {k + 1}")
+ax_xy.set_aspect("equal", adjustable="datalim")
+ss.label_axes(ax_xy, "Fig. 17 counterpart: the robot's path, first and last lap",
+              "x [m]", "y [m]")
+ax_xt.plot(relative.s / lap_length, 1e3 * relative.cross_track, lw=1.0, color="tab:blue",
+           label="relative ramp")
+ax_xt.plot(absolute.s / lap_length, 1e3 * absolute.cross_track, lw=0.8, color="tab:red",
+           alpha=0.7, label="ramp in time")
+ss.label_axes(ax_xt, "Cross-track error over the laps", "laps driven [-]",
+              "distance from the course [mm] (+ left)")
+plt.show()
+
+# %% [markdown]
+# **Finding.** The robot goes round the course lap after lap; it cuts every corner more
+# as it gets faster, because L grows with V^2, and the path converges together with the
+# speed (the cross-track pattern repeats from lap to lap). With the ramp in time the
+# corners are cut ever more.
+
+# %% [markdown]
+# ### Figs. 18 and 19 counterpart: acceleration and velocity
+
+# %%
+accel_clip = 2.0 * ss.mu_g(problem)
+fig, (ax_a, ax_v) = plt.subplots(2, 1, figsize=(13, 7.5), layout="constrained", sharex=True)
+t_end = float(relative.t[-1])
+ax_a.plot(relative.t, np.clip(relative.accel_max, -accel_clip, accel_clip), color="tab:red",
+          lw=0.9, label="dV/dt_max (Eq. 25)")
+ax_a.plot(relative.t, np.clip(relative.accel_command, -accel_clip, accel_clip),
+          color="tab:blue", lw=1.0, label="commanded dV/dt (Eq. 27)")
+ss.shade(ax_a, relative.d_negative_intervals, t_end, "k", "D < 0")
+ss.label_axes(ax_a, "Fig. 18 counterpart: commanded acceleration against dV/dt_max",
+              "time t [s]", "acceleration [m/s^2]")
+ax_v.plot(relative.t, relative.v_command, color="tab:orange", lw=0.9,
+          label="guidance output V~_0d (Eq. 28)")
+ax_v.plot(relative.t, relative.v, color="tab:blue", lw=1.3, label="speed V_0 (relative ramp)")
+ax_v.plot(absolute.t, absolute.v, color="tab:red", lw=0.9, alpha=0.7,
+          label="speed V_0 (ramp in time)")
+ss.shade(ax_v, absolute.objects[0].slip_intervals, float(absolute.t[-1]), "tab:red",
+         "block slips (ramp in time)", alpha=0.1)
+for t_lap in starts[1:-1]:
+    ax_v.axvline(t_lap, color="0.6", lw=0.6, ls=":")
+ss.label_axes(ax_v, "Fig. 19 counterpart: translational velocity (dotted: lap ends)",
+              "time t [s]", "speed [m/s]")
+plt.show()
+
+# %% [markdown]
+# **Finding.** In every corner dV/dt_max falls, the command follows it down and turns
+# negative, and the speed drops; on the straights the ramp's small acceleration builds it
+# up again. With the relative ramp the two balance and the speed settles into the same
+# pattern every lap, as in the paper's Fig. 19; with the ramp in time the speed keeps
+# climbing.
+
+# %% [markdown]
+# ### Lap times and the speed over one lap
+
+# %%
+fig, (ax_laps, ax_s) = plt.subplots(1, 2, figsize=(13, 4.4), layout="constrained")
+for name, run, style in (("ramp in time", absolute, "o-"),
+                         ("relative ramp, paper epsilon", relative_paper_eps, "^-"),
+                         (f"relative ramp, epsilon {eps_shown:.2f}", relative, "s-"),
+                         ("tracked plan", planned, "D-")):
+    laps = np.arange(1, len(run.lap_times) + 1)
+    ax_laps.plot(laps, run.lap_times, style, label=name)
+ax_laps.axhline(plans.periodic.traversal_time, color="tab:green", ls=":", lw=1.0,
+                label="time-optimal periodic lap (planned)")
+ss.label_axes(ax_laps, "Lap times", "lap [-]", "lap time [s]")
+
+s_lim, v_lim = ss.speed_limit_profile(problem)
+
+k_last = len(relative.lap_times) - 1
+mask = relative.t >= starts[k_last]
+ax_s.plot(relative.s[mask] - k_last * lap_length, relative.v[mask], color="tab:blue",
+          label=f"relative ramp, lap {k_last + 1}")
+mask_p = planned.t >= sum(planned.lap_times[:-1])
+ax_s.plot(planned.s[mask_p] - (len(planned.lap_times) - 1) * lap_length, planned.v[mask_p],
+          color="tab:green", label="tracked plan, last lap")
+ax_s.plot(s_lim, v_lim, "--", color="tab:red", lw=1.0, label="steady speed limit")
+ax_s.set_ylim(0, 1.3 * float(np.max(planned.v)))
+ss.label_axes(ax_s, "Speed over the last lap", "arc length along the lap s [m]",
+              "speed [m/s]")
+plt.show()
+saturated = relative.lap_times[-1]
+print(f"relative ramp: last lap {saturated:.2f} s; tracked plan: last lap "
+      f"{planned.lap_times[-1]:.2f} s ({100 * (saturated / planned.lap_times[-1] - 1):+.0f} % "
+      f"for the greedy method)")
+
+# %% [markdown]
+# **Finding.** The saturated, slip-free greedy lap is slower than the tracked time-optimal
+# lap (the printout says by how much): the greedy method only ever reacts, so it brakes in
+# a corner once the friction circle already binds and crawls up on the straights at its
+# small ramp, whereas the plan uses the friction budget on the straights and brakes before
+# each corner as much as the corner needs. Greedy laps faster than the plan are laps in
+# which the block was sliding (tables above). In the corners the greedy robot can exceed
+# the course's steady limit without slip only because its long look-ahead makes it drive a
+# wider path than the course.

@@ -1,0 +1,276 @@
+# %% [markdown]
+# # 04 · Planned vs greedy: what the time-optimal plan buys
+#
+# The paper's online method is greedy: it ramps the speed up and relies on its limiter to
+# hold the load, seeing the course only through the guidance circle. slipplan can instead
+# plan the fastest slip-free speed profile for the whole course and track it online with
+# the same guidance and limiter. This notebook compares, on **every bundled course**:
+#
+# - **the tracked plan**, planned with TOPP-RA and, independently, with CasADi/IPOPT
+#   (both with the tracking margin of `[tracking] plan_friction_margin`);
+# - **the greedy method** over a range of ramps dV_0d/dt, given as fractions of the load's
+#   friction budget mu_min g (the stop command brakes at the same rate and starts where
+#   the rest of the course needs it; limiter on, the file's epsilon);
+# - **the curvature baseline** of pure-pursuit navigation stacks,
+#   v <= sqrt(a_lat / |kappa_c|), with the load's friction budget as its limits.
+#
+# Every run uses the same closed-loop simulator (guidance, wheel servos, stick-slip load)
+# and the file's guidance settings. The question: how much time does planning save at
+# zero slip?
+
+# %%
+# Jupyter runs the kernel in notebooks/: slipstudy imports from there, and finds the
+# problem files from its own location.
+import time
+
+import matplotlib.pyplot as plt
+import numpy as np
+import slipstudy as ss  # notebooks/slipstudy.py, the studies' shared helpers
+
+print(f"repository: {ss.ROOT}; quick mode: {ss.QUICK}")
+
+# %% [markdown]
+# ## The runs
+#
+# The greedy grid is geometric; the fastest slip-free setting is then refined by a few
+# bisection steps (geometric, between it and the next faster setting of the grid).
+
+# %%
+problems = ss.bundled()
+fractions = ss.pick(ss.GREEDY_FRACTIONS_FULL, ss.GREEDY_FRACTIONS_QUICK)
+refine_steps = ss.pick(ss.REFINE_STEPS_FULL, ss.REFINE_STEPS_QUICK)
+print(f"greedy dV_0d/dt = mu_min g x {', '.join(f'{f:.3g}' for f in fractions)}; "
+      f"{refine_steps} refinement step(s)")
+
+wall = time.perf_counter()
+casadi_plans = dict(zip(problems, ss.casadi_tracked_plans(problems.values()), strict=True))
+print(f"CasADi plans: {time.perf_counter() - wall:.1f} s")
+studies = {}
+for stem, problem in problems.items():
+    studies[stem] = ss.compare_course(problem, fractions, refine_steps, casadi_plans[stem])
+print(f"all runs: {time.perf_counter() - wall:.1f} s")
+
+# %%
+for stem, study in studies.items():
+    toppra, casadi = study["plan_toppra"], study["plan_casadi"]
+    assert ss.slip_free(toppra) and ss.slip_free(casadi), stem
+    gap = abs(toppra["completion_time_s"] / casadi["completion_time_s"] - 1)
+    assert gap < 0.02, (stem, gap)
+print("both backends' tracked plans complete every course without slip, within 2 % of each other")
+
+# %% [markdown]
+# ## The comparison table
+#
+# One block per course: the two tracked plans, the fastest greedy setting that never
+# slips, the fastest greedy setting of all (whatever it did to the load), and the
+# curvature baseline. "vs plan" is relative to the TOPP-RA plan's tracked run;
+# "peak util." is the largest friction utilisation of any object (above 1 at a
+# break-away).
+
+# %%
+def row(stem, label, rec, setting="-"):
+    """One table row of a metrics record."""
+    plan_time = studies[stem]["plan_toppra"]["completion_time_s"]
+    done = rec["completed"]
+    t = rec["completion_time_s"]
+    return [
+        stem, label, setting, "yes" if done else f"no ({rec['end']})",
+        ss.fmt(t) if done else "-",
+        f"{100 * (t / plan_time - 1):+.0f} %" if done else "-",
+        rec["slip_events"], f"{1e3 * rec['slip_distance_m']:.0f}",
+        f"{rec['max_friction_utilisation']:.2f}",
+        f"{1e3 * rec['rms_cross_track_m']:.1f}", f"{1e3 * rec['max_cross_track_m']:.1f}",
+    ]
+
+
+def accel_label(rec, study):
+    a = rec["greedy_accel_mps2"]
+    return f"{a:.3g} m/s^2 ({a / study['mu_g']:.2g} mu g)"
+
+
+rows = []
+for stem, study in studies.items():
+    rows.append(row(stem, "plan (TOPP-RA)", study["plan_toppra"]))
+    rows.append(row(stem, "plan (CasADi)", study["plan_casadi"]))
+    best = study["fastest_greedy"]
+    if best is not None:
+        rows.append(row(stem, "greedy, fastest slip-free", best, accel_label(best, study)))
+    else:
+        rows.append([stem, "greedy, fastest slip-free", "none in the range"] + ["-"] * 8)
+    done = [r for r in study["greedy"] if r["completed"]]
+    if done:
+        fastest = min(done, key=lambda r: r["completion_time_s"])
+        rows.append(row(stem, "greedy, fastest", fastest, accel_label(fastest, study)))
+    rows.append(row(stem, "curvature baseline", study["curvature"]))
+ss.show_markdown(ss.markdown_table(
+    ["problem", "speed command", "dV_0d/dt", "completed", "time [s]", "vs plan", "slips",
+     "slid [mm]", "peak util.", "rms xt [mm]", "max xt [mm]"], rows, "lllllrrrrrr"))
+
+# %% [markdown]
+# ## Completion time and slip against the greedy ramp
+
+# %%
+stems = list(studies)
+n_cols = 3
+n_rows = int(np.ceil(len(stems) / n_cols))
+fig, axes = plt.subplots(n_rows, n_cols, figsize=(15, 4.2 * n_rows), layout="constrained",
+                         squeeze=False)
+for ax, stem in zip(axes.flat, stems, strict=False):
+    study = studies[stem]
+    greedy = study["greedy"]
+    accel = np.array([r["greedy_accel_mps2"] for r in greedy])
+    t_done = np.array([r["completion_time_s"] if r["completed"] else np.nan for r in greedy])
+    clean = np.array([ss.slip_free(r) for r in greedy])
+    slipped = np.array([r["slip_events"] > 0 for r in greedy])
+    ax.plot(accel, t_done, "-", color="0.6", lw=1.0)
+    ax.plot(accel[clean], t_done[clean], "o", color="tab:blue", label="greedy, no slip")
+    ax.plot(accel[slipped], t_done[slipped], "x", color="tab:red", ms=9, mew=2,
+            label="greedy, load slipped")
+    failed = ~np.array([r["completed"] for r in greedy])
+    if failed.any():
+        y_fail = np.nanmax(t_done) if np.isfinite(t_done).any() else 1.0
+        ax.plot(accel[failed], np.full(failed.sum(), y_fail), "v", color="0.3", mfc="none",
+                ms=8, label="greedy, not completed (drawn at the top)")
+    ax.axhline(study["plan_toppra"]["completion_time_s"], color="tab:green", lw=1.5,
+               label="tracked plan (TOPP-RA)")
+    ax.axhline(study["plan_casadi"]["completion_time_s"], color="tab:olive", lw=1.0, ls="--",
+               label="tracked plan (CasADi)")
+    curv = study["curvature"]
+    if curv["completed"]:
+        ax.axhline(curv["completion_time_s"], color="tab:purple", lw=1.0, ls=":",
+                   label="curvature baseline" + (" (slips)" if curv["slip_events"] else ""))
+    best = study["fastest_greedy"]
+    if best is not None:
+        ax.plot(best["greedy_accel_mps2"], best["completion_time_s"], "o", ms=13, mfc="none",
+                mec="tab:blue", mew=1.5, label="fastest slip-free greedy")
+    ax.set_xscale("log")
+    ss.label_axes(ax, stem, "greedy ramp dV_0d/dt [m/s^2]", "completion time [s]")
+for ax in list(axes.flat)[len(stems):]:
+    ax.set_visible(False)
+fig.suptitle("Completion time of the greedy method against its ramp, with the tracked plans "
+             "and the curvature baseline")
+plt.show()
+
+# %% [markdown]
+# **Finding.** On every course the greedy method gets faster with a steeper ramp until the
+# load starts to slip (red crosses); the fastest slip-free setting (circled) is still
+# slower than the tracked plan wherever friction limits the speed, and close to it only
+# where the robot's own speed and wheel limits bind (the table quantifies both). Steeper
+# ramps than that either slip or, braking as hard as they accelerate, overshoot the goal.
+
+# %%
+fig, axes = plt.subplots(n_rows, n_cols, figsize=(15, 4.0 * n_rows), layout="constrained",
+                         squeeze=False)
+for ax, stem in zip(axes.flat, stems, strict=False):
+    study = studies[stem]
+    greedy = study["greedy"]
+    accel = np.array([r["greedy_accel_mps2"] for r in greedy])
+    util = np.array([r["max_friction_utilisation"] for r in greedy])
+    ax.plot(accel, util, "o-", color="tab:blue", label="greedy + limiter")
+    ax.axhline(study["plan_toppra"]["max_friction_utilisation"], color="tab:green",
+               label="tracked plan (TOPP-RA)")
+    ax.axhline(study["curvature"]["max_friction_utilisation"], color="tab:purple", ls=":",
+               label="curvature baseline")
+    ax.axhline(1.0, color="k", lw=0.8, ls="--", label="break-away (1)")
+    ax.set_xscale("log")
+    ax.set_yscale("log")
+    ss.label_axes(ax, stem, "greedy ramp dV_0d/dt [m/s^2]", "peak friction utilisation [-]")
+for ax in list(axes.flat)[len(stems):]:
+    ax.set_visible(False)
+fig.suptitle("Peak friction utilisation of the load (1 = about to slip; above 1 it slipped)")
+plt.show()
+
+# %% [markdown]
+# **Finding.** The tracked plan stays below 1 on every course, close to it where friction
+# binds and the file asks for no extra margin; the greedy method
+# crosses 1 once its ramp is steep enough, and a slipping load's utilisation shoots up by
+# orders of magnitude once it slides (there is no tray edge in the paper problems, so a
+# sliding block is never lost). Where friction is ample, nobody comes near 1.
+
+# %% [markdown]
+# ## Time saved by planning, at zero slip
+
+# %%
+fig, (ax_t, ax_xt) = plt.subplots(1, 2, figsize=(14, 4.6), layout="constrained")
+x_pos = np.arange(len(stems))
+series = [
+    ("plan (TOPP-RA)", lambda st: st["plan_toppra"], "tab:green"),
+    ("plan (CasADi)", lambda st: st["plan_casadi"], "tab:olive"),
+    ("greedy, fastest slip-free", lambda st: st["fastest_greedy"], "tab:blue"),
+    ("curvature baseline", lambda st: st["curvature"], "tab:purple"),
+]
+width = 0.8 / len(series)
+for k, (_name, get, color) in enumerate(series):
+    ratio, xt, hatch = [], [], []
+    for stem in stems:
+        rec = get(studies[stem])
+        plan_time = studies[stem]["plan_toppra"]["completion_time_s"]
+        ok = rec is not None and rec["completed"]
+        ratio.append(rec["completion_time_s"] / plan_time if ok else np.nan)
+        xt.append(1e3 * rec["max_cross_track_m"] if rec is not None else np.nan)
+        hatch.append(rec is not None and rec["slip_events"] > 0)
+    offset = (k - (len(series) - 1) / 2) * width
+    for ax, values in ((ax_t, ratio), (ax_xt, xt)):
+        bars = ax.bar(x_pos + offset, values, width, color=color)
+        for bar, slipped in zip(bars, hatch, strict=True):
+            if slipped:
+                bar.set_hatch("xx")
+                bar.set_edgecolor("k")
+for ax in (ax_t, ax_xt):
+    ax.set_xticks(x_pos, stems, rotation=15)
+ax_t.axhline(1.0, color="k", lw=0.8)
+legend_handles = [ss.patch_handle(name, color) for name, _, color in series]
+legend_handles.append(ss.hatch_handle("the load slipped"))
+ss.label_axes(ax_t, "Completion time relative to the tracked plan", "bundled problem",
+              "completion time / tracked plan (TOPP-RA) [-]", extra_handles=legend_handles)
+ax_xt.set_yscale("log")
+ss.label_axes(ax_xt, "Tracking error", "bundled problem", "max cross-track error [mm] (log)",
+              extra_handles=legend_handles)
+plt.show()
+
+# %%
+headline = []
+for stem, study in studies.items():
+    saved = ss.time_saved(study)
+    best = study["fastest_greedy"]
+    headline.append([
+        stem, f"{study['plan_toppra']['completion_time_s']:.2f}",
+        f"{study['plan_casadi']['completion_time_s']:.2f}",
+        accel_label(best, study) if best else "none in the range",
+        f"{best['completion_time_s']:.2f}" if best else "-",
+        f"{saved[0]:.2f}" if saved else "-", f"{saved[1]:.0f} %" if saved else "-",
+    ])
+ss.show_markdown(ss.markdown_table(
+    ["problem", "plan TOPP-RA [s]", "plan CasADi [s]", "fastest slip-free greedy",
+     "greedy time [s]", "saved [s]", "saved [%]"], headline, "lrrlrrr"))
+
+# %%
+print("courses by the time planning saves, with the share of the plan's time in which the "
+      "load (not the robot) limits the speed:")
+ranked = sorted(studies, key=lambda st: -(ss.time_saved(studies[st]) or (0.0, -1.0))[1])
+for stem in ranked:
+    saved = ss.time_saved(studies[stem])
+    share = ss.load_limited_share(studies[stem]["plans"].first)
+    print(f"  {stem:22s} saved {ss.fmt(saved[1] if saved else None, '.0f'):>4s} %   "
+          f"load-limited {100 * share:3.0f} % of the plan")
+beats = [st for st, study in studies.items() if (ss.time_saved(study) or (-1.0, 0.0))[0] >= 0]
+print(f"the tracked plan is at least as fast as the best slip-free greedy ramp on "
+      f"{len(beats)} of {len(studies)} courses")
+faster = [st for st, study in studies.items() if study["curvature"]["completed"]
+          and study["curvature"]["completion_time_s"] < study["plan_toppra"]["completion_time_s"]]
+print(f"curvature baseline faster than the tracked plan on: {', '.join(faster) or 'none'}; "
+      f"of these its load slipped on: "
+      f"{', '.join(st for st in faster if studies[st]['curvature']['slip_events']) or 'none'}")
+
+# %% [markdown]
+# **Finding.** At zero slip, tracking the time-optimal plan beats or matches the best
+# greedy ramp (the printout counts the courses). The saving follows how much of the course
+# the load, rather than the robot's own speed and wheel limits, decides the speed (the
+# ranking above): where friction rules, the greedy ramp must stay gentle enough for the
+# worst bend everywhere, while the plan brakes only where a bend needs it; where the
+# robot's limits rule, both end up at the same speed cap. The two backends agree. Where
+# the curvature baseline is faster than the plan, its load slipped (printout and hatched
+# bars): it adds tangential and lateral acceleration and ignores the yaw acceleration and
+# where the objects stand. The right-hand chart shows the tracking errors; the round
+# course's speed-scheduled look-ahead makes every controller cut its corners most. The
+# same comparison, from `benchmarks/headline.py`, is in the README.
