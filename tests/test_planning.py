@@ -282,3 +282,24 @@ def test_casadi_warm_start_reaches_the_same_optimum_faster():
     for r in (seeded, again):
         assert r.traversal_time == pytest.approx(cold.traversal_time, rel=1e-6)
     assert again.extras["iterations"] < cold.extras["iterations"]
+
+
+@pytest.mark.parametrize(
+    "kwargs,key",
+    [
+        ({"grid_step": float("nan")}, "plan.grid_step"),
+        ({"grid_step": -0.01}, "plan.grid_step"),
+        ({"grid_points": 1}, "plan.grid_points"),
+        ({"grid_points": 10.5}, "plan.grid_points"),
+        ({"grid_tolerance": 0.0}, "plan.grid_tolerance"),
+        ({"backend": "gurobi"}, "backend"),
+        ({"v_start": float("inf")}, "plan.v_start"),
+        ({"friction_margin": 0.5}, "plan.friction_margin"),
+    ],
+)
+def test_plan_api_rejects_bad_options(kwargs, key):
+    from slipplan.errors import ProblemError
+
+    p = make(Line(1.0), [obj()])
+    with pytest.raises(ProblemError, match=key):
+        plan(p, **kwargs)

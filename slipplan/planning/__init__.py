@@ -130,6 +130,25 @@ def plan(
         raise ProblemError(
             f"must be >= 1, got {friction_margin!r}", problem.source, "plan.friction_margin"
         )
+    for name, val, ok, what in (
+        ("grid_step", grid_step, lambda v: v > 0, "> 0 (m)"),
+        ("grid_tolerance", grid_tolerance, lambda v: 1e-6 <= v <= 0.1, "between 1e-6 and 0.1"),
+    ):
+        if val is not None and (
+            isinstance(val, bool)
+            or not isinstance(val, (int, float))
+            or not math.isfinite(val)
+            or not ok(val)
+        ):
+            raise ProblemError(
+                f"must be a finite number {what}, got {val!r}", problem.source, f"plan.{name}"
+            )
+    if grid_points is not None and (
+        isinstance(grid_points, bool) or not isinstance(grid_points, int) or grid_points < 2
+    ):
+        raise ProblemError(
+            f"must be an integer >= 2, got {grid_points!r}", problem.source, "plan.grid_points"
+        )
     sides = problem.plan.polygon_sides if polygon_sides is None else int(polygon_sides)
     if sides < 8:
         raise ProblemError(f"must be >= 8, got {sides!r}", problem.source, "plan.polygon_sides")
