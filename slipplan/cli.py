@@ -267,29 +267,32 @@ def _add_tracking_arguments(p: argparse.ArgumentParser) -> None:
     )
 
 
+#: How each expected failure is reported: exception type, message prefix, exit code.
+#: The first matching row wins (InfeasibleError and SolverError before SlipplanError).
+_FAILURES = (
+    (_UsageError, "error", EXIT_BAD_INPUT),
+    (ProblemError, "error", EXIT_BAD_INPUT),
+    (InfeasibleError, "infeasible", EXIT_INFEASIBLE),
+    (SolverError, "solver failed", EXIT_SOLVER),
+    (SlipplanError, "error", EXIT_BAD_INPUT),
+    (OSError, "error: cannot write an output", EXIT_BAD_INPUT),
+)
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the command line; returns the exit code."""
     try:
         args = build_parser().parse_args(argv)
         return args.func(args)
-    except _UsageError as err:
-        print(f"error: {err}", file=sys.stderr)
-        return EXIT_BAD_INPUT
-    except ProblemError as err:
-        print(f"error: {err}", file=sys.stderr)
-        return EXIT_BAD_INPUT
-    except InfeasibleError as err:
-        print(f"infeasible: {err}", file=sys.stderr)
-        return EXIT_INFEASIBLE
-    except SolverError as err:
-        print(f"solver failed: {err}", file=sys.stderr)
-        return EXIT_SOLVER
-    except SlipplanError as err:
-        print(f"error: {err}", file=sys.stderr)
-        return EXIT_BAD_INPUT
     except KeyboardInterrupt:
         print("interrupted", file=sys.stderr)
         return 130
+    except tuple(kind for kind, _, _ in _FAILURES) as err:
+        for kind, prefix, code in _FAILURES:
+            if isinstance(err, kind):
+                print(f"{prefix}: {err}", file=sys.stderr)
+                return code
+        raise  # pragma: no cover - every listed type matched above
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -303,3 +303,21 @@ def test_plan_api_rejects_bad_options(kwargs, key):
     p = make(Line(1.0), [obj()])
     with pytest.raises(ProblemError, match=key):
         plan(p, **kwargs)
+
+
+def test_cli_failed_write_is_one_line_exit_2(tmp_path, capsys, monkeypatch):
+    # A full disk (or any OSError while writing) is reported, not a traceback.
+    import slipplan.outputs
+
+    real_write = slipplan.outputs.os.replace
+
+    def full_disk(src, dst):
+        raise OSError(28, "No space left on device")
+
+    monkeypatch.setattr(slipplan.outputs.os, "replace", full_disk)
+    code = main(["plan", "problems/paper_sec62.toml", "--csv", str(tmp_path / "o.csv")])
+    monkeypatch.setattr(slipplan.outputs.os, "replace", real_write)
+    assert code == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "No space left" in err
+    assert list(tmp_path.iterdir()) == []  # the temporary file was removed too
