@@ -65,50 +65,31 @@ def _frames(A_u: np.ndarray, A_x: np.ndarray) -> np.ndarray:
 
 
 def _make_constraint_classes():
-    """Define the toppra constraint classes (needs toppra imported)."""
+    """Define the toppra constraint class (needs toppra imported)."""
     from toppra.constraint import DiscretizationType, LinearConstraint
 
-    class FrictionPolygonConstraint(LinearConstraint):
-        """One friction (or tipping) circle as an inscribed polygon, at both stage ends.
+    class StageConstraint(LinearConstraint):
+        """Precomputed canonical rows ``F (a u + b x) <= h`` of every stage, and x bounds.
 
-        ``v = [Q_i a(s_i; u, x_i), Q'_{i+1} a(s_{i+1}; u, x_i + 2 Delta_i u)]`` with the
-        half-polygon faces ``F`` on each part; identical ``F`` at every stage.
+        Used three ways by :func:`build_constraints`: one friction (or tipping) circle as
+        the inscribed half-polygon at both stage ends, ``v = [Q_i a(s_i; u, x_i),
+        Q'_{i+1} a(s_{i+1}; u, x_i + 2 Delta_i u)]``; the absolute-value rows at both
+        ends; and (with ``a = None``) only the bounds ``0 <= x <= x_upper``. ``F`` and
+        ``h`` are the same at every stage (toppra's ``identical``), which keeps toppra's
+        set-up vectorised.
         """
 
         def __init__(self, a, b, F, h, xbound=None):
             super().__init__()
             self.identical = True
             self.discretization_type = DiscretizationType.Collocation
-            self._params = (a, b, np.zeros_like(a), F, h, None, xbound)
+            c = None if a is None else np.zeros_like(a)
+            self._params = (a, b, c, F, h, None, xbound)
 
         def compute_constraint_params(self, path, gridpoints, *args, **kwargs):
             return self._params
 
-    class AbsRowsConstraint(LinearConstraint):
-        """Rows ``|alpha u + beta x| <= gamma`` at both stage ends."""
-
-        def __init__(self, a, b, F, h):
-            super().__init__()
-            self.identical = True
-            self.discretization_type = DiscretizationType.Collocation
-            self._params = (a, b, np.zeros_like(a), F, h, None, None)
-
-        def compute_constraint_params(self, path, gridpoints, *args, **kwargs):
-            return self._params
-
-    class SpeedBoundConstraint(LinearConstraint):
-        """The bounds ``0 <= x <= x_upper`` only."""
-
-        def __init__(self, xbound):
-            super().__init__()
-            self.identical = True
-            self.discretization_type = DiscretizationType.Collocation
-            self._xbound = xbound
-
-        def compute_constraint_params(self, path, gridpoints, *args, **kwargs):
-            return None, None, None, None, None, None, self._xbound
-
-    return FrictionPolygonConstraint, AbsRowsConstraint, SpeedBoundConstraint
+    return StageConstraint
 
 
 _CLASSES = None
@@ -134,7 +115,7 @@ class _Interval:
 
 def build_constraints(disc: Discretisation, polygon_sides: int) -> list:
     """The toppra constraint objects of a discretised problem (vectorised over stages)."""
-    Friction, Rows, Speed = _classes()
+    Stage = _classes()
     N = disc.n_stages
     deltas = disc.deltas
     faces = polygon_faces(polygon_sides)
@@ -159,7 +140,7 @@ def build_constraints(disc: Discretisation, polygon_sides: int) -> list:
         b[:-1, 2:] = b1[1:]
         a[-1, 2:], b[-1, 2:] = a0[-1], b0[-1]
         h = np.full(2 * nf, st.cone_radius[j] * cos_half)
-        out.append(Friction(a, b, F, h))
+        out.append(Stage(a, b, F, h))
     n_rows = len(st.row_bound)
     if n_rows:
         a = np.empty((N + 1, 2 * n_rows))
@@ -171,9 +152,9 @@ def build_constraints(disc: Discretisation, polygon_sides: int) -> list:
         eye = np.eye(2 * n_rows)
         Fr = np.vstack([eye, -eye])
         hr = np.tile(st.row_bound, 4)
-        out.append(Rows(a, b, Fr, hr))
+        out.append(Stage(a, b, Fr, hr))
     xbound = np.stack([np.zeros(N + 1), disc.x_upper], axis=1)
-    out.append(Speed(xbound))
+    out.append(Stage(None, None, None, None, xbound))
     return out
 
 
