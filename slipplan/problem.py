@@ -32,6 +32,7 @@ __all__ = [
     "TrackingSettings",
     "load_problem",
     "parse_problem",
+    "tracking_with",
     "DEFAULT_G",
 ]
 
@@ -590,6 +591,35 @@ def parse_problem(data: Mapping[str, Any], source: str | None = None) -> Problem
         tray=tray,
         source=source,
     )
+
+
+def tracking_with(problem: Problem, **overrides: Any) -> TrackingSettings:
+    """``problem.tracking`` with keyword overrides, each validated like the file's keys.
+
+    Parameters
+    ----------
+    problem : Problem
+    **overrides
+        Any ``[tracking]`` key; a value ``None`` leaves the key as it is. Setting one of
+        ``stop_time`` and ``stop_distance`` clears the other.
+
+    Raises
+    ------
+    ProblemError
+        For an unknown key or a bad value, naming ``tracking.<key>`` and the value.
+    """
+    given = {k: v for k, v in overrides.items() if v is not None}
+    values = _Reader(problem.source).table(given, _TRACKING, "tracking")
+    if "stop_time" in values and "stop_distance" in values:
+        raise ProblemError(
+            "give at most one of stop_time and stop_distance", problem.source,
+            "tracking.stop_distance",
+        )
+    if "stop_time" in values:
+        values["stop_distance"] = None
+    elif "stop_distance" in values:
+        values["stop_time"] = None
+    return replace(problem.tracking, **values)
 
 
 def _construct(cls: type, values: dict, source: str | None, prefix: str):

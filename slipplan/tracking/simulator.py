@@ -48,7 +48,7 @@ import numpy as np
 
 from slipplan import slipmodel as sm
 from slipplan.errors import InfeasibleError, ProblemError
-from slipplan.problem import _TRACKING, Problem, TrackingSettings, _Reader
+from slipplan.problem import Problem, TrackingSettings, tracking_with
 from slipplan.tracking.controllers import (
     SPEED_COMMANDS,
     ControlInput,
@@ -102,33 +102,8 @@ _STEP_RATIO_TOL = 1e-9
 # Settings
 # ---------------------------------------------------------------------------
 def resolve_settings(problem: Problem, **overrides) -> TrackingSettings:
-    """``problem.tracking`` with keyword overrides, each validated like the file's keys.
-
-    Parameters
-    ----------
-    problem : Problem
-    **overrides
-        Any ``[tracking]`` key (see :class:`~slipplan.problem.TrackingSettings`); a value
-        ``None`` leaves the key as it is. Setting one of ``stop_time`` and
-        ``stop_distance`` clears the other.
-
-    Raises
-    ------
-    ProblemError
-        For an unknown key or a bad value, naming ``tracking.<key>`` and the value.
-    """
-    given = {k: v for k, v in overrides.items() if v is not None}
-    values = _Reader(problem.source).table(given, _TRACKING, "tracking")
-    if "stop_time" in values and "stop_distance" in values:
-        raise ProblemError(
-            "give at most one of stop_time and stop_distance", problem.source,
-            "tracking.stop_distance",
-        )
-    if "stop_time" in values:
-        values["stop_distance"] = None
-    elif "stop_distance" in values:
-        values["stop_time"] = None
-    return dataclasses.replace(problem.tracking, **values)
+    """The tracking settings of a run: :func:`slipplan.problem.tracking_with`."""
+    return tracking_with(problem, **overrides)
 
 
 def _true_friction(problem: Problem, scale: float) -> Problem:
