@@ -118,7 +118,7 @@ def bench_scaling(repeats: int) -> tuple[list[str], dict]:
             t0 = time.perf_counter()
             r = slipplan.plan(problem, "toppra", grid_points=n + 1)
             total = time.perf_counter() - t0
-            tm = r.extras["timings"]
+            tm = r.timings
             ours = tm["discretise"] + tm["constraints"]
             inside = tm["toppra_setup"] + tm["toppra_solve"]
             parts.append((ours, tm["toppra_setup"], tm["toppra_solve"],

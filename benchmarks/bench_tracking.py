@@ -19,7 +19,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from bench_plan import machine  # noqa: E402
 
 import slipplan  # noqa: E402
-from slipplan.tracking import CONTROLLERS, simulate, tracked_plans  # noqa: E402
+from slipplan.tracking import SPEED_COMMANDS, simulate, tracked_plans  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 REPEATS = 5
@@ -34,7 +34,7 @@ def main() -> int:
     for path in sorted((ROOT / "problems").glob("*.toml")):
         problem = slipplan.load_problem(path)
         plans = tracked_plans(problem)
-        for controller in CONTROLLERS:
+        for controller in SPEED_COMMANDS:
             walls = []
             for _ in range(REPEATS):
                 t0 = time.perf_counter()

@@ -13,6 +13,7 @@ from collections.abc import Sequence
 
 from slipplan.errors import InfeasibleError, ProblemError, SlipplanError, SolverError
 from slipplan.outputs import write_all
+from slipplan.settings import add_arguments, overrides_from_args, specs
 
 EXIT_OK = 0
 EXIT_INTERNAL = 1
@@ -82,44 +83,29 @@ def _figure_writer(fig):
 
 def _cmd_plan(args: argparse.Namespace) -> int:
     from slipplan.planning import plan
-    from slipplan.problem import load_problem
+    from slipplan.problem import PlanSettings, load_problem
 
-    _check_output(args.csv, "--csv")
-    _check_output(args.plot, "--plot")
+    _check_outputs(args, ("--csv", "--plot"))
     problem = load_problem(args.problem)
-    result = plan(problem, backend=args.backend)
+    overrides = overrides_from_args(args, PlanSettings, _PLAN)
+    result = plan(problem, overrides.pop("backend", None), **overrides)
+    return _emit(_outputs(args, result), result.summary())
+
+
+def _outputs(args: argparse.Namespace, result) -> list:
+    """The asked-for outputs of a plan or a run: (path, writer) pairs, nothing written yet.
+
+    ``--csv`` and ``--json`` take the result's ``csv_text()`` and ``json_text()``,
+    ``--plot`` its ``plot()``.
+    """
     outputs: list = []
-    if args.csv:
-        outputs.append((args.csv, _text_writer(result.csv_text())))
-    if args.plot:
-        from slipplan.plotting import plan_figure
-
-        outputs.append((args.plot, _figure_writer(plan_figure(result))))
-    return _emit(outputs, result.summary())
-
-
-def _positive_float(text: str) -> float:
-    """argparse type: a finite number > 0 (the error names the value)."""
-    import math
-
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"must be a finite number > 0, got {text!r}") from None
-    if not math.isfinite(value) or value <= 0:
-        raise argparse.ArgumentTypeError(f"must be a finite number > 0, got {text!r}")
-    return value
-
-
-def _positive_int(text: str) -> int:
-    """argparse type: an integer >= 1 (the error names the value)."""
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"must be an integer >= 1, got {text!r}") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"must be an integer >= 1, got {text!r}")
-    return value
+    for flag, make in (("csv", "csv_text"), ("json", "json_text")):
+        path = getattr(args, flag, None)
+        if path:
+            outputs.append((path, _text_writer(getattr(result, make)())))
+    if getattr(args, "plot", None):
+        outputs.append((args.plot, _figure_writer(result.plot())))
+    return outputs
 
 
 def _check_outputs(args: argparse.Namespace, flags: Sequence[str]) -> None:
@@ -137,68 +123,41 @@ def _check_outputs(args: argparse.Namespace, flags: Sequence[str]) -> None:
             seen[key] = flag
 
 
-def _tracking_options(args: argparse.Namespace, problem) -> dict:
-    """The simulate/compare options shared by both commands, checked against the problem."""
-    options: dict = {"lookahead": args.lookahead}
-    if args.laps is not None:
-        if not problem.course.closed:
-            raise ProblemError(
-                f"laps only apply to a closed course, this one is open (got {args.laps})",
-                key="--laps",
-            )
-        options["laps"] = args.laps
-    return options
-
-
 def _cmd_simulate(args: argparse.Namespace) -> int:
-    from slipplan.problem import load_problem
+    from slipplan.problem import TrackingSettings, load_problem
     from slipplan.tracking import simulate
 
     _check_outputs(args, ("--csv", "--plot", "--json"))
     problem = load_problem(args.problem)
-    options = _tracking_options(args, problem)
-    if args.limiter is not None:
-        options["limiter"] = args.limiter == "on"
-    if args.stop_time is not None:
-        if args.controller != "greedy":
-            raise ProblemError(
-                f"only the greedy controller has a stop command, got --controller "
-                f"{args.controller} (and --stop-time {args.stop_time:g})",
-                key="--stop-time",
-            )
-        options["stop_time"] = args.stop_time
-    run = simulate(problem, args.controller, **options)
-    outputs: list = []
-    if args.csv:
-        outputs.append((args.csv, _text_writer(run.csv_text())))
-    if args.json:
-        outputs.append((args.json, _text_writer(run.json_text())))
-    if args.plot:
-        from slipplan.tracking.plotting import run_figure
-
-        outputs.append((args.plot, _figure_writer(run_figure(run))))
-    return _emit(outputs, run.summary())
+    overrides = overrides_from_args(args, TrackingSettings, _TRACKING)
+    run = simulate(problem, overrides.pop("controller", None), **overrides)
+    return _emit(_outputs(args, run), run.summary())
 
 
 def _cmd_compare(args: argparse.Namespace) -> int:
-    import json
-
-    from slipplan.problem import load_problem
+    from slipplan.problem import TrackingSettings, load_problem
     from slipplan.tracking import compare
-    from slipplan.tracking.run import comparison_table
 
     _check_outputs(args, ("--json",))
     problem = load_problem(args.problem)
-    runs = compare(problem, **_tracking_options(args, problem))
-    outputs: list = []
-    if args.json:
-        text = json.dumps([r.metrics() for r in runs], indent=2, allow_nan=False) + "\n"
-        outputs.append((args.json, _text_writer(text)))
-    return _emit(outputs, comparison_table(runs))
+    runs = compare(problem, **overrides_from_args(args, TrackingSettings, _TRACKING))
+    return _emit(_outputs(args, runs), runs.table())
+
+
+#: Destination prefixes of the generated options (keeps the two tables apart).
+_PLAN = "plan_"
+_TRACKING = "tracking_"
 
 
 def build_parser() -> argparse.ArgumentParser:
-    """The argument parser of the ``slipplan`` command."""
+    """The argument parser of the ``slipplan`` command.
+
+    The planning and tracking options, their choices (the registered backends and
+    controllers) and their help texts are generated from the settings' declarations
+    (:func:`slipplan.settings.add_arguments`).
+    """
+    from slipplan.problem import PlanSettings, TrackingSettings
+
     parser = _Parser(
         prog="slipplan",
         description="Fastest velocity profiles that keep a robot's load from slipping.",
@@ -212,59 +171,24 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("problem", help="problem file (TOML)")
     p.add_argument("--csv", metavar="OUT.csv", help="write the profile as CSV")
     p.add_argument("--plot", metavar="OUT.png", help="draw the profile as PNG")
-    p.add_argument(
-        "--backend", choices=("toppra", "casadi"), default="toppra", help="solver (default: toppra)"
-    )
+    add_arguments(p, PlanSettings, dest_prefix=_PLAN)
     p.set_defaults(func=_cmd_plan)
 
     p = sub.add_parser("simulate", help="drive the course in closed loop and simulate the load")
     p.add_argument("problem", help="problem file (TOML)")
-    p.add_argument(
-        "--controller",
-        choices=("plan", "greedy", "curvature"),
-        default="plan",
-        help="speed command: track the plan, the paper's greedy ramp, or the "
-        "curvature-regulated baseline (default: plan)",
-    )
-    p.add_argument(
-        "--limiter",
-        choices=("on", "off"),
-        help="the acceleration limiter of Sec. 5 (default: on for plan and greedy unless "
-        "the file's [tracking] says otherwise, off for curvature)",
-    )
-    _add_tracking_arguments(p)
-    p.add_argument(
-        "--stop-time",
-        type=_positive_float,
-        metavar="T",
-        help="greedy: give the stop command at T s (the paper's 8.0 s of Sec. 6.1)",
-    )
+    add_arguments(p, TrackingSettings, dest_prefix=_TRACKING)
     p.add_argument("--csv", metavar="OUT.csv", help="write the time series as CSV")
     p.add_argument("--plot", metavar="OUT.png", help="draw the run as PNG")
     p.add_argument("--json", metavar="OUT.json", help="write the run's metrics as JSON")
     p.set_defaults(func=_cmd_simulate)
 
-    p = sub.add_parser("compare", help="run the three speed commands on equal terms")
+    p = sub.add_parser("compare", help="run every speed command on equal terms")
     p.add_argument("problem", help="problem file (TOML)")
-    _add_tracking_arguments(p)
+    shared = [n for n, s in specs(TrackingSettings).items() if s.cli and n != "controller"]
+    add_arguments(p, TrackingSettings, shared, dest_prefix=_TRACKING)
     p.add_argument("--json", metavar="OUT.json", help="write a list of the runs' metrics")
     p.set_defaults(func=_cmd_compare)
     return parser
-
-
-def _add_tracking_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument(
-        "--lookahead",
-        type=_positive_float,
-        metavar="L",
-        help="look-ahead L0 of the guidance, m (default: the file's [tracking].lookahead)",
-    )
-    p.add_argument(
-        "--laps",
-        type=_positive_int,
-        metavar="N",
-        help="laps on a closed course (default: the file's [tracking].laps, 2)",
-    )
 
 
 #: How each expected failure is reported: exception type, message prefix, exit code.

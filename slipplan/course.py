@@ -29,7 +29,6 @@ from __future__ import annotations
 
 import abc
 import bisect
-import inspect
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
@@ -37,7 +36,8 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from slipplan.errors import CourseError
+from slipplan.errors import CourseError, ProblemError
+from slipplan.settings import Settings, Spec, setting
 
 __all__ = [
     "CoursePoints",
@@ -51,6 +51,7 @@ __all__ = [
     "ArcSegment",
     "ClothoidSegment",
     "Segments",
+    "COURSE_TYPES",
     "make_course",
 ]
 
@@ -92,25 +93,15 @@ def _wrap_pi(a: np.ndarray) -> np.ndarray:
 # --------------------------------------------------------------------------------------------
 
 
-def _real(value: Any, key: str, unit: str) -> float:
-    """Return ``value`` as a finite float or raise :class:`CourseError` naming ``key``."""
-    if isinstance(value, (bool, np.bool_, str, bytes)):
-        raise CourseError(f"must be a number ({unit}), got {value!r}", key=key)
+def _param(cls: type[Course], name: str, value: Any) -> Any:
+    """``value`` checked against the declaration ``cls.PARAMS[name]`` (key ``course.<name>``).
+
+    Raises :class:`CourseError` naming the key, the value and the unit.
+    """
     try:
-        v = float(value)
-    except (TypeError, ValueError):
-        raise CourseError(f"must be a number ({unit}), got {value!r}", key=key) from None
-    if not math.isfinite(v):
-        raise CourseError(f"must be a finite number ({unit}), got {value!r}", key=key)
-    return v
-
-
-def _positive(value: Any, key: str, unit: str) -> float:
-    """Return ``value`` as a finite float > 0 or raise :class:`CourseError` naming ``key``."""
-    v = _real(value, key, unit)
-    if v <= 0.0:
-        raise CourseError(f"must be > 0 ({unit}), got {value!r}", key=key)
-    return v
+        return cls.PARAMS[name].check(value, f"course.{name}")
+    except ProblemError as err:
+        raise CourseError(err.detail, key=err.key) from None
 
 
 # --------------------------------------------------------------------------------------------
@@ -192,6 +183,10 @@ class Course(abc.ABC):
     """
 
     kind: ClassVar[str] = ""
+    #: The constructor's parameters, declared once (unit, range, whether required): the
+    #: constructor checks its arguments with them and the problem-file schema is read
+    #: from them (:func:`slipplan.settings.read_table`).
+    PARAMS: ClassVar[dict[str, Spec]] = {}
     graph: Callable[[np.ndarray], np.ndarray] | None = None
 
     _length: float
@@ -634,9 +629,12 @@ class Line(Course):
     """
 
     kind: ClassVar[str] = "line"
+    PARAMS: ClassVar[dict[str, Spec]] = {
+        "length": Spec("float", unit="m", gt=0, required=True, doc="length of the line"),
+    }
 
     def __init__(self, length: float):
-        L = _positive(length, "course.length", "m")
+        L = _param(Line, "length", length)
         self.graph = _zero_graph
         self._finish(
             length=L,
@@ -681,12 +679,15 @@ class Arc(Course):
     """
 
     kind: ClassVar[str] = "arc"
+    PARAMS: ClassVar[dict[str, Spec]] = {
+        "radius": Spec("float", unit="m", ne=0, required=True,
+                       doc="signed radius, positive = left turn"),
+        "angle": Spec("float", unit="rad", gt=0, required=True, doc="turning angle"),
+    }
 
     def __init__(self, radius: float, angle: float):
-        R = _real(radius, "course.radius", "m")
-        if R == 0.0:
-            raise CourseError("must be nonzero (m; positive = left turn)", key="course.radius")
-        phi = _positive(angle, "course.angle", "rad")
+        R = _param(Arc, "radius", radius)
+        phi = _param(Arc, "angle", angle)
         self.radius = R
         self.angle = phi
         self._k = 1.0 / R
@@ -809,6 +810,18 @@ class _ArcLengthMap:
 # --------------------------------------------------------------------------------------------
 
 
+def _within(values: np.ndarray, upper: float, name: str) -> np.ndarray:
+    """``values`` flattened and clipped to ``[0, upper]`` (m), allowing a relative slack of
+    ``1e-9 * upper``; ValueError for values outside or not finite."""
+    flat = values.reshape(-1)
+    slack = _S_SLACK * upper
+    if flat.size and not (
+        np.isfinite(flat).all() and flat.min() >= -slack and flat.max() <= upper + slack
+    ):
+        raise ValueError(f"{name} must lie in [0, {upper:.12g}] m")
+    return np.clip(flat, 0.0, upper)
+
+
 class Sine(Course):
     """The graph ``y = amplitude * (1 - cos(wavenumber * x))`` for ``0 <= x <= x_end``.
 
@@ -832,11 +845,18 @@ class Sine(Course):
     """
 
     kind: ClassVar[str] = "sine"
+    PARAMS: ClassVar[dict[str, Spec]] = {
+        "amplitude": Spec("float", unit="m", required=True,
+                          doc="A of y = A (1 - cos(k x))"),
+        "wavenumber": Spec("float", unit="rad/m", gt=0, required=True,
+                           doc="k of y = A (1 - cos(k x))"),
+        "x_end": Spec("float", unit="m", gt=0, required=True, doc="last x of the course"),
+    }
 
     def __init__(self, amplitude: float, wavenumber: float, x_end: float):
-        A = _real(amplitude, "course.amplitude", "m")
-        k = _positive(wavenumber, "course.wavenumber", "rad/m")
-        xe = _positive(x_end, "course.x_end", "m")
+        A = _param(Sine, "amplitude", amplitude)
+        k = _param(Sine, "wavenumber", wavenumber)
+        xe = _param(Sine, "x_end", x_end)
         self.amplitude = A
         self.wavenumber = k
         self.x_end = xe
@@ -881,49 +901,22 @@ class Sine(Course):
     def s_of_x(self, x: float | np.ndarray) -> np.ndarray:
         """Arc length (m) from the start to the course point above ``x`` (m).
 
-        Parameters
-        ----------
-        x : float or array_like
-            In ``[0, x_end]`` (m; slack ``1e-9 * x_end`` is clipped).
-
-        Returns
-        -------
-        numpy.ndarray
-            Arc length(s), m, of the shape of ``x``.
+        ``x`` (float or array) lies in ``[0, x_end]`` (a slack of ``1e-9 x_end`` is
+        clipped); the result has its shape.
         """
         xa = np.asarray(x, dtype=float)
-        flat = xa.reshape(-1)
-        slack = _S_SLACK * self.x_end
-        if flat.size and not (
-            np.isfinite(flat).all() and flat.min() >= -slack and flat.max() <= self.x_end + slack
-        ):
-            raise ValueError(f"x must lie in [0, {self.x_end:.12g}] m")
-        flat = np.clip(flat, 0.0, self.x_end)
+        flat = _within(xa, self.x_end, "x")
         j = np.minimum((flat / self._hx).astype(np.intp), self._amap.m - 1)
         return self._amap.s_of_u(flat, j).reshape(xa.shape)
 
     def x_of_s(self, s: float | np.ndarray) -> np.ndarray:
         """The x (m) of the course point at arc length ``s`` (m).
 
-        Parameters
-        ----------
-        s : float or array_like
-            In ``[0, length]`` (m; slack ``1e-9 * length`` is clipped).
-
-        Returns
-        -------
-        numpy.ndarray
-            x value(s), m, of the shape of ``s``.
+        ``s`` (float or array) lies in ``[0, length]`` (a slack of ``1e-9 length`` is
+        clipped); the result has its shape.
         """
         sa = np.asarray(s, dtype=float)
-        flat = sa.reshape(-1)
-        L = self._length
-        slack = _S_SLACK * L
-        if flat.size and not (
-            np.isfinite(flat).all() and flat.min() >= -slack and flat.max() <= L + slack
-        ):
-            raise ValueError(f"s must lie in [0, {L:.12g}] m")
-        return self._amap.u_of_s(np.clip(flat, 0.0, L))[0].reshape(sa.shape)
+        return self._amap.u_of_s(_within(sa, self._length, "s"))[0].reshape(sa.shape)
 
     def _eval(self, s, side):
         x = self._amap.u_of_s(s, side)[0]
@@ -1008,9 +1001,14 @@ class Waypoints(Course):
     """
 
     kind: ClassVar[str] = "waypoints"
+    PARAMS: ClassVar[dict[str, Spec]] = {
+        "points": Spec("points", unit="m", min_items=2, required=True,
+                       doc="the [x, y] points the spline passes through"),
+        "closed": Spec("bool", default=False, doc="whether the course is a loop"),
+    }
 
     def __init__(self, points: Any, closed: bool = False):
-        closed = bool(closed)
+        closed = _param(Waypoints, "closed", closed)
         pts = _check_points(points, closed)
         pts.flags.writeable = False
         self.points = pts
@@ -1179,27 +1177,11 @@ class Waypoints(Course):
 
 def _check_points(points: Any, closed: bool) -> np.ndarray:
     """Validate waypoints and return them as a float array of shape (n, 2)."""
-    try:
-        pts = np.array(points, dtype=float)
-    except (TypeError, ValueError):
-        raise CourseError("must be a list of [x, y] pairs (m)", key="course.points") from None
-    if pts.ndim != 2 or pts.shape[1] != 2:
-        raise CourseError(
-            f"must be a list of [x, y] pairs (m), got an array of shape {pts.shape}",
-            key="course.points",
-        )
+    pts = np.array(_param(Waypoints, "points", points), dtype=float)
     n = pts.shape[0]
-    need = 3 if closed else 2
-    if n < need:
-        what = "a closed course" if closed else "a course"
-        raise CourseError(f"{what} needs at least {need} points, got {n}", key="course.points")
-    bad = np.nonzero(~np.isfinite(pts).all(axis=1))[0]
-    if bad.size:
-        i = int(bad[0])
-        raise CourseError(
-            f"coordinates must be finite numbers (m), got {pts[i].tolist()}",
-            key=f"course.points[{i}]",
-        )
+    if closed and n < 3:
+        raise CourseError(f"a closed course needs at least 3 points, got {n}",
+                          key="course.points")
     gaps = np.hypot(*np.diff(pts, axis=0).T)
     rep = np.nonzero(gaps < _REPEAT_TOL)[0]
     if rep.size:
@@ -1222,56 +1204,57 @@ def _check_points(points: Any, closed: bool) -> np.ndarray:
 # --------------------------------------------------------------------------------------------
 
 
-@dataclass(frozen=True)
-class LineSegment:
-    """A straight segment of a :class:`Segments` chain.
+class _SegmentBase(Settings):
+    """A piece of a :class:`Segments` chain; it checks its fields on construction.
 
-    Attributes
-    ----------
-    length : float
-        Length, m, > 0.
+    The fields are declared with their units and ranges (``setting(...)``); a bad value
+    raises :class:`CourseError` naming the field.
     """
 
-    length: float
+    ERROR = CourseError
+    name: ClassVar[str] = ""
 
 
 @dataclass(frozen=True)
-class ArcSegment:
-    """A circular-arc segment of a :class:`Segments` chain.
+class LineSegment(_SegmentBase):
+    """A straight segment: ``length`` (m, > 0)."""
 
-    Attributes
-    ----------
-    radius : float
-        Signed radius, m, nonzero (positive = left turn).
-    angle : float
-        Turning angle magnitude, rad, > 0. Length ``|radius| * angle``.
-    """
-
-    radius: float
-    angle: float
+    name: ClassVar[str] = "line"
+    length: float = setting(None, "float", unit="m", gt=0, required=True, doc="length")
 
 
 @dataclass(frozen=True)
-class ClothoidSegment:
-    """A clothoid segment: curvature linear in arc length.
+class ArcSegment(_SegmentBase):
+    """A circular arc: signed ``radius`` (m, nonzero, positive = left turn) and turning
+    ``angle`` (rad, > 0); its length is ``|radius| angle``."""
 
-    Attributes
-    ----------
-    length : float
-        Length, m, > 0.
-    curvature_end : float
-        Curvature at the end, 1/m.
-    curvature_start : float or None
-        Curvature at the start, 1/m; ``None`` means the curvature at the end of the previous
-        segment (0 for the first segment).
-    """
+    name: ClassVar[str] = "arc"
+    radius: float = setting(None, "float", unit="m", ne=0, required=True,
+                            doc="signed radius, positive = left turn")
+    angle: float = setting(None, "float", unit="rad", gt=0, required=True, doc="turning angle")
 
-    length: float
-    curvature_end: float
-    curvature_start: float | None = None
+
+@dataclass(frozen=True)
+class ClothoidSegment(_SegmentBase):
+    """A clothoid, curvature linear in arc length: ``length`` (m, > 0), ``curvature_end``
+    (1/m) and ``curvature_start`` (1/m; ``None``: where the previous segment ends, 0 for
+    the first)."""
+
+    name: ClassVar[str] = "clothoid"
+    length: float = setting(None, "float", unit="m", gt=0, required=True, doc="length")
+    curvature_end: float = setting(None, "float", unit="1/m", required=True,
+                                   doc="curvature at the end")
+    curvature_start: float | None = setting(
+        None, "float", unit="1/m",
+        doc="curvature at the start (default: where the previous segment ends)",
+    )
 
 
 _Segment = LineSegment | ArcSegment | ClothoidSegment
+#: Segment type name (the ``type`` key of a problem file's segment table) -> class.
+SEGMENT_TYPES: dict[str, type[Settings]] = {
+    cls.name: cls for cls in (LineSegment, ArcSegment, ClothoidSegment)
+}
 
 
 def _cell_moves(
@@ -1322,6 +1305,11 @@ class Segments(Course):
     """
 
     kind: ClassVar[str] = "segments"
+    PARAMS: ClassVar[dict[str, Spec]] = {
+        "segments": Spec("tables", required=True,
+                         doc="the chain: tables with type = line, arc or clothoid"),
+        "closed": Spec("bool", default=False, doc="whether the course is a loop"),
+    }
 
     def __init__(self, segments: Sequence[_Segment], closed: bool = False):
         if isinstance(segments, (str, bytes)) or not isinstance(segments, Sequence):
@@ -1331,7 +1319,7 @@ class Segments(Course):
             )
         if len(segments) == 0:
             raise CourseError("must list at least one segment", key="course.segments")
-        closed = bool(closed)
+        closed = _param(Segments, "closed", closed)
         self.segments: tuple[_Segment, ...] = tuple(segments)
 
         # Pieces: length, start curvature, sharpness (d kappa / d s).
@@ -1341,26 +1329,17 @@ class Segments(Course):
         k_prev = 0.0
         for i, seg in enumerate(self.segments):
             key = f"course.segments[{i}]"
+            # Segments check their own values on construction (their declarations).
             if isinstance(seg, LineSegment):
-                ln = _positive(seg.length, key + ".length", "m")
+                ln = seg.length
                 k0, cc = 0.0, 0.0
             elif isinstance(seg, ArcSegment):
-                R = _real(seg.radius, key + ".radius", "m")
-                if R == 0.0:
-                    raise CourseError(
-                        "must be nonzero (m; positive = left turn)", key=key + ".radius"
-                    )
-                ang = _positive(seg.angle, key + ".angle", "rad")
-                ln = abs(R) * ang
-                k0, cc = 1.0 / R, 0.0
+                ln = abs(seg.radius) * seg.angle
+                k0, cc = 1.0 / seg.radius, 0.0
             elif isinstance(seg, ClothoidSegment):
-                ln = _positive(seg.length, key + ".length", "m")
-                k1 = _real(seg.curvature_end, key + ".curvature_end", "1/m")
-                if seg.curvature_start is None:
-                    k0 = k_prev
-                else:
-                    k0 = _real(seg.curvature_start, key + ".curvature_start", "1/m")
-                cc = (k1 - k0) / ln
+                ln = seg.length
+                k0 = k_prev if seg.curvature_start is None else seg.curvature_start
+                cc = (seg.curvature_end - k0) / ln
             else:
                 raise CourseError(
                     f"must be a LineSegment, ArcSegment or ClothoidSegment, got {seg!r}",
@@ -1519,12 +1498,9 @@ class Segments(Course):
 # Factory
 # --------------------------------------------------------------------------------------------
 
-_COURSE_TYPES: dict[str, type[Course]] = {
-    "line": Line,
-    "arc": Arc,
-    "sine": Sine,
-    "waypoints": Waypoints,
-    "segments": Segments,
+#: Course type name (the ``type`` key of a problem file's ``[course]``) -> class.
+COURSE_TYPES: dict[str, type[Course]] = {
+    cls.kind: cls for cls in (Line, Arc, Sine, Waypoints, Segments)
 }
 
 
@@ -1551,21 +1527,20 @@ def make_course(kind: str, **params: Any) -> Course:
         (key ``course.<name>``) or a bad value.
     """
     try:
-        cls = _COURSE_TYPES[kind]
+        cls = COURSE_TYPES[kind]
     except (KeyError, TypeError):
-        known = ", ".join(_COURSE_TYPES)
+        known = ", ".join(COURSE_TYPES)
         raise CourseError(
             f"unknown course type {kind!r}; expected one of {known}", key="course.type"
         ) from None
-    sig = inspect.signature(cls)
-    names = list(sig.parameters)
+    names = list(cls.PARAMS)
     for name in params:
-        if name not in sig.parameters:
+        if name not in cls.PARAMS:
             raise CourseError(
                 f"is not a parameter of a {kind} course (expected {', '.join(names)})",
                 key=f"course.{name}",
             )
-    for name, p in sig.parameters.items():
-        if p.default is inspect.Parameter.empty and name not in params:
+    for name, spec in cls.PARAMS.items():
+        if spec.required and name not in params:
             raise CourseError(f"is required for a {kind} course", key=f"course.{name}")
     return cls(**params)

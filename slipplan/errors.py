@@ -8,12 +8,26 @@ python-control does, so ``except ValueError`` keeps working.
 from __future__ import annotations
 
 __all__ = [
+    "printable",
     "SlipplanError",
     "ProblemError",
     "CourseError",
     "InfeasibleError",
     "SolverError",
 ]
+
+
+def printable(text: str) -> str:
+    """``text`` with control characters escaped, so that an error stays on one line.
+
+    File names and keys come from the user (a key may contain a newline in TOML); they
+    are printed with ``\\n``, ``\\t``, ``\\x1b`` ... instead of the raw characters.
+    """
+    text = str(text)
+    if text.isprintable():
+        return text
+    return "".join(c if c.isprintable() else c.encode("unicode_escape").decode("ascii")
+                   for c in text)
 
 
 class SlipplanError(Exception):
@@ -42,10 +56,10 @@ class ProblemError(SlipplanError, ValueError):
         self.detail = message
         prefix = ""
         if source:
-            prefix += f"{source}: "
+            prefix += f"{printable(source)}: "
         if key:
-            prefix += f"{key}: "
-        super().__init__(prefix + message)
+            prefix += f"{printable(key)}: "
+        super().__init__(prefix + printable(message))
 
 
 class CourseError(ProblemError):

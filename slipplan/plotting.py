@@ -15,13 +15,14 @@ import numpy as np
 if TYPE_CHECKING:  # pragma: no cover
     from slipplan.planning.result import Plan
 
-__all__ = ["plan_figure", "save_figure", "limit_curves"]
+__all__ = ["plan_figure", "save_figure", "limit_curves", "pyplot", "shade_intervals"]
 
 #: Rotational-slip utilisations are drawn only when they reach this level somewhere.
 ROTATION_PLOT_THRESHOLD = 0.2
 
 
-def _pyplot():
+def pyplot():
+    """``matplotlib.pyplot``, with the non-interactive Agg backend unless one is chosen."""
     import matplotlib
 
     if "matplotlib.pyplot" not in __import__("sys").modules:
@@ -29,6 +30,17 @@ def _pyplot():
     import matplotlib.pyplot as plt
 
     return plt
+
+
+def shade_intervals(ax, intervals, t_end: float, color: str, label: str,
+                    alpha: float = 0.18) -> None:
+    """Shade time intervals ``(start, end or None)`` (s) on ``ax``; label the first one.
+
+    An interval without an end (still going when the run ended) runs to ``t_end``.
+    """
+    for i, (a, b) in enumerate(intervals):
+        ax.axvspan(a, t_end if b is None else b, color=color, alpha=alpha, lw=0,
+                   label=label if i == 0 else None)
 
 
 def limit_curves(plan: Plan) -> dict[str, np.ndarray]:
@@ -42,10 +54,10 @@ def limit_curves(plan: Plan) -> dict[str, np.ndarray]:
         ``"tipping"`` and ``"rows"`` (rotational slip and other rows that cap v).
     """
     disc = plan.discretisation
-    a, b = disc.start.max_velocity_curve(), disc.end.max_velocity_curve()
+    a, b = disc.start.v2_limits(), disc.end.v2_limits()
     out = {
         "friction": np.sqrt(np.minimum(a["friction"], b["friction"])),
-        "wheel": np.sqrt(disc.x_upper),
+        "wheel": np.sqrt(disc.v2_upper),
     }
     for key in ("tipping", "rows"):
         cur = np.minimum(a[key], b[key])
@@ -61,7 +73,7 @@ def plan_figure(plan: Plan):
     -------
     matplotlib.figure.Figure
     """
-    plt = _pyplot()
+    plt = pyplot()
     from matplotlib.collections import LineCollection
 
     fig = plt.figure(figsize=(12, 8), layout="constrained")
@@ -69,7 +81,7 @@ def plan_figure(plan: Plan):
     ax_v = fig.add_subplot(grid[0, :])
     ax_u = fig.add_subplot(grid[1, 0])
     ax_xy = fig.add_subplot(grid[1, 1])
-    title = plan.problem.name or "plan"
+    title = plan.problem.label
     fig.suptitle(
         f"{title}: fastest slip-free profile ({plan.backend}), traversal time "
         f"{plan.traversal_time:.3f} s"
@@ -142,7 +154,7 @@ def save_figure(fig, path: str | Path, dpi: int = 110) -> None:
     """Save a figure as PNG atomically (see :mod:`slipplan.outputs`), then close it."""
     from slipplan.outputs import write_all
 
-    plt = _pyplot()
+    plt = pyplot()
     try:
         write_all([(path, lambda tmp: fig.savefig(tmp, dpi=dpi, format="png"))])
     finally:

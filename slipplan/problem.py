@@ -9,6 +9,7 @@ and the value.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import tomllib
 from collections.abc import Callable, Mapping
@@ -16,15 +17,10 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
-from slipplan.course import (
-    ArcSegment,
-    ClothoidSegment,
-    Course,
-    LineSegment,
-    make_course,
-)
+from slipplan.course import COURSE_TYPES, SEGMENT_TYPES, Course, make_course
 from slipplan.errors import ProblemError
 from slipplan.robot import CarriedObject, Robot, Tray
+from slipplan.settings import Settings, Spec, read_table, setting, specs, unknown_key_message
 
 __all__ = [
     "Problem",
@@ -32,8 +28,8 @@ __all__ = [
     "TrackingSettings",
     "load_problem",
     "parse_problem",
-    "tracking_with",
     "DEFAULT_G",
+    "DEFAULT_LAPS",
 ]
 
 #: Standard gravity, m/s^2, used when a problem does not set ``g``.
@@ -43,16 +39,36 @@ DEFAULT_G = 9.81
 # ---------------------------------------------------------------------------
 # Settings value types
 # ---------------------------------------------------------------------------
+def _backend_names() -> tuple[str, ...]:
+    from slipplan.planning.backend import BACKENDS
+
+    return BACKENDS.names()
+
+
+def _controller_names() -> tuple[str, ...]:
+    from slipplan.tracking.controllers import SPEED_COMMANDS
+
+    return SPEED_COMMANDS.names()
+
+
 @dataclass(frozen=True)
-class PlanSettings:
-    """The ``[plan]`` table.
+class PlanSettings(Settings):
+    """The ``[plan]`` table; every field is checked on construction.
+
+    A backend's own options are in its ``[plan.<backend>]`` table
+    (:attr:`Problem.backend_options`), declared by the backend.
 
     Parameters
     ----------
+    backend : str
+        The planner backend (a name of :data:`slipplan.planning.BACKENDS`).
     v_start, v_end : float or None
         Speed at the start and at the end of the course, m/s. ``None`` means 0 on an
         open course; on a closed course, when both are ``None`` the plan is the
         periodic lap (speed at the end equal to speed at the start).
+    periodic : bool or None
+        Force (true) or forbid (false) the periodic lap of a closed course; ``None``:
+        periodic when neither end speed is given.
     friction_margin : float
         Plan with ``mu_static / friction_margin`` for every object (>= 1).
     grid_step : float or None
@@ -67,27 +83,44 @@ class PlanSettings:
         an infinite yaw acceleration matter (objects off the reference point,
         footprints, wheel-acceleration limits); ``"error"``: refuse such a course and
         ask for a clothoid.
-    polygon_sides : int
-        Sides M of the polygon inscribed in each friction circle for the TOPP-RA
-        backend (it gives away a factor cos(pi/M) of the friction budget).
     """
 
-    v_start: float | None = None
-    v_end: float | None = None
-    friction_margin: float = 1.0
-    grid_step: float | None = None
-    grid_points: int | None = None
-    grid_tolerance: float = 1e-3
-    curvature_jump: str = "stop"
-    polygon_sides: int = 64
+    TABLE = "plan"
+    EXCLUSIVE = (("grid_step", "grid_points"),)
+
+    backend: str = setting("toppra", choices=_backend_names, cli=True,
+                           doc="the planner backend")
+    v_start: float | None = setting(None, "float", unit="m/s", ge=0, cli=True,
+                                    doc="speed at the start (default 0; see periodic)")
+    v_end: float | None = setting(None, "float", unit="m/s", ge=0, cli=True,
+                                  doc="speed at the end (default 0; see periodic)")
+    periodic: bool | None = setting(
+        None, "bool", doc="closed course: the periodic lap (default: when no end speed is set)")
+    friction_margin: float = setting(1.0, unit="-", ge=1, cli=True,
+                                     doc="plan with mu_static / friction_margin")
+    grid_step: float | None = setting(None, "float", unit="m", gt=0, cli=True,
+                                      doc="a uniform grid with at most this spacing")
+    grid_points: int | None = setting(None, "int", unit="points", ge=2, cli=True,
+                                      doc="a uniform grid of this many points")
+    grid_tolerance: float = setting(1e-3, unit="-", ge=1e-6, le=0.1, cli=True,
+                                    doc="relative accuracy of the traversal time (auto grid)")
+    curvature_jump: str = setting("stop", choices=("stop", "error"),
+                                  doc="where the curvature jumps: stop there, or refuse")
 
 
 @dataclass(frozen=True)
-class TrackingSettings:
+class TrackingSettings(Settings):
     """The ``[tracking]`` table: the online controller and the simulator.
+
+    Every field is checked on construction; ``doc`` in each declaration says what it
+    does, with its unit. The fields of one speed command only (``applies_to``) are
+    ignored by the others.
 
     Parameters
     ----------
+    controller : str
+        The speed command a run uses (a name of
+        :data:`slipplan.tracking.controllers.SPEED_COMMANDS`).
     lookahead : float
         Look-ahead distance L0 to the guidance target D_t, m (Sec. 4).
     lookahead_gain : float
@@ -98,7 +131,7 @@ class TrackingSettings:
     control_period : float
         Controller period, s.
     sim_step : float
-        Integration step of robot and objects, s.
+        Integration step of robot and objects, s; divides ``control_period``.
     epsilon : float
         The limiter's epsilon of Eq. 27, m/s^2.
     limiter : bool
@@ -135,8 +168,8 @@ class TrackingSettings:
     time_limit : float or None
         Simulated time after which a run that has not reached the end is reported as
         incomplete, s. ``None``: chosen from the plan.
-    laps : int
-        Laps driven on a closed course.
+    laps : int or None
+        Laps driven on a closed course (``None``: 2); an error on an open course.
     plan_friction_margin : float
         Extra friction margin (>= 1) of the plan the ``plan`` controller tracks: it
         tracks ``slipplan.plan(problem, friction_margin=[plan].friction_margin *
@@ -145,9 +178,9 @@ class TrackingSettings:
     plan_epsilon : float or None
         The limiter's epsilon (Eq. 27) for the ``plan`` controller, m/s^2; there the
         limiter is a safety net. ``None``: 0.1 times the lowest ``mu_static g`` of the
-        load (``slipplan.tracking.simulator.PLAN_EPSILON_FRACTION``), which covers what
-        Eq. 25 does not see: the servo's acceleration ripple under step commands (10 %
-        at the default control period and servo) and its yaw-rate lag behind the
+        load (``slipplan.tracking.controllers.PLAN_EPSILON_FRACTION``), which covers
+        what Eq. 25 does not see: the servo's acceleration ripple under step commands
+        (10 % at the default control period and servo) and its yaw-rate lag behind the
         guidance circle.
     plan_preview : float or None
         Preview time of the ``plan`` controller, s: it commands the plan's speed that
@@ -168,33 +201,90 @@ class TrackingSettings:
         file's values, as a robot would that does not know today's tray. Dimensionless.
     """
 
-    lookahead: float = 0.1
-    lookahead_gain: float = 0.0
-    guidance: str = "general"
-    control_period: float = 0.01
-    sim_step: float = 0.001
-    epsilon: float = 0.1
-    limiter: bool = True
-    d_negative: str = "paper"
-    greedy_accel: float = 0.03
-    greedy_ramp: str = "time"
-    greedy_decel: float = 0.04
-    stop_time: float | None = None
-    stop_distance: float | None = None
-    servo_time_constant: float = 0.05
-    servo_max_accel: float = math.inf
-    pose_noise: float = 0.0
-    heading_noise: float = 0.0
-    seed: int = 0
-    time_limit: float | None = None
-    laps: int = 2
-    plan_friction_margin: float = 1.15
-    plan_epsilon: float | None = None
-    plan_preview: float | None = None
-    curvature_lateral_accel: float | None = None
-    curvature_accel: float | None = None
-    curvature_decel: float | None = None
-    friction_scale: float = 1.0
+    TABLE = "tracking"
+    EXCLUSIVE = (("stop_time", "stop_distance"),)
+
+    controller: str = setting("plan", choices=_controller_names, cli=True,
+                              doc="the speed command")
+    lookahead: float = setting(0.1, unit="m", gt=0, cli=True,
+                               doc="look-ahead L0 to the guidance target (Sec. 4)")
+    lookahead_gain: float = setting(0.0, unit="s^2/m", ge=0, cli=True,
+                                    doc="c of the look-ahead L = L0 + c V^2 (Sec. 6.3)")
+    guidance: str = setting("general", choices=("general", "paper"),
+                            doc="target at s + L on the course, or at x0 + L on y = f(x)")
+    control_period: float = setting(0.01, unit="s", gt=0, doc="controller period")
+    sim_step: float = setting(0.001, unit="s", gt=0,
+                              doc="integration step (divides control_period)")
+    epsilon: float = setting(0.1, unit="m/s^2", ge=0, doc="the limiter's epsilon (Eq. 27)")
+    limiter: bool = setting(True, cli=True, doc="the acceleration limiter of Sec. 5")
+    d_negative: str = setting("paper", choices=("paper", "least_slip"),
+                              doc="the limiter when D < 0 (Eq. 25): the paper's 1.0, or -B/A")
+    greedy_accel: float = setting(0.03, unit="m/s^2", gt=0, applies_to="greedy",
+                                  doc="dV_0d/dt of the greedy ramp (Sec. 6.1)")
+    greedy_ramp: str = setting("time", choices=("time", "speed"), applies_to="greedy",
+                               doc="the ramp in time (Sec. 6.1) or as a desired acceleration")
+    greedy_decel: float = setting(0.04, unit="m/s^2", gt=0, applies_to="greedy",
+                                  doc="deceleration of the greedy stop command")
+    stop_time: float | None = setting(None, "float", unit="s", gt=0, applies_to="greedy",
+                                      cli=True, doc="greedy: give the stop command at this time")
+    stop_distance: float | None = setting(None, "float", unit="m", gt=0, applies_to="greedy",
+                                          doc="greedy: give the stop command at this arc length")
+    servo_time_constant: float = setting(0.05, unit="s", gt=0,
+                                         doc="time constant of each wheel's first-order servo")
+    servo_max_accel: float = setting(math.inf, unit="m/s^2", gt=0, allow_inf=True,
+                                     doc="servo saturation (unset: the robot's max_wheel_accel)")
+    pose_noise: float = setting(0.0, unit="m", ge=0, doc="std. dev. of measured x and y")
+    heading_noise: float = setting(0.0, unit="rad", ge=0, doc="std. dev. of measured heading")
+    seed: int = setting(0, unit="-", ge=0, doc="seed of the noise")
+    time_limit: float | None = setting(None, "float", unit="s", gt=0,
+                                       doc="end an incomplete run here (default from the plan)")
+    laps: int | None = setting(None, "int", unit="laps", ge=1, cli=True,
+                               doc="laps on a closed course (default 2)")
+    plan_friction_margin: float = setting(1.15, unit="-", ge=1, applies_to="plan",
+                                          doc="extra margin of the tracked plan")
+    plan_epsilon: float | None = setting(None, "float", unit="m/s^2", ge=0, applies_to="plan",
+                                         doc="plan: the safety-net limiter's epsilon")
+    plan_preview: float | None = setting(None, "float", unit="s", ge=0, applies_to="plan",
+                                         doc="plan: preview time (default the servo's)")
+    curvature_lateral_accel: float | None = setting(
+        None, "float", unit="m/s^2", gt=0, applies_to="curvature",
+        doc="curvature baseline: lateral acceleration limit (default min mu g)")
+    curvature_accel: float | None = setting(
+        None, "float", unit="m/s^2", gt=0, applies_to="curvature",
+        doc="curvature baseline: acceleration limit (default min mu g)")
+    curvature_decel: float | None = setting(
+        None, "float", unit="m/s^2", gt=0, applies_to="curvature",
+        doc="curvature baseline: deceleration limit (default min mu g)")
+    friction_scale: float = setting(1.0, unit="-", gt=0,
+                                    doc="the simulated contacts' true friction / the file's")
+
+    def check(self) -> None:
+        """``sim_step`` divides ``control_period`` into a whole number of steps."""
+        n_sub = round(self.control_period / self.sim_step)
+        if n_sub < 1 or abs(n_sub * self.sim_step - self.control_period) > (
+            STEP_RATIO_TOL * self.control_period
+        ):
+            raise ProblemError(
+                f"must divide control_period ({self.control_period!r} s) into a whole "
+                f"number of steps, got {self.sim_step!r} s",
+                key="tracking.sim_step",
+            )
+
+    @property
+    def substeps(self) -> int:
+        """Simulation steps per control period."""
+        return round(self.control_period / self.sim_step)
+
+    @property
+    def n_laps(self) -> int:
+        """Laps driven on a closed course (``laps``, default :data:`DEFAULT_LAPS`)."""
+        return DEFAULT_LAPS if self.laps is None else self.laps
+
+
+#: Laps driven on a closed course unless ``[tracking] laps`` says otherwise.
+DEFAULT_LAPS = 2
+#: Relative tolerance with which control_period must be a multiple of sim_step.
+STEP_RATIO_TOL = 1e-9
 
 
 @dataclass(frozen=True)
@@ -216,6 +306,9 @@ class Problem:
     tray : Tray or None
     source : str or None
         The file the problem was read from.
+    backend_options : mapping of str to Settings
+        Options of the backends that the file sets (``[plan.<backend>]`` tables); a
+        backend not listed uses its defaults (:meth:`options_for`).
     """
 
     course: Course
@@ -228,8 +321,13 @@ class Problem:
     tracking: TrackingSettings = field(default_factory=TrackingSettings)
     tray: Tray | None = None
     source: str | None = None
+    backend_options: Mapping[str, Settings] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
+        object.__setattr__(self, "objects", tuple(self.objects))
+        object.__setattr__(
+            self, "g", _in_file(self.source, lambda: _ROOT_SPECS["g"].check(self.g, "g"))
+        )
         if not self.objects:
             raise ProblemError("at least one object is needed", self.source, "objects")
         names = [o.name for o in self.objects]
@@ -244,17 +342,90 @@ class Problem:
                     self.tray.check_object(obj)
                 except ProblemError as err:
                     raise _in_context(err, self.source, f"objects[{i}]") from None
+        tracking = self.tracking
+        closed = self.course.closed
+        if tracking.guidance == "paper" and (self.course.graph is None or closed):
+            raise ProblemError(
+                f"'paper' guidance needs an open course y = f(x) (line or sine), got a "
+                f"{self.course.kind} course",
+                self.source,
+                "tracking.guidance",
+            )
+        if tracking.laps is not None and not closed:
+            raise ProblemError(
+                f"laps only apply to a closed course, this one is open (got {tracking.laps})",
+                self.source,
+                "tracking.laps",
+            )
+        if self.plan.periodic and not closed:
+            raise ProblemError("a periodic plan needs a closed course", self.source,
+                               "plan.periodic")
 
     def replace(self, **changes: Any) -> Problem:
         """A copy with some fields changed (``dataclasses.replace``), revalidated."""
         return replace(self, **changes)
 
+    def with_plan(self, **overrides: Any) -> Problem:
+        """A copy with ``[plan]`` keys overridden (checked; ``None`` restores a default)."""
+        try:
+            return self.replace(plan=self.plan.replace(**overrides))
+        except ProblemError as err:
+            raise _in_context(err, self.source, None) from None
+
+    def with_tracking(self, **overrides: Any) -> Problem:
+        """A copy with ``[tracking]`` keys overridden (checked; ``None`` restores a default,
+        so ``stop_time=None`` clears the file's value)."""
+        try:
+            return self.replace(tracking=self.tracking.replace(**overrides))
+        except ProblemError as err:
+            raise _in_context(err, self.source, None) from None
+
+    def with_robot(self, **overrides: Any) -> Problem:
+        """A copy with ``[robot]`` keys overridden (checked)."""
+        try:
+            return self.replace(robot=self.robot.replace(**overrides))
+        except ProblemError as err:
+            raise _in_context(err, self.source, None) from None
+
+    def with_friction_scale(self, scale: float) -> Problem:
+        """A copy with every object's ``mu_static`` and ``mu_kinetic`` multiplied by ``scale``.
+
+        The simulator uses it for ``[tracking] friction_scale`` (the contacts it
+        simulates); studies use it for a load more or less slippery than the file says.
+        """
+        if scale == 1.0:
+            return self
+        objects = tuple(
+            dataclasses.replace(o, mu_static=o.mu_static * scale,
+                                mu_kinetic=o.mu_kinetic * scale)
+            for o in self.objects
+        )
+        return self.replace(objects=objects)
+
+    def options_for(self, backend: str) -> Settings:
+        """The options of a backend: the file's ``[plan.<backend>]`` or the defaults."""
+        from slipplan.planning.backend import BACKENDS
+
+        cls = BACKENDS.get_checked(backend, "plan.backend")
+        return self.backend_options.get(backend) or cls.Options()
+
+    @property
+    def label(self) -> str:
+        """The problem's name, else its file's stem, else ``"problem"``."""
+        if self.name:
+            return self.name
+        return Path(self.source).stem if self.source else "problem"
+
+    @property
+    def friction_budget(self) -> float:
+        """The smallest friction budget of the load, ``min mu_static g``, m/s^2."""
+        return min(o.mu_static for o in self.objects) * self.g
+
     def summary(self) -> str:
         """One line describing the problem."""
         names = ", ".join(o.name for o in self.objects)
-        label = self.name or (Path(self.source).stem if self.source else "problem")
         return (
-            f"{label}: {self.course.describe()}; tread {self.robot.tread:g} m, "
+            f"{self.label}: {self.course.describe()}; tread {self.robot.tread:g} m, "
             f"max wheel speed {self.robot.max_wheel_speed:g} m/s; "
             f"{len(self.objects)} object(s): {names}"
         )
@@ -271,227 +442,26 @@ def _in_context(err: ProblemError, source: str | None, prefix: str | None) -> Pr
     return type(err)(err.detail, source or err.source, key)
 
 
-@dataclass(frozen=True)
-class _Key:
-    kind: str  # float | int | str | bool | point | points | table | tables
-    required: bool = False
-    check: Callable[[Any], str | None] | None = None
-    choices: tuple[str, ...] = ()
+def _in_file(source: str | None, check: Callable[[], Any]) -> Any:
+    try:
+        return check()
+    except ProblemError as err:
+        raise _in_context(err, source, None) from None
 
 
-def _gt0(v):
-    return None if v > 0 else "must be > 0"
-
-
-def _ge0(v):
-    return None if v >= 0 else "must be >= 0"
-
-
-def _ge1(v):
-    return None if v >= 1 else "must be >= 1"
-
-
-def _ne0(v):
-    return None if v != 0 else "must not be 0"
-
-
-def _ge2(v):
-    return None if v >= 2 else "must be >= 2"
-
-
-def _ge8(v):
-    return None if v >= 8 else "must be >= 8"
-
-
-class _Reader:
-    """Reads and validates one TOML table against a schema, tracking key paths."""
-
-    def __init__(self, source: str | None):
-        self.source = source
-
-    def error(self, key: str, message: str) -> ProblemError:
-        return ProblemError(message, self.source, key)
-
-    def value(self, key: str, raw: Any, spec: _Key) -> Any:
-        kind = spec.kind
-        if kind in ("float", "int"):
-            if isinstance(raw, bool) or not isinstance(raw, (int, float)):
-                raise self.error(key, f"expected a number, got {raw!r}")
-            if kind == "int":
-                if isinstance(raw, float):
-                    raise self.error(key, f"expected an integer, got {raw!r}")
-                val: Any = int(raw)
-            else:
-                val = float(raw)
-                if not math.isfinite(val):
-                    raise self.error(key, f"must be a finite number, got {raw!r}")
-        elif kind == "str":
-            if not isinstance(raw, str):
-                raise self.error(key, f"expected a string, got {raw!r}")
-            val = raw
-            if spec.choices and val not in spec.choices:
-                raise self.error(
-                    key, f"must be one of {', '.join(map(repr, spec.choices))}, got {raw!r}"
-                )
-        elif kind == "bool":
-            if not isinstance(raw, bool):
-                raise self.error(key, f"expected true or false, got {raw!r}")
-            val = raw
-        elif kind in ("point", "points"):
-            val = self.points(key, raw, single=kind == "point")
-        elif kind == "table":
-            if not isinstance(raw, dict):
-                raise self.error(key, f"expected a table, got {raw!r}")
-            val = raw
-        elif kind == "tables":
-            if not isinstance(raw, list) or not all(isinstance(t, dict) for t in raw):
-                raise self.error(key, f"expected an array of tables, got {raw!r}")
-            val = raw
-        else:  # pragma: no cover - schema programming error
-            raise AssertionError(kind)
-        if spec.check is not None:
-            problem = spec.check(val)
-            if problem:
-                raise self.error(key, f"{problem}, got {raw!r}")
-        return val
-
-    def points(self, key: str, raw: Any, single: bool) -> Any:
-        if single:
-            return self.pair(key, raw)
-        if not isinstance(raw, list):
-            raise self.error(key, f"expected a list of [x, y] pairs, got {raw!r}")
-        return [self.pair(f"{key}[{i}]", p) for i, p in enumerate(raw)]
-
-    def pair(self, key: str, raw: Any) -> tuple[float, float]:
-        if not isinstance(raw, list) or len(raw) != 2:
-            raise self.error(key, f"expected an [x, y] pair, got {raw!r}")
-        for c in raw:
-            if isinstance(c, bool) or not isinstance(c, (int, float)):
-                raise self.error(key, f"expected numbers, got {raw!r}")
-            if not math.isfinite(float(c)):
-                raise self.error(key, f"must be finite numbers, got {raw!r}")
-        return (float(raw[0]), float(raw[1]))
-
-    def table(self, data: Mapping[str, Any], schema: Mapping[str, _Key], path: str) -> dict:
-        """Validate ``data`` against ``schema``; return the values present."""
-        prefix = f"{path}." if path else ""
-        for k in data:
-            if k not in schema:
-                known = ", ".join(sorted(schema))
-                raise self.error(f"{prefix}{k}", f"unknown key (known keys: {known})")
-        out = {}
-        for k, spec in schema.items():
-            if k not in data:
-                if spec.required:
-                    raise self.error(f"{prefix}{k}", "required key is missing")
-                continue
-            out[k] = self.value(f"{prefix}{k}", data[k], spec)
-        return out
-
-
-_ROOT = {
-    "name": _Key("str"),
-    "description": _Key("str"),
-    "g": _Key("float", check=_gt0),
-    "course": _Key("table", required=True),
-    "robot": _Key("table", required=True),
-    "objects": _Key("tables", required=True),
-    "plan": _Key("table"),
-    "tray": _Key("table"),
-    "tracking": _Key("table"),
+#: The top level of a problem file.
+_ROOT_SPECS = {
+    "name": Spec("str", doc="a name for reports"),
+    "description": Spec("str", doc="a sentence for reports"),
+    "g": Spec("float", unit="m/s^2", gt=0, doc="gravity (default 9.81)"),
+    "course": Spec("tables", required=True),
+    "robot": Spec("tables", required=True),
+    "objects": Spec("tables", required=True),
+    "plan": Spec("tables"),
+    "tray": Spec("tables"),
+    "tracking": Spec("tables"),
 }
-
-_COURSES: dict[str, dict[str, _Key]] = {
-    "line": {"length": _Key("float", True, _gt0)},
-    "arc": {"radius": _Key("float", True, _ne0), "angle": _Key("float", True, _gt0)},
-    "sine": {
-        "amplitude": _Key("float", True),
-        "wavenumber": _Key("float", True, _gt0),
-        "x_end": _Key("float", True, _gt0),
-    },
-    "waypoints": {"points": _Key("points", True), "closed": _Key("bool")},
-    "segments": {"segments": _Key("tables", True), "closed": _Key("bool")},
-}
-
-_SEGMENTS: dict[str, tuple[dict[str, _Key], type]] = {
-    "line": ({"length": _Key("float", True, _gt0)}, LineSegment),
-    "arc": (
-        {"radius": _Key("float", True, _ne0), "angle": _Key("float", True, _gt0)},
-        ArcSegment,
-    ),
-    "clothoid": (
-        {
-            "length": _Key("float", True, _gt0),
-            "curvature_end": _Key("float", True),
-            "curvature_start": _Key("float"),
-        },
-        ClothoidSegment,
-    ),
-}
-
-_ROBOT = {
-    "tread": _Key("float", True, _gt0),
-    "max_wheel_speed": _Key("float", True, _gt0),
-    "max_wheel_accel": _Key("float", check=_gt0),
-    "max_speed": _Key("float", check=_gt0),
-}
-
-_OBJECT = {
-    "name": _Key("str"),
-    "position": _Key("point"),
-    "region": _Key("points"),
-    "mu_static": _Key("float", True, _gt0),
-    "mu_kinetic": _Key("float", check=_gt0),
-    "mass": _Key("float", check=_gt0),
-    "footprint_radius": _Key("float", check=_gt0),
-    "footprint": _Key("point"),
-    "height": _Key("float", check=_gt0),
-}
-
-_PLAN = {
-    "v_start": _Key("float", check=_ge0),
-    "v_end": _Key("float", check=_ge0),
-    "friction_margin": _Key("float", check=_ge1),
-    "grid_step": _Key("float", check=_gt0),
-    "grid_points": _Key("int", check=_ge2),
-    "grid_tolerance": _Key(
-        "float", check=lambda v: None if 1e-6 <= v <= 0.1 else "must be between 1e-6 and 0.1"
-    ),
-    "curvature_jump": _Key("str", choices=("stop", "error")),
-    "polygon_sides": _Key("int", check=_ge8),
-}
-
-_TRAY = {"outline": _Key("points", True)}
-
-_TRACKING = {
-    "lookahead": _Key("float", check=_gt0),
-    "lookahead_gain": _Key("float", check=_ge0),
-    "guidance": _Key("str", choices=("general", "paper")),
-    "control_period": _Key("float", check=_gt0),
-    "sim_step": _Key("float", check=_gt0),
-    "epsilon": _Key("float", check=_ge0),
-    "limiter": _Key("bool"),
-    "d_negative": _Key("str", choices=("paper", "least_slip")),
-    "greedy_accel": _Key("float", check=_gt0),
-    "greedy_ramp": _Key("str", choices=("time", "speed")),
-    "greedy_decel": _Key("float", check=_gt0),
-    "stop_time": _Key("float", check=_gt0),
-    "stop_distance": _Key("float", check=_gt0),
-    "servo_time_constant": _Key("float", check=_gt0),
-    "servo_max_accel": _Key("float", check=_gt0),
-    "pose_noise": _Key("float", check=_ge0),
-    "heading_noise": _Key("float", check=_ge0),
-    "seed": _Key("int", check=_ge0),
-    "time_limit": _Key("float", check=_gt0),
-    "laps": _Key("int", check=lambda v: None if v >= 1 else "must be >= 1"),
-    "plan_friction_margin": _Key("float", check=_ge1),
-    "plan_epsilon": _Key("float", check=_ge0),
-    "plan_preview": _Key("float", check=_ge0),
-    "curvature_lateral_accel": _Key("float", check=_gt0),
-    "curvature_accel": _Key("float", check=_gt0),
-    "curvature_decel": _Key("float", check=_gt0),
-    "friction_scale": _Key("float", check=_gt0),
-}
+_TABLES = ("course", "robot", "plan", "tray", "tracking")
 
 
 # ---------------------------------------------------------------------------
@@ -535,6 +505,10 @@ def load_problem(path: str | Path) -> Problem:
 def parse_problem(data: Mapping[str, Any], source: str | None = None) -> Problem:
     """Build a :class:`Problem` from an already-parsed TOML document.
 
+    The schema is the declarations of the value types themselves (courses'
+    ``PARAMS``, :class:`~slipplan.robot.Robot`, :class:`~slipplan.robot.CarriedObject`,
+    :class:`PlanSettings`, the backends' options, :class:`TrackingSettings`).
+
     Parameters
     ----------
     data : mapping
@@ -542,114 +516,99 @@ def parse_problem(data: Mapping[str, Any], source: str | None = None) -> Problem
     source : str, optional
         Name used in error messages.
     """
-    rd = _Reader(source)
-    root = rd.table(data, _ROOT, "")
-    course = _parse_course(rd, root["course"])
-
-    robot_vals = rd.table(root["robot"], _ROBOT, "robot")
-    robot = _construct(Robot, robot_vals, source, "robot")
-
+    root = dict(data)
+    for k in root:
+        if k not in _ROOT_SPECS:
+            raise ProblemError(unknown_key_message(k, _ROOT_SPECS), source, k)
+    for k, spec in _ROOT_SPECS.items():
+        if spec.required and k not in root:
+            raise ProblemError("required key is missing", source, k)
+    for k in _TABLES:
+        if k in root and not isinstance(root[k], Mapping):
+            raise ProblemError(f"expected a table, got {root[k]!r}", source, k)
+    if not isinstance(root["objects"], list) or not all(
+        isinstance(o, Mapping) for o in root["objects"]
+    ):
+        raise ProblemError(f"expected an array of tables, got {root['objects']!r}", source,
+                           "objects")
+    scalar_specs = {k: _ROOT_SPECS[k] for k in ("name", "description", "g")}
+    scalars = read_table({k: root[k] for k in scalar_specs if k in root}, scalar_specs,
+                         source, "")
+    course = _parse_course(root["course"], source)
+    robot = Robot.from_table(root["robot"], source)
     if not root["objects"]:
-        raise rd.error("objects", "at least one [[objects]] table is needed")
+        raise ProblemError("at least one [[objects]] table is needed", source, "objects")
     objects = []
     for i, raw in enumerate(root["objects"]):
-        vals = rd.table(raw, _OBJECT, f"objects[{i}]")
-        vals.setdefault("name", f"object{i + 1}")
-        if "region" in vals:
-            vals["region"] = tuple(vals["region"])
-        objects.append(_construct(CarriedObject, vals, source, f"objects[{i}]"))
-
-    plan_vals = rd.table(root.get("plan", {}), _PLAN, "plan")
-    if "grid_step" in plan_vals and "grid_points" in plan_vals:
-        raise rd.error("plan.grid_points", "give at most one of grid_step and grid_points")
-    plan = PlanSettings(**plan_vals)
-
-    tracking_vals = rd.table(root.get("tracking", {}), _TRACKING, "tracking")
-    if "stop_time" in tracking_vals and "stop_distance" in tracking_vals:
-        raise rd.error("tracking.stop_distance", "give at most one of stop_time and stop_distance")
-    if tracking_vals.get("guidance") == "paper" and course.graph is None:
-        raise rd.error(
-            "tracking.guidance",
-            f"'paper' guidance needs a course y = f(x) (line or sine), got a {course.kind} course",
-        )
-    tracking = TrackingSettings(**tracking_vals)
-
-    tray = None
-    if "tray" in root:
-        tray_vals = rd.table(root["tray"], _TRAY, "tray")
-        tray = _construct(Tray, {"outline": tuple(tray_vals["outline"])}, source, "tray")
-
+        raw = dict(raw)
+        raw.setdefault("name", f"object{i + 1}")
+        objects.append(CarriedObject.from_table(raw, source, f"objects[{i}]"))
+    plan, options = _parse_plan(root.get("plan"), source)
+    tracking = TrackingSettings.from_table(root.get("tracking"), source)
+    tray = Tray.from_table(root["tray"], source) if "tray" in root else None
     return Problem(
         course=course,
         robot=robot,
         objects=tuple(objects),
-        g=root.get("g", DEFAULT_G),
-        name=root.get("name", ""),
-        description=root.get("description", ""),
+        g=scalars.get("g", DEFAULT_G),
+        name=scalars.get("name", ""),
+        description=scalars.get("description", ""),
         plan=plan,
         tracking=tracking,
         tray=tray,
         source=source,
+        backend_options=options,
     )
 
 
-def tracking_with(problem: Problem, **overrides: Any) -> TrackingSettings:
-    """``problem.tracking`` with keyword overrides, each validated like the file's keys.
+def _parse_plan(raw: Mapping[str, Any] | None, source: str | None):
+    """``[plan]`` and its backends' ``[plan.<backend>]`` tables."""
+    from slipplan.planning.backend import BACKENDS
 
-    Parameters
-    ----------
-    problem : Problem
-    **overrides
-        Any ``[tracking]`` key; a value ``None`` leaves the key as it is. Setting one of
-        ``stop_time`` and ``stop_distance`` clears the other.
-
-    Raises
-    ------
-    ProblemError
-        For an unknown key or a bad value, naming ``tracking.<key>`` and the value.
-    """
-    given = {k: v for k, v in overrides.items() if v is not None}
-    values = _Reader(problem.source).table(given, _TRACKING, "tracking")
-    if "stop_time" in values and "stop_distance" in values:
-        raise ProblemError(
-            "give at most one of stop_time and stop_distance", problem.source,
-            "tracking.stop_distance",
-        )
-    if "stop_time" in values:
-        values["stop_distance"] = None
-    elif "stop_distance" in values:
-        values["stop_time"] = None
-    return replace(problem.tracking, **values)
+    table = dict(raw or {})
+    options = {}
+    for name in BACKENDS:
+        if name in table:
+            options[name] = BACKENDS[name].Options.from_table(
+                table.pop(name), source, f"plan.{name}"
+            )
+    for k in table:
+        if k not in specs(PlanSettings):
+            known = list(specs(PlanSettings)) + [f"{n} (a table)" for n in BACKENDS]
+            raise ProblemError(unknown_key_message(k, known), source, f"plan.{k}")
+    return PlanSettings.from_table(table, source), options
 
 
-def _construct(cls: type, values: dict, source: str | None, prefix: str):
-    """Call a validating constructor, adding file and key prefix to its errors."""
-    try:
-        return cls(**values)
-    except ProblemError as err:
-        raise _in_context(err, source, prefix) from None
-
-
-def _parse_course(rd: _Reader, raw: Mapping[str, Any]) -> Course:
+def _parse_course(raw: Mapping[str, Any], source: str | None) -> Course:
     if "type" not in raw:
-        raise rd.error("course.type", "required key is missing")
-    kind = rd.value("course.type", raw["type"], _Key("str", choices=tuple(_COURSES)))
+        raise ProblemError("required key is missing", source, "course.type")
+    kind = Spec("str", choices=tuple(COURSE_TYPES)).check
+    try:
+        kind_name = kind(raw["type"], "course.type")
+    except ProblemError as err:
+        raise _in_context(err, source, None) from None
+    cls = COURSE_TYPES[kind_name]
     body = {k: v for k, v in raw.items() if k != "type"}
-    vals = rd.table(body, _COURSES[kind], "course")
-    if kind == "segments":
+    vals = read_table(body, cls.PARAMS, source, "course")
+    if "segments" in vals:
         segs = []
         for i, seg in enumerate(vals["segments"]):
             key = f"course.segments[{i}]"
+            if not isinstance(seg, Mapping):
+                raise ProblemError(f"expected a table, got {seg!r}", source, key)
             if "type" not in seg:
-                raise rd.error(f"{key}.type", "required key is missing")
-            seg_kind = rd.value(f"{key}.type", seg["type"], _Key("str", choices=tuple(_SEGMENTS)))
-            schema, cls = _SEGMENTS[seg_kind]
-            seg_vals = rd.table({k: v for k, v in seg.items() if k != "type"}, schema, key)
-            segs.append(cls(**seg_vals))
+                raise ProblemError("required key is missing", source, f"{key}.type")
+            check = Spec("str", choices=tuple(SEGMENT_TYPES)).check
+            try:
+                seg_kind = check(seg["type"], f"{key}.type")
+            except ProblemError as err:
+                raise _in_context(err, source, None) from None
+            seg_body = {k: v for k, v in seg.items() if k != "type"}
+            segs.append(SEGMENT_TYPES[seg_kind].from_table(seg_body, source, key))
         if not segs:
-            raise rd.error("course.segments", "at least one segment is needed")
+            raise ProblemError("at least one segment is needed", source, "course.segments")
         vals["segments"] = segs
     try:
-        return make_course(kind, **vals)
+        return make_course(kind_name, **vals)
     except ProblemError as err:
-        raise _in_context(err, rd.source, None) from None
+        raise _in_context(err, source, None) from None

@@ -1,8 +1,11 @@
 """The robot, the objects it carries and the tray they stand on.
 
-These are plain, validated value types. Unset limits are ``math.inf`` (as in Ruckig),
-never magic numbers. Every check raises :class:`~slipplan.errors.ProblemError` naming
-the field and the value; the problem-file loader adds the file and the key prefix.
+These are plain value types that check themselves on construction: every field is
+declared once with :func:`slipplan.settings.setting` (unit, range, description), and the
+problem-file schema and the README's reference tables are read from those declarations.
+Unset limits are ``math.inf`` (as in Ruckig), never magic numbers. Every check raises
+:class:`~slipplan.errors.ProblemError` naming the field, the value and the unit; the
+problem-file loader adds the file and the key prefix.
 
 Frames follow ``physics.md``: the robot frame has its origin at the midpoint of the
 driving-wheel axle, x forward, y to the left.
@@ -17,47 +20,12 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from slipplan.errors import ProblemError
+from slipplan.settings import Settings, setting
 
 __all__ = ["Robot", "CarriedObject", "Tray", "convex_hull", "point_in_polygon"]
 
 #: Names appear in CSV headers (``slip_util_<name>``), so they are kept to a safe set.
 NAME_PATTERN = re.compile(r"^[A-Za-z0-9_\-]{1,64}$")
-
-
-def _finite(value: float, key: str) -> float:
-    """Return ``value`` as float, raising ProblemError for NaN, inf or non-numbers."""
-    if isinstance(value, bool) or not isinstance(value, (int, float, np.floating, np.integer)):
-        raise ProblemError(f"expected a number, got {value!r}", key=key)
-    value = float(value)
-    if not math.isfinite(value):
-        raise ProblemError(f"must be a finite number, got {value!r}", key=key)
-    return value
-
-
-def _positive(value: float, key: str, allow_inf: bool = False) -> float:
-    if allow_inf and isinstance(value, float) and value == math.inf:
-        return value
-    value = _finite(value, key)
-    if value <= 0.0:
-        raise ProblemError(f"must be > 0, got {value!r}", key=key)
-    return value
-
-
-def _points(value, key: str, min_points: int) -> np.ndarray:
-    """Validate a list of [x, y] pairs and return an (n, 2) float array."""
-    try:
-        arr = np.asarray(value, dtype=float)
-    except (TypeError, ValueError):
-        raise ProblemError(f"expected a list of [x, y] pairs, got {value!r}", key=key) from None
-    if arr.ndim != 2 or arr.shape[1] != 2:
-        raise ProblemError(f"expected a list of [x, y] pairs, got {value!r}", key=key)
-    if arr.shape[0] < min_points:
-        raise ProblemError(f"needs at least {min_points} points, got {arr.shape[0]}", key=key)
-    bad = ~np.isfinite(arr)
-    if bad.any():
-        i = int(np.argwhere(bad)[0][0])
-        raise ProblemError(f"must be finite, got {value[i]!r}", key=f"{key}[{i}]")
-    return arr
 
 
 def convex_hull(points: np.ndarray) -> np.ndarray:
@@ -146,8 +114,8 @@ def _segments_cross(p1, p2, q1, q2) -> bool:
 
 
 @dataclass(frozen=True)
-class Robot:
-    """A two-wheel differential-drive robot.
+class Robot(Settings):
+    """A two-wheel differential-drive robot (the ``[robot]`` table).
 
     Parameters
     ----------
@@ -161,27 +129,20 @@ class Robot:
         Largest speed of the reference point (axle midpoint), m/s. ``inf`` when unset.
     """
 
-    tread: float
-    max_wheel_speed: float
-    max_wheel_accel: float = math.inf
-    max_speed: float = math.inf
-
-    def __post_init__(self) -> None:
-        object.__setattr__(self, "tread", _positive(self.tread, "tread"))
-        object.__setattr__(
-            self, "max_wheel_speed", _positive(self.max_wheel_speed, "max_wheel_speed")
-        )
-        object.__setattr__(
-            self,
-            "max_wheel_accel",
-            _positive(self.max_wheel_accel, "max_wheel_accel", allow_inf=True),
-        )
-        object.__setattr__(self, "max_speed", _positive(self.max_speed, "max_speed", True))
+    TABLE = "robot"
+    tread: float = setting(None, "float", unit="m", gt=0, required=True,
+                           doc="distance between the driving wheels")
+    max_wheel_speed: float = setting(None, "float", unit="m/s", gt=0, required=True,
+                                     doc="largest speed of either wheel")
+    max_wheel_accel: float = setting(math.inf, unit="m/s^2", gt=0, allow_inf=True,
+                                     doc="largest acceleration of either wheel (unset: none)")
+    max_speed: float = setting(math.inf, unit="m/s", gt=0, allow_inf=True,
+                               doc="largest speed of the axle midpoint (unset: none)")
 
 
 @dataclass(frozen=True)
-class CarriedObject:
-    """A loose object standing on the robot's tray.
+class CarriedObject(Settings):
+    """A loose object standing on the robot's tray (one ``[[objects]]`` table).
 
     Exactly one of ``position`` and ``region`` is given.
 
@@ -212,78 +173,66 @@ class CarriedObject:
         Needs a footprint.
     """
 
-    name: str
-    mu_static: float
-    position: tuple[float, float] | None = None
-    region: tuple[tuple[float, float], ...] | None = None
-    mu_kinetic: float | None = None
-    mass: float | None = None
-    footprint_radius: float | None = None
-    footprint: tuple[float, float] | None = None
-    height: float | None = None
+    EXCLUSIVE = (("footprint_radius", "footprint"),)
+    name: str = setting(None, "str", required=True,
+                        doc="letters, digits, _ and -; names the CSV columns (default objectN)")
+    mu_static: float = setting(None, "float", unit="-", gt=0, required=True,
+                               doc="static friction coefficient with the tray")
+    position: tuple[float, float] | None = setting(
+        None, "point", unit="m", doc="centre of mass, robot frame (x forward, y left)")
+    region: tuple[tuple[float, float], ...] | None = setting(
+        None, "points", unit="m", min_items=3,
+        doc="instead of position: a polygon anywhere in which the object may stand")
+    mu_kinetic: float | None = setting(None, "float", unit="-", gt=0,
+                                       doc="sliding friction coefficient (default mu_static)")
+    mass: float | None = setting(None, "float", unit="kg", gt=0,
+                                 doc="mass (cancels from every no-slip condition)")
+    footprint_radius: float | None = setting(
+        None, "float", unit="m", gt=0, doc="disc footprint: enables rotational slip (Eq. 14/18)")
+    footprint: tuple[float, float] | None = setting(
+        None, "point", unit="m", gt=0, doc="instead: half-lengths (forward, sideways) of a "
+        "rectangle")
+    height: float | None = setting(None, "float", unit="m", gt=0,
+                                   doc="centre of mass above the tray: enables tipping")
     points: np.ndarray = field(init=False, repr=False, compare=False)
 
-    def __post_init__(self) -> None:
-        if not isinstance(self.name, str) or not NAME_PATTERN.match(self.name):
+    def check(self) -> None:
+        """Rules between the fields: name, mu_kinetic <= mu_static, position xor region."""
+        if not NAME_PATTERN.match(self.name):
             raise ProblemError(
                 f"must be 1-64 letters, digits, '_' or '-', got {self.name!r}", key="name"
             )
-        mu_s = _positive(self.mu_static, "mu_static")
-        object.__setattr__(self, "mu_static", mu_s)
         if self.mu_kinetic is None:
-            object.__setattr__(self, "mu_kinetic", mu_s)
-        else:
-            mu_k = _positive(self.mu_kinetic, "mu_kinetic")
-            if mu_k > mu_s:
-                raise ProblemError(
-                    f"must be <= mu_static ({mu_s!r}), got {mu_k!r}", key="mu_kinetic"
-                )
-            object.__setattr__(self, "mu_kinetic", mu_k)
-        if self.mass is not None:
-            object.__setattr__(self, "mass", _positive(self.mass, "mass"))
+            object.__setattr__(self, "mu_kinetic", self.mu_static)
+        elif self.mu_kinetic > self.mu_static:
+            raise ProblemError(
+                f"must be <= mu_static ({self.mu_static!r}), got {self.mu_kinetic!r}",
+                key="mu_kinetic",
+            )
         if (self.position is None) == (self.region is None):
             raise ProblemError(
                 "give exactly one of 'position' and 'region'",
                 key="position" if self.position is None else "region",
             )
         if self.position is not None:
-            pos = _points([self.position], "position", 1)[0]
-            object.__setattr__(self, "position", (float(pos[0]), float(pos[1])))
-            pts = pos.reshape(1, 2)
+            pts = np.array([self.position], dtype=float)
         else:
-            poly = _points(self.region, "region", 3)
-            hull = convex_hull(poly)
+            hull = convex_hull(np.array(self.region, dtype=float))
             if len(hull) < 3 or abs(_polygon_area(hull)) < 1e-12:
                 raise ProblemError(
                     f"must enclose an area (at least 3 points not on one line), got "
                     f"{self.region!r}",
                     key="region",
                 )
-            object.__setattr__(self, "region", tuple((float(a), float(b)) for a, b in poly))
             pts = hull
         pts.setflags(write=False)
         object.__setattr__(self, "points", pts)
-        if self.footprint_radius is not None and self.footprint is not None:
+        if self.height is not None and not self.has_footprint:
             raise ProblemError(
-                "give at most one of 'footprint_radius' and 'footprint'", key="footprint"
+                "tipping needs a footprint: give 'footprint_radius' or 'footprint' "
+                "with 'height'",
+                key="height",
             )
-        if self.footprint_radius is not None:
-            object.__setattr__(
-                self, "footprint_radius", _positive(self.footprint_radius, "footprint_radius")
-            )
-        if self.footprint is not None:
-            fp = _points([self.footprint], "footprint", 1)[0]
-            for i, v in enumerate(fp):
-                _positive(float(v), f"footprint[{i}]")
-            object.__setattr__(self, "footprint", (float(fp[0]), float(fp[1])))
-        if self.height is not None:
-            object.__setattr__(self, "height", _positive(self.height, "height"))
-            if self.footprint is None and self.footprint_radius is None:
-                raise ProblemError(
-                    "tipping needs a footprint: give 'footprint_radius' or 'footprint' "
-                    "with 'height'",
-                    key="height",
-                )
 
     @property
     def has_footprint(self) -> bool:
@@ -325,8 +274,8 @@ class CarriedObject:
 
 
 @dataclass(frozen=True)
-class Tray:
-    """The outline of the robot's tray, in the robot frame.
+class Tray(Settings):
+    """The outline of the robot's tray, in the robot frame (the ``[tray]`` table).
 
     Parameters
     ----------
@@ -335,11 +284,15 @@ class Tray:
         slides over its edge falls off.
     """
 
-    outline: tuple[tuple[float, float], ...]
+    TABLE = "tray"
+    outline: tuple[tuple[float, float], ...] = setting(
+        None, "points", unit="m", min_items=3, required=True,
+        doc="vertices of a simple polygon, robot frame")
     polygon: np.ndarray = field(init=False, repr=False, compare=False)
 
-    def __post_init__(self) -> None:
-        poly = _points(self.outline, "outline", 3)
+    def check(self) -> None:
+        """The outline is a simple polygon that encloses an area."""
+        poly = np.array(self.outline, dtype=float)
         n = len(poly)
         for i in range(n):
             for j in range(i + 2, n):
@@ -348,11 +301,11 @@ class Tray:
                 if _segments_cross(poly[i], poly[(i + 1) % n], poly[j], poly[(j + 1) % n]):
                     raise ProblemError(
                         f"edges {i} and {j} cross: the outline must be a simple polygon",
-                        key="outline",
+                        key="tray.outline",
                     )
         if abs(_polygon_area(poly)) < 1e-12:
-            raise ProblemError(f"must enclose an area, got {self.outline!r}", key="outline")
-        object.__setattr__(self, "outline", tuple((float(a), float(b)) for a, b in poly))
+            raise ProblemError(f"must enclose an area, got {self.outline!r}",
+                               key="tray.outline")
         poly.setflags(write=False)
         object.__setattr__(self, "polygon", poly)
 

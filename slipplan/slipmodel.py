@@ -41,8 +41,10 @@ __all__ = [
     "friction_utilisation",
     "rotational_utilisation",
     "tipping_utilisation",
-    "eq25_bounds",
-    "Eq25Bounds",
+    "slip_free_accel_bounds",
+    "AccelBounds",
+    "wheel_speed_cap",
+    "speed_cap",
     "PathConstraints",
     "path_constraints",
 ]
@@ -96,10 +98,8 @@ def sliding_acceleration(dvdt, v, omega, domega, r, rho, mu_kinetic, g) -> np.nd
         Object position in the robot frame, m.
     rho : array_like, shape (..., 2)
         Object velocity relative to the robot, robot frame, m/s (non-zero).
-    mu_kinetic : float
-        Sliding friction coefficient.
-    g : float
-        Gravity, m/s^2.
+    mu_kinetic, g : float
+        Sliding friction coefficient and gravity (m/s^2).
 
     Returns
     -------
@@ -294,6 +294,23 @@ def wheel_accelerations(kappa, dkappa, v, a, tread: float) -> tuple[np.ndarray, 
     return a * (1.0 - half * kappa) - turn, a * (1.0 + half * kappa) + turn
 
 
+def wheel_speed_cap(kappa, robot: Robot) -> np.ndarray:
+    """The speed at which the outer wheel reaches ``max_wheel_speed`` (Eq. 22), m/s.
+
+    ``v_max_wheel / (1 + |kappa| T / 2)``: on a circle of curvature kappa the outer wheel
+    runs ``1 + |kappa| T/2`` times as fast as the axle midpoint.
+    """
+    return robot.max_wheel_speed / (1.0 + 0.5 * robot.tread * np.abs(np.asarray(kappa)))
+
+
+def speed_cap(kappa, robot: Robot) -> np.ndarray:
+    """The largest speed of the axle midpoint on a circle of curvature kappa, m/s.
+
+    The smaller of :func:`wheel_speed_cap` and the robot's ``max_speed``.
+    """
+    return np.minimum(wheel_speed_cap(kappa, robot), robot.max_speed)
+
+
 # ---------------------------------------------------------------------------
 # Limits of one object
 # ---------------------------------------------------------------------------
@@ -318,8 +335,14 @@ def rotational_limit(obj: CarriedObject, g: float, mu: float | None = None) -> f
     return mu * g * obj.mean_contact_radius() / obj.polar_radius_of_gyration2()
 
 
-def _placements(obj: CarriedObject) -> np.ndarray:
-    return obj.points
+def _placement_accelerations(obj: CarriedObject, kappa, dkappa, v, a) -> np.ndarray:
+    """Eq. 10 at every placement of ``obj`` (its position, or its region's hull vertices):
+    shape ``(..., n_placements, 2)``, m/s^2."""
+    pts = obj.points
+    return object_acceleration(
+        np.asarray(kappa)[..., None], np.asarray(dkappa)[..., None],
+        np.asarray(v)[..., None], np.asarray(a)[..., None], pts[:, 0], pts[:, 1],
+    )
 
 
 def friction_utilisation(obj: CarriedObject, kappa, dkappa, v, a, g: float) -> np.ndarray:
@@ -330,15 +353,7 @@ def friction_utilisation(obj: CarriedObject, kappa, dkappa, v, a, g: float) -> n
     ndarray
         Utilisation (dimensionless): the object slips above 1.
     """
-    pts = _placements(obj)
-    acc = object_acceleration(
-        np.asarray(kappa)[..., None],
-        np.asarray(dkappa)[..., None],
-        np.asarray(v)[..., None],
-        np.asarray(a)[..., None],
-        pts[:, 0],
-        pts[:, 1],
-    )
+    acc = _placement_accelerations(obj, kappa, dkappa, v, a)
     return np.linalg.norm(acc, axis=-1).max(axis=-1) / (obj.mu_static * g)
 
 
@@ -358,15 +373,7 @@ def tipping_utilisation(obj: CarriedObject, kappa, dkappa, v, a, g: float) -> np
     """
     if not obj.can_tip:
         return np.zeros(np.broadcast(kappa, dkappa, v, a).shape)
-    pts = _placements(obj)
-    acc = object_acceleration(
-        np.asarray(kappa)[..., None],
-        np.asarray(dkappa)[..., None],
-        np.asarray(v)[..., None],
-        np.asarray(a)[..., None],
-        pts[:, 0],
-        pts[:, 1],
-    )
+    acc = _placement_accelerations(obj, kappa, dkappa, v, a)
     h = obj.height
     if obj.footprint_radius is not None:
         util = np.linalg.norm(acc, axis=-1) * h / (g * obj.footprint_radius)
@@ -380,15 +387,15 @@ def tipping_utilisation(obj: CarriedObject, kappa, dkappa, v, a, g: float) -> np
 # The online limiter's bounds (Eq. 25) in curvature form
 # ---------------------------------------------------------------------------
 @dataclass(frozen=True)
-class Eq25Bounds:
-    """Result of :func:`eq25_bounds`; arrays broadcast over the inputs.
+class AccelBounds:
+    """Result of :func:`slip_free_accel_bounds`; arrays broadcast over the inputs.
 
     Attributes
     ----------
     dvdt_max, dvdt_min : ndarray
         The acceleration interval that keeps ``|a| <= mu g``, m/s^2; NaN where D < 0.
-    D : ndarray
-        The discriminant of Eq. 25, (m/s^2)^2 scaled by A; negative when no
+    discriminant : ndarray
+        The paper's D of Eq. 25, (m/s^2)^2 scaled by A; negative when no
         acceleration avoids slip.
     least_slip : ndarray
         ``-B/A``, the acceleration that minimises ``|a|``, m/s^2.
@@ -396,12 +403,14 @@ class Eq25Bounds:
 
     dvdt_max: np.ndarray
     dvdt_min: np.ndarray
-    D: np.ndarray
+    discriminant: np.ndarray
     least_slip: np.ndarray
 
 
-def eq25_bounds(kappa, dkappa_dt, v, px, py, mu: float, g: float) -> Eq25Bounds:
-    """Acceleration bounds that keep an object from slipping (Eq. 25, curvature form).
+def slip_free_accel_bounds(kappa, dkappa_dt, v, px, py, mu: float, g: float) -> AccelBounds:
+    """Acceleration bounds that keep an object from slipping (the paper's Eq. 25).
+
+    This is Eq. 25 in curvature form (``physics.md``).
 
     With ``omega = kappa V`` and ``d omega/dt = (d kappa/dt) V + kappa dV/dt`` the
     object's acceleration is ``a = alpha dV/dt + beta`` (from :func:`rigid_acceleration`);
@@ -426,7 +435,7 @@ def eq25_bounds(kappa, dkappa_dt, v, px, py, mu: float, g: float) -> Eq25Bounds:
 
     Returns
     -------
-    Eq25Bounds
+    AccelBounds
     """
     kappa = np.asarray(kappa, dtype=float)
     v = np.asarray(v, dtype=float)
@@ -453,7 +462,7 @@ def eq25_bounds(kappa, dkappa_dt, v, px, py, mu: float, g: float) -> Eq25Bounds:
         dvdt_min = np.where(free, -np.inf, dvdt_min)
         least = np.where(degenerate, 0.0, least)
         D = np.where(degenerate, np.where(C <= 0, 0.0, -1.0), D)
-    return Eq25Bounds(dvdt_max=dvdt_max, dvdt_min=dvdt_min, D=D, least_slip=least)
+    return AccelBounds(dvdt_max=dvdt_max, dvdt_min=dvdt_min, discriminant=D, least_slip=least)
 
 
 # ---------------------------------------------------------------------------
@@ -463,53 +472,60 @@ def eq25_bounds(kappa, dkappa_dt, v, px, py, mu: float, g: float) -> Eq25Bounds:
 class PathConstraints:
     """Every constraint of a problem on a set of course points, in the TOPP plane.
 
-    Three families, all convex in ``(u, x)``; ``P`` is the number of points:
+    Three families, all convex in the path acceleration u and the squared speed
+    ``x = v^2`` (the TOPP plane; ``x`` is a local name only, the public names say
+    ``v2``); ``P`` is the number of points:
 
-    - cones: ``|Au[p, j] u + Ax[p, j] x| <= cone_radius[j]`` (2-vector norm): friction
-      circles (one per object placement) and disc tipping;
-    - rows: ``|alpha[p, j] u + beta[p, j] x| <= row_bound[j]``: wheel accelerations,
-      rotational slip and rectangle tipping;
-    - ``0 <= x <= x_upper[p]``: wheel speeds and the speed limit.
+    - cones: ``|cone_accel_coef[p, j] u + cone_v2_coef[p, j] x| <= cone_radius[j]``
+      (2-vector norm): friction circles (one per object placement) and disc tipping;
+    - rows: ``|row_accel_coef[p, j] u + row_v2_coef[p, j] x| <= row_bound[j]``: wheel
+      accelerations, rotational slip and rectangle tipping;
+    - ``0 <= x <= v2_upper[p]``: wheel speeds and the speed limit.
 
     Attributes
     ----------
-    cone_Au, cone_Ax : ndarray, shape (P, n_cones, 2)
+    cone_accel_coef : ndarray, shape (P, n_cones, 2)
+        Acceleration of the cone's point per unit path acceleration (dimensionless).
+    cone_v2_coef : ndarray, shape (P, n_cones, 2)
+        Acceleration per unit squared speed, 1/m.
     cone_radius : ndarray, shape (n_cones,)
         m/s^2.
     cone_label : tuple of str
         For example ``"friction:cup"``, ``"tipping:bottle"``.
-    row_alpha, row_beta : ndarray, shape (P, n_rows)
+    row_accel_coef, row_v2_coef : ndarray, shape (P, n_rows)
+        The row's coefficients of u and of v^2 (units of ``row_bound`` per m/s^2 and per
+        (m/s)^2).
     row_bound : ndarray, shape (n_rows,)
     row_label : tuple of str
         ``"wheel_accel"``, ``"rotation:<name>"``, ``"tipping:<name>"``.
-    x_upper : ndarray, shape (P,)
+    v2_upper : ndarray, shape (P,)
         (m/s)^2.
-    x_upper_label : ndarray of str, shape (P,)
+    v2_upper_label : ndarray of str, shape (P,)
         ``"wheel_speed"`` or ``"max_speed"``.
     """
 
-    cone_Au: np.ndarray
-    cone_Ax: np.ndarray
+    cone_accel_coef: np.ndarray
+    cone_v2_coef: np.ndarray
     cone_radius: np.ndarray
     cone_label: tuple[str, ...]
-    row_alpha: np.ndarray
-    row_beta: np.ndarray
+    row_accel_coef: np.ndarray
+    row_v2_coef: np.ndarray
     row_bound: np.ndarray
     row_label: tuple[str, ...]
-    x_upper: np.ndarray
-    x_upper_label: np.ndarray
+    v2_upper: np.ndarray
+    v2_upper_label: np.ndarray
 
     @property
     def n_points(self) -> int:
         """Number of course points P."""
-        return self.x_upper.shape[0]
+        return self.v2_upper.shape[0]
 
     def take(self, index) -> PathConstraints:
         """The constraints at a subset of the points (a slice or an index array)."""
         return PathConstraints(
-            self.cone_Au[index], self.cone_Ax[index], self.cone_radius, self.cone_label,
-            self.row_alpha[index], self.row_beta[index], self.row_bound, self.row_label,
-            self.x_upper[index], self.x_upper_label[index],
+            self.cone_accel_coef[index], self.cone_v2_coef[index], self.cone_radius,
+            self.cone_label, self.row_accel_coef[index], self.row_v2_coef[index],
+            self.row_bound, self.row_label, self.v2_upper[index], self.v2_upper_label[index],
         )
 
     def utilisation(self, u, x) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -520,19 +536,20 @@ class PathConstraints:
         cones : ndarray, shape (P, n_cones)
         rows : ndarray, shape (P, n_rows)
         speed : ndarray, shape (P,)
-            ``sqrt(x / x_upper)``, the speed as a fraction of its limit.
+            ``sqrt(x / v2_upper)``, the speed as a fraction of its limit.
         """
         u = np.asarray(u, dtype=float)
         x = np.asarray(x, dtype=float)
-        acc = self.cone_Au * u[:, None, None] + self.cone_Ax * x[:, None, None]
+        acc = self.cone_accel_coef * u[:, None, None] + self.cone_v2_coef * x[:, None, None]
         cones = np.linalg.norm(acc, axis=-1) / self.cone_radius
-        rows = np.abs(self.row_alpha * u[:, None] + self.row_beta * x[:, None]) / self.row_bound
+        rows = np.abs(self.row_accel_coef * u[:, None] + self.row_v2_coef * x[:, None])
+        rows = rows / self.row_bound
         with np.errstate(divide="ignore", invalid="ignore"):
-            speed = np.sqrt(np.maximum(x, 0.0) / self.x_upper)
-        speed = np.where(self.x_upper > 0, speed, np.where(x > 0, np.inf, 0.0))
+            speed = np.sqrt(np.maximum(x, 0.0) / self.v2_upper)
+        speed = np.where(self.v2_upper > 0, speed, np.where(x > 0, np.inf, 0.0))
         return cones, rows, speed
 
-    def max_velocity_curve(self) -> dict[str, np.ndarray]:
+    def v2_limits(self) -> dict[str, np.ndarray]:
         """Largest ``x = v^2`` each constraint family allows at some ``u``, (m/s)^2.
 
         A cone ``|A_u u + A_x x| <= r`` admits a ``u`` iff the line ``x A_x + t A_u``
@@ -546,16 +563,16 @@ class PathConstraints:
             the family does not limit x.
         """
         cross = np.abs(
-            self.cone_Au[..., 0] * self.cone_Ax[..., 1]
-            - self.cone_Au[..., 1] * self.cone_Ax[..., 0]
+            self.cone_accel_coef[..., 0] * self.cone_v2_coef[..., 1]
+            - self.cone_accel_coef[..., 1] * self.cone_v2_coef[..., 0]
         )
-        norm_u = np.linalg.norm(self.cone_Au, axis=-1)
+        norm_u = np.linalg.norm(self.cone_accel_coef, axis=-1)
         with np.errstate(divide="ignore"):
             x_cone = np.where(cross > 0, self.cone_radius * norm_u / cross, np.inf)
         x_cone = np.where(
             norm_u > 0,
             x_cone,
-            (self.cone_radius / np.linalg.norm(self.cone_Ax, axis=-1).clip(1e-300)),
+            (self.cone_radius / np.linalg.norm(self.cone_v2_coef, axis=-1).clip(1e-300)),
         )
         out: dict[str, np.ndarray] = {}
         for kind in ("friction", "tipping"):
@@ -563,12 +580,12 @@ class PathConstraints:
             out[kind] = x_cone[:, cols].min(axis=1) if cols else np.full(self.n_points, np.inf)
         with np.errstate(divide="ignore"):
             x_row = np.where(
-                np.abs(self.row_alpha) > 0,
+                np.abs(self.row_accel_coef) > 0,
                 np.inf,
-                self.row_bound / np.abs(self.row_beta).clip(1e-300),
+                self.row_bound / np.abs(self.row_v2_coef).clip(1e-300),
             )
         out["rows"] = x_row.min(axis=1) if x_row.shape[1] else np.full(self.n_points, np.inf)
-        out["speed"] = self.x_upper.copy()
+        out["speed"] = self.v2_upper.copy()
         return out
 
 
@@ -644,23 +661,23 @@ def path_constraints(
             bound.append(robot.max_wheel_accel)
             row_label.append("wheel_accel")
 
-    x_wheel = (robot.max_wheel_speed / (1.0 + 0.5 * robot.tread * np.abs(kappa))) ** 2
+    x_wheel = wheel_speed_cap(kappa, robot) ** 2
     x_speed = np.full(P, robot.max_speed**2)
-    x_upper = np.minimum(x_wheel, x_speed)
+    v2_upper = np.minimum(x_wheel, x_speed)
     x_label = np.where(x_wheel <= x_speed, "wheel_speed", "max_speed")
 
     def stack(items, shape):
         return np.stack(items, axis=1) if items else np.zeros(shape)
 
     return PathConstraints(
-        cone_Au=stack(au_list, (P, 0, 2)),
-        cone_Ax=stack(ax_list, (P, 0, 2)),
+        cone_accel_coef=stack(au_list, (P, 0, 2)),
+        cone_v2_coef=stack(ax_list, (P, 0, 2)),
         cone_radius=np.asarray(radius, dtype=float),
         cone_label=tuple(cone_label),
-        row_alpha=stack(alpha_list, (P, 0)),
-        row_beta=stack(beta_list, (P, 0)),
+        row_accel_coef=stack(alpha_list, (P, 0)),
+        row_v2_coef=stack(beta_list, (P, 0)),
         row_bound=np.asarray(bound, dtype=float),
         row_label=tuple(row_label),
-        x_upper=x_upper,
-        x_upper_label=x_label,
+        v2_upper=v2_upper,
+        v2_upper_label=x_label,
     )

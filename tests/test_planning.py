@@ -281,7 +281,7 @@ def test_casadi_warm_start_reaches_the_same_optimum_faster():
     again = plan(p, "casadi", warm_start=cold)  # same grid: its multipliers are reused too
     for r in (seeded, again):
         assert r.traversal_time == pytest.approx(cold.traversal_time, rel=1e-6)
-    assert again.extras["iterations"] < cold.extras["iterations"]
+    assert again.solution.iterations < cold.solution.iterations
 
 
 @pytest.mark.parametrize(

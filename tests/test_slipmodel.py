@@ -49,7 +49,7 @@ def test_circle_steady_speed_closed_form(radius, px, py):
     assert sm.friction_utilisation(obj, k, 0.0, v_max, 0.0, G) == pytest.approx(1.0, rel=1e-12)
     # and the maximum-velocity curve of the path constraints gives the same speed
     pc = sm.path_constraints(np.array([k]), np.array([0.0]), Robot(0.3, 100.0), [obj], G)
-    assert math.sqrt(pc.max_velocity_curve()["friction"][0]) == pytest.approx(v_max, rel=1e-12)
+    assert math.sqrt(pc.v2_limits()["friction"][0]) == pytest.approx(v_max, rel=1e-12)
 
 
 def test_wheel_speeds_and_accelerations():
@@ -140,7 +140,7 @@ def test_eq25_equals_direct_roots_on_random_states():
     V = rng.uniform(0, 1.5, n)
     px, py = rng.normal(0, 0.15, n), rng.normal(0, 0.15, n)
     mu = rng.uniform(0.05, 0.8, n)
-    b = sm.eq25_bounds(k, dkdt, V, px, py, mu, G)
+    b = sm.slip_free_accel_bounds(k, dkdt, V, px, py, mu, G)
 
     # Independent: |a(dV)|^2 - (mu g)^2 = 0 as a polynomial in dV, fitted from three
     # evaluations of the rigid-body acceleration with omega = kV, domega = dkdt V + k dV.
@@ -153,7 +153,7 @@ def test_eq25_equals_direct_roots_on_random_states():
     c0 = q[1]
     disc = c1**2 - 4 * c2 * c0
     has_roots = disc >= 0
-    np.testing.assert_array_equal(b.D >= 0, has_roots)
+    np.testing.assert_array_equal(b.discriminant >= 0, has_roots)
     h = has_roots
     r1 = (-c1[h] + np.sqrt(disc[h])) / (2 * c2[h])
     r2 = (-c1[h] - np.sqrt(disc[h])) / (2 * c2[h])
@@ -165,14 +165,14 @@ def test_eq25_equals_direct_roots_on_random_states():
     grid = np.linspace(-50, 50, 2001)
     brute = np.min([np.linalg.norm(a_of(z), axis=-1) for z in grid], axis=0)
     assert np.all(least <= brute + 1e-9)
-    np.testing.assert_array_equal(b.D < 0, least > mu * G)
-    assert 0 < (b.D < 0).sum() < n  # both cases occur in the sample
+    np.testing.assert_array_equal(b.discriminant < 0, least > mu * G)
+    assert 0 < (b.discriminant < 0).sum() < n  # both cases occur in the sample
 
 
 def test_eq25_matches_paper_radius_form():
     # The paper's Eq. 25 numerator/denominator in r_c form, for an object off-axis.
     rc, drc, V, xs, ys = 0.8, 0.3, 0.4, 0.12, 0.07
-    b = sm.eq25_bounds(1 / rc, -drc / rc**2, V, xs, ys, 0.3, G)
+    b = sm.slip_free_accel_bounds(1 / rc, -drc / rc**2, V, xs, ys, 0.3, G)
     A = 1 - 2 * ys / rc + (xs**2 + ys**2) / rc**2
     minus_B = -(V * drc * ys / rc**2 - V * drc * (xs**2 + ys**2) / rc**3)
     assert (b.dvdt_max + b.dvdt_min) / 2 == pytest.approx(minus_B / A, rel=1e-12)

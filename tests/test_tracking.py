@@ -328,7 +328,7 @@ def test_limiter_bounds_are_eq25_intersected_over_objects():
     lim = Limiter(two, epsilon=0.0, d_negative="paper", horizon=0.05)
     k, dk, v = 2.0, 1.5, 0.3
     b = lim.bounds(k, dk, v)
-    each = [sm.eq25_bounds(k, dk, v, o.position[0], o.position[1], o.mu_static, G)
+    each = [sm.slip_free_accel_bounds(k, dk, v, o.position[0], o.position[1], o.mu_static, G)
             for o in two.objects]
     assert b.feasible
     assert b.dvdt_max == pytest.approx(min(float(e.dvdt_max) for e in each))
@@ -352,11 +352,11 @@ def test_limiter_d_negative_paper_and_least_slip():
     problem = block_problem(0.05, 0.1, 0.05)
     k, dk, v = 4.0, 0.0, 0.5  # centripetal 1.0 m/s^2 >> mu g = 0.49: D < 0
     paper = Limiter(problem, 0.1, "paper", 0.05).bounds(k, dk, v)
-    assert not paper.feasible and paper.D < 0
+    assert not paper.feasible and paper.discriminant < 0
     assert paper.dvdt_max == PAPER_INDETERMINATE_ACCEL == 1.0
     least = Limiter(problem, 0.1, "least_slip", 0.05)
     b = least.bounds(k, dk, v)
-    e = sm.eq25_bounds(k, dk, v, 0.05, 0.1, 0.05, G)
+    e = sm.slip_free_accel_bounds(k, dk, v, 0.05, 0.1, 0.05, G)
     assert least.clamp(0.7, b) == pytest.approx(float(e.least_slip))  # -B/A, no epsilon
     grid = np.linspace(-2, 2, 4001)
     norms = np.linalg.norm(sm.rigid_acceleration(grid, v, k * v, k * grid, 0.05, 0.1), axis=-1)
@@ -371,7 +371,7 @@ def test_d_negative_events_are_contiguous_intervals(paper_sine):
     assert m["d_negative_events"] == starts == len(m["d_negative_intervals_s"]) >= 1
     for a, b in m["d_negative_intervals_s"]:
         inside = (run.t >= a) & (run.t <= b)
-        assert np.all(run.D[inside] < 0)
+        assert np.all(run.discriminant[inside] < 0)
 
 
 def test_rotational_accel_bounds_match_the_yaw_acceleration():
@@ -490,16 +490,16 @@ def test_cli_compare_prints_a_table_and_writes_a_list(tmp_path, capsys):
 @pytest.mark.parametrize(
     "args,fragment",
     [
-        (["--lookahead", "abc"], "--lookahead: must be a finite number > 0, got 'abc'"),
-        (["--lookahead", "-0.1"], "--lookahead: must be a finite number > 0, got '-0.1'"),
-        (["--lookahead", "nan"], "--lookahead: must be a finite number > 0, got 'nan'"),
-        (["--lookahead", "0"], "--lookahead: must be a finite number > 0, got '0'"),
-        (["--laps", "0"], "--laps: must be an integer >= 1, got '0'"),
-        (["--laps", "2"], "--laps: laps only apply to a closed course"),
+        (["--lookahead", "abc"], "--lookahead: expected a number (m), got 'abc'"),
+        (["--lookahead", "-0.1"], "--lookahead: must be > 0 (m), got -0.1"),
+        (["--lookahead", "nan"], "--lookahead: must be a finite number > 0 (m), got nan"),
+        (["--lookahead", "0"], "--lookahead: must be > 0 (m), got 0.0"),
+        (["--laps", "0"], "--laps: must be >= 1 (laps), got 0"),
+        (["--laps", "2"], "tracking.laps: laps only apply to a closed course"),
         (["--controller", "fast"], "--controller: invalid choice: 'fast'"),
         (["--limiter", "maybe"], "--limiter: invalid choice: 'maybe'"),
-        (["--stop-time", "-3"], "--stop-time: must be a finite number > 0, got '-3'"),
-        (["--stop-time", "3"], "--stop-time: only the greedy controller"),
+        (["--stop-time", "-3"], "--stop-time: must be > 0 (s), got -3.0"),
+        (["--stop-time", "3"], "tracking.stop_time: only the greedy controller"),
     ],
 )
 def test_cli_bad_options_exit_2_with_one_line_and_write_nothing(args, fragment, tmp_path, capsys):

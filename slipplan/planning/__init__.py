@@ -1,67 +1,92 @@
 """Time-optimal, slip-free velocity profiles along a course.
 
 :func:`plan` discretises the problem once (:mod:`.discretisation`) and hands it to a
-backend from a small registry: ``"toppra"`` (reachability analysis with the toppra
-package, friction circles as inscribed polygons) or ``"casadi"`` (direct transcription
-with exact second-order-cone friction circles, solved by IPOPT).
+backend from the registry :data:`BACKENDS` (:mod:`.backend`): ``"toppra"``
+(reachability analysis with the toppra package, friction circles as inscribed
+polygons) or ``"casadi"`` (direct transcription with exact second-order-cone friction
+circles, solved by IPOPT). Every solution is checked against every constraint before
+it is returned as a :class:`Plan`.
 """
 
 from __future__ import annotations
 
-import math
 import time
-from collections.abc import Callable
+from typing import Any
 
 from slipplan.errors import InfeasibleError, ProblemError, SolverError
+from slipplan.planning.backend import BACKENDS, Backend, Solution
 from slipplan.planning.diagnose import max_speed_at
 from slipplan.planning.discretisation import Discretisation, discretise
 from slipplan.planning.result import Plan, build_plan
-from slipplan.problem import Problem
+from slipplan.problem import PlanSettings, Problem
+from slipplan.settings import specs, unknown_key_message
 
-__all__ = ["plan", "BACKENDS", "Plan"]
+__all__ = ["plan", "BACKENDS", "Backend", "Plan", "Solution"]
 
 
-def _toppra(disc: Discretisation, x_start, x_end, periodic, options: dict):
-    from slipplan.planning.toppra_backend import solve_toppra
+def _split_overrides(
+    problem: Problem, backend: str, overrides: dict[str, Any]
+) -> tuple[PlanSettings, Any]:
+    """The plan settings and the backend's options with the keyword overrides applied."""
+    cls = BACKENDS.get_checked(backend, "backend")
+    plan_keys, option_keys = specs(PlanSettings), specs(cls.Options)
+    for name in overrides:
+        if name not in plan_keys and name not in option_keys:
+            raise ProblemError(
+                unknown_key_message(name, list(plan_keys) + list(option_keys)),
+                problem.source, f"plan.{name}",
+            )
+    try:
+        settings = problem.plan.replace(
+            backend=backend, **{k: v for k, v in overrides.items() if k in plan_keys}
+        )
+        options = problem.options_for(backend).replace(
+            **{k: v for k, v in overrides.items() if k in option_keys}
+        )
+    except ProblemError as err:
+        raise ProblemError(err.detail, problem.source, err.key) from None
+    return settings, options
 
-    return solve_toppra(
-        disc,
-        x_start=x_start,
-        x_end=x_end,
-        periodic=periodic,
-        polygon_sides=options["polygon_sides"],
+
+def _check_end_speeds(disc: Discretisation, v_start: float, v_end: float) -> None:
+    """Refuse end speeds above what the constraints allow there, saying which one."""
+    for name, v, i in (("v_start", v_start, 0), ("v_end", v_end, disc.n_stages)):
+        v_max, what = max_speed_at(disc, i)
+        if v > v_max * (1 + 1e-9) + 1e-12:
+            raise InfeasibleError(
+                f"{name} = {v:.4g} m/s exceeds the {v_max:.4g} m/s that {what} allows at "
+                f"s = {disc.s[i]:.4g} m",
+                s=float(disc.s[i]),
+                constraint=what,
+            )
+
+
+def _locate(err: InfeasibleError, backend: str, disc, v2_start, v2_end, periodic, problem):
+    """Ask a backend that diagnoses infeasibility where and why; re-raise with that."""
+    diagnoser = next(
+        (n for n in BACKENDS if BACKENDS[n].diagnoses_infeasibility and n != backend), None
     )
-
-
-def _casadi(disc: Discretisation, x_start, x_end, periodic, options: dict):
-    from slipplan.planning.casadi_backend import solve_casadi
-
-    return solve_casadi(
-        disc,
-        x_start=x_start,
-        x_end=x_end,
-        periodic=periodic,
-        warm_start=options.get("warm_start"),
-    )
-
-
-#: Backend name -> solver function ``(disc, x_start, x_end, periodic, options)``.
-BACKENDS: dict[str, Callable] = {"toppra": _toppra, "casadi": _casadi}
+    if diagnoser is None:  # pragma: no cover - TOPP-RA always diagnoses
+        raise err
+    cls = BACKENDS[diagnoser]
+    try:
+        cls().solve(disc, v2_start=v2_start, v2_end=v2_end, periodic=periodic,
+                    options=problem.options_for(diagnoser))
+    except InfeasibleError as located:
+        raise InfeasibleError(
+            f"{located} ({backend}: {err})", s=located.s, constraint=located.constraint
+        ) from None
+    raise SolverError(
+        f"{backend} reported the problem infeasible, but {diagnoser} found a profile: {err}"
+    ) from None
 
 
 def plan(
     problem: Problem,
-    backend: str = "toppra",
+    backend: str | None = None,
     *,
-    v_start: float | None = None,
-    v_end: float | None = None,
-    periodic: bool | None = None,
-    grid_step: float | None = None,
-    grid_points: int | None = None,
-    grid_tolerance: float | None = None,
-    friction_margin: float | None = None,
-    polygon_sides: int | None = None,
     warm_start: Plan | None = None,
+    **overrides: Any,
 ) -> Plan:
     """The fastest velocity profile along the course that keeps every object in place.
 
@@ -73,24 +98,17 @@ def plan(
     Parameters
     ----------
     problem : Problem
-    backend : {"toppra", "casadi"}
-    v_start, v_end : float, optional
-        Speeds at the start and the end, m/s. Default: ``problem.plan``'s, else 0. On a
-        closed course with neither given, the plan is the periodic lap.
-    periodic : bool, optional
-        Force (True) or forbid (False) the periodic lap; needs a closed course.
-    grid_step : float, optional
-        Largest grid spacing, m.
-    grid_points : int, optional
-        Number of grid points (uniform grid).
-    grid_tolerance : float, optional
-        Relative accuracy of the traversal time wanted from the automatic grid.
-    friction_margin : float, optional
-        Plan with ``mu_static / friction_margin``; default ``problem.plan``'s.
-    polygon_sides : int, optional
-        Sides of the friction polygons of the TOPP-RA backend.
+    backend : str, optional
+        A name of :data:`BACKENDS`; default ``[plan] backend``.
     warm_start : Plan, optional
-        A previous plan of the same problem: the CasADi backend starts from it.
+        A previous plan of a similar problem, for backends that can start from one
+        (CasADi).
+    **overrides
+        Any ``[plan]`` key (:class:`~slipplan.problem.PlanSettings`: ``v_start``,
+        ``v_end``, ``periodic``, ``friction_margin``, ``grid_step``, ``grid_points``,
+        ``grid_tolerance``, ``curvature_jump``) or an option of the chosen backend
+        (``polygon_sides`` for TOPP-RA), checked like the file's values; ``None``
+        restores a key's default.
 
     Returns
     -------
@@ -99,108 +117,36 @@ def plan(
     Raises
     ------
     ProblemError
-        For an unknown backend or inconsistent options.
+        For an unknown backend or key, or a bad value.
     InfeasibleError
         If no profile satisfies the constraints; says where and which constraint.
     SolverError
         If the backend fails or returns a profile that violates a constraint.
     """
-    if backend not in BACKENDS:
-        raise ProblemError(
-            f"unknown backend {backend!r} (known: {', '.join(sorted(BACKENDS))})",
-            key="backend",
-        )
+    name = problem.plan.backend if backend is None else backend
+    settings, options = _split_overrides(problem, name, overrides)
     closed = problem.course.closed
-    vs = problem.plan.v_start if v_start is None else v_start
-    ve = problem.plan.v_end if v_end is None else v_end
+    periodic = settings.periodic
     if periodic is None:
-        periodic = closed and vs is None and ve is None
+        periodic = closed and settings.v_start is None and settings.v_end is None
     if periodic and not closed:
-        raise ProblemError("a periodic plan needs a closed course", problem.source, "periodic")
-    for name, val in (("v_start", vs), ("v_end", ve)):
-        if val is not None and (not math.isfinite(val) or val < 0):
-            raise ProblemError(
-                f"must be a finite speed >= 0, got {val!r}", problem.source, f"plan.{name}"
-            )
-    vs = 0.0 if vs is None else float(vs)
-    ve = 0.0 if ve is None else float(ve)
-    if friction_margin is not None and not (
-        math.isfinite(friction_margin) and friction_margin >= 1
-    ):
-        raise ProblemError(
-            f"must be >= 1, got {friction_margin!r}", problem.source, "plan.friction_margin"
-        )
-    for name, val, ok, what in (
-        ("grid_step", grid_step, lambda v: v > 0, "> 0 (m)"),
-        ("grid_tolerance", grid_tolerance, lambda v: 1e-6 <= v <= 0.1, "between 1e-6 and 0.1"),
-    ):
-        if val is not None and (
-            isinstance(val, bool)
-            or not isinstance(val, (int, float))
-            or not math.isfinite(val)
-            or not ok(val)
-        ):
-            raise ProblemError(
-                f"must be a finite number {what}, got {val!r}", problem.source, f"plan.{name}"
-            )
-    if grid_points is not None and (
-        isinstance(grid_points, bool) or not isinstance(grid_points, int) or grid_points < 2
-    ):
-        raise ProblemError(
-            f"must be an integer >= 2, got {grid_points!r}", problem.source, "plan.grid_points"
-        )
-    sides = problem.plan.polygon_sides if polygon_sides is None else int(polygon_sides)
-    if sides < 8:
-        raise ProblemError(f"must be >= 8, got {sides!r}", problem.source, "plan.polygon_sides")
+        raise ProblemError("a periodic plan needs a closed course", problem.source,
+                           "plan.periodic")
+    vs = settings.v_start or 0.0
+    ve = settings.v_end or 0.0
 
     t0 = time.perf_counter()
-    disc = discretise(
-        problem,
-        grid_step=grid_step,
-        grid_points=grid_points,
-        grid_tolerance=grid_tolerance,
-        friction_margin=friction_margin,
-    )
+    disc = discretise(problem, settings)
     t_disc = time.perf_counter() - t0
     if not periodic:
-        for name, v, i in (("v_start", vs, 0), ("v_end", ve, disc.n_stages)):
-            v_max, what = max_speed_at(disc, i)
-            if v > v_max * (1 + 1e-9) + 1e-12:
-                raise InfeasibleError(
-                    f"{name} = {v:.4g} m/s exceeds the {v_max:.4g} m/s that {what} allows at "
-                    f"s = {disc.s[i]:.4g} m",
-                    s=float(disc.s[i]),
-                    constraint=what,
-                )
-    options = {"polygon_sides": sides, "warm_start": warm_start}
+        _check_end_speeds(disc, vs, ve)
+    cls = BACKENDS[name]
     try:
-        x, _, info = BACKENDS[backend](disc, vs * vs, ve * ve, periodic, options)
+        solution = cls().solve(disc, v2_start=vs * vs, v2_end=ve * ve, periodic=periodic,
+                               options=options, warm_start=warm_start)
     except InfeasibleError as err:
-        if err.s is not None or backend == "toppra":
+        if err.s is not None or cls.diagnoses_infeasibility:
             raise
-        # Locate the cause with reachability analysis, which says where and what.
-        try:
-            BACKENDS["toppra"](disc, vs * vs, ve * ve, periodic, options)
-        except InfeasibleError as located:
-            raise InfeasibleError(
-                f"{located} ({backend}: {err})", s=located.s, constraint=located.constraint
-            ) from None
-        raise SolverError(
-            f"{backend} reported the problem infeasible, but TOPP-RA found a profile: {err}"
-        ) from None
-    t_post = time.perf_counter()
-    result = build_plan(
-        problem,
-        disc,
-        x,
-        backend=backend,
-        build_time=t_disc + info.get("build_time", 0.0),
-        solve_time=info.get("solve_time", 0.0),
-        periodic=periodic,
-        extras=info,
-    )
-    timings = dict(info.get("timings", {}))
-    timings["discretise"] = t_disc
-    timings["postprocess"] = time.perf_counter() - t_post
-    result.extras["timings"] = timings
-    return result
+        _locate(err, name, disc, vs * vs, ve * ve, periodic, problem)
+    return build_plan(problem, disc, solution, backend=name, periodic=periodic,
+                      discretise_time=t_disc)

@@ -35,9 +35,10 @@ from collections import OrderedDict
 import numpy as np
 
 from slipplan.errors import InfeasibleError, SolverError
+from slipplan.planning.backend import BACKENDS, Backend, Solution
 from slipplan.planning.discretisation import Discretisation
 
-__all__ = ["solve_casadi", "IPOPT_OPTIONS"]
+__all__ = ["CasadiBackend", "solve_casadi", "IPOPT_OPTIONS"]
 
 #: IPOPT options (documented in the IPOPT manual); tolerances are tight so that the
 #: two backends can be compared to well below their 0.5 % agreement target.
@@ -128,23 +129,23 @@ def _parameters(disc: Discretisation) -> np.ndarray:
     cone = np.empty((N, 8 * n_cones))
     for j in range(n_cones):
         r = st.cone_radius[j]
-        cone[:, 8 * j + 0 : 8 * j + 2] = st.cone_Au[:-1, j] / r
-        cone[:, 8 * j + 2 : 8 * j + 4] = st.cone_Ax[:-1, j] / r
-        cone[:, 8 * j + 4 : 8 * j + 6] = en.cone_Au[1:, j] / r
-        cone[:, 8 * j + 6 : 8 * j + 8] = en.cone_Ax[1:, j] / r
+        cone[:, 8 * j + 0 : 8 * j + 2] = st.cone_accel_coef[:-1, j] / r
+        cone[:, 8 * j + 2 : 8 * j + 4] = st.cone_v2_coef[:-1, j] / r
+        cone[:, 8 * j + 4 : 8 * j + 6] = en.cone_accel_coef[1:, j] / r
+        cone[:, 8 * j + 6 : 8 * j + 8] = en.cone_v2_coef[1:, j] / r
     row = np.empty((N, 4 * n_rows))
     for j in range(n_rows):
         gam = st.row_bound[j]
-        row[:, 4 * j + 0] = st.row_alpha[:-1, j] / gam
-        row[:, 4 * j + 1] = st.row_beta[:-1, j] / gam
-        row[:, 4 * j + 2] = en.row_alpha[1:, j] / gam
-        row[:, 4 * j + 3] = en.row_beta[1:, j] / gam
+        row[:, 4 * j + 0] = st.row_accel_coef[:-1, j] / gam
+        row[:, 4 * j + 1] = st.row_v2_coef[:-1, j] / gam
+        row[:, 4 * j + 2] = en.row_accel_coef[1:, j] / gam
+        row[:, 4 * j + 3] = en.row_v2_coef[1:, j] / gam
     # casadi's vec() stacks columns (column-major)
     return np.concatenate([disc.deltas, cone.ravel(order="F"), row.ravel(order="F")])
 
 
 def initial_profile(
-    disc: Discretisation, x_start: float, x_end: float, periodic: bool
+    disc: Discretisation, v2_start: float, v2_end: float, periodic: bool
 ) -> np.ndarray:
     """A start point for IPOPT: speeds below the maximum-velocity curve, ramped at rest points.
 
@@ -154,30 +155,30 @@ def initial_profile(
         Speeds, m/s.
     """
     s = disc.s
-    x_cap = disc.x_upper.copy()
+    x_cap = disc.v2_upper.copy()
     for pc in (disc.start, disc.end):
-        mvc = pc.max_velocity_curve()
+        mvc = pc.v2_limits()
         for key in ("friction", "tipping", "rows"):
             x_cap = np.minimum(x_cap, mvc[key])
     a0 = 0.3 * float(np.min(disc.start.cone_radius)) if len(disc.start.cone_radius) else 1.0
-    rests = [float(s[i]) for i in np.flatnonzero(disc.x_upper == 0.0)]
+    rests = [float(s[i]) for i in np.flatnonzero(disc.v2_upper == 0.0)]
     x = 0.8 * x_cap
     if not periodic:
-        x = np.minimum(x, x_start + 2 * a0 * s)
-        x = np.minimum(x, x_end + 2 * a0 * (s[-1] - s))
+        x = np.minimum(x, v2_start + 2 * a0 * s)
+        x = np.minimum(x, v2_end + 2 * a0 * (s[-1] - s))
     for r in rests:
         x = np.minimum(x, 2 * a0 * np.abs(s - r))
     v = np.sqrt(np.maximum(x, 0.0))
     if not periodic:
-        v[0], v[-1] = math.sqrt(x_start), math.sqrt(x_end)
+        v[0], v[-1] = math.sqrt(v2_start), math.sqrt(v2_end)
     return v
 
 
 def solve_casadi(
     disc: Discretisation,
     *,
-    x_start: float | None,
-    x_end: float | None,
+    v2_start: float | None,
+    v2_end: float | None,
     periodic: bool,
     warm_start=None,
 ) -> tuple[np.ndarray, np.ndarray, dict]:
@@ -186,7 +187,7 @@ def solve_casadi(
     Parameters
     ----------
     disc : Discretisation
-    x_start, x_end : float or None
+    v2_start, v2_end : float or None
         Squared end speeds, (m/s)^2 (ignored when periodic).
     periodic : bool
     warm_start : Plan, optional
@@ -206,17 +207,17 @@ def solve_casadi(
     (solver, lbg, ubg), reused = _solver(N, n_cones, n_rows, periodic)
     t_nlp = time.perf_counter()
     p = _parameters(disc)
-    ub_x = disc.x_upper.copy()
+    ub_x = disc.v2_upper.copy()
     lb_x = np.zeros(N + 1)
     if not periodic:
-        lb_x[0] = ub_x[0] = x_start
-        lb_x[-1] = ub_x[-1] = x_end
+        lb_x[0] = ub_x[0] = v2_start
+        lb_x[-1] = ub_x[-1] = v2_end
     lbz = np.concatenate([lb_x, np.full(N, -np.inf), np.zeros(N + 1)])
     ubz = np.concatenate([ub_x, np.full(N, np.inf), np.sqrt(ub_x)])
     args: dict = {}
     if warm_start is not None:
         v0 = np.asarray(warm_start.speed_at(disc.s), dtype=float)
-        lam = warm_start.extras.get("casadi_multipliers")
+        lam = warm_start.solution.warm_data if warm_start.backend == "casadi" else None
         if (
             lam is not None
             and len(warm_start.s) == len(disc.s)
@@ -224,7 +225,7 @@ def solve_casadi(
         ):
             args["lam_x0"], args["lam_g0"] = lam
     else:
-        v0 = initial_profile(disc, x_start or 0.0, x_end or 0.0, periodic)
+        v0 = initial_profile(disc, v2_start or 0.0, v2_end or 0.0, periodic)
     x_init = np.clip(v0**2, lb_x, ub_x)
     u_init = np.diff(x_init) / (2 * disc.deltas)
     c_init = np.sqrt(x_init)
@@ -252,3 +253,25 @@ def solve_casadi(
     if not stats.get("success", False) and status != "Solved_To_Acceptable_Level":
         raise SolverError(f"IPOPT failed: {status} after {stats.get('iter_count')} iterations")
     return x, u, info
+
+
+@BACKENDS.register
+class CasadiBackend(Backend):
+    """Exact second-order-cone transcription solved by IPOPT (module docstring)."""
+
+    name = "casadi"
+    exact = True
+
+    def solve(self, disc, *, v2_start, v2_end, periodic, options, warm_start=None) -> Solution:
+        """See :meth:`slipplan.planning.backend.Backend.solve`."""
+        x, _, info = solve_casadi(
+            disc, v2_start=v2_start, v2_end=v2_end, periodic=periodic, warm_start=warm_start
+        )
+        status = info["return_status"]
+        return Solution(
+            v2=x, build_time=info["build_time"], solve_time=info["solve_time"],
+            timings=info["timings"], iterations=info["iterations"],
+            status="acceptable" if status == "Solved_To_Acceptable_Level" else "optimal",
+            periodic_v2=float(x[0]) if periodic else None,
+            warm_data=info["casadi_multipliers"],
+        )

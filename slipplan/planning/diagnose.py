@@ -15,17 +15,17 @@ def _least_utilisation(disc: Discretisation, i: int, x: float) -> list[tuple[flo
     """For each constraint at grid point i, its smallest utilisation over all u at x."""
     out: list[tuple[float, str]] = []
     for pc in (disc.start, disc.end):
-        Au, Ax = pc.cone_Au[i], pc.cone_Ax[i]
+        Au, Ax = pc.cone_accel_coef[i], pc.cone_v2_coef[i]
         for j, lab in enumerate(pc.cone_label):
             nu = float(np.hypot(*Au[j]))
             cross = abs(Au[j, 0] * Ax[j, 1] - Au[j, 1] * Ax[j, 0])
             least = x * cross / nu if nu > 0 else x * float(np.hypot(*Ax[j]))
             out.append((least / pc.cone_radius[j], lab))
         for j, lab in enumerate(pc.row_label):
-            least = 0.0 if pc.row_alpha[i, j] != 0 else abs(pc.row_beta[i, j]) * x
+            least = 0.0 if pc.row_accel_coef[i, j] != 0 else abs(pc.row_v2_coef[i, j]) * x
             out.append((least / pc.row_bound[j], lab))
-    cap = disc.x_upper[i]
-    label = "stop at curvature jump" if cap == 0 else str(disc.start.x_upper_label[i])
+    cap = disc.v2_upper[i]
+    label = "stop at curvature jump" if cap == 0 else str(disc.start.v2_upper_label[i])
     out.append(((x / cap) if cap > 0 else (math.inf if x > 0 else 0.0), label))
     return out
 
@@ -34,12 +34,12 @@ def max_speed_at(disc: Discretisation, i: int) -> tuple[float, str]:
     """The largest speed any acceleration allows at grid point i, and what limits it."""
     best, what = math.inf, "none"
     for pc in (disc.start, disc.end):
-        mvc = pc.take(slice(i, i + 1)).max_velocity_curve()
+        mvc = pc.take(slice(i, i + 1)).v2_limits()
         for key in ("friction", "tipping", "rows"):
             if mvc[key][0] < best:
                 best, what = float(mvc[key][0]), key
-    if disc.x_upper[i] < best:
-        best, what = float(disc.x_upper[i]), str(disc.start.x_upper_label[i])
+    if disc.v2_upper[i] < best:
+        best, what = float(disc.v2_upper[i]), str(disc.start.v2_upper_label[i])
     return math.sqrt(best), what
 
 

@@ -19,9 +19,10 @@ curvature changes (``benchmarks/grid_convergence.py`` reruns the measurement). T
 is therefore non-uniform, with local spacing
 ``Delta(s) = min(L / 200, 8 tol ell(s))`` (``ell`` smoothed by a running maximum of its
 inverse over 1 % of the course), and N is kept within [50, 20000]. Every curvature
-jump, and every joint of a ``segments`` course, is a grid point. ``grid_step`` (m) or
-``grid_points`` give a uniform grid instead. The test suite checks that the traversal
-time changes by less than 0.2 % when the automatic grid is halved.
+jump, and every joint of the course (segment joints, spline knots), is a grid point,
+on every grid. ``grid_step`` (m) or ``grid_points`` give a uniform grid instead. The
+test suite checks that the traversal time changes by less than 0.2 % when the
+automatic grid is halved.
 """
 
 from __future__ import annotations
@@ -33,7 +34,7 @@ import numpy as np
 
 from slipplan.course import Course, CoursePoints
 from slipplan.errors import ProblemError
-from slipplan.problem import Problem
+from slipplan.problem import PlanSettings, Problem
 from slipplan.slipmodel import PathConstraints, path_constraints
 
 __all__ = [
@@ -77,7 +78,7 @@ class Discretisation:
         at the left limits (``end.*[i+1]`` applies to ``(u_i, x_{i+1})``).
     friction_margin : float
         The margin applied to mu_static and the rotational-slip limits.
-    x_upper : ndarray, shape (N+1,)
+    v2_upper : ndarray, shape (N+1,)
         Upper bound of ``x`` at each grid point over both sides, (m/s)^2; 0 where the
         plan must stop.
     stops : tuple of float
@@ -92,7 +93,7 @@ class Discretisation:
     start: PathConstraints
     end: PathConstraints
     friction_margin: float
-    x_upper: np.ndarray
+    v2_upper: np.ndarray
     stops: tuple[float, ...]
     closed: bool
 
@@ -108,11 +109,15 @@ class Discretisation:
 
 
 def _knots(course: Course) -> np.ndarray:
-    """Arc lengths that must be grid points: ends, curvature jumps, segment joints."""
+    """Arc lengths that must be grid points: ends, curvature jumps and every joint.
+
+    The joints (``course.breakpoints``: segment joints, spline knots) are where the
+    curvature or its derivative jumps; a stage that straddled one would see only the
+    values at its ends.
+    """
     L = course.length
     knots = [0.0, L] + [j.s for j in course.curvature_jumps]
-    if course.kind == "segments":
-        knots += list(np.asarray(course.breakpoints, dtype=float))
+    knots += list(np.asarray(course.breakpoints, dtype=float))
     knots = np.unique(np.clip(np.asarray(knots, dtype=float), 0.0, L))
     keep = np.concatenate([[True], np.diff(knots) > 1e-9 * L])
     knots = knots[keep]
@@ -195,28 +200,14 @@ def _jump_matters(problem: Problem) -> bool:
     return False
 
 
-def discretise(
-    problem: Problem,
-    *,
-    grid_step: float | None = None,
-    grid_points: int | None = None,
-    grid_tolerance: float | None = None,
-    friction_margin: float | None = None,
-) -> Discretisation:
+def discretise(problem: Problem, settings: PlanSettings | None = None) -> Discretisation:
     """Build the grid and every stage constraint of ``problem``.
 
     Parameters
     ----------
     problem : Problem
-    grid_step : float, optional
-        Largest grid spacing, m; default from ``problem.plan`` or automatic.
-    grid_points : int, optional
-        Number of grid points (overrides ``grid_step``).
-    grid_tolerance : float, optional
-        Wanted relative accuracy of the traversal time for the automatic grid; default
-        ``problem.plan.grid_tolerance``.
-    friction_margin : float, optional
-        Default ``problem.plan.friction_margin``.
+    settings : PlanSettings, optional
+        The grid and margin to use; default ``problem.plan``.
 
     Raises
     ------
@@ -224,15 +215,10 @@ def discretise(
         If the course has a curvature jump that matters and ``plan.curvature_jump`` is
         ``"error"``.
     """
-    settings = problem.plan
-    if grid_step is None and grid_points is None:
-        grid_step, grid_points = settings.grid_step, settings.grid_points
-    if friction_margin is None:
-        friction_margin = settings.friction_margin
-    if grid_tolerance is None:
-        grid_tolerance = settings.grid_tolerance
+    settings = problem.plan if settings is None else settings
+    friction_margin = settings.friction_margin
     course = problem.course
-    s = _build_grid(course, grid_step, grid_points, grid_tolerance)
+    s = _build_grid(course, settings.grid_step, settings.grid_points, settings.grid_tolerance)
     right = course.evaluate(s, side=1)
     left = course.evaluate(s, side=-1)
     start = path_constraints(
@@ -241,7 +227,7 @@ def discretise(
     end = path_constraints(
         left.kappa, left.dkappa, problem.robot, problem.objects, problem.g, friction_margin
     )
-    x_upper = np.minimum(start.x_upper, end.x_upper)
+    v2_upper = np.minimum(start.v2_upper, end.v2_upper)
     stops: list[float] = []
     jumps = course.curvature_jumps
     if jumps and _jump_matters(problem):
@@ -257,9 +243,9 @@ def discretise(
             )
         for j in jumps:
             idx = int(np.argmin(np.abs(s - j.s)))
-            x_upper[idx] = 0.0
+            v2_upper[idx] = 0.0
             if course.closed and idx == 0:
-                x_upper[-1] = 0.0
+                v2_upper[-1] = 0.0
             stops.append(float(s[idx]))
     return Discretisation(
         s=s,
@@ -268,7 +254,7 @@ def discretise(
         start=start,
         end=end,
         friction_margin=float(friction_margin),
-        x_upper=x_upper,
+        v2_upper=v2_upper,
         stops=tuple(stops),
         closed=course.closed,
     )

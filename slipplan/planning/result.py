@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -11,10 +12,20 @@ import numpy as np
 from slipplan import slipmodel as sm
 from slipplan.errors import SolverError
 from slipplan.outputs import write_text
+from slipplan.planning.backend import Solution
 from slipplan.planning.discretisation import Discretisation
 from slipplan.problem import Problem
 
-__all__ = ["Plan", "build_plan", "CSV_BASE_COLUMNS", "BINDING_THRESHOLD", "FEASIBILITY_TOL"]
+__all__ = [
+    "Plan",
+    "build_plan",
+    "binding_labels",
+    "stage_utilisation",
+    "max_violation",
+    "CSV_BASE_COLUMNS",
+    "BINDING_THRESHOLD",
+    "FEASIBILITY_TOL",
+]
 
 #: The columns every CSV starts with, in this order (SI units in the names).
 CSV_BASE_COLUMNS = (
@@ -66,9 +77,13 @@ class Plan:
     traversal_time : float
         s.
     backend : str
-    status : str
-    build_time, solve_time : float
-        Wall time spent building the constraints and in the backend, s.
+        The backend that solved it.
+    solution : Solution
+        What the backend returned: its status (``"optimal"`` or ``"acceptable"``),
+        timings and iterations.
+    discretise_time, assemble_time : float
+        Wall time spent building the grid and constraints, and checking the solution
+        and deriving this plan from it, s.
     periodic : bool
         True for the periodic lap profile of a closed course.
     stops : tuple of float
@@ -96,13 +111,12 @@ class Plan:
     binding: np.ndarray = field(repr=False)
     traversal_time: float
     backend: str
-    status: str
-    build_time: float
-    solve_time: float
+    solution: Solution = field(repr=False)
+    discretise_time: float
+    assemble_time: float
     periodic: bool
     stops: tuple[float, ...]
     friction_margin: float
-    extras: dict = field(default_factory=dict, repr=False)
 
     @property
     def n_points(self) -> int:
@@ -121,10 +135,30 @@ class Plan:
         return math.inf if peak <= 0 else 1.0 / peak
 
     @property
+    def status(self) -> str:
+        """The backend's status: ``"optimal"`` or ``"acceptable"`` (looser tolerance)."""
+        return self.solution.status
+
+    @property
+    def build_time(self) -> float:
+        """Wall time spent building the problem (grid, constraints, solver set-up), s."""
+        return self.discretise_time + self.solution.build_time
+
+    @property
+    def solve_time(self) -> float:
+        """Wall time spent in the backend's solver, s."""
+        return self.solution.solve_time
+
+    @property
+    def timings(self) -> dict[str, float]:
+        """Wall time of every step, s: ``discretise``, the backend's steps, ``assemble``."""
+        return {"discretise": self.discretise_time, **self.solution.timings,
+                "assemble": self.assemble_time}
+
+    @property
     def total_time(self) -> float:
         """End-to-end planning time: build, solve and assembling the plan, s."""
-        post = self.extras.get("timings", {}).get("postprocess", 0.0)
-        return self.build_time + self.solve_time + post
+        return self.build_time + self.solve_time + self.assemble_time
 
     def speed_at(self, s) -> np.ndarray:
         """Planned speed at arc length(s) ``s`` (m), m/s; exact for constant u per stage.
@@ -146,6 +180,19 @@ class Plan:
             s = np.mod(s, self.s[-1])
         i = np.clip(np.searchsorted(self.s, s, side="right") - 1, 0, len(self.s) - 2)
         return self.a[i]
+
+    def limit_curves(self) -> dict[str, np.ndarray]:
+        """Speed limits along the grid by constraint family, m/s
+        (:func:`slipplan.plotting.limit_curves`)."""
+        from slipplan.plotting import limit_curves
+
+        return limit_curves(self)
+
+    def plot(self):
+        """The plan's figure (:func:`slipplan.plotting.plan_figure`)."""
+        from slipplan.plotting import plan_figure
+
+        return plan_figure(self)
 
     def columns(self) -> dict[str, np.ndarray]:
         """The CSV columns, in order: the base columns, then per-object utilisations."""
@@ -245,7 +292,7 @@ def max_violation(
             if arr[i, j] > worst:
                 worst, where, what = float(arr[i, j]), int(i) + offset, labels[j]
     with np.errstate(divide="ignore", invalid="ignore"):
-        speed = np.where(disc.x_upper > 0, x / disc.x_upper, np.where(x > 0, np.inf, 0.0))
+        speed = np.where(disc.v2_upper > 0, x / disc.v2_upper, np.where(x > 0, np.inf, 0.0))
     i = int(np.argmax(speed))
     if speed[i] > worst:
         worst, where, what = float(speed[i]), i, "speed"
@@ -255,20 +302,17 @@ def max_violation(
 def build_plan(
     problem: Problem,
     disc: Discretisation,
-    x: np.ndarray,
+    solution: Solution,
     *,
     backend: str,
-    build_time: float,
-    solve_time: float,
     periodic: bool,
-    status: str = "optimal",
-    extras: dict | None = None,
+    discretise_time: float = 0.0,
 ) -> Plan:
-    """Assemble a :class:`Plan` from a backend's ``x = v^2`` on the grid.
+    """Assemble a :class:`Plan` from a backend's solution (squared speeds on the grid).
 
-    The stage accelerations are taken from ``x`` itself, ``u_i = (x_{i+1} - x_i) /
-    (2 Delta_i)``, so that the plan is exactly consistent; the constraints are then
-    checked on that profile.
+    The stage accelerations are taken from the squared speeds themselves,
+    ``u_i = (v2_{i+1} - v2_i) / (2 Delta_i)``, so that the plan is exactly consistent;
+    the constraints are then checked on that profile.
 
     Raises
     ------
@@ -276,7 +320,8 @@ def build_plan(
         If the solution violates a constraint by more than :data:`FEASIBILITY_TOL`
         at a grid point: a plan is never returned silently wrong.
     """
-    x = np.maximum(np.asarray(x, dtype=float), 0.0)
+    t0 = time.perf_counter()
+    x = np.maximum(np.asarray(solution.v2, dtype=float), 0.0)
     s = disc.s
     u = np.diff(x) / (2.0 * np.diff(s))
     util = stage_utilisation(disc, u, x)
@@ -326,7 +371,7 @@ def build_plan(
         if obj.has_footprint:
             rot[obj.name] = worst_of(sm.rotational_utilisation)
 
-    binding = _binding_labels(disc, u, x, util)
+    binding = binding_labels(disc, u, x, util)
     return Plan(
         problem=problem,
         discretisation=disc,
@@ -347,18 +392,21 @@ def build_plan(
         binding=binding,
         traversal_time=float(t[-1]),
         backend=backend,
-        status=status,
-        build_time=float(build_time),
-        solve_time=float(solve_time),
+        solution=solution,
+        discretise_time=float(discretise_time),
+        assemble_time=time.perf_counter() - t0,
         periodic=periodic,
         stops=disc.stops,
         friction_margin=disc.friction_margin,
-        extras=extras or {},
     )
 
 
-def _binding_labels(disc: Discretisation, u: np.ndarray, x: np.ndarray, util=None) -> np.ndarray:
-    """Label of the most utilised constraint at each sample, ``"none"`` below threshold."""
+def binding_labels(disc: Discretisation, u: np.ndarray, x: np.ndarray, util=None) -> np.ndarray:
+    """Label of the most utilised constraint at each sample, ``"none"`` below threshold.
+
+    ``u`` are the stage accelerations (m/s^2), ``x`` the squared speeds at the grid
+    points ((m/s)^2), ``util`` the result of :func:`stage_utilisation` if computed.
+    """
     (c0, r0, sp0), (c1, r1, sp1) = util if util is not None else stage_utilisation(disc, u, x)
     N = disc.n_stages
     labels = np.array(
@@ -378,8 +426,8 @@ def _binding_labels(disc: Discretisation, u: np.ndarray, x: np.ndarray, util=Non
     out = labels[j].astype(object)
     speed_idx = leave.shape[1] - 1
     speed_label = np.where(
-        disc.start.x_upper_label == "max_speed", "max_speed", "wheel_speed"
+        disc.start.v2_upper_label == "max_speed", "max_speed", "wheel_speed"
     ).astype(object)
     out = np.where(j == speed_idx, speed_label, out)
-    out = np.where(disc.x_upper == 0.0, "stop", out)
-    return np.where((peak >= BINDING_THRESHOLD) | (disc.x_upper == 0.0), out, "none").astype(str)
+    out = np.where(disc.v2_upper == 0.0, "stop", out)
+    return np.where((peak >= BINDING_THRESHOLD) | (disc.v2_upper == 0.0), out, "none").astype(str)

@@ -5,7 +5,7 @@ through its :class:`toppra.constraint.LinearConstraint` interface and solved wit
 Seidel LP solver:
 
 - each friction circle (and disc-tipping circle) ``|A_u u + A_x x| <= r`` becomes the
-  polygon with M sides inscribed in it (M = ``plan.polygon_sides``, default 64). The
+  polygon with M sides inscribed in it (M = ``[plan.toppra] polygon_sides``, default 64). The
   polygon is conservative and gives away a factor ``cos(pi/M)`` of the friction budget
   (M = 64: 0.12 %; the speed where friction binds is then at most 0.06 % low). In each
   stage the acceleration is expressed in the frame that turns ``A_u`` onto the first
@@ -24,13 +24,16 @@ from __future__ import annotations
 import logging
 import math
 import time
+from dataclasses import dataclass
 
 import numpy as np
 
 from slipplan.errors import InfeasibleError, SolverError
+from slipplan.planning.backend import BACKENDS, Backend, Solution
 from slipplan.planning.discretisation import Discretisation
+from slipplan.settings import Settings, setting
 
-__all__ = ["solve_toppra", "polygon_faces"]
+__all__ = ["ToppraBackend", "ToppraOptions", "solve_toppra", "polygon_faces"]
 
 #: Relative tolerance of the bisection for the periodic lap speed.
 PERIODIC_RTOL = 1e-7
@@ -74,7 +77,7 @@ def _make_constraint_classes():
         Used three ways by :func:`build_constraints`: one friction (or tipping) circle as
         the inscribed half-polygon at both stage ends, ``v = [Q_i a(s_i; u, x_i),
         Q'_{i+1} a(s_{i+1}; u, x_i + 2 Delta_i u)]``; the absolute-value rows at both
-        ends; and (with ``a = None``) only the bounds ``0 <= x <= x_upper``. ``F`` and
+        ends; and (with ``a = None``) only the bounds ``0 <= x <= v2_upper``. ``F`` and
         ``h`` are the same at every stage (toppra's ``identical``), which keeps toppra's
         set-up vectorised.
         """
@@ -129,12 +132,12 @@ def build_constraints(disc: Discretisation, polygon_sides: int) -> list:
     for j in range(len(st.cone_radius)):
         a = np.empty((N + 1, 4))
         b = np.empty((N + 1, 4))
-        Q0 = _frames(st.cone_Au[:, j], st.cone_Ax[:, j])
-        Q1 = _frames(en.cone_Au[:, j], en.cone_Ax[:, j])
-        a0 = np.einsum("pij,pj->pi", Q0, st.cone_Au[:, j])
-        b0 = np.einsum("pij,pj->pi", Q0, st.cone_Ax[:, j])
-        a1 = np.einsum("pij,pj->pi", Q1, en.cone_Au[:, j])
-        b1 = np.einsum("pij,pj->pi", Q1, en.cone_Ax[:, j])
+        Q0 = _frames(st.cone_accel_coef[:, j], st.cone_v2_coef[:, j])
+        Q1 = _frames(en.cone_accel_coef[:, j], en.cone_v2_coef[:, j])
+        a0 = np.einsum("pij,pj->pi", Q0, st.cone_accel_coef[:, j])
+        b0 = np.einsum("pij,pj->pi", Q0, st.cone_v2_coef[:, j])
+        a1 = np.einsum("pij,pj->pi", Q1, en.cone_accel_coef[:, j])
+        b1 = np.einsum("pij,pj->pi", Q1, en.cone_v2_coef[:, j])
         a[:, :2], b[:, :2] = a0, b0
         a[:-1, 2:] = a1[1:] + 2.0 * deltas[:, None] * b1[1:]
         b[:-1, 2:] = b1[1:]
@@ -145,15 +148,15 @@ def build_constraints(disc: Discretisation, polygon_sides: int) -> list:
     if n_rows:
         a = np.empty((N + 1, 2 * n_rows))
         b = np.empty((N + 1, 2 * n_rows))
-        a[:, :n_rows], b[:, :n_rows] = st.row_alpha, st.row_beta
-        a[:-1, n_rows:] = en.row_alpha[1:] + 2.0 * deltas[:, None] * en.row_beta[1:]
-        b[:-1, n_rows:] = en.row_beta[1:]
-        a[-1, n_rows:], b[-1, n_rows:] = st.row_alpha[-1], st.row_beta[-1]
+        a[:, :n_rows], b[:, :n_rows] = st.row_accel_coef, st.row_v2_coef
+        a[:-1, n_rows:] = en.row_accel_coef[1:] + 2.0 * deltas[:, None] * en.row_v2_coef[1:]
+        b[:-1, n_rows:] = en.row_v2_coef[1:]
+        a[-1, n_rows:], b[-1, n_rows:] = st.row_accel_coef[-1], st.row_v2_coef[-1]
         eye = np.eye(2 * n_rows)
         Fr = np.vstack([eye, -eye])
         hr = np.tile(st.row_bound, 4)
         out.append(Stage(a, b, Fr, hr))
-    xbound = np.stack([np.zeros(N + 1), disc.x_upper], axis=1)
+    xbound = np.stack([np.zeros(N + 1), disc.v2_upper], axis=1)
     out.append(Stage(None, None, None, None, xbound))
     return out
 
@@ -174,8 +177,8 @@ def _quiet_toppra():
 def solve_toppra(
     disc: Discretisation,
     *,
-    x_start: float | None,
-    x_end: float | None,
+    v2_start: float | None,
+    v2_end: float | None,
     periodic: bool,
     polygon_sides: int = 64,
 ) -> tuple[np.ndarray, np.ndarray, dict]:
@@ -184,7 +187,7 @@ def solve_toppra(
     Parameters
     ----------
     disc : Discretisation
-    x_start, x_end : float or None
+    v2_start, v2_end : float or None
         Squared speeds at the ends, (m/s)^2 (ignored when ``periodic``).
     periodic : bool
         Find the fastest lap with equal speed at both ends.
@@ -197,7 +200,7 @@ def solve_toppra(
     u : ndarray, shape (N,)
     info : dict
         ``build_time`` (constraint objects and toppra set-up, s), ``solve_time``
-        (toppra's own passes, s), ``x_periodic`` for periodic plans.
+        (toppra's own passes, s), ``v2_periodic`` for periodic plans.
 
     Raises
     ------
@@ -218,21 +221,21 @@ def solve_toppra(
         # point it reaches tangentially: back off by a tiny relative amount until it
         # lands (1e-6 in x costs 5e-7 of the seam speed).
         for backoff in PERIODIC_BACKOFF:
-            x_start = x_end = x_star * (1.0 - backoff)
+            v2_start = v2_end = x_star * (1.0 - backoff)
             sdd, sd, _, K = inst.compute_parameterization(
-                math.sqrt(x_start), math.sqrt(x_end), return_data=True
+                math.sqrt(v2_start), math.sqrt(v2_end), return_data=True
             )
             if sd is not None and not np.isnan(sd).any():
                 break
-        info["x_periodic"] = x_start
+        info["v2_periodic"] = v2_start
         info["periodic_backoff"] = backoff
     else:
         sdd, sd, _, K = inst.compute_parameterization(
-            math.sqrt(x_start), math.sqrt(x_end), return_data=True
+            math.sqrt(v2_start), math.sqrt(v2_end), return_data=True
         )
     t2 = time.perf_counter()
     if sd is None or sdd is None or np.isnan(sd).any():
-        _raise_infeasible(inst, disc, K, x_start, x_end)
+        _raise_infeasible(inst, disc, K, v2_start, v2_end)
     x = np.asarray(sd, dtype=float) ** 2
     u = np.asarray(sdd, dtype=float)
     info["build_time"] = t1 - t0
@@ -242,8 +245,40 @@ def solve_toppra(
     return x, u, info
 
 
-def _controllable_upper(inst, x_target: float) -> tuple[float, float]:
-    K = inst.compute_controllable_sets(math.sqrt(x_target), math.sqrt(x_target))
+@dataclass(frozen=True)
+class ToppraOptions(Settings):
+    """The ``[plan.toppra]`` table: options of the TOPP-RA backend."""
+
+    TABLE = "plan.toppra"
+    polygon_sides: int = setting(
+        64, unit="sides", ge=8, le=4096, applies_to="toppra",
+        doc="sides of the polygon inscribed in each friction circle (gives away cos(pi/M))",
+    )
+
+
+@BACKENDS.register
+class ToppraBackend(Backend):
+    """TOPP-RA with the ``toppra`` package (module docstring); it locates infeasibility."""
+
+    name = "toppra"
+    Options = ToppraOptions
+    diagnoses_infeasibility = True
+    exact = False
+
+    def solve(self, disc, *, v2_start, v2_end, periodic, options, warm_start=None) -> Solution:
+        """See :meth:`slipplan.planning.backend.Backend.solve`."""
+        x, _, info = solve_toppra(
+            disc, v2_start=v2_start, v2_end=v2_end, periodic=periodic,
+            polygon_sides=options.polygon_sides,
+        )
+        return Solution(
+            v2=x, build_time=info["build_time"], solve_time=info["solve_time"],
+            timings=info["timings"], periodic_v2=info.get("v2_periodic"),
+        )
+
+
+def _controllable_upper(inst, v2_target: float) -> tuple[float, float]:
+    K = inst.compute_controllable_sets(math.sqrt(v2_target), math.sqrt(v2_target))
     if np.isnan(K[0]).any():
         return -1.0, -1.0
     return float(K[0, 0]), float(K[0, 1])
@@ -257,7 +292,7 @@ def _periodic_speed(inst, disc: Discretisation) -> float:
     ``x0 in K_0(x0)`` (the controllable set at s = 0 for the target x_N = x0); it holds
     on an interval [0, x*] found by bisection.
     """
-    hi = float(min(disc.x_upper[0], disc.x_upper[-1]))
+    hi = float(min(disc.v2_upper[0], disc.v2_upper[-1]))
     lo_k, hi_k = _controllable_upper(inst, hi)
     if lo_k - 1e-12 <= hi <= hi_k + 1e-12:
         return hi
@@ -278,18 +313,18 @@ def _periodic_speed(inst, disc: Discretisation) -> float:
     return lo
 
 
-def _raise_infeasible(inst, disc: Discretisation, K, x_start: float, x_end: float) -> None:
+def _raise_infeasible(inst, disc: Discretisation, K, v2_start: float, v2_end: float) -> None:
     """Locate why TOPP-RA found no profile and raise InfeasibleError."""
     from slipplan.planning.diagnose import explain_point
 
     s = disc.s
-    v_start, v_end = math.sqrt(x_start), math.sqrt(x_end)
+    v_start, v_end = math.sqrt(v2_start), math.sqrt(v2_end)
     if K is not None and np.isnan(K).any():
         # The controllable sets become empty at the first NaN stage (counting backward).
         bad = np.flatnonzero(np.isnan(K).any(axis=1))
         i = int(bad.max())
         label, detail = explain_point(
-            disc, min(i + 1, disc.n_stages), x_end if i + 1 >= disc.n_stages else None
+            disc, min(i + 1, disc.n_stages), v2_end if i + 1 >= disc.n_stages else None
         )
         raise InfeasibleError(
             f"no speed profile can end at v_end = {v_end:.4g} m/s: the course cannot be "
@@ -299,8 +334,8 @@ def _raise_infeasible(inst, disc: Discretisation, K, x_start: float, x_end: floa
         )
     if K is not None:
         lo, hi = float(K[0, 0]), float(K[0, 1])
-        if x_start > hi:
-            label, where, detail = _first_unbrakeable(inst, disc, x_start)
+        if v2_start > hi:
+            label, where, detail = _first_unbrakeable(inst, disc, v2_start)
             raise InfeasibleError(
                 f"v_start = {v_start:.4g} m/s is too fast: the fastest start that can reach "
                 f"v_end = {v_end:.4g} m/s is {math.sqrt(max(hi, 0.0)):.4g} m/s; braking "
@@ -308,7 +343,7 @@ def _raise_infeasible(inst, disc: Discretisation, K, x_start: float, x_end: floa
                 s=where,
                 constraint=label,
             )
-        if x_start < lo:
+        if v2_start < lo:
             raise InfeasibleError(
                 f"v_start = {v_start:.4g} m/s is too slow to reach v_end = {v_end:.4g} m/s "
                 f"within the course: the slowest start that can is "
@@ -319,16 +354,16 @@ def _raise_infeasible(inst, disc: Discretisation, K, x_start: float, x_end: floa
     raise SolverError("TOPP-RA failed in its forward pass on a controllable problem")
 
 
-def _first_unbrakeable(inst, disc: Discretisation, x_start: float) -> tuple[str, float, str]:
-    """Brake as hard as allowed from x_start: where does it fail, and what limits it?"""
+def _first_unbrakeable(inst, disc: Discretisation, v2_start: float) -> tuple[str, float, str]:
+    """Brake as hard as allowed from v2_start: where does it fail, and what limits it?"""
     from collections import Counter
 
     from slipplan.planning.diagnose import explain_point
-    from slipplan.planning.result import _binding_labels
+    from slipplan.planning.result import binding_labels
 
     sw = inst.solver_wrapper
     sw.setup_solver()
-    x = x_start
+    x = v2_start
     deltas = disc.deltas
     g = np.array([1.0, 0.0])  # minimise u
     xs = [x]
@@ -342,7 +377,7 @@ def _first_unbrakeable(inst, disc: Discretisation, x_start: float) -> tuple[str,
     # Braking held every constraint but arrives too fast: name what limited the braking.
     xs_arr = np.asarray(xs)
     u = np.diff(xs_arr) / (2.0 * deltas)
-    labels = [lab for lab in _binding_labels(disc, u, xs_arr) if lab not in ("none", "stop")]
+    labels = [lab for lab in binding_labels(disc, u, xs_arr) if lab not in ("none", "stop")]
     label = Counter(labels).most_common(1)[0][0] if labels else "unknown"
     detail = f"braking as hard as {label} allows still arrives at {math.sqrt(xs_arr[-1]):.4g} m/s"
     return label, float(disc.s[-1]), detail

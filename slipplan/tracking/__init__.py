@@ -1,12 +1,13 @@
-"""Online tracking: the paper's guidance and limiter, three speed commands, a simulator.
+"""Online tracking: the paper's guidance and limiter, the speed commands, a simulator.
 
 - :mod:`.guidance` -- the arc guidance of Sec. 4 (target point D_t, circle, Eq. 21-22);
 - :mod:`.limiter` -- the acceleration limiter of Sec. 5 (Eq. 25-29);
-- :mod:`.controllers` -- the speed commands ``greedy`` (the paper's online method),
-  ``plan`` (track the time-optimal plan) and ``curvature`` (the pure-pursuit baseline);
+- :mod:`.controllers` -- the registry of speed commands (:data:`SPEED_COMMANDS`):
+  ``plan`` (track the time-optimal plan), ``greedy`` (the paper's online method) and
+  ``curvature`` (the pure-pursuit baseline);
 - :mod:`.objects` -- stick-slip dynamics of the carried objects (Eq. 13-20);
 - :mod:`.simulator` -- the closed loop: :func:`simulate` and :func:`compare`;
-- :mod:`.run` -- the :class:`Run` result and its metrics;
+- :mod:`.run` -- the :class:`Run` result, its metrics and views, and :class:`RunList`;
 - :mod:`.plotting` -- figures of runs (matplotlib imported on use).
 
 >>> import slipplan
@@ -15,18 +16,20 @@
 >>> run.first_slip_time                                       # doctest: +SKIP
 """
 
-from slipplan.tracking.controllers import SPEED_COMMANDS, TrackedPlans
+from slipplan.tracking.controllers import SPEED_COMMANDS, SpeedCommand, TrackedPlans
 from slipplan.tracking.objects import ObjectBank
-from slipplan.tracking.run import METRIC_KEYS, ObjectTrace, Run
-from slipplan.tracking.simulator import CONTROLLERS, compare, simulate, tracked_plans
+from slipplan.tracking.run import METRIC_KEYS, ObjectTrace, Run, RunList
+from slipplan.tracking.simulator import Simulation, compare, simulate, tracked_plans
 
 __all__ = [
-    "CONTROLLERS",
     "METRIC_KEYS",
     "SPEED_COMMANDS",
     "ObjectBank",
     "ObjectTrace",
     "Run",
+    "RunList",
+    "Simulation",
+    "SpeedCommand",
     "TrackedPlans",
     "compare",
     "simulate",

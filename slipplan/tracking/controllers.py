@@ -1,8 +1,10 @@
-"""The three ways of choosing the speed command V_0d.
+"""The ways of choosing the speed command V_0d, and their registry.
 
 Every control period the simulator asks the speed command for the desired speed V_0d
-(before the limiter); the guidance turns it into wheel commands. Three commands, in a
-small registry (:data:`SPEED_COMMANDS`):
+(before the limiter); the guidance turns it into wheel commands. The commands are
+classes registered in :data:`SPEED_COMMANDS` (the one list: ``[tracking] controller``,
+the command line's ``--controller`` and :func:`~slipplan.tracking.compare` read it),
+built with one signature, ``Command(problem, settings, plans)``:
 
 - ``"greedy"`` -- the paper's online method (Sec. 6.1): ``V_0d = (dV_0d/dt) t``, then a
   stop command (:class:`GreedyCommand`). With the limiter off it reproduces the paper's
@@ -13,10 +15,11 @@ small registry (:data:`SPEED_COMMANDS`):
   ``v <= sqrt(a_lat_max / |kappa_c|)`` with fixed acceleration and deceleration limits
   (:class:`CurvatureCommand`).
 
-Each command also states whether the limiter is on by default (``default_limiter``):
-``greedy`` and ``plan`` follow ``[tracking].limiter`` (on unless the file turns it off);
-``curvature`` is common practice, which has no slip limiter, so it is off unless asked
-for.
+Each command also states whether it needs the tracked plans (``needs_plans``), whether
+the limiter is on by default (``default_limiter``: ``greedy`` and ``plan`` follow
+``[tracking].limiter``; ``curvature`` is common practice, which has no slip limiter, so
+it is off unless asked for) and the limiter's epsilons (``limiter_epsilons``).
+A new command is a class decorated with ``@SPEED_COMMANDS.register``.
 """
 
 from __future__ import annotations
@@ -28,15 +31,22 @@ import numpy as np
 
 from slipplan.planning.result import Plan
 from slipplan.problem import Problem, TrackingSettings
+from slipplan.registry import Registry
 
 __all__ = [
     "SPEED_COMMANDS",
+    "SpeedCommand",
     "ControlInput",
     "CurvatureCommand",
     "GreedyCommand",
     "PlanCommand",
     "TrackedPlans",
+    "PLAN_EPSILON_FRACTION",
 ]
+
+#: Default epsilon of the ``plan`` controller's safety-net limiter, as a fraction of the
+#: lowest mu_static g of the load (see ``TrackingSettings.plan_epsilon``).
+PLAN_EPSILON_FRACTION = 0.1
 
 
 @dataclass(frozen=True)
@@ -102,7 +112,46 @@ class TrackedPlans:
         return self.periodic, (progress - length) % length
 
 
-class GreedyCommand:
+class SpeedCommand:
+    """Base class of the speed commands.
+
+    Parameters
+    ----------
+    problem : Problem
+    settings : TrackingSettings
+        The run's tracking settings.
+    plans : TrackedPlans or None
+        The tracked plans (None when the problem has none and the command does not
+        need them).
+    """
+
+    name = ""
+    #: Whether the command cannot run without the tracked plans.
+    needs_plans = False
+
+    def __init__(self, problem: Problem, settings: TrackingSettings, plans: TrackedPlans | None):
+        self.problem = problem
+        self.settings = settings
+        self.plans = plans
+
+    def default_limiter(self) -> bool:
+        """Whether the limiter is on unless the caller says otherwise."""
+        return self.settings.limiter
+
+    def limiter_epsilons(self) -> tuple[float, float]:
+        """The limiter's epsilons kept from its upper and from its lower bound, m/s^2."""
+        return self.settings.epsilon, self.settings.epsilon
+
+    def desired_speed(self, inp: ControlInput) -> float:
+        """V_0d, m/s."""
+        raise NotImplementedError
+
+
+#: Controller name -> speed-command class, in the order :func:`compare` runs them.
+SPEED_COMMANDS: Registry[type[SpeedCommand]] = Registry("controller", "tracking.controller")
+
+
+class GreedyCommand(SpeedCommand):
     """The paper's greedy online method (Sec. 6.1).
 
     ``V_0d(t) = (dV_0d/dt) t`` with ``dV_0d/dt = greedy_accel``, until a stop command:
@@ -129,9 +178,10 @@ class GreedyCommand:
 
     name = "greedy"
 
-    def __init__(self, problem: Problem, settings: TrackingSettings):
+    def __init__(self, problem: Problem, settings: TrackingSettings, plans=None):
         from slipplan.tracking.limiter import prediction_horizon
 
+        super().__init__(problem, settings, plans)
         self.ramp = settings.greedy_ramp
         self.horizon = prediction_horizon(settings.control_period, settings.servo_time_constant)
         self.accel = settings.greedy_accel
@@ -142,11 +192,6 @@ class GreedyCommand:
         self._stop_at: float | None = None
         self._stop_speed = 0.0
         self._to_end = False
-
-    @staticmethod
-    def default_limiter(settings: TrackingSettings) -> bool:
-        """Whether the limiter is on unless the caller says otherwise."""
-        return settings.limiter
 
     @property
     def stopping(self) -> bool:
@@ -190,7 +235,7 @@ def _plan_speed_at_time(plan: Plan, t: float) -> float:
     return max(0.0, float(plan.v[i] + plan.a[i] * (t - plan.t[i])))
 
 
-class PlanCommand:
+class PlanCommand(SpeedCommand):
     """Track the time-optimal plan.
 
     ``V_0d = v_plan(t_plan(s) + tau_p)``: the speed the plan has ``tau_p`` seconds after
@@ -210,9 +255,10 @@ class PlanCommand:
     """
 
     name = "plan"
+    needs_plans = True
 
     def __init__(self, problem: Problem, settings: TrackingSettings, plans: TrackedPlans):
-        self.plans = plans
+        super().__init__(problem, settings, plans)
         self.preview = (
             settings.servo_time_constant if settings.plan_preview is None else settings.plan_preview
         )
@@ -226,10 +272,14 @@ class PlanCommand:
             float(plans.first.s[accelerating[-1] + 1]) if accelerating.size else 0.0
         )
 
-    @staticmethod
-    def default_limiter(settings: TrackingSettings) -> bool:
-        """Whether the limiter is on unless the caller says otherwise."""
-        return settings.limiter
+    def limiter_epsilons(self) -> tuple[float, float]:
+        """``plan_epsilon`` (default :data:`PLAN_EPSILON_FRACTION` of the load's friction
+        budget) from the upper bound, none from the lower (the limiter is a safety net:
+        the plan brakes at the friction limit on purpose)."""
+        eps = self.settings.plan_epsilon
+        if eps is None:
+            eps = PLAN_EPSILON_FRACTION * self.problem.friction_budget
+        return eps, 0.0
 
     def _final_braking(self, v: float) -> float:
         """Command that brakes a first-order servo at the plan's final deceleration, m/s."""
@@ -256,7 +306,7 @@ class PlanCommand:
         return _plan_speed_at_time(lap, (t - plan.traversal_time) % lap.traversal_time)
 
 
-class CurvatureCommand:
+class CurvatureCommand(SpeedCommand):
     """The curvature-regulated speed rule of pure-pursuit navigation stacks (baseline).
 
     The target speed is the smallest of the speed cap (``ControlInput.v_cap``),
@@ -276,8 +326,9 @@ class CurvatureCommand:
 
     name = "curvature"
 
-    def __init__(self, problem: Problem, settings: TrackingSettings):
-        mu_g = min(obj.mu_static for obj in problem.objects) * problem.g
+    def __init__(self, problem: Problem, settings: TrackingSettings, plans=None):
+        super().__init__(problem, settings, plans)
+        mu_g = problem.friction_budget
         self.lateral = (
             mu_g if settings.curvature_lateral_accel is None else settings.curvature_lateral_accel
         )
@@ -288,8 +339,7 @@ class CurvatureCommand:
         self.closed = problem.course.closed
         self._last = 0.0
 
-    @staticmethod
-    def default_limiter(settings: TrackingSettings) -> bool:
+    def default_limiter(self) -> bool:
         """Whether the limiter is on unless the caller says otherwise (never: baseline)."""
         return False
 
@@ -306,5 +356,7 @@ class CurvatureCommand:
         return cmd
 
 
-#: Controller name -> speed-command class.
-SPEED_COMMANDS = {"greedy": GreedyCommand, "plan": PlanCommand, "curvature": CurvatureCommand}
+# Registration order is the order of compare(): the plan first, then the paper's
+# online method, then the navigation stacks' baseline.
+for _command in (PlanCommand, GreedyCommand, CurvatureCommand):
+    SPEED_COMMANDS.register(_command)

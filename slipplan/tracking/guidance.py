@@ -30,12 +30,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from slipplan.course import Course
-from slipplan.errors import ProblemError
 
-__all__ = ["GUIDANCE_MODES", "Guidance", "GuidanceOutput", "circle_curvature", "lookahead"]
-
-#: The two ways of placing the target point D_t.
-GUIDANCE_MODES = ("general", "paper")
+__all__ = ["Guidance", "GuidanceOutput", "circle_curvature", "lookahead"]
 
 
 def lookahead(base: float, gain: float, v: float) -> float:
@@ -120,31 +116,11 @@ class Guidance:
     gain : float
         c of ``L = L0 + c V^2``, s^2/m (>= 0).
 
-    Raises
-    ------
-    ProblemError
-        For an unknown mode, a bad look-ahead, or ``"paper"`` on a course that is not a
-        graph.
+    The values come checked from :class:`~slipplan.problem.TrackingSettings`, and the
+    :class:`~slipplan.problem.Problem` has checked that ``"paper"`` has a graph.
     """
 
     def __init__(self, course: Course, mode: str, base: float, gain: float):
-        if mode not in GUIDANCE_MODES:
-            raise ProblemError(
-                f"must be one of {', '.join(map(repr, GUIDANCE_MODES))}, got {mode!r}",
-                key="tracking.guidance",
-            )
-        if not (math.isfinite(base) and base > 0):
-            raise ProblemError(f"must be a finite number > 0, got {base!r}", key="lookahead")
-        if not (math.isfinite(gain) and gain >= 0):
-            raise ProblemError(
-                f"must be a finite number >= 0, got {gain!r}", key="tracking.lookahead_gain"
-            )
-        if mode == "paper" and (course.graph is None or course.closed):
-            raise ProblemError(
-                f"'paper' guidance needs an open course y = f(x) (line or sine), got a "
-                f"{course.kind} course",
-                key="tracking.guidance",
-            )
         self.course = course
         self.mode = mode
         self.base = float(base)

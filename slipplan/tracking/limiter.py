@@ -3,7 +3,7 @@
 Every control period the limiter takes the guidance circle's curvature ``kappa_c`` and
 its rate ``d kappa_c/dt`` (a difference over consecutive control periods) and the
 measured speed V, and computes for every object the interval of dV/dt that keeps it
-from slipping (Eq. 25 in curvature form, :func:`slipplan.slipmodel.eq25_bounds`). The
+from slipping (Eq. 25 in curvature form, :func:`slipplan.slipmodel.slip_free_accel_bounds`). The
 objects' intervals are intersected; an object with a footprint adds the interval that
 keeps its yaw acceleration within the rotational limit (Eq. 14/18,
 :func:`slipplan.slipmodel.rotational_accel_bounds`). An object given as a region is
@@ -46,19 +46,15 @@ from dataclasses import dataclass
 import numpy as np
 
 from slipplan import slipmodel as sm
-from slipplan.errors import ProblemError
 from slipplan.problem import Problem
 
 __all__ = [
-    "D_NEGATIVE_MODES",
     "PAPER_INDETERMINATE_ACCEL",
     "Limiter",
     "LimiterBounds",
     "prediction_horizon",
 ]
 
-#: What the limiter does when no acceleration avoids slip.
-D_NEGATIVE_MODES = ("paper", "least_slip")
 #: The paper's dV/dt_max when D < 0 (Sec. 6.2), m/s^2; its negative is used as the minimum.
 PAPER_INDETERMINATE_ACCEL = 1.0
 #: Candidates per pass of the 1-D search for the least-slip acceleration of several objects.
@@ -95,8 +91,8 @@ class LimiterBounds:
     dvdt_max, dvdt_min : float
         The interval of dV/dt that keeps every object in place (after the D < 0
         handling), m/s^2.
-    D : float
-        Smallest discriminant of Eq. 25 over the objects, (m/s^2)^2.
+    discriminant : float
+        Smallest discriminant (the paper's D) of Eq. 25 over the objects, (m/s^2)^2.
     feasible : bool
         False when no acceleration avoids slip (a D < 0 event).
     least_slip : float
@@ -106,7 +102,7 @@ class LimiterBounds:
 
     dvdt_max: float
     dvdt_min: float
-    D: float
+    discriminant: float
     feasible: bool
     least_slip: float = math.nan
 
@@ -125,7 +121,8 @@ class Limiter:
         limit on purpose, and a safety net that forbade that braking would make the robot
         arrive too fast at the next bend.
     d_negative : {"paper", "least_slip"}
-        What to do when no acceleration avoids slip (module docstring).
+        What to do when no acceleration avoids slip (module docstring); checked by
+        :class:`~slipplan.problem.TrackingSettings`.
     horizon : float
         h of Eq. 26/28, s (:func:`prediction_horizon`).
     """
@@ -138,13 +135,6 @@ class Limiter:
         horizon: float,
         epsilon_lower: float | None = None,
     ):
-        if d_negative not in D_NEGATIVE_MODES:
-            raise ProblemError(
-                f"must be one of {', '.join(map(repr, D_NEGATIVE_MODES))}, got {d_negative!r}",
-                key="tracking.d_negative",
-            )
-        if not (math.isfinite(epsilon) and epsilon >= 0):
-            raise ProblemError(f"must be a finite number >= 0, got {epsilon!r}", key="epsilon")
         self.epsilon = float(epsilon)
         self.epsilon_lower = self.epsilon if epsilon_lower is None else float(epsilon_lower)
         self.d_negative = d_negative
@@ -175,8 +165,8 @@ class Limiter:
         v : float
             Measured speed, m/s.
         """
-        eb = sm.eq25_bounds(kappa, dkappa_dt, v, self._px, self._py, self._mu, self.g)
-        D = eb.D
+        eb = sm.slip_free_accel_bounds(kappa, dkappa_dt, v, self._px, self._py, self._mu, self.g)
+        D = eb.discriminant
         d_min = float(np.min(D))
         negative = D < 0
         hi = np.where(negative, PAPER_INDETERMINATE_ACCEL, eb.dvdt_max)

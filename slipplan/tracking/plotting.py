@@ -10,12 +10,12 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from slipplan.plotting import _pyplot
+from slipplan.plotting import pyplot, shade_intervals
 
 if TYPE_CHECKING:  # pragma: no cover
     from slipplan.tracking.run import Run
 
-__all__ = ["run_figure", "ACCEL_AXIS_LIMIT"]
+__all__ = ["run_figure", "accel_panel", "ACCEL_AXIS_LIMIT"]
 
 #: The acceleration panel is clipped to this many times the largest friction budget
 #: ``mu_static g`` of the load (the paper's "indeterminate" 1.0 m/s^2 would squash it).
@@ -24,12 +24,36 @@ ACCEL_AXIS_LIMIT = 2.0
 _COURSE_SAMPLES = 600
 
 
-def _shade(ax, intervals, t_end: float, color: str, label: str) -> None:
-    first = True
-    for a, b in intervals:
-        ax.axvspan(a, t_end if b is None else b, color=color, alpha=0.18, lw=0,
-                   label=label if first else None)
-        first = False
+def accel_panel(ax, run: Run, limit: float = ACCEL_AXIS_LIMIT, legend: bool = True) -> float:
+    """The commanded acceleration against the limiter's bounds (the paper's Fig. 9, 13b, 18).
+
+    Draws dV/dt_max and dV/dt_min of Eq. 25 and the commanded dV/dt of Eq. 27 against
+    time, shades the D < 0 intervals, and clips the axis at ``limit`` times the largest
+    friction budget ``mu_static g`` of the load (the paper's "indeterminate" 1.0 m/s^2
+    would squash the panel).
+
+    Returns
+    -------
+    float
+        The clip level, m/s^2.
+    """
+    problem = run.problem
+    top = limit * max(o.mu_static for o in problem.objects) * problem.g
+    t = run.t
+    ax.plot(t, np.clip(run.accel_max, -top, top), color="tab:red", lw=1.0,
+            label="dV/dt_max (Eq. 25)")
+    ax.plot(t, np.clip(run.accel_min, -top, top), color="tab:purple", lw=1.0,
+            label="dV/dt_min (Eq. 25)")
+    ax.plot(t, np.clip(run.accel_command, -top, top), color="tab:blue", lw=1.3,
+            label="commanded dV/dt (Eq. 27)")
+    shade_intervals(ax, run.intervals("d_negative"), float(t[-1]), "k", "D < 0")
+    ax.set_ylim(-1.05 * top, 1.05 * top)
+    ax.set_xlabel("t [s]")
+    ax.set_ylabel("acceleration [m/s^2]")
+    ax.grid(alpha=0.3)
+    if legend:
+        ax.legend(loc="best", fontsize=8)
+    return top
 
 
 def run_figure(run: Run):
@@ -44,11 +68,11 @@ def run_figure(run: Run):
     -------
     matplotlib.figure.Figure
     """
-    plt = _pyplot()
+    plt = pyplot()
     problem = run.problem
     fig, axes = plt.subplots(2, 2, figsize=(13, 8.5), layout="constrained")
     ax_xy, ax_v, ax_a, ax_d = axes[0, 0], axes[0, 1], axes[1, 0], axes[1, 1]
-    name = problem.name or "run"
+    name = problem.label
     status = (
         f"completed in {run.completion_time:.2f} s"
         if run.completed
@@ -85,28 +109,12 @@ def run_figure(run: Run):
     ax_v.plot(t, run.v_desired, color="tab:gray", lw=1.0, ls="--", label="desired V_0d")
     ax_v.plot(t, run.v_command, color="tab:orange", lw=1.0, label="command after limiter (Eq. 28)")
     ax_v.plot(t, run.v, color="tab:blue", lw=1.6, label="speed V")
-    _shade(ax_v, slips, t_end, "tab:red", "an object slips")
-    ax_v.set_xlabel("t [s]")
-    ax_v.set_ylabel("speed [m/s]")
-    ax_v.set_title("Translational velocity")
-    ax_v.grid(alpha=0.3)
-    ax_v.legend(loc="best", fontsize=8)
+    shade_intervals(ax_v, slips, t_end, "tab:red", "an object slips")
+    _label(ax_v, "Translational velocity", "speed [m/s]")
 
     # Commanded acceleration against the limiter's bounds (the paper's Fig. 9, 13b, 18).
-    top = ACCEL_AXIS_LIMIT * max(o.mu_static for o in problem.objects) * problem.g
-    ax_a.plot(t, np.clip(run.accel_max, -top, top), color="tab:red", lw=1.0,
-              label="dV/dt_max (Eq. 25)")
-    ax_a.plot(t, np.clip(run.accel_min, -top, top), color="tab:purple", lw=1.0,
-              label="dV/dt_min (Eq. 25)")
-    ax_a.plot(t, np.clip(run.accel_command, -top, top), color="tab:blue", lw=1.3,
-              label="commanded dV/dt (Eq. 27)")
-    _shade(ax_a, run.d_negative_intervals, t_end, "k", "D < 0")
-    ax_a.set_ylim(-1.05 * top, 1.05 * top)
-    ax_a.set_xlabel("t [s]")
-    ax_a.set_ylabel("acceleration [m/s^2]")
+    top = accel_panel(ax_a, run)
     ax_a.set_title(f"Acceleration and the limiter's bounds (clipped at +-{top:.2g} m/s^2)")
-    ax_a.grid(alpha=0.3)
-    ax_a.legend(loc="best", fontsize=8)
 
     # Object displacement on the tray (the paper's Fig. 11).
     for o in run.objects:
@@ -114,10 +122,15 @@ def run_figure(run: Run):
         if o.fell_off_time is not None:
             ax_d.axvline(o.fell_off_time, color=line.get_color(), ls=":", lw=1.0)
             ax_d.plot([], [], color=line.get_color(), ls=":", label=f"{o.name} falls off")
-    _shade(ax_d, slips, t_end, "tab:red", "slipping")
-    ax_d.set_xlabel("t [s]")
-    ax_d.set_ylabel("displacement on the tray [mm]")
-    ax_d.set_title("Carried objects: distance from where they stood")
-    ax_d.grid(alpha=0.3)
-    ax_d.legend(loc="best", fontsize=8)
+    shade_intervals(ax_d, slips, t_end, "tab:red", "slipping")
+    _label(ax_d, "Carried objects: distance from where they stood",
+           "displacement on the tray [mm]")
     return fig
+
+
+def _label(ax, title: str, ylabel: str, xlabel: str = "t [s]") -> None:
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel(ylabel)
+    ax.set_title(title)
+    ax.grid(alpha=0.3)
+    ax.legend(loc="best", fontsize=8)

@@ -39,11 +39,21 @@ from pathlib import Path
 
 import numpy as np
 
+from slipplan.errors import ProblemError
 from slipplan.outputs import write_text
 from slipplan.problem import Problem, TrackingSettings
 from slipplan.tracking.objects import STATE_NAMES
 
-__all__ = ["Run", "ObjectTrace", "METRIC_KEYS", "RUN_CSV_COLUMNS", "comparison_table"]
+__all__ = [
+    "Run",
+    "RunList",
+    "ObjectTrace",
+    "METRIC_KEYS",
+    "RUN_CSV_COLUMNS",
+    "INTERVAL_KINDS",
+    "comparison_table",
+    "intervals",
+]
 
 #: The keys every metrics record has (the issue's list, plus ``completed``).
 METRIC_KEYS = (
@@ -75,7 +85,7 @@ RUN_CSV_COLUMNS = (
     ("accel_command_mps2", "accel_command"),
     ("accel_max_mps2", "accel_max"),
     ("accel_min_mps2", "accel_min"),
-    ("D_m2ps4", "D"),
+    ("discriminant_m2ps4", "discriminant"),
     ("kappa_c_radpm", "kappa_c"),
     ("r_c_m", "r_c"),
     ("lookahead_m", "lookahead"),
@@ -94,8 +104,13 @@ def _num(value: float | None, digits: int = 9) -> float | None:
     return float(f"{value:.{digits}g}")
 
 
-def _intervals(flags: np.ndarray, t: np.ndarray) -> list[tuple[float, float]]:
-    """Start and end times of the runs of True in ``flags`` (sampled at ``t``)."""
+#: What :meth:`Run.intervals` can report.
+INTERVAL_KINDS = ("limiter", "d_negative", "slip")
+
+
+def intervals(flags, t) -> list[tuple[float, float]]:
+    """Start and end times (s) of the runs of True in ``flags``, sampled at times ``t`` (s)."""
+    flags = np.asarray(flags, dtype=bool)
     if not flags.any():
         return []
     f = np.concatenate([[False], flags, [False]]).astype(np.int8)
@@ -216,8 +231,8 @@ class Run:
         Eq. 26 before and Eq. 27 after the limiter, m/s^2.
     accel_max, accel_min : ndarray
         The limiter's bounds dV/dt_max, dV/dt_min (after the D < 0 handling), m/s^2.
-    D : ndarray
-        Smallest Eq. 25 discriminant over the objects, (m/s^2)^2.
+    discriminant : ndarray
+        Smallest discriminant over the objects (the paper's D of Eq. 25), (m/s^2)^2.
     kappa_c : ndarray
         Guidance circle curvature, 1/m.
     lookahead : ndarray
@@ -266,7 +281,7 @@ class Run:
     accel_command: np.ndarray = field(repr=False)
     accel_max: np.ndarray = field(repr=False)
     accel_min: np.ndarray = field(repr=False)
-    D: np.ndarray = field(repr=False)
+    discriminant: np.ndarray = field(repr=False)
     kappa_c: np.ndarray = field(repr=False)
     lookahead: np.ndarray = field(repr=False)
     limiter_active: np.ndarray = field(repr=False)
@@ -306,7 +321,33 @@ class Run:
     @property
     def d_negative_intervals(self) -> list[tuple[float, float]]:
         """Start and end of each interval without a slip-free acceleration, s."""
-        return _intervals(self.d_negative, self.t)
+        return intervals(self.d_negative, self.t)
+
+    def intervals(self, kind: str) -> list[tuple[float, float | None]]:
+        """Time intervals of one kind of event, s, by start.
+
+        Parameters
+        ----------
+        kind : {"limiter", "d_negative", "slip"}
+            ``"limiter"``: the limiter changed the command; ``"d_negative"``: no
+            acceleration avoided slip (D < 0 of Eq. 25); ``"slip"``: some object slipped
+            (end None if it still slipped when the run ended).
+        """
+        if kind == "limiter":
+            return intervals(self.limiter_active, self.t)
+        if kind == "d_negative":
+            return self.d_negative_intervals
+        if kind == "slip":
+            return [(a, b) for _, a, b in self.slip_intervals]
+        raise ProblemError(
+            f"must be one of {', '.join(map(repr, INTERVAL_KINDS))}, got {kind!r}", key="kind"
+        )
+
+    def plot(self):
+        """The run's figure (:func:`slipplan.tracking.plotting.run_figure`)."""
+        from slipplan.tracking.plotting import run_figure
+
+        return run_figure(self)
 
     # ------------------------------------------------------------------ metrics
     def metrics(self) -> dict:
@@ -346,8 +387,7 @@ class Run:
         st = self.settings
         out.update(
             {
-                "problem": self.problem.name
-                or (Path(self.problem.source).stem if self.problem.source else ""),
+                "problem": self.problem.label,
                 "reference_time_s": _num(self.reference_time),
                 "time_ratio": _num(ratio, 6),
                 "plan_friction_margin": _num(self.plan_friction_margin),
@@ -364,6 +404,7 @@ class Run:
                 "simulated_time_s": _num(self.simulated_time),
                 "time_limit_s": _num(self.time_limit),
                 "limiter_active_time_s": _num(float(np.count_nonzero(self.limiter_active)) * dt),
+                "limiter_intervals_s": [[_num(a), _num(b)] for a, b in self.intervals("limiter")],
                 "wall_time_s": _num(self.wall_time, 4),
                 "fell_off": [o.name for o in self.objects if o.fell_off_time is not None],
                 "objects": [o.record() for o in self.objects],
@@ -477,8 +518,7 @@ def comparison_table(runs) -> str:
     first = runs[0] if runs else None
     title = ""
     if first is not None:
-        source = first.problem.source
-        name = first.problem.name or (Path(source).stem if source else "")
+        name = first.problem.label
         ref = first.reference_time
         title = f"{name}: " + (
             f"tracked plan {ref:.3f} s (friction margin {first.plan_friction_margin:.3g})"
@@ -488,3 +528,23 @@ def comparison_table(runs) -> str:
         if first.laps is not None:
             title += f", {first.laps} laps"
     return "\n".join([title, line(head), *(line(r) for r in rows)])
+
+
+class RunList(list):
+    """The runs of :func:`~slipplan.tracking.compare`: a list of :class:`Run` with views."""
+
+    def table(self) -> str:
+        """The comparison table (:func:`comparison_table`)."""
+        return comparison_table(self)
+
+    def metrics(self) -> list[dict]:
+        """Every run's metrics record."""
+        return [r.metrics() for r in self]
+
+    def json_text(self) -> str:
+        """The metrics of every run as a JSON list."""
+        return json.dumps(self.metrics(), indent=2, allow_nan=False) + "\n"
+
+    def by_controller(self) -> dict[str, Run]:
+        """The runs by controller name (the last one wins if a name repeats)."""
+        return {r.controller: r for r in self}

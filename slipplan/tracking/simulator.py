@@ -31,6 +31,12 @@ interpolated between control instants; lap times likewise); the robot does not s
 A run that stops elsewhere (the speed command is 0 and the robot is at rest) or
 reaches the time limit is reported as not complete, with no completion time.
 
+**Structure.** :class:`Simulation` holds the per-period state (:class:`LoopState`) and
+runs each control period as a handful of named steps: :meth:`~Simulation.observe`
+(progress, completion), :meth:`~Simulation.measure`, :meth:`~Simulation.guide`,
+:meth:`~Simulation.command`, :meth:`~Simulation.limit`, :meth:`~Simulation.record`,
+:meth:`~Simulation.actuate` (servos, pose, objects over the period).
+
 **Time limit.** ``[tracking].time_limit`` or, by default,
 ``TIME_LIMIT_FACTOR * reference + TIME_LIMIT_SLACK`` with ``reference`` the traversal
 time of the tracked plans over the run (:func:`tracked_plans`); when no plan exists,
@@ -39,44 +45,44 @@ the distance to drive at ``FALLBACK_SPEED`` plus the slack.
 
 from __future__ import annotations
 
-import dataclasses
 import math
 import time
 from collections.abc import Sequence
+from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
 from slipplan import slipmodel as sm
 from slipplan.errors import InfeasibleError, ProblemError
-from slipplan.problem import Problem, TrackingSettings, tracking_with
+from slipplan.problem import Problem, TrackingSettings
+from slipplan.settings import specs
 from slipplan.tracking.controllers import (
     SPEED_COMMANDS,
     ControlInput,
-    PlanCommand,
+    SpeedCommand,
     TrackedPlans,
 )
-from slipplan.tracking.guidance import Guidance
-from slipplan.tracking.limiter import Limiter, prediction_horizon
+from slipplan.tracking.guidance import Guidance, GuidanceOutput
+from slipplan.tracking.limiter import Limiter, LimiterBounds, prediction_horizon
 from slipplan.tracking.objects import ObjectBank
-from slipplan.tracking.run import ObjectTrace, Run
+from slipplan.tracking.run import ObjectTrace, Run, RunList
 
 __all__ = [
-    "CONTROLLERS",
     "COMPLETION_RADIUS",
     "REST_SPEED",
     "TIME_LIMIT_FACTOR",
     "TIME_LIMIT_SLACK",
     "FALLBACK_SPEED",
     "PROJECTION_WINDOW",
-    "PLAN_EPSILON_FRACTION",
+    "LoopState",
+    "Simulation",
     "simulate",
     "compare",
     "tracked_plans",
-    "resolve_settings",
+    "servo_step",
 ]
 
-#: The speed commands, in the order :func:`compare` runs them.
-CONTROLLERS = ("plan", "greedy", "curvature")
 #: An open-course run is complete when the robot rests within this distance of the end, m
 #: (the default goal tolerance of common navigation stacks, Nav2's xy_goal_tolerance; the
 #: run reports how far from the end it actually stopped).
@@ -91,39 +97,22 @@ TIME_LIMIT_SLACK = 10.0
 FALLBACK_SPEED = 0.05
 #: Half-width of the projection search around the previous projection, m.
 PROJECTION_WINDOW = 0.5
-#: Default epsilon of the ``plan`` controller's safety-net limiter, as a fraction of the
-#: lowest mu_static g of the load (see ``TrackingSettings.plan_epsilon``).
-PLAN_EPSILON_FRACTION = 0.1
-#: Relative tolerance with which control_period must be a multiple of sim_step.
-_STEP_RATIO_TOL = 1e-9
 
-
-# ---------------------------------------------------------------------------
-# Settings
-# ---------------------------------------------------------------------------
-def resolve_settings(problem: Problem, **overrides) -> TrackingSettings:
-    """The tracking settings of a run: :func:`slipplan.problem.tracking_with`."""
-    return tracking_with(problem, **overrides)
-
-
-def _true_friction(problem: Problem, scale: float) -> Problem:
-    """``problem`` with every object's friction scaled: the contacts the simulator sees."""
-    if scale == 1.0:
-        return problem
-    objects = tuple(
-        dataclasses.replace(o, mu_static=o.mu_static * scale, mu_kinetic=o.mu_kinetic * scale)
-        for o in problem.objects
-    )
-    return problem.replace(objects=objects)
+#: The time series recorded at every control instant (the :class:`Run` fields).
+_SERIES = (
+    "t", "x", "y", "theta", "s", "cross_track", "v", "omega", "v_desired", "v_command",
+    "accel_request", "accel_command", "accel_max", "accel_min", "discriminant", "kappa_c",
+    "lookahead", "limiter_active", "d_negative",
+)
 
 
 def tracked_plans(
-    problem: Problem, settings: TrackingSettings | None = None, backend: str = "toppra"
+    problem: Problem, settings: TrackingSettings | None = None, backend: str | None = None
 ) -> TrackedPlans:
     """The plans a ``plan`` run tracks, planned with the tracking margin.
 
-    ``backend`` is the planner backend (``"toppra"`` or ``"casadi"``); pass the result
-    to :func:`simulate` as ``plans=`` to track a CasADi plan.
+    ``backend`` is the planner backend (default ``[plan] backend``); pass the result to
+    :func:`simulate` as ``plans=`` to track a plan of another backend.
 
     Both are planned with ``friction_margin = [plan].friction_margin *
     [tracking].plan_friction_margin``. Open course: from rest to rest (whatever
@@ -140,16 +129,18 @@ def tracked_plans(
     settings = problem.tracking if settings is None else settings
     margin = problem.plan.friction_margin * settings.plan_friction_margin
     if problem.course.closed:
-        periodic = plan(problem, backend, periodic=True, friction_margin=margin)
+        periodic = plan(problem, backend, periodic=True, friction_margin=margin,
+                        v_start=None, v_end=None)
         seam = float(periodic.v[0])
         first = plan(problem, backend, v_start=0.0, v_end=seam, periodic=False,
                      friction_margin=margin)
         return TrackedPlans(first=first, periodic=periodic, friction_margin=margin)
-    first = plan(problem, backend, v_start=0.0, v_end=0.0, periodic=False, friction_margin=margin)
+    first = plan(problem, backend, v_start=0.0, v_end=0.0, periodic=False,
+                 friction_margin=margin)
     return TrackedPlans(first=first, periodic=None, friction_margin=margin)
 
 
-def _servo(v: float, cmd: float, dt: float, tau: float, a_max: float, decay: float) -> float:
+def servo_step(v: float, cmd: float, dt: float, tau: float, a_max: float, decay: float) -> float:
     """Exact step of a first-order lag ``dv/dt = (cmd - v)/tau``, saturated at ``a_max``.
 
     ``decay = exp(-dt/tau)``. Speeds in m/s, times in s, ``a_max`` in m/s^2.
@@ -165,42 +156,420 @@ def _servo(v: float, cmd: float, dt: float, tau: float, a_max: float, decay: flo
     return cmd - (cmd - edge) * math.exp(-(dt - t_sat) / tau)
 
 
+@dataclass
+class LoopState:
+    """Everything that changes from one control period to the next.
+
+    Attributes
+    ----------
+    t : float
+        Time, s.
+    x, y, theta : float
+        True pose of the axle midpoint, m, m, rad.
+    v_left, v_right : float
+        Wheel speeds, m/s.
+    s_true, progress_true : float
+        Projection of the true position (m) and progress counted over laps (m).
+    s_meas, progress_meas : float
+        The same for the measured position.
+    kappa_prev : float or None
+        The guidance circle's curvature one period ago, 1/m.
+    crossings : list of float
+        Times at which laps ended, s.
+    prev_t, prev_progress : float
+        Time and true progress at the previous control instant.
+    util : list of float
+        Each object's largest friction utilisation over the last period.
+    """
+
+    t: float
+    x: float
+    y: float
+    theta: float
+    v_left: float = 0.0
+    v_right: float = 0.0
+    s_true: float = 0.0
+    progress_true: float = 0.0
+    s_meas: float = 0.0
+    progress_meas: float = 0.0
+    kappa_prev: float | None = None
+    crossings: list[float] = field(default_factory=list)
+    prev_t: float = 0.0
+    prev_progress: float = 0.0
+    util: list[float] = field(default_factory=list)
+
+    @property
+    def v(self) -> float:
+        """Speed of the axle midpoint, m/s (Eq. 1)."""
+        return 0.5 * (self.v_left + self.v_right)
+
+
+@dataclass(frozen=True)
+class _Decision:
+    """What the controller decides in one period (recorded with the state)."""
+
+    guidance: GuidanceOutput
+    v_desired: float
+    bounds: LimiterBounds
+    request: float
+    accel: float
+    v_command: float
+    limiter_active: bool
+
+
+class Simulation:
+    """One closed-loop run (see the module docstring); :meth:`run` returns the :class:`Run`.
+
+    Parameters
+    ----------
+    problem : Problem
+        With the run's tracking settings (``problem.tracking``).
+    command : SpeedCommand
+    plans : TrackedPlans or None
+    use_limiter : bool
+    start_pose : (x, y, theta), optional
+        m, m, rad; default the course's start pose.
+    """
+
+    def __init__(self, problem: Problem, command: SpeedCommand, plans: TrackedPlans | None,
+                 use_limiter: bool, start_pose: Sequence[float] | None = None):
+        st = problem.tracking
+        course = problem.course
+        self.problem = problem
+        self.settings = st
+        self.command_source = command
+        self.plans = plans
+        self.use_limiter = use_limiter
+        self.closed = course.closed
+        self.length = course.length
+        self.n_laps = st.n_laps if self.closed else 1
+        self.n_sub = st.substeps
+        self.dt_c = st.control_period
+        self.dt_s = st.control_period / self.n_sub
+        self.tau = st.servo_time_constant
+        self.decay = math.exp(-self.dt_s / self.tau)
+        self.a_servo = (
+            st.servo_max_accel if math.isfinite(st.servo_max_accel)
+            else problem.robot.max_wheel_accel
+        )
+        self.horizon = prediction_horizon(self.dt_c, self.tau)
+        self.guidance = Guidance(course, st.guidance, st.lookahead, st.lookahead_gain)
+        eps_upper, eps_lower = command.limiter_epsilons()
+        self.epsilon = eps_upper
+        self.limiter = Limiter(problem, eps_upper, st.d_negative, self.horizon,
+                               epsilon_lower=eps_lower)
+        self.bank = ObjectBank(problem.with_friction_scale(st.friction_scale))
+        self.rng = np.random.default_rng(st.seed)
+        self.noisy = st.pose_noise > 0 or st.heading_noise > 0
+        end = course.evaluate(self.length)
+        self.end_xy = (float(end.x), float(end.y))
+        if plans is not None:
+            self.reference = plans.reference_time(self.n_laps)
+            self.reference_lap = (
+                plans.periodic.traversal_time if plans.periodic is not None else None
+            )
+        else:
+            self.reference = self.reference_lap = None
+        if st.time_limit is not None:
+            self.time_limit = st.time_limit
+        elif self.reference is not None:
+            self.time_limit = TIME_LIMIT_FACTOR * self.reference + TIME_LIMIT_SLACK
+        else:
+            self.time_limit = self.n_laps * self.length / FALLBACK_SPEED + TIME_LIMIT_SLACK
+        x, y, th = (float(c) for c in (start_pose if start_pose is not None
+                                       else course.start_pose))
+        s0, _ = course.project(x, y)
+        p0 = s0 - self.length if self.closed and s0 > 0.5 * self.length else s0
+        self.state = LoopState(t=0.0, x=x, y=y, theta=th, s_true=s0, progress_true=p0,
+                               s_meas=s0, progress_meas=p0, prev_progress=p0,
+                               util=[0.0] * len(self.bank))
+        self.series: dict[str, list] = {k: [] for k in _SERIES}
+        self.object_series: list[dict[str, list]] = [
+            {"state": [], "dx": [], "dy": [], "util": []} for _ in range(len(self.bank))
+        ]
+        self._buffers = np.empty((4, self.n_sub))
+
+    # ------------------------------------------------------------------ steps
+    def _advance_progress(self, prev_s: float, prev_p: float, s: float) -> float:
+        """Progress counted over laps, from a projection that wraps at the seam."""
+        if not self.closed:
+            return s
+        delta = s - prev_s
+        if delta < -0.5 * self.length:
+            delta += self.length
+        elif delta > 0.5 * self.length:
+            delta -= self.length
+        return prev_p + delta
+
+    def observe(self) -> tuple[float, bool]:
+        """The true state: projection, progress, cross-track error, completion.
+
+        Returns
+        -------
+        cross_track : float
+            Signed distance from the course, m.
+        done : bool
+            Whether the run is complete at this instant.
+        """
+        st = self.state
+        s_new, cross = self.problem.course.project(st.x, st.y, st.s_true, PROJECTION_WINDOW)
+        st.progress_true = self._advance_progress(st.s_true, st.progress_true, s_new)
+        st.s_true = s_new
+        done = False
+        if self.closed:
+            while (len(st.crossings) < self.n_laps
+                   and st.progress_true >= (len(st.crossings) + 1) * self.length):
+                target = (len(st.crossings) + 1) * self.length
+                moved = st.progress_true - st.prev_progress
+                frac = (target - st.prev_progress) / moved if moved > 0 else 1.0
+                st.crossings.append(st.prev_t + frac * (st.t - st.prev_t))
+            done = len(st.crossings) >= self.n_laps
+        else:
+            done = (
+                st.v <= REST_SPEED
+                and st.progress_true >= self.length - COMPLETION_RADIUS
+                and math.hypot(st.x - self.end_xy[0], st.y - self.end_xy[1])
+                <= COMPLETION_RADIUS
+            )
+        st.prev_t, st.prev_progress = st.t, st.progress_true
+        return cross, done
+
+    def measure(self) -> tuple[float, float, float]:
+        """The measured pose (with the seeded noise, if any) and its progress."""
+        st, cfg = self.state, self.settings
+        if not self.noisy:
+            st.s_meas, st.progress_meas = st.s_true, st.progress_true
+            return st.x, st.y, st.theta
+        xm = st.x + cfg.pose_noise * self.rng.standard_normal()
+        ym = st.y + cfg.pose_noise * self.rng.standard_normal()
+        thm = st.theta + cfg.heading_noise * self.rng.standard_normal()
+        s_new, _ = self.problem.course.project(xm, ym, st.s_meas, PROJECTION_WINDOW)
+        st.progress_meas = self._advance_progress(st.s_meas, st.progress_meas, s_new)
+        st.s_meas = s_new
+        return xm, ym, thm
+
+    def guide(self, pose: tuple[float, float, float]) -> tuple[GuidanceOutput, float]:
+        """The guidance circle (Sec. 4) and its curvature rate over the last period."""
+        st = self.state
+        gd = self.guidance.update(*pose, st.s_meas, st.v)
+        rate = 0.0 if st.kappa_prev is None else (gd.kappa_c - st.kappa_prev) / self.dt_c
+        st.kappa_prev = gd.kappa_c
+        return gd, rate
+
+    def command(self, gd: GuidanceOutput) -> tuple[float, float]:
+        """The speed command's V_0d on this circle, capped; and the cap, m/s."""
+        st = self.state
+        v_cap = float(sm.speed_cap(gd.kappa_c, self.problem.robot))
+        remaining = math.inf if self.closed else self.length - st.progress_meas
+        inp = ControlInput(st.t, st.progress_meas, remaining, st.v, gd.kappa_c, v_cap)
+        return min(self.command_source.desired_speed(inp), v_cap), v_cap
+
+    def limit(self, gd: GuidanceOutput, kappa_rate: float, v_desired: float,
+              v_cap: float) -> _Decision:
+        """The limiter of Sec. 5: Eq. 25 bounds, Eq. 26 request, Eq. 27 clamp, Eq. 28."""
+        v = self.state.v
+        bounds = self.limiter.bounds(gd.kappa_c, kappa_rate, v)
+        request = (v_desired - v) / self.horizon  # Eq. 26
+        if self.use_limiter:
+            accel = self.limiter.clamp(request, bounds)  # Eq. 27
+            v_command = v + accel * self.horizon  # Eq. 28
+        else:
+            accel, v_command = request, v_desired
+        v_command = min(max(v_command, 0.0), v_cap)  # never reverse
+        return _Decision(gd, v_desired, bounds, request, accel, v_command,
+                         self.use_limiter and accel != request)
+
+    def record(self, cross_track: float, dec: _Decision) -> None:
+        """Append this control instant to the time series."""
+        st = self.state
+        b = dec.bounds
+        for key, val in (
+            ("t", st.t), ("x", st.x), ("y", st.y), ("theta", st.theta),
+            ("s", st.progress_true), ("cross_track", cross_track), ("v", st.v),
+            ("omega", (st.v_right - st.v_left) / self.problem.robot.tread),
+            ("v_desired", dec.v_desired), ("v_command", dec.v_command),
+            ("accel_request", dec.request), ("accel_command", dec.accel),
+            ("accel_max", b.dvdt_max), ("accel_min", b.dvdt_min),
+            ("discriminant", b.discriminant), ("kappa_c", dec.guidance.kappa_c),
+            ("lookahead", dec.guidance.lookahead), ("limiter_active", dec.limiter_active),
+            ("d_negative", not b.feasible),
+        ):
+            self.series[key].append(val)
+        codes, disps = self.bank.codes(), self.bank.displacements()
+        for rec, code, (dx, dy), util in zip(self.object_series, codes, disps, st.util,
+                                             strict=True):
+            rec["state"].append(code)
+            rec["dx"].append(dx)
+            rec["dy"].append(dy)
+            rec["util"].append(util)
+
+    def actuate(self, dec: _Decision) -> None:
+        """Wheel servos, pose (Eq. 1-2 along each step's arc) and objects over a period."""
+        st = self.state
+        tread = self.problem.robot.tread
+        cmd_l, cmd_r = (float(w) for w in sm.wheel_speeds(dec.guidance.kappa_c,
+                                                          dec.v_command, tread))  # Eq. 29
+        dvdt, vel, omega, domega = self._buffers
+        dt = self.dt_s
+        vl, vr, x, y, th = st.v_left, st.v_right, st.x, st.y, st.theta
+        for i in range(self.n_sub):
+            vl1 = servo_step(vl, cmd_l, dt, self.tau, self.a_servo, self.decay)
+            vr1 = servo_step(vr, cmd_r, dt, self.tau, self.a_servo, self.decay)
+            acc_l = (vl1 - vl) / dt
+            acc_r = (vr1 - vr) / dt
+            v_mid = 0.25 * (vl + vl1 + vr + vr1)  # Eq. 1, step means
+            w_mid = 0.5 * ((vr + vr1) - (vl + vl1)) / tread
+            half = 0.5 * w_mid * dt
+            chord = v_mid * dt * (math.sin(half) / half if half != 0.0 else 1.0)
+            x += chord * math.cos(th + half)  # Eq. 2 along the step's arc
+            y += chord * math.sin(th + half)
+            th += 2.0 * half
+            dvdt[i] = 0.5 * (acc_l + acc_r)
+            vel[i] = v_mid
+            omega[i] = w_mid
+            domega[i] = (acc_r - acc_l) / tread
+            vl, vr = vl1, vr1
+        st.v_left, st.v_right, st.x, st.y, st.theta = vl, vr, x, y, th
+        self.bank.advance(st.t, dt, dvdt, vel, omega, domega)
+        st.util = self.bank.period_utilisation()
+
+    # ------------------------------------------------------------------ the loop
+    def run(self) -> Run:
+        """Simulate until the run completes, stops or reaches the time limit."""
+        wall0 = time.perf_counter()
+        end_reason = "time_limit"
+        completion: float | None = None
+        max_steps = int(math.ceil(self.time_limit / self.dt_c)) + 1
+        st = self.state
+        for j in range(max_steps):
+            st.t = j * self.dt_c
+            cross, done = self.observe()
+            if done:
+                completion = (st.crossings[self.n_laps - 1] if self.closed else st.t)
+            pose = self.measure()
+            gd, rate = self.guide(pose)
+            v_desired, v_cap = self.command(gd)
+            decision = self.limit(gd, rate, v_desired, v_cap)
+            self.record(cross, decision)
+            if done:
+                end_reason = "completed"
+                break
+            if j > 0 and v_desired <= 0.0 and st.v <= REST_SPEED:
+                end_reason = "stopped"
+                break
+            if st.t >= self.time_limit:
+                break
+            self.actuate(decision)
+        return self._result(completion, end_reason, time.perf_counter() - wall0)
+
+    def _result(self, completion: float | None, end_reason: str, wall: float) -> Run:
+        traces = []
+        for name, rec in zip(self.bank.names, self.object_series, strict=True):
+            info = self.bank.record(name)
+            traces.append(ObjectTrace(
+                name=name,
+                start=info["start"],
+                at_centroid=info["at_centroid"],
+                state=np.asarray(rec["state"], dtype=np.int8),
+                displacement_x=np.asarray(rec["dx"]),
+                displacement_y=np.asarray(rec["dy"]),
+                utilisation=np.asarray(rec["util"]),
+                slip_intervals=tuple((a, b) for a, b in info["intervals"]),
+                slip_distance=info["distance"],
+                slip_rotation=info["rotation"],
+                fell_off_time=info["fell_off_time"],
+                max_utilisation=info["util_max"],
+                max_rotational_utilisation=(
+                    info["rot_util_max"] if info["has_footprint"] else None
+                ),
+            ))
+        arrays: dict[str, Any] = {k: np.asarray(v, dtype=float) for k, v in self.series.items()}
+        for key in ("limiter_active", "d_negative"):
+            arrays[key] = np.asarray(self.series[key], dtype=bool)
+        crossings = self.state.crossings
+        return Run(
+            problem=self.problem,
+            controller=self.command_source.name,
+            settings=self.settings,
+            limiter=self.use_limiter,
+            epsilon=self.epsilon,
+            laps=self.n_laps if self.closed else None,
+            objects=tuple(traces),
+            completed=completion is not None,
+            completion_time=completion,
+            lap_times=tuple(np.diff([0.0, *crossings]).tolist()) if self.closed else (),
+            end_reason=end_reason,
+            simulated_time=float(arrays["t"][-1]),
+            time_limit=self.time_limit,
+            reference_time=self.reference,
+            reference_lap_time=self.reference_lap,
+            plan_friction_margin=(
+                self.plans.friction_margin if self.plans is not None else None
+            ),
+            horizon=self.horizon,
+            wall_time=wall,
+            **arrays,
+        )
+
+
 # ---------------------------------------------------------------------------
-# The run
+# The API
 # ---------------------------------------------------------------------------
+def _check_applies(controller: str, overrides: dict[str, Any], source: str | None) -> None:
+    """Refuse an override that belongs to another controller (``applies_to``)."""
+    declared = specs(TrackingSettings)
+    for name in overrides:
+        owner = declared[name].applies_to if name in declared else None
+        if owner is not None and owner != controller:
+            raise ProblemError(
+                f"only the {owner} controller uses it, this run uses {controller!r} "
+                f"(got {overrides[name]!r})",
+                source, f"tracking.{name}",
+            )
+
+
+def _start_pose(start_pose) -> tuple[float, float, float] | None:
+    if start_pose is None:
+        return None
+    try:
+        good = len(start_pose) == 3 and all(math.isfinite(float(c)) for c in start_pose)
+    except (TypeError, ValueError):
+        good = False
+    if not good:
+        raise ProblemError(f"must be three finite numbers (m, m, rad), got {start_pose!r}",
+                           key="start_pose")
+    return tuple(float(c) for c in start_pose)
+
+
 def simulate(
     problem: Problem,
-    controller: str = "plan",
+    controller: str | None = None,
     *,
-    limiter: bool | None = None,
-    lookahead: float | None = None,
-    laps: int | None = None,
     start_pose: Sequence[float] | None = None,
     plans: TrackedPlans | None = None,
-    **tracking,
+    **overrides: Any,
 ) -> Run:
     """Drive the course in closed loop and simulate the load.
 
     Parameters
     ----------
     problem : Problem
-    controller : {"plan", "greedy", "curvature"}
-        The speed command (:mod:`slipplan.tracking.controllers`).
-    limiter : bool, optional
-        Switch the limiter of Sec. 5 on or off. Default: the controller's
-        (``greedy`` and ``plan``: ``[tracking].limiter``; ``curvature``: off).
-    lookahead : float, optional
-        L0 of the guidance, m (default ``[tracking].lookahead``).
-    laps : int, optional
-        Laps on a closed course (default ``[tracking].laps``); an error on an open one.
+    controller : str, optional
+        The speed command, a name of
+        :data:`~slipplan.tracking.controllers.SPEED_COMMANDS` (default ``[tracking]
+        controller``, ``"plan"``).
     start_pose : (x, y, theta), optional
         Start pose, m, m, rad; default the course's start pose.
     plans : TrackedPlans, optional
         Plans computed before by :func:`tracked_plans` with the same settings (saves
         planning again, as :func:`compare` does).
-    **tracking
-        Overrides of any other ``[tracking]`` key, for example ``stop_time=8.0``,
-        ``epsilon=0.0`` or ``d_negative="least_slip"`` (see :func:`resolve_settings`).
+    **overrides
+        Any ``[tracking]`` key, checked like the file's values, for example
+        ``lookahead=0.2``, ``laps=3``, ``limiter=False``, ``stop_time=8.0`` or
+        ``d_negative="least_slip"``; ``None`` restores a key's default
+        (``stop_time=None`` clears the file's). ``limiter`` given here overrides the
+        controller's default (the ``curvature`` baseline runs without it unless asked).
+        A key that only another controller uses is an error.
 
     Returns
     -------
@@ -211,362 +580,33 @@ def simulate(
     ProblemError
         For a bad option.
     InfeasibleError
-        If the ``plan`` controller is asked for and the problem has no plan.
+        If the controller needs the plan and the problem has none.
     """
-    if controller not in SPEED_COMMANDS:
-        raise ProblemError(
-            f"must be one of {', '.join(map(repr, CONTROLLERS))}, got {controller!r}",
-            key="controller",
-        )
-    if limiter is not None and not isinstance(limiter, bool):
-        raise ProblemError(f"must be True or False, got {limiter!r}", key="limiter")
-    if laps is not None:
-        if isinstance(laps, bool) or not isinstance(laps, int) or laps < 1:
-            raise ProblemError(f"must be an integer >= 1, got {laps!r}", key="laps")
-        if not problem.course.closed:
-            raise ProblemError(
-                f"laps only apply to a closed course, this one is open (got {laps!r})",
-                key="laps",
-            )
-    if lookahead is not None and (
-        isinstance(lookahead, bool)
-        or not isinstance(lookahead, (int, float))
-        or not math.isfinite(lookahead)
-        or lookahead <= 0
-    ):
-        raise ProblemError(f"must be a finite number > 0, got {lookahead!r}", key="lookahead")
-    settings = resolve_settings(problem, lookahead=lookahead, laps=laps, **tracking)
-    n_laps = settings.laps if problem.course.closed else 1
-    dt_c = settings.control_period
-    dt_s = settings.sim_step
-    n_sub = round(dt_c / dt_s)
-    if n_sub < 1 or abs(n_sub * dt_s - dt_c) > _STEP_RATIO_TOL * dt_c:
-        raise ProblemError(
-            f"must divide control_period ({dt_c!r} s) into a whole number of steps, got "
-            f"{dt_s!r}",
-            problem.source,
-            "tracking.sim_step",
-        )
-    if start_pose is not None:
-        try:
-            good = len(start_pose) == 3 and all(math.isfinite(float(c)) for c in start_pose)
-        except (TypeError, ValueError):
-            good = False
-        if not good:
-            raise ProblemError(
-                f"must be three finite numbers, got {start_pose!r}", key="start_pose"
-            )
-
-    # Built before planning, so that a bad guidance setting fails at once.
-    guidance = Guidance(
-        problem.course, settings.guidance, settings.lookahead, settings.lookahead_gain
-    )
+    name = problem.tracking.controller if controller is None else controller
+    cls = SPEED_COMMANDS.get_checked(name, "controller")
+    _check_applies(name, overrides, problem.source)
+    pose = _start_pose(start_pose)
+    problem = problem.with_tracking(**overrides, controller=name)
     if plans is None:
         try:
-            plans = tracked_plans(problem, settings)
+            plans = tracked_plans(problem)
         except InfeasibleError:
-            if controller == "plan":
+            if cls.needs_plans:
                 raise
             plans = None
-    if plans is not None:
-        reference = plans.reference_time(n_laps)
-        reference_lap = plans.periodic.traversal_time if plans.periodic is not None else None
-    else:
-        reference = reference_lap = None
-    if settings.time_limit is not None:
-        time_limit = settings.time_limit
-    elif reference is not None:
-        time_limit = TIME_LIMIT_FACTOR * reference + TIME_LIMIT_SLACK
-    else:
-        time_limit = n_laps * problem.course.length / FALLBACK_SPEED + TIME_LIMIT_SLACK
-
-    if controller == "plan":
-        command = PlanCommand(problem, settings, plans)
-        epsilon = settings.plan_epsilon
-        if epsilon is None:
-            epsilon = PLAN_EPSILON_FRACTION * min(o.mu_static for o in problem.objects) * problem.g
-    else:
-        command = SPEED_COMMANDS[controller](problem, settings)
-        epsilon = settings.epsilon
-    use_limiter = command.default_limiter(settings) if limiter is None else limiter
-
-    wall0 = time.perf_counter()
-    return _run(
-        problem,
-        controller,
-        settings,
-        guidance,
-        command,
-        use_limiter,
-        epsilon,
-        n_laps,
-        n_sub,
-        time_limit,
-        start_pose,
-        plans,
-        reference,
-        reference_lap,
-        wall0,
+    command = cls(problem, problem.tracking, plans)
+    use_limiter = overrides["limiter"] if overrides.get("limiter") is not None else (
+        command.default_limiter()
     )
-
-
-def _run(
-    problem: Problem,
-    controller: str,
-    settings: TrackingSettings,
-    guidance: Guidance,
-    command,
-    use_limiter: bool,
-    epsilon: float,
-    n_laps: int,
-    n_sub: int,
-    time_limit: float,
-    start_pose,
-    plans: TrackedPlans | None,
-    reference: float | None,
-    reference_lap: float | None,
-    wall0: float,
-) -> Run:
-    course = problem.course
-    robot = problem.robot
-    closed = course.closed
-    length = course.length
-    tread = robot.tread
-    dt_c = settings.control_period
-    dt_s = dt_c / n_sub
-    tau = settings.servo_time_constant
-    a_servo = (
-        settings.servo_max_accel
-        if math.isfinite(settings.servo_max_accel)
-        else robot.max_wheel_accel
-    )
-    decay = math.exp(-dt_s / tau)
-    horizon = prediction_horizon(dt_c, tau)
-    # The plan controller's safety net keeps its epsilon from the upper bound only.
-    lim = Limiter(
-        problem,
-        epsilon,
-        settings.d_negative,
-        horizon,
-        epsilon_lower=0.0 if controller == "plan" else None,
-    )
-    bank = ObjectBank(_true_friction(problem, settings.friction_scale))
-    n_obj = len(bank)
-    noisy = settings.pose_noise > 0 or settings.heading_noise > 0
-    rng = np.random.default_rng(settings.seed)
-    end_x, end_y = (float(c) for c in (course.evaluate(length).x, course.evaluate(length).y))
-
-    x, y, th = (float(c) for c in (start_pose if start_pose is not None else course.start_pose))
-    vl = vr = 0.0
-
-    def progress_start(px: float, py: float) -> tuple[float, float]:
-        s0, _ = course.project(px, py)
-        p0 = s0 - length if closed and s0 > 0.5 * length else s0
-        return s0, p0
-
-    def advance_progress(prev_s: float, prev_p: float, s: float) -> float:
-        if not closed:
-            return s
-        delta = s - prev_s
-        if delta < -0.5 * length:
-            delta += length
-        elif delta > 0.5 * length:
-            delta -= length
-        return prev_p + delta
-
-    s_true, p_true = progress_start(x, y)
-    s_meas, p_meas = s_true, p_true
-
-    cols: dict[str, list] = {
-        k: []
-        for k in (
-            "t", "x", "y", "theta", "s", "cross_track", "v", "omega", "v_desired",
-            "v_command", "accel_request", "accel_command", "accel_max", "accel_min", "D",
-            "kappa_c", "lookahead", "limiter_active", "d_negative",
-        )
-    }
-    obj_codes: list[list[int]] = [[] for _ in range(n_obj)]
-    obj_dx: list[list[float]] = [[] for _ in range(n_obj)]
-    obj_dy: list[list[float]] = [[] for _ in range(n_obj)]
-    obj_util: list[list[float]] = [[] for _ in range(n_obj)]
-    util_now = [0.0] * n_obj
-
-    crossings: list[float] = []
-    completion_time: float | None = None
-    end_reason = "time_limit"
-    kappa_prev: float | None = None
-    prev_t = 0.0
-    prev_p = p_true
-    buf_dvdt = np.empty(n_sub)
-    buf_v = np.empty(n_sub)
-    buf_w = np.empty(n_sub)
-    buf_dw = np.empty(n_sub)
-    max_steps = int(math.ceil(time_limit / dt_c)) + 1
-
-    for j in range(max_steps):
-        t = j * dt_c
-        # --- the true state: progress, cross-track error, completion ---------------
-        s_new, d_true = course.project(x, y, s_true, PROJECTION_WINDOW)
-        p_true = advance_progress(s_true, p_true, s_new)
-        s_true = s_new
-        v = 0.5 * (vl + vr)
-        done = False
-        if closed:
-            while len(crossings) < n_laps and p_true >= (len(crossings) + 1) * length:
-                target = (len(crossings) + 1) * length
-                frac = (target - prev_p) / (p_true - prev_p) if p_true > prev_p else 1.0
-                crossings.append(prev_t + frac * (t - prev_t))
-            if len(crossings) >= n_laps:
-                completion_time = crossings[n_laps - 1]
-                done = True
-        elif (
-            v <= REST_SPEED
-            and p_true >= length - COMPLETION_RADIUS
-            and math.hypot(x - end_x, y - end_y) <= COMPLETION_RADIUS
-        ):
-            completion_time = t
-            done = True
-        prev_t, prev_p = t, p_true
-
-        # --- measurement --------------------------------------------------------------
-        if noisy:
-            xm = x + settings.pose_noise * rng.standard_normal()
-            ym = y + settings.pose_noise * rng.standard_normal()
-            thm = th + settings.heading_noise * rng.standard_normal()
-            s_m_new, _ = course.project(xm, ym, s_meas, PROJECTION_WINDOW)
-            p_meas = advance_progress(s_meas, p_meas, s_m_new)
-            s_meas = s_m_new
-        else:
-            xm, ym, thm = x, y, th
-            s_meas, p_meas = s_true, p_true
-
-        # --- guidance (Sec. 4) and speed command -----------------------------------
-        gd = guidance.update(xm, ym, thm, s_meas, v)
-        kappa = gd.kappa_c
-        dkappa_dt = 0.0 if kappa_prev is None else (kappa - kappa_prev) / dt_c
-        kappa_prev = kappa
-        v_cap = min(robot.max_speed, robot.max_wheel_speed / (1.0 + 0.5 * tread * abs(kappa)))
-        remaining = math.inf if closed else length - p_meas
-        v_desired = min(
-            command.desired_speed(ControlInput(t, p_meas, remaining, v, kappa, v_cap)), v_cap
-        )
-
-        # --- limiter (Sec. 5, Eq. 25-29) --------------------------------------------
-        bounds = lim.bounds(kappa, dkappa_dt, v)
-        request = (v_desired - v) / horizon  # Eq. 26
-        if use_limiter:
-            accel = lim.clamp(request, bounds)  # Eq. 27
-            v_command = v + accel * horizon  # Eq. 28
-        else:
-            accel = request
-            v_command = v_desired
-        v_command = min(max(v_command, 0.0), v_cap)
-        cmd_l, cmd_r = (float(w) for w in sm.wheel_speeds(kappa, v_command, tread))  # Eq. 29
-
-        # --- record the control instant ---------------------------------------------
-        for key, val in (
-            ("t", t), ("x", x), ("y", y), ("theta", th), ("s", p_true),
-            ("cross_track", d_true), ("v", v), ("omega", (vr - vl) / tread),
-            ("v_desired", v_desired), ("v_command", v_command), ("accel_request", request),
-            ("accel_command", accel), ("accel_max", bounds.dvdt_max),
-            ("accel_min", bounds.dvdt_min), ("D", bounds.D), ("kappa_c", kappa),
-            ("lookahead", gd.lookahead),
-            ("limiter_active", use_limiter and accel != request),
-            ("d_negative", not bounds.feasible),
-        ):
-            cols[key].append(val)
-        for i, (code, (dx, dy)) in enumerate(zip(bank.codes(), bank.displacements(), strict=True)):
-            obj_codes[i].append(code)
-            obj_dx[i].append(dx)
-            obj_dy[i].append(dy)
-            obj_util[i].append(util_now[i])
-
-        if done:
-            end_reason = "completed"
-            break
-        if j > 0 and v_desired <= 0.0 and v <= REST_SPEED:
-            end_reason = "stopped"
-            break
-        if t >= time_limit:
-            break
-
-        # --- robot and objects over one control period ------------------------------
-        for i in range(n_sub):
-            vl1 = _servo(vl, cmd_l, dt_s, tau, a_servo, decay)
-            vr1 = _servo(vr, cmd_r, dt_s, tau, a_servo, decay)
-            acc_l = (vl1 - vl) / dt_s
-            acc_r = (vr1 - vr) / dt_s
-            v_mid = 0.25 * (vl + vl1 + vr + vr1)  # Eq. 1, step means
-            w_mid = 0.5 * ((vr + vr1) - (vl + vl1)) / tread
-            half = 0.5 * w_mid * dt_s
-            chord = v_mid * dt_s * (math.sin(half) / half if half != 0.0 else 1.0)
-            x += chord * math.cos(th + half)  # Eq. 2 along the step's arc
-            y += chord * math.sin(th + half)
-            th += 2.0 * half
-            buf_dvdt[i] = 0.5 * (acc_l + acc_r)
-            buf_v[i] = v_mid
-            buf_w[i] = w_mid
-            buf_dw[i] = (acc_r - acc_l) / tread
-            vl, vr = vl1, vr1
-        bank.advance(t, dt_s, buf_dvdt, buf_v, buf_w, buf_dw)
-        util_now = bank.period_utilisation()
-
-    t_end = cols["t"][-1]
-    traces = []
-    for i, name in enumerate(bank.names):
-        rec = bank.record(name)
-        traces.append(
-            ObjectTrace(
-                name=name,
-                start=rec["start"],
-                at_centroid=rec["at_centroid"],
-                state=np.asarray(obj_codes[i], dtype=np.int8),
-                displacement_x=np.asarray(obj_dx[i]),
-                displacement_y=np.asarray(obj_dy[i]),
-                utilisation=np.asarray(obj_util[i]),
-                slip_intervals=tuple((a, b) for a, b in rec["intervals"]),
-                slip_distance=rec["distance"],
-                slip_rotation=rec["rotation"],
-                fell_off_time=rec["fell_off_time"],
-                max_utilisation=rec["util_max"],
-                max_rotational_utilisation=rec["rot_util_max"] if rec["has_footprint"] else None,
-            )
-        )
-    arrays = {k: np.asarray(v, dtype=float) for k, v in cols.items()}
-    arrays["limiter_active"] = np.asarray(cols["limiter_active"], dtype=bool)
-    arrays["d_negative"] = np.asarray(cols["d_negative"], dtype=bool)
-    lap_times = tuple(np.diff([0.0, *crossings]).tolist()) if closed else ()
-    return Run(
-        problem=problem,
-        controller=controller,
-        settings=settings,
-        limiter=use_limiter,
-        epsilon=epsilon,
-        laps=n_laps if closed else None,
-        objects=tuple(traces),
-        completed=completion_time is not None,
-        completion_time=completion_time,
-        lap_times=lap_times,
-        end_reason=end_reason,
-        simulated_time=t_end,
-        time_limit=time_limit,
-        reference_time=reference,
-        reference_lap_time=reference_lap,
-        plan_friction_margin=plans.friction_margin if plans is not None else None,
-        horizon=horizon,
-        wall_time=time.perf_counter() - wall0,
-        **arrays,
-    )
+    return Simulation(problem, command, plans, bool(use_limiter), pose).run()
 
 
 def compare(
     problem: Problem,
     *,
-    controllers: Sequence[str] = CONTROLLERS,
-    lookahead: float | None = None,
-    laps: int | None = None,
-    **tracking,
-) -> list[Run]:
+    controllers: Sequence[str] | None = None,
+    **overrides: Any,
+) -> RunList:
     """Run the speed commands on equal terms.
 
     The same problem, guidance, look-ahead, servo, noise (same seed), control period,
@@ -577,30 +617,31 @@ def compare(
     Parameters
     ----------
     problem : Problem
-    controllers : sequence of str
-        Default ``("plan", "greedy", "curvature")``.
-    lookahead, laps, **tracking
-        As for :func:`simulate`.
+    controllers : sequence of str, optional
+        Default: every registered speed command, in registration order.
+    **overrides
+        ``[tracking]`` keys as for :func:`simulate`; a key that belongs to one
+        controller goes to that controller's run only.
 
     Returns
     -------
-    list of Run
-        In the order of ``controllers``.
+    RunList
+        The runs in the order of ``controllers``, with :meth:`~RunList.table`.
     """
-    for c in controllers:
-        if c not in SPEED_COMMANDS:
-            raise ProblemError(
-                f"must be one of {', '.join(map(repr, CONTROLLERS))}, got {c!r}",
-                key="controller",
-            )
-    settings = resolve_settings(problem, lookahead=lookahead, laps=laps, **tracking)
+    names = tuple(SPEED_COMMANDS) if controllers is None else tuple(controllers)
+    for c in names:
+        SPEED_COMMANDS.get_checked(c, "controller")
+    checked = problem.with_tracking(**overrides)  # every override checked once, up front
     try:
-        plans = tracked_plans(problem, settings)
+        plans = tracked_plans(checked)
     except InfeasibleError:
-        if "plan" in controllers:
+        if any(SPEED_COMMANDS[c].needs_plans for c in names):
             raise
         plans = None
-    return [
-        simulate(problem, c, lookahead=lookahead, laps=laps, plans=plans, **tracking)
-        for c in controllers
-    ]
+    declared = specs(TrackingSettings)
+    runs = []
+    for c in names:
+        own = {k: v for k, v in overrides.items()
+               if k not in declared or declared[k].applies_to in (None, c)}
+        runs.append(simulate(problem, c, plans=plans, **own))
+    return RunList(runs)
