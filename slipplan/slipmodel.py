@@ -528,18 +528,20 @@ class PathConstraints:
             self.row_bound, self.row_label, self.v2_upper[index], self.v2_upper_label[index],
         )
 
-    def utilisation(self, u, x) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Utilisation of every constraint at states ``(u[p], x[p])``.
+    def utilisation(self, u, v2) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Utilisation of every constraint at states ``(u[p], v2[p])``.
+
+        ``u`` path accelerations (m/s^2), ``v2`` squared speeds ((m/s)^2).
 
         Returns
         -------
         cones : ndarray, shape (P, n_cones)
         rows : ndarray, shape (P, n_rows)
         speed : ndarray, shape (P,)
-            ``sqrt(x / v2_upper)``, the speed as a fraction of its limit.
+            ``sqrt(v2 / v2_upper)``, the speed as a fraction of its limit.
         """
         u = np.asarray(u, dtype=float)
-        x = np.asarray(x, dtype=float)
+        x = np.asarray(v2, dtype=float)
         acc = self.cone_accel_coef * u[:, None, None] + self.cone_v2_coef * x[:, None, None]
         cones = np.linalg.norm(acc, axis=-1) / self.cone_radius
         rows = np.abs(self.row_accel_coef * u[:, None] + self.row_v2_coef * x[:, None])

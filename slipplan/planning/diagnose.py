@@ -12,7 +12,8 @@ __all__ = ["explain_point", "max_speed_at"]
 
 
 def _least_utilisation(disc: Discretisation, i: int, x: float) -> list[tuple[float, str]]:
-    """For each constraint at grid point i, its smallest utilisation over all u at x."""
+    """For each constraint at grid point i, its smallest utilisation over all u at
+    squared speed x, (m/s)^2."""
     out: list[tuple[float, str]] = []
     for pc in (disc.start, disc.end):
         Au, Ax = pc.cone_accel_coef[i], pc.cone_v2_coef[i]
@@ -43,8 +44,10 @@ def max_speed_at(disc: Discretisation, i: int) -> tuple[float, str]:
     return math.sqrt(best), what
 
 
-def explain_point(disc: Discretisation, i: int, x: float | None) -> tuple[str, str]:
-    """Name the constraint that makes grid point i infeasible at ``x = v^2``.
+def explain_point(disc: Discretisation, i: int, v2: float | None) -> tuple[str, str]:
+    """Name the constraint that makes grid point i infeasible at squared speed ``v2``.
+
+    ``v2`` in (m/s)^2; None: say what limits the speed there at all.
 
     Returns
     -------
@@ -54,12 +57,12 @@ def explain_point(disc: Discretisation, i: int, x: float | None) -> tuple[str, s
         A sentence for an error message.
     """
     s = disc.s[i]
-    if x is None:
+    if v2 is None:
         v_max, what = max_speed_at(disc, i)
         return what, f"at s = {s:.4g} m the speed is limited to {v_max:.4g} m/s by {what}"
-    ranked = sorted(_least_utilisation(disc, i, x), reverse=True)
+    ranked = sorted(_least_utilisation(disc, i, v2), reverse=True)
     util, label = ranked[0]
-    v = math.sqrt(max(x, 0.0))
+    v = math.sqrt(max(v2, 0.0))
     if util > 1.0:
         return label, (
             f"at s = {s:.4g} m and v = {v:.4g} m/s, {label} is exceeded "

@@ -257,29 +257,32 @@ class Plan:
         return txt
 
 
-def stage_utilisation(disc: Discretisation, u: np.ndarray, x: np.ndarray):
+def stage_utilisation(disc: Discretisation, u: np.ndarray, v2: np.ndarray):
     """Utilisation of every constraint at both ends of every stage.
+
+    ``u`` are the stage accelerations (m/s^2), ``v2`` the squared speeds at the grid
+    points ((m/s)^2).
 
     Returns
     -------
     start, end : tuple of (cones, rows, speed)
-        ``start`` at ``(u_i, x_i)`` with right limits, shape (N, ...); ``end`` at
-        ``(u_i, x_{i+1})`` with left limits.
+        ``start`` at ``(u_i, v2_i)`` with right limits, shape (N, ...); ``end`` at
+        ``(u_i, v2_{i+1})`` with left limits.
     """
     N = disc.n_stages
-    start = disc.start.take(slice(0, N)).utilisation(u, x[:-1])
-    end = disc.end.take(slice(1, N + 1)).utilisation(u, x[1:])
+    start = disc.start.take(slice(0, N)).utilisation(u, v2[:-1])
+    end = disc.end.take(slice(1, N + 1)).utilisation(u, v2[1:])
     return start, end
 
 
 def max_violation(
-    disc: Discretisation, u: np.ndarray, x: np.ndarray, util=None
+    disc: Discretisation, u: np.ndarray, v2: np.ndarray, util=None
 ) -> tuple[float, int, str]:
     """Largest utilisation over every constraint and stage end, with where and what.
 
     ``util`` is the result of :func:`stage_utilisation` when already computed.
     """
-    (c0, r0, _), (c1, r1, _) = util if util is not None else stage_utilisation(disc, u, x)
+    (c0, r0, _), (c1, r1, _) = util if util is not None else stage_utilisation(disc, u, v2)
     worst, where, what = 0.0, 0, "none"
     for arr, labels, offset in (
         (c0, disc.start.cone_label, 0),
@@ -292,7 +295,7 @@ def max_violation(
             if arr[i, j] > worst:
                 worst, where, what = float(arr[i, j]), int(i) + offset, labels[j]
     with np.errstate(divide="ignore", invalid="ignore"):
-        speed = np.where(disc.v2_upper > 0, x / disc.v2_upper, np.where(x > 0, np.inf, 0.0))
+        speed = np.where(disc.v2_upper > 0, v2 / disc.v2_upper, np.where(v2 > 0, np.inf, 0.0))
     i = int(np.argmax(speed))
     if speed[i] > worst:
         worst, where, what = float(speed[i]), i, "speed"
@@ -401,13 +404,15 @@ def build_plan(
     )
 
 
-def binding_labels(disc: Discretisation, u: np.ndarray, x: np.ndarray, util=None) -> np.ndarray:
+def binding_labels(disc: Discretisation, u: np.ndarray, v2: np.ndarray, util=None) -> np.ndarray:
     """Label of the most utilised constraint at each sample, ``"none"`` below threshold.
 
-    ``u`` are the stage accelerations (m/s^2), ``x`` the squared speeds at the grid
+    ``u`` are the stage accelerations (m/s^2), ``v2`` the squared speeds at the grid
     points ((m/s)^2), ``util`` the result of :func:`stage_utilisation` if computed.
     """
-    (c0, r0, sp0), (c1, r1, sp1) = util if util is not None else stage_utilisation(disc, u, x)
+    (c0, r0, sp0), (c1, r1, sp1) = (
+        util if util is not None else stage_utilisation(disc, u, v2)
+    )
     N = disc.n_stages
     labels = np.array(
         list(disc.start.cone_label) + list(disc.start.row_label) + ["speed"], dtype=object
