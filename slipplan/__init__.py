@@ -32,12 +32,13 @@ from slipplan.errors import (
     SlipplanError,
     SolverError,
 )
+from slipplan import provenance
 from slipplan.planning import BACKENDS, Plan, plan
 from slipplan.problem import PlanSettings, Problem, TrackingSettings, load_problem, parse_problem
 from slipplan.robot import CarriedObject, Robot, Tray
 from slipplan.tracking import Run, compare, simulate
 
-__version__ = "0.1.0"
+__version__ = provenance.VERSION
 
 __all__ = [
     "Arc", "ArcSegment", "ClothoidSegment", "Course", "CoursePoints", "CurvatureJump",

@@ -13,6 +13,7 @@ from collections.abc import Sequence
 
 from slipplan.errors import InfeasibleError, ProblemError, SlipplanError, SolverError
 from slipplan.outputs import write_all
+from slipplan.provenance import VERSION
 from slipplan.settings import add_arguments, overrides_from_args, specs
 
 EXIT_OK = 0
@@ -39,9 +40,15 @@ def _cmd_check(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+#: An output path that means standard output (``--csv -``, ``--json -``).
+STDOUT = "-"
+#: The outputs that may go to standard output (text); ``--plot`` needs a file.
+_STDOUT_FLAGS = ("--csv", "--json")
+
+
 def _check_output(path: str | None, flag: str) -> None:
     """Refuse an output path whose directory does not exist, before any work is done."""
-    if path is None:
+    if path is None or path == STDOUT:
         return
     import os
 
@@ -52,12 +59,59 @@ def _check_output(path: str | None, flag: str) -> None:
         raise ProblemError(f"{path!r} is a directory", key=flag)
 
 
+def _same_file(a: str, b: str) -> bool:
+    import os
+
+    if os.path.realpath(a) == os.path.realpath(b):
+        return True
+    try:
+        return os.path.samefile(a, b)  # hard links, case-insensitive file systems
+    except OSError:
+        return False
+
+
+def _check_outputs(args: argparse.Namespace, flags: Sequence[str]) -> None:
+    """``_check_output`` for every given output flag; no file named twice, ``-`` (standard
+    output) only for text outputs and only once."""
+    seen: list[tuple[str, str]] = []
+    for flag in flags:
+        path = getattr(args, flag.lstrip("-").replace("-", "_"))
+        if path is None:
+            continue
+        if path == STDOUT and flag not in _STDOUT_FLAGS:
+            raise ProblemError("standard output ('-') takes only text: give a file name",
+                               key=flag)
+        _check_output(path, flag)
+        for other_flag, other in seen:
+            if (path == STDOUT) != (other == STDOUT):
+                continue
+            if path == STDOUT or _same_file(path, other):
+                where = "standard output" if path == STDOUT else repr(path)
+                raise ProblemError(f"{where} is also the {other_flag} output: give each "
+                                   "output its own path", key=flag)
+        seen.append((flag, path))
+
+
 def _emit(outputs: list, summary: str) -> int:
-    """Write every output (all or nothing), then print the summary and what was written."""
-    write_all(outputs)
-    print(summary)
-    for path, _ in outputs:
-        print(f"wrote {path}")
+    """Write every output, then print the summary and what was written.
+
+    ``outputs`` are ``(path, payload)`` pairs, the payload a text or a figure. Files are
+    written all or nothing (:func:`slipplan.outputs.write_all`), then the text for
+    standard output (path ``-``) is printed. When an output goes to standard output, the
+    summary and the list of files go to standard error, so that standard output holds
+    only the data.
+    """
+    files = [(p, _figure_writer(x) if not isinstance(x, str) else _text_writer(x))
+             for p, x in outputs if p != STDOUT]
+    piped = [x for p, x in outputs if p == STDOUT]
+    write_all(files)
+    for text in piped:
+        sys.stdout.write(text)
+        sys.stdout.flush()
+    report = sys.stderr if piped else sys.stdout
+    print(summary, file=report)
+    for path, _ in files:
+        print(f"wrote {path}", file=report)
     return EXIT_OK
 
 
@@ -85,42 +139,45 @@ def _cmd_plan(args: argparse.Namespace) -> int:
     from slipplan.planning import plan
     from slipplan.problem import PlanSettings, load_problem
 
-    _check_outputs(args, ("--csv", "--plot"))
+    _check_outputs(args, ("--csv", "--json", "--plot"))
+    if args.dt is not None and not args.csv:
+        raise ProblemError("samples the CSV in time: give --csv too", key="--dt")
     problem = load_problem(args.problem)
     overrides = overrides_from_args(args, PlanSettings, _PLAN)
     result = plan(problem, overrides.pop("backend", None), **overrides)
-    return _emit(_outputs(args, result), result.summary())
+    outputs = _outputs(args, result)
+    if args.dt is not None and args.csv:
+        outputs[0] = (args.csv, result.sample_uniform(args.dt).csv_text())
+    return _emit(outputs, result.summary())
 
 
 def _outputs(args: argparse.Namespace, result) -> list:
-    """The asked-for outputs of a plan or a run: (path, writer) pairs, nothing written yet.
+    """The asked-for outputs of a plan or a run: (path, text or figure), nothing written.
 
     ``--csv`` and ``--json`` take the result's ``csv_text()`` and ``json_text()``,
-    ``--plot`` its ``plot()``.
+    ``--plot`` its ``plot()``; ``--csv`` comes first.
     """
     outputs: list = []
     for flag, make in (("csv", "csv_text"), ("json", "json_text")):
         path = getattr(args, flag, None)
         if path:
-            outputs.append((path, _text_writer(getattr(result, make)())))
+            outputs.append((path, getattr(result, make)()))
     if getattr(args, "plot", None):
-        outputs.append((args.plot, _figure_writer(result.plot())))
+        outputs.append((args.plot, result.plot()))
     return outputs
 
 
-def _check_outputs(args: argparse.Namespace, flags: Sequence[str]) -> None:
-    """``_check_output`` for every given output flag, and no file named twice."""
-    import os
+def _time_step(text: str) -> float:
+    """``--dt``: a positive, finite number of seconds."""
+    import math
 
-    seen: dict[str, str] = {}
-    for flag in flags:
-        path = getattr(args, flag.lstrip("-").replace("-", "_"))
-        _check_output(path, flag)
-        if path is not None:
-            key = os.path.abspath(path)
-            if key in seen:
-                raise ProblemError(f"{path!r} is also the {seen[key]} file", key=flag)
-            seen[key] = flag
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number of seconds, got {text!r}") from None
+    if not (math.isfinite(value) and value > 0):
+        raise argparse.ArgumentTypeError(f"must be a positive number of seconds, got {text!r}")
+    return value
 
 
 def _cmd_simulate(args: argparse.Namespace) -> int:
@@ -162,6 +219,7 @@ def build_parser() -> argparse.ArgumentParser:
         prog="slipplan",
         description="Fastest velocity profiles that keep a robot's load from slipping.",
     )
+    parser.add_argument("--version", action="version", version=f"slipplan {VERSION}")
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
     p = sub.add_parser("check", help="validate a problem file")
     p.add_argument("problem", help="problem file (TOML)")
@@ -169,7 +227,13 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("plan", help="plan the fastest slip-free velocity profile")
     p.add_argument("problem", help="problem file (TOML)")
-    p.add_argument("--csv", metavar="OUT.csv", help="write the profile as CSV")
+    p.add_argument("--csv", metavar="OUT.csv",
+                   help="write the profile as CSV ('-': standard output)")
+    p.add_argument("--dt", type=_time_step, metavar="DT",
+                   help="with --csv: one row every DT seconds (s) instead of one per grid "
+                        "point, and the traversal time as the last row")
+    p.add_argument("--json", metavar="OUT.json",
+                   help="write the plan's summary as JSON ('-': standard output)")
     p.add_argument("--plot", metavar="OUT.png", help="draw the profile as PNG")
     add_arguments(p, PlanSettings, dest_prefix=_PLAN)
     p.set_defaults(func=_cmd_plan)
@@ -177,16 +241,19 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("simulate", help="drive the course in closed loop and simulate the load")
     p.add_argument("problem", help="problem file (TOML)")
     add_arguments(p, TrackingSettings, dest_prefix=_TRACKING)
-    p.add_argument("--csv", metavar="OUT.csv", help="write the time series as CSV")
+    p.add_argument("--csv", metavar="OUT.csv",
+                   help="write the time series as CSV ('-': standard output)")
     p.add_argument("--plot", metavar="OUT.png", help="draw the run as PNG")
-    p.add_argument("--json", metavar="OUT.json", help="write the run's metrics as JSON")
+    p.add_argument("--json", metavar="OUT.json",
+                   help="write the run's metrics as JSON ('-': standard output)")
     p.set_defaults(func=_cmd_simulate)
 
     p = sub.add_parser("compare", help="run every speed command on equal terms")
     p.add_argument("problem", help="problem file (TOML)")
     shared = [n for n, s in specs(TrackingSettings).items() if s.cli and n != "controller"]
     add_arguments(p, TrackingSettings, shared, dest_prefix=_TRACKING)
-    p.add_argument("--json", metavar="OUT.json", help="write a list of the runs' metrics")
+    p.add_argument("--json", metavar="OUT.json",
+                   help="write a list of the runs' metrics ('-': standard output)")
     p.set_defaults(func=_cmd_compare)
     return parser
 

@@ -12,6 +12,8 @@ import tempfile
 from collections.abc import Callable, Sequence
 from pathlib import Path
 
+from slipplan.errors import ProblemError
+
 __all__ = ["write_all", "write_text"]
 
 Writer = Callable[[str], None]
@@ -30,19 +32,35 @@ def write_all(outputs: Sequence[tuple[str | Path, Writer]]) -> None:
     ----------
     outputs : sequence of (path, writer)
         ``writer(tmp_path)`` writes the whole file at ``tmp_path``.
+
+    Raises
+    ------
+    ProblemError
+        When a file cannot be written (a missing directory, no permission, a full
+        disk, ...): the message names the path the caller gave, never the temporary
+        file, and nothing is left behind.
     """
     staged: list[tuple[str, Path]] = []
     mode = 0o666 & ~_umask()
+    current: Path | None = None
     try:
         for path, writer in outputs:
-            path = Path(path)
+            path = current = Path(path)
             fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent)
             os.close(fd)
             staged.append((tmp, path))
             writer(tmp)
             os.chmod(tmp, mode)
         for tmp, path in staged:
+            current = path
             os.replace(tmp, path)
+    except OSError as err:
+        reason = err.strerror or str(err) or type(err).__name__
+        if isinstance(err, FileNotFoundError) and current is not None and not (
+            current.parent.is_dir()
+        ):
+            reason = f"the directory {str(current.parent)!r} does not exist"
+        raise ProblemError(f"cannot write {str(current)!r}: {reason}") from err
     finally:
         for tmp, _ in staged:
             if os.path.exists(tmp):

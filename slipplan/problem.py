@@ -19,6 +19,7 @@ from typing import Any
 
 from slipplan.course import COURSE_TYPES, SEGMENT_TYPES, Course, make_course
 from slipplan.errors import ProblemError
+from slipplan.provenance import sha256_of
 from slipplan.robot import CarriedObject, Robot, Tray
 from slipplan.settings import Settings, Spec, read_table, setting, specs, unknown_key_message
 
@@ -199,6 +200,14 @@ class TrackingSettings(Settings):
         ``mu_static`` and ``mu_kinetic`` (> 0). Only the objects' physics in the
         simulator uses it; the plans, the limiter and the baseline still believe the
         file's values, as a robot would that does not know today's tray. Dimensionless.
+    max_slip_distance : float
+        On a problem without a ``[tray]`` outline, an object whose centre of mass moves
+        further than this from where it stood counts as lost (``objects_lost``,
+        ``load_intact`` of the run's metrics), as one that slides over the outline's
+        edge does; with an outline the edge decides and this is not used. m; default
+        0.03 (a glass on a tray has about that much room before it meets a rim, a
+        neighbour or the tray's edge; a larger slide is a failed delivery even where
+        nothing falls). ``inf`` (API only): never lost.
     """
 
     TABLE = "tracking"
@@ -257,6 +266,9 @@ class TrackingSettings(Settings):
         doc="curvature baseline: deceleration limit (default min mu g)")
     friction_scale: float = setting(1.0, unit="-", gt=0,
                                     doc="the simulated contacts' true friction / the file's")
+    max_slip_distance: float = setting(
+        0.03, unit="m", gt=0, allow_inf=True,
+        doc="without a [tray] outline: an object further than this from its place is lost")
 
     def check(self) -> None:
         """``sim_step`` divides ``control_period`` into a whole number of steps."""
@@ -309,6 +321,9 @@ class Problem:
     backend_options : mapping of str to Settings
         Options of the backends that the file sets (``[plan.<backend>]`` tables); a
         backend not listed uses its defaults (:meth:`options_for`).
+    source_sha256 : str or None
+        SHA-256 (hex) of the file's bytes as read, for the provenance of outputs
+        (:mod:`slipplan.provenance`); None for a problem built in Python.
     """
 
     course: Course
@@ -322,6 +337,7 @@ class Problem:
     tray: Tray | None = None
     source: str | None = None
     backend_options: Mapping[str, Settings] = field(default_factory=dict)
+    source_sha256: str | None = None
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "objects", tuple(self.objects))
@@ -488,7 +504,8 @@ def load_problem(path: str | Path) -> Problem:
     source = str(path)
     try:
         with open(path, "rb") as fh:
-            data = tomllib.load(fh)
+            raw = fh.read()
+        data = tomllib.loads(raw.decode("utf-8"))
     except FileNotFoundError:
         raise ProblemError("no such file", source) from None
     except IsADirectoryError:
@@ -499,7 +516,7 @@ def load_problem(path: str | Path) -> Problem:
         raise ProblemError(f"not valid TOML: {err}", source) from None
     except UnicodeDecodeError:
         raise ProblemError("not valid TOML: the file is not UTF-8 text", source) from None
-    return parse_problem(data, source)
+    return replace(parse_problem(data, source), source_sha256=sha256_of(raw))
 
 
 def parse_problem(data: Mapping[str, Any], source: str | None = None) -> Problem:

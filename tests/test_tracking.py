@@ -69,7 +69,9 @@ def test_object_stays_put_below_static_friction():
 
 def test_breakaway_slides_at_the_closed_form_rate_and_sticks_again():
     mu_s, mu_k = 0.3, 0.2
-    bank = ObjectBank(block_problem(0.1, 0.05, mu_s, mu_k))
+    # never lost: the closed form is checked over a longer slide than max_slip_distance
+    bank = ObjectBank(block_problem(0.1, 0.05, mu_s, mu_k).with_tracking(
+        max_slip_distance=math.inf))
     n1, n2 = 500, 2000
     a = 1.2 * mu_s * G
     rel = (1.2 * mu_s - mu_k) * G  # relative acceleration of the sliding object, m/s^2
@@ -479,12 +481,13 @@ def test_cli_compare_prints_a_table_and_writes_a_list(tmp_path, capsys):
     out = tmp_path / "cmp.json"
     assert main(["compare", str(PAPER_SINE), "--json", str(out)]) == 0
     lines = capsys.readouterr().out.splitlines()
-    assert lines[1].split()[0] == "controller"
-    assert [ln.split()[0] for ln in lines[2:5]] == ["plan", "greedy", "curvature"]
+    assert lines[1].split()[:2] == ["load", "controller"]  # whether the load is intact first
+    assert [ln.split()[1] for ln in lines[2:5]] == ["plan", "greedy", "curvature"]
     data = json.loads(out.read_text())
     assert [d["controller"] for d in data] == ["plan", "greedy", "curvature"]
-    for d in data:
+    for d, ln in zip(data, lines[2:5], strict=True):
         assert set(METRIC_KEYS) <= set(d)
+        assert ln.split()[0] == ("intact" if d["load_intact"] else "LOST")
 
 
 @pytest.mark.parametrize(

@@ -14,6 +14,13 @@ from slipplan.errors import SolverError
 from slipplan.outputs import write_text
 from slipplan.planning.backend import Solution
 from slipplan.planning.discretisation import Discretisation
+from slipplan.planning.sampling import (
+    PlanSamples,
+    arc_length_query,
+    sample_times,
+    stage_index,
+    uniform_times,
+)
 from slipplan.problem import Problem
 
 __all__ = [
@@ -24,6 +31,7 @@ __all__ = [
     "max_violation",
     "CSV_BASE_COLUMNS",
     "BINDING_THRESHOLD",
+    "LOAD_CONSTRAINT_PREFIXES",
     "FEASIBILITY_TOL",
 ]
 
@@ -41,6 +49,8 @@ CSV_BASE_COLUMNS = (
     "v_left_mps",
     "v_right_mps",
 )
+#: Binding labels that belong to the load (not to the robot's own limits).
+LOAD_CONSTRAINT_PREFIXES = ("friction:", "tipping:", "rotation:")
 #: A constraint counts as binding at a sample when its utilisation is at least this.
 BINDING_THRESHOLD = 0.995
 #: Largest utilisation a backend's solution may show at the grid points before the
@@ -163,23 +173,42 @@ class Plan:
     def speed_at(self, s) -> np.ndarray:
         """Planned speed at arc length(s) ``s`` (m), m/s; exact for constant u per stage.
 
-        On a closed course, ``s`` is taken modulo the lap length.
+        On a periodic lap, ``s`` is taken modulo the lap length.
+
+        Raises
+        ------
+        ProblemError
+            For an arc length outside ``[0, L]`` on a plan that is not periodic.
         """
-        s = np.asarray(s, dtype=float)
-        if self.periodic:
-            s = np.mod(s, self.s[-1])
-        s = np.clip(s, self.s[0], self.s[-1])
-        i = np.clip(np.searchsorted(self.s, s, side="right") - 1, 0, len(self.s) - 2)
+        s = arc_length_query(self, s)
+        i = stage_index(self.s, s)
         x = self.v[i] ** 2 + 2.0 * self.a[i] * (s - self.s[i])
         return np.sqrt(np.maximum(x, 0.0))
 
     def acceleration_at(self, s) -> np.ndarray:
-        """Planned path acceleration at arc length(s) ``s`` (m), m/s^2."""
-        s = np.asarray(s, dtype=float)
-        if self.periodic:
-            s = np.mod(s, self.s[-1])
-        i = np.clip(np.searchsorted(self.s, s, side="right") - 1, 0, len(self.s) - 2)
-        return self.a[i]
+        """Planned path acceleration at arc length(s) ``s`` (m), m/s^2.
+
+        That of the stage ``s`` falls in (the stage that starts there at a grid point);
+        periodic laps and the range as :meth:`speed_at`.
+        """
+        s = arc_length_query(self, s)
+        return self.a[stage_index(self.s, s)]
+
+    def sample(self, t) -> PlanSamples:
+        """The plan at times ``t`` (s from its start), exact for its constant-acceleration
+        stages (:func:`slipplan.planning.sampling.sample_times`).
+
+        Returns arc length, pose, curvature, speed, acceleration, yaw rate and wheel
+        speeds, each of the shape of ``t``. A time outside ``[0, traversal_time]`` is a
+        :class:`~slipplan.errors.ProblemError`; on a periodic lap ``t`` is taken modulo
+        the lap time.
+        """
+        return sample_times(self, t)
+
+    def sample_uniform(self, dt: float) -> PlanSamples:
+        """The plan every ``dt`` seconds: ``t = 0, dt, 2 dt, ...`` and the traversal time
+        as the last row (what ``slipplan plan --dt`` writes)."""
+        return sample_times(self, uniform_times(self, dt))
 
     def limit_curves(self) -> dict[str, np.ndarray]:
         """Speed limits along the grid by constraint family, m/s
@@ -240,6 +269,92 @@ class Plan:
         for row, bind in zip(data, self.binding, strict=True):
             lines.append(",".join(f"{v:.9g}" for v in row) + f",{bind}")
         return "\n".join(lines) + "\n"
+
+    def binding_share(self) -> dict[str, float]:
+        """Share of the traversal time in which each constraint binds, 0..1, by label.
+
+        Each stage counts with the label of the sample it starts at
+        (:attr:`binding`); ``"none"`` is the share in which nothing binds. The shares
+        add up to 1 (a plan of zero duration has none).
+        """
+        dt = np.diff(self.t)
+        total = float(dt.sum())
+        if total <= 0:
+            return {}
+        labels = np.asarray(self.binding[:-1]).astype(str)
+        shares = {str(lab): float(dt[labels == lab].sum() / total) for lab in np.unique(labels)}
+        return dict(sorted(shares.items(), key=lambda kv: -kv[1]))
+
+    @property
+    def load_limited_share(self) -> float:
+        """Share of the traversal time in which a constraint of the load (friction,
+        tipping, rotational slip) binds, not one of the robot, 0..1."""
+        return float(sum(v for k, v in self.binding_share().items()
+                         if k.startswith(LOAD_CONSTRAINT_PREFIXES)))
+
+    def record(self) -> dict:
+        """The plan's summary as a JSON-safe dict (what ``slipplan plan --json`` writes).
+
+        Keys: the provenance (``slipplan_version``, ``input_path``, ``input_sha256``),
+        ``problem``, ``backend``, ``status``, ``periodic``, ``traversal_time_s``,
+        ``length_m``, ``peak_speed_mps``, ``max_friction_utilisation`` (nominal mu),
+        ``friction_margin`` (planned with), ``margin_achieved`` (null if unlimited),
+        ``peak_utilisation`` (per object: ``friction``, ``tipping``, ``rotation``, null
+        where not checked), ``binding_share`` (:meth:`binding_share`),
+        ``load_limited_share``, ``stops_m``, ``grid`` (``points``, ``min_step_m``,
+        ``max_step_m``), ``solve_time_s``,
+        ``build_time_s``, ``total_time_s``, ``timings_s`` and ``iterations``.
+        """
+        from slipplan.provenance import provenance
+
+        def num(value) -> float | None:
+            value = None if value is None else float(value)
+            return value if value is not None and math.isfinite(value) else None
+
+        steps = np.diff(self.s)
+        peaks = {
+            o.name: {
+                "friction": num(np.max(self.slip_util[o.name])),
+                "tipping": num(np.max(self.tip_util[o.name])) if o.name in self.tip_util
+                else None,
+                "rotation": num(np.max(self.rot_util[o.name])) if o.name in self.rot_util
+                else None,
+            }
+            for o in self.problem.objects
+        }
+        return {
+            **provenance(self.problem),
+            "problem": self.problem.label,
+            "backend": self.backend,
+            "status": self.status,
+            "periodic": bool(self.periodic),
+            "traversal_time_s": num(self.traversal_time),
+            "length_m": num(self.s[-1]),
+            "peak_speed_mps": num(np.max(self.v)),
+            "max_friction_utilisation": num(self.max_friction_utilisation),
+            "friction_margin": num(self.friction_margin),
+            "margin_achieved": num(self.margin_achieved),
+            "peak_utilisation": peaks,
+            "binding_share": self.binding_share(),
+            "load_limited_share": self.load_limited_share,
+            "stops_m": [float(x) for x in self.stops],
+            "grid": {
+                "points": int(self.n_points),
+                "min_step_m": num(steps.min()),
+                "max_step_m": num(steps.max()),
+            },
+            "solve_time_s": num(self.solve_time),
+            "build_time_s": num(self.build_time),
+            "total_time_s": num(self.total_time),
+            "timings_s": {k: num(v) for k, v in self.timings.items()},
+            "iterations": self.solution.iterations,
+        }
+
+    def json_text(self) -> str:
+        """:meth:`record` as a JSON document."""
+        import json
+
+        return json.dumps(self.record(), indent=2, allow_nan=False) + "\n"
 
     def summary(self) -> str:
         """One line: traversal time, peak speed, peak utilisation, backend, timing."""

@@ -20,15 +20,17 @@ the robot and the rate of that angle (its "spin"). The physics is
   inside the step; the object is put where that happened (linear interpolation within
   the step) and sticks if friction can hold it there, ``|f*| <= mu_s m g``; otherwise
   it breaks away again.
-- **Falling off**: when the problem has a tray outline and the object's centre of mass
-  leaves it, the object falls off; it is recorded and no longer simulated.
+- **Lost**: when the problem has a tray outline and the object's centre of mass leaves
+  it, the object falls off; without an outline, an object whose centre of mass moves
+  further than ``[tracking] max_slip_distance`` from where it stood is lost (as if a
+  tray edge stood that far in every direction: the tray's size is not known). Either
+  way it is recorded and no longer simulated.
 
 The robot is kinematic (its wheels follow their servos whatever the load does), so a
 sliding object does not disturb the robot: the paper's cascade, in which one object's
 slip jolts the robot and sets the others off, is not modelled. Nor is tipping
 (physics.md, not in the paper): an object with a ``height`` slides here as if it could
-not tip; the planner's tipping constraint is what keeps it upright. Without a tray
-outline an object is never lost, however far it slides.
+not tip; the planner's tipping constraint is what keeps it upright.
 """
 
 from __future__ import annotations
@@ -47,13 +49,16 @@ __all__ = [
     "SPINNING",
     "SLIDING_SPINNING",
     "FELL_OFF",
+    "LOST",
     "STATE_NAMES",
+    "LOSS_REASONS",
     "ObjectBank",
     "object_start_position",
 ]
 
-#: Object state codes, as stored in the run's time series.
-STUCK, SLIDING, SPINNING, SLIDING_SPINNING, FELL_OFF = 0, 1, 2, 3, 4
+#: Object state codes, as stored in the run's time series (``LOST``: slid further than
+#: ``max_slip_distance`` on a problem without a tray outline).
+STUCK, SLIDING, SPINNING, SLIDING_SPINNING, FELL_OFF, LOST = 0, 1, 2, 3, 4, 5
 #: Names of the state codes (CSV).
 STATE_NAMES = {
     STUCK: "stuck",
@@ -61,7 +66,11 @@ STATE_NAMES = {
     SPINNING: "spinning",
     SLIDING_SPINNING: "sliding+spinning",
     FELL_OFF: "fell_off",
+    LOST: "lost",
 }
+#: Why an object is lost: over the tray outline's edge, or further than
+#: ``max_slip_distance`` from its place (no outline).
+LOSS_REASONS = ("fell_off", "slid_too_far")
 
 
 def object_start_position(obj: CarriedObject) -> tuple[tuple[float, float], bool]:
@@ -110,6 +119,8 @@ class _Object:
         self.sliding = False
         self.spinning = False
         self.fell_off_time: float | None = None
+        self.lost_time: float | None = None
+        self.lost_reason: str | None = None
         self.intervals: list[list[float | None]] = []
         self.distance = 0.0
         self.rotation = 0.0
@@ -124,8 +135,8 @@ class _Object:
 
     @property
     def code(self) -> int:
-        if self.fell_off_time is not None:
-            return FELL_OFF
+        if self.lost_time is not None:
+            return FELL_OFF if self.lost_reason == "fell_off" else LOST
         return (SLIDING if self.sliding else 0) + (SPINNING if self.spinning else 0)
 
     def begin(self, t: float) -> None:
@@ -156,6 +167,8 @@ class ObjectBank:
 
     def __init__(self, problem: Problem, positions=None):
         self.tray = problem.tray
+        #: Without a tray outline, an object further than this from its start is lost, m.
+        self.max_slip_distance = problem.tracking.max_slip_distance
         self.names = tuple(o.name for o in problem.objects)
         starts = []
         self.at_centroid = []
@@ -188,7 +201,7 @@ class ObjectBank:
         for o in self._objs:
             o.util_period = 0.0
             o.rot_util_period = 0.0
-            if o.fell_off_time is None:
+            if o.lost_time is None:
                 self._advance_one(o, t0, dt, motion)
             o.util_max = max(o.util_max, o.util_period)
             o.rot_util_max = max(o.rot_util_max, o.rot_util_period)
@@ -197,7 +210,7 @@ class ObjectBank:
         dvdt, v, omega, domega = motion
         n = dvdt.shape[0]
         k = 0
-        while k < n and o.fell_off_time is None:
+        while k < n and o.lost_time is None:
             if not o.slipping:
                 # Stuck: check Eq. 17 (and Eq. 18) for every remaining step at once.
                 acc = sm.rigid_acceleration(dvdt[k:], v[k:], omega[k:], domega[k:], o.r[0], o.r[1])
@@ -281,13 +294,23 @@ class ObjectBank:
                 o.rotation += abs(turn)
                 o.spin = spin_new
 
-        if moved and self.tray is not None and not bool(self.tray.contains(o.r[0], o.r[1])):
-            o.fell_off_time = t + dt
+        reason = self._loss(o) if moved else None
+        if reason is not None:
+            o.lost_time, o.lost_reason = t + dt, reason
+            if reason == "fell_off":
+                o.fell_off_time = o.lost_time
             o.sliding = o.spinning = False
             o.end(t + dt)
             return
         if not o.slipping:
             o.end(max(stuck_at) if stuck_at else t)
+
+    def _loss(self, o: _Object) -> str | None:
+        """Whether (and why, :data:`LOSS_REASONS`) an object that moved is now lost."""
+        if self.tray is not None:
+            return None if bool(self.tray.contains(o.r[0], o.r[1])) else "fell_off"
+        away = math.hypot(o.r[0] - o.start[0], o.r[1] - o.start[1])
+        return "slid_too_far" if away > self.max_slip_distance else None
 
     # ------------------------------------------------------------------ read-out
     def __len__(self) -> int:
@@ -315,7 +338,9 @@ class ObjectBank:
             ``start`` (m), ``position`` (m), ``velocity`` (m/s, relative), ``angle``
             (rad, relative yaw), ``intervals`` (list of [start, end] in s, end None if
             still slipping), ``distance`` (m slid), ``rotation`` (rad turned),
-            ``fell_off_time`` (s or None), ``util_max`` and ``rot_util_max``.
+            ``fell_off_time`` (s or None), ``lost_time`` (s or None, either reason),
+            ``lost_reason`` (:data:`LOSS_REASONS` or None), ``util_max`` and
+            ``rot_util_max``.
         """
         o = self._objs[self.names.index(name)]
         return {
@@ -327,6 +352,8 @@ class ObjectBank:
             "distance": o.distance,
             "rotation": o.rotation,
             "fell_off_time": o.fell_off_time,
+            "lost_time": o.lost_time,
+            "lost_reason": o.lost_reason,
             "util_max": o.util_max,
             "rot_util_max": o.rot_util_max,
             "at_centroid": self.at_centroid[self.names.index(name)],

@@ -2,8 +2,12 @@
 
 :meth:`Run.metrics` gives the JSON record of a run. Its keys:
 
-- ``controller``; ``completed`` (bool); ``completion_time_s`` (s, null unless
-  completed; on a closed course the time at which the last lap ends);
+- ``controller``; ``load_intact`` (bool: no object was lost) and ``objects_lost``
+  (names of the objects lost: over the tray outline's edge, or, without an outline,
+  further than ``[tracking] max_slip_distance`` from where they stood; see
+  :mod:`slipplan.tracking.objects`); ``completed`` (bool: the robot reached the end,
+  whatever became of its load); ``completion_time_s`` (s, null unless completed; on a
+  closed course the time at which the last lap ends);
 - ``rms_cross_track_m``, ``max_cross_track_m``: the true distance of the robot's axle
   midpoint from the course, over the control instants of the run;
 - ``slip_events``: the number of intervals in which some object slipped (translation
@@ -24,10 +28,13 @@
   course), ``plan_friction_margin``, ``limiter``, ``epsilon_mps2``,
   ``d_negative_mode``, ``guidance``, ``lookahead_m``, ``lookahead_gain_s2pm``,
   ``end`` (``"completed"``, ``"stopped"`` or ``"time_limit"``), ``simulated_time_s``,
-  ``time_limit_s``, ``limiter_active_time_s``, ``wall_time_s``, ``fell_off`` (names)
-  and ``objects``: one record per object (start position, whether a region object
-  was simulated at its centroid, slip intervals, distance and rotation slid, final
-  displacement, fall-off time, peak utilisations).
+  ``time_limit_s``, ``limiter_active_time_s``, ``wall_time_s``, ``fell_off`` (names of the objects lost
+  over the outline's edge), ``max_slip_distance_m`` (null when a tray outline decides),
+  the provenance ``slipplan_version``, ``input_path``, ``input_sha256``
+  (:mod:`slipplan.provenance`), and ``objects``: one record per object (start position,
+  whether a region object was simulated at its centroid, slip intervals, distance and
+  rotation slid, final displacement, fall-off time, whether, when and why it was lost,
+  peak utilisations).
 """
 
 from __future__ import annotations
@@ -42,6 +49,7 @@ import numpy as np
 from slipplan.errors import ProblemError
 from slipplan.outputs import write_text
 from slipplan.problem import Problem, TrackingSettings
+from slipplan.provenance import provenance
 from slipplan.tracking.objects import STATE_NAMES
 
 __all__ = [
@@ -58,6 +66,8 @@ __all__ = [
 #: The keys every metrics record has (the issue's list, plus ``completed``).
 METRIC_KEYS = (
     "controller",
+    "load_intact",
+    "objects_lost",
     "completed",
     "completion_time_s",
     "rms_cross_track_m",
@@ -145,6 +155,12 @@ class ObjectTrace:
         Angle turned relative to the robot, rad.
     fell_off_time : float or None
         When it left the tray outline, s.
+    lost_time : float or None
+        When it was lost (over the outline's edge, or further than
+        ``max_slip_distance`` from its place without an outline), s.
+    lost_reason : str or None
+        ``"fell_off"`` or ``"slid_too_far"``
+        (:data:`~slipplan.tracking.objects.LOSS_REASONS`).
     max_utilisation : float
         Peak friction utilisation at sim-step resolution.
     max_rotational_utilisation : float or None
@@ -164,6 +180,13 @@ class ObjectTrace:
     fell_off_time: float | None
     max_utilisation: float
     max_rotational_utilisation: float | None
+    lost_time: float | None = None
+    lost_reason: str | None = None
+
+    @property
+    def lost(self) -> bool:
+        """Whether the object was lost during the run."""
+        return self.lost_time is not None
 
     @property
     def displacement(self) -> np.ndarray:
@@ -188,6 +211,9 @@ class ObjectTrace:
             "final_displacement_m": [_num(c) for c in self.final_displacement],
             "fell_off": self.fell_off_time is not None,
             "fell_off_time_s": _num(self.fell_off_time),
+            "lost": self.lost,
+            "lost_time_s": _num(self.lost_time),
+            "lost_reason": self.lost_reason,
             "max_friction_utilisation": _num(self.max_utilisation, 6),
             "max_rotational_utilisation": _num(self.max_rotational_utilisation, 6),
         }
@@ -361,8 +387,11 @@ class Run:
             if self.completion_time is not None and self.reference_time
             else None
         )
+        lost = [o.name for o in self.objects if o.lost]
         out = {
             "controller": self.controller,
+            "load_intact": not lost,
+            "objects_lost": lost,
             "completed": bool(self.completed),
             "completion_time_s": _num(self.completion_time),
             "rms_cross_track_m": _num(float(np.sqrt(np.mean(d * d)))),
@@ -407,6 +436,10 @@ class Run:
                 "limiter_intervals_s": [[_num(a), _num(b)] for a, b in self.intervals("limiter")],
                 "wall_time_s": _num(self.wall_time, 4),
                 "fell_off": [o.name for o in self.objects if o.fell_off_time is not None],
+                "max_slip_distance_m": (
+                    None if self.problem.tray is not None else _num(st.max_slip_distance)
+                ),
+                **provenance(self.problem),
                 "objects": [o.record() for o in self.objects],
             }
         )
@@ -446,8 +479,21 @@ class Run:
         """Write :meth:`csv_text` atomically."""
         write_text(path, self.csv_text())
 
+    def load_status(self) -> str:
+        """``"load intact"``, or ``"LOAD LOST: <name> (<why> at <t> s), ..."``."""
+        lost = [o for o in self.objects if o.lost]
+        if not lost:
+            return "load intact"
+        why = {"fell_off": "fell off the tray", "slid_too_far": "slid more than "
+               f"{1e3 * self.settings.max_slip_distance:.0f} mm from its place"}
+        return "LOAD LOST: " + ", ".join(
+            f"{o.name} ({why.get(o.lost_reason, o.lost_reason)} at {o.lost_time:.2f} s)"
+            for o in lost
+        )
+
     def summary(self) -> str:
-        """One line: controller, completion, cross-track, slips, D < 0 events."""
+        """One line: whether the load is intact, then controller, completion, cross-track,
+        slips, D < 0 events."""
         m = self.metrics()
         if self.completed:
             done = f"completed in {self.completion_time:.3f} s"
@@ -462,14 +508,14 @@ class Run:
             if m["slip_events"]
             else "no slip"
         )
-        fell = f", fell off: {', '.join(m['fell_off'])}" if m["fell_off"] else ""
         laps = ""
         if self.lap_times:
             laps = ", laps " + " / ".join(f"{x:.3f}" for x in self.lap_times) + " s"
         return (
+            f"{self.load_status()}; "
             f"{self.controller} (limiter {'on' if self.limiter else 'off'}): {done}{laps}; "
             f"cross-track rms {1e3 * m['rms_cross_track_m']:.1f} mm, max "
-            f"{1e3 * m['max_cross_track_m']:.1f} mm; {slip}{fell}; peak friction utilisation "
+            f"{1e3 * m['max_cross_track_m']:.1f} mm; {slip}; peak friction utilisation "
             f"{m['max_friction_utilisation']:.3f}; {m['d_negative_events']} D<0 event(s)"
         )
 
@@ -488,14 +534,16 @@ def comparison_table(runs) -> str:
     """
     runs = list(runs)
     head = (
-        "controller", "limiter", "completed", "time [s]", "vs plan", "rms xt [mm]",
+        "load", "controller", "limiter", "completed", "time [s]", "vs plan", "rms xt [mm]",
         "max xt [mm]", "slips", "1st slip [s]", "slid [mm]", "peak util", "D<0",
     )
     rows = []
     for r in runs:
         m = r.metrics()
+        lost = m["objects_lost"]
         rows.append(
             (
+                "intact" if not lost else f"LOST {len(lost)}/{len(r.objects)}",
                 r.controller,
                 "on" if r.limiter else "off",
                 "yes" if r.completed else f"no ({r.end_reason})",

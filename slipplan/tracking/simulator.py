@@ -478,6 +478,8 @@ class Simulation:
                 slip_distance=info["distance"],
                 slip_rotation=info["rotation"],
                 fell_off_time=info["fell_off_time"],
+                lost_time=info["lost_time"],
+                lost_reason=info["lost_reason"],
                 max_utilisation=info["util_max"],
                 max_rotational_utilisation=(
                     info["rot_util_max"] if info["has_footprint"] else None
