@@ -11,6 +11,7 @@
 when a plot is drawn or a backend runs.
 """
 
+from slipplan import provenance
 from slipplan.course import (
     Arc,
     ArcSegment,
@@ -32,7 +33,6 @@ from slipplan.errors import (
     SlipplanError,
     SolverError,
 )
-from slipplan import provenance
 from slipplan.planning import BACKENDS, Plan, plan
 from slipplan.problem import PlanSettings, Problem, TrackingSettings, load_problem, parse_problem
 from slipplan.robot import CarriedObject, Robot, Tray

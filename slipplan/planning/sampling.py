@@ -129,7 +129,7 @@ class PlanSamples:
 
 def _finite(values: np.ndarray, what: str, unit: str) -> None:
     if values.size and not np.isfinite(values).all():
-        bad = values[~np.isfinite(values)].flat[0]
+        bad = float(values[~np.isfinite(values)].flat[0])
         raise ProblemError(f"must be finite numbers ({unit}), got {bad!r}", key=what)
 
 
