@@ -29,8 +29,8 @@
   ``d_negative_mode``, ``guidance``, ``lookahead_m``, ``lookahead_gain_s2pm``,
   ``end`` (``"completed"``, ``"stopped"`` or ``"time_limit"``), ``simulated_time_s``,
   ``time_limit_s``, ``limiter_active_time_s``, ``wall_time_s``, ``fell_off`` (names of
-  the objects lost over the outline's edge), ``max_slip_distance_m`` (null when a tray outline decides),
-  the provenance ``slipplan_version``, ``input_path``, ``input_sha256``
+  the objects lost over the outline's edge), ``max_slip_distance_m`` (null when a tray
+  outline decides), the provenance ``slipplan_version``, ``input_path``, ``input_sha256``
   (:mod:`slipplan.provenance`), and ``objects``: one record per object (start position,
   whether a region object was simulated at its centroid, slip intervals, distance and
   rotation slid, final displacement, fall-off time, whether, when and why it was lost,
