@@ -127,6 +127,12 @@ class Robot(Settings):
         Largest acceleration of either wheel, m/s^2. ``inf`` (default) when unlimited.
     max_speed : float, optional
         Largest speed of the reference point (axle midpoint), m/s. ``inf`` when unset.
+    max_yaw_rate : float, optional
+        Largest yaw rate ``|kappa v|``, rad/s (a speed limit ``v <= max_yaw_rate /
+        |kappa|`` in bends). ``inf`` when unset.
+    max_yaw_accel : float, optional
+        Largest yaw acceleration ``|kappa a + kappa' v^2|``, rad/s^2. ``inf`` when unset;
+        when set, the robot must stop where the curvature jumps.
     """
 
     TABLE = "robot"
@@ -138,6 +144,10 @@ class Robot(Settings):
                                      doc="largest acceleration of either wheel (unset: none)")
     max_speed: float = setting(math.inf, unit="m/s", gt=0, allow_inf=True,
                                doc="largest speed of the axle midpoint (unset: none)")
+    max_yaw_rate: float = setting(math.inf, unit="rad/s", gt=0, allow_inf=True,
+                                  doc="largest yaw rate (unset: none)")
+    max_yaw_accel: float = setting(math.inf, unit="rad/s^2", gt=0, allow_inf=True,
+                                   doc="largest yaw acceleration (unset: none)")
 
 
 @dataclass(frozen=True)

@@ -45,6 +45,7 @@ __all__ = [
     "AccelBounds",
     "wheel_speed_cap",
     "speed_cap",
+    "yaw_rate_cap",
     "PathConstraints",
     "path_constraints",
 ]
@@ -303,12 +304,22 @@ def wheel_speed_cap(kappa, robot: Robot) -> np.ndarray:
     return robot.max_wheel_speed / (1.0 + 0.5 * robot.tread * np.abs(np.asarray(kappa)))
 
 
+def yaw_rate_cap(kappa, robot: Robot) -> np.ndarray:
+    """The speed at which the yaw rate ``|kappa| v`` reaches ``max_yaw_rate``, m/s (inf on a
+    straight or without the limit)."""
+    k = np.abs(np.asarray(kappa, dtype=float))
+    with np.errstate(divide="ignore"):
+        return np.where(k > 0, robot.max_yaw_rate / k, np.inf)
+
+
 def speed_cap(kappa, robot: Robot) -> np.ndarray:
     """The largest speed of the axle midpoint on a circle of curvature kappa, m/s.
 
-    The smaller of :func:`wheel_speed_cap` and the robot's ``max_speed``.
+    The smallest of :func:`wheel_speed_cap`, :func:`yaw_rate_cap` and the robot's
+    ``max_speed``.
     """
-    return np.minimum(wheel_speed_cap(kappa, robot), robot.max_speed)
+    return np.minimum(np.minimum(wheel_speed_cap(kappa, robot), robot.max_speed),
+                      yaw_rate_cap(kappa, robot))
 
 
 # ---------------------------------------------------------------------------
@@ -479,8 +490,8 @@ class PathConstraints:
     - cones: ``|cone_accel_coef[p, j] u + cone_v2_coef[p, j] x| <= cone_radius[j]``
       (2-vector norm): friction circles (one per object placement) and disc tipping;
     - rows: ``|row_accel_coef[p, j] u + row_v2_coef[p, j] x| <= row_bound[j]``: wheel
-      accelerations, rotational slip and rectangle tipping;
-    - ``0 <= x <= v2_upper[p]``: wheel speeds and the speed limit.
+      accelerations, the yaw-acceleration limit, rotational slip and rectangle tipping;
+    - ``0 <= x <= v2_upper[p]``: wheel speeds, the speed limit and the yaw-rate limit.
 
     Attributes
     ----------
@@ -497,11 +508,11 @@ class PathConstraints:
         (m/s)^2).
     row_bound : ndarray, shape (n_rows,)
     row_label : tuple of str
-        ``"wheel_accel"``, ``"rotation:<name>"``, ``"tipping:<name>"``.
+        ``"wheel_accel"``, ``"yaw_accel"``, ``"rotation:<name>"``, ``"tipping:<name>"``.
     v2_upper : ndarray, shape (P,)
         (m/s)^2.
     v2_upper_label : ndarray of str, shape (P,)
-        ``"wheel_speed"`` or ``"max_speed"``.
+        ``"wheel_speed"``, ``"max_speed"`` or ``"yaw_rate"``, whichever is lowest.
     """
 
     cone_accel_coef: np.ndarray
@@ -663,10 +674,19 @@ def path_constraints(
             bound.append(robot.max_wheel_accel)
             row_label.append("wheel_accel")
 
+    if math.isfinite(robot.max_yaw_accel):
+        # |d omega/dt| = |kappa u + kappa' x| <= max_yaw_accel (physics.md)
+        alpha_list.append(kappa)
+        beta_list.append(dkappa)
+        bound.append(robot.max_yaw_accel)
+        row_label.append("yaw_accel")
+
     x_wheel = wheel_speed_cap(kappa, robot) ** 2
     x_speed = np.full(P, robot.max_speed**2)
-    v2_upper = np.minimum(x_wheel, x_speed)
+    x_yaw = yaw_rate_cap(kappa, robot) ** 2  # omega = kappa v <= max_yaw_rate
+    v2_upper = np.minimum(np.minimum(x_wheel, x_speed), x_yaw)
     x_label = np.where(x_wheel <= x_speed, "wheel_speed", "max_speed")
+    x_label = np.where(x_yaw < np.minimum(x_wheel, x_speed), "yaw_rate", x_label)
 
     def stack(items, shape):
         return np.stack(items, axis=1) if items else np.zeros(shape)

@@ -192,7 +192,7 @@ def _build_grid(
 
 def _jump_matters(problem: Problem) -> bool:
     """Whether an infinite yaw acceleration at a curvature jump violates a constraint."""
-    if math.isfinite(problem.robot.max_wheel_accel):
+    if math.isfinite(problem.robot.max_wheel_accel) or math.isfinite(problem.robot.max_yaw_accel):
         return True
     for obj in problem.objects:
         if obj.has_footprint or np.any(obj.points != 0.0):

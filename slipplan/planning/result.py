@@ -545,9 +545,7 @@ def binding_labels(disc: Discretisation, u: np.ndarray, v2: np.ndarray, util=Non
     peak = util[np.arange(N + 1), j]
     out = labels[j].astype(object)
     speed_idx = leave.shape[1] - 1
-    speed_label = np.where(
-        disc.start.v2_upper_label == "max_speed", "max_speed", "wheel_speed"
-    ).astype(object)
+    speed_label = np.asarray(disc.start.v2_upper_label).astype(object)
     out = np.where(j == speed_idx, speed_label, out)
     out = np.where(disc.v2_upper == 0.0, "stop", out)
     return np.where((peak >= BINDING_THRESHOLD) | (disc.v2_upper == 0.0), out, "none").astype(str)
