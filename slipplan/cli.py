@@ -12,7 +12,7 @@ import sys
 from collections.abc import Sequence
 
 from slipplan.errors import InfeasibleError, ProblemError, SlipplanError, SolverError
-from slipplan.outputs import write_all
+from slipplan.outputs import text_writer, write_all
 from slipplan.provenance import VERSION
 from slipplan.settings import add_arguments, overrides_from_args, specs
 
@@ -101,7 +101,7 @@ def _emit(outputs: list, summary: str) -> int:
     summary and the list of files go to standard error, so that standard output holds
     only the data.
     """
-    files = [(p, _figure_writer(x) if not isinstance(x, str) else _text_writer(x))
+    files = [(p, _figure_writer(x) if not isinstance(x, str) else text_writer(x))
              for p, x in outputs if p != STDOUT]
     piped = [x for p, x in outputs if p == STDOUT]
     write_all(files)
@@ -113,14 +113,6 @@ def _emit(outputs: list, summary: str) -> int:
     for path, _ in files:
         print(f"wrote {path}", file=report)
     return EXIT_OK
-
-
-def _text_writer(text: str):
-    def writer(tmp: str) -> None:
-        with open(tmp, "w", encoding="utf-8", newline="") as fh:
-            fh.write(text)
-
-    return writer
 
 
 def _figure_writer(fig):
@@ -201,6 +193,51 @@ def _cmd_compare(args: argparse.Namespace) -> int:
     return _emit(_outputs(args, runs), runs.table())
 
 
+#: Exit code of a batch for each problem's status; the batch exits with the first one
+#: of this order that occurred (bad input before solver failures before infeasible).
+BATCH_EXIT = (("bad_input", EXIT_BAD_INPUT), ("solver_failed", EXIT_SOLVER),
+              ("infeasible", EXIT_INFEASIBLE))
+#: How each status is reported (one line per problem; failures on stderr).
+_BATCH_PREFIX = {"bad_input": "error", "solver_failed": "solver failed",
+                 "infeasible": "infeasible"}
+
+
+def _cmd_batch(args: argparse.Namespace) -> int:
+    from slipplan.batch import batch
+    from slipplan.problem import PlanSettings
+
+    overrides = overrides_from_args(args, PlanSettings, _PLAN)
+    backend = overrides.pop("backend", None)
+    result = batch(args.problems, args.out, backend, n_jobs=args.jobs, dask=args.dask,
+                   dt=args.dt, **overrides)
+    for item in result.items:
+        if item.status == "planned":
+            rec = item.record
+            print(f"planned {item.problem}: {rec['traversal_time_s']:.4f} s, peak friction "
+                  f"utilisation {rec['peak_friction_utilisation']:.4f}, "
+                  f"{result.profiles[item.problem]}")
+        else:
+            print(f"{_BATCH_PREFIX[item.status]}: {item.error}", file=sys.stderr)
+    counts = ", ".join(f"{result.count(s)} {s.replace('_', ' ')}" for s in
+                       ("planned", "infeasible", "bad_input", "solver_failed") if result.count(s))
+    print(f"{len(result.items)} problem(s): {counts}; wrote {result.summary_path}")
+    for status, code in BATCH_EXIT:
+        if result.count(status):
+            return code
+    return EXIT_OK
+
+
+def _jobs(text: str) -> int:
+    """``--jobs``: a worker count (negative: all cores but |N| - 1, as joblib's)."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected an integer, got {text!r}") from None
+    if value == 0:
+        raise argparse.ArgumentTypeError("must not be 0")
+    return value
+
+
 #: Destination prefixes of the generated options (keeps the two tables apart).
 _PLAN = "plan_"
 _TRACKING = "tracking_"
@@ -237,6 +274,22 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--plot", metavar="OUT.png", help="draw the profile as PNG")
     add_arguments(p, PlanSettings, dest_prefix=_PLAN)
     p.set_defaults(func=_cmd_plan)
+
+    p = sub.add_parser("batch", help="plan many problem files: one profile each and a summary")
+    p.add_argument("problems", nargs="+", metavar="PROBLEM",
+                   help="problem files (TOML); a directory stands for its *.toml files")
+    p.add_argument("--out", required=True, metavar="DIR",
+                   help="output directory (made if missing): <stem>.csv per problem and "
+                        "summary.csv")
+    p.add_argument("--jobs", type=_jobs, metavar="N",
+                   help="local worker processes (default: $SLIPPLAN_JOBS, else every core)")
+    p.add_argument("--dask", metavar="ADDRESS",
+                   help="plan on this Dask scheduler (tcp://host:8786) instead; needs "
+                        "slipplan[dask]")
+    p.add_argument("--dt", type=_time_step, metavar="DT",
+                   help="write each profile sampled every DT seconds (s)")
+    add_arguments(p, PlanSettings, dest_prefix=_PLAN)
+    p.set_defaults(func=_cmd_batch)
 
     p = sub.add_parser("simulate", help="drive the course in closed loop and simulate the load")
     p.add_argument("problem", help="problem file (TOML)")

@@ -14,7 +14,7 @@ from pathlib import Path
 
 from slipplan.errors import ProblemError
 
-__all__ = ["write_all", "write_text"]
+__all__ = ["write_all", "write_text", "text_writer"]
 
 Writer = Callable[[str], None]
 
@@ -67,11 +67,16 @@ def write_all(outputs: Sequence[tuple[str | Path, Writer]]) -> None:
                 os.unlink(tmp)
 
 
-def write_text(path: str | Path, text: str) -> None:
-    """Write a text file atomically (UTF-8, no newline translation)."""
+def text_writer(text: str) -> Writer:
+    """A writer (for :func:`write_all`) of ``text`` as UTF-8, no newline translation."""
 
     def writer(tmp: str) -> None:
         with open(tmp, "w", encoding="utf-8", newline="") as fh:
             fh.write(text)
 
-    write_all([(path, writer)])
+    return writer
+
+
+def write_text(path: str | Path, text: str) -> None:
+    """Write a text file atomically (UTF-8, no newline translation)."""
+    write_all([(path, text_writer(text))])

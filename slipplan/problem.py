@@ -28,6 +28,7 @@ __all__ = [
     "PlanSettings",
     "TrackingSettings",
     "load_problem",
+    "problem_from_bytes",
     "parse_problem",
     "DEFAULT_G",
     "DEFAULT_LAPS",
@@ -505,13 +506,35 @@ def load_problem(path: str | Path) -> Problem:
     try:
         with open(path, "rb") as fh:
             raw = fh.read()
-        data = tomllib.loads(raw.decode("utf-8"))
     except FileNotFoundError:
         raise ProblemError("no such file", source) from None
     except IsADirectoryError:
         raise ProblemError("is a directory, not a problem file", source) from None
     except OSError as err:
         raise ProblemError(f"cannot read file ({err.strerror})", source) from None
+    return problem_from_bytes(raw, source)
+
+
+def problem_from_bytes(raw: bytes, source: str | None = None) -> Problem:
+    """Validate a problem file's bytes (what :func:`load_problem` reads).
+
+    For problems whose file was read elsewhere (the batch planner reads each file once
+    and sends its bytes to the workers, which need no shared file system).
+
+    Parameters
+    ----------
+    raw : bytes
+        The file's content, UTF-8 TOML.
+    source : str, optional
+        The file's path, for messages and the provenance of outputs.
+
+    Returns
+    -------
+    Problem
+        With ``source_sha256`` the SHA-256 of ``raw``.
+    """
+    try:
+        data = tomllib.loads(raw.decode("utf-8"))
     except tomllib.TOMLDecodeError as err:
         raise ProblemError(f"not valid TOML: {err}", source) from None
     except UnicodeDecodeError:

@@ -5,24 +5,30 @@ headline script) goes through :func:`sweep`. It is a thin layer over
 :class:`joblib.Parallel`, so it runs on local worker processes by default (joblib's
 ``loky`` backend, one worker per core) and on any other joblib backend when asked:
 
->>> import joblib
->>> with joblib.parallel_config(backend="dask"):      # doctest: +SKIP
+>>> with on_dask("tcp://scheduler:8786"):            # doctest: +SKIP
 ...     times = sweep(traversal_time, problems)         # runs on the Dask cluster
 
-(``dask.distributed`` registers its joblib backend once a ``Client`` exists.) The
-function and its cases must be picklable; problems and plans are.
+(:func:`on_dask` connects a ``dask.distributed.Client`` and selects joblib's ``dask``
+backend; ``pip install "slipplan[dask]"``.) The function and its cases must be
+picklable; problems and plans are.
 """
 
 from __future__ import annotations
 
 import os
-from collections.abc import Callable, Iterable
+import warnings
+from collections.abc import Callable, Iterable, Iterator
+from contextlib import contextmanager
 from typing import Any
 
-__all__ = ["sweep", "default_jobs", "traversal_time", "run_metrics"]
+__all__ = ["sweep", "on_dask", "default_jobs", "traversal_time", "run_metrics"]
 
 #: Environment variable that caps the number of workers (e.g. on a shared CI machine).
 JOBS_ENV = "SLIPPLAN_JOBS"
+#: The start of loky's message when it replaces a worker (see :func:`sweep`).
+LOKY_RESTART_WARNING = "A worker stopped while some jobs were given to the executor"
+#: Seconds to wait for a Dask scheduler to answer.
+DASK_CONNECT_TIMEOUT = 10.0
 
 
 def default_jobs() -> int:
@@ -45,9 +51,13 @@ def sweep(
     *,
     n_jobs: int | None = None,
     backend: str | None = None,
+    desc: str = "sweep",
     **parallel_kwargs: Any,
 ) -> list[Any]:
     """Evaluate ``func(case)`` for every case, in parallel; results in the cases' order.
+
+    A progress bar (:func:`slipplan.progress.progress`) counts the finished cases when
+    the sweep runs longer than a couple of seconds on a terminal or in Jupyter.
 
     Parameters
     ----------
@@ -60,7 +70,10 @@ def sweep(
         Number of workers; default :func:`default_jobs`. 1 runs in this process.
     backend : str, optional
         A joblib backend name (``"loky"``, ``"threading"``, ``"dask"``, ...). Default: the
-        active one, which is ``loky`` unless a ``joblib.parallel_config`` says otherwise.
+        active one, which is ``loky`` unless a ``joblib.parallel_config`` (or
+        :func:`on_dask`) says otherwise.
+    desc : str
+        Label of the progress bar.
     **parallel_kwargs
         Passed to :class:`joblib.Parallel` (``verbose``, ``batch_size``, ...).
 
@@ -71,12 +84,79 @@ def sweep(
     """
     from joblib import Parallel, delayed
 
+    from slipplan.progress import progress
+
     cases = list(cases)
     jobs = default_jobs() if n_jobs is None else n_jobs
-    if jobs == 1 or len(cases) <= 1:
-        return [func(c) for c in cases]
-    parallel = Parallel(n_jobs=jobs, backend=backend, **parallel_kwargs)
-    return list(parallel(delayed(func)(c) for c in cases))
+    out: list[Any] = []
+    with progress(total=len(cases), desc=desc, unit="case") as bar:
+        if jobs == 1 or len(cases) <= 1:
+            for case in cases:
+                out.append(func(case))
+                bar.update()
+            return out
+        parallel = Parallel(n_jobs=jobs, backend=backend, return_as="generator",
+                            **parallel_kwargs)
+        with warnings.catch_warnings():
+            # loky replaces a worker whose memory grew by 300 MB since its first task and
+            # warns that "a worker stopped while some jobs were given to the executor".
+            # Here that growth is by design, not a leak: a worker keeps the CasADi solvers
+            # it built (cached per problem structure) and the heap their set-up needed (a
+            # multi-object problem's solver takes about 300 MB to build). The replacement
+            # is harmless (no task is lost, a new worker takes over), so the warning is
+            # noise for the user of a sweep; it is silenced for the sweep only.
+            warnings.filterwarnings("ignore", message=LOKY_RESTART_WARNING,
+                                    category=UserWarning)
+            for result in parallel(delayed(func)(c) for c in cases):
+                out.append(result)
+                bar.update()
+    return out
+
+
+@contextmanager
+def on_dask(address: str | Any) -> Iterator[Any]:
+    """Run the sweeps (and batches) inside the ``with`` block on a Dask cluster.
+
+    Parameters
+    ----------
+    address : str or dask.distributed.Client
+        The scheduler's address (``"tcp://host:8786"``), or a ``Client`` to use.
+
+    Yields
+    ------
+    dask.distributed.Client
+
+    Raises
+    ------
+    ProblemError
+        When ``dask.distributed`` is not installed (``pip install "slipplan[dask]"``) or
+        the scheduler cannot be reached.
+    """
+    import joblib
+
+    from slipplan.errors import ProblemError
+
+    try:
+        from dask.distributed import Client
+    except ImportError:
+        raise ProblemError(
+            "needs dask.distributed: pip install 'slipplan[dask]'", key="dask"
+        ) from None
+    own = not isinstance(address, Client)
+    if own:
+        try:
+            client = Client(address, timeout=DASK_CONNECT_TIMEOUT)
+        except (OSError, TimeoutError) as err:
+            raise ProblemError(f"cannot reach the Dask scheduler {address!r}: {err}",
+                               key="dask") from None
+    else:
+        client = address
+    try:
+        with joblib.parallel_config(backend="dask"):
+            yield client
+    finally:
+        if own:
+            client.close()
 
 
 def traversal_time(problem, backend: str = "toppra") -> float:
