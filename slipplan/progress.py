@@ -19,18 +19,34 @@ planner and fine planning grids use it; a study can too:
 
 from __future__ import annotations
 
+import contextvars
 import importlib.util
 import os
 import sys
-from collections.abc import Iterable
+import threading
+import time
+from collections.abc import Iterable, Iterator
+from contextlib import contextmanager
 from typing import Any
 
-__all__ = ["progress", "progress_enabled", "PROGRESS_DELAY", "PROGRESS_ENV"]
+__all__ = [
+    "progress",
+    "progress_enabled",
+    "activity",
+    "current_activity",
+    "Activity",
+    "PROGRESS_DELAY",
+    "PROGRESS_ENV",
+    "TICK_PERIOD",
+]
 
 #: Seconds of work before a bar appears.
 PROGRESS_DELAY = 2.0
 #: Environment variable: "0" hides every bar, "1" shows them even without a terminal.
 PROGRESS_ENV = "SLIPPLAN_PROGRESS"
+#: Seconds between two redraws of an :func:`activity` (its clock keeps running while a
+#: solver works in one long call).
+TICK_PERIOD = 0.5
 
 
 def _in_jupyter() -> bool:
@@ -92,3 +108,100 @@ def progress(iterable: Iterable[Any] | None = None, *, total: int | None = None,
     options.update(kwargs)
     return tqdm(iterable, total=total, desc=desc, unit=unit,
                 disable=not progress_enabled(), **options)
+
+
+class Activity:
+    """A status line for one long piece of work made of steps (see :func:`activity`).
+
+    :meth:`step` names the step under way; :meth:`count` reports progress inside it
+    (``done`` of ``total`` units, for example TOPP-RA's stage LPs). A background thread
+    redraws the line every :data:`TICK_PERIOD` seconds once :data:`PROGRESS_DELAY` has
+    passed, so the elapsed time runs on while a solver works in one call.
+    """
+
+    def __init__(self, bar):
+        self.bar = bar
+        self._step = ""
+        self._done = 0
+        self._total: int | None = None
+        self._start = time.monotonic()
+        self._stop = threading.Event()
+        self._lock = threading.Lock()
+        self._thread: threading.Thread | None = None
+        if not bar.disable:
+            self._thread = threading.Thread(target=self._tick, name="slipplan-progress",
+                                            daemon=True)
+            self._thread.start()
+
+    @property
+    def shown(self) -> bool:
+        """Whether the line is drawn at all (reporting to a hidden one is wasted work)."""
+        return not self.bar.disable
+
+    def step(self, name: str, total: int | None = None) -> None:
+        """Start the step ``name`` (with ``total`` units of work, if known)."""
+        with self._lock:
+            self._step, self._done, self._total = name, 0, total
+
+    def count(self, done: int) -> None:
+        """``done`` more units of the current step are finished."""
+        self._done += done
+
+    def text(self) -> str:
+        """What the line says: the step and, when counted, how far it is."""
+        with self._lock:
+            if self._total:
+                return f"{self._step} {min(self._done, self._total)}/{self._total}"
+            return f"{self._step} {self._done}" if self._done else self._step
+
+    def _tick(self) -> None:
+        while not self._stop.wait(TICK_PERIOD):
+            if time.monotonic() - self._start >= PROGRESS_DELAY:
+                self.bar.set_postfix_str(self.text(), refresh=True)
+
+    def close(self) -> None:
+        """Stop the redraws and remove the line."""
+        self._stop.set()
+        if self._thread is not None:
+            self._thread.join()
+        self.bar.close()
+
+
+class _Idle:
+    """What :func:`current_activity` gives outside an activity: it ignores everything."""
+
+    def step(self, name: str, total: int | None = None) -> None:
+        pass
+
+    def count(self, done: int) -> None:
+        pass
+
+
+_IDLE = _Idle()
+_CURRENT: contextvars.ContextVar[Activity | None] = contextvars.ContextVar(
+    "slipplan_activity", default=None)
+
+
+@contextmanager
+def activity(desc: str) -> Iterator[Activity]:
+    """A status line ``desc: <elapsed>, <step>`` for one long piece of work.
+
+    Quiet like :func:`progress` (no terminal, or shorter than :data:`PROGRESS_DELAY`).
+    Code deeper down reports to it through :func:`current_activity`, without being
+    handed it.
+    """
+    bar = progress(total=None, desc=desc, unit="step",
+                   bar_format="{desc}: {elapsed}{postfix}")
+    act = Activity(bar)
+    token = _CURRENT.set(act)
+    try:
+        yield act
+    finally:
+        _CURRENT.reset(token)
+        act.close()
+
+
+def current_activity() -> Activity | _Idle:
+    """The :func:`activity` under way in this context, or one that ignores reports."""
+    act = _CURRENT.get()
+    return _IDLE if act is None else act

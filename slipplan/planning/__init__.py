@@ -19,6 +19,7 @@ from slipplan.planning.diagnose import max_speed_at
 from slipplan.planning.discretisation import Discretisation, discretise
 from slipplan.planning.result import Plan, build_plan
 from slipplan.problem import PlanSettings, Problem
+from slipplan.progress import activity
 from slipplan.settings import specs, unknown_key_message
 
 __all__ = ["plan", "BACKENDS", "Backend", "Plan", "Solution"]
@@ -135,18 +136,24 @@ def plan(
     vs = settings.v_start or 0.0
     ve = settings.v_end or 0.0
 
-    t0 = time.perf_counter()
-    disc = discretise(problem, settings)
-    t_disc = time.perf_counter() - t0
-    if not periodic:
-        _check_end_speeds(disc, vs, ve)
-    cls = BACKENDS[name]
-    try:
-        solution = cls().solve(disc, v2_start=vs * vs, v2_end=ve * ve, periodic=periodic,
-                               options=options, warm_start=warm_start)
-    except InfeasibleError as err:
-        if err.s is not None or cls.diagnoses_infeasibility:
-            raise
-        _locate(err, name, disc, vs * vs, ve * ve, periodic, problem)
-    return build_plan(problem, disc, solution, backend=name, periodic=periodic,
-                      discretise_time=t_disc)
+    # A status line (on a terminal or in Jupyter, after a couple of seconds) says which
+    # step a long plan is in: a fine grid takes minutes.
+    with activity(f"planning {problem.label} ({name})") as status:
+        status.step("grid and constraints")
+        t0 = time.perf_counter()
+        disc = discretise(problem, settings)
+        t_disc = time.perf_counter() - t0
+        if not periodic:
+            _check_end_speeds(disc, vs, ve)
+        cls = BACKENDS[name]
+        status.step(f"{name}, {disc.n_stages} stages")
+        try:
+            solution = cls().solve(disc, v2_start=vs * vs, v2_end=ve * ve, periodic=periodic,
+                                   options=options, warm_start=warm_start)
+        except InfeasibleError as err:
+            if err.s is not None or cls.diagnoses_infeasibility:
+                raise
+            _locate(err, name, disc, vs * vs, ve * ve, periodic, problem)
+        status.step("checking the profile")
+        return build_plan(problem, disc, solution, backend=name, periodic=periodic,
+                          discretise_time=t_disc)

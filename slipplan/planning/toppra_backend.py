@@ -31,6 +31,7 @@ import numpy as np
 from slipplan.errors import InfeasibleError, SolverError
 from slipplan.planning.backend import BACKENDS, Backend, Solution
 from slipplan.planning.discretisation import Discretisation
+from slipplan.progress import current_activity
 from slipplan.settings import Settings, setting
 
 __all__ = ["ToppraBackend", "ToppraOptions", "solve_toppra", "polygon_faces"]
@@ -169,6 +170,33 @@ def _instance(disc: Discretisation, constraints: list):
     )
 
 
+#: Stage LPs between two progress reports of the TOPP-RA passes.
+PROGRESS_CHUNK = 2000
+
+
+class _CountingSolver:
+    """toppra's solver wrapper, counting the stage LPs for the progress line.
+
+    toppra's algorithms call their wrapper's methods from Python, so this proxy sees
+    every ``solve_stagewise_optim``; everything else is passed through unchanged.
+    """
+
+    def __init__(self, wrapper, status):
+        self._wrapper = wrapper
+        self._status = status
+        self._pending = 0
+
+    def solve_stagewise_optim(self, *args):
+        self._pending += 1
+        if self._pending >= PROGRESS_CHUNK:
+            self._status.count(self._pending)
+            self._pending = 0
+        return self._wrapper.solve_stagewise_optim(*args)
+
+    def __getattr__(self, name):
+        return getattr(self._wrapper, name)
+
+
 def _quiet_toppra():
     # toppra logs a warning for every uncontrollable instance; slipplan raises instead.
     logging.getLogger("toppra").setLevel(logging.ERROR)
@@ -212,6 +240,13 @@ def solve_toppra(
     constraints = build_constraints(disc, polygon_sides)
     t_c = time.perf_counter()
     inst = _instance(disc, constraints)
+    status = current_activity()
+    if getattr(status, "shown", False):
+        # two LPs per stage for the controllable sets, one for the forward pass; a
+        # periodic lap repeats the backward pass while it bisects on the seam speed
+        status.step(f"toppra, {disc.n_stages} stages: stage LPs",
+                    None if periodic else 3 * disc.n_stages)
+        inst.solver_wrapper = _CountingSolver(inst.solver_wrapper, status)
     t1 = time.perf_counter()
     info: dict = {}
     if periodic:

@@ -56,6 +56,7 @@ import numpy as np
 from slipplan import slipmodel as sm
 from slipplan.errors import InfeasibleError, ProblemError
 from slipplan.problem import Problem, TrackingSettings
+from slipplan.progress import progress
 from slipplan.settings import specs
 from slipplan.tracking.controllers import (
     SPEED_COMMANDS,
@@ -642,7 +643,7 @@ def compare(
         plans = None
     declared = specs(TrackingSettings)
     runs = []
-    for c in names:
+    for c in progress(names, desc=f"compare {problem.label}", unit="run"):
         own = {k: v for k, v in overrides.items()
                if k not in declared or declared[k].applies_to in (None, c)}
         runs.append(simulate(problem, c, plans=plans, **own))
