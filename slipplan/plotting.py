@@ -15,7 +15,20 @@ import numpy as np
 if TYPE_CHECKING:  # pragma: no cover
     from slipplan.planning.result import Plan
 
-__all__ = ["plan_figure", "save_figure", "limit_curves", "pyplot", "shade_intervals"]
+__all__ = [
+    "plan_figure",
+    "speed_panel",
+    "utilisation_panel",
+    "course_panel",
+    "time_panels",
+    "binding_colors",
+    "binding_name",
+    "outside_legend",
+    "save_figure",
+    "limit_curves",
+    "pyplot",
+    "shade_intervals",
+]
 
 #: Rotational-slip utilisations are drawn only when they reach this level somewhere.
 ROTATION_PLOT_THRESHOLD = 0.2
@@ -50,7 +63,8 @@ def limit_curves(plan: Plan) -> dict[str, np.ndarray]:
     -------
     dict
         ``"friction"`` (the maximum-velocity curve of the friction circles, with the
-        plan's margin), ``"wheel"`` (wheel-speed and speed limits) and, when present,
+        plan's margin), ``"wheel"`` (the robot's speed caps: wheel speed, max_speed and
+        the yaw-rate limit) and, when present,
         ``"tipping"`` and ``"rows"`` (rotational slip and other rows that cap v).
     """
     disc = plan.discretisation
@@ -66,87 +80,286 @@ def limit_curves(plan: Plan) -> dict[str, np.ndarray]:
     return out
 
 
+#: Colours of the binding constraints of the robot (a load's constraints get theirs from
+#: :data:`LOAD_PALETTES`, one shade per object).
+ROBOT_LIMIT_COLORS = {
+    "wheel_speed": "tab:gray",
+    "max_speed": "0.25",
+    "yaw_rate": "tab:green",
+    "wheel_accel": "tab:cyan",
+    "yaw_accel": "tab:olive",
+    "speed": "tab:gray",
+    "stop": "k",
+    "none": "tab:blue",
+}
+#: Shades for each family of load constraints, in object order.
+LOAD_PALETTES = {
+    "friction": ("tab:red", "tab:orange", "#8c1c13", "tab:pink", "#e377c2"),
+    "tipping": ("tab:purple", "#b39ddb", "#4a148c"),
+    "rotation": ("tab:brown", "#d7a86e", "#5d4037"),
+}
+#: The limit-curve families of :func:`limit_curves` and how they are drawn.
+LIMIT_STYLES = {
+    "friction": ("tab:red", "friction limit"),
+    "wheel": ("tab:gray", "robot's speed limits"),
+    "tipping": ("tab:purple", "tipping limit"),
+    "rows": ("tab:brown", "rotational-slip limit"),
+}
+#: Readable names of the binding labels.
+BINDING_NAMES = {
+    "wheel_speed": "wheel speed", "max_speed": "max_speed", "yaw_rate": "yaw rate",
+    "wheel_accel": "wheel acceleration", "yaw_accel": "yaw acceleration",
+    "stop": "stop at a curvature jump", "none": "nothing (transition)",
+}
+
+
+def binding_colors(labels) -> dict[str, str]:
+    """A colour for every binding label in ``labels`` (load constraints by family and
+    object, the robot's limits fixed)."""
+    out: dict[str, str] = {}
+    used = {k: 0 for k in LOAD_PALETTES}
+    for lab in dict.fromkeys(str(x) for x in labels):
+        family = lab.split(":", 1)[0]
+        if lab in ROBOT_LIMIT_COLORS:
+            out[lab] = ROBOT_LIMIT_COLORS[lab]
+        elif family in LOAD_PALETTES:
+            shades = LOAD_PALETTES[family]
+            out[lab] = shades[used[family] % len(shades)]
+            used[family] += 1
+        else:
+            out[lab] = "0.6"
+    return out
+
+
+def binding_name(label: str) -> str:
+    """``"friction:cup"`` -> ``"friction, cup"``; robot limits by their name."""
+    if label in BINDING_NAMES:
+        return BINDING_NAMES[label]
+    family, _, obj = label.partition(":")
+    return f"{family}, {obj}" if obj else label
+
+
+def _runs(labels) -> list[tuple[int, int, str]]:
+    """Contiguous runs ``(first, last_exclusive, label)`` of equal labels."""
+    labels = [str(x) for x in labels]
+    out, start = [], 0
+    for i in range(1, len(labels) + 1):
+        if i == len(labels) or labels[i] != labels[start]:
+            out.append((start, i, labels[start]))
+            start = i
+    return out
+
+
+def outside_legend(ax, **kwargs) -> None:
+    """A legend to the right of the axes, outside the data."""
+    ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0.0,
+              fontsize=8, **kwargs)
+
+
+def speed_panel(ax, plan: Plan, strip=None) -> float:
+    """The planned speed along the course, coloured by the constraint that binds, with
+    the limit curves; limits above the plotted range are marked at the top edge (and
+    named in the legend). ``strip``: an axes under it for the band of binding labels.
+
+    Returns
+    -------
+    float
+        The top of the speed axis, m/s.
+    """
+    from matplotlib.collections import LineCollection
+    from matplotlib.lines import Line2D
+
+    curves = limit_curves(plan)
+    v_peak = float(np.max(plan.v)) if np.max(plan.v) > 0 else 1.0
+    v_top = max(1.25 * v_peak, min(1.6 * v_peak, 1.05 * float(np.max(curves["wheel"]))))
+    handles = []
+    for key, vals in curves.items():
+        color, label = LIMIT_STYLES[key]
+        above = ~(vals <= v_top)  # inf and NaN count as above
+        if above.all():
+            finite = vals[np.isfinite(vals)]
+            low = f"lowest {finite.min():.3g} m/s" if finite.size else "unlimited"
+            handles.append(Line2D([], [], color=color, ls="none", marker="^",
+                                  label=f"{label}: above the plot ({low})"))
+            continue
+        ax.plot(plan.s, np.where(above, np.nan, vals), color=color, lw=1.1, ls="--",
+                zorder=2)
+        marks = [0.5 * (plan.s[a] + plan.s[b - 1]) for a, b, lab in _runs(above) if lab == "True"]
+        ax.plot(marks, [v_top] * len(marks), ls="none", marker="^", ms=7, color=color,
+                clip_on=False, zorder=4)
+        suffix = " (^ where above the plot)" if marks else ""
+        handles.append(Line2D([], [], color=color, ls="--", marker="^" if marks else None,
+                              label=label + suffix))
+    colors = binding_colors(plan.binding)
+    pts = np.column_stack([plan.s, plan.v])
+    lc = LineCollection(np.stack([pts[:-1], pts[1:]], axis=1), linewidths=2.4, zorder=3,
+                        colors=[colors[str(b)] for b in plan.binding[:-1]])
+    ax.add_collection(lc)
+    shares = plan.binding_share()
+    for lab in sorted(colors, key=lambda k: -shares.get(k, 0.0)):
+        share = shares.get(lab)
+        if share is None:
+            continue
+        pct = f"{100 * share:.0f} %" if share >= 0.005 else "< 1 %"
+        handles.append(Line2D([], [], color=colors[lab], lw=2.4,
+                              label=f"speed, {binding_name(lab)} binds: {pct}"))
+    for i, s_stop in enumerate(plan.stops):
+        ax.axvline(s_stop, color="k", lw=0.9, ls=":", zorder=1)
+        if i == 0:
+            handles.append(Line2D([], [], color="k", lw=0.9, ls=":",
+                                  label="stop at a curvature jump"))
+    ax.set_xlim(plan.s[0], plan.s[-1])
+    ax.set_ylim(0, v_top)
+    ax.set_ylabel("speed v [m/s]")
+    ax.set_title("Speed along the course, coloured by the constraint that binds "
+                 "(share of the time)")
+    ax.grid(alpha=0.3)
+    outside_legend(ax, handles=handles)
+    if strip is not None:
+        for a, b, lab in _runs(plan.binding[:-1]):
+            strip.axvspan(plan.s[a], plan.s[b], color=colors[lab], lw=0)
+        strip.set_yticks([])
+        strip.set_ylabel("binds", rotation=0, ha="right", va="center")
+        strip.set_xlim(plan.s[0], plan.s[-1])
+        strip.set_xlabel("arc length s [m]")
+        ax.tick_params(labelbottom=False)
+    else:
+        ax.set_xlabel("arc length s [m]")
+    return v_top
+
+
+def utilisation_panel(ax, plan: Plan) -> None:
+    """Utilisation of every object's constraints along the course, drawn over their
+    reference lines (1 = about to slip or tip; 1 / margin when planned with one)."""
+    # The reference lines are thin and dashed and drawn over the (thicker) data, so that a
+    # utilisation that rides a reference, as a time-optimal plan's does, shows both.
+    ax.axhline(1.0, color="k", lw=0.9, ls=(0, (5, 4)), zorder=4,
+               label="1: about to slip / tip")
+    if plan.friction_margin > 1:
+        ax.axhline(1 / plan.friction_margin, color="k", lw=0.9, ls=(0, (1, 3)), zorder=4,
+                   label=f"1 / margin {plan.friction_margin:g} (the plan's bound)")
+    peak = 1.0
+    for name, util in plan.slip_util.items():
+        ax.plot(plan.s, util, lw=2.2, alpha=0.85, label=f"slip {name}", zorder=3)
+        peak = max(peak, float(np.max(util)))
+    for name, util in plan.tip_util.items():
+        ax.plot(plan.s, util, lw=1.2, ls="-.", label=f"tipping {name}", zorder=3)
+        peak = max(peak, float(np.max(util)))
+    for name, util in plan.rot_util.items():
+        if np.max(util) > ROTATION_PLOT_THRESHOLD:  # keep the panel readable
+            ax.plot(plan.s, util, lw=1.0, ls=":", label=f"rotation {name}", zorder=3)
+    ax.set_ylim(0, 1.12 * peak)
+    ax.set_xlim(plan.s[0], plan.s[-1])
+    ax.set_xlabel("arc length s [m]")
+    ax.set_ylabel("utilisation [-]")
+    ax.set_title("Utilisation per object (nominal mu)")
+    ax.grid(alpha=0.3)
+    outside_legend(ax)
+
+
+def course_panel(ax, plan: Plan, fig=None) -> None:
+    """The course coloured by the planned speed, with its start, waypoints, segment
+    joints and the stops at curvature jumps."""
+    from matplotlib.collections import LineCollection
+
+    pts = np.column_stack([plan.x, plan.y])
+    lc = LineCollection(np.stack([pts[:-1], pts[1:]], axis=1), cmap="viridis", linewidths=3)
+    lc.set_array(0.5 * (plan.v[:-1] + plan.v[1:]))
+    ax.add_collection(lc)
+    ax.plot(plan.x[0], plan.y[0], "ko", ms=6, label="start", zorder=4)
+    course = plan.problem.course
+    waypoints = getattr(course, "points", None)
+    if waypoints is not None:
+        wp = np.asarray(waypoints, dtype=float)
+        ax.plot(wp[:, 0], wp[:, 1], "o", mfc="white", mec="k", ms=5, ls="none",
+                label="waypoints", zorder=5)
+    elif course.kind == "segments" and len(course.breakpoints):
+        joints = course.evaluate(np.asarray(course.breakpoints, dtype=float))
+        ax.plot(joints.x, joints.y, "|", color="k", ms=9, mew=1.5, ls="none",
+                label="segment joints", zorder=5)
+    if plan.stops:
+        stop_pts = course.evaluate(np.asarray(plan.stops, dtype=float))
+        ax.plot(stop_pts.x, stop_pts.y, "X", color="tab:red", mec="k", ms=10, ls="none",
+                label="stop at a curvature jump", zorder=6)
+    ax.autoscale()
+    ax.set_aspect("equal", adjustable="datalim")
+    ax.margins(0.08)
+    ax.set_xlabel("x [m]")
+    ax.set_ylabel("y [m]")
+    ax.set_title("Course, coloured by planned speed")
+    ax.grid(alpha=0.3)
+    ax.legend(loc="upper left", bbox_to_anchor=(0.0, -0.1), ncol=4, fontsize=8,
+              borderaxespad=0.0, frameon=False)
+    if fig is not None:
+        fig.colorbar(lc, ax=ax, label="speed v [m/s]", shrink=0.85, pad=0.03)
+
+
+def time_panels(ax_v, ax_a, plan: Plan) -> None:
+    """Speed and wheel speeds (``ax_v``) and the path acceleration (``ax_a``) against
+    time. The speed is linear in time on each stage, so the lines are exact; the
+    acceleration is the stages' constant one (steps)."""
+    t = plan.t
+    ax_v.plot(t, plan.v, color="tab:blue", lw=2.0, label="speed v", zorder=3)
+    ax_v.plot(t, plan.v_left, color="tab:green", lw=1.0, label="left wheel", zorder=2)
+    ax_v.plot(t, plan.v_right, color="tab:orange", lw=1.0, label="right wheel", zorder=2)
+    robot = plan.problem.robot
+    top = float(max(np.max(plan.v_left), np.max(plan.v_right), np.max(plan.v)))
+    if robot.max_wheel_speed <= 1.3 * top:
+        ax_v.axhline(robot.max_wheel_speed, color="0.45", lw=1.0, ls=(0, (6, 3)), zorder=1,
+                     label="max_wheel_speed")
+    ax_a.step(t, plan.a, where="post", color="tab:blue", lw=1.4, label="path acceleration a")
+    amax = float(np.max(np.abs(plan.a))) if len(plan.a) else 1.0
+    lim = 1.15 * max(amax, 1e-3)
+    if robot.max_wheel_accel <= 1.3 * lim:
+        for sign in (1, -1):
+            ax_a.axhline(sign * robot.max_wheel_accel, color="0.45", lw=1.0, ls=(0, (6, 3)),
+                         zorder=1, label="+- max_wheel_accel" if sign > 0 else None)
+        lim = max(lim, 1.08 * robot.max_wheel_accel)
+    t_stops = np.interp(plan.stops, plan.s, plan.t) if plan.stops else []
+    for ax in (ax_v, ax_a):
+        for ts in t_stops:
+            ax.axvline(ts, color="k", lw=0.9, ls=":", zorder=1)
+        ax.set_xlim(t[0], t[-1])
+        ax.set_xlabel("time t [s]")
+        ax.grid(alpha=0.3)
+    ax_v.set_ylabel("speed [m/s]")
+    ax_v.set_title("Speeds against time")
+    ax_a.set_ylabel("acceleration [m/s^2]")
+    ax_a.set_title("Acceleration against time")
+    ax_a.set_ylim(-lim, lim)
+    outside_legend(ax_v)
+    outside_legend(ax_a)
+
+
 def plan_figure(plan: Plan):
-    """Velocity with its limit curves, friction utilisation, and the course by speed.
+    """The plan's figure: speed along the course coloured by what binds (with the limit
+    curves and a band of the binding constraints), utilisation per object, the course
+    by speed (waypoints, stops), and speeds and acceleration against time.
 
     Returns
     -------
     matplotlib.figure.Figure
     """
     plt = pyplot()
-    from matplotlib.collections import LineCollection
-
-    fig = plt.figure(figsize=(12, 8), layout="constrained")
-    grid = fig.add_gridspec(2, 2, width_ratios=[1.2, 1])
-    ax_v = fig.add_subplot(grid[0, :])
-    ax_u = fig.add_subplot(grid[1, 0])
-    ax_xy = fig.add_subplot(grid[1, 1])
-    title = plan.problem.label
+    # Fixed positions (figure fractions) rather than a layout engine: every legend has a
+    # reserved place beside its panel, outside the data, whatever its length.
+    fig = plt.figure(figsize=(15, 13.5))
+    ax_v = fig.add_axes((0.06, 0.765, 0.62, 0.17))
+    strip = fig.add_axes((0.06, 0.735, 0.62, 0.022), sharex=ax_v)
+    ax_u = fig.add_axes((0.06, 0.48, 0.62, 0.19))
+    ax_tv = fig.add_axes((0.06, 0.265, 0.34, 0.15))
+    ax_ta = fig.add_axes((0.06, 0.045, 0.34, 0.15))
+    ax_xy = fig.add_axes((0.58, 0.08, 0.33, 0.33))
+    extra = ", periodic lap" if plan.periodic else ""
     fig.suptitle(
-        f"{title}: fastest slip-free profile ({plan.backend}), traversal time "
-        f"{plan.traversal_time:.3f} s"
+        f"{plan.problem.label}: fastest slip-free profile ({plan.backend}), traversal time "
+        f"{plan.traversal_time:.3f} s{extra}; margin achieved {plan.margin_achieved:.3g} x "
+        "nominal mu"
     )
-
-    curves = limit_curves(plan)
-    v_peak = float(np.max(plan.v)) if np.max(plan.v) > 0 else 1.0
-    v_top = max(1.25 * v_peak, min(1.6 * v_peak, 1.05 * float(np.max(curves["wheel"]))))
-    styles = {
-        "friction": ("tab:red", "friction limit (max-velocity curve)"),
-        "wheel": ("tab:gray", "wheel-speed / speed limit"),
-        "tipping": ("tab:purple", "tipping limit"),
-        "rows": ("tab:olive", "rotational-slip limit"),
-    }
-    for key, vals in curves.items():
-        color, label = styles[key]
-        ax_v.plot(plan.s, np.minimum(vals, 10 * v_top), color=color, lw=1.2, ls="--", label=label)
-    ax_v.plot(plan.s, plan.v, color="tab:blue", lw=2.0, label="planned speed")
-    for s_stop in plan.stops:
-        ax_v.axvline(s_stop, color="k", lw=0.8, ls=":")
-    ax_v.set_ylim(0, v_top)
-    ax_v.set_ylabel("speed v [m/s]")
-    ax_v.set_title("Speed along the course and the limits that bind")
-    ax_v.legend(loc="upper right", fontsize=8)
-    ax_v.grid(alpha=0.3)
-
-    for name, util in plan.slip_util.items():
-        ax_u.plot(plan.s, util, lw=1.5, label=f"slip {name}")
-    for name, util in plan.tip_util.items():
-        ax_u.plot(plan.s, util, lw=1.2, ls="-.", label=f"tipping {name}")
-    for name, util in plan.rot_util.items():
-        if np.max(util) > ROTATION_PLOT_THRESHOLD:  # keep the panel readable
-            ax_u.plot(plan.s, util, lw=1.0, ls=":", label=f"rotation {name}")
-    ax_u.axhline(1.0, color="k", lw=0.8)
-    if plan.friction_margin > 1:
-        ax_u.axhline(
-            1 / plan.friction_margin,
-            color="k",
-            lw=0.8,
-            ls="--",
-            label=f"1 / margin {plan.friction_margin:g}",
-        )
-    ax_u.set_ylim(0, 1.15)
-    ax_u.set_xlabel("arc length s [m]")
-    ax_v.set_xlabel("arc length s [m]")
-    ax_u.set_ylabel("utilisation [-]")
-    ax_u.set_title("Utilisation per object (1 = about to slip / tip)")
-    ax_u.legend(loc="lower right", fontsize=8)
-    ax_u.grid(alpha=0.3)
-
-    pts = np.column_stack([plan.x, plan.y])
-    segs = np.stack([pts[:-1], pts[1:]], axis=1)
-    lc = LineCollection(segs, cmap="viridis", linewidths=3)
-    lc.set_array(0.5 * (plan.v[:-1] + plan.v[1:]))
-    ax_xy.add_collection(lc)
-    ax_xy.plot(plan.x[0], plan.y[0], "ko", ms=5, label="start")
-    ax_xy.autoscale()
-    ax_xy.set_aspect("equal", adjustable="datalim")
-    ax_xy.margins(0.08)
-    ax_xy.set_xlabel("x [m]")
-    ax_xy.set_ylabel("y [m]")
-    ax_xy.set_title("Course, coloured by planned speed")
-    ax_xy.grid(alpha=0.3)
-    ax_xy.legend(loc="best", fontsize=8)
-    fig.colorbar(lc, ax=ax_xy, label="speed v [m/s]", shrink=0.8)
+    speed_panel(ax_v, plan, strip)
+    utilisation_panel(ax_u, plan)
+    course_panel(ax_xy, plan, fig)
+    time_panels(ax_tv, ax_ta, plan)
     return fig
 
 

@@ -482,12 +482,14 @@ def test_cli_compare_prints_a_table_and_writes_a_list(tmp_path, capsys):
     assert main(["compare", str(PAPER_SINE), "--json", str(out)]) == 0
     lines = capsys.readouterr().out.splitlines()
     assert lines[1].split()[:2] == ["load", "controller"]  # whether the load is intact first
-    assert [ln.split()[1] for ln in lines[2:5]] == ["plan", "greedy", "curvature"]
+    cells = [re.split(r"\s{2,}", ln) for ln in lines[2:5]]  # columns are 2+ spaces apart
+    assert [c[1] for c in cells] == ["plan", "greedy", "curvature"]
     data = json.loads(out.read_text())
     assert [d["controller"] for d in data] == ["plan", "greedy", "curvature"]
     for d, ln in zip(data, lines[2:5], strict=True):
         assert set(METRIC_KEYS) <= set(d)
         assert ln.split()[0] == ("intact" if d["load_intact"] else "LOST")
+        assert d["load_intact"] or ln.startswith(f"LOST {len(d['objects_lost'])}/")
 
 
 @pytest.mark.parametrize(

@@ -10,7 +10,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from slipplan.plotting import pyplot, shade_intervals
+from slipplan.plotting import outside_legend, pyplot, shade_intervals
 
 if TYPE_CHECKING:  # pragma: no cover
     from slipplan.tracking.run import Run
@@ -52,7 +52,7 @@ def accel_panel(ax, run: Run, limit: float = ACCEL_AXIS_LIMIT, legend: bool = Tr
     ax.set_ylabel("acceleration [m/s^2]")
     ax.grid(alpha=0.3)
     if legend:
-        ax.legend(loc="best", fontsize=8)
+        outside_legend(ax)
     return top
 
 
@@ -70,7 +70,7 @@ def run_figure(run: Run):
     """
     plt = pyplot()
     problem = run.problem
-    fig, axes = plt.subplots(2, 2, figsize=(13, 8.5), layout="constrained")
+    fig, axes = plt.subplots(2, 2, figsize=(16, 9), layout="constrained")
     ax_xy, ax_v, ax_a, ax_d = axes[0, 0], axes[0, 1], axes[1, 0], axes[1, 1]
     name = problem.label
     status = (
@@ -81,8 +81,9 @@ def run_figure(run: Run):
     if run.reference_time:
         status += f"; tracked plan {run.reference_time:.2f} s"
     fig.suptitle(
-        f"{name}: {run.controller} speed command, limiter {'on' if run.limiter else 'off'}, "
-        f"{status}"
+        f"{run.load_status()}\n{name}: {run.controller} speed command, limiter "
+        f"{'on' if run.limiter else 'off'}, {status}",
+        color="tab:red" if any(o.lost for o in run.objects) else "k",
     )
     t = run.t
     t_end = float(t[-1])
@@ -103,7 +104,7 @@ def run_figure(run: Run):
     worst = 1e3 * float(np.max(np.abs(run.cross_track)))
     ax_xy.set_title(f"Trajectory against the course (cross-track max {worst:.1f} mm)")
     ax_xy.grid(alpha=0.3)
-    ax_xy.legend(loc="best", fontsize=8)
+    outside_legend(ax_xy)
 
     # Speeds (the paper's Fig. 7, 19).
     ax_v.plot(t, run.v_desired, color="tab:gray", lw=1.0, ls="--", label="desired V_0d")
@@ -119,9 +120,16 @@ def run_figure(run: Run):
     # Object displacement on the tray (the paper's Fig. 11).
     for o in run.objects:
         (line,) = ax_d.plot(t, 1e3 * o.displacement, lw=1.5, label=o.name)
-        if o.fell_off_time is not None:
-            ax_d.axvline(o.fell_off_time, color=line.get_color(), ls=":", lw=1.0)
-            ax_d.plot([], [], color=line.get_color(), ls=":", label=f"{o.name} falls off")
+        if o.lost:
+            why = "falls off" if o.lost_reason == "fell_off" else "is lost (slid too far)"
+            ax_d.axvline(o.lost_time, color=line.get_color(), ls=":", lw=1.2)
+            ax_d.plot([], [], color=line.get_color(), ls=":", label=f"{o.name} {why}")
+    if problem.tray is None and np.isfinite(run.settings.max_slip_distance):
+        limit = 1e3 * run.settings.max_slip_distance
+        top = max((float(np.max(o.displacement)) for o in run.objects), default=0.0)
+        if 1e3 * top >= 0.3 * limit:  # drawn where the objects come near it
+            ax_d.axhline(limit, color="k", lw=0.9, ls=(0, (5, 4)),
+                         label=f"max_slip_distance {limit:.0f} mm: lost beyond")
     shade_intervals(ax_d, slips, t_end, "tab:red", "slipping")
     _label(ax_d, "Carried objects: distance from where they stood",
            "displacement on the tray [mm]")
@@ -133,4 +141,4 @@ def _label(ax, title: str, ylabel: str, xlabel: str = "t [s]") -> None:
     ax.set_ylabel(ylabel)
     ax.set_title(title)
     ax.grid(alpha=0.3)
-    ax.legend(loc="best", fontsize=8)
+    outside_legend(ax)
