@@ -8,6 +8,7 @@ unless the whole command succeeded.
 from __future__ import annotations
 
 import argparse
+import math
 import sys
 from collections.abc import Sequence
 
@@ -159,17 +160,28 @@ def _outputs(args: argparse.Namespace, result) -> list:
     return outputs
 
 
-def _time_step(text: str) -> float:
-    """``--dt``: a positive, finite number of seconds."""
-    import math
+def _checked_number(convert, what: str, ok, rule: str):
+    """An argparse type: ``convert(text)`` (else "expected <what>"), then ``ok(value)``
+    (else "<rule>")."""
 
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a number of seconds, got {text!r}") from None
-    if not (math.isfinite(value) and value > 0):
-        raise argparse.ArgumentTypeError(f"must be a positive number of seconds, got {text!r}")
-    return value
+    def parse(text: str):
+        try:
+            value = convert(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected {what}, got {text!r}") from None
+        if not ok(value):
+            raise argparse.ArgumentTypeError(f"{rule}, got {text!r}")
+        return value
+
+    return parse
+
+
+#: ``--dt``: a positive, finite number of seconds.
+_time_step = _checked_number(float, "a number of seconds",
+                             lambda v: math.isfinite(v) and v > 0,
+                             "must be a positive number of seconds")
+#: ``--jobs``: a worker count (negative: all cores but |N| - 1, as joblib counts).
+_jobs = _checked_number(int, "an integer", lambda v: v != 0, "must not be 0")
 
 
 def _cmd_simulate(args: argparse.Namespace) -> int:
@@ -225,17 +237,6 @@ def _cmd_batch(args: argparse.Namespace) -> int:
         if result.count(status):
             return code
     return EXIT_OK
-
-
-def _jobs(text: str) -> int:
-    """``--jobs``: a worker count (negative: all cores but |N| - 1, as joblib's)."""
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected an integer, got {text!r}") from None
-    if value == 0:
-        raise argparse.ArgumentTypeError("must not be 0")
-    return value
 
 
 #: Destination prefixes of the generated options (keeps the two tables apart).

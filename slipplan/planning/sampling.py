@@ -19,7 +19,7 @@ arc length returned lies within the lap.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -68,7 +68,7 @@ RANGE_TOL = 1e-9
 MAX_TIME_SAMPLES = 10_000_000
 
 
-@dataclass(frozen=True, eq=False)
+@dataclass(frozen=True, eq=False, repr=False)
 class PlanSamples:
     """A plan read at given times (:meth:`slipplan.planning.result.Plan.sample`).
 
@@ -95,20 +95,26 @@ class PlanSamples:
         Wheel speeds (Eq. 22), m/s.
     """
 
-    t: np.ndarray = field(repr=False)
-    s: np.ndarray = field(repr=False)
-    x: np.ndarray = field(repr=False)
-    y: np.ndarray = field(repr=False)
-    theta: np.ndarray = field(repr=False)
-    kappa: np.ndarray = field(repr=False)
-    v: np.ndarray = field(repr=False)
-    a: np.ndarray = field(repr=False)
-    omega: np.ndarray = field(repr=False)
-    v_left: np.ndarray = field(repr=False)
-    v_right: np.ndarray = field(repr=False)
+    t: np.ndarray
+    s: np.ndarray
+    x: np.ndarray
+    y: np.ndarray
+    theta: np.ndarray
+    kappa: np.ndarray
+    v: np.ndarray
+    a: np.ndarray
+    omega: np.ndarray
+    v_left: np.ndarray
+    v_right: np.ndarray
 
     def __len__(self) -> int:
         return int(np.size(self.t))
+
+    def __repr__(self) -> str:
+        if not len(self):
+            return "PlanSamples(0 samples)"
+        return (f"PlanSamples({len(self)} samples, t = {np.min(self.t):.6g} ... "
+                f"{np.max(self.t):.6g} s)")
 
     def columns(self) -> dict[str, np.ndarray]:
         """The CSV columns (:data:`SAMPLE_COLUMNS`), flattened, in order."""
