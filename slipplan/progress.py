@@ -8,8 +8,9 @@ Jupyter). It shows nothing
 - when ``SLIPPLAN_PROGRESS=0`` is set (``SLIPPLAN_PROGRESS=1`` forces it on, to stderr).
 
 In a Jupyter kernel without ``ipywidgets`` the text bar is used (``tqdm.auto`` would
-warn there). The bar writes to standard error, so that data sent to standard output
-(``--csv -``) stays clean. Sweeps (:func:`slipplan.sweep.sweep`), ``compare``, the batch
+warn there), on the cell's standard output (its standard error is for warnings). Elsewhere
+the bar writes to standard error, so that data sent to standard output (``--csv -``)
+stays clean. Sweeps (:func:`slipplan.sweep.sweep`), ``compare``, the batch
 planner and fine planning grids use it; a study can too:
 
 >>> from slipplan.progress import progress
@@ -103,7 +104,10 @@ def progress(iterable: Iterable[Any] | None = None, *, total: int | None = None,
         :func:`progress_enabled` is false.
     """
     tqdm = _bar_class()
-    options: dict[str, Any] = {"delay": PROGRESS_DELAY, "leave": False, "file": sys.stderr,
+    # Standard error keeps a terminal's standard output clean for data (``--csv -``); in
+    # Jupyter there is no such pipe, and its standard error is for warnings and errors.
+    stream = sys.stdout if _in_jupyter() else sys.stderr
+    options: dict[str, Any] = {"delay": PROGRESS_DELAY, "leave": False, "file": stream,
                                "dynamic_ncols": True}
     options.update(kwargs)
     return tqdm(iterable, total=total, desc=desc, unit=unit,
