@@ -8,6 +8,7 @@ unless the whole command succeeded.
 from __future__ import annotations
 
 import argparse
+import json
 import math
 import sys
 from collections.abc import Sequence
@@ -137,10 +138,16 @@ def _cmd_plan(args: argparse.Namespace) -> int:
         raise ProblemError("samples the CSV in time: give --csv too", key="--dt")
     problem = load_problem(args.problem)
     overrides = overrides_from_args(args, PlanSettings, _PLAN)
+    given = dict(overrides)
     result = plan(problem, overrides.pop("backend", None), **overrides)
     outputs = _outputs(args, result)
     if args.dt is not None and args.csv:
         outputs[0] = (args.csv, result.sample_uniform(args.dt).csv_text())
+    if args.json:
+        # the command line's [plan] options too, so that the JSON says how it was planned
+        record = {**result.record(), "options": given}
+        outputs = [(p, json.dumps(record, indent=2, allow_nan=False) + "\n")
+                   if p == args.json else (p, x) for p, x in outputs]
     return _emit(outputs, result.summary())
 
 

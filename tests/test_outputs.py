@@ -102,6 +102,7 @@ def test_plan_json_is_the_plans_summary_with_provenance(tmp_path):
     out = tmp_path / "plan.json"
     assert main(["plan", str(WAITER), "--json", str(out), "--backend", "casadi"]) == 0
     rec = json.loads(out.read_text())
+    assert rec["options"] == {"backend": "casadi"}  # what the command line changed
     p = plan(load_problem(WAITER), "casadi")
     assert rec["slipplan_version"] == slipplan.__version__
     assert rec["input_path"] == str(WAITER) and rec["input_sha256"] == sha256(WAITER)
