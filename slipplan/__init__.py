@@ -11,6 +11,7 @@
 when a plot is drawn or a backend runs.
 """
 
+from slipplan import provenance
 from slipplan.course import (
     Arc,
     ArcSegment,
@@ -37,7 +38,7 @@ from slipplan.problem import PlanSettings, Problem, TrackingSettings, load_probl
 from slipplan.robot import CarriedObject, Robot, Tray
 from slipplan.tracking import Run, compare, simulate
 
-__version__ = "0.1.0"
+__version__ = provenance.VERSION
 
 __all__ = [
     "Arc", "ArcSegment", "ClothoidSegment", "Course", "CoursePoints", "CurvatureJump",
