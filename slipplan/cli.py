@@ -84,9 +84,13 @@ def _figure_writer(fig):
 def _cmd_plan(args: argparse.Namespace) -> int:
     from slipplan.planning import plan
     from slipplan.problem import PlanSettings, load_problem
+    from slipplan.robot import Robot
 
     _check_outputs(args, ("--csv", "--plot"))
     problem = load_problem(args.problem)
+    robot = overrides_from_args(args, Robot, _ROBOT)
+    if robot:
+        problem = problem.with_robot(**robot)
     overrides = overrides_from_args(args, PlanSettings, _PLAN)
     result = plan(problem, overrides.pop("backend", None), **overrides)
     return _emit(_outputs(args, result), result.summary())
@@ -147,6 +151,7 @@ def _cmd_compare(args: argparse.Namespace) -> int:
 #: Destination prefixes of the generated options (keeps the two tables apart).
 _PLAN = "plan_"
 _TRACKING = "tracking_"
+_ROBOT = "robot_"
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -157,6 +162,7 @@ def build_parser() -> argparse.ArgumentParser:
     (:func:`slipplan.settings.add_arguments`).
     """
     from slipplan.problem import PlanSettings, TrackingSettings
+    from slipplan.robot import Robot
 
     parser = _Parser(
         prog="slipplan",
@@ -172,6 +178,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--csv", metavar="OUT.csv", help="write the profile as CSV")
     p.add_argument("--plot", metavar="OUT.png", help="draw the profile as PNG")
     add_arguments(p, PlanSettings, dest_prefix=_PLAN)
+    add_arguments(p, Robot, dest_prefix=_ROBOT)
     p.set_defaults(func=_cmd_plan)
 
     p = sub.add_parser("simulate", help="drive the course in closed loop and simulate the load")

@@ -60,8 +60,10 @@ class PlanSettings(Settings):
 
     Parameters
     ----------
-    backend : str
-        The planner backend (a name of :data:`slipplan.planning.BACKENDS`).
+    backend : str or None
+        The planner backend (a name of :data:`slipplan.planning.BACKENDS`); ``None``: the
+        first registered backend that imposes every constraint of the problem (one that
+        takes constraints between stages when the robot has a jerk limit).
     v_start, v_end : float or None
         Speed at the start and at the end of the course, m/s. ``None`` means 0 on an
         open course; on a closed course, when both are ``None`` the plan is the
@@ -88,8 +90,10 @@ class PlanSettings(Settings):
     TABLE = "plan"
     EXCLUSIVE = (("grid_step", "grid_points"),)
 
-    backend: str = setting("toppra", choices=_backend_names, cli=True,
-                           doc="the planner backend")
+    backend: str | None = setting(
+        None, "str", choices=_backend_names, cli=True,
+        doc="the planner backend (default: the first registered one that imposes every "
+        "constraint of the problem)")
     v_start: float | None = setting(None, "float", unit="m/s", ge=0, cli=True,
                                     doc="speed at the start (default 0; see periodic)")
     v_end: float | None = setting(None, "float", unit="m/s", ge=0, cli=True,

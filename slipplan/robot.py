@@ -127,6 +127,12 @@ class Robot(Settings):
         Largest acceleration of either wheel, m/s^2. ``inf`` (default) when unlimited.
     max_speed : float, optional
         Largest speed of the reference point (axle midpoint), m/s. ``inf`` when unset.
+    max_jerk : float, optional
+        Largest path jerk ``da/dt`` of the reference point, m/s^3 (``inf``: none). Only
+        backends that take constraints between stages impose it
+        (:mod:`slipplan.planning.backend`).
+    max_wheel_jerk : float, optional
+        Largest jerk of either wheel, m/s^3 (``inf``: none); as ``max_jerk``.
     """
 
     TABLE = "robot"
@@ -138,6 +144,10 @@ class Robot(Settings):
                                      doc="largest acceleration of either wheel (unset: none)")
     max_speed: float = setting(math.inf, unit="m/s", gt=0, allow_inf=True,
                                doc="largest speed of the axle midpoint (unset: none)")
+    max_jerk: float = setting(math.inf, unit="m/s^3", gt=0, allow_inf=True, cli=True,
+                              doc="largest path jerk da/dt (unset: none)")
+    max_wheel_jerk: float = setting(math.inf, unit="m/s^3", gt=0, allow_inf=True, cli=True,
+                                    doc="largest jerk of either wheel (unset: none)")
 
 
 @dataclass(frozen=True)

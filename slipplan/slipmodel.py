@@ -47,6 +47,9 @@ __all__ = [
     "speed_cap",
     "PathConstraints",
     "path_constraints",
+    "RateConstraints",
+    "rate_constraints",
+    "rate_values",
 ]
 
 
@@ -683,3 +686,129 @@ def path_constraints(
         v2_upper=v2_upper,
         v2_upper_label=x_label,
     )
+
+
+# ---------------------------------------------------------------------------
+# Constraints between stages: rates of change (jerk)
+# ---------------------------------------------------------------------------
+@dataclass(frozen=True)
+class RateConstraints:
+    """Limits on how fast a stage quantity may change from one stage to the next.
+
+    The inter-stage kind of path constraint. Each row ``j`` is a quantity that is affine
+    in the stage's acceleration and its squared speed at the stage's midpoint,
+
+        ``q[i, j] = accel_coef[i, j] u_i + v2_coef[i, j] (v2_i + v2_{i+1}) / 2``,
+
+    and its rate is limited, ``|d q / dt| <= bound[j]``. Discretised between the
+    midpoints of consecutive stages (:func:`rate_values`):
+
+        ``|q[i, j] - q[i-1, j]| <= bound[j] tau_i``,
+        ``tau_i = Delta_{i-1} / (v_{i-1} + v_i) + Delta_i / (v_i + v_{i+1})``,
+
+    the time from the middle of stage ``i-1`` to the middle of stage ``i``. At an end of
+    the course where the robot is at rest the quantity is 0 beyond the end (a robot at
+    rest has no acceleration), with half a stage of time; on a periodic lap the last
+    stage precedes the first. The time between midpoints stays finite at a stop (v_i = 0)
+    as long as the neighbouring speeds are not, which is what keeps a jerk limit well
+    posed at the start, at the end and at a stop at a curvature jump: along the path
+    ``j = v du/ds`` vanishes at v = 0 and would not restrain the acceleration there.
+
+    Rows today (physics.md, "Derivatives along the path"): the path jerk ``da/dt``
+    (``q = u``, label ``"jerk"``) and each wheel's jerk (``q = u (1 -/+ kappa b) -/+ b
+    kappa' v^2``, ``b = T/2``, label ``"wheel_jerk"``), whose continuous form is ``j (1
+    -/+ kappa b) -/+ b v (3 u kappa' + v^2 kappa'')``.
+
+    Attributes
+    ----------
+    accel_coef, v2_coef : ndarray, shape (N, n_rows)
+        Coefficients of u (dimensionless) and of the midpoint squared speed (1/m) at
+        each stage's midpoint.
+    bound : ndarray, shape (n_rows,)
+        Largest rate, units of q per second (m/s^3 for the jerks).
+    label : tuple of str
+    """
+
+    accel_coef: np.ndarray
+    v2_coef: np.ndarray
+    bound: np.ndarray
+    label: tuple[str, ...]
+
+    @property
+    def n_rows(self) -> int:
+        """Number of rate-limited quantities."""
+        return len(self.bound)
+
+
+def rate_constraints(kappa_mid, dkappa_mid, robot: Robot) -> RateConstraints | None:
+    """The rate constraints of a robot at the stage midpoints, or None if it has none.
+
+    Parameters
+    ----------
+    kappa_mid, dkappa_mid : ndarray, shape (N,)
+        Curvature (1/m) and its arc-length derivative (1/m^2) at the stage midpoints.
+    robot : Robot
+        ``max_jerk`` and ``max_wheel_jerk`` (m/s^3) are the bounds.
+    """
+    kappa_mid = np.asarray(kappa_mid, dtype=float)
+    dkappa_mid = np.asarray(dkappa_mid, dtype=float)
+    accel, v2, bound, label = [], [], [], []
+    if math.isfinite(robot.max_jerk):
+        accel.append(np.ones_like(kappa_mid))
+        v2.append(np.zeros_like(kappa_mid))
+        bound.append(robot.max_jerk)
+        label.append("jerk")
+    if math.isfinite(robot.max_wheel_jerk):
+        half = 0.5 * robot.tread
+        for sign in (1.0, -1.0):  # right wheel, left wheel (the wheel accelerations)
+            accel.append(1.0 + sign * half * kappa_mid)
+            v2.append(sign * half * dkappa_mid)
+            bound.append(robot.max_wheel_jerk)
+            label.append("wheel_jerk")
+    if not bound:
+        return None
+    return RateConstraints(np.stack(accel, axis=1), np.stack(v2, axis=1),
+                           np.asarray(bound, dtype=float), tuple(label))
+
+
+def rate_values(rates: RateConstraints, u, v2, deltas, *, rest_start: bool, rest_end: bool,
+                periodic: bool) -> np.ndarray:
+    """The discrete rates of :class:`RateConstraints` at every grid point.
+
+    Parameters
+    ----------
+    rates : RateConstraints
+    u : ndarray, shape (N,)
+        Stage accelerations, m/s^2.
+    v2 : ndarray, shape (N+1,)
+        Squared speeds at the grid points, (m/s)^2.
+    deltas : ndarray, shape (N,)
+        Stage lengths, m.
+    rest_start, rest_end : bool
+        Whether the robot is at rest before the first and after the last stage.
+    periodic : bool
+        Whether the last stage precedes the first (a periodic lap).
+
+    Returns
+    -------
+    ndarray, shape (N+1, n_rows)
+        The rate arriving at each grid point (at grid point i, from the middle of the
+        stage before to the middle of the stage after), units of q per second; 0 where no
+        stage or no rest lies on one side.
+    """
+    u = np.asarray(u, dtype=float)
+    v = np.sqrt(np.maximum(np.asarray(v2, dtype=float), 0.0))
+    deltas = np.asarray(deltas, dtype=float)
+    q = rates.accel_coef * u[:, None] + rates.v2_coef * (0.5 * (v[:-1] ** 2 + v[1:] ** 2))[:, None]
+    half = deltas / (v[:-1] + v[1:])  # half of each stage's time, s
+    out = np.zeros((len(v), rates.n_rows))
+    out[1:-1] = (q[1:] - q[:-1]) / (half[:-1] + half[1:])[:, None]
+    if periodic:
+        wrap = (q[0] - q[-1]) / (half[-1] + half[0])
+        out[0] = out[-1] = wrap
+    else:
+        if rest_start:
+            out[0] = q[0] / half[0]
+        if rest_end:
+            out[-1] = -q[-1] / half[-1]
+    return out

@@ -10,6 +10,7 @@ it is returned as a :class:`Plan`.
 
 from __future__ import annotations
 
+import math
 import time
 from typing import Any
 
@@ -22,6 +23,35 @@ from slipplan.problem import PlanSettings, Problem
 from slipplan.settings import specs, unknown_key_message
 
 __all__ = ["plan", "BACKENDS", "Backend", "Plan", "Solution"]
+
+
+def _needs_rates(problem: Problem) -> bool:
+    """Whether the problem has constraints between stages (a jerk limit)."""
+    robot = problem.robot
+    return math.isfinite(robot.max_jerk) or math.isfinite(robot.max_wheel_jerk)
+
+
+def _choose_backend(problem: Problem, backend: str | None) -> str:
+    """The backend asked for, or the first registered one that handles the problem.
+
+    A backend that cannot impose the constraints between stages (jerk limits) is refused
+    for a problem that has them: it would silently ignore them.
+    """
+    name = backend if backend is not None else problem.plan.backend
+    rates = _needs_rates(problem)
+    if name is None:
+        return next(n for n in BACKENDS if BACKENDS[n].rate_constraints or not rates)
+    cls = BACKENDS.get_checked(name, "plan.backend")
+    if rates and not cls.rate_constraints:
+        able = ", ".join(n for n in BACKENDS if BACKENDS[n].rate_constraints)
+        key = "robot.max_jerk" if math.isfinite(problem.robot.max_jerk) else (
+            "robot.max_wheel_jerk")
+        raise ProblemError(
+            f"the {name} backend cannot impose a jerk limit (a constraint between stages); "
+            f"plan it with {able}, or unset the limit",
+            problem.source, key,
+        )
+    return name
 
 
 def _split_overrides(
@@ -123,7 +153,7 @@ def plan(
     SolverError
         If the backend fails or returns a profile that violates a constraint.
     """
-    name = problem.plan.backend if backend is None else backend
+    name = _choose_backend(problem, backend or overrides.pop("backend", None))
     settings, options = _split_overrides(problem, name, overrides)
     closed = problem.course.closed
     periodic = settings.periodic

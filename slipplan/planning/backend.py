@@ -12,6 +12,10 @@ A backend is a class registered in :data:`BACKENDS` with
   backend to locate the cause when another one only reports "infeasible";
 - ``exact``: whether it solves the discretised problem exactly (no inner
   approximation of the friction circles);
+- ``rate_constraints``: whether it imposes the constraints between stages
+  (:class:`~slipplan.slipmodel.RateConstraints`: the jerk limits); :func:`slipplan.plan`
+  refuses a problem with such constraints on a backend that does not, rather than
+  ignoring them;
 - :meth:`Backend.solve`: the discretised problem in, a :class:`Solution` out.
 
 Every backend solves the same discretisation (:mod:`.discretisation`), and every
@@ -85,6 +89,7 @@ class Backend:
     Options: ClassVar[type[Settings]] = NoOptions
     diagnoses_infeasibility: ClassVar[bool] = False
     exact: ClassVar[bool] = True
+    rate_constraints: ClassVar[bool] = False
 
     def solve(
         self,

@@ -28,6 +28,7 @@ New constraints that TOPP-RA cannot take (jerk, on differences of ``u``) belong 
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
 from collections import OrderedDict
@@ -58,7 +59,17 @@ _CACHE_SIZE = 8
 _SOLVERS: OrderedDict = OrderedDict()
 
 
-def _build_solver(N: int, n_cones: int, n_rows: int, periodic: bool):
+def _build_solver(N: int, n_cones: int, n_rows: int, periodic: bool, n_rates: int = 0,
+                  rest_start: bool = False, rest_end: bool = False):
+    """The IPOPT solver of one problem structure (see the module docstring).
+
+    ``n_rates > 0`` adds the constraints between stages (:class:`~slipplan.slipmodel.
+    RateConstraints`): ``|q_i - q_{i-1}| <= bound tau_i`` with ``tau_i`` the time between
+    the stages' midpoints, written with ``c``, and then ``c_i^2 = x_i`` (an equality:
+    with ``c`` only bounded by ``sqrt(x)``, lowering c would lengthen tau and loosen the
+    constraint without the profile becoming any slower). That problem is no longer
+    convex; it is started from the jerk-free optimum.
+    """
     import casadi as ca
 
     x = ca.SX.sym("x", N + 1)  # squared speeds
@@ -83,10 +94,31 @@ def _build_solver(N: int, n_cones: int, n_rows: int, periodic: bool):
     g.append(c * c - x)
     if periodic:
         g.append(x[0] - x[N])
+    rate = ca.SX.sym("rate", N, 2 * n_rates)
+    n_rate_g = 0
+    if n_rates:
+        half = delta / (c[:-1] + c[1:])  # half of each stage's time
+        xm = 0.5 * (x0 + x1)
+        for j in range(n_rates):
+            q = rate[:, 2 * j] * u + rate[:, 2 * j + 1] * xm  # already divided by the bound
+            diffs = [q[1:] - q[:-1]]
+            taus = [half[:-1] + half[1:]]
+            if periodic:
+                diffs.append(q[0] - q[N - 1])
+                taus.append(half[N - 1] + half[0])
+            if rest_start and not periodic:
+                diffs.append(q[0])
+                taus.append(half[0])
+            if rest_end and not periodic:
+                diffs.append(-q[N - 1])
+                taus.append(half[N - 1])
+            dq, tau = ca.vertcat(*diffs), ca.vertcat(*taus)
+            g += [dq - tau, -dq - tau]
+            n_rate_g += 2 * dq.shape[0]
     f = ca.sum1(2 * delta / (c[:-1] + c[1:]))
     nlp = {
         "x": ca.vertcat(x, u, c),
-        "p": ca.vertcat(delta, ca.vec(cone), ca.vec(row)),
+        "p": ca.vertcat(delta, ca.vec(cone), ca.vec(row), ca.vec(rate)),
         "f": f,
         "g": ca.vertcat(*g),
     }
@@ -99,18 +131,22 @@ def _build_solver(N: int, n_cones: int, n_rows: int, periodic: bool):
             np.zeros(N),
             np.full(n_cone_g, -np.inf),
             -np.ones(n_row_g),
-            np.full(N + 1, -np.inf),
+            # c^2 - x: <= 0 (convex), or = 0 with constraints between stages
+            np.zeros(N + 1) if n_rates else np.full(N + 1, -np.inf),
             np.zeros(n_per),
+            np.full(n_rate_g, -np.inf),
         ]
     )
     ubg = np.concatenate(
-        [np.zeros(N), np.ones(n_cone_g), np.ones(n_row_g), np.zeros(N + 1), np.zeros(n_per)]
+        [np.zeros(N), np.ones(n_cone_g), np.ones(n_row_g), np.zeros(N + 1), np.zeros(n_per),
+         np.zeros(n_rate_g)]
     )
     return solver, lbg, ubg
 
 
-def _solver(N: int, n_cones: int, n_rows: int, periodic: bool):
-    key = (N, n_cones, n_rows, periodic)
+def _solver(N: int, n_cones: int, n_rows: int, periodic: bool, n_rates: int = 0,
+            rest_start: bool = False, rest_end: bool = False):
+    key = (N, n_cones, n_rows, periodic, n_rates, rest_start, rest_end)
     if key in _SOLVERS:
         _SOLVERS.move_to_end(key)
         return _SOLVERS[key], True
@@ -140,8 +176,15 @@ def _parameters(disc: Discretisation) -> np.ndarray:
         row[:, 4 * j + 1] = st.row_v2_coef[:-1, j] / gam
         row[:, 4 * j + 2] = en.row_accel_coef[1:, j] / gam
         row[:, 4 * j + 3] = en.row_v2_coef[1:, j] / gam
+    rates = disc.rates
+    n_rates = 0 if rates is None else rates.n_rows
+    rate = np.empty((N, 2 * n_rates))
+    for j in range(n_rates):
+        rate[:, 2 * j] = rates.accel_coef[:, j] / rates.bound[j]
+        rate[:, 2 * j + 1] = rates.v2_coef[:, j] / rates.bound[j]
     # casadi's vec() stacks columns (column-major)
-    return np.concatenate([disc.deltas, cone.ravel(order="F"), row.ravel(order="F")])
+    return np.concatenate([disc.deltas, cone.ravel(order="F"), row.ravel(order="F"),
+                           rate.ravel(order="F")])
 
 
 def initial_profile(
@@ -192,6 +235,7 @@ def solve_casadi(
     v2_end: float | None,
     periodic: bool,
     warm_start=None,
+    start_v2: np.ndarray | None = None,
 ) -> tuple[np.ndarray, np.ndarray, dict]:
     """Solve the discretised problem with IPOPT.
 
@@ -204,6 +248,9 @@ def solve_casadi(
     warm_start : Plan, optional
         Start from this plan's speeds (and its multipliers when it came from CasADi on
         the same grid).
+    start_v2 : ndarray, optional
+        Start from these squared speeds at the grid points, (m/s)^2 (for constraints
+        between stages: the jerk-free optimum).
 
     Returns
     -------
@@ -215,7 +262,11 @@ def solve_casadi(
     N = disc.n_stages
     n_cones = len(disc.start.cone_radius)
     n_rows = len(disc.start.row_bound)
-    (solver, lbg, ubg), reused = _solver(N, n_cones, n_rows, periodic)
+    n_rates = 0 if disc.rates is None else disc.rates.n_rows
+    rest_start = not periodic and v2_start == 0.0
+    rest_end = not periodic and v2_end == 0.0
+    (solver, lbg, ubg), reused = _solver(N, n_cones, n_rows, periodic, n_rates,
+                                         rest_start and n_rates > 0, rest_end and n_rates > 0)
     t_nlp = time.perf_counter()
     p = _parameters(disc)
     ub_x = disc.v2_upper.copy()
@@ -235,6 +286,8 @@ def solve_casadi(
             and np.allclose(warm_start.s, disc.s)
         ):
             args["lam_x0"], args["lam_g0"] = lam
+    elif start_v2 is not None:
+        v0 = np.sqrt(np.maximum(start_v2, 0.0))
     else:
         v0 = initial_profile(disc, v2_start or 0.0, v2_end or 0.0, periodic)
     x_init = np.clip(v0**2, lb_x, ub_x)
@@ -272,12 +325,35 @@ class CasadiBackend(Backend):
 
     name = "casadi"
     exact = True
+    rate_constraints = True
 
     def solve(self, disc, *, v2_start, v2_end, periodic, options, warm_start=None) -> Solution:
-        """See :meth:`slipplan.planning.backend.Backend.solve`."""
+        """See :meth:`slipplan.planning.backend.Backend.solve`.
+
+        With constraints between stages (jerk limits) and no ``warm_start``, IPOPT starts
+        from the jerk-free optimum, computed first by the fastest exact backend that
+        does not take such constraints (or by this one without them).
+        """
+        start_v2 = None
+        t0 = time.perf_counter()
+        if disc.rates is not None and warm_start is None:
+            free = dataclasses.replace(disc, rates=None)
+            helper = next((BACKENDS[n] for n in BACKENDS
+                           if BACKENDS[n].exact and not BACKENDS[n].rate_constraints), None)
+            if helper is None:
+                start_v2 = solve_casadi(free, v2_start=v2_start, v2_end=v2_end,
+                                        periodic=periodic)[0]
+            else:
+                start_v2 = helper().solve(free, v2_start=v2_start, v2_end=v2_end,
+                                          periodic=periodic, options=helper.Options()).v2
+        t_free = time.perf_counter() - t0
         x, _, info = solve_casadi(
-            disc, v2_start=v2_start, v2_end=v2_end, periodic=periodic, warm_start=warm_start
+            disc, v2_start=v2_start, v2_end=v2_end, periodic=periodic, warm_start=warm_start,
+            start_v2=start_v2,
         )
+        if start_v2 is not None:
+            info["build_time"] += t_free
+            info["timings"] = {"jerk_free_start": t_free, **info["timings"]}
         status = info["return_status"]
         return Solution(
             v2=x, build_time=info["build_time"], solve_time=info["solve_time"],

@@ -35,7 +35,12 @@ import numpy as np
 from slipplan.course import Course, CoursePoints
 from slipplan.errors import ProblemError
 from slipplan.problem import PlanSettings, Problem
-from slipplan.slipmodel import PathConstraints, path_constraints
+from slipplan.slipmodel import (
+    PathConstraints,
+    RateConstraints,
+    path_constraints,
+    rate_constraints,
+)
 
 __all__ = [
     "Discretisation",
@@ -85,6 +90,9 @@ class Discretisation:
         Arc lengths where the plan must come to rest (curvature jumps), m.
     closed : bool
         Whether the course is closed.
+    rates : RateConstraints or None
+        The constraints between consecutive stages (jerk limits), evaluated at the stage
+        midpoints; None when the problem has none.
     """
 
     s: np.ndarray
@@ -96,6 +104,7 @@ class Discretisation:
     v2_upper: np.ndarray
     stops: tuple[float, ...]
     closed: bool
+    rates: RateConstraints | None = None
 
     @property
     def n_stages(self) -> int:
@@ -247,6 +256,11 @@ def discretise(problem: Problem, settings: PlanSettings | None = None) -> Discre
             if course.closed and idx == 0:
                 v2_upper[-1] = 0.0
             stops.append(float(s[idx]))
+    rates = None
+    robot = problem.robot
+    if math.isfinite(robot.max_jerk) or math.isfinite(robot.max_wheel_jerk):
+        mid = course.evaluate(0.5 * (s[:-1] + s[1:]))
+        rates = rate_constraints(mid.kappa, mid.dkappa, robot)
     return Discretisation(
         s=s,
         right=right,
@@ -257,4 +271,5 @@ def discretise(problem: Problem, settings: PlanSettings | None = None) -> Discre
         v2_upper=v2_upper,
         stops=tuple(stops),
         closed=course.closed,
+        rates=rates,
     )

@@ -74,6 +74,11 @@ class Plan:
     binding : ndarray of str
         The constraint that binds at each sample (``"friction:cup"``,
         ``"wheel_speed"``, ...), or ``"none"``.
+    jerk : ndarray or None
+        When the robot has a jerk limit: the path jerk at each sample, m/s^3, the change
+        from the acceleration of the stage arriving to that of the stage leaving over the
+        time between their midpoints (:class:`~slipplan.slipmodel.RateConstraints`); at a
+        rest end, from or to zero acceleration over half a stage. None otherwise.
     traversal_time : float
         s.
     backend : str
@@ -109,6 +114,7 @@ class Plan:
     tip_util: dict[str, np.ndarray] = field(repr=False)
     rot_util: dict[str, np.ndarray] = field(repr=False)
     binding: np.ndarray = field(repr=False)
+    jerk: np.ndarray | None = field(repr=False)
     traversal_time: float
     backend: str
     solution: Solution = field(repr=False)
@@ -215,6 +221,8 @@ class Plan:
                 strict=True,
             )
         )
+        if self.jerk is not None:
+            cols["j_mps3"] = self.jerk
         for name, util in self.slip_util.items():
             cols[f"slip_util_{name}"] = util
         for name, util in self.tip_util.items():
@@ -375,6 +383,9 @@ def build_plan(
             rot[obj.name] = worst_of(sm.rotational_utilisation)
 
     binding = binding_labels(disc, u, x, util)
+    jerk = None
+    if disc.rates is not None:
+        jerk = _check_rates(disc, u, x, periodic, backend)
     return Plan(
         problem=problem,
         discretisation=disc,
@@ -393,6 +404,7 @@ def build_plan(
         tip_util=tip,
         rot_util=rot,
         binding=binding,
+        jerk=jerk,
         traversal_time=float(t[-1]),
         backend=backend,
         solution=solution,
@@ -402,6 +414,28 @@ def build_plan(
         stops=disc.stops,
         friction_margin=disc.friction_margin,
     )
+
+
+def _check_rates(disc: Discretisation, u: np.ndarray, v2: np.ndarray, periodic: bool,
+                 backend: str) -> np.ndarray:
+    """Check the constraints between stages; return the path jerk at every sample, m/s^3.
+
+    Raises SolverError when a rate exceeds its bound by more than FEASIBILITY_TOL.
+    """
+    rest = dict(rest_start=not periodic and v2[0] == 0.0, rest_end=not periodic and v2[-1] == 0.0,
+                periodic=periodic)
+    rates = disc.rates
+    values = sm.rate_values(rates, u, v2, disc.deltas, **rest)
+    util = np.abs(values) / rates.bound
+    i, j = np.unravel_index(int(np.argmax(util)), util.shape)
+    if util[i, j] > 1 + FEASIBILITY_TOL:
+        raise SolverError(
+            f"{backend} returned a profile whose {rates.label[j]} exceeds its limit by "
+            f"{100 * (util[i, j] - 1):.3g} % at s = {disc.s[i]:.4g} m; refusing it"
+        )
+    n = len(u)
+    path = sm.RateConstraints(np.ones((n, 1)), np.zeros((n, 1)), np.array([np.inf]), ("jerk",))
+    return sm.rate_values(path, u, v2, disc.deltas, **rest)[:, 0]
 
 
 def binding_labels(disc: Discretisation, u: np.ndarray, v2: np.ndarray, util=None) -> np.ndarray:

@@ -1,0 +1,181 @@
+"""Jerk-limited profiles: the constraints between stages.
+
+Every number is checked against something computed here: the S-curve's closed form,
+the jerk re-evaluated from the plan's own speeds and accelerations, and the jerk-free
+optimum.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+import slipplan
+from slipplan import CarriedObject, Line, Problem, ProblemError, Robot, Sine
+from slipplan.cli import main
+
+G = 9.81
+
+
+def scurve_time(D: float, v_m: float, a_m: float, j_m: float) -> float:
+    """Rest-to-rest time over distance D with speed, acceleration and jerk limits.
+
+    The seven-phase S-curve (physics.md): the accelerating half takes
+    ``T_a(v) = v/a_m + a_m/j_m`` if ``v j_m >= a_m^2`` else ``2 sqrt(v/j_m)`` to reach v
+    and covers ``v T_a / 2``; cruise at v_m if there is room, else the peak speed solves
+    ``v T_a(v) = D``.
+    """
+
+    def t_acc(v: float) -> float:
+        return v / a_m + a_m / j_m if v * j_m >= a_m * a_m else 2.0 * math.sqrt(v / j_m)
+
+    if v_m * t_acc(v_m) <= D:
+        return 2.0 * t_acc(v_m) + (D - v_m * t_acc(v_m)) / v_m
+    lo, hi = 0.0, v_m
+    for _ in range(200):
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if mid * t_acc(mid) < D else (lo, mid)
+    return 2.0 * t_acc(lo)
+
+
+def line_problem(jerk: float, v_max: float = 0.8, mu: float = 0.2, length: float = 3.0):
+    robot = Robot(tread=0.3, max_wheel_speed=5.0, max_speed=v_max, max_jerk=jerk)
+    obj = CarriedObject(name="o", mu_static=mu, position=(0.0, 0.0))
+    return Problem(course=Line(length), robot=robot, objects=(obj,))
+
+
+def independent_jerk(plan) -> np.ndarray:
+    """The discrete path jerk at every sample from the plan's s, v and a alone."""
+    s, v, a = plan.s, plan.v, plan.a[:-1]
+    half = np.diff(s) / (v[:-1] + v[1:])  # half of each stage's time
+    j = np.zeros(len(s))
+    j[1:-1] = np.diff(a) / (half[:-1] + half[1:])
+    if v[0] == 0:
+        j[0] = a[0] / half[0]
+    if v[-1] == 0:
+        j[-1] = -a[-1] / half[-1]
+    return j
+
+
+@pytest.mark.parametrize("v_max,length", [(0.8, 3.0), (0.8, 0.6), (5.0, 3.0)],
+                         ids=["cruise", "short", "no-cruise"])
+def test_straight_line_matches_the_s_curve(v_max, length):
+    mu, J = 0.2, 2.0
+    ref = scurve_time(length, v_max, mu * G, J)
+    errors = []
+    for n in (201, 801):
+        plan = slipplan.plan(line_problem(J, v_max, mu, length), grid_points=n)
+        errors.append(plan.traversal_time / ref - 1.0)
+    # first-order convergence to the closed form: within 0.1 % at 800 stages, and
+    # four times the stages at least halve the error
+    assert abs(errors[-1]) < 1e-3
+    assert abs(errors[-1]) < 0.5 * abs(errors[0]) + 1e-5
+
+
+def test_limit_holds_at_every_sample_recomputed_from_v_and_a():
+    J = 1.5
+    p = slipplan.load_problem("problems/paper_sine.toml").with_robot(max_jerk=J)
+    plan = slipplan.plan(p, grid_points=600)
+    assert plan.backend == "casadi"  # chosen automatically: it imposes jerk limits
+    j = independent_jerk(plan)
+    assert np.max(np.abs(j)) <= J * (1 + 1e-4)
+    np.testing.assert_allclose(plan.jerk, j, rtol=1e-9, atol=1e-9)
+    assert np.max(np.abs(j)) > 0.9 * J  # the limit binds somewhere
+    # the friction circles still hold
+    assert plan.max_friction_utilisation <= 1 + 1e-4
+
+
+def test_wheel_jerk_limit_holds_recomputed_from_the_wheel_speeds():
+    Jw = 1.0
+    p = slipplan.load_problem("problems/paper_sine.toml").with_robot(max_wheel_jerk=Jw)
+    plan = slipplan.plan(p, grid_points=500)
+    b = 0.5 * p.robot.tread
+    mid = p.course.evaluate(0.5 * (plan.s[:-1] + plan.s[1:]))
+    v2_mid = 0.5 * (plan.v[:-1] ** 2 + plan.v[1:] ** 2)
+    a = plan.a[:-1]
+    half = np.diff(plan.s) / (plan.v[:-1] + plan.v[1:])
+    for sign in (1.0, -1.0):
+        aw = a * (1 + sign * b * mid.kappa) + sign * b * mid.dkappa * v2_mid
+        jw = np.diff(aw) / (half[:-1] + half[1:])
+        jw = np.concatenate([[aw[0] / half[0]], jw, [-aw[-1] / half[-1]]])
+        assert np.max(np.abs(jw)) <= Jw * (1 + 1e-4)
+
+
+def test_traversal_time_converges_to_the_jerk_free_optimum():
+    base = slipplan.load_problem("problems/paper_sine.toml")
+    free = slipplan.plan(base, "casadi", grid_points=300).traversal_time
+    times = [slipplan.plan(base.with_robot(max_jerk=J), grid_points=300).traversal_time
+             for J in (0.5, 2.0, 8.0, 64.0)]
+    assert all(t >= free * (1 - 1e-6) for t in times)
+    assert all(a >= b - 1e-9 for a, b in zip(times, times[1:], strict=False))  # monotone
+    assert times[-1] / free - 1 < 2e-3
+    assert times[0] / free - 1 > 1e-2  # a tight limit really costs time
+
+
+def test_csv_gains_the_jerk_column_only_with_a_limit(tmp_path, capsys):
+    path = "problems/paper_sine.toml"
+    out = tmp_path / "j.csv"
+    assert main(["plan", path, "--grid-points", "300", "--max-jerk", "1.5",
+                 "--csv", str(out)]) == 0
+    header = out.read_text().splitlines()[0].split(",")
+    assert header[11] == "j_mps3"
+    rows = np.loadtxt(out, delimiter=",", skiprows=1, usecols=range(12))
+    assert np.max(np.abs(rows[:, 11])) <= 1.5 * (1 + 1e-4)
+    plain = tmp_path / "p.csv"
+    assert main(["plan", path, "--grid-points", "300", "--csv", str(plain)]) == 0
+    assert "j_mps3" not in plain.read_text().splitlines()[0]
+
+
+@pytest.mark.parametrize("value", ["0", "-1", "nan"])
+def test_bad_jerk_values_are_refused(value, tmp_path, capsys):
+    out = tmp_path / "x.csv"
+    code = main(["plan", "problems/paper_sine.toml", "--max-jerk", value, "--csv", str(out)])
+    err = capsys.readouterr().err
+    assert code == 2 and err.count("\n") == 1 and "--max-jerk" in err
+    assert not out.exists()
+    with pytest.raises(ProblemError, match=r"robot\.max_jerk.*m/s\^3"):
+        Robot(tread=0.3, max_wheel_speed=1.0, max_jerk=float(value))
+
+
+def test_backends_that_cannot_impose_jerk_refuse_it():
+    p = line_problem(2.0)
+    with pytest.raises(ProblemError, match=r"robot\.max_jerk.*toppra backend cannot"):
+        slipplan.plan(p, "toppra")
+
+
+def test_jerk_limited_start_and_stop_at_a_curvature_jump():
+    from slipplan import ArcSegment, LineSegment, Segments
+
+    course = Segments([LineSegment(1.0), ArcSegment(0.8, 1.2), LineSegment(1.0)])
+    robot = Robot(tread=0.3, max_wheel_speed=2.0, max_jerk=1.0)
+    obj = CarriedObject(name="cup", mu_static=0.3, position=(0.1, 0.05))
+    plan = slipplan.plan(Problem(course=course, robot=robot, objects=(obj,)), grid_points=400)
+    assert len(plan.stops) == 2
+    j = independent_jerk(plan)
+    assert np.max(np.abs(j)) <= 1.0 * (1 + 1e-4)
+
+
+def test_periodic_lap_with_a_jerk_limit():
+    from slipplan import Waypoints
+
+    course = Waypoints([[0, 0], [2, 0], [2, 1.5], [0, 1.5]], closed=True)
+    robot = Robot(tread=0.3, max_wheel_speed=1.5, max_jerk=1.0)
+    obj = CarriedObject(name="cup", mu_static=0.3, position=(0.05, 0.0))
+    p = Problem(course=course, robot=robot, objects=(obj,))
+    plan = slipplan.plan(p, grid_points=300)
+    assert plan.periodic
+    a = plan.a[:-1]
+    half = np.diff(plan.s) / (plan.v[:-1] + plan.v[1:])
+    wrap = (a[0] - a[-1]) / (half[0] + half[-1])
+    inner = np.diff(a) / (half[:-1] + half[1:])
+    assert max(abs(wrap), np.max(np.abs(inner))) <= 1.0 * (1 + 1e-4)
+
+
+def test_sine_course_is_jerk_limited_with_both_limits():
+    robot = Robot(tread=0.3, max_wheel_speed=1.0, max_jerk=2.0, max_wheel_jerk=2.5)
+    obj = CarriedObject(name="cup", mu_static=0.1, position=(0.05, 0.05))
+    p = Problem(course=Sine(0.2, 4.19, 2.0), robot=robot, objects=(obj,))
+    plan = slipplan.plan(p, grid_points=300)
+    assert np.max(np.abs(independent_jerk(plan))) <= 2.0 * (1 + 1e-4)
