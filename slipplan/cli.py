@@ -132,11 +132,15 @@ def _figure_writer(fig):
 def _cmd_plan(args: argparse.Namespace) -> int:
     from slipplan.planning import plan
     from slipplan.problem import PlanSettings, load_problem
+    from slipplan.robot import Robot
 
     _check_outputs(args, ("--csv", "--json", "--plot"))
     if args.dt is not None and not args.csv:
         raise ProblemError("samples the CSV in time: give --csv too", key="--dt")
     problem = load_problem(args.problem)
+    robot = overrides_from_args(args, Robot, _ROBOT)
+    if robot:
+        problem = problem.with_robot(**robot)
     overrides = overrides_from_args(args, PlanSettings, _PLAN)
     given = dict(overrides)
     result = plan(problem, overrides.pop("backend", None), **overrides)
@@ -249,6 +253,7 @@ def _cmd_batch(args: argparse.Namespace) -> int:
 #: Destination prefixes of the generated options (keeps the two tables apart).
 _PLAN = "plan_"
 _TRACKING = "tracking_"
+_ROBOT = "robot_"
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -259,6 +264,7 @@ def build_parser() -> argparse.ArgumentParser:
     (:func:`slipplan.settings.add_arguments`).
     """
     from slipplan.problem import PlanSettings, TrackingSettings
+    from slipplan.robot import Robot
 
     parser = _Parser(
         prog="slipplan",
@@ -281,6 +287,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="write the plan's summary as JSON ('-': standard output)")
     p.add_argument("--plot", metavar="OUT.png", help="draw the profile as PNG")
     add_arguments(p, PlanSettings, dest_prefix=_PLAN)
+    add_arguments(p, Robot, dest_prefix=_ROBOT)
     p.set_defaults(func=_cmd_plan)
 
     p = sub.add_parser("batch", help="plan many problem files: one profile each and a summary")

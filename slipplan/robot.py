@@ -133,6 +133,12 @@ class Robot(Settings):
     max_yaw_accel : float, optional
         Largest yaw acceleration ``|kappa a + kappa' v^2|``, rad/s^2. ``inf`` when unset;
         when set, the robot must stop where the curvature jumps.
+    max_jerk : float, optional
+        Largest path jerk ``da/dt`` of the reference point, m/s^3 (``inf``: none). Only
+        backends that take constraints between stages impose it
+        (:mod:`slipplan.planning.backend`).
+    max_wheel_jerk : float, optional
+        Largest jerk of either wheel, m/s^3 (``inf``: none); as ``max_jerk``.
     """
 
     TABLE = "robot"
@@ -148,6 +154,10 @@ class Robot(Settings):
                                   doc="largest yaw rate (unset: none)")
     max_yaw_accel: float = setting(math.inf, unit="rad/s^2", gt=0, allow_inf=True,
                                    doc="largest yaw acceleration (unset: none)")
+    max_jerk: float = setting(math.inf, unit="m/s^3", gt=0, allow_inf=True, cli=True,
+                              doc="largest path jerk da/dt (unset: none)")
+    max_wheel_jerk: float = setting(math.inf, unit="m/s^3", gt=0, allow_inf=True, cli=True,
+                                    doc="largest jerk of either wheel (unset: none)")
 
 
 @dataclass(frozen=True)
