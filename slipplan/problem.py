@@ -387,6 +387,35 @@ class Problem:
         except ProblemError as err:
             raise _in_context(err, self.source, None) from None
 
+    def with_object(self, which: int | str, **overrides: Any) -> Problem:
+        """A copy with one object's keys overridden (checked; ``None`` restores a default).
+
+        Parameters
+        ----------
+        which : int or str
+            The object's index in :attr:`objects` (zero-based) or its name.
+        **overrides
+            ``[[objects]]`` keys, for example ``position=(0.1, 0.0)`` (m, robot frame)
+            with ``region=None`` to stand a region object at one point.
+        """
+        names = [o.name for o in self.objects]
+        if isinstance(which, str):
+            if which not in names:
+                raise ProblemError(f"no object named {which!r}; the objects are "
+                                   f"{', '.join(names)}", self.source, "objects")
+            index = names.index(which)
+        elif -len(names) <= which < len(names):
+            index = which % len(names)
+        else:
+            raise ProblemError(f"no object {which}: there are {len(names)}", self.source,
+                               "objects")
+        try:
+            changed = self.objects[index].replace(**overrides)
+        except ProblemError as err:
+            raise _in_context(err, self.source, f"objects[{index}]") from None
+        objects = self.objects[:index] + (changed,) + self.objects[index + 1:]
+        return self.replace(objects=objects)
+
     def with_friction_scale(self, scale: float) -> Problem:
         """A copy with every object's ``mu_static`` and ``mu_kinetic`` multiplied by ``scale``.
 

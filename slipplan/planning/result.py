@@ -188,6 +188,18 @@ class Plan:
 
         return limit_curves(self)
 
+    def load_speed_limit(self) -> np.ndarray:
+        """The load's steady speed limit along the grid, m/s, shape (P,).
+
+        At each grid point the smallest of the friction, tipping and rotational-slip
+        curves of :meth:`limit_curves`, leaving out the robot's wheel-speed and speed
+        caps: above it no acceleration keeps every object in place (with the plan's
+        friction margin; plan with ``friction_margin = 1`` for the load's own limit).
+        ``inf`` where the load does not limit the speed.
+        """
+        curves = self.limit_curves()
+        return np.min([v for key, v in curves.items() if key != "wheel"], axis=0)
+
     def plot(self):
         """The plan's figure (:func:`slipplan.plotting.plan_figure`)."""
         from slipplan.plotting import plan_figure

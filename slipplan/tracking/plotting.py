@@ -6,6 +6,7 @@ the tracking package stays free of it.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -15,22 +16,42 @@ from slipplan.plotting import pyplot, shade_intervals
 if TYPE_CHECKING:  # pragma: no cover
     from slipplan.tracking.run import Run
 
-__all__ = ["run_figure", "accel_panel", "ACCEL_AXIS_LIMIT"]
+__all__ = ["run_figure", "accel_panel", "ACCEL_AXIS_LIMIT", "INTERVAL_SHADES"]
 
 #: The acceleration panel is clipped to this many times the largest friction budget
 #: ``mu_static g`` of the load (the paper's "indeterminate" 1.0 m/s^2 would squash it).
 ACCEL_AXIS_LIMIT = 2.0
+#: How :func:`accel_panel` shades each kind of :meth:`Run.intervals`
+#: (:data:`~slipplan.tracking.run.INTERVAL_KINDS`): colour, legend label, opacity.
+INTERVAL_SHADES = {
+    "d_negative": ("k", "D < 0", 0.18),
+    "limiter": ("tab:green", "limiter acts", 0.25),
+    "slip": ("tab:red", "an object slips", 0.18),
+}
 #: Samples of the course drawn under the trajectory.
 _COURSE_SAMPLES = 600
 
 
-def accel_panel(ax, run: Run, limit: float = ACCEL_AXIS_LIMIT, legend: bool = True) -> float:
+def accel_panel(ax, run: Run, limit: float = ACCEL_AXIS_LIMIT, legend: bool = True,
+                shade: Sequence[str] = ("d_negative",)) -> float:
     """The commanded acceleration against the limiter's bounds (the paper's Fig. 9, 13b, 18).
 
     Draws dV/dt_max and dV/dt_min of Eq. 25 and the commanded dV/dt of Eq. 27 against
-    time, shades the D < 0 intervals, and clips the axis at ``limit`` times the largest
-    friction budget ``mu_static g`` of the load (the paper's "indeterminate" 1.0 m/s^2
-    would squash the panel).
+    time, shades the intervals of the kinds in ``shade``, and clips the axis at ``limit``
+    times the largest friction budget ``mu_static g`` of the load (the paper's
+    "indeterminate" 1.0 m/s^2 would squash the panel).
+
+    Parameters
+    ----------
+    ax : matplotlib.axes.Axes
+    run : Run
+    limit : float
+        Clip level in units of the largest friction budget, -.
+    legend : bool
+        Draw the legend.
+    shade : sequence of str
+        Kinds of :meth:`Run.intervals` to shade, in drawing order: ``"d_negative"``
+        (grey), ``"limiter"`` (green) and ``"slip"`` (red).
 
     Returns
     -------
@@ -46,7 +67,10 @@ def accel_panel(ax, run: Run, limit: float = ACCEL_AXIS_LIMIT, legend: bool = Tr
             label="dV/dt_min (Eq. 25)")
     ax.plot(t, np.clip(run.accel_command, -top, top), color="tab:blue", lw=1.3,
             label="commanded dV/dt (Eq. 27)")
-    shade_intervals(ax, run.intervals("d_negative"), float(t[-1]), "k", "D < 0")
+    for kind in shade:
+        spans = run.intervals(kind)  # a ProblemError for an unknown kind
+        color, label, alpha = INTERVAL_SHADES[kind]
+        shade_intervals(ax, spans, float(t[-1]), color, label, alpha=alpha)
     ax.set_ylim(-1.05 * top, 1.05 * top)
     ax.set_xlabel("t [s]")
     ax.set_ylabel("acceleration [m/s^2]")

@@ -343,6 +343,39 @@ class Run:
             f"must be one of {', '.join(map(repr, INTERVAL_KINDS))}, got {kind!r}", key="kind"
         )
 
+    def progress_at(self, t):
+        """Progress along the course at time(s) ``t``, m (linear between control instants).
+
+        Parameters
+        ----------
+        t : float or array_like
+            Times within the run, s.
+
+        Returns
+        -------
+        float or ndarray
+            Like :attr:`s`, counted on over laps; a float for a scalar ``t``.
+
+        Raises
+        ------
+        ProblemError
+            For a time outside ``[0, t_end]``.
+        """
+        times = np.asarray(t, dtype=float)
+        t_end = float(self.t[-1])
+        if times.size and not (np.all(times >= 0) and np.all(times <= t_end)):
+            raise ProblemError(f"must lie in the run's 0 .. {t_end:g} s, got {t!r}", key="t")
+        out = np.interp(times, self.t, self.s)
+        return float(out) if out.ndim == 0 else out
+
+    def time_at(self, s: float) -> float | None:
+        """The first control instant at which the progress had reached ``s`` (m), s.
+
+        None when the run never got that far.
+        """
+        reached = np.flatnonzero(self.s >= s)
+        return float(self.t[reached[0]]) if reached.size else None
+
     def plot(self):
         """The run's figure (:func:`slipplan.tracking.plotting.run_figure`)."""
         from slipplan.tracking.plotting import run_figure
