@@ -59,7 +59,8 @@ def section(studies: dict, wall: float) -> str:
             name,
             f"{st['plan_toppra']['completion_time_s']:.2f} / "
             f"{st['plan_casadi']['completion_time_s']:.2f}",
-            (f"{best['greedy_accel_mps2']:.3g} ({best['greedy_accel_mps2'] / st['mu_g']:.2g} mu g)"
+            (f"{best['greedy_accel_mps2']:.3g} "
+             f"({best['greedy_accel_mps2'] / st['problem'].friction_budget:.2g} mu g)"
              if best else "none in the range"),
             f"{best['completion_time_s']:.2f}" if best else "-",
             f"{saved[0]:.2f} s ({saved[1]:.0f} %)" if saved else "-",

@@ -2,15 +2,21 @@
 
 Nothing here is part of the ``slipplan`` package: it is the glue the studies share, kept
 in one place so that a notebook cell stays short and the headline script computes its
-numbers exactly as notebook 04 does.
+numbers exactly as notebook 04 does. What a user of slipplan would want too lives in
+the package (``Problem.with_tracking``/``with_robot``/``with_plan``/``with_object``/
+``with_friction_scale``, ``Problem.friction_budget``, ``Plan.load_speed_limit``,
+``Run.intervals``/``progress_at``/``time_at``, ``slipplan.plotting.shade_intervals``,
+``slipplan.tracking.plotting.accel_panel``), and the notebooks call it there.
 
 - **Quick mode**: ``SLIPPLAN_NOTEBOOK_QUICK=1`` (set by ``tests/test_notebooks.py``) makes
   :func:`pick` return the smaller sweep grids; every cell still runs.
 - **Problems**: :func:`bundled` loads every ``problems/*.toml``; all numbers (friction,
   object positions, servo, look-ahead) are read from the problem objects, never copied.
-- **Studies**: the look-ahead rule of notebook 02 (:func:`lookahead_rule`), the
-  relative greedy ramp of notebook 03 (:class:`RelativeRampCommand`), the planned-vs-greedy
-  comparison of notebook 04 and the headline script (:func:`compare_course`).
+- **Studies**: the load's steady speed limit at the file's mu (:func:`limit_plan`), the
+  look-ahead rule of notebook 02 (:func:`lookahead_rule`) and its cruise runs, and the
+  planned-vs-greedy comparison of notebook 04 and the headline script
+  (:func:`compare_course`). (Notebook 03's greedy ramp read as an acceleration request
+  is the package's ``greedy_ramp = "speed"``.)
 - **Output**: a pandas-free markdown table (:func:`markdown_table`) and a few plotting
   helpers (matplotlib only).
 """
@@ -61,72 +67,29 @@ def bundled(closed: bool | None = None) -> dict[str, slipplan.Problem]:
     return out
 
 
-def mu_g(problem: slipplan.Problem) -> float:
-    """The smallest friction budget of the load, ``min mu_static * g``, m/s^2."""
-    return min(o.mu_static for o in problem.objects) * problem.g
+def limit_plan(problem: slipplan.Problem) -> slipplan.Plan:
+    """The TOPP-RA plan at the file's mu, without its ``[plan] friction_margin``.
 
-
-def without_stop(problem: slipplan.Problem) -> slipplan.Problem:
-    """The problem with the file's greedy ``stop_time``/``stop_distance`` cleared.
-
-    The greedy command then stops where the rest of the course needs it, so a faster
-    ramp still ends at the course's end. (``simulate(stop_time=None)`` leaves the file's
-    value in place, hence this.)
+    Its :meth:`~slipplan.Plan.load_speed_limit` is where the load allows which steady
+    speed: the fastest at which some acceleration keeps every object in place.
     """
-    tracking = dataclasses.replace(problem.tracking, stop_time=None, stop_distance=None)
-    return problem.replace(tracking=tracking)
-
-
-def with_speed_cap(problem: slipplan.Problem, v_max: float) -> slipplan.Problem:
-    """The problem with the robot's ``max_speed`` set to ``v_max`` (m/s)."""
-    return problem.replace(robot=dataclasses.replace(problem.robot, max_speed=v_max))
-
-
-def with_margin(problem: slipplan.Problem, margin: float) -> slipplan.Problem:
-    """The problem with ``[plan] friction_margin = margin``."""
-    return problem.replace(plan=dataclasses.replace(problem.plan, friction_margin=margin))
-
-
-def with_friction_factor(problem: slipplan.Problem, factor: float) -> slipplan.Problem:
-    """Every object's ``mu_static`` and ``mu_kinetic`` multiplied by ``factor``."""
-    objects = tuple(
-        dataclasses.replace(o, mu_static=o.mu_static * factor, mu_kinetic=o.mu_kinetic * factor)
-        for o in problem.objects
-    )
-    return problem.replace(objects=objects)
-
-
-def with_object_at(problem: slipplan.Problem, position: tuple[float, float], index: int = 0):
-    """The problem with object ``index`` moved to ``position`` (robot frame, m)."""
-    objects = list(problem.objects)
-    objects[index] = dataclasses.replace(objects[index], position=tuple(position), region=None)
-    return problem.replace(objects=tuple(objects))
-
-
-def speed_limit_profile(problem: slipplan.Problem):
-    """Where the load allows which steady speed: ``(s, v_limit)`` in m and m/s.
-
-    The pointwise speed limit of friction, tipping and rotational slip (the planner's
-    maximum-velocity curves at the nominal mu, no margin), without the wheel and speed
-    caps. Above it no acceleration keeps every object in place.
-    """
-    from slipplan.plotting import limit_curves
-
-    nominal = with_margin(problem, 1.0)
-    plan = slipplan.plan(nominal, "toppra")
-    curves = limit_curves(plan)
-    limit = np.min([v for key, v in curves.items() if key != "wheel"], axis=0)
-    return plan.s, limit
+    return slipplan.plan(problem.with_plan(friction_margin=1.0), "toppra")
 
 
 def admissible_speed(problem: slipplan.Problem, fraction: float = 0.85) -> float:
     """A cruise speed every point of the course admits, m/s.
 
-    ``fraction`` of the lowest steady speed limit of :func:`speed_limit_profile`, or the
-    robot's ``max_speed`` if that is lower.
+    ``fraction`` of the lowest steady speed limit of the load (:func:`limit_plan`), or
+    the robot's ``max_speed`` if that is lower.
     """
-    _, limit = speed_limit_profile(problem)
+    limit = limit_plan(problem).load_speed_limit()
     return min(fraction * float(np.min(limit)), problem.robot.max_speed)
+
+
+#: ``simulate`` keywords that clear the file's greedy ``stop_time``/``stop_distance``:
+#: the greedy command then stops where the rest of the course needs it, so a faster ramp
+#: still ends at the course's end.
+NO_STOP = {"stop_time": None, "stop_distance": None}
 
 
 # ---------------------------------------------------------------------------
@@ -227,11 +190,11 @@ def cruise_case(problem: slipplan.Problem, speed: float, options: dict) -> tuple
     The ramp (and the stop) use half the load's friction budget; the limiter is on. On a
     closed course one lap is driven.
     """
-    budget = mu_g(problem)
-    opts = {"greedy_accel": 0.5 * budget, "greedy_decel": 0.5 * budget, **options}
+    budget = problem.friction_budget
+    opts = {"greedy_accel": 0.5 * budget, "greedy_decel": 0.5 * budget, **NO_STOP, **options}
     if problem.course.closed:
         opts["laps"] = 1
-    return (with_speed_cap(without_stop(problem), speed), "greedy", opts)
+    return (problem.with_robot(max_speed=speed), "greedy", opts)
 
 
 # ---------------------------------------------------------------------------
@@ -249,12 +212,12 @@ def greedy_case(problem: slipplan.Problem, accel: float, plans=None) -> tuple:
     """A :func:`run_metrics` case: the greedy ramp ``accel`` (m/s^2) both up and down.
 
     The stop command brakes at the same rate (``greedy_decel = greedy_accel``) and starts
-    where the rest of the course needs it (:func:`without_stop`).
+    where the rest of the course needs it (:data:`NO_STOP`).
     """
-    options = {"greedy_accel": accel, "greedy_decel": accel}
+    options = {"greedy_accel": accel, "greedy_decel": accel, **NO_STOP}
     if plans is not None:
         options["plans"] = plans
-    return (without_stop(problem), "greedy", options)
+    return (problem, "greedy", options)
 
 
 def slip_free(record: dict) -> bool:
@@ -303,7 +266,7 @@ def compare_course(
     cases = [(problem, "plan", {"plans": plans}), (problem, "curvature", {"plans": plans})]
     if casadi_plans is not None:
         cases.append((problem, "plan", {"plans": casadi_plans}))
-    budget = mu_g(problem)
+    budget = problem.friction_budget
     accels = [f * budget for f in fractions]
     cases += [greedy_case(problem, a, plans) for a in accels]
     records = sweep(run_metrics, cases, n_jobs=n_jobs)
@@ -321,12 +284,18 @@ def compare_course(
         "plan_casadi": records[2] if casadi_plans is not None else None,
         "greedy": greedy,
         "fastest_greedy": fastest_slip_free(greedy),
-        "mu_g": budget,
     }
 
 
-def casadi_tracked_plans(problems: Iterable[slipplan.Problem], n_jobs: int | None = None):
-    """``tracked_plans(p, backend="casadi")`` for every problem, in parallel."""
+def casadi_tracked_plans(problems: Iterable[slipplan.Problem], n_jobs: int = 1):
+    """``tracked_plans(p, backend="casadi")`` for every problem.
+
+    In this process by default, not in the sweep's workers: a CasADi/IPOPT solve on a
+    fine grid (``waiter_tray``: about 300 MB) leaves its process that much larger, which
+    loky's memory-leak check takes for a leak (a worker grown by 300 MB since its first
+    task is replaced). joblib then warns "A worker stopped while some jobs were given to
+    the executor", in this sweep or in a later one that reuses the worker.
+    """
     return sweep(partial(tracked_plans, backend="casadi"), list(problems), n_jobs=n_jobs)
 
 
@@ -387,13 +356,6 @@ def show_markdown(text: str) -> None:
     print(text)
 
 
-def shade(ax, intervals, t_end: float, color: str, label: str, alpha: float = 0.18) -> None:
-    """Shade time intervals ``(start, end or None)`` on ``ax``; label the first one."""
-    for i, (a, b) in enumerate(intervals):
-        ax.axvspan(a, t_end if b is None else b, color=color, alpha=alpha, lw=0,
-                   label=label if i == 0 else None)
-
-
 def plot_course(ax, problem: slipplan.Problem, samples: int = 800, **style) -> None:
     """The course centre line on ``ax`` (world frame, m)."""
     pts = problem.course.sample(samples)
@@ -427,29 +389,6 @@ def label_axes(ax, title: str, xlabel: str, ylabel: str, legend: bool = True,
     handles = list(handles) + list(extra_handles)
     if legend and handles:
         ax.legend(handles=handles, fontsize=8, loc="best")
-
-
-def time_at(run, s: float) -> float:
-    """When the run's progress first reached arc length ``s`` (m), s."""
-    i = int(np.searchsorted(run.s, s))
-    return float(run.t[min(i, len(run.t) - 1)])
-
-
-def course_position_at_time(run, t: float) -> tuple[float, float, float]:
-    """Progress s (m) and position x, y (m) of a run at time ``t`` (s)."""
-    i = min(int(np.searchsorted(run.t, t)), len(run.t) - 1)
-    return float(run.s[i]), float(run.x[i]), float(run.y[i])
-
-
-def flag_intervals(flags, t) -> list[tuple[float, float]]:
-    """Start and end times (s) of the runs of True in ``flags``, sampled at times ``t``."""
-    flags = np.asarray(flags, dtype=bool)
-    if not flags.any():
-        return []
-    edges = np.diff(np.concatenate([[0], flags.astype(np.int8), [0]]))
-    starts = np.flatnonzero(edges == 1)
-    ends = np.flatnonzero(edges == -1) - 1
-    return [(float(t[a]), float(t[b])) for a, b in zip(starts, ends, strict=True)]
 
 
 def intervals_text(intervals, unit: str = "s", digits: int = 2) -> str:

@@ -21,6 +21,9 @@ import numpy as np
 import slipstudy as ss  # notebooks/slipstudy.py, the studies' shared helpers
 
 import slipplan
+from slipplan.plotting import shade_intervals
+from slipplan.tracking.plotting import accel_panel
+from slipplan.tracking.run import intervals
 
 print(f"repository: {ss.ROOT}; quick mode: {ss.QUICK}")
 
@@ -37,7 +40,7 @@ block = problem.objects[0]
 tracking = problem.tracking
 print(problem.summary())
 print(f"block at {block.position} m (robot frame), mu_static {block.mu_static}, "
-      f"mu_kinetic {block.mu_kinetic}: friction budget mu g = {ss.mu_g(problem):.3f} m/s^2")
+      f"mu_kinetic {block.mu_kinetic}: friction budget mu g = {problem.friction_budget:.3f} m/s^2")
 print(f"greedy ramp dV_0d/dt = {tracking.greedy_accel} m/s^2, stop deceleration "
       f"{tracking.greedy_decel} m/s^2, look-ahead L = {tracking.lookahead} m "
       f"({tracking.guidance} guidance), epsilon = {tracking.epsilon} m/s^2")
@@ -64,7 +67,7 @@ assert restricted.first_slip_time is None, restricted.slip_intervals
 print(f"\nunrestricted: the block starts to slip at {first_slip_s:.2f} s (paper: 7.74 s)")
 
 # %%
-acting = ss.flag_intervals(restricted.limiter_active, restricted.t)
+acting = restricted.intervals("limiter")
 print(f"restricted: the limiter changed the command in {len(acting)} interval(s): "
       f"{ss.intervals_text(acting)}")
 peak_b = restricted.metrics()["max_friction_utilisation"]
@@ -83,9 +86,9 @@ for ax, (name, run) in zip(axes, runs.items(), strict=True):
     ax.plot(run.t, run.v_command, color="tab:orange", lw=1.0, label="command after limiter")
     ax.plot(run.t, run.v, color="tab:blue", lw=1.8, label="speed V_0")
     ax.axvline(STOP_COMMAND_S, color="k", ls=":", lw=1.0, label="stop command")
-    ss.shade(ax, run.objects[0].slip_intervals, t_end, "tab:red", "block slips")
-    ss.shade(ax, ss.flag_intervals(run.limiter_active, run.t), t_end, "tab:green",
-             "limiter acts", alpha=0.25)
+    shade_intervals(ax, run.intervals("slip"), t_end, "tab:red", "block slips")
+    shade_intervals(ax, run.intervals("limiter"), t_end, "tab:green", "limiter acts",
+                    alpha=0.25)
     ss.label_axes(ax, f"{name}: translational velocity", "time t [s]", "speed [m/s]")
 fig.suptitle("Fig. 7 counterpart: the greedy ramp with and without the acceleration restriction")
 plt.show()
@@ -127,25 +130,16 @@ for name, run in runs.items():
 # %% [markdown]
 # ### Fig. 9 counterpart: commanded acceleration against dV/dt_max and dV/dt_min
 #
-# The limiter's bounds are computed in every run, with the limiter on or off. The plot
-# clips them at twice the friction budget mu g; on a straight stretch they are about
-# +-mu g, far from the ramp's small acceleration.
+# The limiter's bounds are computed in every run, with the limiter on or off. The panel
+# (slipplan's `accel_panel`, as in `Run.plot()`) clips them at twice the friction budget
+# mu g; on a straight stretch they are about +-mu g, far from the ramp's small
+# acceleration. Grey marks D < 0 (no acceleration avoids slip), red the block slipping.
 
 # %%
-accel_clip = 2.0 * ss.mu_g(problem)  # m/s^2
 fig, axes = plt.subplots(1, 2, figsize=(13, 4.4), sharey=True, layout="constrained")
 for ax, (name, run) in zip(axes, runs.items(), strict=True):
-    t_end = float(run.t[-1])
-    ax.plot(run.t, np.clip(run.accel_max, -accel_clip, accel_clip), color="tab:red", lw=1.0,
-            label="dV/dt_max (Eq. 25)")
-    ax.plot(run.t, np.clip(run.accel_min, -accel_clip, accel_clip), color="tab:purple", lw=1.0,
-            label="dV/dt_min (Eq. 25)")
-    ax.plot(run.t, np.clip(run.accel_command, -accel_clip, accel_clip), color="tab:blue",
-            lw=1.4, label="commanded dV/dt (Eq. 26-27)")
-    ss.shade(ax, run.objects[0].slip_intervals, t_end, "tab:red", "block slips")
-    ax.set_ylim(-1.05 * accel_clip, 1.05 * accel_clip)
-    ss.label_axes(ax, f"{name}: acceleration and the no-slip bounds", "time t [s]",
-                  "acceleration [m/s^2]")
+    accel_panel(ax, run, shade=("d_negative", "slip"))
+    ax.set_title(f"{name}: acceleration and the no-slip bounds")
 fig.suptitle("Fig. 9 counterpart: the command crosses dV/dt_max only without the limiter")
 plt.show()
 
@@ -153,14 +147,17 @@ plt.show()
 exceed = unrestricted.accel_command > unrestricted.accel_max
 t_exceed = float(unrestricted.t[np.argmax(exceed)]) if exceed.any() else None
 print(f"unrestricted: the command first exceeds dV/dt_max at {ss.fmt(t_exceed)} s; "
-      f"the block starts to slip at {first_slip_s:.2f} s")
+      f"the block starts to slip at {first_slip_s:.2f} s; D < 0: "
+      f"{ss.intervals_text(unrestricted.intervals('d_negative'))}")
 margin_b = restricted.accel_max - restricted.accel_command
 print(f"restricted: smallest dV/dt_max - command = {margin_b.min():.3f} m/s^2 "
       f"(epsilon = {tracking.epsilon} m/s^2)")
 
 # %% [markdown]
 # **Finding.** In (a) the constant ramp acceleration meets the falling dV/dt_max just
-# before the block slips, which is the paper's reading of its Fig. 9(a). In (b) the
+# before the block slips, which is the paper's reading of its Fig. 9(a); around the
+# break-away the bounds collapse (D < 0, grey: at that speed no acceleration keeps the
+# block in place; the printout gives both times). In (b) the
 # command follows dV/dt_max down, about epsilon below it (Eq. 27), so the robot slows down
 # in the curve and the block stays put.
 #
@@ -173,7 +170,7 @@ print(f"restricted: smallest dV/dt_max - command = {margin_b.min():.3f} m/s^2 "
 after_stop = restricted.t >= STOP_COMMAND_S
 forced_up = after_stop & (restricted.accel_request < 0) & (restricted.accel_command > 0)
 dt_control = float(restricted.t[1] - restricted.t[0])
-forced_text = ss.intervals_text(ss.flag_intervals(forced_up, restricted.t))
+forced_text = ss.intervals_text(intervals(forced_up, restricted.t))
 lowest_allowed = float(np.max((restricted.accel_min + tracking.epsilon)[after_stop]))
 print(f"after the stop command the robot was made to accelerate for "
       f"{forced_up.sum() * dt_control:.2f} s ({forced_text}); largest dV/dt_min + epsilon "
@@ -244,7 +241,7 @@ continued = {
     "stop at the course end": slipplan.simulate(problem, "greedy", limiter=True),
 }
 for name, run in continued.items():
-    s_stop, _, _ = ss.course_position_at_time(run, STOP_PAPER_B_S)
+    s_stop = run.progress_at(STOP_PAPER_B_S)
     print(f"{name}: {run.summary()}")
     print(f"    at {STOP_PAPER_B_S} s the robot has driven {s_stop:.2f} m of the "
           f"{problem.course.length:.2f} m course")
@@ -262,7 +259,8 @@ for name, run in continued.items():
 
 # %%
 run_on = continued["stop at the course end"]
-s_lim, v_lim = ss.speed_limit_profile(problem)
+limits = ss.limit_plan(problem)
+s_lim, v_lim = limits.s, limits.load_speed_limit()
 nominal_plan = slipplan.plan(problem)
 
 fig, ax = plt.subplots(figsize=(11, 4.2), layout="constrained")
@@ -271,12 +269,11 @@ ax.plot(nominal_plan.s, nominal_plan.v, color="tab:green", lw=1.5, label="time-o
 ax.plot(run_on.s, run_on.v, color="tab:blue", lw=1.5, label="greedy + limiter, driving on")
 ax.plot(unrestricted.s, unrestricted.v, color="0.5", lw=1.0, ls=":",
         label="greedy, no limiter, stop at 8 s")
-for a, b in run_on.d_negative_intervals:
-    ax.axvspan(ss.course_position_at_time(run_on, a)[0], ss.course_position_at_time(run_on, b)[0],
-               color="k", alpha=0.15, lw=0)
+for a, b in run_on.intervals("d_negative"):
+    ax.axvspan(run_on.progress_at(a), run_on.progress_at(b), color="k", alpha=0.15, lw=0)
 ax.plot([], [], color="k", alpha=0.15, lw=6, label="D < 0 (no slip-free acceleration)")
-for a, _ in run_on.objects[0].slip_intervals:
-    ax.axvline(ss.course_position_at_time(run_on, a)[0], color="tab:red", lw=1.0)
+for a, _ in run_on.intervals("slip"):
+    ax.axvline(run_on.progress_at(a), color="tab:red", lw=1.0)
 ax.plot([], [], color="tab:red", lw=1.0, label="block starts to slip")
 ax.set_ylim(0, 1.3 * float(np.max(nominal_plan.v)))
 ss.label_axes(ax, "Speed along the course against the block's speed limit",
@@ -284,10 +281,11 @@ ss.label_axes(ax, "Speed along the course against the block's speed limit",
 plt.show()
 
 # %%
-slips = run_on.objects[0].slip_intervals
+slips = run_on.intervals("slip")
 if slips:
     t_slip = slips[0][0]
-    s_slip, x_slip, _ = ss.course_position_at_time(run_on, t_slip)
+    s_slip = run_on.progress_at(t_slip)
+    x_slip = float(np.interp(t_slip, run_on.t, run_on.x))
     v_slip = float(np.interp(t_slip, run_on.t, run_on.v))
     ahead = (s_lim >= s_slip - 0.2) & (s_lim <= s_slip + 0.4)
     v_bend = float(np.min(v_lim[ahead]))
@@ -297,7 +295,7 @@ if slips:
           f"{100 * (v_slip / v_bend - 1):+.0f} % above it")
     bend = (nominal_plan.s >= s_slip - 0.6) & (nominal_plan.s <= s_slip)
     s_brake = float(nominal_plan.s[bend][np.argmax(nominal_plan.v[bend])])
-    bound_then = float(np.interp(ss.time_at(run_on, s_brake), run_on.t, run_on.accel_max))
+    bound_then = float(np.interp(run_on.time_at(s_brake), run_on.t, run_on.accel_max))
     print(f"the plan starts braking for it at s = {s_brake:.2f} m, "
           f"{s_slip - s_brake:.2f} m before; there the limiter still allowed "
           f"dV/dt up to {bound_then:+.3f} m/s^2 (look-ahead L = {tracking.lookahead} m)")

@@ -23,6 +23,7 @@ import slipstudy as ss  # notebooks/slipstudy.py, the studies' shared helpers
 import slipplan
 from slipplan.sweep import run_metrics, sweep
 from slipplan.tracking import tracked_plans
+from slipplan.tracking.plotting import accel_panel
 
 print(f"repository: {ss.ROOT}; quick mode: {ss.QUICK}")
 
@@ -33,7 +34,8 @@ kappa_course = np.abs(problem.course.sample(2000).kappa)
 print(problem.summary())
 print(f"tightest bend radius {1 / kappa_course.max():.3f} m; greedy ramp "
       f"{tracking.greedy_accel} m/s^2, stop command at {tracking.stop_time} s, "
-      f"epsilon {tracking.epsilon} m/s^2, friction budget mu g = {ss.mu_g(problem):.3f} m/s^2")
+      f"epsilon {tracking.epsilon} m/s^2, friction budget mu g = "
+      f"{problem.friction_budget:.3f} m/s^2")
 
 # %% [markdown]
 # ## The paper's three runs: L = 0.1, 0.2, 0.3 m
@@ -45,9 +47,9 @@ runs = {L: slipplan.simulate(problem, "greedy", lookahead=L) for L in PAPER_LOOK
 rows = []
 for L, run in runs.items():
     m = run.metrics()
-    d_neg = run.d_negative_intervals
-    where = ", ".join(f"s = {ss.course_position_at_time(run, a)[0]:.2f} m" for a, _ in d_neg)
-    acting = ss.flag_intervals(run.limiter_active, run.t)
+    d_neg = run.intervals("d_negative")
+    where = ", ".join(f"s = {run.progress_at(a):.2f} m" for a, _ in d_neg)
+    acting = run.intervals("limiter")
     rows.append([
         f"{L:.1f}", f"{1e3 * m['rms_cross_track_m']:.1f}", f"{1e3 * m['max_cross_track_m']:.1f}",
         ss.intervals_text(d_neg) + (f" ({where})" if where else ""),
@@ -73,7 +75,6 @@ bend = kappa_course > 0.05 * kappa_course.max()
 pts = problem.course.sample(2000)
 x_lo, x_hi = pts.x[bend].min() - 0.3, pts.x[bend].max() + 0.3
 y_lo, y_hi = pts.y[bend].min() - 0.3, pts.y[bend].max() + 0.3
-accel_clip = 2.0 * ss.mu_g(problem)
 
 fig, axes = plt.subplots(2, 3, figsize=(15, 8.5), layout="constrained")
 for col, (L, run) in enumerate(runs.items()):
@@ -87,21 +88,9 @@ for col, (L, run) in enumerate(runs.items()):
     ax.set_aspect("equal")
     ss.label_axes(ax, f"(a) L = {L} m: trajectory in the bend", "x [m]", "y [m]")
     ax = axes[1, col]
-    t_end = float(run.t[-1])
-    ax.plot(run.t, np.clip(run.accel_max, -accel_clip, accel_clip), color="tab:red", lw=1.0,
-            label="dV/dt_max")
-    ax.plot(run.t, np.clip(run.accel_min, -accel_clip, accel_clip), color="tab:purple", lw=1.0,
-            label="dV/dt_min")
-    ax.plot(run.t, np.clip(run.accel_command, -accel_clip, accel_clip), color="tab:blue",
-            lw=1.3, label="commanded dV/dt")
-    ss.shade(ax, run.d_negative_intervals, t_end, "k", "D < 0")
-    ss.shade(ax, ss.flag_intervals(run.limiter_active, run.t), t_end, "tab:green",
-             "restriction acts", alpha=0.25)
-    ss.shade(ax, run.objects[0].slip_intervals, t_end, "tab:red", "block slips", alpha=0.12)
-    ax.set_xlim(7.0, min(t_end, 13.0))
-    ax.set_ylim(-1.05 * accel_clip, 1.05 * accel_clip)
-    ss.label_axes(ax, f"(b) L = {L} m: acceleration and the no-slip bounds", "time t [s]",
-                  "acceleration [m/s^2]")
+    accel_panel(ax, run, shade=("d_negative", "limiter", "slip"))
+    ax.set_xlim(7.0, min(float(run.t[-1]), 13.0))
+    ax.set_title(f"(b) L = {L} m: acceleration and the no-slip bounds")
 fig.suptitle("Figs. 13-15 counterpart: the greedy ramp through the bend for three look-aheads")
 plt.show()
 
@@ -121,8 +110,7 @@ plt.show()
 # L, earlier and wider with a long one.
 
 # %%
-s_lim, v_lim = ss.speed_limit_profile(problem)
-v_bend_limit = float(np.min(v_lim))
+v_bend_limit = float(np.min(ss.limit_plan(problem).load_speed_limit()))
 rows = []
 for L, run in runs.items():
     in_bend = np.interp(run.s, pts.s, kappa_course) > 0.05 * kappa_course.max()
@@ -240,12 +228,12 @@ for name, recs in by_controller.items():
 # %%
 problems = ss.bundled()
 rows = []
-rules = {}
+rules, admissible = {}, {}
 for stem, p in problems.items():
     rule = ss.lookahead_rule(p)
     rules[stem] = rule
     kappa_max = float(np.max(np.abs(p.course.sample(2000).kappa)))
-    v_adm = ss.admissible_speed(p)
+    v_adm = admissible[stem] = ss.admissible_speed(p)
     rows.append([
         stem, f"{1e3 * rule.tau_e:.0f}", f"{rule.jump:.2f}", f"{rule.gain:.3f}",
         f"{v_adm:.2f}", f"{float(rule(v_adm)):.3f}",
@@ -274,7 +262,7 @@ cruise_fractions = ss.pick((0.5, 1.0), (1.0,))
 policies = ss.LOOKAHEAD_POLICIES
 cases, labels = [], []
 for stem, p in problems.items():
-    v_adm = ss.admissible_speed(p)
+    v_adm = admissible[stem]
     p_plans = tracked_plans(p)
     for policy_name, policy in policies.items():
         options = ss.policy_options(p, policy)
@@ -361,10 +349,11 @@ AHEAD_M = 0.5  # m, the stretch ahead whose lowest steady speed limit is printed
 for stem in ("paper_sine", "paper_sec62", "paper_round"):
     p = problems[stem]
     run = slipplan.simulate(p, "greedy", **rules[stem].options())
-    s_p, lim_p = ss.speed_limit_profile(p)
+    limits = ss.limit_plan(p)
+    s_p, lim_p = limits.s, limits.load_speed_limit()
     print(f"{stem}: {run.summary()}")
-    for a, _ in run.d_negative_intervals[:3]:
-        s_here = ss.course_position_at_time(run, a)[0] % p.course.length
+    for a, _ in run.intervals("d_negative")[:3]:
+        s_here = run.progress_at(a) % p.course.length
         v_here = float(np.interp(a, run.t, run.v))
         ahead = (s_p >= s_here) & (s_p <= s_here + AHEAD_M)
         if p.course.closed:

@@ -20,8 +20,10 @@ import numpy as np
 import slipstudy as ss  # notebooks/slipstudy.py, the studies' shared helpers
 
 import slipplan
+from slipplan.plotting import shade_intervals
 from slipplan.sweep import run_metrics, sweep
 from slipplan.tracking import tracked_plans
+from slipplan.tracking.plotting import accel_panel
 
 print(f"repository: {ss.ROOT}; quick mode: {ss.QUICK}")
 
@@ -174,23 +176,16 @@ plt.show()
 # ### Figs. 18 and 19 counterpart: acceleration and velocity
 
 # %%
-accel_clip = 2.0 * ss.mu_g(problem)
 fig, (ax_a, ax_v) = plt.subplots(2, 1, figsize=(13, 7.5), layout="constrained", sharex=True)
-t_end = float(relative.t[-1])
-ax_a.plot(relative.t, np.clip(relative.accel_max, -accel_clip, accel_clip), color="tab:red",
-          lw=0.9, label="dV/dt_max (Eq. 25)")
-ax_a.plot(relative.t, np.clip(relative.accel_command, -accel_clip, accel_clip),
-          color="tab:blue", lw=1.0, label="commanded dV/dt (Eq. 27)")
-ss.shade(ax_a, relative.d_negative_intervals, t_end, "k", "D < 0")
-ss.label_axes(ax_a, "Fig. 18 counterpart: commanded acceleration against dV/dt_max",
-              "time t [s]", "acceleration [m/s^2]")
+accel_panel(ax_a, relative)
+ax_a.set_title("Fig. 18 counterpart: commanded acceleration against dV/dt_max")
 ax_v.plot(relative.t, relative.v_command, color="tab:orange", lw=0.9,
           label="guidance output V~_0d (Eq. 28)")
 ax_v.plot(relative.t, relative.v, color="tab:blue", lw=1.3, label="speed V_0 (relative ramp)")
 ax_v.plot(absolute.t, absolute.v, color="tab:red", lw=0.9, alpha=0.7,
           label="speed V_0 (ramp in time)")
-ss.shade(ax_v, absolute.objects[0].slip_intervals, float(absolute.t[-1]), "tab:red",
-         "block slips (ramp in time)", alpha=0.1)
+shade_intervals(ax_v, absolute.intervals("slip"), float(absolute.t[-1]), "tab:red",
+                "block slips (ramp in time)", alpha=0.1)
 for t_lap in starts[1:-1]:
     ax_v.axvline(t_lap, color="0.6", lw=0.6, ls=":")
 ss.label_axes(ax_v, "Fig. 19 counterpart: translational velocity (dotted: lap ends)",
@@ -219,7 +214,8 @@ ax_laps.axhline(plans.periodic.traversal_time, color="tab:green", ls=":", lw=1.0
                 label="time-optimal periodic lap (planned)")
 ss.label_axes(ax_laps, "Lap times", "lap [-]", "lap time [s]")
 
-s_lim, v_lim = ss.speed_limit_profile(problem)
+limits = ss.limit_plan(problem)
+s_lim, v_lim = limits.s, limits.load_speed_limit()
 
 k_last = len(relative.lap_times) - 1
 mask = relative.t >= starts[k_last]

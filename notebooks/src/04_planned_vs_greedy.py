@@ -84,8 +84,9 @@ def row(stem, label, rec, setting="-"):
 
 
 def accel_label(rec, study):
+    """A greedy ramp in m/s^2 and as a fraction of the load's friction budget."""
     a = rec["greedy_accel_mps2"]
-    return f"{a:.3g} m/s^2 ({a / study['mu_g']:.2g} mu g)"
+    return f"{a:.3g} m/s^2 ({a / study['problem'].friction_budget:.2g} mu g)"
 
 
 rows = []
@@ -111,14 +112,30 @@ ss.show_markdown(ss.markdown_table(
 
 # %%
 stems = list(studies)
-n_cols = 3
-n_rows = int(np.ceil(len(stems) / n_cols))
-fig, axes = plt.subplots(n_rows, n_cols, figsize=(15, 4.2 * n_rows), layout="constrained",
-                         squeeze=False)
-for ax, stem in zip(axes.flat, stems, strict=False):
-    study = studies[stem]
-    greedy = study["greedy"]
-    accel = np.array([r["greedy_accel_mps2"] for r in greedy])
+
+
+def course_panels(row_height):
+    """A figure with one panel per course (three a row, spare panels hidden).
+
+    Returns the figure and, per course, ``(ax, stem, study, greedy records, their
+    dV_0d/dt in m/s^2)``.
+    """
+    n_cols = 3
+    n_rows = int(np.ceil(len(stems) / n_cols))
+    fig, axes = plt.subplots(n_rows, n_cols, figsize=(15, row_height * n_rows),
+                             layout="constrained", squeeze=False)
+    for ax in list(axes.flat)[len(stems):]:
+        ax.set_visible(False)
+    panels = []
+    for ax, stem in zip(axes.flat, stems, strict=False):
+        greedy = studies[stem]["greedy"]
+        accel = np.array([r["greedy_accel_mps2"] for r in greedy])
+        panels.append((ax, stem, studies[stem], greedy, accel))
+    return fig, panels
+
+
+fig, panels = course_panels(4.2)
+for ax, stem, study, greedy, accel in panels:
     t_done = np.array([r["completion_time_s"] if r["completed"] else np.nan for r in greedy])
     clean = np.array([ss.slip_free(r) for r in greedy])
     slipped = np.array([r["slip_events"] > 0 for r in greedy])
@@ -145,8 +162,6 @@ for ax, stem in zip(axes.flat, stems, strict=False):
                 mec="tab:blue", mew=1.5, label="fastest slip-free greedy")
     ax.set_xscale("log")
     ss.label_axes(ax, stem, "greedy ramp dV_0d/dt [m/s^2]", "completion time [s]")
-for ax in list(axes.flat)[len(stems):]:
-    ax.set_visible(False)
 fig.suptitle("Completion time of the greedy method against its ramp, with the tracked plans "
              "and the curvature baseline")
 plt.show()
@@ -159,12 +174,8 @@ plt.show()
 # ramps than that either slip or, braking as hard as they accelerate, overshoot the goal.
 
 # %%
-fig, axes = plt.subplots(n_rows, n_cols, figsize=(15, 4.0 * n_rows), layout="constrained",
-                         squeeze=False)
-for ax, stem in zip(axes.flat, stems, strict=False):
-    study = studies[stem]
-    greedy = study["greedy"]
-    accel = np.array([r["greedy_accel_mps2"] for r in greedy])
+fig, panels = course_panels(4.0)
+for ax, stem, study, greedy, accel in panels:
     util = np.array([r["max_friction_utilisation"] for r in greedy])
     ax.plot(accel, util, "o-", color="tab:blue", label="greedy + limiter")
     ax.axhline(study["plan_toppra"]["max_friction_utilisation"], color="tab:green",
@@ -175,8 +186,6 @@ for ax, stem in zip(axes.flat, stems, strict=False):
     ax.set_xscale("log")
     ax.set_yscale("log")
     ss.label_axes(ax, stem, "greedy ramp dV_0d/dt [m/s^2]", "peak friction utilisation [-]")
-for ax in list(axes.flat)[len(stems):]:
-    ax.set_visible(False)
 fig.suptitle("Peak friction utilisation of the load (1 = about to slip; above 1 it slipped)")
 plt.show()
 

@@ -35,7 +35,7 @@ problems = ss.bundled()
 
 # %%
 mu_factors = ss.pick(np.geomspace(0.25, 4.0, 9), np.array([0.25, 1.0, 4.0]))
-cases = [ss.with_friction_factor(p, f) for p in problems.values() for f in mu_factors]
+cases = [p.with_friction_scale(f) for p in problems.values() for f in mu_factors]
 times = np.array(sweep(traversal_time, cases)).reshape(len(problems), len(mu_factors))
 
 fig, ax = plt.subplots(figsize=(10, 5), layout="constrained")
@@ -81,7 +81,7 @@ for stem, t_row in zip(problems, times, strict=True):
 px_grid = np.linspace(-0.15, 0.25, ss.pick(17, 5))  # m, forward
 py_grid = np.linspace(-0.15, 0.15, ss.pick(13, 4))  # m, to the left
 heat_stems = ("paper_sine", "paper_sec62")
-cases = [ss.with_object_at(problems[stem], (px, py)) for stem in heat_stems
+cases = [problems[stem].with_object(0, position=(px, py), region=None) for stem in heat_stems
          for py in py_grid for px in px_grid]
 heat = np.array(sweep(traversal_time, cases)).reshape(len(heat_stems), len(py_grid),
                                                        len(px_grid))
@@ -172,7 +172,7 @@ for stem, recs in zip(problems, scale_records, strict=True):
 # %%
 needed_scales = ss.pick((0.9, 0.8, 0.7), (0.8,))
 margins = ss.pick((1.0, 1.1, 1.2, 1.35, 1.5, 1.7, 2.0, 2.4, 3.0), (1.0, 1.25, 1.6, 2.0, 2.5))
-cases = [(ss.with_margin(p, m), "plan", {"friction_scale": s})
+cases = [(p.with_plan(friction_margin=m), "plan", {"friction_scale": s})
          for p in problems.values() for s in needed_scales for m in margins]
 margin_records = np.array(sweep(run_metrics, cases), dtype=object).reshape(
     len(problems), len(needed_scales), len(margins))
