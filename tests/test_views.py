@@ -200,3 +200,39 @@ def test_accel_panel_shades_the_kinds_asked_for_and_clips_at_the_budget(unrestri
     with pytest.raises(ProblemError, match="must be one of"):
         accel_panel(ax, run, shade=("slips",))
     plt.close(fig)
+
+
+# ---------------------------------------------------------------------------
+# Run.lap_metrics
+# ---------------------------------------------------------------------------
+def test_lap_metrics_count_each_lap_from_the_time_series():
+    # Sec. 6.3's ramp taken in time: the block starts to slide in the second lap.
+    problem = load_problem(ROOT / "problems" / "paper_round.toml")
+    run = simulate(problem, "greedy", laps=3, greedy_ramp="time", epsilon=0.1)
+    laps = run.lap_metrics()
+    assert [r["lap"] for r in laps] == [1, 2, 3]
+    assert sum(r["lap_time_s"] for r in laps) == pytest.approx(run.completion_time)
+    slips = [(a, b) for o in run.objects for a, b in o.slip_intervals]
+    dt = run.t[1] - run.t[0]
+    begin = 0.0
+    for r, lap_time in zip(laps, run.lap_times, strict=True):
+        end = begin + lap_time
+        assert r["start_s"] == pytest.approx(begin)
+        v_peak, limiter = 0.0, 0
+        for t, v, active in zip(run.t, run.v, run.limiter_active, strict=True):
+            if begin <= t < end:
+                v_peak, limiter = max(v_peak, v), limiter + bool(active)
+        assert r["max_speed_mps"] == v_peak
+        assert r["limiter_active_time_s"] == pytest.approx(limiter * dt)
+        assert r["slip_starts"] == len([a for a, _ in slips if begin <= a < end])
+        assert r["sliding_at_end"] == any(a < end and (b is None or b >= end) for a, b in slips)
+        flags = run.d_negative
+        starts = [t for k, t in enumerate(run.t)
+                  if flags[k] and (k == 0 or not flags[k - 1]) and begin <= t < end]
+        assert r["d_negative_starts"] == len(starts)
+        begin = end
+    assert sum(r["slip_starts"] for r in laps) >= 1 and laps[1]["sliding_at_end"]
+
+
+def test_lap_metrics_are_empty_on_an_open_course(unrestricted):
+    assert unrestricted.lap_metrics() == []

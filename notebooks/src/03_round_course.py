@@ -41,29 +41,12 @@ print(f"tracked plan: standing-start lap {plans.first.traversal_time:.2f} s, per
       f"{plans.periodic.traversal_time:.2f} s")
 
 
-def per_lap(run):
-    """Per lap: time, peak speed, slip starts, D < 0 starts, time with the limiter acting."""
-    starts = np.concatenate([[0.0], np.cumsum(run.lap_times)])
-    lap_of = np.clip(np.searchsorted(starts, run.t, side="right") - 1, 0, len(run.lap_times))
-    dt = float(run.t[1] - run.t[0])
-    rows = []
-    for k, lap_time in enumerate(run.lap_times):
-        mask = lap_of == k
-        slips = [a for a, _ in run.objects[0].slip_intervals if starts[k] <= a < starts[k + 1]]
-        d_neg = [a for a, _ in run.d_negative_intervals if starts[k] <= a < starts[k + 1]]
-        sliding = any(a < starts[k + 1] and (b is None or b >= starts[k + 1])
-                      for a, b in run.objects[0].slip_intervals)
-        rows.append({"lap": k + 1, "time": lap_time, "v_peak": float(run.v[mask].max()),
-                     "slips": len(slips), "sliding_at_end": sliding, "d_negative": len(d_neg),
-                     "limiter_s": float(run.limiter_active[mask].sum() * dt)})
-    return rows
-
-
 def lap_table(run):
-    """A markdown table of :func:`per_lap`."""
-    rows = [[r["lap"], f"{r['time']:.2f}", f"{r['v_peak']:.3f}", r["slips"],
-             "yes" if r["sliding_at_end"] else "no", r["d_negative"], f"{r['limiter_s']:.1f}"]
-            for r in per_lap(run)]
+    """A markdown table of the run's per-lap records (``Run.lap_metrics``)."""
+    rows = [[r["lap"], f"{r['lap_time_s']:.2f}", f"{r['max_speed_mps']:.3f}", r["slip_starts"],
+             "yes" if r["sliding_at_end"] else "no", r["d_negative_starts"],
+             f"{r['limiter_active_time_s']:.1f}"]
+            for r in run.lap_metrics()]
     return ss.markdown_table(["lap", "lap time [s]", "peak speed [m/s]", "slips started",
                               "block sliding at lap end", "D < 0 events", "limiter acting [s]"],
                              rows, "rrrrlrr")

@@ -376,6 +376,41 @@ class Run:
         reached = np.flatnonzero(self.s >= s)
         return float(self.t[reached[0]]) if reached.size else None
 
+    def lap_metrics(self) -> list[dict]:
+        """One record per completed lap of a closed course (none on an open course).
+
+        Lap k runs from the end of lap k - 1 (s) up to, not including, its own end.
+
+        Returns
+        -------
+        list of dict
+            ``lap`` (from 1), ``start_s``, ``lap_time_s``, ``max_speed_mps``,
+            ``slip_starts`` (slips of any object that began in the lap),
+            ``sliding_at_end`` (an object was still slipping when the lap ended),
+            ``d_negative_starts`` (D < 0 intervals that began in the lap) and
+            ``limiter_active_time_s``.
+        """
+        ends = np.cumsum(self.lap_times, dtype=float)
+        starts = np.concatenate([[0.0], ends])[:-1]
+        dt = float(self.t[1] - self.t[0]) if len(self.t) > 1 else 0.0
+        slips = self.intervals("slip")
+        d_negative = self.d_negative_intervals
+        out = []
+        for k, (a, b) in enumerate(zip(starts, ends, strict=True)):
+            inside = (self.t >= a) & (self.t < b)
+            out.append({
+                "lap": k + 1,
+                "start_s": float(a),
+                "lap_time_s": float(self.lap_times[k]),
+                "max_speed_mps": float(np.max(self.v[inside])) if inside.any() else 0.0,
+                "slip_starts": sum(a <= t0 < b for t0, _ in slips),
+                "sliding_at_end": any(t0 < b and (t1 is None or t1 >= b) for t0, t1 in slips),
+                "d_negative_starts": sum(a <= t0 < b for t0, _ in d_negative),
+                "limiter_active_time_s": float(np.count_nonzero(self.limiter_active[inside]))
+                * dt,
+            })
+        return out
+
     def plot(self):
         """The run's figure (:func:`slipplan.tracking.plotting.run_figure`)."""
         from slipplan.tracking.plotting import run_figure
