@@ -182,20 +182,38 @@ print(f"after the stop command the robot was made to accelerate for "
 # %%
 t0, t1 = acting[0][0] - 0.5, acting[-1][1] + 0.5
 window = (restricted.t >= t0) & (restricted.t <= t1)
+upper = restricted.accel_max - tracking.epsilon  # the bounds of Eq. 27, m/s^2
+lower = restricted.accel_min + tracking.epsilon
 fig, ax = plt.subplots(figsize=(8, 3.6), layout="constrained")
-ax.plot(restricted.t[window], restricted.accel_max[window], color="tab:red",
-        label="dV/dt_max")
-ax.plot(restricted.t[window], restricted.accel_max[window] - tracking.epsilon, color="tab:red",
-        ls=":", label="dV/dt_max - epsilon")
+for values, color, ls, label in (
+    (restricted.accel_max, "tab:red", "-", "dV/dt_max"),
+    (upper, "tab:red", ":", "dV/dt_max - epsilon"),
+    (lower, "tab:purple", ":", "dV/dt_min + epsilon"),
+    (restricted.accel_min, "tab:purple", "-", "dV/dt_min"),
+):
+    ax.plot(restricted.t[window], values[window], color=color, ls=ls, label=label)
 ax.plot(restricted.t[window], restricted.accel_command[window], color="tab:blue", lw=1.5,
         label="commanded dV/dt")
 ss.label_axes(ax, "Fig. 10 counterpart: (b) while the limiter acts", "time t [s]",
               "acceleration [m/s^2]")
 plt.show()
 
+acts, command = restricted.limiter_active, restricted.accel_command
+where = {
+    "on dV/dt_max - epsilon": acts & np.isclose(command, upper, rtol=0, atol=1e-9),
+    "on dV/dt_min + epsilon": acts & np.isclose(command, lower, rtol=0, atol=1e-9),
+    "midway between the bounds (band narrower than 2 epsilon)": acts & (lower > upper),
+}
+for name, mask in where.items():
+    print(f"the command sits {name}: {ss.intervals_text(intervals(mask, restricted.t))}")
+
 # %% [markdown]
-# **Finding.** While the restriction acts the command sits exactly on dV/dt_max - epsilon;
-# outside it the ramp's own acceleration is below the bound.
+# **Finding.** While the restriction acts the command sits on a bound of Eq. 27 (the
+# printout gives when): on dV/dt_max - epsilon while the ramp asks for more than the
+# curve allows; where the band between dV/dt_min and dV/dt_max is narrower than 2
+# epsilon, Eq. 27 has no admissible value and the command is the band's midpoint; after
+# the stop command, on dV/dt_min + epsilon, which holds the braking back. Outside these
+# intervals the ramp's own acceleration is below the bound.
 
 # %% [markdown]
 # ### Fig. 11 counterpart: the block on the tray

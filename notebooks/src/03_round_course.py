@@ -216,6 +216,11 @@ saturated = relative.lap_times[-1]
 print(f"relative ramp: last lap {saturated:.2f} s; tracked plan: last lap "
       f"{planned.lap_times[-1]:.2f} s ({100 * (saturated / planned.lap_times[-1] - 1):+.0f} % "
       f"for the greedy method)")
+above = relative.v[mask] - np.interp(relative.s[mask] - k_last * lap_length, s_lim, v_lim)
+dt = float(relative.t[1] - relative.t[0])
+print(f"relative ramp, lap {k_last + 1}: up to {above.max():+.3f} m/s above the course's "
+      f"steady limit, for {dt * np.count_nonzero(above > 0):.2f} s; slips started in it: "
+      f"{relative.lap_metrics()[k_last]['slip_starts']}")
 
 # %% [markdown]
 # **Finding.** The saturated, slip-free greedy lap is slower than the tracked time-optimal
@@ -224,5 +229,5 @@ print(f"relative ramp: last lap {saturated:.2f} s; tracked plan: last lap "
 # small ramp, whereas the plan uses the friction budget on the straights and brakes before
 # each corner as much as the corner needs. Greedy laps faster than the plan are laps in
 # which the block was sliding (tables above). In the corners the greedy robot can exceed
-# the course's steady limit without slip only because its long look-ahead makes it drive a
-# wider path than the course.
+# the course's steady limit without slip (printout) only because its long look-ahead makes
+# it drive a wider path than the course.

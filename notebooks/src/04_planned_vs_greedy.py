@@ -166,12 +166,27 @@ fig.suptitle("Completion time of the greedy method against its ramp, with the tr
              "and the curvature baseline")
 plt.show()
 
+print("ramps steeper than the fastest slip-free one: slipped (of these, not completed) / "
+      "slip-free but slower / not completed without a slip")
+for stem, study in studies.items():
+    best = study["fastest_greedy"]
+    if best is None:
+        continue
+    steeper = [r for r in study["greedy"] if r["greedy_accel_mps2"] > best["greedy_accel_mps2"]]
+    slipped = [r for r in steeper if r["slip_events"] > 0]
+    stopped = [r for r in slipped if not r["completed"]]
+    slower = [r for r in steeper if ss.slip_free(r)]
+    print(f"  {stem:22s} {len(slipped)} ({len(stopped)}) / {len(slower)} / "
+          f"{len(steeper) - len(slipped) - len(slower)}")
+
 # %% [markdown]
 # **Finding.** On every course the greedy method gets faster with a steeper ramp until the
 # load starts to slip (red crosses); the fastest slip-free setting (circled) is still
 # slower than the tracked plan wherever friction limits the speed, and close to it only
 # where the robot's own speed and wheel limits bind (the table quantifies both). Steeper
-# ramps than that either slip or, braking as hard as they accelerate, overshoot the goal.
+# ramps than that slip, and some of them also stop away from the goal; only where the
+# robot's own limits bind do steeper ramps stay slip-free, and they gain nothing (the
+# printout counts each case per course).
 
 # %%
 fig, panels = course_panels(4.0)
