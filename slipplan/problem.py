@@ -19,6 +19,7 @@ from typing import Any
 
 from slipplan.course import COURSE_TYPES, SEGMENT_TYPES, Course, make_course
 from slipplan.errors import ProblemError
+from slipplan.provenance import sha256_of
 from slipplan.robot import CarriedObject, Robot, Tray
 from slipplan.settings import Settings, Spec, read_table, setting, specs, unknown_key_message
 
@@ -27,6 +28,7 @@ __all__ = [
     "PlanSettings",
     "TrackingSettings",
     "load_problem",
+    "problem_from_bytes",
     "parse_problem",
     "DEFAULT_G",
     "DEFAULT_LAPS",
@@ -199,6 +201,14 @@ class TrackingSettings(Settings):
         ``mu_static`` and ``mu_kinetic`` (> 0). Only the objects' physics in the
         simulator uses it; the plans, the limiter and the baseline still believe the
         file's values, as a robot would that does not know today's tray. Dimensionless.
+    max_slip_distance : float
+        On a problem without a ``[tray]`` outline, an object whose centre of mass moves
+        further than this from where it stood counts as lost (``objects_lost``,
+        ``load_intact`` of the run's metrics), as one that slides over the outline's
+        edge does; with an outline the edge decides and this is not used. m; default
+        0.03 (a glass on a tray has about that much room before it meets a rim, a
+        neighbour or the tray's edge; a larger slide is a failed delivery even where
+        nothing falls). ``inf`` (API only): never lost.
     """
 
     TABLE = "tracking"
@@ -257,6 +267,9 @@ class TrackingSettings(Settings):
         doc="curvature baseline: deceleration limit (default min mu g)")
     friction_scale: float = setting(1.0, unit="-", gt=0,
                                     doc="the simulated contacts' true friction / the file's")
+    max_slip_distance: float = setting(
+        0.03, unit="m", gt=0, allow_inf=True,
+        doc="without a [tray] outline: an object further than this from its place is lost")
 
     def check(self) -> None:
         """``sim_step`` divides ``control_period`` into a whole number of steps."""
@@ -309,6 +322,9 @@ class Problem:
     backend_options : mapping of str to Settings
         Options of the backends that the file sets (``[plan.<backend>]`` tables); a
         backend not listed uses its defaults (:meth:`options_for`).
+    source_sha256 : str or None
+        SHA-256 (hex) of the file's bytes as read, for the provenance of outputs
+        (:mod:`slipplan.provenance`); None for a problem built in Python.
     """
 
     course: Course
@@ -322,6 +338,7 @@ class Problem:
     tray: Tray | None = None
     source: str | None = None
     backend_options: Mapping[str, Settings] = field(default_factory=dict)
+    source_sha256: str | None = None
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "objects", tuple(self.objects))
@@ -517,18 +534,41 @@ def load_problem(path: str | Path) -> Problem:
     source = str(path)
     try:
         with open(path, "rb") as fh:
-            data = tomllib.load(fh)
+            raw = fh.read()
     except FileNotFoundError:
         raise ProblemError("no such file", source) from None
     except IsADirectoryError:
         raise ProblemError("is a directory, not a problem file", source) from None
     except OSError as err:
         raise ProblemError(f"cannot read file ({err.strerror})", source) from None
+    return problem_from_bytes(raw, source)
+
+
+def problem_from_bytes(raw: bytes, source: str | None = None) -> Problem:
+    """Validate a problem file's bytes (what :func:`load_problem` reads).
+
+    For problems whose file was read elsewhere (the batch planner reads each file once
+    and sends its bytes to the workers, which need no shared file system).
+
+    Parameters
+    ----------
+    raw : bytes
+        The file's content, UTF-8 TOML.
+    source : str, optional
+        The file's path, for messages and the provenance of outputs.
+
+    Returns
+    -------
+    Problem
+        With ``source_sha256`` the SHA-256 of ``raw``.
+    """
+    try:
+        data = tomllib.loads(raw.decode("utf-8"))
     except tomllib.TOMLDecodeError as err:
         raise ProblemError(f"not valid TOML: {err}", source) from None
     except UnicodeDecodeError:
         raise ProblemError("not valid TOML: the file is not UTF-8 text", source) from None
-    return parse_problem(data, source)
+    return replace(parse_problem(data, source), source_sha256=sha256_of(raw))
 
 
 def parse_problem(data: Mapping[str, Any], source: str | None = None) -> Problem:
