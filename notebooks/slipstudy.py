@@ -293,8 +293,9 @@ def casadi_tracked_plans(problems: Iterable[slipplan.Problem], n_jobs: int = 1):
     In this process by default, not in the sweep's workers: a CasADi/IPOPT solve on a
     fine grid (``waiter_tray``: about 300 MB) leaves its process that much larger, which
     loky's memory-leak check takes for a leak (a worker grown by 300 MB since its first
-    task is replaced). joblib then warns "A worker stopped while some jobs were given to
-    the executor", in this sweep or in a later one that reuses the worker.
+    task is replaced), in this sweep or in a later one that reuses the worker. ``sweep``
+    silences joblib's "A worker stopped while some jobs were given to the executor"
+    about it; run here, no worker has to be replaced.
     """
     return sweep(partial(tracked_plans, backend="casadi"), list(problems), n_jobs=n_jobs)
 

@@ -36,7 +36,7 @@ NOTEBOOKS = (
     "05_sensitivity",
 )
 KERNEL = "python3"
-#: Seconds any one cell may take (a whole quick-mode notebook takes 15 s to 2.5 min on two
+#: Seconds any one cell may take (a whole quick-mode notebook takes 10 s to 2.5 min on two
 #: busy cores).
 CELL_TIMEOUT = 600
 #: Names jupyter_client replaces by the running interpreter when it starts a kernel.

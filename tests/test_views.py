@@ -205,10 +205,13 @@ def test_accel_panel_shades_the_kinds_asked_for_and_clips_at_the_budget(unrestri
 # ---------------------------------------------------------------------------
 # Run.lap_metrics
 # ---------------------------------------------------------------------------
-def test_lap_metrics_count_each_lap_from_the_time_series():
-    # Sec. 6.3's ramp taken in time: the block starts to slide in the second lap.
+@pytest.mark.parametrize("max_slip_distance", [math.inf, 0.03])
+def test_lap_metrics_count_each_lap_from_the_time_series(max_slip_distance):
+    # Sec. 6.3's ramp taken in time: the block starts to slide in the second lap; it is
+    # lost there unless it may slide without bound.
     problem = load_problem(ROOT / "problems" / "paper_round.toml")
-    run = simulate(problem, "greedy", laps=3, greedy_ramp="time", epsilon=0.1)
+    run = simulate(problem, "greedy", laps=3, greedy_ramp="time", epsilon=0.1,
+                   max_slip_distance=max_slip_distance)
     laps = run.lap_metrics()
     assert [r["lap"] for r in laps] == [1, 2, 3]
     assert sum(r["lap_time_s"] for r in laps) == pytest.approx(run.completion_time)
@@ -230,8 +233,15 @@ def test_lap_metrics_count_each_lap_from_the_time_series():
         starts = [t for k, t in enumerate(run.t)
                   if flags[k] and (k == 0 or not flags[k - 1]) and begin <= t < end]
         assert r["d_negative_starts"] == len(starts)
+        lost = run.objects[0].lost_time
+        assert r["objects_lost"] == (["block"] if lost is not None and lost < end else [])
         begin = end
-    assert sum(r["slip_starts"] for r in laps) >= 1 and laps[1]["sliding_at_end"]
+    assert sum(r["slip_starts"] for r in laps) >= 1
+    if math.isinf(max_slip_distance):
+        assert laps[1]["sliding_at_end"] and not any(r["objects_lost"] for r in laps)
+    else:  # lost while sliding in lap 2: it slides no more
+        assert laps[1]["objects_lost"] == laps[2]["objects_lost"] == ["block"]
+        assert not laps[1]["sliding_at_end"] and laps[0]["objects_lost"] == []
 
 
 def test_lap_metrics_are_empty_on_an_open_course(unrestricted):

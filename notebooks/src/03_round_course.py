@@ -44,12 +44,12 @@ print(f"tracked plan: standing-start lap {plans.first.traversal_time:.2f} s, per
 def lap_table(run):
     """A markdown table of the run's per-lap records (``Run.lap_metrics``)."""
     rows = [[r["lap"], f"{r['lap_time_s']:.2f}", f"{r['max_speed_mps']:.3f}", r["slip_starts"],
-             "yes" if r["sliding_at_end"] else "no", r["d_negative_starts"],
-             f"{r['limiter_active_time_s']:.1f}"]
+             "yes" if r["sliding_at_end"] else "no", "yes" if r["objects_lost"] else "no",
+             r["d_negative_starts"], f"{r['limiter_active_time_s']:.1f}"]
             for r in run.lap_metrics()]
     return ss.markdown_table(["lap", "lap time [s]", "peak speed [m/s]", "slips started",
-                              "block sliding at lap end", "D < 0 events", "limiter acting [s]"],
-                             rows, "rrrrlrr")
+                              "block sliding at lap end", "block lost by lap end",
+                              "D < 0 events", "limiter acting [s]"], rows, "rrrrllrr")
 
 
 # %% [markdown]
@@ -63,6 +63,8 @@ PAPER_EPSILON = 0.1  # m/s^2, the epsilon of Sec. 6.1-6.3
 absolute = slipplan.simulate(problem, "greedy", laps=N_LAPS, plans=plans, greedy_ramp="time",
                              epsilon=PAPER_EPSILON)
 print(absolute.summary())
+print(f"without a tray outline the block counts as lost once it is more than "
+      f"{1e3 * tracking.max_slip_distance:.0f} mm from its place (max_slip_distance)")
 ss.show_markdown(lap_table(absolute))
 
 # %% [markdown]
@@ -71,8 +73,9 @@ ss.show_markdown(lap_table(absolute))
 # limiter held the robot back, the gap to V_0d is closed on the next straight at the
 # limiter's bound, so the robot enters each corner faster than the one before until the
 # corner's friction limit is passed (the table shows when D < 0 and slip begin). The tray
-# of this problem has no outline, so a block that has started to slide is never lost; it
-# may slide on for the rest of the run (last-but-two column).
+# of this problem has no outline: a block that slides further than `max_slip_distance`
+# from its place counts as lost (the summary line says when) and is simulated no more,
+# so the later laps are driven without a load to keep (the "lost" column).
 
 # %% [markdown]
 # ## The ramp as an acceleration request: V_0d = V + (dV_0d/dt) h
@@ -228,6 +231,6 @@ print(f"relative ramp, lap {k_last + 1}: up to {above.max():+.3f} m/s above the 
 # a corner once the friction circle already binds and crawls up on the straights at its
 # small ramp, whereas the plan uses the friction budget on the straights and brakes before
 # each corner as much as the corner needs. Greedy laps faster than the plan are laps in
-# which the block was sliding (tables above). In the corners the greedy robot can exceed
-# the course's steady limit without slip (printout) only because its long look-ahead makes
-# it drive a wider path than the course.
+# which the block had been lost (tables and summary lines above). In the corners the
+# greedy robot can exceed the course's steady limit without slip (printout) only because
+# its long look-ahead makes it drive a wider path than the course.

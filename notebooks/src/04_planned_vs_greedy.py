@@ -206,10 +206,11 @@ plt.show()
 
 # %% [markdown]
 # **Finding.** The tracked plan stays below 1 on every course, close to it where friction
-# binds and the file asks for no extra margin; the greedy method
-# crosses 1 once its ramp is steep enough, and a slipping load's utilisation shoots up by
-# orders of magnitude once it slides (there is no tray edge in the paper problems, so a
-# sliding block is never lost). Where friction is ample, nobody comes near 1.
+# binds and the file asks for no extra margin; the greedy method crosses 1 once its ramp
+# is steep enough, and on the slick paper problems its peak grows with the ramp to several
+# times 1 (the paper problems have no tray edge: a block that slides further than
+# `max_slip_distance` from its place counts as lost and is simulated no more). Where
+# friction is ample, nobody comes near 1.
 
 # %% [markdown]
 # ## Time saved by planning, at zero slip

@@ -149,16 +149,24 @@ ss.label_axes(ax_u, "Peak friction utilisation against the real mu",
               "real mu / the file's mu [-]", "peak utilisation [-] (log)")
 plt.show()
 
+def first_scale(recs, happened):
+    """The largest real mu / file mu of the grid at which ``happened(record)``, as text."""
+    first = next((s for s, r in zip(scales, recs, strict=True) if happened(r)), None)
+    return f"below {min(scales)}" if first is None else f"{first}"
+
+
 for stem, recs in zip(problems, scale_records, strict=True):
-    first = next((s for s, r in zip(scales, recs, strict=True) if r["slip_events"]), None)
+    lost_by = "the tray's edge" if problems[stem].tray is not None else "max_slip_distance"
     print(f"  {stem:22s} the load first slips at real mu = "
-          f"{'below ' + str(min(scales)) if first is None else first} x the file's")
+          f"{first_scale(recs, lambda r: r['slip_events'])} x the file's, is first lost "
+          f"({lost_by}) at {first_scale(recs, lambda r: not r['load_intact'])} x")
 
 # %% [markdown]
 # **Finding.** The tracked plan uses its tracking margin for tracking, not for friction:
 # on the problems where friction binds and the file asks for no margin, a few per cent
 # less friction than planned already makes the block slide, and on the slick paper trays
-# (no outline) it then slides far. Problems whose speed is set by the robot or by a
+# (no outline) it then slides until it counts as lost (further than `max_slip_distance`
+# from its place; printout). Problems whose speed is set by the robot or by a
 # margin in the file (`waiter_tray` plans with mu / 1.25) tolerate a correspondingly
 # lower mu.
 

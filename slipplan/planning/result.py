@@ -220,11 +220,13 @@ class Plan:
     def load_speed_limit(self) -> np.ndarray:
         """The load's steady speed limit along the grid, m/s, shape (P,).
 
-        At each grid point the smallest of the friction, tipping and rotational-slip
-        curves of :meth:`limit_curves`, leaving out the robot's wheel-speed and speed
-        caps: above it no acceleration keeps every object in place (with the plan's
-        friction margin; plan with ``friction_margin = 1`` for the load's own limit).
-        ``inf`` where the load does not limit the speed.
+        At each grid point the smallest of the curves of :meth:`limit_curves` other
+        than ``"wheel"`` (the robot's speed caps: wheel speed, ``max_speed``, yaw rate):
+        friction, tipping and the ``"rows"`` of rotational slip. Above it no acceleration
+        keeps every object in place (with the plan's friction margin; plan with
+        ``friction_margin = 1`` for the load's own limit). ``inf`` where the load does
+        not limit the speed. (A robot row that bounds v^2 alone, as ``max_yaw_accel``
+        does where kappa = 0 but dkappa/ds is not, is counted in ``"rows"`` too.)
         """
         curves = self.limit_curves()
         return np.min([v for key, v in curves.items() if key != "wheel"], axis=0)

@@ -413,8 +413,9 @@ class Run:
             ``lap`` (from 1), ``start_s``, ``lap_time_s``, ``max_speed_mps``,
             ``slip_starts`` (slips of any object that began in the lap),
             ``sliding_at_end`` (an object was still slipping when the lap ended),
-            ``d_negative_starts`` (D < 0 intervals that began in the lap) and
-            ``limiter_active_time_s``.
+            ``objects_lost`` (names of the objects lost before the lap ended; a lost
+            object no longer slips), ``d_negative_starts`` (D < 0 intervals that began
+            in the lap) and ``limiter_active_time_s``.
         """
         ends = np.cumsum(self.lap_times, dtype=float)
         starts = np.concatenate([[0.0], ends])[:-1]
@@ -431,6 +432,8 @@ class Run:
                 "max_speed_mps": float(np.max(self.v[inside])) if inside.any() else 0.0,
                 "slip_starts": sum(a <= t0 < b for t0, _ in slips),
                 "sliding_at_end": any(t0 < b and (t1 is None or t1 >= b) for t0, t1 in slips),
+                "objects_lost": [o.name for o in self.objects
+                                 if o.lost_time is not None and o.lost_time < b],
                 "d_negative_starts": sum(a <= t0 < b for t0, _ in d_negative),
                 "limiter_active_time_s": float(np.count_nonzero(self.limiter_active[inside]))
                 * dt,
