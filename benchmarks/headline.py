@@ -54,7 +54,7 @@ def section(studies: dict, wall: float) -> str:
             savings[stem] = saved[1]
         laps = st["plan_toppra"].get("laps")
         name = f"`{stem}`" + (f" ({laps} laps)" if laps else "")
-        shares[stem] = ss.load_limited_share(st["plans"].first)
+        shares[stem] = st["plans"].first.load_limited_share
         rows.append([
             name,
             f"{st['plan_toppra']['completion_time_s']:.2f} / "

@@ -4,9 +4,10 @@ Nothing here is part of the ``slipplan`` package: it is the glue the studies sha
 in one place so that a notebook cell stays short and the headline script computes its
 numbers exactly as notebook 04 does. What a user of slipplan would want too lives in
 the package (``Problem.with_tracking``/``with_robot``/``with_plan``/``with_object``/
-``with_friction_scale``, ``Problem.friction_budget``, ``Plan.load_speed_limit``,
-``Run.intervals``/``progress_at``/``time_at``, ``slipplan.plotting.shade_intervals``,
-``slipplan.tracking.plotting.accel_panel``), and the notebooks call it there.
+``with_friction_scale``, ``Problem.friction_budget``, ``Plan.load_speed_limit``/
+``load_limited_share``, ``Run.intervals``/``progress_at``/``time_at``/``lap_metrics``,
+``slipplan.plotting.shade_intervals``, ``slipplan.tracking.plotting.accel_panel``), and
+the notebooks call it there.
 
 - **Quick mode**: ``SLIPPLAN_NOTEBOOK_QUICK=1`` (set by ``tests/test_notebooks.py``) makes
   :func:`pick` return the smaller sweep grids; every cell still runs.
@@ -298,19 +299,6 @@ def casadi_tracked_plans(problems: Iterable[slipplan.Problem], n_jobs: int = 1):
     about it; run here, no worker has to be replaced.
     """
     return sweep(partial(tracked_plans, backend="casadi"), list(problems), n_jobs=n_jobs)
-
-
-#: Binding labels of a plan that are the robot's own limits, not the load's.
-ROBOT_LIMITS = ("max_speed", "wheel_speed", "wheel_accel", "speed", "stop", "none")
-
-
-def load_limited_share(plan) -> float:
-    """Share of a plan's traversal time in which a load constraint binds (friction,
-    tipping, rotation), not the robot's speed or wheel limits; 0..1."""
-    dt = np.diff(plan.t)
-    labels = np.asarray(plan.binding[:-1]).astype(str)
-    load = np.array([not lab.startswith(ROBOT_LIMITS) for lab in labels])
-    return float(dt[load].sum() / dt.sum()) if dt.sum() > 0 else 0.0
 
 
 def time_saved(study: dict, key: str = "plan_toppra") -> tuple[float, float] | None:

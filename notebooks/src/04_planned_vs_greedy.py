@@ -275,7 +275,7 @@ print("courses by the time planning saves, with the share of the plan's time in 
 ranked = sorted(studies, key=lambda st: -(ss.time_saved(studies[st]) or (0.0, -1.0))[1])
 for stem in ranked:
     saved = ss.time_saved(studies[stem])
-    share = ss.load_limited_share(studies[stem]["plans"].first)
+    share = studies[stem]["plans"].first.load_limited_share
     print(f"  {stem:22s} saved {ss.fmt(saved[1] if saved else None, '.0f'):>4s} %   "
           f"load-limited {100 * share:3.0f} % of the plan")
 beats = [st for st, study in studies.items() if (ss.time_saved(study) or (-1.0, 0.0))[0] >= 0]
