@@ -369,6 +369,77 @@ class Run:
             f"must be one of {', '.join(map(repr, INTERVAL_KINDS))}, got {kind!r}", key="kind"
         )
 
+    def progress_at(self, t):
+        """Progress along the course at time(s) ``t``, m (linear between control instants).
+
+        Parameters
+        ----------
+        t : float or array_like
+            Times within the run, s.
+
+        Returns
+        -------
+        float or ndarray
+            Like :attr:`s`, counted on over laps; a float for a scalar ``t``.
+
+        Raises
+        ------
+        ProblemError
+            For a time outside ``[0, t_end]``.
+        """
+        times = np.asarray(t, dtype=float)
+        t_end = float(self.t[-1])
+        if times.size and not (np.all(times >= 0) and np.all(times <= t_end)):
+            raise ProblemError(f"must lie in the run's 0 .. {t_end:g} s, got {t!r}", key="t")
+        out = np.interp(times, self.t, self.s)
+        return float(out) if out.ndim == 0 else out
+
+    def time_at(self, s: float) -> float | None:
+        """The first control instant at which the progress had reached ``s`` (m), s.
+
+        None when the run never got that far.
+        """
+        reached = np.flatnonzero(self.s >= s)
+        return float(self.t[reached[0]]) if reached.size else None
+
+    def lap_metrics(self) -> list[dict]:
+        """One record per completed lap of a closed course (none on an open course).
+
+        Lap k runs from the end of lap k - 1 (s) up to, not including, its own end.
+
+        Returns
+        -------
+        list of dict
+            ``lap`` (from 1), ``start_s``, ``lap_time_s``, ``max_speed_mps``,
+            ``slip_starts`` (slips of any object that began in the lap),
+            ``sliding_at_end`` (an object was still slipping when the lap ended),
+            ``objects_lost`` (names of the objects lost before the lap ended; a lost
+            object no longer slips), ``d_negative_starts`` (D < 0 intervals that began
+            in the lap) and ``limiter_active_time_s``.
+        """
+        ends = np.cumsum(self.lap_times, dtype=float)
+        starts = np.concatenate([[0.0], ends])[:-1]
+        dt = float(self.t[1] - self.t[0]) if len(self.t) > 1 else 0.0
+        slips = self.intervals("slip")
+        d_negative = self.d_negative_intervals
+        out = []
+        for k, (a, b) in enumerate(zip(starts, ends, strict=True)):
+            inside = (self.t >= a) & (self.t < b)
+            out.append({
+                "lap": k + 1,
+                "start_s": float(a),
+                "lap_time_s": float(self.lap_times[k]),
+                "max_speed_mps": float(np.max(self.v[inside])) if inside.any() else 0.0,
+                "slip_starts": sum(a <= t0 < b for t0, _ in slips),
+                "sliding_at_end": any(t0 < b and (t1 is None or t1 >= b) for t0, t1 in slips),
+                "objects_lost": [o.name for o in self.objects
+                                 if o.lost_time is not None and o.lost_time < b],
+                "d_negative_starts": sum(a <= t0 < b for t0, _ in d_negative),
+                "limiter_active_time_s": float(np.count_nonzero(self.limiter_active[inside]))
+                * dt,
+            })
+        return out
+
     def plot(self):
         """The run's figure (:func:`slipplan.tracking.plotting.run_figure`)."""
         from slipplan.tracking.plotting import run_figure
