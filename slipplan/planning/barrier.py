@@ -245,6 +245,44 @@ def _barrier(x, t, terms: _Terms, rest_start: bool, rest_end: bool, derivs: bool
     return val, g, H, T
 
 
+#: Fraction of the distance to the nearest boundary a step may go.
+TO_BOUNDARY = 0.99
+
+
+def _max_step(x: np.ndarray, dx: np.ndarray, terms: _Terms) -> float:
+    """The longest step along dx (at most 1) that keeps the cones, rows and bounds strict.
+
+    Exact for these (linear and quadratic in the step); the rate constraints, which are
+    not, are left to the line search. Returns :data:`TO_BOUNDARY` of the distance.
+    """
+    alpha = 1.0 / TO_BOUNDARY
+    free = ~terms.fixed
+    for slack, rate in ((x[free], dx[free]), (terms.ub[free] - x[free], -dx[free])):
+        shrink = rate < 0
+        if shrink.any():
+            alpha = min(alpha, float(np.min(slack[shrink] / -rate[shrink])))
+    xa, xb, da, db = x[:-1], x[1:], dx[:-1], dx[1:]
+    if terms.p.size:
+        lr = terms.p * xa + terms.q * xb
+        dl = terms.p * da + terms.q * db
+        for slack, rate in ((1.0 - lr, -dl), (1.0 + lr, dl)):
+            shrink = rate < 0
+            if shrink.any():
+                alpha = min(alpha, float(np.min(slack[shrink] / -rate[shrink])))
+    if terms.P.size:
+        e = terms.P * xa[None, :, None] + terms.Q * xb[None, :, None]
+        de = terms.P * da[None, :, None] + terms.Q * db[None, :, None]
+        # 1 - |e + a de|^2 = 0: A a^2 + 2 B a - C = 0, C = 1 - |e|^2 > 0
+        A = np.sum(de * de, axis=-1)
+        B = np.sum(e * de, axis=-1)
+        C = 1.0 - np.sum(e * e, axis=-1)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            root = (-B + np.sqrt(B * B + A * C)) / A
+        root = np.where(A > 0, root, np.inf)
+        alpha = min(alpha, float(np.min(root)))
+    return min(1.0, TO_BOUNDARY * alpha)
+
+
 def feasible_start(disc: Discretisation, v2_free: np.ndarray, rate_values: np.ndarray,
                    margin: float = 0.9) -> np.ndarray:
     """The jerk-free optimum scaled to be strictly feasible (see the module docstring).
@@ -325,7 +363,7 @@ def solve_barrier(disc: Discretisation, v2_start: float, v2_end: float,
             dec = -float(np.dot(g, dx))
             if 0.5 * dec < NEWTON_TOL:
                 break
-            step = 1.0
+            step = _max_step(x, dx, terms)
             while step > 1e-14:
                 trial = x + step * dx
                 v_new = _barrier(trial, t, terms, rest_start, rest_end, False)[0]
