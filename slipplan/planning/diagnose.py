@@ -1,4 +1,12 @@
-"""Explanations of infeasibility: which constraint, where, by how much."""
+"""Explanations of infeasibility: which constraint, where, by how much.
+
+The reachability backends (TOPP-RA and native) fail in the same three ways, and raise
+the same errors, built here: an empty controllable set (:func:`empty_set_error`), a
+start too fast to brake (:func:`start_too_fast_error`, located by
+:func:`explain_braking`) or too slow to reach the end speed
+(:func:`start_too_slow_error`); and for a periodic lap, a course that cannot even be
+driven from rest to rest (:func:`no_periodic_lap_error`).
+"""
 
 from __future__ import annotations
 
@@ -6,9 +14,18 @@ import math
 
 import numpy as np
 
+from slipplan.errors import InfeasibleError
 from slipplan.planning.discretisation import Discretisation
 
-__all__ = ["explain_point", "max_speed_at"]
+__all__ = [
+    "explain_point",
+    "max_speed_at",
+    "explain_braking",
+    "empty_set_error",
+    "start_too_fast_error",
+    "start_too_slow_error",
+    "no_periodic_lap_error",
+]
 
 
 def _least_utilisation(disc: Discretisation, i: int, x: float) -> list[tuple[float, str]]:
@@ -68,4 +85,93 @@ def explain_point(disc: Discretisation, i: int, x: float | None) -> tuple[str, s
     return label, (
         f"at s = {s:.4g} m and v = {v:.4g} m/s no acceleration satisfies every constraint "
         f"together; the tightest is {label}"
+    )
+
+
+def explain_braking(
+    disc: Discretisation, xs: np.ndarray, failed_at: int | None
+) -> tuple[str, float, str]:
+    """Why braking as hard as allowed from a too fast start does not work.
+
+    Parameters
+    ----------
+    disc : Discretisation
+    xs : ndarray, shape (N+1,)
+        The braking profile, (m/s)^2, valid up to ``failed_at`` (or throughout).
+    failed_at : int or None
+        The grid point where no acceleration satisfied every constraint, or None if
+        braking held every constraint but arrives at the end too fast.
+
+    Returns
+    -------
+    label : str
+        The limiting constraint.
+    where : float
+        Arc length, m.
+    detail : str
+        A sentence for the error message.
+    """
+    from collections import Counter
+
+    from slipplan.planning.result import _binding_labels
+
+    if failed_at is not None:
+        label, detail = explain_point(disc, failed_at, float(xs[failed_at]))
+        return label, float(disc.s[failed_at]), detail
+    xs_arr = np.asarray(xs, dtype=float)
+    u = np.diff(xs_arr) / (2.0 * disc.deltas)
+    labels = [lab for lab in _binding_labels(disc, u, xs_arr) if lab not in ("none", "stop")]
+    label = Counter(labels).most_common(1)[0][0] if labels else "unknown"
+    detail = f"braking as hard as {label} allows still arrives at {math.sqrt(xs_arr[-1]):.4g} m/s"
+    return label, float(disc.s[-1]), detail
+
+
+def empty_set_error(disc: Discretisation, i: int, x_end: float) -> InfeasibleError:
+    """The error for an empty controllable set at grid point i (backward pass to x_end)."""
+    s = disc.s
+    n = disc.n_stages
+    label, detail = explain_point(disc, min(i + 1, n), x_end if i + 1 >= n else None)
+    return InfeasibleError(
+        f"no speed profile can end at v_end = {math.sqrt(x_end):.4g} m/s: the course cannot be "
+        f"driven from s = {s[i]:.4g} m on ({detail})",
+        s=float(s[i]),
+        constraint=label,
+    )
+
+
+def start_too_fast_error(
+    x_start: float, x_end: float, x_fastest: float, braking: tuple[str, float, str]
+) -> InfeasibleError:
+    """The error for ``x_start`` above the controllable set's upper end ``x_fastest``.
+
+    ``braking`` is the result of :func:`explain_braking`.
+    """
+    label, where, detail = braking
+    return InfeasibleError(
+        f"v_start = {math.sqrt(x_start):.4g} m/s is too fast: the fastest start that can reach "
+        f"v_end = {math.sqrt(x_end):.4g} m/s is {math.sqrt(max(x_fastest, 0.0)):.4g} m/s; "
+        f"braking from v_start fails at s = {where:.4g} m ({detail})",
+        s=where,
+        constraint=label,
+    )
+
+
+def start_too_slow_error(
+    disc: Discretisation, x_start: float, x_end: float, x_slowest: float
+) -> InfeasibleError:
+    """The error for ``x_start`` below the controllable set's lower end ``x_slowest``."""
+    return InfeasibleError(
+        f"v_start = {math.sqrt(x_start):.4g} m/s is too slow to reach "
+        f"v_end = {math.sqrt(x_end):.4g} m/s within the course: the slowest start that can "
+        f"is {math.sqrt(x_slowest):.4g} m/s",
+        s=float(disc.s[-1]),
+        constraint="v_end",
+    )
+
+
+def no_periodic_lap_error() -> InfeasibleError:
+    """The error for a closed course without a periodic lap."""
+    return InfeasibleError(
+        "no periodic lap exists: the course cannot be driven even from rest to rest",
+        s=0.0,
     )

@@ -27,7 +27,7 @@ import time
 
 import numpy as np
 
-from slipplan.errors import InfeasibleError, SolverError
+from slipplan.errors import SolverError
 from slipplan.planning.discretisation import Discretisation
 
 __all__ = ["solve_toppra", "polygon_faces"]
@@ -264,10 +264,9 @@ def _periodic_speed(inst, disc: Discretisation) -> float:
     lo = 0.0
     lo_k, hi_k = _controllable_upper(inst, lo)
     if not (lo_k <= 1e-12):
-        raise InfeasibleError(
-            "no periodic lap exists: the course cannot be driven even from rest to rest",
-            s=0.0,
-        )
+        from slipplan.planning.diagnose import no_periodic_lap_error
+
+        raise no_periodic_lap_error()
     while hi - lo > PERIODIC_RTOL * max(hi, 1e-12):
         mid = 0.5 * (lo + hi)
         k_lo, k_hi = _controllable_upper(inst, mid)
@@ -280,51 +279,25 @@ def _periodic_speed(inst, disc: Discretisation) -> float:
 
 def _raise_infeasible(inst, disc: Discretisation, K, x_start: float, x_end: float) -> None:
     """Locate why TOPP-RA found no profile and raise InfeasibleError."""
-    from slipplan.planning.diagnose import explain_point
+    from slipplan.planning import diagnose
 
-    s = disc.s
-    v_start, v_end = math.sqrt(x_start), math.sqrt(x_end)
     if K is not None and np.isnan(K).any():
         # The controllable sets become empty at the first NaN stage (counting backward).
         bad = np.flatnonzero(np.isnan(K).any(axis=1))
-        i = int(bad.max())
-        label, detail = explain_point(
-            disc, min(i + 1, disc.n_stages), x_end if i + 1 >= disc.n_stages else None
-        )
-        raise InfeasibleError(
-            f"no speed profile can end at v_end = {v_end:.4g} m/s: the course cannot be "
-            f"driven from s = {s[i]:.4g} m on ({detail})",
-            s=float(s[i]),
-            constraint=label,
-        )
+        raise diagnose.empty_set_error(disc, int(bad.max()), x_end)
     if K is not None:
         lo, hi = float(K[0, 0]), float(K[0, 1])
         if x_start > hi:
-            label, where, detail = _first_unbrakeable(inst, disc, x_start)
-            raise InfeasibleError(
-                f"v_start = {v_start:.4g} m/s is too fast: the fastest start that can reach "
-                f"v_end = {v_end:.4g} m/s is {math.sqrt(max(hi, 0.0)):.4g} m/s; braking "
-                f"from v_start fails at s = {where:.4g} m ({detail})",
-                s=where,
-                constraint=label,
-            )
+            braking = _first_unbrakeable(inst, disc, x_start)
+            raise diagnose.start_too_fast_error(x_start, x_end, hi, braking)
         if x_start < lo:
-            raise InfeasibleError(
-                f"v_start = {v_start:.4g} m/s is too slow to reach v_end = {v_end:.4g} m/s "
-                f"within the course: the slowest start that can is "
-                f"{math.sqrt(lo):.4g} m/s",
-                s=float(s[-1]),
-                constraint="v_end",
-            )
+            raise diagnose.start_too_slow_error(disc, x_start, x_end, lo)
     raise SolverError("TOPP-RA failed in its forward pass on a controllable problem")
 
 
 def _first_unbrakeable(inst, disc: Discretisation, x_start: float) -> tuple[str, float, str]:
     """Brake as hard as allowed from x_start: where does it fail, and what limits it?"""
-    from collections import Counter
-
-    from slipplan.planning.diagnose import explain_point
-    from slipplan.planning.result import _binding_labels
+    from slipplan.planning.diagnose import explain_braking
 
     sw = inst.solver_wrapper
     sw.setup_solver()
@@ -335,14 +308,7 @@ def _first_unbrakeable(inst, disc: Discretisation, x_start: float) -> tuple[str,
     for i in range(disc.n_stages):
         res = sw.solve_stagewise_optim(i, None, g, x, x, np.nan, np.nan)
         if np.isnan(res[0]):
-            label, detail = explain_point(disc, i, x)
-            return label, float(disc.s[i]), detail
+            return explain_braking(disc, np.asarray(xs), i)
         x = max(x + 2.0 * deltas[i] * float(res[0]), 0.0)
         xs.append(x)
-    # Braking held every constraint but arrives too fast: name what limited the braking.
-    xs_arr = np.asarray(xs)
-    u = np.diff(xs_arr) / (2.0 * deltas)
-    labels = [lab for lab in _binding_labels(disc, u, xs_arr) if lab not in ("none", "stop")]
-    label = Counter(labels).most_common(1)[0][0] if labels else "unknown"
-    detail = f"braking as hard as {label} allows still arrives at {math.sqrt(xs_arr[-1]):.4g} m/s"
-    return label, float(disc.s[-1]), detail
+    return explain_braking(disc, np.asarray(xs), None)
