@@ -45,8 +45,14 @@ def _casadi(disc: Discretisation, x_start, x_end, periodic, options: dict):
     )
 
 
+def _native(disc: Discretisation, x_start, x_end, periodic, options: dict):
+    from slipplan.planning.native_backend import solve_native
+
+    return solve_native(disc, x_start=x_start, x_end=x_end, periodic=periodic)
+
+
 #: Backend name -> solver function ``(disc, x_start, x_end, periodic, options)``.
-BACKENDS: dict[str, Callable] = {"toppra": _toppra, "casadi": _casadi}
+BACKENDS: dict[str, Callable] = {"toppra": _toppra, "casadi": _casadi, "native": _native}
 
 
 def plan(

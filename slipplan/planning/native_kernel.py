@@ -1,0 +1,873 @@
+r"""Compiled kernel of the ``native`` backend: TOPP-RA's passes in closed form.
+
+Everything here works on plain float arrays; :mod:`.native_backend` turns a
+:class:`~slipplan.planning.discretisation.Discretisation` into them and the results
+back into plans and errors.
+
+The per-stage problem
+---------------------
+Stage ``i`` joins grid points ``s_i`` and ``s_{i+1}`` (length ``Delta``); its path
+acceleration ``u`` is constant, so ``x_{i+1} = x + 2 Delta u`` with ``x = x_i = v_i^2``.
+Every constraint of :mod:`.discretisation` is imposed at both ends, so in the plane
+``(u, x)`` the stage sees
+
+- each cone (friction circle, disc tipping) twice: ``|a u + b x| <= r`` with
+  ``(a, b) = (A_u, A_x)`` at the right limit of ``s_i``, and, substituting ``x_{i+1}``,
+  with ``(a, b) = (A_u' + 2 Delta A_x', A_x')`` at the left limit of ``s_{i+1}``;
+- each row (wheel acceleration, rotational slip, rectangle tipping) twice:
+  ``|alpha u + beta x| <= gamma``, at the end again with ``alpha' + 2 Delta beta'``;
+- ``0 <= x <= x_upper_i``;
+- the next set: ``lo_{i+1} <= x + 2 Delta u <= hi_{i+1}``, where ``K_{i+1} = [lo_{i+1},
+  hi_{i+1}]`` is the controllable set of the next point (backward pass) or the set the
+  forward pass must land in.
+
+All of these are convex in ``(u, x)``, so the stage's feasible set ``F`` is convex.
+
+At a fixed x every constraint is an interval of u
+-------------------------------------------------
+*Cone.* ``|a u + b x|^2 = |a|^2 u^2 + 2 (a.b) x u + |b|^2 x^2 <= r^2`` is a quadratic in
+u. With ``|a|^2 |b|^2 - (a.b)^2 = (a x b)^2`` (``a x b = a_1 b_2 - a_2 b_1``) its roots are
+
+    u = c x -/+ s(x),   c = -(a.b) / |a|^2,   s(x) = sqrt(w^2 - q^2 x^2),
+    w = r / |a|,   q = |a x b| / |a|^2.
+
+Geometrically: ``u`` can cancel the part of ``b x`` along ``a`` (the centre ``c x``), not
+the part across it; the interval is empty above ``x = w / q = r |a| / |a x b|`` (the
+cone's maximum-velocity point, where the interval shrinks to ``u = c x`` and ``s`` has
+a vertical tangent). ``s`` is evaluated as ``sqrt((w - q x)(w + q x))``, which keeps its
+relative accuracy near that point.
+
+*Row.* ``alpha != 0``: ``u = c x -/+ w`` with ``c = -beta/alpha`` and ``w = gamma /
+|alpha|``: a cone with ``q = 0``. Both families are therefore stored as one triple
+``(c, w, q)`` per constraint; this module calls them "bands".
+
+*x-only constraints.* ``|a| = 0`` (an object at the instantaneous centre of rotation, or
+an end-of-stage ``a' = 0``) leaves ``|b| x <= r``, and ``alpha = 0`` (rotational slip
+and tipping rows on a straight line) leaves ``|beta| x <= gamma``: they do not involve
+u and become caps on x. Below ``|a| <= COEFF_TINY`` (and ``|alpha| <= COEFF_TINY``) a
+constraint is treated as x-only. That is exact at 0 and otherwise conservative by at
+most ``COEFF_TINY u_max / r`` relative in x (with ``u_max`` the largest acceleration
+any other constraint allows), about 1e-8 on any physical problem, while it keeps
+``c, w, q`` (which grow like ``1 / |a|^2``) finite.
+
+*Next set.* ``(lo' - x) / (2 Delta) <= u <= (hi' - x) / (2 Delta)``: linear in x.
+
+The feasible x form an interval, found by scalar root finding
+--------------------------------------------------------------
+Let ``H(x)`` be the smallest upper end and ``L(x)`` the largest lower end of these
+intervals. Each upper end ``c x + s(x)`` is concave (``s`` is the square root of a
+concave non-negative quadratic) and each lower end ``c x - s(x)`` convex; the next-set
+ends are linear. So ``H`` is concave, ``L`` convex and
+
+    g(x) = H(x) - L(x)
+
+is concave on ``[0, X]``, where ``X`` is the smallest of ``x_upper_i``, the x-only caps
+and the cones' maximum-velocity points. ``K_i = {x in [0, X] : g(x) >= 0}`` (the
+projection of the convex ``F``) is an interval ``[lo_i, hi_i]``. Its ends are found as
+follows (:func:`_stage_set`):
+
+1. ``g(X) >= 0`` gives ``hi_i = X``; ``g(0) >= 0`` gives ``lo_i = 0`` (known without
+   evaluation when ``lo' <= 0 <= hi'``: ``u = 0`` then satisfies every constraint at
+   ``x = 0``, the usual case).
+2. If neither end is feasible, a feasible point is looked for: first the midpoint of
+   ``K_{i+1}`` (a good guess on fine grids), then the cutting-plane method of Kelley on
+   the concave ``g``: the tangents at the two ends of the bracket bound ``g`` from
+   above; their intersection is the next trial point, and if the bound there is
+   negative the stage is proven infeasible.
+3. Each remaining end is a root of ``g`` between a feasible point ``a`` and an
+   infeasible one ``b``, found by :func:`_root`. For a concave function a tangent lies
+   above the graph, so a Newton step from ``b`` lands between the root and ``b``: it
+   converges monotonically from the outside, quadratically where ``g`` is smooth and in
+   finitely many steps where the root sits at a kink (a change of the active
+   constraint, where any one-sided derivative is a supergradient and the argument still
+   holds). A chord between ``a`` and ``b`` lies below the graph, so its zero is
+   feasible: a secant step moves ``a`` to within about one Newton step of the root and
+   certifies the returned end. Safeguards: at a cone's maximum-velocity point ``s``
+   has a vertical tangent (``g' = -inf``) and the Newton step from ``b`` is empty; the
+   step is then taken from ``a`` (which overshoots to the outside, again by concavity),
+   or at the next-set value ``hi'`` (or ``lo'``), a good guess, or by bisection. Every
+   trial point is classified by the sign of ``g``, so the bracket ``[a, b]`` always
+   holds the root whatever the step, and the iteration count is capped
+   (``MAX_ROOT_ITER``).
+
+The end returned is always the feasible side ``a``: the sets are inner approximations,
+so a profile built on them never needs more than the constraints allow.
+
+The passes
+----------
+*Backward* (:func:`backward_pass`): ``K_N = [x_end, x_end]``, then ``K_i`` from
+``K_{i+1}`` for ``i = N-1 ... 0``; an empty ``K_i`` stops the pass (the problem cannot
+be driven from ``s_i`` on and still end at ``x_end``).
+
+*Forward* (:func:`forward_pass`): from ``x_0`` in ``K_0``, ``u_i = H(x_i)``, the largest
+acceleration that keeps ``x_{i+1}`` in ``K_{i+1}`` (the greedy step of TOPP-RA, which is
+time-optimal for this discretisation): a closed-form interval intersection, one
+evaluation of the bands per stage.
+
+*Periodic laps* (:func:`periodic_seam`): the largest seam value ``t`` with ``t`` in
+``K_0`` when ``K_N = {t}``. The set ``S`` of pairs ``(x_0, x_N)`` joined by a feasible
+profile is convex (all constraints are jointly convex), so the seam values that close a
+lap form an interval. Testing ``t`` with a point target ``K_N = {t}`` costs a backward
+pass per trial, and above the seam that pass usually meets an empty set somewhere on
+the lap (the exit of the last bend cannot reach ``t``), which gives no value to
+interpolate: bisection, about 30 passes. Instead, one backward pass with a free end
+``K_N = [0, x_upper_N]`` is made, and a trial ``t`` costs two forward passes on those
+sets: the greedy fastest and slowest profiles from ``t`` end at ``phi_max(t)`` and
+``phi_min(t)``, both realised by feasible profiles, and the end values reachable from
+``t`` form an interval (a projection of ``S``), so ``phi_min(t) <= t <= phi_max(t)``
+proves that a lap closes at ``t``. ``h(t) = min(phi_max(t) - t, t - phi_min(t))`` is
+finite on the whole search range and (up to the greedy step's small suboptimality,
+below) concave; its right root is found with the derivative-free form of the two-sided
+scheme: the line through two infeasible points right of the root lies above a concave
+``h`` at the root, so its zero is infeasible or the root itself (a secant from the
+outside, superlinear), and the chord from a feasible point to an infeasible one gives a
+feasible point; every trial is classified by its sign, so the bracket is always valid.
+The seam found is then certified by one backward pass with ``K_N = {t}``, whose sets the
+final forward pass uses (so the lap closes exactly); should that certificate fail, the
+point-target bisection above is the fallback. Cost: two backward passes and about ten
+forward passes.
+
+*Optimality of the greedy step.* On this discretisation the constraints at the end of
+a stage are imposed on ``(u_i, x_{i+1})``, so ``x + 2 Delta H(x)`` (the next value the
+greedy step reaches) is concave but not always increasing: within about ``Delta^2``
+below a cone's maximum-velocity point (vertical tangent of ``H``) a slightly slower
+``x_i`` reaches a slightly faster ``x_{i+1}``. The greedy profile is then not exactly
+the time-optimal one; the difference to the exact optimum (CasADi) measured on the
+bundled problems is at most 2e-6 in traversal time. For a periodic lap it makes
+``phi_max`` a slight underestimate, so the seam found is conservative by that much
+(1.6e-5 relative in x on ``paper_round``, 1e-7 in traversal time).
+
+*Braking* (:func:`braking_pass`): ``u_i = L(x_i)`` without the next set, for error
+messages: where does braking as hard as allowed from a too fast start fail?
+
+Tolerances
+----------
+- A trial point is feasible when ``g >= -eps`` with ``eps = G_RTOL (|H| + |L| + 2 x /
+  (2 Delta)) + G_ATOL``: ``g`` is a difference of terms of those sizes (the next-set
+  bound ``(hi' - x) / (2 Delta)`` loses absolute accuracy ``~ 1e-16 x / Delta``), and
+  without this slack single-point sets such as ``K_N = {x_end}``, where ``g = 0``
+  exactly in theory, would be rejected by rounding. The slack admits constraint
+  violations of about 1e-12 relative, far below the 1e-4 at which
+  :func:`~slipplan.planning.result.build_plan` refuses a profile.
+- Roots are resolved to ``XTOL_REL x + XTOL_ABS``: 1e-11 relative in ``x = v^2``, which
+  moves the traversal time by ~5e-12 relative, for at most one more Newton step.
+- The periodic seam is resolved to ``SEAM_RTOL`` (1e-9 relative in x).
+
+Why numba
+---------
+The passes are sequential (stage i needs ``K_{i+1}``, stage i+1 needs ``x_i``), so they
+cannot be vectorised with numpy, and a Python loop costs about 1000 times more than the
+arithmetic. numba compiles this module's plain-array functions on first use, installs
+from wheels with no compiler on the user's machine, and caches the machine code on disk
+(``cache=True``: next to this file, or in the user's cache directory when the package
+directory is read-only), so a fresh process loads it in milliseconds. Cython, mypyc and
+cffi would need a C compiler at install time for slipplan's source install (or a wheel
+build per platform, which the project does not have). numba is imported only by this
+module, which :mod:`.native_backend` imports only when it solves, so ``import slipplan``
+does not pay numba's import time (about 0.2 s).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+__all__ = [
+    "stage_bands",
+    "backward_pass",
+    "forward_pass",
+    "braking_pass",
+    "periodic_seam",
+    "COEFF_TINY",
+    "G_RTOL",
+    "G_ATOL",
+    "XTOL_REL",
+    "XTOL_ABS",
+    "SEAM_RTOL",
+    "MAX_ROOT_ITER",
+]
+
+#: |a| (cones) or |alpha| (rows) at or below which a constraint is treated as x-only.
+COEFF_TINY = 1e-9
+#: Relative slack on g = H - L when deciding whether a trial x is feasible.
+G_RTOL = 1e-12
+#: Absolute slack on g, m/s^2.
+G_ATOL = 1e-15
+#: Relative resolution of the ends of the controllable sets, in x = v^2.
+XTOL_REL = 1e-11
+#: Absolute resolution of the ends of the controllable sets, (m/s)^2.
+XTOL_ABS = 1e-15
+#: Relative resolution of the periodic seam value, in x.
+SEAM_RTOL = 1e-9
+#: Iteration caps of the scalar searches (the usual count is 2-6).
+MAX_ROOT_ITER = 100
+MAX_SEAM_ITER = 200
+
+_INF = math.inf
+_NAN = math.nan
+
+#: Status codes of periodic_seam.
+SEAM_OK = 0
+SEAM_EMPTY_SET = 1
+SEAM_NOT_FROM_REST = 2
+
+_JIT = {"cache": True, "error_model": "numpy", "nogil": True}
+
+
+@njit(**_JIT)
+def stage_bands(
+    cone_Au_start,
+    cone_Ax_start,
+    cone_Au_end,
+    cone_Ax_end,
+    cone_radius,
+    row_alpha_start,
+    row_beta_start,
+    row_alpha_end,
+    row_beta_end,
+    row_bound,
+    x_upper,
+    deltas,
+):
+    """Per-stage bands ``u in [c x - s(x), c x + s(x)]`` and caps on x.
+
+    Parameters
+    ----------
+    cone_Au_start, cone_Ax_start : ndarray, shape (N+1, n_cones, 2)
+        Cone coefficients at the right limits (applied to ``(u_i, x_i)``).
+    cone_Au_end, cone_Ax_end : ndarray, shape (N+1, n_cones, 2)
+        Cone coefficients at the left limits (applied to ``(u_i, x_{i+1})``).
+    cone_radius : ndarray, shape (n_cones,)
+        m/s^2.
+    row_alpha_start, row_beta_start, row_alpha_end, row_beta_end : ndarray, (N+1, n_rows)
+    row_bound : ndarray, shape (n_rows,)
+    x_upper : ndarray, shape (N+1,)
+        (m/s)^2.
+    deltas : ndarray, shape (N,)
+        Stage lengths, m.
+
+    Returns
+    -------
+    bands : ndarray, shape (N, 2 (n_cones + n_rows), 3)
+        ``(c, w, q)`` of every constraint of every stage; ``(0, inf, 0)`` for an
+        x-only constraint (which no longer limits u).
+    x_cap : ndarray, shape (N,)
+        ``X_i``: the smallest of ``x_upper_i``, the x-only caps and the cones'
+        maximum-velocity points, (m/s)^2.
+    """
+    N = deltas.shape[0]
+    nc = cone_radius.shape[0]
+    nr = row_bound.shape[0]
+    M = 2 * (nc + nr)
+    bands = np.empty((N, M, 3))
+    x_cap = np.empty(N)
+    for i in range(N):
+        two_d = 2.0 * deltas[i]
+        cap = x_upper[i]
+        k = 0
+        for j in range(nc):
+            r = cone_radius[j]
+            for side in range(2):
+                if side == 0:
+                    a0 = cone_Au_start[i, j, 0]
+                    a1 = cone_Au_start[i, j, 1]
+                    b0 = cone_Ax_start[i, j, 0]
+                    b1 = cone_Ax_start[i, j, 1]
+                else:
+                    b0 = cone_Ax_end[i + 1, j, 0]
+                    b1 = cone_Ax_end[i + 1, j, 1]
+                    a0 = cone_Au_end[i + 1, j, 0] + two_d * b0
+                    a1 = cone_Au_end[i + 1, j, 1] + two_d * b1
+                na2 = a0 * a0 + a1 * a1
+                na = math.sqrt(na2)
+                if na <= COEFF_TINY:
+                    nb = math.sqrt(b0 * b0 + b1 * b1)
+                    if nb > 0.0:
+                        cap = min(cap, r / nb)
+                    bands[i, k, 0] = 0.0
+                    bands[i, k, 1] = _INF
+                    bands[i, k, 2] = 0.0
+                else:
+                    cross = abs(a0 * b1 - a1 * b0)
+                    w = r / na
+                    q = cross / na2
+                    bands[i, k, 0] = -(a0 * b0 + a1 * b1) / na2
+                    bands[i, k, 1] = w
+                    bands[i, k, 2] = q
+                    if q > 0.0:
+                        cap = min(cap, w / q)
+                k += 1
+        for j in range(nr):
+            gam = row_bound[j]
+            for side in range(2):
+                if side == 0:
+                    al = row_alpha_start[i, j]
+                    be = row_beta_start[i, j]
+                else:
+                    be = row_beta_end[i + 1, j]
+                    al = row_alpha_end[i + 1, j] + two_d * be
+                if abs(al) <= COEFF_TINY:
+                    if be != 0.0:
+                        cap = min(cap, gam / abs(be))
+                    bands[i, k, 0] = 0.0
+                    bands[i, k, 1] = _INF
+                    bands[i, k, 2] = 0.0
+                else:
+                    bands[i, k, 0] = -be / al
+                    bands[i, k, 1] = gam / abs(al)
+                    bands[i, k, 2] = 0.0
+                k += 1
+        x_cap[i] = max(cap, 0.0)
+    return bands, x_cap
+
+
+@njit(inline="always", **_JIT)
+def _ends(bands, i, x, lo_next, hi_next, inv2d):
+    """``H, dH, L, dL`` at x: the u-interval's ends and their (super/sub)gradients.
+
+    Also returns whether the next set's bound is the active upper and lower end.
+    """
+    H = (hi_next - x) * inv2d
+    dH = -inv2d
+    L = (lo_next - x) * inv2d
+    dL = -inv2d
+    up_next = True
+    low_next = True
+    for k in range(bands.shape[1]):
+        c = bands[i, k, 0]
+        w = bands[i, k, 1]
+        q = bands[i, k, 2]
+        cx = c * x
+        if q == 0.0:
+            s = w
+            ds = 0.0
+        else:
+            p = w - q * x
+            if p <= 0.0:
+                s = 0.0
+                ds = -_INF
+            else:
+                s = math.sqrt(p * (w + q * x))
+                ds = -q * q * x / s
+        up = cx + s
+        if up < H:
+            H = up
+            dH = c + ds
+            up_next = False
+        low = cx - s
+        if low > L:
+            L = low
+            dL = c - ds
+            low_next = False
+    return H, dH, L, dL, up_next, low_next
+
+
+@njit(inline="always", **_JIT)
+def _evaluate(bands, i, x, lo_next, hi_next, inv2d):
+    """``g = H - L`` at x, a supergradient of g, H and L."""
+    H, dH, L, dL, _, _ = _ends(bands, i, x, lo_next, hi_next, inv2d)
+    return H - L, dH - dL, H, L
+
+
+@njit(inline="always", **_JIT)
+def _slack(H, L, x, inv2d):
+    """Rounding slack of g at x (see the module docstring), m/s^2."""
+    return G_RTOL * (abs(H) + abs(L) + 2.0 * abs(x) * inv2d) + G_ATOL
+
+
+@njit(inline="always", **_JIT)
+def _feasible(bands, i, x, lo_next, hi_next, inv2d):
+    g, dg, H, L = _evaluate(bands, i, x, lo_next, hi_next, inv2d)
+    ok = g >= -_slack(H, L, x, inv2d) if g < 0.0 else True
+    return ok, g, dg
+
+
+@njit(**_JIT)
+def _relaxed_trial(bands, i, lo_next, hi_next, inv2d, upper):
+    """First trial point of a root search: a Newton step of the next-set relaxation.
+
+    For the upper end (``upper``) the relaxation keeps only the next set's upper bound
+    and the bands' lower ends, ``g~(x) = (hi' - x) / (2 Delta) - L_bands(x) >= g(x)``;
+    it is concave, so its Newton step from ``x = hi'`` lands where ``g~ <= 0``, hence
+    ``g <= 0``: outside ``K_i``, within O(Delta^2) of the end when braking into the
+    next set binds (``x ~ hi' - 2 Delta L_bands(hi')``). The lower end likewise, with
+    ``H_bands(x) - (lo' - x) / (2 Delta)`` from ``x = lo'``. NaN if not defined.
+    """
+    if upper:
+        xg = hi_next
+        if not (xg >= 0.0 and math.isfinite(xg)):
+            return _NAN
+        _, _, L, dL, _, _ = _ends(bands, i, xg, -_INF, _INF, inv2d)
+        gt = -L
+        st = -inv2d - dL
+    else:
+        xg = lo_next
+        if not (xg >= 0.0 and math.isfinite(xg)):
+            return _NAN
+        H, dH, _, _, _, _ = _ends(bands, i, xg, -_INF, _INF, inv2d)
+        gt = H
+        st = dH + inv2d
+    if not (math.isfinite(gt) and math.isfinite(st)) or st == 0.0:
+        return _NAN
+    return xg - gt / st
+
+
+@njit(**_JIT)
+def _root(bands, i, lo_next, hi_next, inv2d, a, ga, sa, b, gb, sb, count):
+    """The end of ``{g >= 0}`` between feasible ``a`` and infeasible ``b`` (either order).
+
+    ``b > a`` looks for the upper end, ``b < a`` for the lower. ``ga`` may be NaN (not
+    evaluated yet), ``sa`` and ``sb`` NaN or infinite (unknown or vertical tangent).
+    ``count[0]`` is incremented per evaluation. Returns the feasible end.
+    """
+    count[0] += 1
+    y = _relaxed_trial(bands, i, lo_next, hi_next, inv2d, b > a)
+    tangent = True  # y comes from a tangent: it lies at the root or beyond it
+    last_inside = False
+    for _ in range(MAX_ROOT_ITER):
+        lo_ab = min(a, b)
+        hi_ab = max(a, b)
+        tol = XTOL_REL * hi_ab + XTOL_ABS
+        if hi_ab - lo_ab <= tol:
+            break
+        if not (lo_ab < y < hi_ab):
+            y = _NAN
+        # Newton from the infeasible side: lands between the root and b (concavity).
+        newton = _NAN
+        if math.isnan(y) and math.isfinite(sb) and sb != 0.0:
+            newton = b - gb / sb
+            if not (lo_ab < newton < hi_ab):
+                # It lands on a (or beyond, by rounding): a is the root.
+                return a
+            if abs(b - newton) <= tol:
+                # b is within one step of the root: certify a feasible end with the
+                # chord from a, whose zero is feasible (concavity). If rounding puts
+                # it on an end (or g(a) = 0), the root is within about tol of b and
+                # b - tol (towards a) is feasible.
+                if math.isnan(ga):
+                    count[0] += 1
+                    _, ga, sa = _feasible(bands, i, a, lo_next, hi_next, inv2d)
+                y = a + ga * (b - a) / (ga - gb)
+                tangent = False
+                if not (lo_ab < y < hi_ab) or abs(y - a) <= tol:
+                    y = b - tol if a < b else b + tol
+                    if not (lo_ab < y < hi_ab):
+                        y = 0.5 * (a + b)
+        # b at or near a vertical tangent (a cone's maximum-velocity point): there
+        # g ~ g(b) + C sqrt(|b - x|) and Newton crawls; fit C through a and step to
+        # the model's zero when that step is much longer than Newton's.
+        if math.isnan(y) and (
+            math.isinf(sb) or (not math.isnan(newton) and abs(b - newton) < 1e-3 * (hi_ab - lo_ab))
+        ):
+            if math.isnan(ga):
+                count[0] += 1
+                _, ga, sa = _feasible(bands, i, a, lo_next, hi_next, inv2d)
+            if last_inside and math.isfinite(sa) and sa != 0.0:
+                # the model's last point fell inside: its tangent gives an outside point
+                y = a - ga / sa
+                tangent = True
+                if not (lo_ab < y < hi_ab):
+                    y = _NAN
+            if math.isnan(y) and ga > gb:
+                ratio = gb / (ga - gb)
+                model = b + (a - b) * ratio * ratio
+                if (lo_ab < model < hi_ab) and (
+                    math.isnan(newton) or abs(b - model) > 1e3 * abs(b - newton)
+                ):
+                    y = model
+                    tangent = False
+        if math.isnan(y) and not math.isnan(newton):
+            y = newton
+            tangent = True
+        # Newton from the feasible side overshoots to the outside (also concavity).
+        if math.isnan(y) and math.isfinite(sa) and sa != 0.0 and not math.isnan(ga):
+            y = a - ga / sa
+            tangent = True
+            if not (lo_ab < y < hi_ab):
+                y = _NAN
+        if math.isnan(y):
+            y = 0.5 * (a + b)
+            tangent = False
+        count[0] += 1
+        ok, gy, sy = _feasible(bands, i, y, lo_next, hi_next, inv2d)
+        if ok:
+            if tangent:
+                # A tangent point is never inside the set; feasible means at the root.
+                return y
+            a, ga, sa = y, gy, sy
+            last_inside = True
+        else:
+            b, gb, sb = y, gy, sy
+            last_inside = False
+        y = _NAN
+    return a
+
+
+@njit(**_JIT)
+def _find_feasible(bands, i, X, lo_next, hi_next, inv2d, g0, s0, gX, sX, count):
+    """A feasible x in (0, X) when neither end is feasible, else NaN (stage infeasible).
+
+    Tries the midpoint of the next set, then Kelley's cutting planes on concave g.
+    """
+    lft, gl, sl = 0.0, g0, s0
+    rgt, gr, sr = X, gX, sX
+    p = 0.5 * (lo_next + hi_next)
+    if 0.0 < p < X:
+        count[0] += 1
+        ok, gp, sp = _feasible(bands, i, p, lo_next, hi_next, inv2d)
+        if ok:
+            return p
+        if sp > 0.0:
+            lft, gl, sl = p, gp, sp
+        elif sp < 0.0:
+            rgt, gr, sr = p, gp, sp
+        else:
+            return _NAN
+    for _ in range(MAX_ROOT_ITER):
+        if not (sl > 0.0) or not (sr < 0.0):
+            return _NAN  # g is monotone on [lft, rgt] and negative at both ends
+        tol = XTOL_REL * rgt + XTOL_ABS
+        if rgt - lft <= tol:
+            return _NAN
+        if math.isfinite(sl) and math.isfinite(sr):
+            y = (gr - gl + sl * lft - sr * rgt) / (sl - sr)
+            bound = gl + sl * (y - lft)
+        elif math.isfinite(sl):
+            y = 0.5 * (lft + rgt)
+            bound = gl + sl * (rgt - lft)
+        elif math.isfinite(sr):
+            y = 0.5 * (lft + rgt)
+            bound = gr + sr * (lft - rgt)
+        else:
+            y = 0.5 * (lft + rgt)
+            bound = _INF
+        if bound < -G_ATOL and bound < -G_RTOL * (abs(gl) + abs(gr)):
+            return _NAN  # the tangents prove max g < 0
+        if not (lft < y < rgt):
+            y = 0.5 * (lft + rgt)
+        count[0] += 1
+        ok, gy, sy = _feasible(bands, i, y, lo_next, hi_next, inv2d)
+        if ok:
+            return y
+        if sy > 0.0:
+            lft, gl, sl = y, gy, sy
+        elif sy < 0.0:
+            rgt, gr, sr = y, gy, sy
+        else:
+            return _NAN
+    return _NAN
+
+
+@njit(**_JIT)
+def _stage_set(bands, i, X, lo_next, hi_next, inv2d, count):
+    """The controllable set ``[lo_i, hi_i]`` of stage i, or ``(nan, nan)`` if empty."""
+    count[0] += 1
+    okX, gX, sX = _feasible(bands, i, X, lo_next, hi_next, inv2d)
+    if X <= 0.0:
+        if okX:
+            return 0.0, 0.0
+        return _NAN, _NAN
+    if lo_next <= 0.0 <= hi_next:
+        ok0, g0, s0 = True, _NAN, _NAN  # u = 0 satisfies every constraint at x = 0
+    else:
+        count[0] += 1
+        ok0, g0, s0 = _feasible(bands, i, 0.0, lo_next, hi_next, inv2d)
+    if okX and ok0:
+        return 0.0, X
+    if ok0:
+        hi = _root(bands, i, lo_next, hi_next, inv2d, 0.0, g0, s0, X, gX, sX, count)
+        return 0.0, hi
+    if okX:
+        lo = _root(bands, i, lo_next, hi_next, inv2d, X, gX, sX, 0.0, g0, s0, count)
+        return lo, X
+    p = _find_feasible(bands, i, X, lo_next, hi_next, inv2d, g0, s0, gX, sX, count)
+    if math.isnan(p):
+        return _NAN, _NAN
+    count[0] += 1
+    _, gp, sp = _feasible(bands, i, p, lo_next, hi_next, inv2d)
+    hi = _root(bands, i, lo_next, hi_next, inv2d, p, gp, sp, X, gX, sX, count)
+    lo = _root(bands, i, lo_next, hi_next, inv2d, p, gp, sp, 0.0, g0, s0, count)
+    return lo, hi
+
+
+@njit(**_JIT)
+def backward_pass(bands, x_cap, deltas, x_end_lo, x_end_hi, K, count):
+    """Controllable sets ``K_i = [K[i, 0], K[i, 1]]`` backward from ``K_N``.
+
+    Parameters
+    ----------
+    bands, x_cap : ndarray
+        From :func:`stage_bands`.
+    deltas : ndarray, shape (N,)
+        m.
+    x_end_lo, x_end_hi : float
+        ``K_N``, (m/s)^2.
+    K : ndarray, shape (N+1, 2)
+        Output, (m/s)^2; rows below an empty set are left untouched.
+    count : ndarray of int64, shape (1,)
+        Incremented by the number of band evaluations.
+
+    Returns
+    -------
+    int
+        -1 if every set is non-empty, else the index i of the first empty ``K_i``
+        (counting backward), whose row is set to NaN.
+    """
+    N = deltas.shape[0]
+    K[N, 0] = x_end_lo
+    K[N, 1] = x_end_hi
+    for i in range(N - 1, -1, -1):
+        inv2d = 0.5 / deltas[i]
+        lo, hi = _stage_set(bands, i, x_cap[i], K[i + 1, 0], K[i + 1, 1], inv2d, count)
+        K[i, 0] = lo
+        K[i, 1] = hi
+        if math.isnan(lo):
+            return i
+    return -1
+
+
+@njit(**_JIT)
+def forward_pass(bands, deltas, K, x_start, x, u, fastest=True):
+    """The greedy profile: from ``x_start``, the largest u that stays controllable.
+
+    Parameters
+    ----------
+    bands : ndarray
+        From :func:`stage_bands`.
+    deltas : ndarray, shape (N,)
+        m.
+    K : ndarray, shape (N+1, 2)
+        Controllable sets from :func:`backward_pass`, (m/s)^2.
+    x_start : float
+        (m/s)^2; should lie in ``K_0``.
+    x : ndarray, shape (N+1,)
+        Output squared speeds, (m/s)^2.
+    u : ndarray, shape (N,)
+        Output path accelerations, m/s^2.
+    fastest : bool
+        True: the largest u (the plan); False: the smallest (the slowest controllable
+        profile, used by :func:`periodic_seam`).
+
+    Returns
+    -------
+    int
+        -1, or the first stage at which the bands were empty beyond the rounding slack
+        (``x_i`` not controllable: a numerical failure).
+    """
+    N = deltas.shape[0]
+    x[0] = x_start
+    bad = -1
+    for i in range(N):
+        inv2d = 0.5 / deltas[i]
+        lo_n = K[i + 1, 0]
+        hi_n = K[i + 1, 1]
+        g, _, H, L = _evaluate(bands, i, x[i], lo_n, hi_n, inv2d)
+        if g < -_slack(H, L, x[i], inv2d) and bad < 0:
+            bad = i
+        xn = x[i] + 2.0 * deltas[i] * (H if fastest else L)
+        xn = min(max(xn, lo_n), hi_n)
+        x[i + 1] = max(xn, 0.0)
+        u[i] = (x[i + 1] - x[i]) * inv2d
+    return bad
+
+
+@njit(**_JIT)
+def braking_pass(bands, x_cap, deltas, x_start, x):
+    """Brake as hard as the constraints allow from ``x_start``, ignoring the end speed.
+
+    Returns
+    -------
+    int
+        -1 if braking holds every constraint to the end, else the first stage i at which
+        no acceleration satisfies every constraint at ``x[i]`` (``x[i+1:]`` undefined).
+    """
+    N = deltas.shape[0]
+    x[0] = x_start
+    for i in range(N):
+        inv2d = 0.5 / deltas[i]
+        xi = x[i]
+        if xi > x_cap[i] * (1.0 + 1e-12) + XTOL_ABS:
+            return i
+        g, _, H, L = _evaluate(bands, i, xi, -_INF, _INF, inv2d)
+        if g < -_slack(H, L, xi, 0.0):
+            return i
+        x[i + 1] = max(xi + 2.0 * deltas[i] * L, 0.0)
+    return -1
+
+
+@njit(**_JIT)
+def _seam_value(bands, x_cap, deltas, t, K, count):
+    """h(t) = min(hi_0 - t, t - lo_0) for K_N = {t}; -inf if a set is empty."""
+    count[1] += 1
+    bad = backward_pass(bands, x_cap, deltas, t, t, K, count)
+    if bad >= 0:
+        return -_INF, bad
+    return min(K[0, 1] - t, t - K[0, 0]), -1
+
+
+@njit(**_JIT)
+def _reach_value(bands, deltas, K_free, t, x, u, count):
+    """min(phi_max(t) - t, t - phi_min(t)): the greedy end values reachable from t."""
+    count[2] += 2
+    N = deltas.shape[0]
+    forward_pass(bands, deltas, K_free, t, x, u, True)
+    fast = x[N]
+    forward_pass(bands, deltas, K_free, t, x, u, False)
+    slow = x[N]
+    return min(fast - t, t - slow)
+
+
+@njit(**_JIT)
+def _point_target_search(bands, x_cap, deltas, t_top, K, best, count):
+    """Largest t <= t_top with t in K_0 for K_N = {t}: backward passes only.
+
+    The fallback of :func:`periodic_seam` (and its certificate). Returns the status,
+    t and the empty set's index as :func:`periodic_seam`; ``K`` holds the sets of t.
+    """
+    hb, bad = _seam_value(bands, x_cap, deltas, t_top, K, count)
+    if hb >= 0.0:
+        return SEAM_OK, t_top, -1
+    ha, bad = _seam_value(bands, x_cap, deltas, 0.0, K, count)
+    if bad >= 0:
+        return SEAM_EMPTY_SET, 0.0, bad
+    if ha < 0.0:
+        return SEAM_NOT_FROM_REST, 0.0, -1
+    best[:] = K
+    a = 0.0
+    b = t_top
+    b2 = _NAN
+    hb2 = _NAN
+    last_inside = True
+    for _ in range(MAX_SEAM_ITER):
+        if b - a <= SEAM_RTOL * b:
+            break
+        y, outside = _next_seam_trial(a, ha, b, hb, b2, hb2, last_inside)
+        if math.isnan(y):
+            break
+        hy, _ = _seam_value(bands, x_cap, deltas, y, K, count)
+        if hy >= 0.0:
+            a, ha = y, hy
+            best[:] = K
+            last_inside = True
+            if outside:
+                break
+        else:
+            b2, hb2 = b, hb
+            b, hb = y, hy
+            last_inside = False
+    K[:] = best
+    return SEAM_OK, a, -1
+
+
+@njit(**_JIT)
+def _next_seam_trial(a, ha, b, hb, b2, hb2, last_inside):
+    """Next trial of the right-root search of a concave h with a <= root < b.
+
+    The secant through the two nearest infeasible points ``b < b2`` lies above h at the
+    root (concavity), so its zero is an infeasible point between the root and b, or the
+    root itself; the chord from the feasible ``a`` to ``b`` lies below h, so its zero is
+    feasible. They are alternated (outside after an inside step and vice versa);
+    bisection when neither is defined (values unknown, h = -inf at b).
+
+    Returns
+    -------
+    y : float
+        The trial point, or NaN when the outside secant lands on a: a is the root.
+    outside : bool
+        Whether y is an outside-secant point (feasible then means: the root).
+    """
+    outside = _NAN
+    if math.isfinite(hb) and math.isfinite(hb2) and hb2 != hb:
+        outside = b - hb * (b2 - b) / (hb2 - hb)
+        if outside <= a:
+            return _NAN, True
+        if not (outside < b):
+            outside = _NAN
+    chord = _NAN
+    if ha > 0.0 and math.isfinite(hb):
+        chord = a + ha * (b - a) / (ha - hb)
+        if not (a < chord < b):
+            chord = _NAN
+    if not math.isnan(outside) and (last_inside or math.isnan(chord)):
+        return outside, True
+    if not math.isnan(chord):
+        return chord, False
+    return 0.5 * (a + b), False
+
+
+@njit(**_JIT)
+def _seam_search(bands, x_cap, deltas, K_free, a, ha, b, hb, x, u, count):
+    """Right root of the greedy reach ``min(phi_max(t) - t, t - phi_min(t))`` in [a, b)."""
+    b2 = _NAN
+    hb2 = _NAN
+    last_inside = True
+    for _ in range(MAX_SEAM_ITER):
+        if b - a <= SEAM_RTOL * b:
+            break
+        y, outside = _next_seam_trial(a, ha, b, hb, b2, hb2, last_inside)
+        if math.isnan(y):
+            break
+        hy = _reach_value(bands, deltas, K_free, y, x, u, count)
+        if hy >= 0.0:
+            if outside:
+                return y
+            a, ha = y, hy
+            last_inside = True
+        else:
+            b2, hb2 = b, hb
+            b, hb = y, hy
+            last_inside = False
+    return a
+
+
+@njit(**_JIT)
+def periodic_seam(bands, x_cap, deltas, x_upper_end, K, count):
+    """The largest seam value t with t in K_0 when K_N = {t} (module docstring).
+
+    Parameters
+    ----------
+    bands, x_cap, deltas : ndarray
+        As :func:`backward_pass`.
+    x_upper_end : float
+        ``x_upper_N``, (m/s)^2.
+    K : ndarray, shape (N+1, 2)
+        Output: the controllable sets for ``K_N = {t}`` of the returned t (or of the
+        failing pass when the status is not 0).
+    count : ndarray of int64, shape (3,)
+        Incremented: band evaluations, backward passes, forward passes.
+
+    Returns
+    -------
+    status : int
+        0: found; 1: a set is empty even for t = 0 (``index`` says which); 2: the
+        course cannot be driven from rest to rest.
+    t : float
+        The seam value, (m/s)^2.
+    index : int
+        The empty set's index for status 1, else -1.
+    """
+    N = deltas.shape[0]
+    best = np.empty_like(K)
+    K_free = np.empty_like(K)
+    count[1] += 1
+    bad = backward_pass(bands, x_cap, deltas, 0.0, x_upper_end, K_free, count)
+    if bad >= 0 or K_free[0, 0] > 0.0:
+        # Name the failure as the point-target search does (for K_N = {0}).
+        return _point_target_search(bands, x_cap, deltas, 0.0, K, best, count)
+    t_top = min(K_free[0, 1], x_upper_end)
+    x = np.empty(N + 1)
+    u = np.empty(N)
+    ha = _reach_value(bands, deltas, K_free, 0.0, x, u, count)
+    if ha < 0.0:
+        return _point_target_search(bands, x_cap, deltas, 0.0, K, best, count)
+    hb = _reach_value(bands, deltas, K_free, t_top, x, u, count)
+    a = t_top
+    if hb < 0.0:
+        a = _seam_search(bands, x_cap, deltas, K_free, 0.0, ha, t_top, hb, x, u, count)
+    # Certificate: the controllable sets for K_N = {a} must hold a at s = 0.
+    h, bad = _seam_value(bands, x_cap, deltas, a, K, count)
+    if h >= -SEAM_RTOL * a:
+        return SEAM_OK, a, -1
+    return _point_target_search(bands, x_cap, deltas, a, K, best, count)
