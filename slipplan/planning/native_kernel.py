@@ -111,31 +111,44 @@ lap form an interval. Testing ``t`` with a point target ``K_N = {t}`` costs a ba
 pass per trial, and above the seam that pass usually meets an empty set somewhere on
 the lap (the exit of the last bend cannot reach ``t``), which gives no value to
 interpolate: bisection, about 30 passes. Instead, one backward pass with a free end
-``K_N = [0, x_upper_N]`` is made, and a trial ``t`` costs two forward passes on those
-sets: the greedy fastest and slowest profiles from ``t`` end at ``phi_max(t)`` and
-``phi_min(t)``, both realised by feasible profiles, and the end values reachable from
-``t`` form an interval (a projection of ``S``), so ``phi_min(t) <= t <= phi_max(t)``
-proves that a lap closes at ``t``. ``h(t) = min(phi_max(t) - t, t - phi_min(t))`` is
-finite on the whole search range and (up to the greedy step's small suboptimality,
-below) concave; its right root is found with the derivative-free form of the two-sided
-scheme: the line through two infeasible points right of the root lies above a concave
-``h`` at the root, so its zero is infeasible or the root itself (a secant from the
-outside, superlinear), and the chord from a feasible point to an infeasible one gives a
-feasible point; every trial is classified by its sign, so the bracket is always valid.
+``K_N = [0, x_upper_N]`` is made, and a trial ``t`` costs one forward pass of the
+*reachable sets* on those sets (:func:`_reach_value`): from ``R_0 = {t}``, ``R_{i+1}``
+is the union over ``x`` in ``R_i`` of ``[x + 2 Delta L(x), x + 2 Delta H(x)]``, that is
+``[min l, max m]`` with ``l`` convex and ``m`` concave, attained at the ends of ``R_i``
+except where the slope of ``m`` (``l``) changes sign inside, which is bisected. The end
+values reachable from ``t`` form the interval ``R_N`` (a projection of ``S``), so ``t``
+closes a lap iff ``r_lo_N(t) <= t <= r_hi_N(t)``, and ``h(t) = min(r_hi_N(t) - t, t -
+r_lo_N(t))`` is concave and finite on the whole search range. Its right root is found
+with the derivative-free form of the two-sided scheme: the line through two infeasible
+points right of the root lies above a concave ``h`` at the root, so its zero is
+infeasible or the root itself (a secant from the outside, superlinear), and the chord
+from a feasible point to an infeasible one gives a feasible point; every trial is
+classified by its sign, so the bracket is always valid. (The greedy profile's end value
+is not ``r_hi_N``: see the next paragraph.)
 The seam found is then certified by one backward pass with ``K_N = {t}``, whose sets the
-final forward pass uses (so the lap closes exactly); should that certificate fail, the
-point-target bisection above is the fallback. Cost: two backward passes and about ten
-forward passes.
+final forward pass uses (so the lap closes exactly); at the root itself the lap closes
+only tangentially and the inner approximations of the sets may miss it, so ``t`` is
+lowered by 1e-10 to 1e-8 (relative) until the certificate holds; should it still fail,
+the point-target bisection above is the fallback. Cost: two backward passes and about
+five reachable-set passes.
 
-*Optimality of the greedy step.* On this discretisation the constraints at the end of
-a stage are imposed on ``(u_i, x_{i+1})``, so ``x + 2 Delta H(x)`` (the next value the
-greedy step reaches) is concave but not always increasing: within about ``Delta^2``
-below a cone's maximum-velocity point (vertical tangent of ``H``) a slightly slower
-``x_i`` reaches a slightly faster ``x_{i+1}``. The greedy profile is then not exactly
-the time-optimal one; the difference to the exact optimum (CasADi) measured on the
-bundled problems is at most 2e-6 in traversal time. For a periodic lap it makes
-``phi_max`` a slight underestimate, so the seam found is conservative by that much
-(1.6e-5 relative in x on ``paper_round``, 1e-7 in traversal time).
+*The greedy step is not always optimal on this discretisation.* TOPP-RA's greedy
+profile is the time-optimal one when the stage sets have the lattice property: the
+next value the greedy step reaches, ``m(x) = x + 2 Delta H(x)``, does not decrease with
+``x``. Here the end-of-stage constraints act on ``(u_i, x_{i+1})``, and ``m`` decreases
+where ``H' < -1 / (2 Delta)``: just below a cone's maximum-velocity point (vertical
+tangent of ``H``), and for a row whose end-of-stage coefficient ``alpha' + 2 Delta
+beta'`` has the opposite sign of ``alpha'`` (the curvature changes by more than about
+``2 / T`` within one stage). There a slightly slower ``x_i`` gives a faster ``x_{i+1}``,
+and the exact optimum (CasADi) trades the two, together with the braking before it.
+Measured against CasADi: at most 2e-6 in traversal time on the bundled problems with
+their automatic grids, 4e-7 on the 1000-stage benchmark, and under 5e-4 on 199 of 200
+random problems on the automatic grid with tolerance 5e-3; but on coarse uniform grids
+(60 to 120 points) 26 of the same 200 exceed 5e-4, the worst by 1.4 % (a lap whose
+seam sits where the curvature falls from 42 to 2 1/m within one stage; the seam that
+CasADi picks is lower than the largest feasible one). The gap vanishes under grid
+refinement faster than the discretisation error itself (one of them: 1.6e-3 at 88
+points, 3e-5 at 704, 1e-8 at 1408). The TOPP-RA backend has the same greedy step.
 
 *Braking* (:func:`braking_pass`): ``u_i = L(x_i)`` without the next set, for error
 messages: where does braking as hard as allowed from a too fast start fail?
@@ -201,6 +214,10 @@ XTOL_REL = 1e-11
 XTOL_ABS = 1e-15
 #: Relative resolution of the periodic seam value, in x.
 SEAM_RTOL = 1e-9
+#: Relative reductions of the seam value tried in turn by its certificate.
+SEAM_BACKOFF = (0.0, 1e-10, 1e-9, 1e-8)
+#: Smallest fraction of the bracket a non-tangent (model) step must cut off.
+MIN_CUT = 0.01
 #: Iteration caps of the scalar searches (the usual count is 2-6).
 MAX_ROOT_ITER = 100
 MAX_SEAM_ITER = 200
@@ -438,10 +455,10 @@ def _root(bands, i, lo_next, hi_next, inv2d, a, ga, sa, b, gb, sb, count):
         newton = _NAN
         if math.isnan(y) and math.isfinite(sb) and sb != 0.0:
             newton = b - gb / sb
-            if not (lo_ab < newton < hi_ab):
+            if (newton - a) * (b - a) <= 0.0:
                 # It lands on a (or beyond, by rounding): a is the root.
                 return a
-            if abs(b - newton) <= tol:
+            if abs(b - newton) <= tol or not (lo_ab < newton < hi_ab):
                 # b is within one step of the root: certify a feasible end with the
                 # chord from a, whose zero is feasible (concavity). If rounding puts
                 # it on an end (or g(a) = 0), the root is within about tol of b and
@@ -473,7 +490,10 @@ def _root(bands, i, lo_next, hi_next, inv2d, a, ga, sa, b, gb, sb, count):
             if math.isnan(y) and ga > gb:
                 ratio = gb / (ga - gb)
                 model = b + (a - b) * ratio * ratio
-                if (lo_ab < model < hi_ab) and (
+                # a model step must cut the bracket by a real fraction (it is not
+                # a tangent step, so nothing else guarantees progress), else bisect
+                margin = MIN_CUT * (hi_ab - lo_ab)
+                if (lo_ab + margin < model < hi_ab - margin) and (
                     math.isnan(newton) or abs(b - model) > 1e3 * abs(b - newton)
                 ):
                     y = model
@@ -629,7 +649,7 @@ def backward_pass(bands, x_cap, deltas, x_end_lo, x_end_hi, K, count):
 
 
 @njit(**_JIT)
-def forward_pass(bands, deltas, K, x_start, x, u, fastest=True):
+def forward_pass(bands, deltas, K, x_start, x, u):
     """The greedy profile: from ``x_start``, the largest u that stays controllable.
 
     Parameters
@@ -646,9 +666,6 @@ def forward_pass(bands, deltas, K, x_start, x, u, fastest=True):
         Output squared speeds, (m/s)^2.
     u : ndarray, shape (N,)
         Output path accelerations, m/s^2.
-    fastest : bool
-        True: the largest u (the plan); False: the smallest (the slowest controllable
-        profile, used by :func:`periodic_seam`).
 
     Returns
     -------
@@ -666,7 +683,7 @@ def forward_pass(bands, deltas, K, x_start, x, u, fastest=True):
         g, _, H, L = _evaluate(bands, i, x[i], lo_n, hi_n, inv2d)
         if g < -_slack(H, L, x[i], inv2d) and bad < 0:
             bad = i
-        xn = x[i] + 2.0 * deltas[i] * (H if fastest else L)
+        xn = x[i] + 2.0 * deltas[i] * H
         xn = min(max(xn, lo_n), hi_n)
         x[i + 1] = max(xn, 0.0)
         u[i] = (x[i + 1] - x[i]) * inv2d
@@ -708,15 +725,61 @@ def _seam_value(bands, x_cap, deltas, t, K, count):
 
 
 @njit(**_JIT)
-def _reach_value(bands, deltas, K_free, t, x, u, count):
-    """min(phi_max(t) - t, t - phi_min(t)): the greedy end values reachable from t."""
-    count[2] += 2
+def _reach_end(bands, i, p, q, lo_next, hi_next, inv2d, upper, count):
+    """An end of the set reachable at s_{i+1} from ``x_i`` in ``[p, q]`` (inside K_i).
+
+    From x the next value ranges over ``[x + 2 Delta L(x), x + 2 Delta H(x)]``, so the
+    reachable set is ``[min l, max m]`` with ``l = x + 2 Delta L`` convex and ``m = x + 2
+    Delta H`` concave. Their extremes lie at the interval's ends unless the slope
+    ``1 + 2 Delta H'`` (``1 + 2 Delta L'``) changes sign inside; then the sign change
+    is bisected.
+    """
+    two_d = 1.0 / inv2d  # 2 Delta
+    y = q if upper else p
+    H, dH, L, dL, _, _ = _ends(bands, i, y, lo_next, hi_next, inv2d)
+    count[0] += 1
+    best = y + two_d * (H if upper else L)
+    slope = 1.0 + two_d * (dH if upper else dL)
+    # upper: m is concave, its max is at q unless m' < 0 there; lower: l is convex,
+    # its min is at p unless l' < 0 there.
+    if slope >= 0.0 or q <= p:
+        return best
+    lft, rgt = p, q
+    for _ in range(MAX_ROOT_ITER):
+        if rgt - lft <= XTOL_REL * rgt + XTOL_ABS:
+            break
+        y = 0.5 * (lft + rgt)
+        H, dH, L, dL, _, _ = _ends(bands, i, y, lo_next, hi_next, inv2d)
+        count[0] += 1
+        if upper:
+            best = max(best, y + two_d * H)
+            slope = 1.0 + two_d * dH
+        else:
+            best = min(best, y + two_d * L)
+            slope = 1.0 + two_d * dL
+        if slope > 0.0 if upper else slope < 0.0:
+            lft = y  # the extreme lies to the right of y
+        else:
+            rgt = y
+    return best
+
+
+@njit(**_JIT)
+def _reach_value(bands, deltas, K_free, t, count):
+    """min(r_hi_N(t) - t, t - r_lo_N(t)) with R_0 = {t}: the exact reachable sets."""
+    count[2] += 1
     N = deltas.shape[0]
-    forward_pass(bands, deltas, K_free, t, x, u, True)
-    fast = x[N]
-    forward_pass(bands, deltas, K_free, t, x, u, False)
-    slow = x[N]
-    return min(fast - t, t - slow)
+    p = t
+    q = t
+    for i in range(N):
+        inv2d = 0.5 / deltas[i]
+        lo_n = K_free[i + 1, 0]
+        hi_n = K_free[i + 1, 1]
+        q_next = _reach_end(bands, i, p, q, lo_n, hi_n, inv2d, True, count)
+        p_next = _reach_end(bands, i, p, q, lo_n, hi_n, inv2d, False, count)
+        q = min(max(q_next, lo_n), hi_n)
+        p = min(max(p_next, lo_n), q)
+    return min(q - t, t - p)
 
 
 @njit(**_JIT)
@@ -798,8 +861,8 @@ def _next_seam_trial(a, ha, b, hb, b2, hb2, last_inside):
 
 
 @njit(**_JIT)
-def _seam_search(bands, x_cap, deltas, K_free, a, ha, b, hb, x, u, count):
-    """Right root of the greedy reach ``min(phi_max(t) - t, t - phi_min(t))`` in [a, b)."""
+def _seam_search(bands, deltas, K_free, a, ha, b, hb, count):
+    """Right root of ``min(r_hi_N(t) - t, t - r_lo_N(t))`` in [a, b)."""
     b2 = _NAN
     hb2 = _NAN
     last_inside = True
@@ -809,7 +872,7 @@ def _seam_search(bands, x_cap, deltas, K_free, a, ha, b, hb, x, u, count):
         y, outside = _next_seam_trial(a, ha, b, hb, b2, hb2, last_inside)
         if math.isnan(y):
             break
-        hy = _reach_value(bands, deltas, K_free, y, x, u, count)
+        hy = _reach_value(bands, deltas, K_free, y, count)
         if hy >= 0.0:
             if outside:
                 return y
@@ -848,7 +911,6 @@ def periodic_seam(bands, x_cap, deltas, x_upper_end, K, count):
     index : int
         The empty set's index for status 1, else -1.
     """
-    N = deltas.shape[0]
     best = np.empty_like(K)
     K_free = np.empty_like(K)
     count[1] += 1
@@ -857,17 +919,19 @@ def periodic_seam(bands, x_cap, deltas, x_upper_end, K, count):
         # Name the failure as the point-target search does (for K_N = {0}).
         return _point_target_search(bands, x_cap, deltas, 0.0, K, best, count)
     t_top = min(K_free[0, 1], x_upper_end)
-    x = np.empty(N + 1)
-    u = np.empty(N)
-    ha = _reach_value(bands, deltas, K_free, 0.0, x, u, count)
+    ha = _reach_value(bands, deltas, K_free, 0.0, count)
     if ha < 0.0:
         return _point_target_search(bands, x_cap, deltas, 0.0, K, best, count)
-    hb = _reach_value(bands, deltas, K_free, t_top, x, u, count)
+    hb = _reach_value(bands, deltas, K_free, t_top, count)
     a = t_top
     if hb < 0.0:
-        a = _seam_search(bands, x_cap, deltas, K_free, 0.0, ha, t_top, hb, x, u, count)
-    # Certificate: the controllable sets for K_N = {a} must hold a at s = 0.
-    h, bad = _seam_value(bands, x_cap, deltas, a, K, count)
-    if h >= -SEAM_RTOL * a:
-        return SEAM_OK, a, -1
+        a = _seam_search(bands, deltas, K_free, 0.0, ha, t_top, hb, count)
+    # Certificate: the controllable sets for K_N = {t} must hold t at s = 0. At the
+    # root itself the lap closes only tangentially, which the inner approximations of
+    # the sets may miss: back off by a few units of the sets' resolution.
+    for backoff in SEAM_BACKOFF:
+        t = a * (1.0 - backoff)
+        h, bad = _seam_value(bands, x_cap, deltas, t, K, count)
+        if h >= 0.0:
+            return SEAM_OK, t, -1
     return _point_target_search(bands, x_cap, deltas, a, K, best, count)
