@@ -100,8 +100,10 @@ def solve_native(
     info : dict
         ``build_time`` (the kernel's arrays, s), ``solve_time`` (the passes, s),
         ``timings`` (``bands``, ``backward``, ``forward``), ``evaluations`` (band
-        evaluations), ``backward_passes``, ``controllable_sets`` (N+1, 2), and
-        ``x_periodic`` for periodic plans.
+        evaluations), ``backward_passes``, ``forward_passes``, ``controllable_sets``
+        (N+1, 2), ``greedy_conflicts`` (stages where the greedy step is not proven
+        time-optimal; 0 means the profile is the optimum of the discretised problem,
+        see :mod:`.native_kernel`), and ``x_periodic`` for periodic plans.
 
     Raises
     ------
@@ -146,7 +148,8 @@ def solve_native(
     t2 = time.perf_counter()
     x = np.empty(N + 1)
     u = np.empty(N)
-    bad = nk.forward_pass(bands, deltas, K, float(x_start), x, u)
+    conflicts = np.empty(N, dtype=np.bool_)
+    bad = nk.forward_pass(bands, deltas, K, float(x_start), x, u, conflicts)
     t3 = time.perf_counter()
     if bad >= 0:
         raise SolverError(
@@ -161,5 +164,6 @@ def solve_native(
         backward_passes=int(count[1]),
         forward_passes=int(count[2]) + 1,
         controllable_sets=K,
+        greedy_conflicts=int(np.count_nonzero(conflicts)),
     )
     return x, u, info

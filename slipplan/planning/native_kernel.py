@@ -216,6 +216,8 @@ XTOL_ABS = 1e-15
 SEAM_RTOL = 1e-9
 #: Relative reductions of the seam value tried in turn by its certificate.
 SEAM_BACKOFF = (0.0, 1e-10, 1e-9, 1e-8)
+#: Relative margin on ``1 + 2 Delta H' < 0`` before a stage counts as a lattice conflict.
+LATTICE_RTOL = 1e-9
 #: Smallest fraction of the bracket a non-tangent (model) step must cut off.
 MIN_CUT = 0.01
 #: Iteration caps of the scalar searches (the usual count is 2-6).
@@ -649,7 +651,7 @@ def backward_pass(bands, x_cap, deltas, x_end_lo, x_end_hi, K, count):
 
 
 @njit(**_JIT)
-def forward_pass(bands, deltas, K, x_start, x, u):
+def forward_pass(bands, deltas, K, x_start, x, u, conflicts):
     """The greedy profile: from ``x_start``, the largest u that stays controllable.
 
     Parameters
@@ -666,6 +668,9 @@ def forward_pass(bands, deltas, K, x_start, x, u):
         Output squared speeds, (m/s)^2.
     u : ndarray, shape (N,)
         Output path accelerations, m/s^2.
+    conflicts : ndarray of bool, shape (N,)
+        Output: where the greedy step is not proven optimal, ``1 + 2 Delta H'(x_i) < 0``
+        (the lattice property fails at the profile; module docstring).
 
     Returns
     -------
@@ -680,9 +685,10 @@ def forward_pass(bands, deltas, K, x_start, x, u):
         inv2d = 0.5 / deltas[i]
         lo_n = K[i + 1, 0]
         hi_n = K[i + 1, 1]
-        g, _, H, L = _evaluate(bands, i, x[i], lo_n, hi_n, inv2d)
-        if g < -_slack(H, L, x[i], inv2d) and bad < 0:
+        H, dH, L, _, _, _ = _ends(bands, i, x[i], lo_n, hi_n, inv2d)
+        if H - L < -_slack(H, L, x[i], inv2d) and bad < 0:
             bad = i
+        conflicts[i] = dH < -inv2d * (1.0 + LATTICE_RTOL)
         xn = x[i] + 2.0 * deltas[i] * H
         xn = min(max(xn, lo_n), hi_n)
         x[i + 1] = max(xn, 0.0)

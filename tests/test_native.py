@@ -1,0 +1,456 @@
+"""The native backend against CasADi's exact optimum, closed forms, TOPP-RA's errors.
+
+The random problems use coarse uniform grids (60 to 120 points) to keep CasADi's
+share of the run short. On such grids TOPP-RA's greedy forward step is not always the
+optimum of the discretised problem (see :mod:`slipplan.planning.native_kernel`): the
+native backend reports in ``extras["greedy_conflicts"]`` the stages where the lattice
+property that makes it optimal fails. Where there are none, the plan must equal
+CasADi's to IPOPT's accuracy; everywhere, it can never be faster.
+
+``SLIPPLAN_NATIVE_CASES`` sets the number of seeded random problems (default 200).
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import re
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+from conftest import PROBLEMS
+
+from slipplan.course import (
+    Arc,
+    ArcSegment,
+    ClothoidSegment,
+    Line,
+    LineSegment,
+    Segments,
+    Sine,
+    Waypoints,
+)
+from slipplan.errors import InfeasibleError
+from slipplan.planning import plan
+from slipplan.planning.diagnose import max_speed_at
+from slipplan.planning.discretisation import discretise
+from slipplan.planning.result import max_violation
+from slipplan.problem import PlanSettings, Problem, load_problem
+from slipplan.robot import CarriedObject, Robot
+
+G = 9.81
+#: Agreement wanted with CasADi's optimum of the same transcription (relative time).
+AGREEMENT = 5e-4
+#: Relative traversal-time accuracy of IPOPT at the CasADi backend's tolerances
+#: (measured spread on problems where the greedy profile is provably optimal: 3e-8).
+SOLVER_RTOL = 1e-6
+#: Largest constraint utilisation accepted at the grid points (the kernel's slack is
+#: about 1e-12; build_plan itself refuses above 1 + 1e-4).
+UTILISATION_TOL = 1e-9
+N_CASES = int(os.environ.get("SLIPPLAN_NATIVE_CASES", "200"))
+
+
+def make(course, objects, robot=None, **plan_kw) -> Problem:
+    robot = robot or Robot(tread=0.3, max_wheel_speed=50.0)
+    return Problem(course=course, robot=robot, objects=tuple(objects), plan=PlanSettings(**plan_kw))
+
+
+def obj(px=0.1, py=0.05, mu=0.3, name="cup", **kw):
+    return CarriedObject(name=name, position=(px, py), mu_static=mu, **kw)
+
+
+def worst_utilisation(result) -> float:
+    """Largest utilisation of any constraint at any stage end of a plan, recomputed."""
+    x = result.v**2
+    u = np.diff(x) / (2.0 * np.diff(result.s))
+    return max_violation(result.discretisation, u, x)[0]
+
+
+# ---------------------------------------------------------------------------
+# Closed forms
+# ---------------------------------------------------------------------------
+@pytest.mark.parametrize("v_max", [math.inf, 0.9])
+def test_straight_line_is_exact_bang_bang(v_max):
+    # |u| <= mu g exactly; with the switching point on the grid, the constant-u
+    # transcription is exact, so the time is the closed form to rounding.
+    L, mu = 3.0, 0.3
+    a = mu * G
+    robot = Robot(tread=0.3, max_wheel_speed=50.0, max_speed=v_max)
+    result = plan(make(Line(L), [obj(0.12, -0.04, mu)], robot), "native", grid_points=301)
+    if L < v_max**2 / a:
+        expected = 2 * math.sqrt(L / a)
+        assert result.traversal_time == pytest.approx(expected, rel=1e-9)
+    else:
+        # the two switching points are off the grid: first order in the step
+        expected = L / v_max + v_max / a
+        assert result.traversal_time == pytest.approx(expected, rel=2e-3)
+        assert result.traversal_time >= expected * (1 - 1e-12)
+
+
+@pytest.mark.parametrize("radius,px,py", [(1.0, 0.1, 0.05), (-0.8, 0.0, 0.1), (1.5, -0.1, -0.1)])
+def test_circle_steady_speed_is_closed_form(radius, px, py):
+    mu = 0.3
+    d = math.hypot(px, radius - py)
+    v_c = math.sqrt(mu * G * radius**2 / d)
+    result = plan(make(Arc(radius, 2 * math.pi), [obj(px, py, mu)]), "native")
+    mid = (result.s > 0.35 * result.s[-1]) & (result.s < 0.65 * result.s[-1])
+    np.testing.assert_allclose(result.v[mid], v_c, rtol=1e-9)
+
+
+def test_stops_exactly_at_a_curvature_jump():
+    course = Segments([LineSegment(1.0), ArcSegment(0.8, 1.2), LineSegment(0.7)])
+    result = plan(make(course, [obj(0.1, 0.05, 0.4)]), "native", grid_points=200)
+    assert result.stops == pytest.approx((1.0, 1.0 + 0.8 * 1.2))  # line-arc, arc-line
+    idx = [int(np.argmin(np.abs(result.s - s))) for s in result.stops]
+    assert np.all(result.v[idx] == 0.0)
+    moving = np.ones(len(result.s), dtype=bool)
+    moving[[0, -1, *idx]] = False
+    assert np.all(result.v[moving] > 0)
+
+
+# ---------------------------------------------------------------------------
+# The kernel's sets against an independent feasibility check
+# ---------------------------------------------------------------------------
+def _least_utilisation(disc, i: int, x: float) -> float:
+    """min over u of the largest utilisation of stage i at x_i = x (brute force).
+
+    Uses the PathConstraints utilisation (the re-check's code), not the kernel; the
+    next set is not included. Convex in u: a fine grid refined around its minimum.
+    """
+    st = disc.start.take(slice(i, i + 1))
+    en = disc.end.take(slice(i + 1, i + 2))
+    delta = disc.s[i + 1] - disc.s[i]
+
+    def worst(u):
+        u = np.atleast_1d(u)
+        xs = np.full_like(u, x)
+        c0, r0, _ = st.take(np.zeros(len(u), dtype=int)).utilisation(u, xs)
+        c1, r1, _ = en.take(np.zeros(len(u), dtype=int)).utilisation(u, xs + 2 * delta * u)
+        parts = [p.max(axis=1) for p in (c0, r0, c1, r1) if p.shape[1]]
+        return np.max(np.stack(parts), axis=0)
+
+    lo, hi = -50.0, 50.0
+    for _ in range(6):
+        u = np.linspace(lo, hi, 2001)
+        w = worst(u)
+        k = int(np.argmin(w))
+        lo, hi = u[max(k - 2, 0)], u[min(k + 2, len(u) - 1)]
+    return float(worst(np.array([0.5 * (lo + hi)]))[0])
+
+
+def test_free_stage_sets_are_tight_against_brute_force():
+    # With a free end (no next-set bound binding), hi_i is the stage's largest
+    # admissible x: feasible at hi_i, infeasible just above it.
+    from slipplan.planning import native_kernel as nk
+    from slipplan.planning.native_backend import kernel_arrays
+
+    p = load_problem("problems/paper_sine.toml")
+    cup = CarriedObject(name="cup", position=(-0.08, -0.06), mu_static=0.03)
+    disc = discretise(p.replace(objects=p.objects + (cup,)), grid_points=401)
+    bands, x_cap, deltas = kernel_arrays(disc)
+    count = np.zeros(1, dtype=np.int64)
+    checked = 0
+    for i in range(0, disc.n_stages, 13):
+        inv2d = 0.5 / deltas[i]
+        lo, hi = nk._stage_set(bands, i, x_cap[i], 0.0, np.inf, inv2d, count)
+        assert lo == 0.0
+        assert _least_utilisation(disc, i, hi) <= 1 + 1e-9
+        if hi < disc.x_upper[i]:
+            assert _least_utilisation(disc, i, hi * (1 + 1e-6)) > 1 + 1e-8
+            checked += 1
+    assert checked > 10
+
+
+def test_controllable_sets_contain_the_casadi_optimum():
+    # The exact optimum must lie in the exact controllable sets (to the solvers'
+    # tolerances), and the native profile never below CasADi's by more than that.
+    p = load_problem("problems/paper_sec62.toml")
+    n = plan(p, "native")
+    c = plan(p, "casadi")
+    K = n.extras["controllable_sets"]
+    xc = c.v**2
+    scale = float(np.max(xc))
+    assert np.all(xc <= K[:, 1] + 1e-6 * scale)
+    assert np.all(xc >= K[:, 0] - 1e-6 * scale)
+
+
+# ---------------------------------------------------------------------------
+# Agreement with CasADi
+# ---------------------------------------------------------------------------
+@pytest.mark.parametrize("path", PROBLEMS, ids=[p.stem for p in PROBLEMS])
+def test_agrees_with_casadi_on_bundled_problems(path):
+    p = load_problem(path)
+    n = plan(p, "native")
+    c = plan(p, "casadi")
+    assert abs(n.traversal_time - c.traversal_time) <= AGREEMENT * c.traversal_time
+    assert worst_utilisation(n) <= 1 + UTILISATION_TOL
+    if n.periodic:
+        assert n.v[0] == pytest.approx(n.v[-1], rel=1e-12)
+
+
+def test_benchmark_problem_agrees_within_two_hundredths_of_a_percent():
+    p = load_problem("problems/paper_sine.toml")
+    cup = CarriedObject(name="cup", position=(-0.08, -0.06), mu_static=0.03)
+    p = p.replace(objects=p.objects + (cup,))
+    n = plan(p, "native", grid_points=1001)
+    c = plan(p, "casadi", grid_points=1001)
+    assert abs(n.traversal_time - c.traversal_time) <= 2e-4 * c.traversal_time
+    # exact cones are never slower than TOPP-RA's inscribed polygons on the same grid
+    t = plan(p, "toppra", grid_points=1001)
+    assert n.traversal_time <= t.traversal_time * (1 + 1e-9)
+
+
+def test_periodic_lap_is_closed_and_maximal():
+    p = load_problem("problems/paper_round.toml")
+    result = plan(p, "native")
+    assert result.periodic
+    v_seam = result.v[0]
+    assert result.v[-1] == pytest.approx(v_seam, rel=1e-12)
+    # A lap entered 0.1 % faster than the seam speed cannot close on itself.
+    with pytest.raises(InfeasibleError):
+        plan(p, "native", v_start=v_seam * 1.001, v_end=v_seam * 1.001)
+    # and a lap at the seam speed, planned as an open course, is the same lap
+    same = plan(p, "native", v_start=v_seam, v_end=v_seam)
+    assert same.traversal_time == pytest.approx(result.traversal_time, rel=1e-9)
+
+
+# ---------------------------------------------------------------------------
+# Seeded random problems
+# ---------------------------------------------------------------------------
+COURSE_KINDS = (
+    "line",
+    "arc",
+    "sine",
+    "waypoints",
+    "waypoints_closed",
+    "segments",
+    "segments_jump",
+    "segments_closed",
+)
+
+
+def _random_course(rng, kind: str):
+    if kind == "line":
+        return Line(rng.uniform(0.5, 4.0))
+    if kind == "arc":
+        return Arc(rng.choice([-1, 1]) * rng.uniform(0.4, 2.0), rng.uniform(0.5, 4.0))
+    if kind == "sine":
+        return Sine(rng.uniform(0.05, 0.4), rng.uniform(1.5, 5.0), rng.uniform(1.0, 4.0))
+    if kind == "waypoints":
+        steps = rng.uniform([0.5, -0.7], [1.3, 0.7], size=(rng.integers(3, 6), 2))
+        return Waypoints(np.vstack([[0.0, 0.0], np.cumsum(steps, axis=0)]))
+    if kind == "waypoints_closed":
+        n = rng.integers(5, 9)
+        ang = np.sort(rng.uniform(0, 2 * np.pi, n)) + np.linspace(0, 0.3, n)
+        rad = rng.uniform(1.0, 1.8) * (1 + 0.15 * rng.uniform(-1, 1, n))
+        return Waypoints(np.stack([rad * np.cos(ang), rad * np.sin(ang)], axis=1), closed=True)
+    if kind in ("segments", "segments_jump"):
+        segs = [LineSegment(rng.uniform(0.3, 1.5))]
+        for _ in range(rng.integers(1, 3)):
+            radius = rng.choice([-1, 1]) * rng.uniform(0.4, 1.5)
+            if kind == "segments":
+                lc = rng.uniform(0.1, 0.4)
+                segs += [
+                    ClothoidSegment(lc, 1 / radius),
+                    ArcSegment(radius, rng.uniform(0.3, 1.5)),
+                    ClothoidSegment(lc, 0.0),
+                ]
+            else:
+                segs.append(ArcSegment(radius, rng.uniform(0.3, 1.5)))
+            segs.append(LineSegment(rng.uniform(0.3, 1.5)))
+        return Segments(segs)
+    # a rounded rectangle: four equal corners, opposite sides equal, so it closes
+    side_a, side_b = rng.uniform(0.5, 2.0, 2)
+    radius = rng.uniform(0.3, 0.8)
+    lc = rng.uniform(0.05, 0.6) * radius
+    corner = [
+        ClothoidSegment(lc, 1 / radius),
+        ArcSegment(radius, math.pi / 2 - lc / radius),
+        ClothoidSegment(lc, 0.0),
+    ]
+    segs = []
+    for side in (side_a, side_b, side_a, side_b):
+        segs += [LineSegment(side), *corner]
+    return Segments(segs, closed=True)
+
+
+def _random_object(rng, name: str) -> CarriedObject:
+    kw: dict = {"name": name, "mu_static": float(rng.uniform(0.1, 0.8))}
+    if rng.uniform() < 0.3:
+        x0, y0 = rng.uniform(-0.15, 0.1, 2)
+        w, h = rng.uniform(0.02, 0.08, 2)
+        kw["region"] = ((x0, y0), (x0 + w, y0), (x0 + w, y0 + h), (x0, y0 + h))
+    else:
+        kw["position"] = tuple(float(v) for v in rng.uniform(-0.15, 0.15, 2))
+    shape = rng.uniform()
+    if shape < 0.3:
+        kw["footprint_radius"] = float(rng.uniform(0.02, 0.06))
+    elif shape < 0.6:
+        kw["footprint"] = tuple(float(v) for v in rng.uniform(0.02, 0.08, 2))
+    if shape < 0.6 and rng.uniform() < 0.6:
+        kw["height"] = float(rng.uniform(0.03, 0.25))
+    return CarriedObject(**kw)
+
+
+def random_problem(seed: int) -> tuple[Problem, dict, str]:
+    """A seeded random problem, the plan() options to solve it with, and its course kind."""
+    rng = np.random.default_rng(seed)
+    kind = COURSE_KINDS[seed % len(COURSE_KINDS)]
+    course = _random_course(rng, kind)
+    objects = [_random_object(rng, f"o{j}") for j in range(rng.integers(1, 5))]
+    robot = Robot(
+        tread=float(rng.uniform(0.25, 0.5)),
+        max_wheel_speed=float(rng.uniform(0.5, 2.0)),
+        max_wheel_accel=float(rng.uniform(0.5, 4.0)) if rng.uniform() < 0.5 else math.inf,
+        max_speed=float(rng.uniform(0.3, 1.5)) if rng.uniform() < 0.5 else math.inf,
+    )
+    settings = {"friction_margin": float(rng.choice([1.0, rng.uniform(1.0, 1.5)]))}
+    if not course.closed and rng.uniform() < 0.3:
+        settings["v_start"] = float(rng.uniform(0.0, 0.3))
+        settings["v_end"] = float(rng.uniform(0.0, 0.3))
+    problem = Problem(
+        course=course, robot=robot, objects=tuple(objects), plan=PlanSettings(**settings)
+    )
+    return problem, {"grid_points": int(rng.integers(60, 121))}, kind
+
+
+def _features(problem: Problem) -> set[str]:
+    out = {f"objects={len(problem.objects)}"}
+    for o in problem.objects:
+        if o.region is not None:
+            out.add("region")
+        if o.can_tip:
+            out.add("tipping:disc" if o.footprint_radius is not None else "tipping:rectangle")
+        if o.has_footprint:
+            out.add("rotation")
+    if math.isfinite(problem.robot.max_wheel_accel):
+        out.add("max_wheel_accel")
+    if math.isfinite(problem.robot.max_speed):
+        out.add("max_speed")
+    return out
+
+
+def test_random_problems_cover_every_feature():
+    kinds, feats = set(), set()
+    for seed in range(N_CASES):
+        problem, _, kind = random_problem(seed)
+        kinds.add(kind)
+        feats |= _features(problem)
+    assert kinds == set(COURSE_KINDS)
+    wanted = {f"objects={n}" for n in (1, 2, 3, 4)} | {
+        "region", "tipping:disc", "tipping:rectangle", "rotation", "max_wheel_accel", "max_speed"
+    }
+    assert wanted <= feats
+
+
+def _masked(message: str) -> str:
+    """An error message with its numbers replaced, to compare wording across backends."""
+    return re.sub(r"[-+]?\d+(\.\d+)?(e[-+]?\d+)?", "#", message)
+
+
+@pytest.mark.parametrize("seed", range(N_CASES))
+def test_agrees_with_casadi_on_random_problem(seed):
+    problem, options, _ = random_problem(seed)
+    try:
+        native = plan(problem, "native", **options)
+    except InfeasibleError as err:
+        # then TOPP-RA finds it infeasible too, and says so in the same words
+        with pytest.raises(InfeasibleError) as ref:
+            plan(problem, "toppra", **options)
+        assert err.constraint == ref.value.constraint
+        assert err.s == pytest.approx(ref.value.s, abs=1e-9)
+        assert _masked(str(err)) == _masked(str(ref.value))
+        return
+    casadi = plan(problem, "casadi", **options)
+    assert native.periodic == casadi.periodic == problem.course.closed
+    rel = (native.traversal_time - casadi.traversal_time) / casadi.traversal_time
+    # never faster than the optimum (beyond IPOPT's tolerance)
+    assert rel >= -SOLVER_RTOL, rel
+    if native.extras["greedy_conflicts"] == 0:
+        # The lattice property holds along the profile, so the greedy profile is the
+        # optimum of the discretised problem: it must equal CasADi's.
+        assert abs(rel) <= SOLVER_RTOL, rel
+    assert worst_utilisation(native) <= 1 + UTILISATION_TOL
+    if native.periodic:
+        assert native.v[0] == pytest.approx(native.v[-1], rel=1e-12)
+
+
+# ---------------------------------------------------------------------------
+# Infeasible problems: the same errors as TOPP-RA
+# ---------------------------------------------------------------------------
+def _both(problem, **options):
+    errors = []
+    for backend in ("native", "toppra"):
+        with pytest.raises(InfeasibleError) as info:
+            plan(problem, backend, **options)
+        errors.append(info.value)
+    return errors
+
+
+def test_v_start_too_fast_names_the_place_and_constraint():
+    # 2.5 m/s is below the wheel limit at s = 0 but cannot be braked within 1 m
+    p = make(Line(1.0), [obj(0.1, 0.0, 0.3)], v_start=2.5, v_end=0.0)
+    native, toppra = _both(p)
+    assert native.constraint == toppra.constraint == "friction:cup"
+    assert native.s == toppra.s == pytest.approx(1.0)
+    assert _masked(str(native)) == _masked(str(toppra))
+    # the fastest start that can stop within L at mu g is sqrt(2 mu g L)
+    fastest = float(re.search(r"the fastest start .* is ([\d.]+) m/s", str(native)).group(1))
+    assert fastest == pytest.approx(math.sqrt(2 * 0.3 * G * 1.0), rel=1e-3)
+
+
+def test_braking_failure_inside_the_course_is_located():
+    # Into a tight arc too fast: 0.1 m of braking at mu g from 1.4 m/s leaves 1.17 m/s
+    # at the arc, whose friction limit is sqrt(mu g R) = 0.94 m/s; braking as hard as
+    # friction allows fails on the way in.
+    course = Segments(
+        [LineSegment(0.05), ClothoidSegment(0.05, 1 / 0.3), ArcSegment(0.3, 1.0),
+         ClothoidSegment(0.1, 0.0), LineSegment(0.5)]
+    )
+    p = make(course, [obj(0.0, 0.0, 0.3)], v_start=1.4, v_end=0.0)
+    disc = discretise(p)
+    assert 1.4 < max_speed_at(disc, 0)[0]  # v_start itself is allowed at s = 0
+    native, toppra = _both(p)
+    assert native.constraint == toppra.constraint
+    assert native.constraint.startswith("friction")
+    assert 0.0 < native.s < 0.1 + 0.3
+    assert native.s == pytest.approx(toppra.s, abs=0.02)
+    assert _masked(str(native)) == _masked(str(toppra))
+
+
+def test_v_start_too_slow_for_v_end():
+    # From rest, 1 m at mu g = 2.94 m/s^2 reaches at most 2.42 m/s.
+    p = make(Line(1.0), [obj(0.1, 0.0, 0.3)], v_start=0.0, v_end=2.6)
+    native, toppra = _both(p)
+    assert native.constraint == toppra.constraint == "v_end"
+    assert native.s == toppra.s == pytest.approx(1.0)
+    assert _masked(str(native)) == _masked(str(toppra))
+
+
+def test_v_end_unreachable_after_a_stop_gives_an_empty_set():
+    # The robot must stop at the curvature jump 0.2 m before the end and cannot reach
+    # v_end = 1.5 m/s from there: the controllable sets become empty at the stop.
+    course = Segments([LineSegment(1.0), ArcSegment(1.0, 0.2)])
+    p = make(course, [obj(0.1, 0.05, 0.3)], v_start=0.0, v_end=1.5)
+    disc = discretise(p, grid_points=120)
+    assert 1.5 < max_speed_at(disc, disc.n_stages)[0]
+    native, toppra = _both(p, grid_points=120)
+    assert "no speed profile can end at v_end" in str(native)
+    assert native.constraint == toppra.constraint
+    assert native.s == toppra.s
+    assert native.s == pytest.approx(1.0, abs=0.02)
+    assert _masked(str(native)) == _masked(str(toppra))
+
+
+# ---------------------------------------------------------------------------
+# Packaging
+# ---------------------------------------------------------------------------
+def test_import_slipplan_does_not_import_numba():
+    code = (
+        "import sys, slipplan; assert 'numba' not in sys.modules; "
+        "slipplan.plan(slipplan.load_problem('problems/paper_sec62.toml'), 'native'); "
+        "assert 'numba' in sys.modules and 'toppra' not in sys.modules"
+    )
+    subprocess.run([sys.executable, "-c", code], check=True)
