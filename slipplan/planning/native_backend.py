@@ -36,6 +36,8 @@ START_RTOL = 1e-9
 
 def _plain(a: np.ndarray) -> np.ndarray:
     """A C-contiguous, writable float64 array (one numba specialisation for all)."""
+    if a.dtype == np.float64 and a.flags.c_contiguous and a.flags.writeable:
+        return a  # the usual case; np.require costs ~3 us per call
     return np.require(a, dtype=np.float64, requirements=["C", "W"])
 
 

@@ -138,17 +138,22 @@ next value the greedy step reaches, ``m(x) = x + 2 Delta H(x)``, does not decrea
 ``x``. Here the end-of-stage constraints act on ``(u_i, x_{i+1})``, and ``m`` decreases
 where ``H' < -1 / (2 Delta)``: just below a cone's maximum-velocity point (vertical
 tangent of ``H``), and for a row whose end-of-stage coefficient ``alpha' + 2 Delta
-beta'`` has the opposite sign of ``alpha'`` (the curvature changes by more than about
-``2 / T`` within one stage). There a slightly slower ``x_i`` gives a faster ``x_{i+1}``,
+beta'`` has the opposite sign of ``alpha'`` (for the wheel-acceleration rows: the
+curvature changes by more than about ``2 / T`` within one stage). There a slightly slower ``x_i`` gives a faster ``x_{i+1}``,
 and the exact optimum (CasADi) trades the two, together with the braking before it.
-Measured against CasADi: at most 2e-6 in traversal time on the bundled problems with
-their automatic grids, 4e-7 on the 1000-stage benchmark, and under 5e-4 on 199 of 200
-random problems on the automatic grid with tolerance 5e-3; but on coarse uniform grids
-(60 to 120 points) 26 of the same 200 exceed 5e-4, the worst by 1.4 % (a lap whose
-seam sits where the curvature falls from 42 to 2 1/m within one stage; the seam that
-CasADi picks is lower than the largest feasible one). The gap vanishes under grid
-refinement faster than the discretisation error itself (one of them: 1.6e-3 at 88
-points, 3e-5 at 704, 1e-8 at 1408). The TOPP-RA backend has the same greedy step.
+The forward pass flags every stage where ``1 + 2 Delta H'(x_i) < 0`` (``conflicts``;
+the backend reports their number as ``greedy_conflicts``). Where there is none, ``m``
+is nondecreasing on ``[lo_i, x_i]`` (it is concave), so by induction the greedy profile
+lies above every feasible profile and is the optimum. Measured against CasADi: at most
+2e-6 in traversal time on the bundled problems with their automatic grids, 4e-7 on the
+1000-stage benchmark; on 200 random problems on coarse uniform grids (60 to 120
+points), the 154 without conflicts agree to 3e-8 (IPOPT's tolerance), while 25 of the
+46 with conflicts are slower than the optimum by more than 5e-4, the worst by 13.6 %
+(a lap whose seam sits where the curvature falls from 42 to 2 1/m within one stage:
+the greedy stops there, CasADi picks a lower seam and passes at 0.1 m/s). The
+gap shrinks under refinement faster than the discretisation error (one case: 1.6e-3 at
+88 points, 3e-4 at 352, 3e-5 at 704, 1e-8 at 1408). The TOPP-RA backend has the same
+greedy step (27 of the same 200 beyond 5e-4).
 
 *Braking* (:func:`braking_pass`): ``u_i = L(x_i)`` without the next set, for error
 messages: where does braking as hard as allowed from a too fast start fail?
