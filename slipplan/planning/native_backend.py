@@ -90,8 +90,9 @@ def solve_native(
         Squared speeds at the ends, (m/s)^2 (ignored when ``periodic``).
     periodic : bool
         Find the fastest lap with equal speed at both ends: the largest seam value
-        ``x0`` with ``x0`` in ``K_0`` when ``K_N = {x0}`` (a concave root search over
-        backward passes only; :func:`.native_kernel.periodic_seam`).
+        ``x0`` with ``x0`` in ``K_0`` when ``K_N = {x0}``, TOPP-RA's definition, found
+        from one free-end backward pass and a few forward reachable-set passes and
+        certified by one backward pass to ``{x0}`` (:func:`.native_kernel.periodic_seam`).
 
     Returns
     -------
