@@ -139,8 +139,9 @@ next value the greedy step reaches, ``m(x) = x + 2 Delta H(x)``, does not decrea
 where ``H' < -1 / (2 Delta)``: just below a cone's maximum-velocity point (vertical
 tangent of ``H``), and for a row whose end-of-stage coefficient ``alpha' + 2 Delta
 beta'`` has the opposite sign of ``alpha'`` (for the wheel-acceleration rows: the
-curvature changes by more than about ``2 / T`` within one stage). There a slightly slower ``x_i`` gives a faster ``x_{i+1}``,
-and the exact optimum (CasADi) trades the two, together with the braking before it.
+curvature changes by more than about ``2 / T`` within one stage). There a slightly
+slower ``x_i`` gives a faster ``x_{i+1}``, and the exact optimum (CasADi) trades the
+two, together with the braking before it.
 The forward pass flags every stage where ``1 + 2 Delta H'(x_i) < 0`` (``conflicts``;
 the backend reports their number as ``greedy_conflicts``). Where there is none, ``m``
 is nondecreasing on ``[lo_i, x_i]`` (it is concave), so by induction the greedy profile

@@ -1,0 +1,177 @@
+"""Where the native backend's planning time goes, and how it grows.
+
+Run from the repository root:
+
+    python benchmarks/bench_native.py            # scaling tables
+    python benchmarks/bench_native.py --fresh    # also fresh-process and compile times
+
+The problem is that of ``benchmarks/bench_plan.py``: the paper's sine course with its
+block and a cup at (-0.08, -0.06) m (mu_static = 0.03), on uniform grids. More objects
+(for the object scaling) are further cups around the tray. Every row is the median of
+repeated ``slipplan.plan(problem, backend="native", grid_points=N + 1)`` calls after a
+warm-up call, split into:
+
+- discretise: ``discretise()`` (course evaluation and the constraint coefficients);
+- bands: the kernel's per-stage arrays (:func:`native_kernel.stage_bands`);
+- backward, forward: the two passes;
+- re-check + outputs: ``build_plan()`` (the constraint re-check and the plan's arrays);
+- other: the rest of ``plan()`` (option checks, the end-speed checks, dispatch).
+
+Times are wall-clock on a shared machine: take them as indicative.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import shutil
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+import slipplan
+
+ROOT = Path(__file__).resolve().parents[1]
+STAGES = (250, 1000, 4000, 16000)
+OBJECTS = (1, 2, 4, 8)
+PARTS = ("discretise", "bands", "backward", "forward", "postprocess")
+
+
+def sine_problem(n_objects: int = 2) -> slipplan.Problem:
+    """The benchmark problem with ``n_objects`` objects (block, cup, more cups)."""
+    p = slipplan.load_problem(ROOT / "problems" / "paper_sine.toml")
+    objects = list(p.objects)
+    objects.append(slipplan.CarriedObject(name="cup", position=(-0.08, -0.06), mu_static=0.03))
+    for k in range(n_objects - 2):
+        ang = 2 * np.pi * k / max(n_objects - 2, 1)
+        objects.append(
+            slipplan.CarriedObject(
+                name=f"cup{k}",
+                position=(0.1 * np.cos(ang), 0.1 * np.sin(ang)),
+                mu_static=0.03 + 0.005 * k,
+            )
+        )
+    return p.replace(objects=tuple(objects[:n_objects]))
+
+
+def measure(problem: slipplan.Problem, n: int, repeats: int) -> dict:
+    """Median total and parts (s) of repeated native plans on N = n stages."""
+    slipplan.plan(problem, "native", grid_points=n + 1)
+    rows = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        r = slipplan.plan(problem, "native", grid_points=n + 1)
+        total = time.perf_counter() - t0
+        tm = r.extras["timings"]
+        parts = [tm[k] for k in PARTS]
+        rows.append([total, *parts, total - sum(parts)])
+    med = np.median(np.array(rows), axis=0)
+    out = dict(zip(("total", *PARTS, "other"), med, strict=True))
+    out["evaluations"] = r.extras["evaluations"]
+    out["traversal"] = r.traversal_time
+    return out
+
+
+def table(title: str, key: str, values, make, repeats: int, per: str) -> list[str]:
+    lines = [
+        f"### {title}",
+        "",
+        f"| {key} | total [ms] | discretise | bands | backward | forward | re-check + outputs "
+        f"| other | kernel [ms] | kernel / {per} [us] | total / {per} [us] | evaluations / stage |",
+        "| ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: |",
+    ]
+    for v in values:
+        problem, n, scale = make(v)
+        reps = repeats if n <= 4000 else max(3, repeats // 4)
+        m = measure(problem, n, reps)
+        kernel = m["bands"] + m["backward"] + m["forward"]
+        lines.append(
+            f"| {v} | {1e3 * m['total']:.3f} | {1e3 * m['discretise']:.3f} | "
+            f"{1e3 * m['bands']:.3f} | {1e3 * m['backward']:.3f} | {1e3 * m['forward']:.3f} | "
+            f"{1e3 * m['postprocess']:.3f} | {1e3 * m['other']:.3f} | {1e3 * kernel:.3f} | "
+            f"{1e6 * kernel / scale:.2f} | {1e6 * m['total'] / scale:.2f} | "
+            f"{m['evaluations'] / n:.2f} |"
+        )
+        print(lines[-1], flush=True)
+    return lines
+
+
+def fresh_process_times() -> list[str]:
+    """Fresh-process costs: import, a plan with a warm cache, and the first-ever compile."""
+    py = sys.executable
+    code_plan = (
+        "import slipplan; p = slipplan.load_problem('problems/paper_sine.toml'); "
+        "slipplan.plan(p, 'native').to_csv('/tmp/bench_native_out.csv')"
+    )
+
+    def run(code: str, env=None) -> float:
+        t0 = time.perf_counter()
+        subprocess.run([py, "-c", code], check=True, cwd=ROOT, env=env)
+        return time.perf_counter() - t0
+
+    def best(code: str, k: int = 5, env=None) -> float:
+        return min(run(code, env) for _ in range(k))
+
+    lines = ["### Fresh processes (best of 5 runs; Python start-up included)", ""]
+    lines.append(f"- `python -c pass`: {1e3 * best('pass'):.0f} ms")
+    lines.append(f"- `import slipplan`: {1e3 * best('import slipplan'):.0f} ms")
+    lines.append(f"- `import numba`: {1e3 * best('import numba'):.0f} ms")
+    run(code_plan)  # make sure the cache is warm
+    lines.append(
+        "- load `paper_sine.toml`, plan with `native`, write the CSV (what "
+        f"`slipplan plan ... --csv` does), warm numba cache: {1e3 * best(code_plan):.0f} ms"
+    )
+    cache = Path(tempfile_dir())
+    env = dict(os.environ, NUMBA_CACHE_DIR=str(cache))
+    shutil.rmtree(cache, ignore_errors=True)
+    cold = run(code_plan, env)
+    warm = best(code_plan, 3, env)
+    shutil.rmtree(cache, ignore_errors=True)
+    lines.append(
+        f"- the same with an empty numba cache (first-ever call: compiles the kernel): "
+        f"{1e3 * cold:.0f} ms (then {1e3 * warm:.0f} ms from that cache)"
+    )
+    for line in lines[2:]:
+        print(line, flush=True)
+    return lines
+
+
+def tempfile_dir() -> str:
+    import tempfile
+
+    return os.path.join(tempfile.gettempdir(), "slipplan-bench-numba-cache")
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--repeats", type=int, default=31)
+    parser.add_argument("--fresh", action="store_true", help="also time fresh processes")
+    args = parser.parse_args()
+    lines = table(
+        "Stages (two objects)",
+        "stages N",
+        STAGES,
+        lambda n: (sine_problem(2), n, n),
+        args.repeats,
+        "N",
+    )
+    lines += [""] + table(
+        "Objects (1000 stages; per object and stage)",
+        "objects",
+        OBJECTS,
+        lambda k: (sine_problem(k), 1000, 1000 * k),
+        args.repeats,
+        "(N objects)",
+    )
+    if args.fresh:
+        lines += [""] + fresh_process_times()
+    print()
+    print("\n".join(lines))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
