@@ -9,13 +9,17 @@ The problem is that of ``benchmarks/bench_plan.py``: the paper's sine course wit
 block and a cup at (-0.08, -0.06) m (mu_static = 0.03), on uniform grids. More objects
 (for the object scaling) are further cups around the tray. Every row is the median of
 repeated ``slipplan.plan(problem, backend="native", grid_points=N + 1)`` calls after a
-warm-up call, split into:
+warm-up call ("best": the fastest call), split into:
 
 - discretise: ``discretise()`` (course evaluation and the constraint coefficients);
 - bands: the kernel's per-stage arrays (:func:`native_kernel.stage_bands`);
 - backward, forward: the two passes;
 - re-check + outputs: ``build_plan()`` (the constraint re-check and the plan's arrays);
 - other: the rest of ``plan()`` (option checks, the end-speed checks, dispatch).
+
+The tables use the compiled kernel (``SLIPPLAN_NATIVE_KERNEL=compiled``); ``--fresh``
+also times fresh processes with the default choice (``auto``: a one-shot plan runs the
+kernel interpreted) and with the compiled kernel, and the first-ever compile.
 
 Times are wall-clock on a shared machine: take them as indicative.
 """
@@ -35,6 +39,7 @@ import numpy as np
 import slipplan
 
 ROOT = Path(__file__).resolve().parents[1]
+os.environ["SLIPPLAN_NATIVE_KERNEL"] = "compiled"
 STAGES = (250, 1000, 4000, 16000)
 OBJECTS = (1, 2, 4, 8)
 PARTS = ("discretise", "bands", "backward", "forward", "postprocess")
@@ -70,6 +75,7 @@ def measure(problem: slipplan.Problem, n: int, repeats: int) -> dict:
         rows.append([total, *parts, total - sum(parts)])
     med = np.median(np.array(rows), axis=0)
     out = dict(zip(("total", *PARTS, "other"), med, strict=True))
+    out["best"] = float(np.min(np.array(rows)[:, 0]))
     out["evaluations"] = r.extras["evaluations"]
     out["traversal"] = r.traversal_time
     return out
@@ -79,9 +85,11 @@ def table(title: str, key: str, values, make, repeats: int, per: str) -> list[st
     lines = [
         f"### {title}",
         "",
-        f"| {key} | total [ms] | discretise | bands | backward | forward | re-check + outputs "
-        f"| other | kernel [ms] | kernel / {per} [us] | total / {per} [us] | evaluations / stage |",
-        "| ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: |",
+        f"| {key} | total [ms] | best [ms] | discretise | bands | backward | forward "
+        f"| re-check + outputs | other | kernel [ms] | kernel / {per} [us] "
+        f"| total / {per} [us] | evaluations / stage |",
+        "| ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: "
+        "| ---: |",
     ]
     for v in values:
         problem, n, scale = make(v)
@@ -89,7 +97,8 @@ def table(title: str, key: str, values, make, repeats: int, per: str) -> list[st
         m = measure(problem, n, reps)
         kernel = m["bands"] + m["backward"] + m["forward"]
         lines.append(
-            f"| {v} | {1e3 * m['total']:.3f} | {1e3 * m['discretise']:.3f} | "
+            f"| {v} | {1e3 * m['total']:.3f} | {1e3 * m['best']:.3f} | "
+            f"{1e3 * m['discretise']:.3f} | "
             f"{1e3 * m['bands']:.3f} | {1e3 * m['backward']:.3f} | {1e3 * m['forward']:.3f} | "
             f"{1e3 * m['postprocess']:.3f} | {1e3 * m['other']:.3f} | {1e3 * kernel:.3f} | "
             f"{1e6 * kernel / scale:.2f} | {1e6 * m['total'] / scale:.2f} | "
@@ -115,20 +124,27 @@ def fresh_process_times() -> list[str]:
     def best(code: str, k: int = 5, env=None) -> float:
         return min(run(code, env) for _ in range(k))
 
+    auto = {k: v for k, v in os.environ.items() if k != "SLIPPLAN_NATIVE_KERNEL"}
+    compiled = dict(auto, SLIPPLAN_NATIVE_KERNEL="compiled")
     lines = ["### Fresh processes (best of 5 runs; Python start-up included)", ""]
     lines.append(f"- `python -c pass`: {1e3 * best('pass'):.0f} ms")
     lines.append(f"- `import slipplan`: {1e3 * best('import slipplan'):.0f} ms")
     lines.append(f"- `import numba`: {1e3 * best('import numba'):.0f} ms")
-    run(code_plan)  # make sure the cache is warm
+    run(code_plan, compiled)  # make sure the cache is warm
+    what = "load `paper_sine.toml`, plan with `native`, write the CSV (what `slipplan plan"
     lines.append(
-        "- load `paper_sine.toml`, plan with `native`, write the CSV (what "
-        f"`slipplan plan ... --csv` does), warm numba cache: {1e3 * best(code_plan):.0f} ms"
+        f"- {what} ... --csv` does), default kernel choice (interpreted): "
+        f"{1e3 * best(code_plan, env=auto):.0f} ms"
+    )
+    lines.append(
+        f"- the same with the compiled kernel, warm numba cache: "
+        f"{1e3 * best(code_plan, env=compiled):.0f} ms"
     )
     cache = Path(tempfile_dir())
-    env = dict(os.environ, NUMBA_CACHE_DIR=str(cache))
+    cold_env = dict(compiled, NUMBA_CACHE_DIR=str(cache))
     shutil.rmtree(cache, ignore_errors=True)
-    cold = run(code_plan, env)
-    warm = best(code_plan, 3, env)
+    cold = run(code_plan, cold_env)
+    warm = best(code_plan, 3, cold_env)
     shutil.rmtree(cache, ignore_errors=True)
     lines.append(
         f"- the same with an empty numba cache (first-ever call: compiles the kernel): "

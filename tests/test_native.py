@@ -448,9 +448,44 @@ def test_v_end_unreachable_after_a_stop_gives_an_empty_set():
 # Packaging
 # ---------------------------------------------------------------------------
 def test_import_slipplan_does_not_import_numba():
+    # A one-shot plan runs the kernel interpreted: numba's start-up would cost more.
+    env = {k: v for k, v in os.environ.items() if k != "SLIPPLAN_NATIVE_KERNEL"}
     code = (
         "import sys, slipplan; assert 'numba' not in sys.modules; "
-        "slipplan.plan(slipplan.load_problem('problems/paper_sec62.toml'), 'native'); "
+        "r = slipplan.plan(slipplan.load_problem('problems/paper_sec62.toml'), 'native'); "
+        "assert r.extras['kernel'] == 'interpreted'; "
+        "assert 'numba' not in sys.modules and 'toppra' not in sys.modules"
+    )
+    subprocess.run([sys.executable, "-c", code], check=True, env=env)
+    # asked for, the compiled kernel is used, and still without toppra
+    code = (
+        "import sys, slipplan; "
+        "r = slipplan.plan(slipplan.load_problem('problems/paper_sec62.toml'), 'native'); "
+        "assert r.extras['kernel'] == 'compiled'; "
         "assert 'numba' in sys.modules and 'toppra' not in sys.modules"
     )
-    subprocess.run([sys.executable, "-c", code], check=True)
+    subprocess.run(
+        [sys.executable, "-c", code], check=True, env=dict(env, SLIPPLAN_NATIVE_KERNEL="compiled")
+    )
+
+
+@pytest.mark.parametrize("name", ["paper_sec62", "paper_round", "delivery_box_bottle"])
+def test_interpreted_and_compiled_kernels_give_the_same_plan(name, monkeypatch):
+    p = load_problem(f"problems/{name}.toml")
+    plans = {}
+    for mode in ("interpreted", "compiled"):
+        monkeypatch.setenv("SLIPPLAN_NATIVE_KERNEL", mode)
+        plans[mode] = plan(p, "native")
+        assert plans[mode].extras["kernel"] == mode
+    a, b = plans["interpreted"], plans["compiled"]
+    np.testing.assert_allclose(a.v, b.v, rtol=1e-12, atol=1e-12)
+    assert a.traversal_time == pytest.approx(b.traversal_time, rel=1e-13)
+    assert a.extras["greedy_conflicts"] == b.extras["greedy_conflicts"]
+
+
+def test_bad_kernel_choice_is_refused(monkeypatch):
+    from slipplan.errors import ProblemError
+
+    monkeypatch.setenv("SLIPPLAN_NATIVE_KERNEL", "fast")
+    with pytest.raises(ProblemError, match="SLIPPLAN_NATIVE_KERNEL"):
+        plan(make(Line(1.0), [obj()]), "native")

@@ -15,23 +15,107 @@ not that of an inscribed polygon.
 
 Infeasible problems raise the errors of :mod:`.diagnose` with the same words, ``s`` and
 ``constraint`` as the TOPP-RA backend.
+
+The kernel runs compiled (numba) or interpreted, the same source either way
+(:mod:`.native_kernel`, "Why numba"). ``SLIPPLAN_NATIVE_KERNEL`` chooses: ``compiled``,
+``interpreted`` or ``auto`` (default): interpreted while the interpreted kernel time of
+the process, this plan's estimate included, stays below numba's start-up cost
+(:data:`COMPILED_STARTUP`), compiled from then on, and at once when the compiled kernel
+is already loaded. That is the rent-or-buy rule: no process pays more than twice what
+the better choice in hindsight would have cost.
 """
 
 from __future__ import annotations
 
+import importlib.util
 import math
+import os
+import sys
 import time
+from pathlib import Path
+from types import ModuleType
 
 import numpy as np
 
-from slipplan.errors import SolverError
+from slipplan.errors import ProblemError, SolverError
 from slipplan.planning import diagnose
 from slipplan.planning.discretisation import Discretisation
 
-__all__ = ["solve_native", "START_RTOL"]
+__all__ = [
+    "solve_native",
+    "kernel_module",
+    "START_RTOL",
+    "COMPILED_STARTUP",
+    "INTERPRETED_COST",
+    "KERNEL_ENV",
+]
 
 #: Relative slack on a given start speed (in x) against the controllable set.
 START_RTOL = 1e-9
+#: numba's cost in a process that first uses the compiled kernel (import and first call,
+#: warm disk cache), s. Measured 1.4 s on the shared 2-core machine at load 8 and about
+#: 0.35 s when idle; the rule below needs only its ratio to INTERPRETED_COST.
+COMPILED_STARTUP = 0.35
+#: Interpreted kernel time per constraint band and band evaluation, s: measured 3 us at
+#: load 8 (2.5-3.5 us over the bundled problems), scaled like COMPILED_STARTUP.
+INTERPRETED_COST = 0.75e-6
+#: Band evaluations per stage assumed by the estimate: open course (backward and
+#: forward passes; measured 1-6) and periodic lap (seam search; measured 30).
+EVALUATIONS_OPEN = 5.0
+EVALUATIONS_PERIODIC = 30.0
+#: The environment variable that chooses the kernel: auto, compiled or interpreted.
+KERNEL_ENV = "SLIPPLAN_NATIVE_KERNEL"
+
+_COMPILED_NAME = "slipplan.planning.native_kernel"
+_INTERPRETED_NAME = "slipplan.planning.native_kernel_interpreted"
+_interpreted: ModuleType | None = None
+_interpreted_seconds = 0.0  # interpreted kernel time spent by this process, s
+
+
+def _interpreted_kernel() -> ModuleType:
+    """native_kernel.py loaded a second time, with njit a no-op (never imports numba)."""
+    global _interpreted
+    if _interpreted is None:
+        path = Path(__file__).with_name("native_kernel.py")
+        spec = importlib.util.spec_from_file_location(_INTERPRETED_NAME, path)
+        module = importlib.util.module_from_spec(spec)
+        module.INTERPRETED = True  # read by the module: njit becomes a no-op
+        spec.loader.exec_module(module)
+        _interpreted = module
+    return _interpreted
+
+
+def kernel_module(n_stages: int, n_bands: int, periodic: bool) -> ModuleType:
+    """The kernel to run a plan with: compiled or interpreted (module docstring).
+
+    Parameters
+    ----------
+    n_stages, n_bands : int
+        Stages N and constraint bands per stage of the plan.
+    periodic : bool
+
+    Raises
+    ------
+    ProblemError
+        If ``SLIPPLAN_NATIVE_KERNEL`` is not auto, compiled or interpreted.
+    """
+    mode = os.environ.get(KERNEL_ENV, "auto").strip().lower()
+    if mode not in ("auto", "compiled", "interpreted"):
+        raise ProblemError(
+            f"must be auto, compiled or interpreted, got {mode!r}", key=KERNEL_ENV
+        )
+    if mode == "auto":
+        evaluations = EVALUATIONS_PERIODIC if periodic else EVALUATIONS_OPEN
+        work = INTERPRETED_COST * n_stages * (n_bands + 1) * evaluations
+        if _COMPILED_NAME in sys.modules or _interpreted_seconds + work > COMPILED_STARTUP:
+            mode = "compiled"
+        else:
+            mode = "interpreted"
+    if mode == "compiled":
+        from slipplan.planning import native_kernel
+
+        return native_kernel
+    return _interpreted_kernel()
 
 
 def _plain(a: np.ndarray) -> np.ndarray:
@@ -41,8 +125,12 @@ def _plain(a: np.ndarray) -> np.ndarray:
     return np.require(a, dtype=np.float64, requirements=["C", "W"])
 
 
-def kernel_arrays(disc: Discretisation) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def kernel_arrays(
+    disc: Discretisation, nk: ModuleType | None = None
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The kernel's per-stage bands, caps on x and stage lengths of a discretisation.
+
+    ``nk`` is the kernel module (default: the compiled one).
 
     Returns
     -------
@@ -53,7 +141,8 @@ def kernel_arrays(disc: Discretisation) -> tuple[np.ndarray, np.ndarray, np.ndar
     deltas : ndarray, shape (N,)
         m.
     """
-    from slipplan.planning import native_kernel as nk
+    if nk is None:
+        from slipplan.planning import native_kernel as nk
 
     st, en = disc.start, disc.end
     deltas = _plain(disc.deltas)
@@ -106,7 +195,8 @@ def solve_native(
         evaluations), ``backward_passes``, ``forward_passes``, ``controllable_sets``
         (N+1, 2), ``greedy_conflicts`` (stages where the greedy step is not proven
         time-optimal; 0 means the profile is the optimum of the discretised problem,
-        see :mod:`.native_kernel`), and ``x_periodic`` for periodic plans.
+        see :mod:`.native_kernel`), ``kernel`` (``"compiled"`` or ``"interpreted"``),
+        and ``x_periodic`` for periodic plans.
 
     Raises
     ------
@@ -115,10 +205,24 @@ def solve_native(
     SolverError
         If the forward pass leaves the controllable sets (a numerical failure).
     """
+    global _interpreted_seconds
     t0 = time.perf_counter()
-    from slipplan.planning import native_kernel as nk
+    n_bands = 2 * (len(disc.start.cone_radius) + len(disc.start.row_bound))
+    nk = kernel_module(disc.n_stages, n_bands, periodic)
+    interpreted = nk.__name__ != _COMPILED_NAME
+    with np.errstate(all="ignore"):  # the interpreted kernel divides like numba's
+        try:
+            x, u, info = _solve(disc, nk, x_start, x_end, periodic, t0)
+        finally:
+            if interpreted:
+                _interpreted_seconds += time.perf_counter() - t0
+    info["kernel"] = "interpreted" if interpreted else "compiled"
+    return x, u, info
 
-    bands, x_cap, deltas = kernel_arrays(disc)
+
+def _solve(disc: Discretisation, nk: ModuleType, x_start, x_end, periodic: bool, t0: float):
+    """:func:`solve_native` with the kernel module ``nk`` chosen."""
+    bands, x_cap, deltas = kernel_arrays(disc, nk)
     t1 = time.perf_counter()
     N = disc.n_stages
     K = np.empty((N + 1, 2))

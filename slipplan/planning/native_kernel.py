@@ -172,18 +172,27 @@ Tolerances
   moves the traversal time by ~5e-12 relative, for at most one more Newton step.
 - The periodic seam is resolved to ``SEAM_RTOL`` (1e-9 relative in x).
 
-Why numba
----------
+Why numba, and when it is not used
+----------------------------------
 The passes are sequential (stage i needs ``K_{i+1}``, stage i+1 needs ``x_i``), so they
-cannot be vectorised with numpy, and a Python loop costs about 1000 times more than the
-arithmetic. numba compiles this module's plain-array functions on first use, installs
-from wheels with no compiler on the user's machine, and caches the machine code on disk
-(``cache=True``: next to this file, or in the user's cache directory when the package
-directory is read-only), so a fresh process loads it in milliseconds. Cython, mypyc and
-cffi would need a C compiler at install time for slipplan's source install (or a wheel
-build per platform, which the project does not have). numba is imported only by this
-module, which :mod:`.native_backend` imports only when it solves, so ``import slipplan``
-does not pay numba's import time (about 0.2 s).
+cannot be vectorised with numpy, and interpreted Python costs about 100 times more per
+stage than compiled code. numba compiles this module's plain-array functions on first
+use, installs from wheels with no compiler on the user's machine, and caches the
+machine code on disk (``cache=True``: next to this file, or in the user's cache
+directory when the package directory is read-only). Cython, mypyc and cffi would need a
+C compiler at install time for slipplan's source install (or a wheel build per
+platform, which the project does not have).
+
+The cache removes the compile time (several seconds, once per installation and kernel
+version) but not numba's own start-up in each process: importing numba and the first
+call of any cached function cost about 0.35 s together, more than the interpreted
+kernel needs for a whole plan of a few thousand stages (tens of ms). So this file is
+also loaded a second time, with :data:`INTERPRETED` set and ``njit`` a no-op: the same
+functions run by the interpreter, one copy of the algorithm.
+:mod:`.native_backend` picks the interpreted module while a process's interpreted
+kernel time stays below numba's start-up cost and the compiled one after (a one-shot
+``slipplan plan`` never imports numba; a sweep or a control loop switches after a few
+plans). numba is imported only here, so ``import slipplan`` never pays for it.
 """
 
 from __future__ import annotations
@@ -191,9 +200,23 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
+
+#: True in the interpreted copy of this module: :mod:`.native_backend` sets it in the
+#: copy's namespace before running it (see "Why numba"); the compiled module is the one
+#: ``import slipplan.planning.native_kernel`` gives.
+INTERPRETED = bool(globals().get("INTERPRETED", False))
+
+if INTERPRETED:
+
+    def njit(*args, **kwargs):
+        """No-op stand-in for numba.njit: the functions run interpreted."""
+        return lambda function: function
+
+else:
+    from numba import njit
 
 __all__ = [
+    "INTERPRETED",
     "stage_bands",
     "backward_pass",
     "forward_pass",
