@@ -53,8 +53,9 @@ __all__ = [
 #: Relative slack on a given start speed (in x) against the controllable set.
 START_RTOL = 1e-9
 #: numba's cost in a process that first uses the compiled kernel (import and first call,
-#: warm disk cache), s. Measured 1.4 s on the shared 2-core machine at load 8 and about
-#: 0.35 s when idle; the rule below needs only its ratio to INTERPRETED_COST.
+#: warm disk cache), s. Measured 1.4 s on the shared 2-core machine at load 8 (import
+#: 0.6 s, first call 0.76 s); idle, the import alone took 0.17 s, so about 0.35 s is
+#: the idle estimate. The rule below needs only its ratio to INTERPRETED_COST.
 COMPILED_STARTUP = 0.35
 #: Interpreted kernel time per constraint band and band evaluation, s: measured 3 us at
 #: load 8 (2.5-3.5 us over the bundled problems), scaled like COMPILED_STARTUP.
