@@ -42,7 +42,7 @@ ROOT = Path(__file__).resolve().parents[1]
 os.environ["SLIPPLAN_NATIVE_KERNEL"] = "compiled"
 STAGES = (250, 1000, 4000, 16000)
 OBJECTS = (1, 2, 4, 8)
-PARTS = ("discretise", "bands", "backward", "forward", "postprocess")
+PARTS = ("discretise", "bands", "backward", "forward", "assemble")
 
 
 def sine_problem(n_objects: int = 2) -> slipplan.Problem:
@@ -70,13 +70,13 @@ def measure(problem: slipplan.Problem, n: int, repeats: int) -> dict:
         t0 = time.perf_counter()
         r = slipplan.plan(problem, "native", grid_points=n + 1)
         total = time.perf_counter() - t0
-        tm = r.extras["timings"]
+        tm = r.timings
         parts = [tm[k] for k in PARTS]
         rows.append([total, *parts, total - sum(parts)])
     med = np.median(np.array(rows), axis=0)
     out = dict(zip(("total", *PARTS, "other"), med, strict=True))
     out["best"] = float(np.min(np.array(rows)[:, 0]))
-    out["evaluations"] = r.extras["evaluations"]
+    out["evaluations"] = r.solution.evaluations
     out["traversal"] = r.traversal_time
     return out
 
@@ -100,7 +100,7 @@ def table(title: str, key: str, values, make, repeats: int, per: str) -> list[st
             f"| {v} | {1e3 * m['total']:.3f} | {1e3 * m['best']:.3f} | "
             f"{1e3 * m['discretise']:.3f} | "
             f"{1e3 * m['bands']:.3f} | {1e3 * m['backward']:.3f} | {1e3 * m['forward']:.3f} | "
-            f"{1e3 * m['postprocess']:.3f} | {1e3 * m['other']:.3f} | {1e3 * kernel:.3f} | "
+            f"{1e3 * m['assemble']:.3f} | {1e3 * m['other']:.3f} | {1e3 * kernel:.3f} | "
             f"{1e6 * kernel / scale:.2f} | {1e6 * m['total'] / scale:.2f} | "
             f"{m['evaluations'] / n:.2f} |"
         )

@@ -15,7 +15,7 @@ from slipplan.problem import PlanSettings, Problem
 from slipplan.robot import CarriedObject, Robot
 
 G = 9.81
-BACKENDS = ["toppra", "casadi"]
+BACKENDS = ["native", "toppra", "casadi"]
 
 
 def line_then_arc(radius=0.5):

@@ -148,7 +148,7 @@ def test_free_stage_sets_are_tight_against_brute_force():
 
     p = load_problem("problems/paper_sine.toml")
     cup = CarriedObject(name="cup", position=(-0.08, -0.06), mu_static=0.03)
-    disc = discretise(p.replace(objects=p.objects + (cup,)), grid_points=401)
+    disc = discretise(p.replace(objects=p.objects + (cup,)).with_plan(grid_points=401))
     bands, x_cap, deltas = kernel_arrays(disc)
     count = np.zeros(1, dtype=np.int64)
     checked = 0
@@ -157,7 +157,7 @@ def test_free_stage_sets_are_tight_against_brute_force():
         lo, hi = nk._stage_set(bands, i, x_cap[i], 0.0, np.inf, inv2d, count)
         assert lo == 0.0
         assert _least_utilisation(disc, i, hi) <= 1 + 1e-9
-        if hi < disc.x_upper[i]:
+        if hi < disc.v2_upper[i]:
             assert _least_utilisation(disc, i, hi * (1 + 1e-6)) > 1 + 1e-8
             checked += 1
     assert checked > 10
@@ -169,7 +169,7 @@ def test_controllable_sets_contain_the_casadi_optimum():
     p = load_problem("problems/paper_sec62.toml")
     n = plan(p, "native")
     c = plan(p, "casadi")
-    K = n.extras["controllable_sets"]
+    K = n.solution.controllable_sets
     xc = c.v**2
     scale = float(np.max(xc))
     assert np.all(xc <= K[:, 1] + 1e-6 * scale)
@@ -368,7 +368,7 @@ def test_agrees_with_casadi_on_random_problem(seed):
     rel = (native.traversal_time - casadi.traversal_time) / casadi.traversal_time
     # never faster than the optimum (beyond IPOPT's tolerance)
     assert rel >= -SOLVER_RTOL, rel
-    if native.extras["greedy_conflicts"] == 0:
+    if native.solution.greedy_conflicts == 0:
         # The lattice property holds along the profile, so the greedy profile is the
         # optimum of the discretised problem: it must equal CasADi's.
         assert abs(rel) <= SOLVER_RTOL, rel
@@ -434,7 +434,7 @@ def test_v_end_unreachable_after_a_stop_gives_an_empty_set():
     # v_end = 1.5 m/s from there: the controllable sets become empty at the stop.
     course = Segments([LineSegment(1.0), ArcSegment(1.0, 0.2)])
     p = make(course, [obj(0.1, 0.05, 0.3)], v_start=0.0, v_end=1.5)
-    disc = discretise(p, grid_points=120)
+    disc = discretise(p.with_plan(grid_points=120))
     assert 1.5 < max_speed_at(disc, disc.n_stages)[0]
     native, toppra = _both(p, grid_points=120)
     assert "no speed profile can end at v_end" in str(native)
@@ -453,7 +453,7 @@ def test_import_slipplan_does_not_import_numba():
     code = (
         "import sys, slipplan; assert 'numba' not in sys.modules; "
         "r = slipplan.plan(slipplan.load_problem('problems/paper_sec62.toml'), 'native'); "
-        "assert r.extras['kernel'] == 'interpreted'; "
+        "assert r.solution.kernel == 'interpreted'; "
         "assert 'numba' not in sys.modules and 'toppra' not in sys.modules"
     )
     subprocess.run([sys.executable, "-c", code], check=True, env=env)
@@ -461,7 +461,7 @@ def test_import_slipplan_does_not_import_numba():
     code = (
         "import sys, slipplan; "
         "r = slipplan.plan(slipplan.load_problem('problems/paper_sec62.toml'), 'native'); "
-        "assert r.extras['kernel'] == 'compiled'; "
+        "assert r.solution.kernel == 'compiled'; "
         "assert 'numba' in sys.modules and 'toppra' not in sys.modules"
     )
     subprocess.run(
@@ -470,22 +470,36 @@ def test_import_slipplan_does_not_import_numba():
 
 
 @pytest.mark.parametrize("name", ["paper_sec62", "paper_round", "delivery_box_bottle"])
-def test_interpreted_and_compiled_kernels_give_the_same_plan(name, monkeypatch):
+def test_interpreted_and_compiled_kernels_give_the_same_plan(name):
     p = load_problem(f"problems/{name}.toml")
     plans = {}
     for mode in ("interpreted", "compiled"):
-        monkeypatch.setenv("SLIPPLAN_NATIVE_KERNEL", mode)
-        plans[mode] = plan(p, "native")
-        assert plans[mode].extras["kernel"] == mode
+        plans[mode] = plan(p, "native", kernel=mode)
+        assert plans[mode].solution.kernel == mode
     a, b = plans["interpreted"], plans["compiled"]
     np.testing.assert_allclose(a.v, b.v, rtol=1e-12, atol=1e-12)
     assert a.traversal_time == pytest.approx(b.traversal_time, rel=1e-13)
-    assert a.extras["greedy_conflicts"] == b.extras["greedy_conflicts"]
+    assert a.solution.greedy_conflicts == b.solution.greedy_conflicts
 
 
-def test_bad_kernel_choice_is_refused(monkeypatch):
+def test_kernel_is_chosen_by_the_file_then_the_environment(tmp_path, monkeypatch):
+    text = open("problems/paper_sec62.toml").read()
+    path = tmp_path / "p.toml"
+    path.write_text(text + '\n[plan.native]\nkernel = "interpreted"\n')
+    monkeypatch.setenv("SLIPPLAN_NATIVE_KERNEL", "compiled")
+    assert plan(load_problem(path)).solution.kernel == "interpreted"  # the file wins
+    assert plan(load_problem("problems/paper_sec62.toml")).solution.kernel == "compiled"
+
+
+def test_bad_kernel_choice_is_refused(monkeypatch, tmp_path):
     from slipplan.errors import ProblemError
 
+    with pytest.raises(ProblemError, match=r"plan\.native\.kernel.*'fast'"):
+        plan(make(Line(1.0), [obj()]), "native", kernel="fast")
+    path = tmp_path / "p.toml"
+    path.write_text(open("problems/paper_sec62.toml").read() + '\n[plan.native]\nkernl = 1\n')
+    with pytest.raises(ProblemError, match=r"did you mean 'kernel'"):
+        load_problem(path)
     monkeypatch.setenv("SLIPPLAN_NATIVE_KERNEL", "fast")
     with pytest.raises(ProblemError, match="SLIPPLAN_NATIVE_KERNEL"):
         plan(make(Line(1.0), [obj()]), "native")

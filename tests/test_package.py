@@ -9,7 +9,8 @@ import sys
 def test_import_does_not_load_matplotlib_or_solvers():
     code = (
         "import sys, slipplan; "
-        "print(','.join(m for m in ('matplotlib', 'toppra', 'casadi') if m in sys.modules))"
+        "print(','.join(m for m in ('matplotlib', 'toppra', 'casadi', 'numba') "
+        "if m in sys.modules))"
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                          check=True, timeout=120)

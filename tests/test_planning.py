@@ -18,7 +18,7 @@ from slipplan.problem import PlanSettings, Problem, load_problem
 from slipplan.robot import CarriedObject, Robot
 
 G = 9.81
-BACKENDS = ["toppra", "casadi"]
+BACKENDS = ["native", "toppra", "casadi"]
 #: The TOPP-RA backend's friction polygon (M = 64) gives away cos(pi/64) of the budget.
 POLYGON_FACTOR = math.cos(math.pi / 64)
 
@@ -281,7 +281,7 @@ def test_casadi_warm_start_reaches_the_same_optimum_faster():
     again = plan(p, "casadi", warm_start=cold)  # same grid: its multipliers are reused too
     for r in (seeded, again):
         assert r.traversal_time == pytest.approx(cold.traversal_time, rel=1e-6)
-    assert again.extras["iterations"] < cold.extras["iterations"]
+    assert again.solution.iterations < cold.solution.iterations
 
 
 @pytest.mark.parametrize(

@@ -29,20 +29,21 @@ __all__ = [
 
 
 def _least_utilisation(disc: Discretisation, i: int, x: float) -> list[tuple[float, str]]:
-    """For each constraint at grid point i, its smallest utilisation over all u at x."""
+    """For each constraint at grid point i, its smallest utilisation over all u at
+    squared speed x, (m/s)^2."""
     out: list[tuple[float, str]] = []
     for pc in (disc.start, disc.end):
-        Au, Ax = pc.cone_Au[i], pc.cone_Ax[i]
+        Au, Ax = pc.cone_accel_coef[i], pc.cone_v2_coef[i]
         for j, lab in enumerate(pc.cone_label):
             nu = float(np.hypot(*Au[j]))
             cross = abs(Au[j, 0] * Ax[j, 1] - Au[j, 1] * Ax[j, 0])
             least = x * cross / nu if nu > 0 else x * float(np.hypot(*Ax[j]))
             out.append((least / pc.cone_radius[j], lab))
         for j, lab in enumerate(pc.row_label):
-            least = 0.0 if pc.row_alpha[i, j] != 0 else abs(pc.row_beta[i, j]) * x
+            least = 0.0 if pc.row_accel_coef[i, j] != 0 else abs(pc.row_v2_coef[i, j]) * x
             out.append((least / pc.row_bound[j], lab))
-    cap = disc.x_upper[i]
-    label = "stop at curvature jump" if cap == 0 else str(disc.start.x_upper_label[i])
+    cap = disc.v2_upper[i]
+    label = "stop at curvature jump" if cap == 0 else str(disc.start.v2_upper_label[i])
     out.append(((x / cap) if cap > 0 else (math.inf if x > 0 else 0.0), label))
     return out
 
@@ -51,17 +52,19 @@ def max_speed_at(disc: Discretisation, i: int) -> tuple[float, str]:
     """The largest speed any acceleration allows at grid point i, and what limits it."""
     best, what = math.inf, "none"
     for pc in (disc.start, disc.end):
-        mvc = pc.take(slice(i, i + 1)).max_velocity_curve()
+        mvc = pc.take(slice(i, i + 1)).v2_limits()
         for key in ("friction", "tipping", "rows"):
             if mvc[key][0] < best:
                 best, what = float(mvc[key][0]), key
-    if disc.x_upper[i] < best:
-        best, what = float(disc.x_upper[i]), str(disc.start.x_upper_label[i])
+    if disc.v2_upper[i] < best:
+        best, what = float(disc.v2_upper[i]), str(disc.start.v2_upper_label[i])
     return math.sqrt(best), what
 
 
-def explain_point(disc: Discretisation, i: int, x: float | None) -> tuple[str, str]:
-    """Name the constraint that makes grid point i infeasible at ``x = v^2``.
+def explain_point(disc: Discretisation, i: int, v2: float | None) -> tuple[str, str]:
+    """Name the constraint that makes grid point i infeasible at squared speed ``v2``.
+
+    ``v2`` in (m/s)^2; None: say what limits the speed there at all.
 
     Returns
     -------
@@ -71,12 +74,12 @@ def explain_point(disc: Discretisation, i: int, x: float | None) -> tuple[str, s
         A sentence for an error message.
     """
     s = disc.s[i]
-    if x is None:
+    if v2 is None:
         v_max, what = max_speed_at(disc, i)
         return what, f"at s = {s:.4g} m the speed is limited to {v_max:.4g} m/s by {what}"
-    ranked = sorted(_least_utilisation(disc, i, x), reverse=True)
+    ranked = sorted(_least_utilisation(disc, i, v2), reverse=True)
     util, label = ranked[0]
-    v = math.sqrt(max(x, 0.0))
+    v = math.sqrt(max(v2, 0.0))
     if util > 1.0:
         return label, (
             f"at s = {s:.4g} m and v = {v:.4g} m/s, {label} is exceeded "
@@ -113,26 +116,26 @@ def explain_braking(
     """
     from collections import Counter
 
-    from slipplan.planning.result import _binding_labels
+    from slipplan.planning.result import binding_labels
 
     if failed_at is not None:
         label, detail = explain_point(disc, failed_at, float(xs[failed_at]))
         return label, float(disc.s[failed_at]), detail
     xs_arr = np.asarray(xs, dtype=float)
     u = np.diff(xs_arr) / (2.0 * disc.deltas)
-    labels = [lab for lab in _binding_labels(disc, u, xs_arr) if lab not in ("none", "stop")]
+    labels = [lab for lab in binding_labels(disc, u, xs_arr) if lab not in ("none", "stop")]
     label = Counter(labels).most_common(1)[0][0] if labels else "unknown"
     detail = f"braking as hard as {label} allows still arrives at {math.sqrt(xs_arr[-1]):.4g} m/s"
     return label, float(disc.s[-1]), detail
 
 
-def empty_set_error(disc: Discretisation, i: int, x_end: float) -> InfeasibleError:
-    """The error for an empty controllable set at grid point i (backward pass to x_end)."""
+def empty_set_error(disc: Discretisation, i: int, v2_end: float) -> InfeasibleError:
+    """The error for an empty controllable set at grid point i (backward pass to v2_end)."""
     s = disc.s
     n = disc.n_stages
-    label, detail = explain_point(disc, min(i + 1, n), x_end if i + 1 >= n else None)
+    label, detail = explain_point(disc, min(i + 1, n), v2_end if i + 1 >= n else None)
     return InfeasibleError(
-        f"no speed profile can end at v_end = {math.sqrt(x_end):.4g} m/s: the course cannot be "
+        f"no speed profile can end at v_end = {math.sqrt(v2_end):.4g} m/s: the course cannot be "
         f"driven from s = {s[i]:.4g} m on ({detail})",
         s=float(s[i]),
         constraint=label,
@@ -140,16 +143,18 @@ def empty_set_error(disc: Discretisation, i: int, x_end: float) -> InfeasibleErr
 
 
 def start_too_fast_error(
-    x_start: float, x_end: float, x_fastest: float, braking: tuple[str, float, str]
+    v2_start: float, v2_end: float, v2_fastest: float, braking: tuple[str, float, str]
 ) -> InfeasibleError:
-    """The error for ``x_start`` above the controllable set's upper end ``x_fastest``.
+    """The error for ``v2_start`` above the controllable set's upper end ``v2_fastest``.
+
+    Squared speeds in (m/s)^2.
 
     ``braking`` is the result of :func:`explain_braking`.
     """
     label, where, detail = braking
     return InfeasibleError(
-        f"v_start = {math.sqrt(x_start):.4g} m/s is too fast: the fastest start that can reach "
-        f"v_end = {math.sqrt(x_end):.4g} m/s is {math.sqrt(max(x_fastest, 0.0)):.4g} m/s; "
+        f"v_start = {math.sqrt(v2_start):.4g} m/s is too fast: the fastest start that can reach "
+        f"v_end = {math.sqrt(v2_end):.4g} m/s is {math.sqrt(max(v2_fastest, 0.0)):.4g} m/s; "
         f"braking from v_start fails at s = {where:.4g} m ({detail})",
         s=where,
         constraint=label,
@@ -157,13 +162,16 @@ def start_too_fast_error(
 
 
 def start_too_slow_error(
-    disc: Discretisation, x_start: float, x_end: float, x_slowest: float
+    disc: Discretisation, v2_start: float, v2_end: float, v2_slowest: float
 ) -> InfeasibleError:
-    """The error for ``x_start`` below the controllable set's lower end ``x_slowest``."""
+    """The error for ``v2_start`` below the controllable set's lower end ``v2_slowest``.
+
+    Squared speeds in (m/s)^2.
+    """
     return InfeasibleError(
-        f"v_start = {math.sqrt(x_start):.4g} m/s is too slow to reach "
-        f"v_end = {math.sqrt(x_end):.4g} m/s within the course: the slowest start that can "
-        f"is {math.sqrt(x_slowest):.4g} m/s",
+        f"v_start = {math.sqrt(v2_start):.4g} m/s is too slow to reach "
+        f"v_end = {math.sqrt(v2_end):.4g} m/s within the course: the slowest start that can "
+        f"is {math.sqrt(v2_slowest):.4g} m/s",
         s=float(disc.s[-1]),
         constraint="v_end",
     )

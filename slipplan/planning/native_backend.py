@@ -17,12 +17,14 @@ Infeasible problems raise the errors of :mod:`.diagnose` with the same words, ``
 ``constraint`` as the TOPP-RA backend.
 
 The kernel runs compiled (numba) or interpreted, the same source either way
-(:mod:`.native_kernel`, "Why numba"). ``SLIPPLAN_NATIVE_KERNEL`` chooses: ``compiled``,
-``interpreted`` or ``auto`` (default): interpreted while the interpreted kernel time of
-the process, this plan's estimate included, stays below numba's start-up cost
-(:data:`COMPILED_STARTUP`), compiled from then on, and at once when the compiled kernel
-is already loaded. That is the rent-or-buy rule: no process pays more than twice what
-the better choice in hindsight would have cost.
+(:mod:`.native_kernel`, "Why numba"). ``[plan.native] kernel`` (or the ``kernel=``
+override of :func:`slipplan.plan`) chooses: ``compiled``, ``interpreted`` or ``auto``;
+unset, the environment variable ``SLIPPLAN_NATIVE_KERNEL`` decides, and without it
+``auto``: interpreted while the interpreted kernel time of the process, this plan's
+estimate included, stays below numba's start-up cost (:data:`COMPILED_STARTUP`),
+compiled from then on, and at once when the compiled kernel is already loaded. That is
+the rent-or-buy rule: no process pays more than twice what the better choice in
+hindsight would have cost.
 """
 
 from __future__ import annotations
@@ -32,6 +34,7 @@ import math
 import os
 import sys
 import time
+from dataclasses import dataclass, field
 from pathlib import Path
 from types import ModuleType
 
@@ -39,9 +42,14 @@ import numpy as np
 
 from slipplan.errors import ProblemError, SolverError
 from slipplan.planning import diagnose
+from slipplan.planning.backend import BACKENDS, Backend, Solution
 from slipplan.planning.discretisation import Discretisation
+from slipplan.settings import Settings, setting
 
 __all__ = [
+    "NativeBackend",
+    "NativeOptions",
+    "NativeSolution",
     "solve_native",
     "kernel_module",
     "START_RTOL",
@@ -86,7 +94,13 @@ def _interpreted_kernel() -> ModuleType:
     return _interpreted
 
 
-def kernel_module(n_stages: int, n_bands: int, periodic: bool) -> ModuleType:
+#: The kernel choices of ``[plan.native] kernel`` and ``SLIPPLAN_NATIVE_KERNEL``.
+KERNEL_CHOICES = ("auto", "compiled", "interpreted")
+
+
+def kernel_module(
+    n_stages: int, n_bands: int, periodic: bool, kernel: str | None = None
+) -> ModuleType:
     """The kernel to run a plan with: compiled or interpreted (module docstring).
 
     Parameters
@@ -94,17 +108,22 @@ def kernel_module(n_stages: int, n_bands: int, periodic: bool) -> ModuleType:
     n_stages, n_bands : int
         Stages N and constraint bands per stage of the plan.
     periodic : bool
+    kernel : str, optional
+        ``"auto"``, ``"compiled"`` or ``"interpreted"``; None: ``SLIPPLAN_NATIVE_KERNEL``,
+        else ``"auto"``.
 
     Raises
     ------
     ProblemError
         If ``SLIPPLAN_NATIVE_KERNEL`` is not auto, compiled or interpreted.
     """
-    mode = os.environ.get(KERNEL_ENV, "auto").strip().lower()
-    if mode not in ("auto", "compiled", "interpreted"):
-        raise ProblemError(
-            f"must be auto, compiled or interpreted, got {mode!r}", key=KERNEL_ENV
-        )
+    mode = kernel
+    if mode is None:
+        mode = os.environ.get(KERNEL_ENV, "auto").strip().lower()
+        if mode not in KERNEL_CHOICES:
+            raise ProblemError(
+                f"must be auto, compiled or interpreted, got {mode!r}", key=KERNEL_ENV
+            )
     if mode == "auto":
         evaluations = EVALUATIONS_PERIODIC if periodic else EVALUATIONS_OPEN
         work = INTERPRETED_COST * n_stages * (n_bands + 1) * evaluations
@@ -148,17 +167,17 @@ def kernel_arrays(
     st, en = disc.start, disc.end
     deltas = _plain(disc.deltas)
     bands, x_cap = nk.stage_bands(
-        _plain(st.cone_Au),
-        _plain(st.cone_Ax),
-        _plain(en.cone_Au),
-        _plain(en.cone_Ax),
+        _plain(st.cone_accel_coef),
+        _plain(st.cone_v2_coef),
+        _plain(en.cone_accel_coef),
+        _plain(en.cone_v2_coef),
         _plain(st.cone_radius),
-        _plain(st.row_alpha),
-        _plain(st.row_beta),
-        _plain(en.row_alpha),
-        _plain(en.row_beta),
+        _plain(st.row_accel_coef),
+        _plain(st.row_v2_coef),
+        _plain(en.row_accel_coef),
+        _plain(en.row_v2_coef),
         _plain(st.row_bound),
-        _plain(disc.x_upper),
+        _plain(disc.v2_upper),
         deltas,
     )
     return bands, x_cap, deltas
@@ -167,22 +186,25 @@ def kernel_arrays(
 def solve_native(
     disc: Discretisation,
     *,
-    x_start: float | None,
-    x_end: float | None,
+    v2_start: float | None,
+    v2_end: float | None,
     periodic: bool,
+    kernel: str | None = None,
 ) -> tuple[np.ndarray, np.ndarray, dict]:
     """Solve the discretised problem with the native reachability kernel.
 
     Parameters
     ----------
     disc : Discretisation
-    x_start, x_end : float or None
+    v2_start, v2_end : float or None
         Squared speeds at the ends, (m/s)^2 (ignored when ``periodic``).
     periodic : bool
         Find the fastest lap with equal speed at both ends: the largest seam value
         ``x0`` with ``x0`` in ``K_0`` when ``K_N = {x0}``, TOPP-RA's definition, found
         from one free-end backward pass and a few forward reachable-set passes and
         certified by one backward pass to ``{x0}`` (:func:`.native_kernel.periodic_seam`).
+    kernel : str, optional
+        ``"auto"``, ``"compiled"`` or ``"interpreted"`` (:func:`kernel_module`).
 
     Returns
     -------
@@ -197,7 +219,7 @@ def solve_native(
         (N+1, 2), ``greedy_conflicts`` (stages where the greedy step is not proven
         time-optimal; 0 means the profile is the optimum of the discretised problem,
         see :mod:`.native_kernel`), ``kernel`` (``"compiled"`` or ``"interpreted"``),
-        and ``x_periodic`` for periodic plans.
+        and ``v2_periodic`` for periodic plans.
 
     Raises
     ------
@@ -209,11 +231,11 @@ def solve_native(
     global _interpreted_seconds
     t0 = time.perf_counter()
     n_bands = 2 * (len(disc.start.cone_radius) + len(disc.start.row_bound))
-    nk = kernel_module(disc.n_stages, n_bands, periodic)
+    nk = kernel_module(disc.n_stages, n_bands, periodic, kernel)
     interpreted = nk.__name__ != _COMPILED_NAME
     with np.errstate(all="ignore"):  # the interpreted kernel divides like numba's
         try:
-            x, u, info = _solve(disc, nk, x_start, x_end, periodic, t0)
+            x, u, info = _solve(disc, nk, v2_start, v2_end, periodic, t0)
         finally:
             if interpreted:
                 _interpreted_seconds += time.perf_counter() - t0
@@ -221,7 +243,7 @@ def solve_native(
     return x, u, info
 
 
-def _solve(disc: Discretisation, nk: ModuleType, x_start, x_end, periodic: bool, t0: float):
+def _solve(disc: Discretisation, nk: ModuleType, v2_start, v2_end, periodic: bool, t0: float):
     """:func:`solve_native` with the kernel module ``nk`` chosen."""
     bands, x_cap, deltas = kernel_arrays(disc, nk)
     t1 = time.perf_counter()
@@ -231,33 +253,33 @@ def _solve(disc: Discretisation, nk: ModuleType, x_start, x_end, periodic: bool,
     info: dict = {}
     if periodic:
         status, seam, bad = nk.periodic_seam(
-            bands, x_cap, deltas, float(disc.x_upper[-1]), K, count
+            bands, x_cap, deltas, float(disc.v2_upper[-1]), K, count
         )
         if status == nk.SEAM_EMPTY_SET:
             raise diagnose.empty_set_error(disc, int(bad), 0.0)
         if status == nk.SEAM_NOT_FROM_REST:
             raise diagnose.no_periodic_lap_error()
-        x_start = x_end = float(seam)
-        info["x_periodic"] = x_start
+        v2_start = v2_end = float(seam)
+        info["v2_periodic"] = v2_start
     else:
         count[1] += 1
-        bad = nk.backward_pass(bands, x_cap, deltas, x_end, x_end, K, count)
+        bad = nk.backward_pass(bands, x_cap, deltas, v2_end, v2_end, K, count)
         if bad >= 0:
-            raise diagnose.empty_set_error(disc, int(bad), x_end)
+            raise diagnose.empty_set_error(disc, int(bad), v2_end)
         lo, hi = float(K[0, 0]), float(K[0, 1])
-        slack = START_RTOL * max(hi, x_start) + nk.XTOL_ABS
-        if x_start > hi + slack:
+        slack = START_RTOL * max(hi, v2_start) + nk.XTOL_ABS
+        if v2_start > hi + slack:
             xs = np.empty(N + 1)
-            failed = nk.braking_pass(bands, x_cap, deltas, float(x_start), xs)
+            failed = nk.braking_pass(bands, x_cap, deltas, float(v2_start), xs)
             braking = diagnose.explain_braking(disc, xs, None if failed < 0 else int(failed))
-            raise diagnose.start_too_fast_error(x_start, x_end, hi, braking)
-        if x_start < lo - slack:
-            raise diagnose.start_too_slow_error(disc, x_start, x_end, lo)
+            raise diagnose.start_too_fast_error(v2_start, v2_end, hi, braking)
+        if v2_start < lo - slack:
+            raise diagnose.start_too_slow_error(disc, v2_start, v2_end, lo)
     t2 = time.perf_counter()
     x = np.empty(N + 1)
     u = np.empty(N)
     conflicts = np.empty(N, dtype=np.bool_)
-    bad = nk.forward_pass(bands, deltas, K, float(x_start), x, u, conflicts)
+    bad = nk.forward_pass(bands, deltas, K, float(v2_start), x, u, conflicts)
     t3 = time.perf_counter()
     if bad >= 0:
         raise SolverError(
@@ -275,3 +297,64 @@ def _solve(disc: Discretisation, nk: ModuleType, x_start, x_end, periodic: bool,
         greedy_conflicts=int(np.count_nonzero(conflicts)),
     )
     return x, u, info
+
+
+@dataclass(frozen=True)
+class NativeOptions(Settings):
+    """The ``[plan.native]`` table: options of the native backend."""
+
+    TABLE = "plan.native"
+    kernel: str | None = setting(
+        None, "str", choices=KERNEL_CHOICES, applies_to="native",
+        doc="run the kernel compiled (numba), interpreted, or auto (interpreted until "
+        "numba's start-up pays for itself); unset: SLIPPLAN_NATIVE_KERNEL, else auto",
+    )
+
+
+@dataclass(frozen=True)
+class NativeSolution(Solution):
+    """A :class:`~slipplan.planning.backend.Solution` with what the native backend knows.
+
+    Attributes
+    ----------
+    kernel : str
+        ``"compiled"`` or ``"interpreted"``.
+    greedy_conflicts : int
+        Stages where TOPP-RA's greedy step is not proven optimal (:mod:`.native_kernel`).
+    controllable_sets : ndarray, shape (N+1, 2)
+        ``K_i = [lo_i, hi_i]`` of the backward pass, (m/s)^2.
+    evaluations : int
+        Evaluations of a stage's constraint bands.
+    """
+
+    kernel: str = "compiled"
+    greedy_conflicts: int = 0
+    controllable_sets: np.ndarray | None = field(default=None, repr=False)
+    evaluations: int = 0
+
+
+@BACKENDS.register
+class NativeBackend(Backend):
+    """TOPP-RA's passes with exact friction circles, compiled with numba (module docstring).
+
+    Exact (no polygons), locates infeasibility like TOPP-RA; no constraints between
+    stages (jerk limits).
+    """
+
+    name = "native"
+    Options = NativeOptions
+    diagnoses_infeasibility = True
+    exact = True
+    rate_constraints = False
+
+    def solve(self, disc, *, v2_start, v2_end, periodic, options, warm_start=None) -> Solution:
+        """See :meth:`slipplan.planning.backend.Backend.solve` (``warm_start`` is unused)."""
+        x, _, info = solve_native(
+            disc, v2_start=v2_start, v2_end=v2_end, periodic=periodic, kernel=options.kernel
+        )
+        return NativeSolution(
+            v2=x, build_time=info["build_time"], solve_time=info["solve_time"],
+            timings=info["timings"], periodic_v2=info.get("v2_periodic"),
+            kernel=info["kernel"], greedy_conflicts=info["greedy_conflicts"],
+            controllable_sets=info["controllable_sets"], evaluations=info["evaluations"],
+        )

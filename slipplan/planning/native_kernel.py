@@ -11,12 +11,13 @@ acceleration ``u`` is constant, so ``x_{i+1} = x + 2 Delta u`` with ``x = x_i = 
 Every constraint of :mod:`.discretisation` is imposed at both ends, so in the plane
 ``(u, x)`` the stage sees
 
-- each cone (friction circle, disc tipping) twice: ``|a u + b x| <= r`` with
-  ``(a, b) = (A_u, A_x)`` at the right limit of ``s_i``, and, substituting ``x_{i+1}``,
-  with ``(a, b) = (A_u' + 2 Delta A_x', A_x')`` at the left limit of ``s_{i+1}``;
+- each cone (friction circle, disc tipping) twice: ``|a u + b x| <= r`` with ``(a, b)``
+  the ``cone_accel_coef`` and ``cone_v2_coef`` at the right limit of ``s_i``, and,
+  substituting ``x_{i+1}``, ``(a' + 2 Delta b', b')`` from those at the left limit of
+  ``s_{i+1}``;
 - each row (wheel acceleration, rotational slip, rectangle tipping) twice:
   ``|alpha u + beta x| <= gamma``, at the end again with ``alpha' + 2 Delta beta'``;
-- ``0 <= x <= x_upper_i``;
+- ``0 <= x <= v2_upper_i``;
 - the next set: ``lo_{i+1} <= x + 2 Delta u <= hi_{i+1}``, where ``K_{i+1} = [lo_{i+1},
   hi_{i+1}]`` is the controllable set of the next point (backward pass) or the set the
   forward pass must land in.
@@ -61,7 +62,7 @@ ends are linear. So ``H`` is concave, ``L`` convex and
 
     g(x) = H(x) - L(x)
 
-is concave on ``[0, X]``, where ``X`` is the smallest of ``x_upper_i``, the x-only caps
+is concave on ``[0, X]``, where ``X`` is the smallest of ``v2_upper_i``, the x-only caps
 and the cones' maximum-velocity points. ``K_i = {x in [0, X] : g(x) >= 0}`` (the
 projection of the convex ``F``) is an interval ``[lo_i, hi_i]``. Its ends are found as
 follows (:func:`_stage_set`):
@@ -111,7 +112,7 @@ lap form an interval. Testing ``t`` with a point target ``K_N = {t}`` costs a ba
 pass per trial, and above the seam that pass usually meets an empty set somewhere on
 the lap (the exit of the last bend cannot reach ``t``), which gives no value to
 interpolate: bisection, about 30 passes. Instead, one backward pass with a free end
-``K_N = [0, x_upper_N]`` is made, and a trial ``t`` costs one forward pass of the
+``K_N = [0, v2_upper_N]`` is made, and a trial ``t`` costs one forward pass of the
 *reachable sets* on those sets (:func:`_reach_value`): from ``R_0 = {t}``, ``R_{i+1}``
 is the union over ``x`` in ``R_i`` of ``[x + 2 Delta L(x), x + 2 Delta H(x)]``, that is
 ``[min l, max m]`` with ``l`` convex and ``m`` concave, attained at the ends of ``R_i``
@@ -266,32 +267,32 @@ _JIT = {"cache": True, "error_model": "numpy", "nogil": True}
 
 @njit(**_JIT)
 def stage_bands(
-    cone_Au_start,
-    cone_Ax_start,
-    cone_Au_end,
-    cone_Ax_end,
+    cone_accel_start,
+    cone_v2_start,
+    cone_accel_end,
+    cone_v2_end,
     cone_radius,
-    row_alpha_start,
-    row_beta_start,
-    row_alpha_end,
-    row_beta_end,
+    row_accel_start,
+    row_v2_start,
+    row_accel_end,
+    row_v2_end,
     row_bound,
-    x_upper,
+    v2_upper,
     deltas,
 ):
     """Per-stage bands ``u in [c x - s(x), c x + s(x)]`` and caps on x.
 
     Parameters
     ----------
-    cone_Au_start, cone_Ax_start : ndarray, shape (N+1, n_cones, 2)
+    cone_accel_start, cone_v2_start : ndarray, shape (N+1, n_cones, 2)
         Cone coefficients at the right limits (applied to ``(u_i, x_i)``).
-    cone_Au_end, cone_Ax_end : ndarray, shape (N+1, n_cones, 2)
+    cone_accel_end, cone_v2_end : ndarray, shape (N+1, n_cones, 2)
         Cone coefficients at the left limits (applied to ``(u_i, x_{i+1})``).
     cone_radius : ndarray, shape (n_cones,)
         m/s^2.
-    row_alpha_start, row_beta_start, row_alpha_end, row_beta_end : ndarray, (N+1, n_rows)
+    row_accel_start, row_v2_start, row_accel_end, row_v2_end : ndarray, (N+1, n_rows)
     row_bound : ndarray, shape (n_rows,)
-    x_upper : ndarray, shape (N+1,)
+    v2_upper : ndarray, shape (N+1,)
         (m/s)^2.
     deltas : ndarray, shape (N,)
         Stage lengths, m.
@@ -302,7 +303,7 @@ def stage_bands(
         ``(c, w, q)`` of every constraint of every stage; ``(0, inf, 0)`` for an
         x-only constraint (which no longer limits u).
     x_cap : ndarray, shape (N,)
-        ``X_i``: the smallest of ``x_upper_i``, the x-only caps and the cones'
+        ``X_i``: the smallest of ``v2_upper_i``, the x-only caps and the cones'
         maximum-velocity points, (m/s)^2.
     """
     N = deltas.shape[0]
@@ -313,21 +314,21 @@ def stage_bands(
     x_cap = np.empty(N)
     for i in range(N):
         two_d = 2.0 * deltas[i]
-        cap = x_upper[i]
+        cap = v2_upper[i]
         k = 0
         for j in range(nc):
             r = cone_radius[j]
             for side in range(2):
                 if side == 0:
-                    a0 = cone_Au_start[i, j, 0]
-                    a1 = cone_Au_start[i, j, 1]
-                    b0 = cone_Ax_start[i, j, 0]
-                    b1 = cone_Ax_start[i, j, 1]
+                    a0 = cone_accel_start[i, j, 0]
+                    a1 = cone_accel_start[i, j, 1]
+                    b0 = cone_v2_start[i, j, 0]
+                    b1 = cone_v2_start[i, j, 1]
                 else:
-                    b0 = cone_Ax_end[i + 1, j, 0]
-                    b1 = cone_Ax_end[i + 1, j, 1]
-                    a0 = cone_Au_end[i + 1, j, 0] + two_d * b0
-                    a1 = cone_Au_end[i + 1, j, 1] + two_d * b1
+                    b0 = cone_v2_end[i + 1, j, 0]
+                    b1 = cone_v2_end[i + 1, j, 1]
+                    a0 = cone_accel_end[i + 1, j, 0] + two_d * b0
+                    a1 = cone_accel_end[i + 1, j, 1] + two_d * b1
                 na2 = a0 * a0 + a1 * a1
                 na = math.sqrt(na2)
                 if na <= COEFF_TINY:
@@ -351,11 +352,11 @@ def stage_bands(
             gam = row_bound[j]
             for side in range(2):
                 if side == 0:
-                    al = row_alpha_start[i, j]
-                    be = row_beta_start[i, j]
+                    al = row_accel_start[i, j]
+                    be = row_v2_start[i, j]
                 else:
-                    be = row_beta_end[i + 1, j]
-                    al = row_alpha_end[i + 1, j] + two_d * be
+                    be = row_v2_end[i + 1, j]
+                    al = row_accel_end[i + 1, j] + two_d * be
                 if abs(al) <= COEFF_TINY:
                     if be != 0.0:
                         cap = min(cap, gam / abs(be))
@@ -921,15 +922,15 @@ def _seam_search(bands, deltas, K_free, a, ha, b, hb, count):
 
 
 @njit(**_JIT)
-def periodic_seam(bands, x_cap, deltas, x_upper_end, K, count):
+def periodic_seam(bands, x_cap, deltas, v2_upper_end, K, count):
     """The largest seam value t with t in K_0 when K_N = {t} (module docstring).
 
     Parameters
     ----------
     bands, x_cap, deltas : ndarray
         As :func:`backward_pass`.
-    x_upper_end : float
-        ``x_upper_N``, (m/s)^2.
+    v2_upper_end : float
+        ``v2_upper_N``, (m/s)^2.
     K : ndarray, shape (N+1, 2)
         Output: the controllable sets for ``K_N = {t}`` of the returned t (or of the
         failing pass when the status is not 0).
@@ -949,11 +950,11 @@ def periodic_seam(bands, x_cap, deltas, x_upper_end, K, count):
     best = np.empty_like(K)
     K_free = np.empty_like(K)
     count[1] += 1
-    bad = backward_pass(bands, x_cap, deltas, 0.0, x_upper_end, K_free, count)
+    bad = backward_pass(bands, x_cap, deltas, 0.0, v2_upper_end, K_free, count)
     if bad >= 0 or K_free[0, 0] > 0.0:
         # Name the failure as the point-target search does (for K_N = {0}).
         return _point_target_search(bands, x_cap, deltas, 0.0, K, best, count)
-    t_top = min(K_free[0, 1], x_upper_end)
+    t_top = min(K_free[0, 1], v2_upper_end)
     ha = _reach_value(bands, deltas, K_free, 0.0, count)
     if ha < 0.0:
         return _point_target_search(bands, x_cap, deltas, 0.0, K, best, count)
