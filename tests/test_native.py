@@ -1,11 +1,12 @@
 """The native backend against CasADi's exact optimum, closed forms, TOPP-RA's errors.
 
 The random problems use coarse uniform grids (60 to 120 points) to keep CasADi's
-share of the run short. On such grids TOPP-RA's greedy forward step is not always the
-optimum of the discretised problem (see :mod:`slipplan.planning.native_kernel`): the
-native backend reports in ``extras["greedy_conflicts"]`` the stages where the lattice
-property that makes it optimal fails. Where there are none, the plan must equal
-CasADi's to IPOPT's accuracy; everywhere, it can never be faster.
+share of the run short. On such grids TOPP-RA's greedy forward step is often not the
+optimum of the discretised problem (see :mod:`slipplan.planning.native_kernel`); the
+native backend then certifies a lower bound of the optimum and solves the problem
+exactly (:mod:`slipplan.planning.native_polish`). Every plan must agree with CasADi's
+within its certified gap (1e-6) plus IPOPT's tolerance, and CasADi's optimum must never
+beat the certified lower bound.
 
 ``SLIPPLAN_NATIVE_CASES`` sets the number of seeded random problems (default 200).
 """
@@ -43,6 +44,8 @@ from slipplan.robot import CarriedObject, Robot
 G = 9.81
 #: Agreement wanted with CasADi's optimum of the same transcription (relative time).
 AGREEMENT = 5e-4
+#: The native backend's default certified gap to the optimum (``optimality_gap``).
+GAP = 1e-6
 #: Relative traversal-time accuracy of IPOPT at the CasADi backend's tolerances
 #: (measured spread on problems where the greedy profile is provably optimal: 3e-8).
 SOLVER_RTOL = 1e-6
@@ -185,6 +188,8 @@ def test_agrees_with_casadi_on_bundled_problems(path):
     n = plan(p, "native")
     c = plan(p, "casadi")
     assert abs(n.traversal_time - c.traversal_time) <= AGREEMENT * c.traversal_time
+    assert n.solution.certified_gap <= GAP
+    assert c.traversal_time >= n.solution.lower_bound * (1 - SOLVER_RTOL)
     assert worst_utilisation(n) <= 1 + UTILISATION_TOL
     if n.periodic:
         assert n.v[0] == pytest.approx(n.v[-1], rel=1e-12)
@@ -204,16 +209,22 @@ def test_benchmark_problem_agrees_within_two_hundredths_of_a_percent():
 
 def test_periodic_lap_is_closed_and_maximal():
     p = load_problem("problems/paper_round.toml")
-    result = plan(p, "native")
-    assert result.periodic
-    v_seam = result.v[0]
-    assert result.v[-1] == pytest.approx(v_seam, rel=1e-12)
+    # TOPP-RA's lap (the greedy profile, uncertified) starts at the largest seam speed
+    greedy = plan(p, "native", optimality_gap=math.inf)
+    assert greedy.periodic
+    v_seam = greedy.v[0]
+    assert greedy.v[-1] == pytest.approx(v_seam, rel=1e-12)
     # A lap entered 0.1 % faster than the seam speed cannot close on itself.
     with pytest.raises(InfeasibleError):
         plan(p, "native", v_start=v_seam * 1.001, v_end=v_seam * 1.001)
-    # and a lap at the seam speed, planned as an open course, is the same lap
-    same = plan(p, "native", v_start=v_seam, v_end=v_seam)
-    assert same.traversal_time == pytest.approx(result.traversal_time, rel=1e-9)
+    # The optimal lap, planned as an open course between its own seam speeds, is the
+    # same lap (the open problem is the periodic one with the seam fixed): both are
+    # certified within 1e-6 of their optima, which are equal.
+    result = plan(p, "native")
+    assert result.v[-1] == pytest.approx(result.v[0], rel=1e-12)
+    same = plan(p, "native", v_start=result.v[0], v_end=result.v[0])
+    assert same.traversal_time == pytest.approx(result.traversal_time, rel=2 * GAP)
+    assert result.traversal_time <= greedy.traversal_time
 
 
 # ---------------------------------------------------------------------------
@@ -365,16 +376,109 @@ def test_agrees_with_casadi_on_random_problem(seed):
         return
     casadi = plan(problem, "casadi", **options)
     assert native.periodic == casadi.periodic == problem.course.closed
-    rel = (native.traversal_time - casadi.traversal_time) / casadi.traversal_time
-    # never faster than the optimum (beyond IPOPT's tolerance)
-    assert rel >= -SOLVER_RTOL, rel
-    if native.solution.greedy_conflicts == 0:
-        # The lattice property holds along the profile, so the greedy profile is the
-        # optimum of the discretised problem: it must equal CasADi's.
-        assert abs(rel) <= SOLVER_RTOL, rel
+    sol = native.solution
+    T, T_opt = native.traversal_time, casadi.traversal_time
+    rel = (T - T_opt) / T_opt
+    assert sol.status == "optimal" and sol.certified_gap <= GAP
+    # the certificate is a lower bound of the optimum: IPOPT's optimum cannot beat it
+    assert T_opt >= sol.lower_bound * (1 - SOLVER_RTOL), (T_opt, sol.lower_bound)
+    # so the plan is within the certified gap of CasADi, and never faster than it
+    assert -SOLVER_RTOL <= rel <= GAP + SOLVER_RTOL, rel
+    assert abs(rel) <= AGREEMENT
+    if sol.greedy_conflicts == 0 and not native.periodic:
+        # the lattice property holds along the profile: the greedy profile is optimal
+        assert sol.certified_gap == 0.0 and not sol.polished
+    # the returned profile is never slower than the greedy one it started from
+    assert T <= sol.greedy_time * (1 + 1e-12)
     assert worst_utilisation(native) <= 1 + UTILISATION_TOL
     if native.periodic:
         assert native.v[0] == pytest.approx(native.v[-1], rel=1e-12)
+
+
+def test_random_problems_exercise_the_exact_solve():
+    # The polish must have run on open courses from rest, open courses with given end
+    # speeds (the start point's special case) and periodic laps, and the certificate
+    # alone (no solve) must have sufficed somewhere with conflicts, or the agreement
+    # tests above would not test them.
+    seen = set()
+    for seed in range(N_CASES):
+        problem, options, _ = random_problem(seed)
+        try:
+            sol = plan(problem, "native", **options).solution
+        except InfeasibleError:
+            continue
+        ends = problem.plan.v_start or problem.plan.v_end
+        if sol.polished:
+            seen.add("periodic" if problem.course.closed else ("ends" if ends else "rest"))
+        elif sol.greedy_conflicts and sol.certified_gap > 0:
+            seen.add("envelope")
+    assert seen == {"periodic", "ends", "rest", "envelope"}
+
+
+def test_optimality_gap_option():
+    # A closed course where the greedy lap stops where the curvature falls steeply
+    # within one stage; the optimum is a slower seam (found by the seeded search).
+    seed = next(s for s in range(N_CASES) if _greedy_gap(s) > 0.05)
+    problem, options, _ = random_problem(seed)
+    greedy = plan(problem, "native", optimality_gap=math.inf, **options)
+    exact = plan(problem, "native", **options)
+    loose = plan(problem, "native", optimality_gap=1e-2, **options)
+    assert not greedy.solution.polished and greedy.solution.newton_steps == 0
+    assert greedy.traversal_time == pytest.approx(exact.solution.greedy_time, rel=1e-15)
+    assert exact.traversal_time < greedy.traversal_time * (1 - 0.05)
+    assert loose.solution.certified_gap <= 1e-2
+    assert exact.traversal_time * (1 - 1e-6) <= loose.traversal_time
+    assert loose.solution.newton_steps < exact.solution.newton_steps
+
+
+def _greedy_gap(seed: int) -> float:
+    problem, options, _ = random_problem(seed)
+    try:
+        sol = plan(problem, "native", **options).solution
+    except InfeasibleError:
+        return 0.0
+    return sol.greedy_time / sol.lower_bound - 1.0
+
+
+@pytest.mark.parametrize("kernel", ["compiled", "interpreted"])
+def test_tridiagonal_solvers_against_dense_solves(kernel):
+    from slipplan.planning import native_backend
+
+    nk = native_backend.kernel_module(1, 1, False, kernel)
+    rng = np.random.default_rng(3)
+    for n in (2, 3, 17):
+        d = rng.uniform(2.5, 4.0, n)
+        e = rng.uniform(-1.0, 1.0, n)
+        b = rng.normal(size=n)
+        x = np.empty(n)
+        T = np.diag(d) + np.diag(e[:-1], 1) + np.diag(e[:-1], -1)
+        nk.solve_tridiagonal(d, e[: n - 1], b, x)
+        np.testing.assert_allclose(x, np.linalg.solve(T, b), rtol=1e-12)
+        if n > 2:  # cyclic: e[n-1] couples the last row and the first
+            T[0, -1] = T[-1, 0] = e[-1]
+            nk.solve_cyclic(d, e, b, x)
+            np.testing.assert_allclose(x, np.linalg.solve(T, b), rtol=1e-12)
+
+
+def test_stage_balls_are_the_utilisations():
+    # |P x_i + Q x_{i+1}| is each constraint's utilisation at u = (x_{i+1} - x_i)/(2 Delta)
+    from slipplan.planning.native_polish import stage_balls
+    from slipplan.planning.result import stage_utilisation
+
+    problem, options, _ = next(
+        random_problem(s) for s in range(N_CASES)
+        if any(o.can_tip or o.has_footprint for o in random_problem(s)[0].objects)
+    )
+    disc = discretise(problem.with_plan(**options))
+    P, Q = stage_balls(disc)
+    rng = np.random.default_rng(5)
+    x = rng.uniform(0.0, 1.0, disc.n_stages + 1) * disc.v2_upper
+    u = np.diff(x) / (2 * disc.deltas)
+    (c0, r0, _), (c1, r1, _) = stage_utilisation(disc, u, x)
+    util = np.linalg.norm(P * x[:-1, None, None] + Q * x[1:, None, None], axis=-1)
+    assert r0.shape[1] > 0
+    np.testing.assert_allclose(util, np.concatenate([c0, c1, r0, r1], axis=1), rtol=1e-9,
+                               atol=1e-12)
 
 
 # ---------------------------------------------------------------------------

@@ -258,7 +258,8 @@ def test_plan_controller_completes_every_bundled_problem_without_slip(path):
     assert m["max_cross_track_m"] <= PLAN_CROSS_TRACK_BOUND
     if problem.course.closed:
         assert len(m["lap_times_s"]) == problem.tracking.laps
-        assert sum(m["lap_times_s"]) == pytest.approx(m["completion_time_s"], abs=1e-9)
+        # the laps add up to the run (the metrics round both to 9 digits)
+        assert sum(run.lap_times) == pytest.approx(run.completion_time, abs=1e-9)
         last = m["lap_times_s"][-1]
         assert abs(last / m["reference_lap_time_s"] - 1) <= PLAN_TIME_TOLERANCE
     else:

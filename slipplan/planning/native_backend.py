@@ -10,8 +10,16 @@ are in :mod:`.native_kernel`'s docstring; this module turns a
 its status codes into plans and errors.
 
 Friction circles and disc tipping are exact second-order cones (as in the CasADi
-backend), so the result is the optimum of the discretised problem to about 1e-11 in x,
-not that of an inscribed polygon.
+backend), not inscribed polygons, and the plan is certified: its traversal time is
+within ``[plan.native] optimality_gap`` (default 1e-6, relative) of the optimum of the
+discretised problem, the same problem CasADi solves. TOPP-RA's greedy profile is that
+optimum where the stage sets have the lattice property (:mod:`.native_kernel`: then the
+gap is 0); elsewhere a lower bound of the optimum from the envelope of every feasible
+profile certifies it or, when the bound is not close enough, a log-barrier Newton
+solve with a tridiagonal Hessian (:mod:`.native_polish`) finds the optimum with a
+certified gap. The solution reports the gap, the bound and what was done
+(:class:`NativeSolution`); ``status`` is ``"acceptable"`` should the solve stop above
+the gap asked for.
 
 Infeasible problems raise the errors of :mod:`.diagnose` with the same words, ``s`` and
 ``constraint`` as the TOPP-RA backend.
@@ -41,7 +49,7 @@ from types import ModuleType
 import numpy as np
 
 from slipplan.errors import ProblemError, SolverError
-from slipplan.planning import diagnose
+from slipplan.planning import diagnose, native_polish
 from slipplan.planning.backend import BACKENDS, Backend, Solution
 from slipplan.planning.discretisation import Discretisation
 from slipplan.settings import Settings, setting
@@ -190,6 +198,7 @@ def solve_native(
     v2_end: float | None,
     periodic: bool,
     kernel: str | None = None,
+    optimality_gap: float = 1e-6,
 ) -> tuple[np.ndarray, np.ndarray, dict]:
     """Solve the discretised problem with the native reachability kernel.
 
@@ -205,6 +214,9 @@ def solve_native(
         certified by one backward pass to ``{x0}`` (:func:`.native_kernel.periodic_seam`).
     kernel : str, optional
         ``"auto"``, ``"compiled"`` or ``"interpreted"`` (:func:`kernel_module`).
+    optimality_gap : float
+        Relative gap in traversal time to the optimum to certify (module docstring);
+        ``inf``: return the greedy profile without a certificate.
 
     Returns
     -------
@@ -213,13 +225,15 @@ def solve_native(
     u : ndarray, shape (N,)
         Path accelerations, m/s^2.
     info : dict
-        ``build_time`` (the kernel's arrays, s), ``solve_time`` (the passes, s),
-        ``timings`` (``bands``, ``backward``, ``forward``), ``evaluations`` (band
-        evaluations), ``backward_passes``, ``forward_passes``, ``controllable_sets``
-        (N+1, 2), ``greedy_conflicts`` (stages where the greedy step is not proven
-        time-optimal; 0 means the profile is the optimum of the discretised problem,
-        see :mod:`.native_kernel`), ``kernel`` (``"compiled"`` or ``"interpreted"``),
-        and ``v2_periodic`` for periodic plans.
+        ``build_time`` (the kernel's arrays, s), ``solve_time`` (the rest, s),
+        ``timings`` (``bands``, ``backward``, ``forward``, and ``envelope`` and
+        ``polish`` when they ran), ``evaluations`` (band evaluations),
+        ``backward_passes``, ``forward_passes``, ``controllable_sets`` (N+1, 2),
+        ``greedy_conflicts`` (stages where the greedy step is not proven time-optimal,
+        see :mod:`.native_kernel`), ``greedy_time`` (its traversal time, s),
+        ``lower_bound`` (of the optimum, s), ``certified_gap``, ``newton_steps``,
+        ``polished`` (whether x is the barrier solve's), ``kernel`` (``"compiled"`` or
+        ``"interpreted"``), and ``v2_periodic`` for periodic plans.
 
     Raises
     ------
@@ -235,7 +249,7 @@ def solve_native(
     interpreted = nk.__name__ != _COMPILED_NAME
     with np.errstate(all="ignore"):  # the interpreted kernel divides like numba's
         try:
-            x, u, info = _solve(disc, nk, v2_start, v2_end, periodic, t0)
+            x, u, info = _solve(disc, nk, v2_start, v2_end, periodic, optimality_gap, t0)
         finally:
             if interpreted:
                 _interpreted_seconds += time.perf_counter() - t0
@@ -243,7 +257,10 @@ def solve_native(
     return x, u, info
 
 
-def _solve(disc: Discretisation, nk: ModuleType, v2_start, v2_end, periodic: bool, t0: float):
+def _solve(
+    disc: Discretisation, nk: ModuleType, v2_start, v2_end, periodic: bool, gap_rtol: float,
+    t0: float,
+):
     """:func:`solve_native` with the kernel module ``nk`` chosen."""
     bands, x_cap, deltas = kernel_arrays(disc, nk)
     t1 = time.perf_counter()
@@ -281,22 +298,64 @@ def _solve(disc: Discretisation, nk: ModuleType, v2_start, v2_end, periodic: boo
     conflicts = np.empty(N, dtype=np.bool_)
     bad = nk.forward_pass(bands, deltas, K, float(v2_start), x, u, conflicts)
     t3 = time.perf_counter()
+    timings = {"bands": t1 - t0, "backward": t2 - t1, "forward": t3 - t2}
     if bad >= 0:
         raise SolverError(
             f"native: the forward pass left the controllable sets at s = {disc.s[bad]:.4g} m "
             f"(v = {math.sqrt(max(x[bad], 0.0)):.4g} m/s)"
         )
+    n_conflicts = int(np.count_nonzero(conflicts))
+    T_greedy = native_polish.traversal_time(x, deltas)
+    lower, steps, polished = T_greedy, 0, False
+    if (periodic or n_conflicts) and math.isfinite(gap_rtol):
+        # The greedy profile is not proven optimal: bound the optimum from below by the
+        # envelope of every feasible profile, and solve exactly if that is not enough.
+        if periodic:
+            box = np.empty_like(K)
+            count[1] += 1
+            nk.backward_pass(bands, x_cap, deltas, 0.0, v2_start, box, count)
+            box[0, 1] = min(box[0, 1], v2_start)
+        else:
+            box = K
+        z = np.empty(N + 1)
+        nk.envelope_pass(bands, deltas, box, float(v2_start), z, count)
+        lower = min(native_polish.traversal_time(z, deltas), T_greedy)
+        t4 = time.perf_counter()
+        timings["envelope"] = t4 - t3
+        if T_greedy - lower > gap_rtol * lower:
+            # every feasible profile lies in its controllable sets and below z
+            box = np.stack([box[:, 0], np.minimum(box[:, 1], z)], axis=1)
+            fixed = disc.v2_upper <= 0.0
+            fixed |= box[:, 1] <= 0.0
+            if not periodic:
+                fixed[0] = fixed[-1] = True
+            result = native_polish.barrier_polish(
+                nk, disc, bands, x, fixed, K, box, periodic, T_greedy - lower, gap_rtol
+            )
+            steps = result.newton_steps
+            lower = max(lower, result.lower_bound)
+            if result.time < T_greedy:
+                x = result.x
+                polished = True
+            timings["polish"] = time.perf_counter() - t4
+        t3 = time.perf_counter()
+    T_x = native_polish.traversal_time(x, deltas)
     info.update(
         build_time=t1 - t0,
         solve_time=t3 - t1,
-        timings={"bands": t1 - t0, "backward": t2 - t1, "forward": t3 - t2},
+        timings=timings,
         evaluations=int(count[0]),
         backward_passes=int(count[1]),
         forward_passes=int(count[2]) + 1,
         controllable_sets=K,
-        greedy_conflicts=int(np.count_nonzero(conflicts)),
+        greedy_conflicts=n_conflicts,
+        greedy_time=T_greedy,
+        lower_bound=lower,
+        certified_gap=max(T_x / lower - 1.0, 0.0) if lower > 0 else math.inf,
+        newton_steps=steps,
+        polished=polished,
     )
-    return x, u, info
+    return x, np.diff(x) / (2.0 * deltas), info
 
 
 @dataclass(frozen=True)
@@ -308,6 +367,11 @@ class NativeOptions(Settings):
         None, "str", choices=KERNEL_CHOICES, applies_to="native",
         doc="run the kernel compiled (numba), interpreted, or auto (interpreted until "
         "numba's start-up pays for itself); unset: SLIPPLAN_NATIVE_KERNEL, else auto",
+    )
+    optimality_gap: float = setting(
+        1e-6, unit="-", gt=0, allow_inf=True, applies_to="native",
+        doc="relative gap in traversal time to the optimum of the discretised problem "
+        "that the plan is certified within (inf: TOPP-RA's greedy profile, uncertified)",
     )
 
 
@@ -325,12 +389,28 @@ class NativeSolution(Solution):
         ``K_i = [lo_i, hi_i]`` of the backward pass, (m/s)^2.
     evaluations : int
         Evaluations of a stage's constraint bands.
+    greedy_time : float
+        Traversal time of TOPP-RA's greedy profile, s.
+    lower_bound : float
+        A certified lower bound of the optimal traversal time of the discretised
+        problem, s (:mod:`.native_polish`).
+    certified_gap : float
+        ``T / lower_bound - 1`` for the returned profile's traversal time T.
+    newton_steps : int
+        Newton steps of the barrier solve (0 when the greedy profile was certified).
+    polished : bool
+        Whether the profile is the barrier solve's rather than the greedy one.
     """
 
     kernel: str = "compiled"
     greedy_conflicts: int = 0
     controllable_sets: np.ndarray | None = field(default=None, repr=False)
     evaluations: int = 0
+    greedy_time: float = math.nan
+    lower_bound: float = math.nan
+    certified_gap: float = math.nan
+    newton_steps: int = 0
+    polished: bool = False
 
 
 @BACKENDS.register
@@ -349,12 +429,20 @@ class NativeBackend(Backend):
 
     def solve(self, disc, *, v2_start, v2_end, periodic, options, warm_start=None) -> Solution:
         """See :meth:`slipplan.planning.backend.Backend.solve` (``warm_start`` is unused)."""
+        gap = options.optimality_gap
         x, _, info = solve_native(
-            disc, v2_start=v2_start, v2_end=v2_end, periodic=periodic, kernel=options.kernel
+            disc, v2_start=v2_start, v2_end=v2_end, periodic=periodic, kernel=options.kernel,
+            optimality_gap=gap,
         )
+        certified = info["certified_gap"] <= gap
         return NativeSolution(
             v2=x, build_time=info["build_time"], solve_time=info["solve_time"],
             timings=info["timings"], periodic_v2=info.get("v2_periodic"),
+            status="optimal" if certified or not math.isfinite(gap) else "acceptable",
+            iterations=info["newton_steps"] if info["polished"] else None,
             kernel=info["kernel"], greedy_conflicts=info["greedy_conflicts"],
             controllable_sets=info["controllable_sets"], evaluations=info["evaluations"],
+            greedy_time=info["greedy_time"], lower_bound=info["lower_bound"],
+            certified_gap=info["certified_gap"], newton_steps=info["newton_steps"],
+            polished=info["polished"],
         )

@@ -144,18 +144,22 @@ curvature changes by more than about ``2 / T`` within one stage). There a slight
 slower ``x_i`` gives a faster ``x_{i+1}``, and the exact optimum (CasADi) trades the
 two, together with the braking before it.
 The forward pass flags every stage where ``1 + 2 Delta H'(x_i) < 0`` (``conflicts``;
-the backend reports their number as ``greedy_conflicts``). Where there is none, ``m``
-is nondecreasing on ``[lo_i, x_i]`` (it is concave), so by induction the greedy profile
-lies above every feasible profile and is the optimum. Measured against CasADi: at most
-2e-6 in traversal time on the bundled problems with their automatic grids, 4e-7 on the
-1000-stage benchmark; on 200 random problems on coarse uniform grids (60 to 120
-points), the 154 without conflicts agree to 3e-8 (IPOPT's tolerance), while 25 of the
-46 with conflicts are slower than the optimum by more than 5e-4, the worst by 13.6 %
-(a lap whose seam sits where the curvature falls from 42 to 2 1/m within one stage:
-the greedy stops there, CasADi picks a lower seam and passes at 0.1 m/s). The
+the backend reports their number as ``greedy_conflicts``). Where there is none on an
+open course, ``m`` is nondecreasing on ``[lo_i, x_i]`` (it is concave), so by induction
+the greedy profile lies above every feasible profile and is the optimum (proven, up to
+the sets' resolution). Where there are conflicts (and for every periodic lap, whose
+seam argument needs the lattice property everywhere), :func:`envelope_pass` bounds
+every feasible profile from above and so the optimum from below, and
+:mod:`.native_polish` solves the problem exactly when that bound is not within the
+asked tolerance. Without that step, on 200 random problems on coarse uniform grids
+(60 to 120 points) 25 greedy profiles were slower than the optimum by more than 5e-4,
+the worst by 14.8 % (a lap whose seam sits where the curvature falls from 42 to 2 1/m
+within one stage: the greedy lap stops there, the optimum picks a lower seam and passes
+at 0.1 m/s); the TOPP-RA backend has the same greedy step (27 of the same 200). The
 gap shrinks under refinement faster than the discretisation error (one case: 1.6e-3 at
-88 points, 3e-4 at 352, 3e-5 at 704, 1e-8 at 1408). The TOPP-RA backend has the same
-greedy step (27 of the same 200 beyond 5e-4).
+88 points, 3e-4 at 352, 3e-5 at 704, 1e-8 at 1408), so on the automatic grids the
+envelope alone usually certifies the greedy profile (the bundled problems: within
+2.6e-7 where it does).
 
 *Braking* (:func:`braking_pass`): ``u_i = L(x_i)`` without the next set, for error
 messages: where does braking as hard as allowed from a too fast start fail?
@@ -223,6 +227,10 @@ __all__ = [
     "forward_pass",
     "braking_pass",
     "periodic_seam",
+    "envelope_pass",
+    "reach_interval",
+    "solve_tridiagonal",
+    "solve_cyclic",
     "COEFF_TINY",
     "G_RTOL",
     "G_ATOL",
@@ -971,3 +979,128 @@ def periodic_seam(bands, x_cap, deltas, v2_upper_end, K, count):
         if h >= 0.0:
             return SEAM_OK, t, -1
     return _point_target_search(bands, x_cap, deltas, a, K, best, count)
+
+
+@njit(**_JIT)
+def reach_interval(bands, deltas, i, x):
+    """``[x + 2 Delta L(x), x + 2 Delta H(x)]``: the values stage i can reach from ``x_i = x``.
+
+    The bands alone, without a next set; NaN, NaN when no acceleration is feasible at x.
+    """
+    inv2d = 0.5 / deltas[i]
+    H, _, L, _, _, _ = _ends(bands, i, x, -_INF, _INF, inv2d)
+    if H < L - _slack(H, L, x, 0.0):
+        return _NAN, _NAN
+    two_d = 2.0 * deltas[i]
+    return x + two_d * min(L, H), x + two_d * H
+
+
+@njit(**_JIT)
+def envelope_pass(bands, deltas, K, z0, z, count):
+    """Upper bounds ``z_i`` of every feasible profile with ``x_0 <= z0`` inside the sets K.
+
+    ``z_{i+1}`` is the largest value reachable from any ``x`` in ``[lo_i, z_i]``, that
+    is the maximum of the concave ``m(x) = x + 2 Delta H(x)`` there (H with the next
+    set ``K_{i+1}``), so by induction every feasible profile lies below z (module
+    docstring, "A certificate"). Where ``m`` increases at ``z_i`` (no lattice conflict)
+    that is ``m(z_i)``, one evaluation; otherwise the sign change of the slope is
+    bisected and the tangent at the bracket's left end bounds the maximum from above.
+
+    Parameters
+    ----------
+    bands, deltas : ndarray
+        As :func:`backward_pass`.
+    K : ndarray, shape (N+1, 2)
+        Sets that contain every feasible profile (the controllable sets), (m/s)^2.
+    z0 : float
+        Upper bound of ``x_0``, (m/s)^2.
+    z : ndarray, shape (N+1,)
+        Output, (m/s)^2.
+    count : ndarray of int64
+        ``count[0]`` is incremented by the band evaluations.
+    """
+    N = deltas.shape[0]
+    z[0] = z0
+    for i in range(N):
+        inv2d = 0.5 / deltas[i]
+        two_d = 2.0 * deltas[i]
+        lo_n = K[i + 1, 0]
+        hi_n = K[i + 1, 1]
+        q = z[i]
+        p = min(K[i, 0], q)
+        H, dH, _, _, _, _ = _ends(bands, i, q, lo_n, hi_n, inv2d)
+        count[0] += 1
+        bound = q + two_d * H
+        if 1.0 + two_d * dH < 0.0 and q > p:
+            H, dH, _, _, _, _ = _ends(bands, i, p, lo_n, hi_n, inv2d)
+            count[0] += 1
+            m_l = p + two_d * H
+            s_l = 1.0 + two_d * dH
+            lft = p
+            rgt = q
+            if s_l <= 0.0:
+                bound = m_l  # m decreases on [p, q]
+            else:
+                for _ in range(MAX_ROOT_ITER):
+                    if rgt - lft <= XTOL_REL * rgt + XTOL_ABS:
+                        break
+                    y = 0.5 * (lft + rgt)
+                    H, dH, _, _, _, _ = _ends(bands, i, y, lo_n, hi_n, inv2d)
+                    count[0] += 1
+                    slope = 1.0 + two_d * dH
+                    if slope > 0.0:
+                        lft, m_l, s_l = y, y + two_d * H, slope
+                    else:
+                        rgt = y
+                # concavity: the tangent at lft lies above m on [p, q]
+                bound = m_l + s_l * (rgt - lft)
+        z[i + 1] = min(max(bound, lo_n), hi_n)
+
+
+@njit(**_JIT)
+def solve_tridiagonal(d, e, b, x):
+    """Solve ``T x = b`` for a symmetric positive definite tridiagonal T (no pivoting).
+
+    ``d`` (n,) is the diagonal, ``e`` (n-1,) the off-diagonal (``T[i, i+1]``); ``x``
+    (n,) the output. LDL^T elimination, O(n), stable for positive definite T.
+    """
+    n = d.shape[0]
+    w = np.empty(n)
+    w[0] = d[0]
+    x[0] = b[0]
+    for i in range(1, n):
+        lf = e[i - 1] / w[i - 1]
+        w[i] = d[i] - lf * e[i - 1]
+        x[i] = b[i] - lf * x[i - 1]
+    x[n - 1] = x[n - 1] / w[n - 1]
+    for i in range(n - 2, -1, -1):
+        x[i] = (x[i] - e[i] * x[i + 1]) / w[i]
+
+
+@njit(**_JIT)
+def solve_cyclic(d, e, b, x):
+    """Solve ``T x = b`` for a symmetric positive definite cyclic tridiagonal T.
+
+    As :func:`solve_tridiagonal`, with ``e`` of shape (n,): ``e[n-1]`` couples rows
+    n-1 and 0. Sherman-Morrison on the tridiagonal ``T' = T + w w^T / d_0`` with
+    ``w = (d_0, 0, ..., 0, -e_{n-1})`` (T' has ``2 d_0`` and ``d_{n-1} + e_{n-1}^2 / d_0``
+    on its corners' diagonal and no corner, and is positive definite since T is).
+    """
+    n = d.shape[0]
+    corner = e[n - 1]
+    g = -d[0]
+    dp = d.copy()
+    dp[0] -= g
+    dp[n - 1] -= corner * corner / g
+    y = np.empty(n)
+    solve_tridiagonal(dp, e[: n - 1], b, y)
+    uvec = np.zeros(n)
+    uvec[0] = g
+    uvec[n - 1] = corner
+    qv = np.empty(n)
+    solve_tridiagonal(dp, e[: n - 1], uvec, qv)
+    vy = y[0] + y[n - 1] * corner / g
+    vq = qv[0] + qv[n - 1] * corner / g
+    f = vy / (1.0 + vq)
+    for i in range(n):
+        x[i] = y[i] - f * qv[i]

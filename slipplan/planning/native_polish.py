@@ -1,0 +1,504 @@
+r"""The exact optimum of the discretised problem where the greedy step is not optimal.
+
+TOPP-RA's greedy profile (:mod:`.native_kernel`) is the optimum of the discretised
+problem when the stage sets have the lattice property; where they do not, this module
+certifies how far from the optimum it is and, when that is more than asked for,
+solves the problem itself. Both steps rest on the problem being convex.
+
+The problem
+-----------
+In the squared speeds ``x = (x_0, ..., x_N)`` alone (``u_i = (x_{i+1} - x_i) / (2
+Delta_i)``), minimise the traversal time
+
+    T(x) = sum_i 2 Delta_i / (sqrt(x_i) + sqrt(x_{i+1}))
+
+(``1 / (sqrt a + sqrt b)`` is convex: ``1/t`` is convex and decreasing, ``sqrt a +
+sqrt b`` concave) subject to, for every stage i and every constraint k of it (cones
+and rows at both stage ends, :mod:`.discretisation`),
+
+    h_ik(x) = 1 - |P_ik x_i + Q_ik x_{i+1}|^2 > = 0,
+
+a unit ball after dividing by the radius (a row is a cone whose second component is
+zero), and ``0 <= x_i <= v2_upper_i``, with ``x_0`` and ``x_N`` fixed (or ``x_0 =
+x_N`` for a periodic lap) and ``x_i = 0`` at the stops. Every constraint couples only
+``x_i`` and ``x_{i+1}``.
+
+A certificate from the envelope (no solve)
+------------------------------------------
+:func:`.native_kernel.envelope_pass` computes ``z`` with ``y <= z`` for every feasible
+profile y: ``z_0`` bounds ``x_0``, and ``z_{i+1}`` is the largest value reachable from
+any ``x <= z_i`` in the controllable set, the maximum of a concave function. Since T
+decreases in every ``x_i``, ``T(z) <= T(y)`` for every feasible y, so ``T(z)`` is a
+lower bound of the optimum, and the greedy profile ``x^g`` (feasible) is within
+``T(x^g) / T(z) - 1`` of it. Without lattice conflicts on an open course ``z`` is the
+greedy profile itself (gap 0). For a periodic lap, ``z_0`` is the largest seam value
+(no feasible lap has a larger one) and the sets are those controllable to ``[0, z_0]``.
+
+The barrier solve (when the envelope's gap is too large)
+--------------------------------------------------------
+A primal log-barrier method (Boyd and Vandenberghe, Convex Optimization, Sec. 11.3)
+on the free ``x_i``: minimise ``Phi_t(x) = t T(x) - sum log h_ik(x) - sum log x_i -
+sum log(v2_upper_i - x_i)`` by Newton's method for an increasing ``t``. Every term
+couples at most two neighbours, so the Hessian is tridiagonal (cyclic for a periodic
+lap) and each Newton step is O(N) (:func:`.native_kernel.solve_tridiagonal`, positive
+definite, no pivoting). Steps stay strictly inside the constraints (the largest
+feasible step along the Newton direction is the smallest root of a quadratic per
+cone) and are backtracked on ``Phi_t``, evaluated as a sum of exactly computed
+differences (``t`` reaches 1e10, and ``Phi_t`` itself would lose the decrease to
+rounding).
+
+*Start.* The greedy profile lies on the boundary. The constraints are homogeneous in
+``(x_i, x_{i+1})`` and ``v2_upper`` is a cap, so ``lambda x^g`` (``lambda < 1``) is
+strictly feasible wherever both ends of a stage are free or fixed at 0. Next to a
+fixed end speed ``c > 0`` it is strictly feasible if the neighbour stays inside the
+interval the fixed end allows it (from ``x_0 = c`` the reachable ``[c + 2 Delta L(c),
+c + 2 Delta H(c)]``; before ``x_N = c`` the controllable set ``K_{N-1}``), which
+bounds lambda from below; where that interval is a single point the neighbour is
+forced and fixed too. A free point where the greedy profile is at rest (it braked to a
+stop that a slower profile avoids) is raised to a small value at which its stages stay
+strictly feasible. ``1 - lambda`` is ten times the known relative gap (within 1e-4 and
+1e-2): a nearly optimal greedy profile starts nearly at the optimum. The first ``t`` is
+``0.1 m / (T(x_0) - B)`` with ``B`` the known lower bound (m: the number of barrier
+terms), a tenth of the start's own gap, and t grows 32-fold once an iterate is centred
+(Newton decrement ``lambda^2 / 2 <= 0.5``). Measured: 30-90 Newton steps (median 33 on
+the random problems of ``tests/test_native.py``).
+
+*Certificate.* At any strictly feasible x, with ``lambda_ik = 1 / (t h_ik)`` (and
+likewise for the bounds) and ``r = grad Phi_t(x) / t``, convexity of T and of every
+``-h`` gives for every feasible y (Lagrangian lower bound, each ``-h`` and T above its
+tangent at x)
+
+    T(y) >= T(x) - m / t + r . (y - x) >= T(x) - m / t - sum_i max(r_i (x_i - lo_i),
+                                                             r_i (x_i - hi_i)),
+
+with ``[lo_i, hi_i]`` any interval that holds every feasible ``y_i`` (the controllable
+sets, widened by their resolution). The right-hand side is a rigorous lower bound of
+the optimum at any iterate (exact centring is not needed: the residual ``r`` pays for
+it), so the method stops as soon as the relative gap to it is below the tolerance;
+the profile returned is strictly feasible. The bound is exact up to rounding in the
+evaluation of T and of the bounds (relative 1e-15 per term) and the resolution of the
+controllable sets (1e-11 relative in x).
+"""
+
+from __future__ import annotations
+
+import math
+from types import ModuleType
+
+import numpy as np
+
+from slipplan.planning.discretisation import Discretisation
+
+__all__ = [
+    "stage_balls",
+    "traversal_time",
+    "PolishResult",
+    "barrier_polish",
+    "MAX_NEWTON",
+]
+
+#: The start point ``lambda x^g`` has ``lambda = 1 - pull`` (where no fixed end speed
+#: bounds it), ``pull = PULL_GAPS`` times the known relative gap, within these limits.
+PULL_GAPS = 10.0
+PULL_MIN = 1e-4
+PULL_MAX = 1e-2
+#: Scale of the first t against m / (the known gap).
+T0_SCALE = 0.1
+#: Factor of t between centring steps.
+T_FACTOR = 32.0
+#: Newton steps at most (a solve needs 20-60).
+MAX_NEWTON = 400
+#: Newton decrement (lambda^2 / 2) below which the iterate counts as centred.
+CENTRED = 0.5
+#: Relative widening of the controllable sets that bound every feasible x_i.
+SET_RTOL = 1e-9
+#: Absolute widening, (m/s)^2.
+SET_ATOL = 1e-12
+#: Fraction of the largest strictly feasible step taken at most.
+STEP_FRACTION = 0.9
+#: Armijo constant of the backtracking line search.
+ARMIJO = 0.1
+
+
+def stage_balls(disc: Discretisation) -> tuple[np.ndarray, np.ndarray]:
+    """Every constraint of every stage as ``|P x_i + Q x_{i+1}| <= 1``.
+
+    Returns
+    -------
+    P, Q : ndarray, shape (N, 2 (n_cones + n_rows), 2)
+        In 1/(m/s)^2: cones at the stage's start, cones at its end, then rows at the
+        start and at the end (second component 0), each divided by its radius or bound.
+    """
+    st, en = disc.start, disc.end
+    w = (0.5 / disc.deltas)[:, None, None]
+    r = st.cone_radius[None, :, None]
+    a0, b0 = st.cone_accel_coef[:-1] / r, st.cone_v2_coef[:-1] / r
+    a1, b1 = en.cone_accel_coef[1:] / r, en.cone_v2_coef[1:] / r
+    # a u + b x_i with u = w (x_{i+1} - x_i); a' u + b' x_{i+1} likewise
+    P = [b0 - w * a0, -w * a1]
+    Q = [w * a0, w * a1 + b1]
+    if len(st.row_bound):
+        g = st.row_bound[None, :]
+        wr = w[:, :, 0]
+        al0, be0 = st.row_accel_coef[:-1] / g, st.row_v2_coef[:-1] / g
+        al1, be1 = en.row_accel_coef[1:] / g, en.row_v2_coef[1:] / g
+        zero = np.zeros_like(al0)
+        P += [np.stack([be0 - wr * al0, zero], -1), np.stack([-wr * al1, zero], -1)]
+        Q += [np.stack([wr * al0, zero], -1), np.stack([wr * al1 + be1, zero], -1)]
+    return np.concatenate(P, axis=1), np.concatenate(Q, axis=1)
+
+
+def traversal_time(x: np.ndarray, deltas: np.ndarray) -> float:
+    """``sum 2 Delta_i / (sqrt x_i + sqrt x_{i+1})``, s (inf if a stage is at rest)."""
+    v = np.sqrt(np.maximum(x, 0.0))
+    vs = v[:-1] + v[1:]
+    if np.any(vs <= 0.0):
+        return math.inf
+    return float(np.sum(2.0 * deltas / vs))
+
+
+class PolishResult:
+    """What :func:`barrier_polish` found.
+
+    Attributes
+    ----------
+    x : ndarray, shape (N+1,)
+        The best profile found (strictly feasible), (m/s)^2.
+    time : float
+        Its traversal time ``T(x)``, s.
+    lower_bound : float
+        A certified lower bound of the optimum, s.
+    newton_steps : int
+    status : str
+        ``"certified"`` (gap below the tolerance), ``"no_start"`` (no strictly feasible
+        start point: x is the input) or ``"stalled"`` (Newton steps exhausted or no
+        progress).
+    """
+
+    def __init__(self, x, time, lower_bound, newton_steps, status):
+        self.x = x
+        self.time = time
+        self.lower_bound = lower_bound
+        self.newton_steps = newton_steps
+        self.status = status
+
+    @property
+    def gap(self) -> float:
+        """Relative gap ``time / lower_bound - 1``."""
+        return self.time / self.lower_bound - 1.0 if self.lower_bound > 0 else math.inf
+
+
+class _Barrier:
+    """``Phi_t`` of the problem with the free variables in ``free`` (module docstring)."""
+
+    def __init__(self, P, Q, deltas, fixed, upper, periodic):
+        self.P, self.Q, self.deltas = P, Q, deltas
+        self.N = len(deltas)
+        self.periodic = periodic
+        free = ~fixed
+        if periodic:
+            free[-1] = False  # x_N is x_0
+        self.free = free
+        # a stage's constraints enter the barrier if one of its ends is free
+        fi = free[:-1].copy()
+        fj = free[1:].copy()
+        if periodic:
+            fj[-1] = free[0]
+        self.fi, self.fj = fi, fj
+        self.active = fi | fj
+        self.PP = np.sum(P * P, -1)
+        self.PQ = np.sum(P * Q, -1)
+        self.QQ = np.sum(Q * Q, -1)
+        self.upper = upper
+        self.has_upper = free & np.isfinite(upper)
+        self.m = int(self.active.sum()) * P.shape[1] + int(free.sum() + self.has_upper.sum())
+
+    def full(self, x: np.ndarray) -> np.ndarray:
+        if self.periodic:
+            x = x.copy()
+            x[-1] = x[0]
+        return x
+
+    def balls(self, x):
+        """``z`` (N, K, 2) and ``h = 1 - |z|^2`` (N, K)."""
+        z = self.P * x[:-1, None, None] + self.Q * x[1:, None, None]
+        return z, 1.0 - np.sum(z * z, -1)
+
+    def strictly_feasible(self, x) -> bool:
+        _, h = self.balls(x)
+        if np.any(h[self.active] <= 0.0):
+            return False
+        f = self.free
+        if np.any(x[f] <= 0.0):
+            return False
+        return not np.any(x[self.has_upper] >= self.upper[self.has_upper])
+
+    def derivatives(self, x, t):
+        """Gradient (N+1,), Hessian diagonal (N+1,) and off-diagonal (N,) of Phi_t."""
+        d = self.deltas
+        z, h = self.balls(x)
+        act = self.active[:, None]
+        h = np.where(act, h, 1.0)
+        gi = -2.0 * np.sum(z * self.P, -1)  # dh/dx_i
+        gj = -2.0 * np.sum(z * self.Q, -1)
+        inv = np.where(act, 1.0 / h, 0.0)
+        inv2 = inv * inv
+        grad = np.zeros(self.N + 1)
+        diag = np.zeros(self.N + 1)
+        grad[:-1] -= np.sum(gi * inv, 1)
+        grad[1:] -= np.sum(gj * inv, 1)
+        diag[:-1] += np.sum(gi * gi * inv2 + 2.0 * self.PP * inv, 1)
+        diag[1:] += np.sum(gj * gj * inv2 + 2.0 * self.QQ * inv, 1)
+        off = np.sum(gi * gj * inv2 + 2.0 * self.PQ * inv, 1)
+        # t T(x): f_i = 2 Delta / S, S = p + q, p = sqrt(x_i), q = sqrt(x_{i+1})
+        p = np.sqrt(np.maximum(x[:-1], 0.0))
+        q = np.sqrt(np.maximum(x[1:], 0.0))
+        S = p + q
+        with np.errstate(divide="ignore", invalid="ignore"):
+            fp = np.where(self.fi, -d / (S * S * p), 0.0)
+            fq = np.where(self.fj, -d / (S * S * q), 0.0)
+            hpp = np.where(self.fi, d * (1.0 / (S**3 * p * p) + 0.5 / (S * S * p**3)), 0.0)
+            hqq = np.where(self.fj, d * (1.0 / (S**3 * q * q) + 0.5 / (S * S * q**3)), 0.0)
+            hpq = np.where(self.fi & self.fj, d / (S**3 * p * q), 0.0)
+        grad[:-1] += t * fp
+        grad[1:] += t * fq
+        diag[:-1] += t * hpp
+        diag[1:] += t * hqq
+        off += t * hpq
+        # bounds
+        f = self.free
+        grad[f] -= 1.0 / x[f]
+        diag[f] += 1.0 / (x[f] * x[f])
+        u = self.has_upper
+        slack = self.upper[u] - x[u]
+        grad[u] += 1.0 / slack
+        diag[u] += 1.0 / (slack * slack)
+        return grad, diag, off
+
+    def fold(self, grad, diag, off):
+        """The system in the free variables: fixed rows become identities; periodic folds."""
+        free = self.free.copy()
+        g, dg, of = grad.copy(), diag.copy(), off.copy()
+        if self.periodic:
+            g[0] += g[-1]
+            dg[0] += dg[-1]
+            free[0] = self.free[0]
+        of = np.where(self.fi & self.fj, of, 0.0)
+        g = np.where(free, g, 0.0)
+        dg = np.where(free, dg, 1.0)
+        if self.periodic:
+            return g[:-1], dg[:-1], of  # of[N-1] couples x_{N-1} and x_0
+        return g, dg, of
+
+    def max_step(self, x, dx) -> float:
+        """Largest alpha with x + alpha dx strictly feasible (for the balls and bounds)."""
+        z, h = self.balls(x)
+        dz = self.P * dx[:-1, None, None] + self.Q * dx[1:, None, None]
+        a = np.sum(dz * dz, -1)
+        b = np.sum(z * dz, -1)
+        # |z + alpha dz|^2 = 1: alpha = (-b + sqrt(b^2 + a h)) / a for a > 0
+        with np.errstate(divide="ignore", invalid="ignore"):
+            root = np.where(a > 0, h / (b + np.sqrt(b * b + a * h)), np.inf)
+        root = np.where(self.active[:, None] & (root > 0), root, np.inf)
+        best = float(np.min(root)) if root.size else math.inf
+        f = self.free
+        neg = f & (dx < 0)
+        if np.any(neg):
+            best = min(best, float(np.min(-x[neg] / dx[neg])))
+        pos = self.has_upper & (dx > 0)
+        if np.any(pos):
+            best = min(best, float(np.min((self.upper[pos] - x[pos]) / dx[pos])))
+        return best
+
+    def change(self, x, dx, alpha, t) -> float:
+        """``Phi_t(x + alpha dx) - Phi_t(x)`` from exactly computed differences."""
+        d = self.deltas
+        y = self.full(x + alpha * dx)
+        z, h = self.balls(x)
+        dz = alpha * (self.P * dx[:-1, None, None] + self.Q * dx[1:, None, None])
+        dh = -(2.0 * np.sum(z * dz, -1) + np.sum(dz * dz, -1))
+        act = self.active[:, None] & np.ones_like(h, dtype=bool)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            barrier = -np.sum(np.log1p(dh[act] / h[act]))
+        # sqrt(y) - sqrt(x) = (y - x) / (sqrt y + sqrt x)
+        sx, sy = np.sqrt(np.maximum(x, 0.0)), np.sqrt(np.maximum(y, 0.0))
+        dv = np.where(sx + sy > 0, (y - x) / np.where(sx + sy > 0, sx + sy, 1.0), 0.0)
+        S0 = sx[:-1] + sx[1:]
+        S1 = sy[:-1] + sy[1:]
+        moving = S0 * S1 > 0.0  # a stage at rest at both ends has both fixed
+        dT = float(np.sum(np.where(moving, -2.0 * d * (dv[:-1] + dv[1:]), 0.0)
+                          / np.where(moving, S0 * S1, 1.0)))
+        f = self.free
+        step = y[f] - x[f]
+        bounds = -np.sum(np.log1p(step / x[f]))
+        u = self.has_upper
+        bounds -= np.sum(np.log1p(-(y[u] - x[u]) / (self.upper[u] - x[u])))
+        return t * dT + barrier + bounds
+
+    def gap(self, x, grad, t, lo, hi) -> float:
+        """``T(x)`` minus the certified lower bound (module docstring), s."""
+        g = grad.copy()
+        if self.periodic:
+            g[0] += g[-1]
+        r = g[self.free] / t
+        xf, lf, hf = x[self.free], lo[self.free], hi[self.free]
+        return self.m / t + float(np.sum(np.maximum(r * (xf - lf), r * (xf - hf))))
+
+
+def start_point(nk: ModuleType, bands, deltas, x_g, fixed, K, periodic, balls, pull):
+    """A strictly feasible start near the greedy profile (module docstring), or None.
+
+    ``balls`` is :func:`stage_balls`' ``(P, Q)``. Returns the start point and the fixed
+    mask (possibly with forced neighbours added).
+    """
+    fixed = fixed.copy()
+    N = len(deltas)
+    lam = 1.0 - pull
+    if not periodic:
+        # from x_0 = c > 0: x_1 must stay inside the interval reachable from c
+        i = 0
+        while i < N and x_g[i] > 0.0 and fixed[i] and not fixed[i + 1]:
+            low, _ = nk.reach_interval(bands, deltas, i, float(x_g[i]))
+            ratio = low / x_g[i + 1] if x_g[i + 1] > 0 else math.inf
+            if ratio < 1.0 - 1e-9:
+                lam = max(lam, 0.5 * (1.0 + max(ratio, 0.0)))
+                break
+            fixed[i + 1] = True  # forced: only one value is reachable
+            i += 1
+        # before x_N = c > 0: x_{N-1} must stay inside K_{N-1}
+        i = N
+        while i > 0 and x_g[i] > 0.0 and fixed[i] and not fixed[i - 1]:
+            low = K[i - 1, 0]
+            ratio = low / x_g[i - 1] if x_g[i - 1] > 0 else math.inf
+            if ratio < 1.0 - 1e-9:
+                lam = max(lam, 0.5 * (1.0 + max(ratio, 0.0)))
+                break
+            fixed[i - 1] = True
+            i -= 1
+    x0 = np.where(fixed, x_g, lam * x_g)
+    if periodic:
+        x0[-1] = x0[0]
+    # A free point where the greedy profile is at rest (it braked to a stop a slower
+    # profile would not need): its stages are strictly feasible at 0 (homogeneity), so
+    # also at a small enough positive value.
+    rest = np.flatnonzero(~fixed & (x0 <= 0.0))
+    if periodic:
+        rest = rest[rest < N]
+    if len(rest):
+        P, Q = balls
+        eps = np.full(len(rest), 1e-6 * max(float(np.max(x_g)), 1e-12))
+        for _ in range(60):
+            x0[rest] = eps
+            if periodic:
+                x0[-1] = x0[0]
+            z = P * x0[:-1, None, None] + Q * x0[1:, None, None]
+            ok = np.all(np.sum(z * z, -1) < 1.0, axis=1)  # per stage
+            bad = ~ok[np.maximum(rest - 1, 0)] | ~ok[np.minimum(rest, N - 1)]
+            if periodic:
+                bad |= ~ok[np.where(rest == 0, N - 1, rest - 1)]
+            if not np.any(bad):
+                break
+            eps = np.where(bad, 0.25 * eps, eps)
+        else:
+            return None, fixed
+    return x0, fixed
+
+
+def barrier_polish(
+    nk: ModuleType,
+    disc: Discretisation,
+    bands: np.ndarray,
+    x_g: np.ndarray,
+    fixed: np.ndarray,
+    K_start: np.ndarray,
+    box: np.ndarray,
+    periodic: bool,
+    known_gap: float,
+    rtol: float,
+) -> PolishResult:
+    """Minimise the traversal time from the greedy profile (module docstring).
+
+    Parameters
+    ----------
+    nk : module
+        The kernel module (compiled or interpreted) for the tridiagonal solves.
+    disc : Discretisation
+    bands : ndarray
+        The kernel's bands (:func:`.native_kernel.stage_bands`).
+    x_g : ndarray, shape (N+1,)
+        A feasible profile (the greedy one), (m/s)^2.
+    fixed : ndarray of bool, shape (N+1,)
+        The values fixed by the problem (end speeds, stops).
+    K_start : ndarray, shape (N+1, 2)
+        The controllable sets the greedy profile was built on (start point).
+    box : ndarray, shape (N+1, 2)
+        Intervals that hold every feasible profile, (m/s)^2 (certificate).
+    periodic : bool
+    known_gap : float
+        ``T(x_g)`` minus a known lower bound, s (sets the first t).
+    rtol : float
+        Relative gap to certify.
+    """
+    deltas = disc.deltas
+    P, Q = stage_balls(disc)
+    T_g = traversal_time(x_g, deltas)
+    # pull in by about the known gap: a nearly optimal greedy profile starts nearly there
+    pull = min(PULL_MAX, max(PULL_MIN, PULL_GAPS * known_gap / T_g))
+    x0, fixed = start_point(nk, bands, deltas, x_g, fixed, K_start, periodic, (P, Q), pull)
+    if x0 is None:
+        return PolishResult(x_g, T_g, T_g - known_gap, 0, "no_start")
+    bar = _Barrier(P, Q, deltas, fixed, disc.v2_upper.astype(float), periodic)
+    if not bar.strictly_feasible(x0):
+        return PolishResult(x_g, T_g, T_g - known_gap, 0, "no_start")
+    lo = box[:, 0] * (1.0 - SET_RTOL) - SET_ATOL
+    hi = box[:, 1] * (1.0 + SET_RTOL) + SET_ATOL
+    x = x0
+    best_x, best_T, best_lb = x_g, T_g, T_g - known_gap
+    # the start's own gap to the known bound sets the first t (pulling the profile in
+    # made it slower than the greedy one)
+    t = T0_SCALE * bar.m / max(traversal_time(x, deltas) - best_lb, rtol * T_g)
+    n = len(x) - 1 if periodic else len(x)
+    dx_free = np.empty(n)
+    steps = 0
+    status = "stalled"
+    while steps < MAX_NEWTON:
+        T_x = traversal_time(x, deltas)
+        grad, diag, off = bar.derivatives(x, t)
+        lb = T_x - bar.gap(x, grad, t, lo, hi)
+        if lb > best_lb:
+            best_lb = lb
+        if T_x < best_T:
+            best_x, best_T = x, T_x
+        if best_T - best_lb <= rtol * best_lb:
+            status = "certified"
+            break
+        g, dg, of = bar.fold(grad, diag, off)
+        if periodic:
+            nk.solve_cyclic(dg, of, -g, dx_free)
+            dx = np.append(dx_free, dx_free[0])
+        else:
+            nk.solve_tridiagonal(dg, of, -g, dx_free)
+            dx = dx_free.copy()
+        dx[~bar.free] = 0.0
+        if periodic:
+            dx[-1] = dx[0]
+        decrement = -float(np.dot(g, dx_free))  # lambda^2
+        steps += 1
+        t_final = 4.0 * bar.m / (rtol * max(best_lb, 1e-300))
+        if not (decrement >= 0.0) or not np.all(np.isfinite(dx)):
+            break
+        if 0.5 * decrement <= CENTRED and t < t_final:
+            t = min(T_FACTOR * t, t_final)
+            continue
+        if decrement > 0.5:  # damped phase: keep off the boundary, backtrack on Phi_t
+            alpha = min(1.0, STEP_FRACTION * bar.max_step(x, dx))
+            while alpha > 1e-12 and bar.change(x, dx, alpha, t) > -ARMIJO * alpha * decrement:
+                alpha *= 0.5
+            if alpha <= 1e-12:
+                break
+        else:  # quadratic phase: the full step unless it would leave the constraints
+            alpha = min(1.0, 0.99 * bar.max_step(x, dx))
+        x = bar.full(x + alpha * dx)
+        if 0.5 * decrement <= 1e-20 and t >= t_final:
+            break  # centred at the last t and still not certified: rounding
+    return PolishResult(best_x, best_T, best_lb, steps, status)
