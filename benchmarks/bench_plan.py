@@ -1,46 +1,60 @@
-"""Planning speed and traversal time of both backends; writes benchmarks/README.md.
+"""Planning speed and traversal time of every solver; writes benchmarks/README.md.
 
-Run from the repository root:
+Run from the repository root (copp-py is the optional ``bench`` extra,
+``pip install -e ".[bench]"``):
 
-    python benchmarks/bench_plan.py            # full run, a few minutes
+    python benchmarks/bench_plan.py            # full run, several minutes
     python benchmarks/bench_plan.py --quick    # fewer repeats
 
-It measures, on this machine:
+It measures, on this machine, in one run:
 
-1. every problem in problems/ with both backends: median planning time over repeated
-   runs (CasADi also cold, i.e. with its NLP built from scratch) and traversal time;
+1. every problem in problems/ with the three backends (native, TOPP-RA, CasADi):
+   median planning time and traversal time against CasADi's;
 2. the paper's sine course with two objects on uniform grids of N = 250 ... 16000
-   stages: planning time split into building the constraints (slipplan's code),
-   toppra's set-up, toppra's solve and assembling the plan; IPOPT likewise.
+   stages, and at N = 1000 with 1 ... 8 objects, solved by the three backends and by
+   copp-py's TOPP2 reachability solver (``copp_py.solver.topp2_ra``) with the friction
+   circles as inscribed 16-gons and 64-gons: each one's time, its ratio to the native
+   backend's, and its traversal time against the CasADi optimum of the same
+   discretisation.
 
-and checks the targets: a 1000-stage TOPP-RA plan of the sine course with two objects
-under 20 ms end to end; CasADi under 1 s; the time outside toppra's own work under 30 %
-of the total.
+"plan" times are ``slipplan.plan()`` end to end (grid, constraints, solve, the
+constraint re-check and the plan's outputs); "solver" times start from the
+discretised problem (``Discretisation``), which every solver is given: for the
+backends their own set-up and solve, for copp-py the constraint rows (the same
+half-polygons TOPP-RA gets, both stage ends, as rows in ``(u_i, x_i)``) and its solve.
+It checks issue 11's targets for the native backend.
 """
 
 from __future__ import annotations
 
 import argparse
+import math
 import os
 import platform
 import statistics
 import sys
 import time
-from importlib.metadata import version
+from importlib.metadata import PackageNotFoundError, version
 from pathlib import Path
 
-import casadi
 import numpy as np
 
 import slipplan
 from slipplan.planning import casadi_backend
+from slipplan.planning.discretisation import discretise
 
 ROOT = Path(__file__).resolve().parents[1]
 GRID_SIZES = (250, 1000, 4000, 16000)
+OBJECT_COUNTS = (1, 2, 4, 8)
+BACKENDS = ("native", "toppra", "casadi")
+COPP_SIDES = (16, 64)
+SOLVERS = BACKENDS + tuple(f"copp{m}" for m in COPP_SIDES)
+LABELS = {"native": "native", "toppra": "TOPP-RA", "casadi": "CasADi",
+          **{f"copp{m}": f"copp TOPP2 {m}-gon" for m in COPP_SIDES}}
 
 
 def machine() -> str:
-    """One line naming the CPU, core count, OS and library versions."""
+    """One line naming the CPU, core count, load, OS and library versions."""
     cpu = platform.processor() or "unknown CPU"
     try:
         for line in Path("/proc/cpuinfo").read_text().splitlines():
@@ -49,18 +63,48 @@ def machine() -> str:
                 break
     except OSError:
         pass
+    import casadi
+    import numba
+
+    try:
+        copp = version("copp-py")
+    except PackageNotFoundError:
+        copp = "not installed"
     return (
         f"{cpu}, {os.cpu_count()} cores, {platform.system()} {platform.release()}, "
-        f"Python {platform.python_version()}, numpy {np.__version__}, toppra "
-        f"{version('toppra')}, casadi {casadi.__version__}"
+        f"Python {platform.python_version()}, numpy {np.__version__}, numba "
+        f"{numba.__version__}, toppra {version('toppra')}, casadi {casadi.__version__}, "
+        f"copp-py {copp}"
     )
 
 
-def two_object_sine() -> slipplan.Problem:
-    """The paper's sine course with its block and a second object (a cup behind, right)."""
+def load() -> str:
+    """The 1, 5 and 15 minute load averages."""
+    return ", ".join(f"{v:.1f}" for v in os.getloadavg())
+
+
+def sine_problem(n_objects: int = 2) -> slipplan.Problem:
+    """The paper's sine course with its block, a cup behind right, and further cups.
+
+    ``n_objects = 2`` is the benchmark problem of issue 11: the block and a cup at
+    (-0.08, -0.06) m with mu_static = 0.03. More objects are cups on a circle of 0.1 m
+    around the centre with slightly rising friction.
+    """
     p = slipplan.load_problem(ROOT / "problems" / "paper_sine.toml")
-    cup = slipplan.CarriedObject(name="cup", position=(-0.08, -0.06), mu_static=0.03)
-    return p.replace(objects=p.objects + (cup,))
+    objects = list(p.objects)
+    objects.append(slipplan.CarriedObject(name="cup", position=(-0.08, -0.06), mu_static=0.03))
+    for k in range(n_objects - 2):
+        ang = 2 * np.pi * k / max(n_objects - 2, 1)
+        objects.append(slipplan.CarriedObject(
+            name=f"cup{k}", position=(0.1 * np.cos(ang), 0.1 * np.sin(ang)),
+            mu_static=0.03 + 0.005 * k,
+        ))
+    return p.replace(objects=tuple(objects[:n_objects]))
+
+
+def two_object_sine() -> slipplan.Problem:
+    """The benchmark problem (see :func:`sine_problem`)."""
+    return sine_problem(2)
 
 
 def timed(fn, repeats: int):
@@ -73,113 +117,207 @@ def timed(fn, repeats: int):
     return statistics.median(times), result
 
 
-def bench_problems(repeats: int) -> list[str]:
-    """Table rows: every bundled problem, both backends, default grid."""
+def traversal_time(v2: np.ndarray, s: np.ndarray) -> float:
+    """``sum 2 Delta / (v_i + v_{i+1})`` of squared speeds on a grid, s."""
+    v = np.sqrt(np.maximum(v2, 0.0))
+    return float(np.sum(2.0 * np.diff(s) / (v[:-1] + v[1:])))
+
+
+def copp_solve(disc, sides: int) -> np.ndarray:
+    """copp-py's TOPP2 reachability solve of ``disc`` (open course from rest to rest).
+
+    The rows are those of the TOPP-RA backend (:func:`slipplan.planning.toppra_backend.
+    build_constraints`: each circle as the half of the inscribed M-gon that can bind,
+    at both stage ends, written in ``(u_i, x_i)``), ``F (a u + b x + c) <= h`` in
+    toppra's canonical form, handed over as ``(F b) x + (F a) u <= h - F c``; the speed
+    bounds as copp's first-order bounds on x. Returns the squared speeds.
+    """
+    import copp_py as copp
+
+    from slipplan.planning.toppra_backend import build_constraints
+
+    rows_x, rows_u, rows_h = [], [], []
+    upper = None
+    for con in build_constraints(disc, sides):
+        a, b, c, F, h, _, xbound = con.compute_constraint_params(None, disc.s)
+        if a is None:
+            upper = xbound[:, 1]
+            continue
+        rows_x.append(b @ F.T)
+        rows_u.append(a @ F.T)
+        rows_h.append(h[None, :] - c @ F.T)
+    cons = copp.Constraints(1)
+    cons.append_s(disc.s)
+    cons.add_constraint_1st(upper[:, None], 0)
+    cons.add_constraint_2nd(np.hstack(rows_x), np.hstack(rows_u), np.hstack(rows_h), 0)
+    problem = copp.solver.topp2_ra.Problem(
+        cons, idx_s_interval=(0, disc.n_stages), a_boundary=(0.0, 0.0)
+    )
+    return np.asarray(copp.solver.topp2_ra.solve(problem), dtype=float)
+
+
+def compare(problem: slipplan.Problem, n: int, repeats: int) -> dict:
+    """Every solver on ``problem`` with N = n uniform stages.
+
+    Returns, per solver, ``plan`` (median plan() time, s; backends only), ``solver``
+    (median time from the discretisation, s) and ``T`` (traversal time, s).
+    """
+    kw = {"grid_points": n + 1}
+    reps = max(3, repeats if n <= 4000 else repeats // 4)
+    out: dict[str, dict] = {}
+    for name in BACKENDS:
+        r = reps if name != "casadi" else (3 if n <= 4000 else 1)
+        slipplan.plan(problem, name, **kw)  # warm up: imports, numba, the IPOPT problem
+        plans = []
+
+        def run(name=name, plans=plans):
+            plans.append(slipplan.plan(problem, name, **kw))
+
+        t_plan, _ = timed(run, r)
+        solver = statistics.median(p.solution.build_time + p.solution.solve_time
+                                   for p in plans)
+        out[name] = {"plan": t_plan, "solver": solver, "T": plans[-1].traversal_time}
+    disc = discretise(problem.with_plan(**kw))
+    for sides in COPP_SIDES:
+        v2 = copp_solve(disc, sides)
+        t, v2 = timed(lambda sides=sides: copp_solve(disc, sides), reps)
+        out[f"copp{sides}"] = {"plan": math.nan, "solver": t, "T": traversal_time(v2, disc.s)}
+    return out
+
+
+def comparison_table(key: str, values, make, repeats: int) -> tuple[list[str], dict]:
+    """Rows of solver time (and its ratio to native) and traversal time against CasADi."""
+    head = " | ".join(f"{LABELS[s]} [ms] (x native)" for s in SOLVERS)
     rows = [
-        "| problem | grid points | TOPP-RA time [ms] | CasADi time, warm [ms] | "
-        "CasADi time, cold [ms] | traversal TOPP-RA [s] | traversal CasADi [s] | "
-        "difference |",
-        "| --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: |",
+        f"| {key} | native plan() [ms] | {head} | "
+        + " | ".join(f"{LABELS[s]} T vs CasADi" for s in SOLVERS if s != "casadi") + " |",
+        "| ---: " * (2 + len(SOLVERS) + len(SOLVERS) - 1) + "|",
+    ]
+    results = {}
+    for value in values:
+        problem, n = make(value)
+        res = compare(problem, n, repeats)
+        results[value] = res
+        base = res["native"]["solver"]
+        T_opt = res["casadi"]["T"]
+        cells = [f"{value}", f"{1e3 * res['native']['plan']:.3f}"]
+        for s in SOLVERS:
+            t = res[s]["solver"]
+            cells.append(f"{1e3 * t:.3f}" + ("" if s == "native" else f" ({t / base:.1f}x)"))
+        for s in SOLVERS:
+            if s != "casadi":
+                cells.append(f"{100 * (res[s]['T'] / T_opt - 1):+.4f} %")
+        rows.append("| " + " | ".join(cells) + " |")
+        print(rows[-1], flush=True)
+    return rows, results
+
+
+def bench_problems(repeats: int) -> list[str]:
+    """Table rows: every bundled problem, the three backends, default grid."""
+    rows = [
+        "| problem | grid points | native [ms] | TOPP-RA [ms] | CasADi, warm [ms] | "
+        "CasADi, cold [ms] | traversal CasADi [s] | native vs CasADi | "
+        "TOPP-RA vs CasADi | native certified gap |",
+        "| --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: |",
     ]
     for path in sorted((ROOT / "problems").glob("*.toml")):
         problem = slipplan.load_problem(path)
-        slipplan.plan(problem, "toppra")  # warm up imports
-        t_tp, a = timed(lambda problem=problem: slipplan.plan(problem, "toppra"), repeats)
+        for name in ("native", "toppra"):
+            slipplan.plan(problem, name)  # warm up imports and the kernel
+        t_na, a = timed(lambda problem=problem: slipplan.plan(problem, "native"), repeats)
+        t_tp, b = timed(lambda problem=problem: slipplan.plan(problem, "toppra"), repeats)
         casadi_backend._SOLVERS.clear()
         t_cold, _ = timed(lambda problem=problem: slipplan.plan(problem, "casadi"), 1)
-        t_ca, b = timed(
+        t_ca, c = timed(
             lambda problem=problem: slipplan.plan(problem, "casadi"), max(3, repeats // 5)
         )
-        diff = (a.traversal_time - b.traversal_time) / b.traversal_time
+        T = c.traversal_time
         rows.append(
-            f"| {path.stem} | {a.n_points} | {1e3 * t_tp:.1f} | {1e3 * t_ca:.0f} | "
-            f"{1e3 * t_cold:.0f} | {a.traversal_time:.4f} | {b.traversal_time:.4f} | "
-            f"{100 * diff:+.3f} % |"
+            f"| {path.stem} | {a.n_points} | {1e3 * t_na:.2f} | {1e3 * t_tp:.1f} | "
+            f"{1e3 * t_ca:.0f} | {1e3 * t_cold:.0f} | {T:.4f} | "
+            f"{100 * (a.traversal_time / T - 1):+.5f} % | "
+            f"{100 * (b.traversal_time / T - 1):+.4f} % | {a.solution.certified_gap:.1e} |"
         )
         print(rows[-1], flush=True)
     return rows
 
 
-def bench_scaling(repeats: int) -> tuple[list[str], dict]:
-    """Table rows: the two-object sine course on uniform grids of increasing size."""
-    problem = two_object_sine()
-    rows = [
-        "| stages N | slipplan build [ms] | toppra setup [ms] | toppra solve [ms] | "
-        "assemble plan [ms] | TOPP-RA total [ms] | total / N [us] | outside toppra | "
-        "CasADi total [ms] | CasADi / N [us] |",
-        "| ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: |",
-    ]
-    summary = {}
-    for n in GRID_SIZES:
-        reps = max(3, repeats if n <= 4000 else repeats // 4)
-        slipplan.plan(problem, "toppra", grid_points=n + 1)
-        parts = []
-        for _ in range(reps):
-            t0 = time.perf_counter()
-            r = slipplan.plan(problem, "toppra", grid_points=n + 1)
-            total = time.perf_counter() - t0
-            tm = r.timings
-            ours = tm["discretise"] + tm["constraints"]
-            inside = tm["toppra_setup"] + tm["toppra_solve"]
-            parts.append((ours, tm["toppra_setup"], tm["toppra_solve"],
-                          total - ours - inside, total))
-        med = np.median(np.array(parts), axis=0)
-        outside = (med[0] + med[3]) / med[4]
-        slipplan.plan(problem, "casadi", grid_points=n + 1)  # build the NLP once
-        t_ca, _ = timed(
-            lambda n=n: slipplan.plan(problem, "casadi", grid_points=n + 1),
-            3 if n <= 4000 else 1,
-        )
-        rows.append(
-            f"| {n} | {1e3 * med[0]:.2f} | {1e3 * med[1]:.2f} | {1e3 * med[2]:.2f} | "
-            f"{1e3 * med[3]:.2f} | {1e3 * med[4]:.2f} | {1e6 * med[4] / n:.1f} | "
-            f"{100 * outside:.0f} % | {1e3 * t_ca:.0f} | {1e6 * t_ca / n:.0f} |"
-        )
-        print(rows[-1], flush=True)
-        summary[n] = {"toppra_total": med[4], "outside": outside, "casadi": t_ca}
-    return rows, summary
+def growth_exponent(sizes, times) -> float:
+    """Least-squares p in time ~ size^p (1 = linear)."""
+    return float(np.polyfit(np.log(np.asarray(sizes, float)), np.log(times), 1)[0])
 
 
-def growth_exponent(summary: dict, key: str) -> float:
-    """Least-squares p in time ~ N^p over the grid sizes (1 = linear)."""
-    n = np.array(sorted(summary), dtype=float)
-    t = np.array([summary[k][key] for k in sorted(summary)])
-    return float(np.polyfit(np.log(n), np.log(t), 1)[0])
+START, END = "<!-- bench_plan:start -->", "<!-- bench_plan:end -->"
+
+
+def write_block(path: Path, lines: list[str]) -> None:
+    """Replace this script's block of ``path`` (between its markers), keep the rest.
+
+    Other benchmark scripts may add their own sections to the same file; a file
+    without the markers is an older output of this script and is replaced.
+    """
+    block = "\n".join([START, *lines, END]) + "\n"
+    old = path.read_text() if path.exists() else ""
+    if START in old and END in old:
+        head, rest = old.split(START, 1)
+        tail = rest.split(END, 1)[1].lstrip("\n")
+        text = head + block + ("\n" + tail if tail else "")
+    else:
+        text = block
+    path.write_text(text)
 
 
 def main() -> int:
-    """Run both benchmarks, print the tables and write benchmarks/README.md."""
+    """Run the benchmarks, print the tables and write benchmarks/README.md."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="fewer repeats")
     parser.add_argument("--out", default=str(ROOT / "benchmarks" / "README.md"))
     args = parser.parse_args()
-    repeats = 5 if args.quick else 21
+    os.environ["SLIPPLAN_NATIVE_KERNEL"] = "compiled"  # in-process: numba is paid for once
+    repeats = 7 if args.quick else 31
     info = machine()
-    print(info)
+    load_before = load()
+    print(info, "| load", load_before)
     problem_rows = bench_problems(repeats)
-    scale_rows, summary = bench_scaling(repeats)
-    s1000 = summary[1000]
-    p_tp = growth_exponent(summary, "toppra_total")
-    p_ca = growth_exponent(summary, "casadi")
+    stage_rows, by_n = comparison_table(
+        "stages N", GRID_SIZES, lambda n: (sine_problem(2), n), repeats)
+    object_rows, by_k = comparison_table(
+        "objects", OBJECT_COUNTS, lambda k: (sine_problem(k), 1000), repeats)
+    load_after = load()
+    b1000 = by_n[1000]
+    agree = abs(b1000["native"]["T"] / b1000["casadi"]["T"] - 1)
+    p_n = {s: growth_exponent(GRID_SIZES, [by_n[n][s]["solver"] for n in GRID_SIZES])
+           for s in SOLVERS}
+    p_plan = growth_exponent(GRID_SIZES, [by_n[n]["native"]["plan"] for n in GRID_SIZES])
+    per_object = np.polyfit(OBJECT_COUNTS, [by_k[k]["native"]["solver"] for k in OBJECT_COUNTS],
+                            1)
     targets = [
-        ("TOPP-RA, 1000 stages, sine with two objects, end to end", "< 20 ms",
-         f"{1e3 * s1000['toppra_total']:.1f} ms", s1000["toppra_total"] < 0.020),
-        ("CasADi, the same problem (NLP already built)", "< 1 s",
-         f"{s1000['casadi']:.2f} s", s1000["casadi"] < 1.0),
-        ("time outside toppra's own set-up and solve", "< 30 %",
-         f"{100 * s1000['outside']:.0f} %", s1000["outside"] < 0.30),
+        ("native, 1000 stages, sine with two objects, plan() end to end (median)", "< 2 ms",
+         f"{1e3 * b1000['native']['plan']:.2f} ms", b1000["native"]["plan"] < 0.002),
+        ("its traversal time against CasADi's optimum", "within 0.02 %",
+         f"{100 * agree:.5f} %", agree <= 2e-4),
+        ("native solver time ~ N^p over N = 250 ... 16000", "p = 1 (linear)",
+         f"p = {p_n['native']:.2f} (plan(): {p_plan:.2f})", abs(p_n["native"] - 1) < 0.15),
     ]
+    rows_ratio = ", ".join(
+        f"{LABELS[s]} {by_n[1000][s]['solver'] / by_n[1000]['native']['solver']:.0f}x"
+        for s in SOLVERS if s != "native")
     lines = [
         "# Benchmarks",
         "",
         "Produced by `python benchmarks/bench_plan.py` (rerun it to refresh this file; "
-        "`--quick` for fewer repeats). Times are wall-clock medians of repeated runs in "
-        "one process, after a warm-up run. \"Cold\" CasADi includes building the IPOPT "
-        "problem, which slipplan then caches per problem structure.",
+        "`--quick` for fewer repeats; copp-py is the `bench` extra). Times are "
+        "wall-clock medians of repeated runs in one process, after a warm-up run; the "
+        "native kernel runs compiled (numba, warm disk cache). \"Cold\" CasADi "
+        "includes building the IPOPT problem, which slipplan then caches per problem "
+        "structure.",
         "",
-        f"Machine: {info}.",
+        f"Machine: {info}. Load average (1, 5, 15 min) {load_before} at the start and "
+        f"{load_after} at the end of the run: the machine is shared with other work "
+        "(on 2 cores), so every time here is indicative and the ratios are more "
+        "telling than the absolute numbers.",
         "",
-        "## Targets",
+        "## Targets (issue 11)",
         "",
         "| target | wanted | measured | met |",
         "| --- | --- | --- | --- |",
@@ -187,29 +325,39 @@ def main() -> int:
         "",
         "## Every bundled problem, default (automatic) grid",
         "",
+        "\"certified gap\": the native plan's traversal time is within this relative gap "
+        "of the optimum of the discretised problem (`plan.solution.certified_gap`).",
+        "",
         *problem_rows,
         "",
-        "## Scaling: the paper's sine course with two objects, uniform grids",
+        "## The sine course with two objects, uniform grids of N stages",
         "",
-        "The second object is a cup at (-0.08, -0.06) m with mu_static = 0.03. "
-        "\"slipplan build\" is the discretisation and the constraint arrays; toppra "
-        "set-up is its solver wrapper reading them; \"assemble plan\" checks the "
-        "solution against every constraint and derives the outputs. A flat cost per "
-        "stage (total / N) means planning time grows linearly in N.",
+        "Solver times from the discretised problem, with their ratio to the native "
+        "backend's; traversal times against CasADi's optimum of the same grid (the "
+        "polygons of TOPP-RA and copp-py are inscribed, so they are slower by about "
+        "(1 - cos(pi/M)) / 2 where friction binds).",
         "",
-        *scale_rows,
+        *stage_rows,
         "",
-        f"Fitted growth, time ~ N^p: TOPP-RA p = {p_tp:.2f}, CasADi p = {p_ca:.2f}. "
-        "TOPP-RA's passes are one small LP per stage, so its cost is linear in N (the "
-        "spread of total / N between rows is timing noise of a shared machine). CasADi "
-        "grows faster than linearly: IPOPT needs more iterations on finer grids (about "
-        "75 at N = 250, 190 at N = 4000) and each costs more than linearly in N here.",
+        f"At N = 1000 the other solvers take, against native: {rows_ratio}. Fitted "
+        "growth of the solver time, time ~ N^p: "
+        + ", ".join(f"{LABELS[s]} p = {p_n[s]:.2f}" for s in SOLVERS) + ".",
         "",
-        "The grid-convergence measurement behind the automatic grid is "
+        "## The same course at N = 1000 with 1 to 8 objects",
+        "",
+        *object_rows,
+        "",
+        f"The native solver time grows linearly in the objects: a least-squares line "
+        f"gives {1e6 * per_object[0]:.0f} us per object on top of {1e6 * per_object[1]:.0f} "
+        "us (each object adds its friction circle at both ends of every stage).",
+        "",
+        "Where the native backend's time goes (discretisation, the kernel's passes, the "
+        "re-check), and fresh-process times: `python benchmarks/bench_native.py "
+        "--fresh`. The grid-convergence measurement behind the automatic grid is "
         "`python benchmarks/grid_convergence.py`.",
         "",
     ]
-    Path(args.out).write_text("\n".join(lines))
+    write_block(Path(args.out), lines)
     print(f"wrote {args.out}")
     for a, b, c, ok in targets:
         print(f"{'PASS' if ok else 'FAIL'}: {a}: {c} (wanted {b})")

@@ -60,6 +60,7 @@ __all__ = [
     "NativeSolution",
     "solve_native",
     "kernel_module",
+    "requested_kernel",
     "START_RTOL",
     "COMPILED_STARTUP",
     "INTERPRETED_COST",
@@ -76,6 +77,11 @@ COMPILED_STARTUP = 0.35
 #: Interpreted kernel time per constraint band and band evaluation, s: measured 3 us at
 #: load 8 (2.5-3.5 us over the bundled problems), scaled like COMPILED_STARTUP.
 INTERPRETED_COST = 0.75e-6
+#: Interpreted barrier-solve time per Newton step, stage and constraint, s: measured
+#: 10 us at load 7, scaled like COMPILED_STARTUP.
+INTERPRETED_NEWTON_COST = 2.5e-6
+#: Newton steps the estimate assumes (measured 20-90, median 33).
+NEWTON_STEPS = 40
 #: Band evaluations per stage assumed by the estimate: open course (backward and
 #: forward passes; measured 1-6) and periodic lap (seam search; measured 30).
 EVALUATIONS_OPEN = 5.0
@@ -106,10 +112,26 @@ def _interpreted_kernel() -> ModuleType:
 KERNEL_CHOICES = ("auto", "compiled", "interpreted")
 
 
+def requested_kernel(kernel: str | None) -> str:
+    """``kernel``, or ``SLIPPLAN_NATIVE_KERNEL`` (default ``"auto"``) when it is None.
+
+    Raises
+    ------
+    ProblemError
+        If ``SLIPPLAN_NATIVE_KERNEL`` is not auto, compiled or interpreted.
+    """
+    if kernel is not None:
+        return kernel
+    mode = os.environ.get(KERNEL_ENV, "auto").strip().lower()
+    if mode not in KERNEL_CHOICES:
+        raise ProblemError(f"must be auto, compiled or interpreted, got {mode!r}", key=KERNEL_ENV)
+    return mode
+
+
 def kernel_module(
-    n_stages: int, n_bands: int, periodic: bool, kernel: str | None = None
+    n_stages: int, n_bands: int, periodic: bool, kernel: str | None = None, work: float = 0.0
 ) -> ModuleType:
-    """The kernel to run a plan with: compiled or interpreted (module docstring).
+    """The kernel to run a plan (or its barrier solve) with (module docstring).
 
     Parameters
     ----------
@@ -117,24 +139,22 @@ def kernel_module(
         Stages N and constraint bands per stage of the plan.
     periodic : bool
     kernel : str, optional
-        ``"auto"``, ``"compiled"`` or ``"interpreted"``; None: ``SLIPPLAN_NATIVE_KERNEL``,
-        else ``"auto"``.
+        ``"auto"``, ``"compiled"`` or ``"interpreted"``; None: :func:`requested_kernel`.
+    work : float, optional
+        The interpreted time the step asks for instead of the passes' estimate, s
+        (the barrier solve: :data:`INTERPRETED_NEWTON_COST` per Newton step, stage and
+        constraint).
 
     Raises
     ------
     ProblemError
         If ``SLIPPLAN_NATIVE_KERNEL`` is not auto, compiled or interpreted.
     """
-    mode = kernel
-    if mode is None:
-        mode = os.environ.get(KERNEL_ENV, "auto").strip().lower()
-        if mode not in KERNEL_CHOICES:
-            raise ProblemError(
-                f"must be auto, compiled or interpreted, got {mode!r}", key=KERNEL_ENV
-            )
+    mode = requested_kernel(kernel)
     if mode == "auto":
-        evaluations = EVALUATIONS_PERIODIC if periodic else EVALUATIONS_OPEN
-        work = INTERPRETED_COST * n_stages * (n_bands + 1) * evaluations
+        if not work:
+            evaluations = EVALUATIONS_PERIODIC if periodic else EVALUATIONS_OPEN
+            work = INTERPRETED_COST * n_stages * (n_bands + 1) * evaluations
         if _COMPILED_NAME in sys.modules or _interpreted_seconds + work > COMPILED_STARTUP:
             mode = "compiled"
         else:
@@ -245,11 +265,13 @@ def solve_native(
     global _interpreted_seconds
     t0 = time.perf_counter()
     n_bands = 2 * (len(disc.start.cone_radius) + len(disc.start.row_bound))
+    kernel = requested_kernel(kernel)
     nk = kernel_module(disc.n_stages, n_bands, periodic, kernel)
     interpreted = nk.__name__ != _COMPILED_NAME
     with np.errstate(all="ignore"):  # the interpreted kernel divides like numba's
         try:
-            x, u, info = _solve(disc, nk, v2_start, v2_end, periodic, optimality_gap, t0)
+            x, u, info = _solve(disc, nk, v2_start, v2_end, periodic, optimality_gap, kernel,
+                                t0)
         finally:
             if interpreted:
                 _interpreted_seconds += time.perf_counter() - t0
@@ -259,7 +281,7 @@ def solve_native(
 
 def _solve(
     disc: Discretisation, nk: ModuleType, v2_start, v2_end, periodic: bool, gap_rtol: float,
-    t0: float,
+    kernel: str, t0: float,
 ):
     """:func:`solve_native` with the kernel module ``nk`` chosen."""
     bands, x_cap, deltas = kernel_arrays(disc, nk)
@@ -329,8 +351,16 @@ def _solve(
             fixed |= box[:, 1] <= 0.0
             if not periodic:
                 fixed[0] = fixed[-1] = True
+            # the barrier solve costs far more per stage than the passes: a process on
+            # the interpreted kernel may switch to the compiled one for it
+            work = INTERPRETED_NEWTON_COST * NEWTON_STEPS * N * bands.shape[1]
+            nk_solve = nk if nk.__name__ == _COMPILED_NAME else kernel_module(
+                N, bands.shape[1], periodic, kernel, work + time.perf_counter() - t0
+            )
+            info["solve_kernel"] = "compiled" if nk_solve.__name__ == _COMPILED_NAME else (
+                "interpreted")
             result = native_polish.barrier_polish(
-                nk, disc, bands, x, fixed, K, box, periodic, T_greedy - lower, gap_rtol
+                nk_solve, disc, bands, x, fixed, K, box, periodic, T_greedy - lower, gap_rtol
             )
             steps = result.newton_steps
             lower = max(lower, result.lower_bound)
@@ -400,6 +430,10 @@ class NativeSolution(Solution):
         Newton steps of the barrier solve (0 when the greedy profile was certified).
     polished : bool
         Whether the profile is the barrier solve's rather than the greedy one.
+    solve_kernel : str
+        The kernel the barrier solve ran on (``""`` when there was none); a process on
+        the interpreted kernel switches to the compiled one for it when its estimated
+        interpreted cost exceeds numba's start-up (``kernel = "auto"``).
     """
 
     kernel: str = "compiled"
@@ -411,6 +445,7 @@ class NativeSolution(Solution):
     certified_gap: float = math.nan
     newton_steps: int = 0
     polished: bool = False
+    solve_kernel: str = ""
 
 
 @BACKENDS.register
@@ -444,5 +479,5 @@ class NativeBackend(Backend):
             controllable_sets=info["controllable_sets"], evaluations=info["evaluations"],
             greedy_time=info["greedy_time"], lower_bound=info["lower_bound"],
             certified_gap=info["certified_gap"], newton_steps=info["newton_steps"],
-            polished=info["polished"],
+            polished=info["polished"], solve_kernel=info.get("solve_kernel", ""),
         )

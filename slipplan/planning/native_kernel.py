@@ -231,6 +231,9 @@ __all__ = [
     "reach_interval",
     "solve_tridiagonal",
     "solve_cyclic",
+    "profile_time",
+    "barrier_solve",
+    "barrier_strictly_feasible",
     "COEFF_TINY",
     "G_RTOL",
     "G_ATOL",
@@ -1104,3 +1107,292 @@ def solve_cyclic(d, e, b, x):
     f = vy / (1.0 + vq)
     for i in range(n):
         x[i] = y[i] - f * qv[i]
+
+
+# ---------------------------------------------------------------------------
+# The barrier solve of :mod:`.native_polish` (its docstring has the method)
+# ---------------------------------------------------------------------------
+#: Factor of t between centring steps.
+BARRIER_T_FACTOR = 32.0
+#: Newton steps at most (a solve needs 20-90).
+BARRIER_MAX_NEWTON = 400
+#: Newton decrement (lambda^2 / 2) at or below which an iterate counts as centred.
+BARRIER_CENTRED = 0.5
+#: Fraction of the largest strictly feasible step taken at most in the damped phase.
+BARRIER_STEP_FRACTION = 0.9
+#: Armijo constant of the backtracking line search.
+BARRIER_ARMIJO = 0.1
+#: Status codes of barrier_solve.
+BARRIER_CERTIFIED = 0
+BARRIER_STALLED = 1
+
+
+@njit(**_JIT)
+def profile_time(x, deltas):
+    """``sum 2 Delta_i / (sqrt x_i + sqrt x_{i+1})``, s (inf if a stage is at rest)."""
+    total = 0.0
+    for i in range(deltas.shape[0]):
+        vs = math.sqrt(max(x[i], 0.0)) + math.sqrt(max(x[i + 1], 0.0))
+        if vs <= 0.0:
+            return _INF
+        total += 2.0 * deltas[i] / vs
+    return total
+
+
+@njit(inline="always", **_JIT)
+def _free_end(free, i, N, periodic):
+    """Whether the end ``i + 1`` of stage i is free (x_N is x_0 on a periodic lap)."""
+    if periodic and i == N - 1:
+        return free[0]
+    return free[i + 1]
+
+
+@njit(**_JIT)
+def barrier_terms(P, Q, free, upper, periodic):
+    """m: the number of barrier terms (constraints of stages with a free end, bounds)."""
+    N = P.shape[0]
+    m = 0
+    for i in range(N):
+        if free[i] or _free_end(free, i, N, periodic):
+            m += P.shape[1]
+    for i in range(N + 1):
+        if free[i]:
+            m += 1
+            if math.isfinite(upper[i]):
+                m += 1
+    return m
+
+
+@njit(**_JIT)
+def barrier_strictly_feasible(P, Q, x, free, upper, periodic):
+    """Whether x is strictly inside every barrier term's constraint."""
+    N = P.shape[0]
+    for i in range(N):
+        if not (free[i] or _free_end(free, i, N, periodic)):
+            continue
+        for k in range(P.shape[1]):
+            z0 = P[i, k, 0] * x[i] + Q[i, k, 0] * x[i + 1]
+            z1 = P[i, k, 1] * x[i] + Q[i, k, 1] * x[i + 1]
+            if not (z0 * z0 + z1 * z1 < 1.0):
+                return False
+    for i in range(N + 1):
+        if free[i] and not (0.0 < x[i] < upper[i]):
+            return False
+    return True
+
+
+@njit(**_JIT)
+def barrier_derivatives(P, Q, deltas, x, free, upper, t, periodic, grad, diag, off):
+    """Gradient, Hessian diagonal and off-diagonal of ``Phi_t`` in the free variables.
+
+    ``off[i]`` couples ``x_i`` and ``x_{i+1}`` (``off[N-1]`` couples ``x_{N-1}`` and
+    ``x_0`` on a periodic lap, whose ``x_N`` is folded into ``x_0``). Rows of fixed
+    variables are identities with zero gradient.
+    """
+    N = deltas.shape[0]
+    grad[:] = 0.0
+    diag[:] = 0.0
+    off[:] = 0.0
+    for i in range(N):
+        fi = free[i]
+        fj = _free_end(free, i, N, periodic)
+        if not (fi or fj):
+            continue
+        j = i + 1
+        xi = x[i]
+        xj = x[j]
+        for k in range(P.shape[1]):
+            p0 = P[i, k, 0]
+            p1 = P[i, k, 1]
+            q0 = Q[i, k, 0]
+            q1 = Q[i, k, 1]
+            z0 = p0 * xi + q0 * xj
+            z1 = p1 * xi + q1 * xj
+            inv = 1.0 / (1.0 - z0 * z0 - z1 * z1)
+            inv2 = inv * inv
+            gi = -2.0 * (z0 * p0 + z1 * p1)  # dh/dx_i of h = 1 - |z|^2
+            gj = -2.0 * (z0 * q0 + z1 * q1)
+            grad[i] -= gi * inv
+            grad[j] -= gj * inv
+            diag[i] += gi * gi * inv2 + 2.0 * (p0 * p0 + p1 * p1) * inv
+            diag[j] += gj * gj * inv2 + 2.0 * (q0 * q0 + q1 * q1) * inv
+            off[i] += gi * gj * inv2 + 2.0 * (p0 * q0 + p1 * q1) * inv
+        # t T: f = 2 Delta / S, S = p + q, p = sqrt(x_i), q = sqrt(x_{i+1})
+        d = deltas[i]
+        p = math.sqrt(max(xi, 0.0))
+        q = math.sqrt(max(xj, 0.0))
+        S = p + q
+        if fi:
+            grad[i] -= t * d / (S * S * p)
+            diag[i] += t * d * (1.0 / (S * S * S * p * p) + 0.5 / (S * S * p * p * p))
+        if fj:
+            grad[j] -= t * d / (S * S * q)
+            diag[j] += t * d * (1.0 / (S * S * S * q * q) + 0.5 / (S * S * q * q * q))
+        if fi and fj:
+            off[i] += t * d / (S * S * S * p * q)
+        else:
+            off[i] = 0.0
+    for i in range(N + 1):
+        if free[i]:
+            grad[i] -= 1.0 / x[i]
+            diag[i] += 1.0 / (x[i] * x[i])
+            if math.isfinite(upper[i]):
+                slack = upper[i] - x[i]
+                grad[i] += 1.0 / slack
+                diag[i] += 1.0 / (slack * slack)
+    if periodic:
+        grad[0] += grad[N]
+        diag[0] += diag[N]
+    for i in range(N + 1):
+        if not free[i] and not (periodic and i == N):
+            grad[i] = 0.0
+            diag[i] = 1.0
+
+
+@njit(**_JIT)
+def barrier_max_step(P, Q, x, dx, free, upper, periodic):
+    """Largest alpha with ``x + alpha dx`` strictly feasible (balls and bounds)."""
+    N = P.shape[0]
+    best = _INF
+    for i in range(N):
+        if not (free[i] or _free_end(free, i, N, periodic)):
+            continue
+        for k in range(P.shape[1]):
+            z0 = P[i, k, 0] * x[i] + Q[i, k, 0] * x[i + 1]
+            z1 = P[i, k, 1] * x[i] + Q[i, k, 1] * x[i + 1]
+            d0 = P[i, k, 0] * dx[i] + Q[i, k, 0] * dx[i + 1]
+            d1 = P[i, k, 1] * dx[i] + Q[i, k, 1] * dx[i + 1]
+            a = d0 * d0 + d1 * d1
+            if a <= 0.0:
+                continue
+            h = 1.0 - z0 * z0 - z1 * z1
+            b = z0 * d0 + z1 * d1
+            # |z + alpha dz|^2 = 1: the positive root, written without cancellation
+            root = h / (b + math.sqrt(b * b + a * h))
+            if 0.0 < root < best:
+                best = root
+    for i in range(N + 1):
+        if free[i]:
+            if dx[i] < 0.0:
+                best = min(best, -x[i] / dx[i])
+            elif dx[i] > 0.0 and math.isfinite(upper[i]):
+                best = min(best, (upper[i] - x[i]) / dx[i])
+    return best
+
+
+@njit(**_JIT)
+def barrier_change(P, Q, deltas, x, dx, alpha, t, free, upper, periodic):
+    """``Phi_t(x + alpha dx) - Phi_t(x)``, summed from exactly computed differences."""
+    N = deltas.shape[0]
+    total = 0.0
+    for i in range(N):
+        fi = free[i]
+        fj = _free_end(free, i, N, periodic)
+        if not (fi or fj):
+            continue
+        for k in range(P.shape[1]):
+            z0 = P[i, k, 0] * x[i] + Q[i, k, 0] * x[i + 1]
+            z1 = P[i, k, 1] * x[i] + Q[i, k, 1] * x[i + 1]
+            d0 = alpha * (P[i, k, 0] * dx[i] + Q[i, k, 0] * dx[i + 1])
+            d1 = alpha * (P[i, k, 1] * dx[i] + Q[i, k, 1] * dx[i + 1])
+            h = 1.0 - z0 * z0 - z1 * z1
+            dh = -(2.0 * (z0 * d0 + z1 * d1) + d0 * d0 + d1 * d1)
+            total -= math.log1p(dh / h)
+        # sqrt(y) - sqrt(x) = (y - x) / (sqrt y + sqrt x)
+        xi, xj = x[i], x[i + 1]
+        yi, yj = xi + alpha * dx[i], xj + alpha * dx[i + 1]
+        si, sj = math.sqrt(max(xi, 0.0)), math.sqrt(max(xj, 0.0))
+        ri, rj = math.sqrt(max(yi, 0.0)), math.sqrt(max(yj, 0.0))
+        dvi = (yi - xi) / (si + ri) if si + ri > 0.0 else 0.0
+        dvj = (yj - xj) / (sj + rj) if sj + rj > 0.0 else 0.0
+        S0 = si + sj
+        S1 = ri + rj
+        if S0 * S1 > 0.0:
+            total -= t * 2.0 * deltas[i] * (dvi + dvj) / (S0 * S1)
+    for i in range(N + 1):
+        if free[i]:
+            step = alpha * dx[i]
+            total -= math.log1p(step / x[i])
+            if math.isfinite(upper[i]):
+                total -= math.log1p(-step / (upper[i] - x[i]))
+    return total
+
+
+@njit(**_JIT)
+def barrier_gap(grad, x, t, m, free, lo, hi):
+    """``T(x)`` minus the certified lower bound of :mod:`.native_polish`, s."""
+    gap = m / t
+    for i in range(x.shape[0]):
+        if free[i]:
+            r = grad[i] / t
+            gap += max(r * (x[i] - lo[i]), r * (x[i] - hi[i]))
+    return gap
+
+
+@njit(**_JIT)
+def barrier_solve(P, Q, deltas, x, free, upper, lo, hi, periodic, t, rtol, best_x, best):
+    """The barrier method of :mod:`.native_polish` from the strictly feasible ``x``.
+
+    ``best_x`` (a feasible profile) and ``best`` (``[T(best_x), lower bound]``) are
+    updated in place with the fastest iterate and the best certified bound. Returns
+    the status (:data:`BARRIER_CERTIFIED` or :data:`BARRIER_STALLED`) and the number
+    of Newton steps. ``x`` is overwritten.
+    """
+    N = deltas.shape[0]
+    n = N if periodic else N + 1
+    m = barrier_terms(P, Q, free, upper, periodic)
+    grad = np.empty(N + 1)
+    diag = np.empty(N + 1)
+    off = np.empty(N)
+    dx = np.zeros(N + 1)
+    step = np.empty(n)
+    rhs = np.empty(n)
+    steps = 0
+    while steps < BARRIER_MAX_NEWTON:
+        T_x = profile_time(x, deltas)
+        barrier_derivatives(P, Q, deltas, x, free, upper, t, periodic, grad, diag, off)
+        lb = T_x - barrier_gap(grad, x, t, m, free, lo, hi)
+        if lb > best[1]:
+            best[1] = lb
+        if T_x < best[0]:
+            best[0] = T_x
+            best_x[:] = x
+        if best[0] - best[1] <= rtol * best[1]:
+            return BARRIER_CERTIFIED, steps
+        for i in range(n):
+            rhs[i] = -grad[i]
+        if periodic:
+            solve_cyclic(diag[:N], off, rhs, step)
+        else:
+            solve_tridiagonal(diag, off, rhs, step)
+        decrement = 0.0  # lambda^2
+        for i in range(n):
+            dx[i] = step[i] if free[i] else 0.0
+            decrement += rhs[i] * dx[i]
+        if periodic:
+            dx[N] = dx[0]
+        steps += 1
+        t_final = 4.0 * m / (rtol * max(best[1], 1e-300))
+        if not (decrement >= 0.0) or not np.all(np.isfinite(dx)):
+            break
+        if 0.5 * decrement <= BARRIER_CENTRED and t < t_final:
+            t = min(BARRIER_T_FACTOR * t, t_final)
+            continue
+        if decrement > 0.5:  # damped phase: keep off the boundary, backtrack on Phi_t
+            alpha = min(1.0, BARRIER_STEP_FRACTION
+                        * barrier_max_step(P, Q, x, dx, free, upper, periodic))
+            while alpha > 1e-12 and barrier_change(
+                P, Q, deltas, x, dx, alpha, t, free, upper, periodic
+            ) > -BARRIER_ARMIJO * alpha * decrement:
+                alpha *= 0.5
+            if alpha <= 1e-12:
+                break
+        else:  # quadratic phase: the full step unless it would leave the constraints
+            alpha = min(1.0, 0.99 * barrier_max_step(P, Q, x, dx, free, upper, periodic))
+        for i in range(N + 1):
+            x[i] += alpha * dx[i]
+        if periodic:
+            x[N] = x[0]
+        if 0.5 * decrement <= 1e-20 and t >= t_final:
+            break  # centred at the last t and still not certified: rounding
+    return BARRIER_STALLED, steps

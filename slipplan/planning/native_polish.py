@@ -94,7 +94,7 @@ __all__ = [
     "traversal_time",
     "PolishResult",
     "barrier_polish",
-    "MAX_NEWTON",
+    "start_point",
 ]
 
 #: The start point ``lambda x^g`` has ``lambda = 1 - pull`` (where no fixed end speed
@@ -104,20 +104,10 @@ PULL_MIN = 1e-4
 PULL_MAX = 1e-2
 #: Scale of the first t against m / (the known gap).
 T0_SCALE = 0.1
-#: Factor of t between centring steps.
-T_FACTOR = 32.0
-#: Newton steps at most (a solve needs 20-60).
-MAX_NEWTON = 400
-#: Newton decrement (lambda^2 / 2) below which the iterate counts as centred.
-CENTRED = 0.5
 #: Relative widening of the controllable sets that bound every feasible x_i.
 SET_RTOL = 1e-9
 #: Absolute widening, (m/s)^2.
 SET_ATOL = 1e-12
-#: Fraction of the largest strictly feasible step taken at most.
-STEP_FRACTION = 0.9
-#: Armijo constant of the backtracking line search.
-ARMIJO = 0.1
 
 
 def stage_balls(disc: Discretisation) -> tuple[np.ndarray, np.ndarray]:
@@ -186,163 +176,6 @@ class PolishResult:
     def gap(self) -> float:
         """Relative gap ``time / lower_bound - 1``."""
         return self.time / self.lower_bound - 1.0 if self.lower_bound > 0 else math.inf
-
-
-class _Barrier:
-    """``Phi_t`` of the problem with the free variables in ``free`` (module docstring)."""
-
-    def __init__(self, P, Q, deltas, fixed, upper, periodic):
-        self.P, self.Q, self.deltas = P, Q, deltas
-        self.N = len(deltas)
-        self.periodic = periodic
-        free = ~fixed
-        if periodic:
-            free[-1] = False  # x_N is x_0
-        self.free = free
-        # a stage's constraints enter the barrier if one of its ends is free
-        fi = free[:-1].copy()
-        fj = free[1:].copy()
-        if periodic:
-            fj[-1] = free[0]
-        self.fi, self.fj = fi, fj
-        self.active = fi | fj
-        self.PP = np.sum(P * P, -1)
-        self.PQ = np.sum(P * Q, -1)
-        self.QQ = np.sum(Q * Q, -1)
-        self.upper = upper
-        self.has_upper = free & np.isfinite(upper)
-        self.m = int(self.active.sum()) * P.shape[1] + int(free.sum() + self.has_upper.sum())
-
-    def full(self, x: np.ndarray) -> np.ndarray:
-        if self.periodic:
-            x = x.copy()
-            x[-1] = x[0]
-        return x
-
-    def balls(self, x):
-        """``z`` (N, K, 2) and ``h = 1 - |z|^2`` (N, K)."""
-        z = self.P * x[:-1, None, None] + self.Q * x[1:, None, None]
-        return z, 1.0 - np.sum(z * z, -1)
-
-    def strictly_feasible(self, x) -> bool:
-        _, h = self.balls(x)
-        if np.any(h[self.active] <= 0.0):
-            return False
-        f = self.free
-        if np.any(x[f] <= 0.0):
-            return False
-        return not np.any(x[self.has_upper] >= self.upper[self.has_upper])
-
-    def derivatives(self, x, t):
-        """Gradient (N+1,), Hessian diagonal (N+1,) and off-diagonal (N,) of Phi_t."""
-        d = self.deltas
-        z, h = self.balls(x)
-        act = self.active[:, None]
-        h = np.where(act, h, 1.0)
-        gi = -2.0 * np.sum(z * self.P, -1)  # dh/dx_i
-        gj = -2.0 * np.sum(z * self.Q, -1)
-        inv = np.where(act, 1.0 / h, 0.0)
-        inv2 = inv * inv
-        grad = np.zeros(self.N + 1)
-        diag = np.zeros(self.N + 1)
-        grad[:-1] -= np.sum(gi * inv, 1)
-        grad[1:] -= np.sum(gj * inv, 1)
-        diag[:-1] += np.sum(gi * gi * inv2 + 2.0 * self.PP * inv, 1)
-        diag[1:] += np.sum(gj * gj * inv2 + 2.0 * self.QQ * inv, 1)
-        off = np.sum(gi * gj * inv2 + 2.0 * self.PQ * inv, 1)
-        # t T(x): f_i = 2 Delta / S, S = p + q, p = sqrt(x_i), q = sqrt(x_{i+1})
-        p = np.sqrt(np.maximum(x[:-1], 0.0))
-        q = np.sqrt(np.maximum(x[1:], 0.0))
-        S = p + q
-        with np.errstate(divide="ignore", invalid="ignore"):
-            fp = np.where(self.fi, -d / (S * S * p), 0.0)
-            fq = np.where(self.fj, -d / (S * S * q), 0.0)
-            hpp = np.where(self.fi, d * (1.0 / (S**3 * p * p) + 0.5 / (S * S * p**3)), 0.0)
-            hqq = np.where(self.fj, d * (1.0 / (S**3 * q * q) + 0.5 / (S * S * q**3)), 0.0)
-            hpq = np.where(self.fi & self.fj, d / (S**3 * p * q), 0.0)
-        grad[:-1] += t * fp
-        grad[1:] += t * fq
-        diag[:-1] += t * hpp
-        diag[1:] += t * hqq
-        off += t * hpq
-        # bounds
-        f = self.free
-        grad[f] -= 1.0 / x[f]
-        diag[f] += 1.0 / (x[f] * x[f])
-        u = self.has_upper
-        slack = self.upper[u] - x[u]
-        grad[u] += 1.0 / slack
-        diag[u] += 1.0 / (slack * slack)
-        return grad, diag, off
-
-    def fold(self, grad, diag, off):
-        """The system in the free variables: fixed rows become identities; periodic folds."""
-        free = self.free.copy()
-        g, dg, of = grad.copy(), diag.copy(), off.copy()
-        if self.periodic:
-            g[0] += g[-1]
-            dg[0] += dg[-1]
-            free[0] = self.free[0]
-        of = np.where(self.fi & self.fj, of, 0.0)
-        g = np.where(free, g, 0.0)
-        dg = np.where(free, dg, 1.0)
-        if self.periodic:
-            return g[:-1], dg[:-1], of  # of[N-1] couples x_{N-1} and x_0
-        return g, dg, of
-
-    def max_step(self, x, dx) -> float:
-        """Largest alpha with x + alpha dx strictly feasible (for the balls and bounds)."""
-        z, h = self.balls(x)
-        dz = self.P * dx[:-1, None, None] + self.Q * dx[1:, None, None]
-        a = np.sum(dz * dz, -1)
-        b = np.sum(z * dz, -1)
-        # |z + alpha dz|^2 = 1: alpha = (-b + sqrt(b^2 + a h)) / a for a > 0
-        with np.errstate(divide="ignore", invalid="ignore"):
-            root = np.where(a > 0, h / (b + np.sqrt(b * b + a * h)), np.inf)
-        root = np.where(self.active[:, None] & (root > 0), root, np.inf)
-        best = float(np.min(root)) if root.size else math.inf
-        f = self.free
-        neg = f & (dx < 0)
-        if np.any(neg):
-            best = min(best, float(np.min(-x[neg] / dx[neg])))
-        pos = self.has_upper & (dx > 0)
-        if np.any(pos):
-            best = min(best, float(np.min((self.upper[pos] - x[pos]) / dx[pos])))
-        return best
-
-    def change(self, x, dx, alpha, t) -> float:
-        """``Phi_t(x + alpha dx) - Phi_t(x)`` from exactly computed differences."""
-        d = self.deltas
-        y = self.full(x + alpha * dx)
-        z, h = self.balls(x)
-        dz = alpha * (self.P * dx[:-1, None, None] + self.Q * dx[1:, None, None])
-        dh = -(2.0 * np.sum(z * dz, -1) + np.sum(dz * dz, -1))
-        act = self.active[:, None] & np.ones_like(h, dtype=bool)
-        with np.errstate(divide="ignore", invalid="ignore"):
-            barrier = -np.sum(np.log1p(dh[act] / h[act]))
-        # sqrt(y) - sqrt(x) = (y - x) / (sqrt y + sqrt x)
-        sx, sy = np.sqrt(np.maximum(x, 0.0)), np.sqrt(np.maximum(y, 0.0))
-        dv = np.where(sx + sy > 0, (y - x) / np.where(sx + sy > 0, sx + sy, 1.0), 0.0)
-        S0 = sx[:-1] + sx[1:]
-        S1 = sy[:-1] + sy[1:]
-        moving = S0 * S1 > 0.0  # a stage at rest at both ends has both fixed
-        dT = float(np.sum(np.where(moving, -2.0 * d * (dv[:-1] + dv[1:]), 0.0)
-                          / np.where(moving, S0 * S1, 1.0)))
-        f = self.free
-        step = y[f] - x[f]
-        bounds = -np.sum(np.log1p(step / x[f]))
-        u = self.has_upper
-        bounds -= np.sum(np.log1p(-(y[u] - x[u]) / (self.upper[u] - x[u])))
-        return t * dT + barrier + bounds
-
-    def gap(self, x, grad, t, lo, hi) -> float:
-        """``T(x)`` minus the certified lower bound (module docstring), s."""
-        g = grad.copy()
-        if self.periodic:
-            g[0] += g[-1]
-        r = g[self.free] / t
-        xf, lf, hf = x[self.free], lo[self.free], hi[self.free]
-        return self.m / t + float(np.sum(np.maximum(r * (xf - lf), r * (xf - hf))))
 
 
 def start_point(nk: ModuleType, bands, deltas, x_g, fixed, K, periodic, balls, pull):
@@ -421,7 +254,7 @@ def barrier_polish(
     Parameters
     ----------
     nk : module
-        The kernel module (compiled or interpreted) for the tridiagonal solves.
+        The kernel module (compiled or interpreted) that runs the Newton steps.
     disc : Discretisation
     bands : ndarray
         The kernel's bands (:func:`.native_kernel.stage_bands`).
@@ -442,63 +275,28 @@ def barrier_polish(
     deltas = disc.deltas
     P, Q = stage_balls(disc)
     T_g = traversal_time(x_g, deltas)
+    lb = T_g - known_gap
     # pull in by about the known gap: a nearly optimal greedy profile starts nearly there
     pull = min(PULL_MAX, max(PULL_MIN, PULL_GAPS * known_gap / T_g))
     x0, fixed = start_point(nk, bands, deltas, x_g, fixed, K_start, periodic, (P, Q), pull)
-    if x0 is None:
-        return PolishResult(x_g, T_g, T_g - known_gap, 0, "no_start")
-    bar = _Barrier(P, Q, deltas, fixed, disc.v2_upper.astype(float), periodic)
-    if not bar.strictly_feasible(x0):
-        return PolishResult(x_g, T_g, T_g - known_gap, 0, "no_start")
+    free = ~fixed
+    if periodic:
+        free[-1] = False  # x_N is x_0
+    upper = np.asarray(disc.v2_upper, dtype=float)
+    if x0 is None or not nk.barrier_strictly_feasible(P, Q, x0, free, upper, periodic):
+        return PolishResult(x_g, T_g, lb, 0, "no_start")
     lo = box[:, 0] * (1.0 - SET_RTOL) - SET_ATOL
     hi = box[:, 1] * (1.0 + SET_RTOL) + SET_ATOL
-    x = x0
-    best_x, best_T, best_lb = x_g, T_g, T_g - known_gap
     # the start's own gap to the known bound sets the first t (pulling the profile in
     # made it slower than the greedy one)
-    t = T0_SCALE * bar.m / max(traversal_time(x, deltas) - best_lb, rtol * T_g)
-    n = len(x) - 1 if periodic else len(x)
-    dx_free = np.empty(n)
-    steps = 0
-    status = "stalled"
-    while steps < MAX_NEWTON:
-        T_x = traversal_time(x, deltas)
-        grad, diag, off = bar.derivatives(x, t)
-        lb = T_x - bar.gap(x, grad, t, lo, hi)
-        if lb > best_lb:
-            best_lb = lb
-        if T_x < best_T:
-            best_x, best_T = x, T_x
-        if best_T - best_lb <= rtol * best_lb:
-            status = "certified"
-            break
-        g, dg, of = bar.fold(grad, diag, off)
-        if periodic:
-            nk.solve_cyclic(dg, of, -g, dx_free)
-            dx = np.append(dx_free, dx_free[0])
-        else:
-            nk.solve_tridiagonal(dg, of, -g, dx_free)
-            dx = dx_free.copy()
-        dx[~bar.free] = 0.0
-        if periodic:
-            dx[-1] = dx[0]
-        decrement = -float(np.dot(g, dx_free))  # lambda^2
-        steps += 1
-        t_final = 4.0 * bar.m / (rtol * max(best_lb, 1e-300))
-        if not (decrement >= 0.0) or not np.all(np.isfinite(dx)):
-            break
-        if 0.5 * decrement <= CENTRED and t < t_final:
-            t = min(T_FACTOR * t, t_final)
-            continue
-        if decrement > 0.5:  # damped phase: keep off the boundary, backtrack on Phi_t
-            alpha = min(1.0, STEP_FRACTION * bar.max_step(x, dx))
-            while alpha > 1e-12 and bar.change(x, dx, alpha, t) > -ARMIJO * alpha * decrement:
-                alpha *= 0.5
-            if alpha <= 1e-12:
-                break
-        else:  # quadratic phase: the full step unless it would leave the constraints
-            alpha = min(1.0, 0.99 * bar.max_step(x, dx))
-        x = bar.full(x + alpha * dx)
-        if 0.5 * decrement <= 1e-20 and t >= t_final:
-            break  # centred at the last t and still not certified: rounding
-    return PolishResult(best_x, best_T, best_lb, steps, status)
+    m = nk.barrier_terms(P, Q, free, upper, periodic)
+    t = T0_SCALE * m / max(traversal_time(x0, deltas) - lb, rtol * T_g)
+    best_x = np.array(x_g, dtype=float)
+    best = np.array([T_g, lb])
+    status, steps = nk.barrier_solve(
+        P, Q, deltas, x0, free, upper, lo, hi, periodic, float(t), float(rtol), best_x, best
+    )
+    return PolishResult(
+        best_x, float(best[0]), float(best[1]), int(steps),
+        "certified" if status == nk.BARRIER_CERTIFIED else "stalled",
+    )
