@@ -14,6 +14,8 @@ warm-up call ("best": the fastest call), split into:
 - discretise: ``discretise()`` (course evaluation and the constraint coefficients);
 - bands: the kernel's per-stage arrays (:func:`native_kernel.stage_bands`);
 - backward, forward: the two passes;
+- envelope: the certificate's bound where the greedy step has conflicts;
+- barrier solve: the exact solve where that bound is not within the gap (1e-6);
 - re-check + outputs: ``build_plan()`` (the constraint re-check and the plan's arrays);
 - other: the rest of ``plan()`` (option checks, the end-speed checks, dispatch).
 
@@ -35,6 +37,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+from bench_plan import sine_problem
 
 import slipplan
 
@@ -42,24 +45,7 @@ ROOT = Path(__file__).resolve().parents[1]
 os.environ["SLIPPLAN_NATIVE_KERNEL"] = "compiled"
 STAGES = (250, 1000, 4000, 16000)
 OBJECTS = (1, 2, 4, 8)
-PARTS = ("discretise", "bands", "backward", "forward", "assemble")
-
-
-def sine_problem(n_objects: int = 2) -> slipplan.Problem:
-    """The benchmark problem with ``n_objects`` objects (block, cup, more cups)."""
-    p = slipplan.load_problem(ROOT / "problems" / "paper_sine.toml")
-    objects = list(p.objects)
-    objects.append(slipplan.CarriedObject(name="cup", position=(-0.08, -0.06), mu_static=0.03))
-    for k in range(n_objects - 2):
-        ang = 2 * np.pi * k / max(n_objects - 2, 1)
-        objects.append(
-            slipplan.CarriedObject(
-                name=f"cup{k}",
-                position=(0.1 * np.cos(ang), 0.1 * np.sin(ang)),
-                mu_static=0.03 + 0.005 * k,
-            )
-        )
-    return p.replace(objects=tuple(objects[:n_objects]))
+PARTS = ("discretise", "bands", "backward", "forward", "envelope", "polish", "assemble")
 
 
 def measure(problem: slipplan.Problem, n: int, repeats: int) -> dict:
@@ -71,7 +57,7 @@ def measure(problem: slipplan.Problem, n: int, repeats: int) -> dict:
         r = slipplan.plan(problem, "native", grid_points=n + 1)
         total = time.perf_counter() - t0
         tm = r.timings
-        parts = [tm[k] for k in PARTS]
+        parts = [tm.get(k, 0.0) for k in PARTS]
         rows.append([total, *parts, total - sum(parts)])
     med = np.median(np.array(rows), axis=0)
     out = dict(zip(("total", *PARTS, "other"), med, strict=True))
@@ -86,20 +72,21 @@ def table(title: str, key: str, values, make, repeats: int, per: str) -> list[st
         f"### {title}",
         "",
         f"| {key} | total [ms] | best [ms] | discretise | bands | backward | forward "
-        f"| re-check + outputs | other | kernel [ms] | kernel / {per} [us] "
+        f"| envelope | barrier solve | re-check + outputs | other | kernel [ms] "
+        f"| kernel / {per} [us] "
         f"| total / {per} [us] | evaluations / stage |",
-        "| ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: "
-        "| ---: |",
+        "| ---: " * 15 + "|",
     ]
     for v in values:
         problem, n, scale = make(v)
         reps = repeats if n <= 4000 else max(3, repeats // 4)
         m = measure(problem, n, reps)
-        kernel = m["bands"] + m["backward"] + m["forward"]
+        kernel = m["bands"] + m["backward"] + m["forward"] + m["envelope"] + m["polish"]
         lines.append(
             f"| {v} | {1e3 * m['total']:.3f} | {1e3 * m['best']:.3f} | "
             f"{1e3 * m['discretise']:.3f} | "
             f"{1e3 * m['bands']:.3f} | {1e3 * m['backward']:.3f} | {1e3 * m['forward']:.3f} | "
+            f"{1e3 * m['envelope']:.3f} | {1e3 * m['polish']:.3f} | "
             f"{1e3 * m['assemble']:.3f} | {1e3 * m['other']:.3f} | {1e3 * kernel:.3f} | "
             f"{1e6 * kernel / scale:.2f} | {1e6 * m['total'] / scale:.2f} | "
             f"{m['evaluations'] / n:.2f} |"
