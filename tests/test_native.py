@@ -5,8 +5,8 @@ share of the run short. On such grids TOPP-RA's greedy forward step is often not
 optimum of the discretised problem (see :mod:`slipplan.planning.native_kernel`); the
 native backend then certifies a lower bound of the optimum and solves the problem
 exactly (:mod:`slipplan.planning.native_polish`). Every plan must agree with CasADi's
-within its certified gap (1e-6) plus IPOPT's tolerance, and CasADi's optimum must never
-beat the certified lower bound.
+within its certified gap (the default 1e-5, and 1e-6 asked for) plus IPOPT's
+tolerance, and CasADi's optimum must never beat the certified lower bound.
 
 ``SLIPPLAN_NATIVE_CASES`` sets the number of seeded random problems (default 200).
 """
@@ -45,7 +45,9 @@ G = 9.81
 #: Agreement wanted with CasADi's optimum of the same transcription (relative time).
 AGREEMENT = 5e-4
 #: The native backend's default certified gap to the optimum (``optimality_gap``).
-GAP = 1e-6
+GAP = 1e-5
+#: A tighter gap every random problem is also solved to.
+TIGHT_GAP = 1e-6
 #: Relative traversal-time accuracy of IPOPT at the CasADi backend's tolerances
 #: (measured spread on problems where the greedy profile is provably optimal: 3e-8).
 SOLVER_RTOL = 1e-6
@@ -376,35 +378,38 @@ def test_agrees_with_casadi_on_random_problem(seed):
         return
     casadi = plan(problem, "casadi", **options)
     assert native.periodic == casadi.periodic == problem.course.closed
-    sol = native.solution
-    T, T_opt = native.traversal_time, casadi.traversal_time
-    rel = (T - T_opt) / T_opt
-    assert sol.status == "optimal" and sol.certified_gap <= GAP
-    # the certificate is a lower bound of the optimum: IPOPT's optimum cannot beat it
-    assert T_opt >= sol.lower_bound * (1 - SOLVER_RTOL), (T_opt, sol.lower_bound)
-    # so the plan is within the certified gap of CasADi, and never faster than it
-    assert -SOLVER_RTOL <= rel <= GAP + SOLVER_RTOL, rel
-    assert abs(rel) <= AGREEMENT
-    if sol.greedy_conflicts == 0 and not native.periodic:
-        # the lattice property holds along the profile: the greedy profile is optimal
-        assert sol.certified_gap == 0.0 and not sol.polished
-    # the returned profile is never slower than the greedy one it started from
-    assert T <= sol.greedy_time * (1 + 1e-12)
-    assert worst_utilisation(native) <= 1 + UTILISATION_TOL
-    if native.periodic:
-        assert native.v[0] == pytest.approx(native.v[-1], rel=1e-12)
+    T_opt = casadi.traversal_time
+    tight = plan(problem, "native", optimality_gap=TIGHT_GAP, **options)
+    for result, gap in ((native, GAP), (tight, TIGHT_GAP)):
+        sol = result.solution
+        T = result.traversal_time
+        rel = (T - T_opt) / T_opt
+        assert sol.status == "optimal" and sol.certified_gap <= gap
+        # the certificate is a lower bound of the optimum: IPOPT's cannot beat it
+        assert T_opt >= sol.lower_bound * (1 - SOLVER_RTOL), (T_opt, sol.lower_bound)
+        # so the plan is within the certified gap of CasADi, and never faster than it
+        assert -SOLVER_RTOL <= rel <= sol.certified_gap + SOLVER_RTOL, (rel, sol)
+        assert abs(rel) <= AGREEMENT
+        if sol.greedy_conflicts == 0 and not result.periodic:
+            # the lattice property holds along the profile: the greedy profile is optimal
+            assert sol.certified_gap == 0.0 and not sol.polished
+        # the returned profile is never slower than the greedy one it started from
+        assert T <= sol.greedy_time * (1 + 1e-12)
+        assert worst_utilisation(result) <= 1 + UTILISATION_TOL
+        if result.periodic:
+            assert result.v[0] == pytest.approx(result.v[-1], rel=1e-12)
 
 
 def test_random_problems_exercise_the_exact_solve():
-    # The polish must have run on open courses from rest, open courses with given end
-    # speeds (the start point's special case) and periodic laps, and the certificate
-    # alone (no solve) must have sufficed somewhere with conflicts, or the agreement
-    # tests above would not test them.
+    # The barrier solve must have run on open courses from rest, open courses with given
+    # end speeds (the start point's special case) and periodic laps, and the envelope's
+    # certificate alone (no solve) must have sufficed somewhere with conflicts, or the
+    # agreement tests above would not test them.
     seen = set()
     for seed in range(N_CASES):
         problem, options, _ = random_problem(seed)
         try:
-            sol = plan(problem, "native", **options).solution
+            sol = plan(problem, "native", optimality_gap=TIGHT_GAP, **options).solution
         except InfeasibleError:
             continue
         ends = problem.plan.v_start or problem.plan.v_end
@@ -427,7 +432,7 @@ def test_optimality_gap_option():
     assert greedy.traversal_time == pytest.approx(exact.solution.greedy_time, rel=1e-15)
     assert exact.traversal_time < greedy.traversal_time * (1 - 0.05)
     assert loose.solution.certified_gap <= 1e-2
-    assert exact.traversal_time * (1 - 1e-6) <= loose.traversal_time
+    assert exact.traversal_time * (1 - GAP) <= loose.traversal_time
     assert loose.solution.newton_steps < exact.solution.newton_steps
 
 
@@ -580,7 +585,7 @@ def test_a_one_shot_plan_compiles_only_a_costly_exact_solve():
     code = (
         "import sys; sys.path.insert(0, 'benchmarks'); import slipplan; "
         "from bench_plan import sine_problem; "
-        "r = slipplan.plan(sine_problem(4), grid_points=1001).solution; "
+        "r = slipplan.plan(sine_problem(4), grid_points=1001, optimality_gap=1e-6).solution; "
         "assert r.polished, r; "
         "assert (r.kernel, r.solve_kernel) == ('interpreted', 'compiled'), r"
     )

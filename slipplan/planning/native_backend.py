@@ -11,8 +11,12 @@ its status codes into plans and errors.
 
 Friction circles and disc tipping are exact second-order cones (as in the CasADi
 backend), not inscribed polygons, and the plan is certified: its traversal time is
-within ``[plan.native] optimality_gap`` (default 1e-6, relative) of the optimum of the
-discretised problem, the same problem CasADi solves. TOPP-RA's greedy profile is that
+within ``[plan.native] optimality_gap`` (default 1e-5, relative) of the optimum of the
+discretised problem, the same problem CasADi solves. The default is a hundredth of the
+default grid tolerance (the plan's accuracy against the continuous problem): a tighter
+gap costs a barrier solve (1-10 ms at 1000 stages) on problems whose greedy profile is
+already within about 1e-6 but cannot be certified that close cheaply; the gap actually
+certified (usually far smaller) is reported either way. TOPP-RA's greedy profile is that
 optimum where the stage sets have the lattice property (:mod:`.native_kernel`: then the
 gap is 0); elsewhere a lower bound of the optimum from the envelope of every feasible
 profile certifies it or, when the bound is not close enough, a log-barrier Newton
@@ -218,7 +222,7 @@ def solve_native(
     v2_end: float | None,
     periodic: bool,
     kernel: str | None = None,
-    optimality_gap: float = 1e-6,
+    optimality_gap: float = 1e-5,
 ) -> tuple[np.ndarray, np.ndarray, dict]:
     """Solve the discretised problem with the native reachability kernel.
 
@@ -399,7 +403,7 @@ class NativeOptions(Settings):
         "numba's start-up pays for itself); unset: SLIPPLAN_NATIVE_KERNEL, else auto",
     )
     optimality_gap: float = setting(
-        1e-6, unit="-", gt=0, allow_inf=True, applies_to="native",
+        1e-5, unit="-", gt=0, allow_inf=True, applies_to="native",
         doc="relative gap in traversal time to the optimum of the discretised problem "
         "that the plan is certified within (inf: TOPP-RA's greedy profile, uncertified)",
     )
