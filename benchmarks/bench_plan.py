@@ -20,8 +20,8 @@ It measures, on this machine, in one run:
 "plan" times are ``slipplan.plan()`` end to end (grid, constraints, solve, the
 constraint re-check and the plan's outputs); "solver" times start from the
 discretised problem (``Discretisation``), which every solver is given: for the
-backends their own set-up and solve, for copp-py the constraint rows (the same
-half-polygons TOPP-RA gets, both stage ends, as rows in ``(u_i, x_i)``) and its solve.
+backends their own set-up and solve, for copp-py its constraint rows (the half-polygons
+TOPP-RA gets, see :func:`copp_solve`) and its solve.
 It checks issue 11's targets for the native backend.
 """
 
@@ -123,33 +123,55 @@ def traversal_time(v2: np.ndarray, s: np.ndarray) -> float:
     return float(np.sum(2.0 * np.diff(s) / (v[:-1] + v[1:])))
 
 
+def _half_polygon_rows(a: np.ndarray, b: np.ndarray, r: np.ndarray, sides: int):
+    """Rows ``(x coefficient, u coefficient, bound)`` of ``|a u + b x| <= r`` as M-gons.
+
+    ``a``, ``b``: (P, 2) per station; the polygon is inscribed and only its faces in the
+    half plane that ``x >= 0`` can reach are kept (as the TOPP-RA backend does): in the
+    frame that turns ``a`` onto the first axis and ``b`` into the upper half plane.
+    """
+    from slipplan.planning.toppra_backend import polygon_faces
+
+    faces = polygon_faces(sides)  # (M/2, 2) unit normals of the upper half
+    na = np.linalg.norm(a, axis=1)
+    e1 = np.where(na[:, None] > 0, a / np.where(na > 0, na, 1.0)[:, None], [1.0, 0.0])
+    e2 = np.stack([-e1[:, 1], e1[:, 0]], axis=1)
+    e2 = np.where((np.sum(b * e2, axis=1) < 0)[:, None], -e2, e2)
+    # n . (Q a u + Q b x) with Q = [e1; e2]
+    qa = np.stack([np.sum(a * e1, 1), np.sum(a * e2, 1)], 1)
+    qb = np.stack([np.sum(b * e1, 1), np.sum(b * e2, 1)], 1)
+    bound = r * math.cos(math.pi / sides)
+    return qb @ faces.T, qa @ faces.T, np.full((len(a), len(faces)), bound)
+
+
 def copp_solve(disc, sides: int) -> np.ndarray:
     """copp-py's TOPP2 reachability solve of ``disc`` (open course from rest to rest).
 
-    The rows are those of the TOPP-RA backend (:func:`slipplan.planning.toppra_backend.
-    build_constraints`: each circle as the half of the inscribed M-gon that can bind,
-    at both stage ends, written in ``(u_i, x_i)``), ``F (a u + b x + c) <= h`` in
-    toppra's canonical form, handed over as ``(F b) x + (F a) u <= h - F c``; the speed
-    bounds as copp's first-order bounds on x. Returns the squared speeds.
+    copp-py imposes a row of station k on ``(x_k, u)`` for the stage arriving at k and
+    the stage leaving it. slipplan imposes the constraints at the left limit of
+    ``s_k`` on the stage arriving and those at the right limit on the stage leaving;
+    where the course is smooth the two coincide, so handing copp-py both sets at every
+    station is the same discretisation (at a curvature jump copp-py's is stricter).
+    Circles become the inscribed M-gon's half that can bind (as for TOPP-RA), rows
+    ``|alpha u + beta x| <= gamma`` two rows, the speed bounds copp-py's first-order
+    bounds on x. Returns the squared speeds.
     """
     import copp_py as copp
 
-    from slipplan.planning.toppra_backend import build_constraints
-
-    rows_x, rows_u, rows_h = [], [], []
-    upper = None
-    for con in build_constraints(disc, sides):
-        a, b, c, F, h, _, xbound = con.compute_constraint_params(None, disc.s)
-        if a is None:
-            upper = xbound[:, 1]
-            continue
-        rows_x.append(b @ F.T)
-        rows_u.append(a @ F.T)
-        rows_h.append(h[None, :] - c @ F.T)
+    parts = []
+    for pc in (disc.start, disc.end):
+        for j, r in enumerate(pc.cone_radius):
+            parts.append(_half_polygon_rows(pc.cone_accel_coef[:, j], pc.cone_v2_coef[:, j],
+                                            r, sides))
+        for j, g in enumerate(pc.row_bound):
+            al, be = pc.row_accel_coef[:, j:j + 1], pc.row_v2_coef[:, j:j + 1]
+            parts.append((np.hstack([be, -be]), np.hstack([al, -al]),
+                          np.full((len(al), 2), g)))
     cons = copp.Constraints(1)
     cons.append_s(disc.s)
-    cons.add_constraint_1st(upper[:, None], 0)
-    cons.add_constraint_2nd(np.hstack(rows_x), np.hstack(rows_u), np.hstack(rows_h), 0)
+    cons.add_constraint_1st(np.asarray(disc.v2_upper, dtype=float)[:, None], 0)
+    rows = (np.ascontiguousarray(np.hstack(col)) for col in zip(*parts, strict=True))
+    cons.add_constraint_2nd(*rows, 0)
     problem = copp.solver.topp2_ra.Problem(
         cons, idx_s_interval=(0, disc.n_stages), a_boundary=(0.0, 0.0)
     )

@@ -16,7 +16,7 @@ Delta_i)``), minimise the traversal time
 sqrt b`` concave) subject to, for every stage i and every constraint k of it (cones
 and rows at both stage ends, :mod:`.discretisation`),
 
-    h_ik(x) = 1 - |P_ik x_i + Q_ik x_{i+1}|^2 > = 0,
+    h_ik(x) = 1 - |P_ik x_i + Q_ik x_{i+1}|^2 >= 0,
 
 a unit ball after dividing by the radius (a row is a cone whose second component is
 zero), and ``0 <= x_i <= v2_upper_i``, with ``x_0`` and ``x_N`` fixed (or ``x_0 =
@@ -60,8 +60,11 @@ strictly feasible. ``1 - lambda`` is ten times the known relative gap (within 1e
 1e-2): a nearly optimal greedy profile starts nearly at the optimum. The first ``t`` is
 ``0.1 m / (T(x_0) - B)`` with ``B`` the known lower bound (m: the number of barrier
 terms), a tenth of the start's own gap, and t grows 32-fold once an iterate is centred
-(Newton decrement ``lambda^2 / 2 <= 0.5``). Measured: 30-90 Newton steps (median 33 on
-the random problems of ``tests/test_native.py``).
+(Newton decrement ``lambda^2 / 2 <= 0.5``). Measured: 15-90 Newton steps (median 33 on
+the random problems of ``tests/test_native.py``), 1-7 ms at 1000 stages compiled.
+
+The Newton steps run in the kernel (:func:`.native_kernel.barrier_solve`, compiled or
+interpreted like the passes); this module prepares the arrays and the start.
 
 *Certificate.* At any strictly feasible x, with ``lambda_ik = 1 / (t h_ik)`` (and
 likewise for the bounds) and ``r = grad Phi_t(x) / t``, convexity of T and of every
@@ -71,8 +74,10 @@ tangent at x)
     T(y) >= T(x) - m / t + r . (y - x) >= T(x) - m / t - sum_i max(r_i (x_i - lo_i),
                                                              r_i (x_i - hi_i)),
 
-with ``[lo_i, hi_i]`` any interval that holds every feasible ``y_i`` (the controllable
-sets, widened by their resolution). The right-hand side is a rigorous lower bound of
+with ``[lo_i, hi_i]`` any interval that holds every feasible ``y_i``: the controllable
+set capped by the envelope z, widened by the sets' resolution (without the cap, a
+point next to a stop whose barrier Hessian is huge keeps a residual that the width of
+its whole set would turn into a loose bound). The right-hand side is a rigorous lower bound of
 the optimum at any iterate (exact centring is not needed: the residual ``r`` pays for
 it), so the method stops as soon as the relative gap to it is below the tolerance;
 the profile returned is strictly feasible. The bound is exact up to rounding in the
