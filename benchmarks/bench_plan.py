@@ -198,7 +198,8 @@ def compare(problem: slipplan.Problem, n: int, repeats: int) -> dict:
         t_plan, _ = timed(run, r)
         solver = statistics.median(p.solution.build_time + p.solution.solve_time
                                    for p in plans)
-        out[name] = {"plan": t_plan, "solver": solver, "T": plans[-1].traversal_time}
+        out[name] = {"plan": t_plan, "solver": solver, "T": plans[-1].traversal_time,
+                     "solution": plans[-1].solution}
     disc = discretise(problem.with_plan(**kw))
     for sides in COPP_SIDES:
         v2 = copp_solve(disc, sides)
@@ -211,9 +212,10 @@ def comparison_table(key: str, values, make, repeats: int) -> tuple[list[str], d
     """Rows of solver time (and its ratio to native) and traversal time against CasADi."""
     head = " | ".join(f"{LABELS[s]} [ms] (x native)" for s in SOLVERS)
     rows = [
-        f"| {key} | native plan() [ms] | {head} | "
+        f"| {key} | native plan() [ms] | {head} | native solver / {key.split()[0]} [us] | "
+        "native: what ran | "
         + " | ".join(f"{LABELS[s]} T vs CasADi" for s in SOLVERS if s != "casadi") + " |",
-        "| ---: " * (2 + len(SOLVERS) + len(SOLVERS) - 1) + "|",
+        "| ---: " * (4 + len(SOLVERS) + len(SOLVERS) - 1) + "|",
     ]
     results = {}
     for value in values:
@@ -226,6 +228,10 @@ def comparison_table(key: str, values, make, repeats: int) -> tuple[list[str], d
         for s in SOLVERS:
             t = res[s]["solver"]
             cells.append(f"{1e3 * t:.3f}" + ("" if s == "native" else f" ({t / base:.1f}x)"))
+        cells.append(f"{1e6 * base / value:.3f}")
+        sol = res["native"]["solution"]
+        cells.append(f"barrier, {sol.newton_steps} steps" if sol.polished else (
+            f"greedy, gap {sol.certified_gap:.0e}" if sol.certified_gap else "greedy, optimal"))
         for s in SOLVERS:
             if s != "casadi":
                 cells.append(f"{100 * (res[s]['T'] / T_opt - 1):+.4f} %")
@@ -308,9 +314,10 @@ def main() -> int:
     load_after = load()
     b1000 = by_n[1000]
     agree = abs(b1000["native"]["T"] / b1000["casadi"]["T"] - 1)
-    p_n = {s: growth_exponent(GRID_SIZES, [by_n[n][s]["solver"] for n in GRID_SIZES])
-           for s in SOLVERS}
-    p_plan = growth_exponent(GRID_SIZES, [by_n[n]["native"]["plan"] for n in GRID_SIZES])
+    # from N = 1000 on, where fixed costs no longer hide the growth
+    big = [n for n in GRID_SIZES if n >= 1000]
+    p_n = {s: growth_exponent(big, [by_n[n][s]["solver"] for n in big]) for s in SOLVERS}
+    p_plan = growth_exponent(big, [by_n[n]["native"]["plan"] for n in big])
     per_object = np.polyfit(OBJECT_COUNTS, [by_k[k]["native"]["solver"] for k in OBJECT_COUNTS],
                             1)
     targets = [
@@ -318,7 +325,7 @@ def main() -> int:
          f"{1e3 * b1000['native']['plan']:.2f} ms", b1000["native"]["plan"] < 0.002),
         ("its traversal time against CasADi's optimum", "within 0.02 %",
          f"{100 * agree:.5f} %", agree <= 2e-4),
-        ("native solver time ~ N^p over N = 250 ... 16000", "p = 1 (linear)",
+        ("native solver time ~ N^p over N = 1000 ... 16000", "p = 1 (linear)",
          f"p = {p_n['native']:.2f} (plan(): {p_plan:.2f})", abs(p_n["native"] - 1) < 0.15),
     ]
     rows_ratio = ", ".join(
@@ -362,8 +369,11 @@ def main() -> int:
         *stage_rows,
         "",
         f"At N = 1000 the other solvers take, against native: {rows_ratio}. Fitted "
-        "growth of the solver time, time ~ N^p: "
-        + ", ".join(f"{LABELS[s]} p = {p_n[s]:.2f}" for s in SOLVERS) + ".",
+        "growth of the solver time from N = 1000 on, time ~ N^p: "
+        + ", ".join(f"{LABELS[s]} p = {p_n[s]:.2f}" for s in SOLVERS) + ". \"native: what "
+        "ran\": the greedy profile (certified by the envelope, or optimal outright), or "
+        "the barrier solve where the greedy profile could not be certified within the "
+        "default gap of 1e-5 (on the coarsest grid).",
         "",
         "## The same course at N = 1000 with 1 to 8 objects",
         "",

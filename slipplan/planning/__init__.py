@@ -18,7 +18,7 @@ from typing import Any
 
 from slipplan.errors import InfeasibleError, ProblemError, SolverError
 from slipplan.planning.backend import BACKENDS, Backend, Solution
-from slipplan.planning.diagnose import max_speed_at
+from slipplan.planning.diagnose import max_speeds_at
 from slipplan.planning.discretisation import Discretisation, discretise
 from slipplan.planning.result import Plan, build_plan
 from slipplan.problem import PlanSettings, Problem
@@ -83,8 +83,9 @@ def _split_overrides(
 
 def _check_end_speeds(disc: Discretisation, v_start: float, v_end: float) -> None:
     """Refuse end speeds above what the constraints allow there, saying which one."""
-    for name, v, i in (("v_start", v_start, 0), ("v_end", v_end, disc.n_stages)):
-        v_max, what = max_speed_at(disc, i)
+    ends = (("v_start", v_start, 0), ("v_end", v_end, disc.n_stages))
+    limits = max_speeds_at(disc, [i for _, _, i in ends])
+    for (name, v, i), (v_max, what) in zip(ends, limits, strict=True):
         if v > v_max * (1 + 1e-9) + 1e-12:
             raise InfeasibleError(
                 f"{name} = {v:.4g} m/s exceeds the {v_max:.4g} m/s that {what} allows at "

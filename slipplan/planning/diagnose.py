@@ -20,6 +20,7 @@ from slipplan.planning.discretisation import Discretisation
 __all__ = [
     "explain_point",
     "max_speed_at",
+    "max_speeds_at",
     "explain_braking",
     "empty_set_error",
     "start_too_fast_error",
@@ -48,17 +49,37 @@ def _least_utilisation(disc: Discretisation, i: int, x: float) -> list[tuple[flo
     return out
 
 
+def max_speeds_at(disc: Discretisation, points) -> list[tuple[float, str]]:
+    """The largest speed any acceleration allows at each grid point, and what limits it.
+
+    One evaluation of :meth:`~slipplan.slipmodel.PathConstraints.v2_limits` per side for
+    all the points (``plan()`` asks for both ends of every plan).
+
+    Returns
+    -------
+    list of (float, str)
+        Per point: the speed, m/s, and the limiting family (``"friction"``,
+        ``"tipping"``, ``"rows"``) or the label of the speed bound.
+    """
+    idx = np.asarray(points, dtype=int)
+    best = np.full(len(idx), math.inf)
+    what = np.full(len(idx), "none", dtype=object)
+    for pc in (disc.start, disc.end):
+        mvc = pc.take(idx).v2_limits()
+        for key in ("friction", "tipping", "rows"):
+            lower = mvc[key] < best
+            best = np.where(lower, mvc[key], best)
+            what = np.where(lower, key, what)
+    cap = disc.v2_upper[idx]
+    lower = cap < best
+    best = np.where(lower, cap, best)
+    what = np.where(lower, disc.start.v2_upper_label[idx].astype(object), what)
+    return [(math.sqrt(float(b)), str(w)) for b, w in zip(best, what, strict=True)]
+
+
 def max_speed_at(disc: Discretisation, i: int) -> tuple[float, str]:
     """The largest speed any acceleration allows at grid point i, and what limits it."""
-    best, what = math.inf, "none"
-    for pc in (disc.start, disc.end):
-        mvc = pc.take(slice(i, i + 1)).v2_limits()
-        for key in ("friction", "tipping", "rows"):
-            if mvc[key][0] < best:
-                best, what = float(mvc[key][0]), key
-    if disc.v2_upper[i] < best:
-        best, what = float(disc.v2_upper[i]), str(disc.start.v2_upper_label[i])
-    return math.sqrt(best), what
+    return max_speeds_at(disc, [i])[0]
 
 
 def explain_point(disc: Discretisation, i: int, v2: float | None) -> tuple[str, str]:
