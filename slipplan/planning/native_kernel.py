@@ -276,6 +276,7 @@ SEAM_NOT_FROM_REST = 2
 _JIT = {"cache": True, "error_model": "numpy", "nogil": True}
 
 
+@njit(**_JIT)
 def stage_bands(
     cone_accel_start,
     cone_v2_start,
@@ -315,54 +316,71 @@ def stage_bands(
     x_cap : ndarray, shape (N,)
         ``X_i``: the smallest of ``v2_upper_i``, the x-only caps and the cones'
         maximum-velocity points, (m/s)^2.
-
-    Notes
-    -----
-    Elementwise over stages and constraints, so it is numpy (as fast as a compiled
-    loop, and equally fast in the interpreted copy of this module).
     """
     N = deltas.shape[0]
     nc = cone_radius.shape[0]
     nr = row_bound.shape[0]
-    two_d = 2.0 * deltas[:, None]
-    bands = np.empty((N, 2 * (nc + nr), 3))
-    caps = [v2_upper[:N]]
-    with np.errstate(divide="ignore", invalid="ignore"):
-        # cones: (a, b) at the stage's start, and (a' + 2 Delta b', b') at its end
-        b_end = cone_v2_end[1:]
-        for side, (a, b) in enumerate((
-            (cone_accel_start[:N], cone_v2_start[:N]),
-            (cone_accel_end[1:] + two_d[:, :, None] * b_end, b_end),
-        )):
-            na2 = a[..., 0] * a[..., 0] + a[..., 1] * a[..., 1]
-            na = np.sqrt(na2)
-            tiny = na <= COEFF_TINY
-            nb = np.sqrt(b[..., 0] * b[..., 0] + b[..., 1] * b[..., 1])
-            w = cone_radius / na
-            q = np.abs(a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]) / na2
-            c = -(a[..., 0] * b[..., 0] + a[..., 1] * b[..., 1]) / na2
-            bands[:, side:2 * nc:2, 0] = np.where(tiny, 0.0, c)
-            bands[:, side:2 * nc:2, 1] = np.where(tiny, _INF, w)
-            bands[:, side:2 * nc:2, 2] = np.where(tiny, 0.0, q)
-            caps.append(np.where(tiny, np.where(nb > 0.0, cone_radius / nb, _INF),
-                                 np.where(q > 0.0, w / q, _INF)))
-        # rows: |alpha u + beta x| <= gamma, the end's alpha' + 2 Delta beta'
-        be_end = row_v2_end[1:]
-        for side, (al, be) in enumerate((
-            (row_accel_start[:N], row_v2_start[:N]),
-            (row_accel_end[1:] + two_d * be_end, be_end),
-        )):
-            tiny = np.abs(al) <= COEFF_TINY
-            k = slice(2 * nc + side, 2 * (nc + nr), 2)
-            bands[:, k, 0] = np.where(tiny, 0.0, -be / al)
-            bands[:, k, 1] = np.where(tiny, _INF, row_bound / np.abs(al))
-            bands[:, k, 2] = 0.0
-            caps.append(np.where(tiny & (be != 0.0), row_bound / np.abs(be), _INF))
-    x_cap = caps[0].astype(float)
-    for cap in caps[1:]:
-        if cap.size:
-            x_cap = np.minimum(x_cap, cap.min(axis=1))
-    return bands, np.maximum(x_cap, 0.0)
+    M = 2 * (nc + nr)
+    bands = np.empty((N, M, 3))
+    x_cap = np.empty(N)
+    for i in range(N):
+        two_d = 2.0 * deltas[i]
+        cap = v2_upper[i]
+        k = 0
+        for j in range(nc):
+            r = cone_radius[j]
+            for side in range(2):
+                if side == 0:
+                    a0 = cone_accel_start[i, j, 0]
+                    a1 = cone_accel_start[i, j, 1]
+                    b0 = cone_v2_start[i, j, 0]
+                    b1 = cone_v2_start[i, j, 1]
+                else:
+                    b0 = cone_v2_end[i + 1, j, 0]
+                    b1 = cone_v2_end[i + 1, j, 1]
+                    a0 = cone_accel_end[i + 1, j, 0] + two_d * b0
+                    a1 = cone_accel_end[i + 1, j, 1] + two_d * b1
+                na2 = a0 * a0 + a1 * a1
+                na = math.sqrt(na2)
+                if na <= COEFF_TINY:
+                    nb = math.sqrt(b0 * b0 + b1 * b1)
+                    if nb > 0.0:
+                        cap = min(cap, r / nb)
+                    bands[i, k, 0] = 0.0
+                    bands[i, k, 1] = _INF
+                    bands[i, k, 2] = 0.0
+                else:
+                    cross = abs(a0 * b1 - a1 * b0)
+                    w = r / na
+                    q = cross / na2
+                    bands[i, k, 0] = -(a0 * b0 + a1 * b1) / na2
+                    bands[i, k, 1] = w
+                    bands[i, k, 2] = q
+                    if q > 0.0:
+                        cap = min(cap, w / q)
+                k += 1
+        for j in range(nr):
+            gam = row_bound[j]
+            for side in range(2):
+                if side == 0:
+                    al = row_accel_start[i, j]
+                    be = row_v2_start[i, j]
+                else:
+                    be = row_v2_end[i + 1, j]
+                    al = row_accel_end[i + 1, j] + two_d * be
+                if abs(al) <= COEFF_TINY:
+                    if be != 0.0:
+                        cap = min(cap, gam / abs(be))
+                    bands[i, k, 0] = 0.0
+                    bands[i, k, 1] = _INF
+                    bands[i, k, 2] = 0.0
+                else:
+                    bands[i, k, 0] = -be / al
+                    bands[i, k, 1] = gam / abs(al)
+                    bands[i, k, 2] = 0.0
+                k += 1
+        x_cap[i] = max(cap, 0.0)
+    return bands, x_cap
 
 
 @njit(inline="always", **_JIT)
