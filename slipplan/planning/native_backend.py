@@ -228,9 +228,8 @@ def solve_native(
 
     Parameters
     ----------
-    disc : Discretisation
-    v2_start, v2_end : float or None
-        Squared speeds at the ends, (m/s)^2 (ignored when ``periodic``).
+    disc, v2_start, v2_end
+        As :meth:`slipplan.planning.backend.Backend.solve`.
     periodic : bool
         Find the fastest lap with equal speed at both ends: the largest seam value
         ``x0`` with ``x0`` in ``K_0`` when ``K_N = {x0}``, TOPP-RA's definition, found

@@ -578,16 +578,11 @@ def _find_feasible(bands, i, X, lo_next, hi_next, inv2d, g0, s0, gX, sX, count):
     rgt, gr, sr = X, gX, sX
     p = 0.5 * (lo_next + hi_next)
     if 0.0 < p < X:
-        count[0] += 1
-        ok, gp, sp = _feasible(bands, i, p, lo_next, hi_next, inv2d)
-        if ok:
-            return p
-        if sp > 0.0:
-            lft, gl, sl = p, gp, sp
-        elif sp < 0.0:
-            rgt, gr, sr = p, gp, sp
-        else:
-            return _NAN
+        found, lft, gl, sl, rgt, gr, sr = _bracket_trial(
+            bands, i, p, lo_next, hi_next, inv2d, lft, gl, sl, rgt, gr, sr, count
+        )
+        if found != 0:
+            return p if found > 0 else _NAN
     for _ in range(MAX_ROOT_ITER):
         if not (sl > 0.0) or not (sr < 0.0):
             return _NAN  # g is monotone on [lft, rgt] and negative at both ends
@@ -610,17 +605,28 @@ def _find_feasible(bands, i, X, lo_next, hi_next, inv2d, g0, s0, gX, sX, count):
             return _NAN  # the tangents prove max g < 0
         if not (lft < y < rgt):
             y = 0.5 * (lft + rgt)
-        count[0] += 1
-        ok, gy, sy = _feasible(bands, i, y, lo_next, hi_next, inv2d)
-        if ok:
-            return y
-        if sy > 0.0:
-            lft, gl, sl = y, gy, sy
-        elif sy < 0.0:
-            rgt, gr, sr = y, gy, sy
-        else:
-            return _NAN
+        found, lft, gl, sl, rgt, gr, sr = _bracket_trial(
+            bands, i, y, lo_next, hi_next, inv2d, lft, gl, sl, rgt, gr, sr, count
+        )
+        if found != 0:
+            return y if found > 0 else _NAN
     return _NAN
+
+
+@njit(inline="always", **_JIT)
+def _bracket_trial(bands, i, y, lo_next, hi_next, inv2d, lft, gl, sl, rgt, gr, sr, count):
+    """Evaluate y for :func:`_find_feasible`: 1 if feasible, -1 if g has its maximum
+    there and is negative (stage infeasible), else 0 with y replacing the bracket end on
+    its side of the maximum (by the sign of the supergradient)."""
+    count[0] += 1
+    ok, gy, sy = _feasible(bands, i, y, lo_next, hi_next, inv2d)
+    if ok:
+        return 1, lft, gl, sl, rgt, gr, sr
+    if sy > 0.0:
+        return 0, y, gy, sy, rgt, gr, sr
+    if sy < 0.0:
+        return 0, lft, gl, sl, y, gy, sy
+    return -1, lft, gl, sl, rgt, gr, sr
 
 
 @njit(**_JIT)
@@ -780,6 +786,15 @@ def _reach_end(bands, i, p, q, lo_next, hi_next, inv2d, upper, count):
     Delta H`` concave. Their extremes lie at the interval's ends unless the slope
     ``1 + 2 Delta H'`` (``1 + 2 Delta L'``) changes sign inside; then the sign change
     is bisected.
+
+    Returns
+    -------
+    best : float
+        The extreme found (a value at a sampled point).
+    bound : float
+        For the upper end, an upper bound of the true maximum: the tangent at the
+        bracket's left end lies above the concave m on the whole interval. For the
+        lower end, ``best``.
     """
     two_d = 1.0 / inv2d  # 2 Delta
     y = q if upper else p
@@ -790,8 +805,17 @@ def _reach_end(bands, i, p, q, lo_next, hi_next, inv2d, upper, count):
     # upper: m is concave, its max is at q unless m' < 0 there; lower: l is convex,
     # its min is at p unless l' < 0 there.
     if slope >= 0.0 or q <= p:
-        return best
+        return best, best
     lft, rgt = p, q
+    m_l = s_l = _NAN
+    if upper:
+        H, dH, _, _, _, _ = _ends(bands, i, p, lo_next, hi_next, inv2d)
+        count[0] += 1
+        m_l = p + two_d * H
+        s_l = 1.0 + two_d * dH
+        best = max(best, m_l)
+        if s_l <= 0.0:
+            return best, m_l  # m decreases on [p, q]
     for _ in range(MAX_ROOT_ITER):
         if rgt - lft <= XTOL_REL * rgt + XTOL_ABS:
             break
@@ -806,9 +830,13 @@ def _reach_end(bands, i, p, q, lo_next, hi_next, inv2d, upper, count):
             slope = 1.0 + two_d * dL
         if slope > 0.0 if upper else slope < 0.0:
             lft = y  # the extreme lies to the right of y
+            if upper:
+                m_l, s_l = y + two_d * H, slope
         else:
             rgt = y
-    return best
+    if upper:
+        return best, m_l + s_l * (rgt - lft)
+    return best, best
 
 
 @njit(**_JIT)
@@ -822,8 +850,8 @@ def _reach_value(bands, deltas, K_free, t, count):
         inv2d = 0.5 / deltas[i]
         lo_n = K_free[i + 1, 0]
         hi_n = K_free[i + 1, 1]
-        q_next = _reach_end(bands, i, p, q, lo_n, hi_n, inv2d, True, count)
-        p_next = _reach_end(bands, i, p, q, lo_n, hi_n, inv2d, False, count)
+        q_next, _ = _reach_end(bands, i, p, q, lo_n, hi_n, inv2d, True, count)
+        p_next, _ = _reach_end(bands, i, p, q, lo_n, hi_n, inv2d, False, count)
         q = min(max(q_next, lo_n), hi_n)
         p = min(max(p_next, lo_n), q)
     return min(q - t, t - p)
@@ -845,28 +873,7 @@ def _point_target_search(bands, x_cap, deltas, t_top, K, best, count):
     if ha < 0.0:
         return SEAM_NOT_FROM_REST, 0.0, -1
     best[:] = K
-    a = 0.0
-    b = t_top
-    b2 = _NAN
-    hb2 = _NAN
-    last_inside = True
-    for _ in range(MAX_SEAM_ITER):
-        if b - a <= SEAM_RTOL * b:
-            break
-        y, outside = _next_seam_trial(a, ha, b, hb, b2, hb2, last_inside)
-        if math.isnan(y):
-            break
-        hy, _ = _seam_value(bands, x_cap, deltas, y, K, count)
-        if hy >= 0.0:
-            a, ha = y, hy
-            best[:] = K
-            last_inside = True
-            if outside:
-                break
-        else:
-            b2, hb2 = b, hb
-            b, hb = y, hy
-            last_inside = False
+    a = _seam_search(bands, x_cap, deltas, K, 0.0, ha, t_top, hb, False, K, best, count)
     K[:] = best
     return SEAM_OK, a, -1
 
@@ -908,8 +915,13 @@ def _next_seam_trial(a, ha, b, hb, b2, hb2, last_inside):
 
 
 @njit(**_JIT)
-def _seam_search(bands, deltas, K_free, a, ha, b, hb, count):
-    """Right root of ``min(r_hi_N(t) - t, t - r_lo_N(t))`` in [a, b)."""
+def _seam_search(bands, x_cap, deltas, K_free, a, ha, b, hb, reach, K, best, count):
+    """The right root in [a, b) of a concave seam function, by :func:`_next_seam_trial`.
+
+    ``reach``: ``min(r_hi_N(t) - t, t - r_lo_N(t))`` from the reachable sets on
+    ``K_free`` (:func:`_reach_value`); else ``h(t)`` of :func:`_seam_value`, whose
+    controllable sets for the best t so far are copied to ``best``.
+    """
     b2 = _NAN
     hb2 = _NAN
     last_inside = True
@@ -919,11 +931,16 @@ def _seam_search(bands, deltas, K_free, a, ha, b, hb, count):
         y, outside = _next_seam_trial(a, ha, b, hb, b2, hb2, last_inside)
         if math.isnan(y):
             break
-        hy = _reach_value(bands, deltas, K_free, y, count)
+        if reach:
+            hy = _reach_value(bands, deltas, K_free, y, count)
+        else:
+            hy, _ = _seam_value(bands, x_cap, deltas, y, K, count)
         if hy >= 0.0:
-            if outside:
-                return y
             a, ha = y, hy
+            if not reach:
+                best[:] = K
+            if outside:
+                break  # an outside point that is feasible is the root
             last_inside = True
         else:
             b2, hb2 = b, hb
@@ -972,7 +989,7 @@ def periodic_seam(bands, x_cap, deltas, v2_upper_end, K, count):
     hb = _reach_value(bands, deltas, K_free, t_top, count)
     a = t_top
     if hb < 0.0:
-        a = _seam_search(bands, deltas, K_free, 0.0, ha, t_top, hb, count)
+        a = _seam_search(bands, x_cap, deltas, K_free, 0.0, ha, t_top, hb, True, K, best, count)
     # Certificate: the controllable sets for K_N = {t} must hold t at s = 0. At the
     # root itself the lap closes only tangentially, which the inner approximations of
     # the sets may miss: back off by a few units of the sets' resolution.
@@ -1026,37 +1043,10 @@ def envelope_pass(bands, deltas, K, z0, z, count):
     z[0] = z0
     for i in range(N):
         inv2d = 0.5 / deltas[i]
-        two_d = 2.0 * deltas[i]
         lo_n = K[i + 1, 0]
         hi_n = K[i + 1, 1]
         q = z[i]
-        p = min(K[i, 0], q)
-        H, dH, _, _, _, _ = _ends(bands, i, q, lo_n, hi_n, inv2d)
-        count[0] += 1
-        bound = q + two_d * H
-        if 1.0 + two_d * dH < 0.0 and q > p:
-            H, dH, _, _, _, _ = _ends(bands, i, p, lo_n, hi_n, inv2d)
-            count[0] += 1
-            m_l = p + two_d * H
-            s_l = 1.0 + two_d * dH
-            lft = p
-            rgt = q
-            if s_l <= 0.0:
-                bound = m_l  # m decreases on [p, q]
-            else:
-                for _ in range(MAX_ROOT_ITER):
-                    if rgt - lft <= XTOL_REL * rgt + XTOL_ABS:
-                        break
-                    y = 0.5 * (lft + rgt)
-                    H, dH, _, _, _, _ = _ends(bands, i, y, lo_n, hi_n, inv2d)
-                    count[0] += 1
-                    slope = 1.0 + two_d * dH
-                    if slope > 0.0:
-                        lft, m_l, s_l = y, y + two_d * H, slope
-                    else:
-                        rgt = y
-                # concavity: the tangent at lft lies above m on [p, q]
-                bound = m_l + s_l * (rgt - lft)
+        _, bound = _reach_end(bands, i, min(K[i, 0], q), q, lo_n, hi_n, inv2d, True, count)
         z[i + 1] = min(max(bound, lo_n), hi_n)
 
 
