@@ -31,13 +31,24 @@ class Registry(Mapping[str, T], Generic[T]):
     loader : callable, optional
         Imports the modules that register the entries (called once, on first use), so
         that the registry is complete however the package was imported.
+    first : tuple of str
+        Names that come first, in this order, whatever order their modules happened to
+        be imported in (the order is a default: the first backend that fits a problem
+        plans it); other entries follow in registration order.
     """
 
-    def __init__(self, what: str, key: str, loader: Callable[[], None] | None = None):
+    def __init__(
+        self,
+        what: str,
+        key: str,
+        loader: Callable[[], None] | None = None,
+        first: tuple[str, ...] = (),
+    ):
         self.what = what
         self.key = key
         self._entries: dict[str, T] = {}
         self._loader = loader
+        self._first = first
 
     def _load(self) -> None:
         if self._loader is not None:
@@ -50,6 +61,9 @@ class Registry(Mapping[str, T], Generic[T]):
         if name in self._entries:  # pragma: no cover - a programming error
             raise ValueError(f"{self.what} {name!r} is registered twice")
         self._entries[name] = cls
+        rank = {n: k for k, n in enumerate(self._first)}
+        ordered = sorted(self._entries, key=lambda n: rank.get(n, len(rank)))
+        self._entries = {n: self._entries[n] for n in ordered}  # sorted() is stable
         return cls
 
     def unregister(self, name: str) -> None:

@@ -139,10 +139,16 @@ def test_bad_jerk_values_are_refused(value, tmp_path, capsys):
         Robot(tread=0.3, max_wheel_speed=1.0, max_jerk=float(value))
 
 
-def test_backends_that_cannot_impose_jerk_refuse_it():
+@pytest.mark.parametrize("backend", ["native", "toppra"])
+def test_backends_that_cannot_impose_jerk_refuse_it(backend):
     p = line_problem(2.0)
-    with pytest.raises(ProblemError, match=r"robot\.max_jerk.*toppra backend cannot"):
-        slipplan.plan(p, "toppra")
+    with pytest.raises(ProblemError, match=rf"robot\.max_jerk.*{backend} backend cannot"):
+        slipplan.plan(p, backend)
+
+
+def test_without_jerk_limits_the_default_is_native():
+    plan = slipplan.plan(line_problem(math.inf), grid_points=101)
+    assert plan.backend == "native"
 
 
 def test_jerk_limited_start_and_stop_at_a_curvature_jump():

@@ -95,7 +95,7 @@ def test_dash_writes_the_data_to_stdout_and_the_summary_to_stderr(tmp_path, caps
     assert main(["plan", str(PAPER_SEC62), "--json", "-"]) == 0
     out, err = capsys.readouterr()
     assert json.loads(out)["traversal_time_s"] == pytest.approx(p.traversal_time, rel=1e-12)
-    assert err.startswith("toppra: traversal time")
+    assert err.startswith(f"{p.backend}: traversal time")
 
 
 def test_plan_json_is_the_plans_summary_with_provenance(tmp_path):

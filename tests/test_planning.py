@@ -18,7 +18,7 @@ from slipplan.problem import PlanSettings, Problem, load_problem
 from slipplan.robot import CarriedObject, Robot
 
 G = 9.81
-BACKENDS = ["toppra", "casadi"]
+BACKENDS = ["native", "toppra", "casadi"]
 #: The TOPP-RA backend's friction polygon (M = 64) gives away cos(pi/64) of the budget.
 POLYGON_FACTOR = math.cos(math.pi / 64)
 

@@ -67,14 +67,18 @@ def test_a_fine_grid_plan_reports_its_steps_and_stage_count(monkeypatch):
     monkeypatch.setenv(prog.PROGRESS_ENV, "1")
     problem = Problem(course=Line(2.0), robot=Robot(0.3, 1.0),
                       objects=(CarriedObject(name="cup", position=(0.1, 0.0), mu_static=0.3),))
-    p = plan(problem, grid_points=5001)
+    p = plan(problem, "toppra", grid_points=5001)
     n = p.n_points - 1
     assert [name for name, _ in seen][:2] == ["grid and constraints", f"toppra, {n} stages"]
     assert (f"toppra, {n} stages: stage LPs", 3 * n) in seen
     assert sum(counted) == pytest.approx(3 * n, abs=prog_chunk())
+    # the default backend names itself in the same step
+    seen.clear()
+    default = plan(problem, grid_points=5001)
+    assert [name for name, _ in seen][1] == f"{default.backend}, {n} stages"
     monkeypatch.setenv(prog.PROGRESS_ENV, "0")
     counted.clear()
-    plan(problem, grid_points=5001)
+    plan(problem, "toppra", grid_points=5001)
     assert counted == []  # nothing is counted for a hidden line
 
 

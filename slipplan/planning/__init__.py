@@ -1,10 +1,12 @@
 """Time-optimal, slip-free velocity profiles along a course.
 
 :func:`plan` discretises the problem once (:mod:`.discretisation`) and hands it to a
-backend from the registry :data:`BACKENDS` (:mod:`.backend`): ``"toppra"``
-(reachability analysis with the toppra package, friction circles as inscribed
-polygons) or ``"casadi"`` (direct transcription with exact second-order-cone friction
-circles, solved by IPOPT). Every solution is checked against every constraint before
+backend from the registry :data:`BACKENDS` (:mod:`.backend`): ``"native"`` (the
+default: TOPP-RA's passes with exact friction circles in a numba kernel, certified
+optimal for the discretised problem), ``"toppra"`` (reachability analysis with the
+toppra package, friction circles as inscribed polygons) or ``"casadi"`` (direct
+transcription with exact second-order-cone friction circles, solved by IPOPT; the one
+backend for jerk limits). Every solution is checked against every constraint before
 it is returned as a :class:`Plan`.
 """
 
@@ -16,7 +18,7 @@ from typing import Any
 
 from slipplan.errors import InfeasibleError, ProblemError, SolverError
 from slipplan.planning.backend import BACKENDS, Backend, Solution
-from slipplan.planning.diagnose import max_speed_at
+from slipplan.planning.diagnose import max_speeds_at
 from slipplan.planning.discretisation import Discretisation, discretise
 from slipplan.planning.result import Plan, build_plan
 from slipplan.problem import PlanSettings, Problem
@@ -33,7 +35,7 @@ def _needs_rates(problem: Problem) -> bool:
 
 
 def _choose_backend(problem: Problem, backend: str | None) -> str:
-    """The backend asked for, or the first registered one that handles the problem.
+    """The backend asked for, or the first one of the registry that handles the problem.
 
     A backend that cannot impose the constraints between stages (jerk limits) is refused
     for a problem that has them: it would silently ignore them.
@@ -81,8 +83,9 @@ def _split_overrides(
 
 def _check_end_speeds(disc: Discretisation, v_start: float, v_end: float) -> None:
     """Refuse end speeds above what the constraints allow there, saying which one."""
-    for name, v, i in (("v_start", v_start, 0), ("v_end", v_end, disc.n_stages)):
-        v_max, what = max_speed_at(disc, i)
+    ends = (("v_start", v_start, 0), ("v_end", v_end, disc.n_stages))
+    limits = max_speeds_at(disc, [i for _, _, i in ends])
+    for (name, v, i), (v_max, what) in zip(ends, limits, strict=True):
         if v > v_max * (1 + 1e-9) + 1e-12:
             raise InfeasibleError(
                 f"{name} = {v:.4g} m/s exceeds the {v_max:.4g} m/s that {what} allows at "
@@ -97,7 +100,7 @@ def _locate(err: InfeasibleError, backend: str, disc, v2_start, v2_end, periodic
     diagnoser = next(
         (n for n in BACKENDS if BACKENDS[n].diagnoses_infeasibility and n != backend), None
     )
-    if diagnoser is None:  # pragma: no cover - TOPP-RA always diagnoses
+    if diagnoser is None:  # pragma: no cover - native and TOPP-RA diagnose
         raise err
     cls = BACKENDS[diagnoser]
     try:
@@ -138,8 +141,8 @@ def plan(
         Any ``[plan]`` key (:class:`~slipplan.problem.PlanSettings`: ``v_start``,
         ``v_end``, ``periodic``, ``friction_margin``, ``grid_step``, ``grid_points``,
         ``grid_tolerance``, ``curvature_jump``) or an option of the chosen backend
-        (``polygon_sides`` for TOPP-RA), checked like the file's values; ``None``
-        restores a key's default.
+        (``polygon_sides`` for TOPP-RA, ``kernel`` for native), checked like the file's
+        values; ``None`` restores a key's default.
 
     Returns
     -------

@@ -125,12 +125,22 @@ class Backend:
         raise NotImplementedError
 
 
+#: The bundled backends in the order the command line lists them; the first that
+#: imposes every constraint of a problem is the default: native (exact, fastest), then
+#: TOPP-RA, then CasADi (the only one with constraints between stages: jerk limits).
+BUILTIN_ORDER = ("native", "toppra", "casadi")
+
+
 def _load_builtin() -> None:
     """Import the bundled backends, which register themselves."""
-    # The order of registration is the order the command line lists them in.
-    import slipplan.planning.toppra_backend  # noqa: F401, I001
+    import slipplan.planning.native_backend  # noqa: F401, I001
+    import slipplan.planning.toppra_backend  # noqa: F401
     import slipplan.planning.casadi_backend  # noqa: F401
 
 
-#: Backend name -> backend class, in registration order.
-BACKENDS: Registry[type[Backend]] = Registry("backend", "plan.backend", loader=_load_builtin)
+#: Backend name -> backend class: the bundled ones in the order of :data:`BUILTIN_ORDER`
+#: (the first that imposes every constraint of a problem is its default), then others
+#: in registration order.
+BACKENDS: Registry[type[Backend]] = Registry(
+    "backend", "plan.backend", loader=_load_builtin, first=BUILTIN_ORDER
+)
