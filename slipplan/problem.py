@@ -94,7 +94,9 @@ class TrackingSettings:
         c in the speed-scheduled look-ahead ``L = L0 + c V^2`` (Sec. 6.3), s^2/m.
     guidance : str
         ``"general"`` (target at s_projected + L) or ``"paper"`` (target at x0 + L on a
-        course y = f(x)).
+        course y = f(x)); ``"course"`` is a diagnostic reference that drives the
+        course's own curvature (not the paper's guidance, see
+        :mod:`slipplan.tracking.guidance`).
     control_period : float
         Controller period, s.
     sim_step : float
@@ -466,7 +468,7 @@ _TRAY = {"outline": _Key("points", True)}
 _TRACKING = {
     "lookahead": _Key("float", check=_gt0),
     "lookahead_gain": _Key("float", check=_ge0),
-    "guidance": _Key("str", choices=("general", "paper")),
+    "guidance": _Key("str", choices=("general", "paper", "course")),
     "control_period": _Key("float", check=_gt0),
     "sim_step": _Key("float", check=_gt0),
     "epsilon": _Key("float", check=_ge0),

@@ -20,6 +20,15 @@ Two ways to place D_t:
   stays smooth while the robot comes to rest at the end.
 
 The look-ahead is constant or speed-scheduled, ``L = L0 + c V^2`` (Sec. 6.3).
+
+A third mode, ``"course"``, is not the paper's and is not meant for a robot: it is the
+reference that *drives the course itself* (``benchmarks/loss_budget.py`` uses it to
+switch the guidance off as a cause of loss). It feeds the course's own curvature at the
+projection forward and corrects the lateral error e (m, positive left) and the heading
+error psi (rad) linearly, ``kappa_c = kappa(s_p) - e / L^2 - 2 psi / L``: in arc length
+the errors then obey ``e'' + (2/L) e' + e/L^2 = 0`` (critically damped over L), with no
+forcing by the course's curvature, so a robot whose servo reaches its commands drives
+the course to within its discretisation.
 """
 
 from __future__ import annotations
@@ -34,8 +43,9 @@ from slipplan.errors import ProblemError
 
 __all__ = ["GUIDANCE_MODES", "Guidance", "GuidanceOutput", "circle_curvature", "lookahead"]
 
-#: The two ways of placing the target point D_t.
-GUIDANCE_MODES = ("general", "paper")
+#: The ways of placing the target point D_t (``"course"``: the diagnostic reference that
+#: drives the course's own curvature, not the paper's guidance; see the module docstring).
+GUIDANCE_MODES = ("general", "paper", "course")
 
 
 def lookahead(base: float, gain: float, v: float) -> float:
@@ -208,5 +218,20 @@ class Guidance:
         """
         dist = lookahead(self.base, self.gain, v)
         xt, yt = self.target(x, y, s_projected, dist)
-        kappa_c, _, _ = circle_curvature(x, y, theta, xt, yt)
+        if self.mode == "course":
+            kappa_c = self._course_curvature(x, y, theta, s_projected, dist)
+        else:
+            kappa_c, _, _ = circle_curvature(x, y, theta, xt, yt)
         return GuidanceOutput(kappa_c=kappa_c, lookahead=dist, x_target=xt, y_target=yt)
+
+    def _course_curvature(
+        self, x: float, y: float, theta: float, s_projected: float, scale: float
+    ) -> float:
+        """The ``"course"`` mode: course curvature fed forward plus error feedback, 1/m."""
+        course = self.course
+        s = s_projected if course.closed else min(max(s_projected, 0.0), course.length)
+        pt = course.evaluate(s)
+        th = float(pt.theta)
+        e = math.cos(th) * (y - float(pt.y)) - math.sin(th) * (x - float(pt.x))
+        psi = math.remainder(theta - th, 2.0 * math.pi)
+        return float(pt.kappa) - e / (scale * scale) - 2.0 * psi / scale
