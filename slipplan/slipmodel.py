@@ -32,6 +32,8 @@ __all__ = [
     "sliding_yaw_acceleration",
     "rotational_accel_bounds",
     "path_coefficients",
+    "rate_and_steady_coefficients",
+    "servo_ripple",
     "object_acceleration",
     "yaw_rate",
     "yaw_acceleration",
@@ -251,6 +253,84 @@ def path_coefficients(kappa, dkappa, px, py) -> tuple[np.ndarray, np.ndarray]:
     return a_u, a_x
 
 
+def rate_and_steady_coefficients(kappa, dkappa, px, py):
+    """:func:`path_coefficients` split by where each term comes from.
+
+    ``a = A_u u + A_rate x + A_steady x`` with
+
+    - the *rate* terms, those of the time derivatives of the speed and of the yaw rate,
+      ``[u, 0] + (d omega/dt) [-py, px]`` with ``d omega/dt = kappa' x + kappa u``:
+      ``A_u = [1 - kappa py, kappa px]`` and ``A_rate = kappa' [-py, px]``;
+    - the *steady* terms, those of the speed and the yaw rate themselves,
+      ``[0, v omega] - omega^2 [px, py]`` with ``omega = kappa v``:
+      ``A_steady = [-kappa^2 px, kappa - kappa^2 py]``.
+
+    A wheel servo that ripples within a control period (:func:`servo_ripple`) scales the
+    rate terms only: both wheels' accelerations decay together, so the speed's and the
+    yaw rate's time derivatives do, while the speed and the yaw rate stay continuous.
+
+    Parameters
+    ----------
+    kappa, dkappa : array_like
+        Curvature (1/m) and its arc-length derivative (1/m^2).
+    px, py : array_like
+        Object position in the robot frame, m.
+
+    Returns
+    -------
+    A_u : ndarray, shape (..., 2)
+        Dimensionless.
+    A_rate, A_steady : ndarray, shape (..., 2)
+        1/m; ``A_rate + A_steady`` is ``A_x`` of :func:`path_coefficients`.
+    """
+    kappa = np.asarray(kappa, dtype=float)
+    dkappa = np.asarray(dkappa, dtype=float)
+    a_u = rigid_acceleration(1.0, 0.0, 0.0, kappa, px, py)
+    a_rate = rigid_acceleration(0.0, 0.0, 0.0, dkappa, px, py)
+    a_steady = rigid_acceleration(0.0, 1.0, kappa, 0.0, px, py)
+    return a_u, a_rate, a_steady
+
+
+def servo_ripple(control_period: float, time_constant: float) -> tuple[float, float]:
+    """How far a servo's acceleration strays from its mean within a control period.
+
+    A first-order wheel servo of time constant tau, driven by a command held for a
+    control period h (zero-order hold), has within the period ``v(t) = c + (v0 - c)
+    exp(-t/tau)``: its acceleration decays as ``exp(-t/tau)``. Whatever the command,
+    the acceleration at time t of the period is ``rho(t)`` times its mean over the period,
+    with
+
+        rho(t) = (h/tau) exp(-t/tau) / (1 - exp(-h/tau)),
+
+    largest at the start, ``r = (h/tau) / (1 - exp(-h/tau))``, smallest at the end,
+    ``r exp(-h/tau)`` (physics.md, "Actuation"). At h = 10 ms, tau = 50 ms: 1.1033 and
+    0.9033. A command that brings the wheel to the plan's speed at the end of the period
+    (the ``plan`` controller's exact inversion) makes the mean the plan's, so the
+    object feels the plan's rate terms (:func:`rate_and_steady_coefficients`) scaled by
+    some rho in ``[r exp(-h/tau), r]``. ``|rho P + Q|`` is convex in rho, so the two
+    ends bound every instant of the period.
+
+    Parameters
+    ----------
+    control_period : float
+        h, s (> 0).
+    time_constant : float
+        tau, s; 0 means a servo without lag (no ripple).
+
+    Returns
+    -------
+    r_start, r_end : float
+        rho at the start and at the end of the period (dimensionless; ``(1, 1)``
+        without lag).
+    """
+    if time_constant <= 0.0:
+        return 1.0, 1.0
+    q = control_period / time_constant
+    decay = math.exp(-q)
+    r = q / -math.expm1(-q)
+    return r, r * decay
+
+
 def object_acceleration(kappa, dkappa, v, a, px, py) -> np.ndarray:
     """Acceleration of an object that sticks to the robot on the course (Eq. 10), m/s^2.
 
@@ -400,7 +480,7 @@ class Eq25Bounds:
     least_slip: np.ndarray
 
 
-def eq25_bounds(kappa, dkappa_dt, v, px, py, mu: float, g: float) -> Eq25Bounds:
+def eq25_bounds(kappa, dkappa_dt, v, px, py, mu: float, g: float, omega=None) -> Eq25Bounds:
     """Acceleration bounds that keep an object from slipping (Eq. 25, curvature form).
 
     With ``omega = kappa V`` and ``d omega/dt = (d kappa/dt) V + kappa dV/dt`` the
@@ -423,6 +503,12 @@ def eq25_bounds(kappa, dkappa_dt, v, px, py, mu: float, g: float) -> Eq25Bounds:
         Friction coefficient (static), dimensionless.
     g : float
         Gravity, m/s^2.
+    omega : array_like, optional
+        The robot's yaw rate now, rad/s, for the centripetal and Coriolis-free terms
+        ``[0, V omega] - omega^2 [px, py]``. Default ``kappa V`` (the paper's: the robot
+        on the guidance circle). A robot whose yaw rate reaches the circle's only by the
+        end of the period (a servo inverted over the period) is still on the previous
+        circle at its start, where the acceleration peaks.
 
     Returns
     -------
@@ -430,7 +516,7 @@ def eq25_bounds(kappa, dkappa_dt, v, px, py, mu: float, g: float) -> Eq25Bounds:
     """
     kappa = np.asarray(kappa, dtype=float)
     v = np.asarray(v, dtype=float)
-    omega = kappa * v
+    omega = kappa * v if omega is None else np.asarray(omega, dtype=float)
     domega0 = np.asarray(dkappa_dt, dtype=float) * v
     beta = rigid_acceleration(0.0, v, omega, domega0, px, py)
     alpha = rigid_acceleration(1.0, v, omega, domega0 + kappa, px, py) - beta
@@ -532,6 +618,61 @@ class PathConstraints:
         speed = np.where(self.x_upper > 0, speed, np.where(x > 0, np.inf, 0.0))
         return cones, rows, speed
 
+    def acceleration_bounds(self, x) -> tuple[np.ndarray, np.ndarray]:
+        """The interval of path acceleration u that meets every constraint at ``x``.
+
+        Each cone ``|A_u u + A_x x| <= r`` is a quadratic inequality in u,
+        ``|A_u|^2 u^2 + 2 (A_u . A_x) x u + |A_x|^2 x^2 - r^2 <= 0``, so an interval
+        (empty when ``|A_u x A_x| x / |A_u| > r``: x above the cone's maximum velocity
+        curve); each row ``|alpha u + beta x| <= b`` an interval (or all u or none
+        when ``alpha = 0``). Their intersection is returned.
+
+        Parameters
+        ----------
+        x : array_like, shape (P,)
+            Squared speed at each point, (m/s)^2.
+
+        Returns
+        -------
+        u_min, u_max : ndarray, shape (P,)
+            m/s^2; ``u_min > u_max`` where no acceleration meets every constraint. A
+            cone that no acceleration meets contributes its least-utilisation
+            acceleration ``-(A_u . A_x) x / |A_u|^2`` to both ends, so that the bounds
+            stay finite and point the way out.
+        """
+        x = np.asarray(x, dtype=float)
+        lo = np.full(x.shape, -np.inf)
+        hi = np.full(x.shape, np.inf)
+        if self.cone_radius.size:
+            ax = self.cone_Ax * x[:, None, None]
+            A = np.sum(self.cone_Au * self.cone_Au, axis=-1)
+            B = np.sum(self.cone_Au * ax, axis=-1)
+            C = np.sum(ax * ax, axis=-1) - self.cone_radius**2
+            D = B * B - A * C
+            with np.errstate(divide="ignore", invalid="ignore"):
+                root = np.sqrt(np.maximum(D, 0.0))
+                c_lo = np.where(A > 0, (-B - root) / A, np.where(C <= 0, -np.inf, np.inf))
+                c_hi = np.where(A > 0, (-B + root) / A, np.where(C <= 0, np.inf, -np.inf))
+            empty = (D < 0) & (A > 0)
+            with np.errstate(divide="ignore", invalid="ignore"):
+                least = -B / A
+            c_lo = np.where(empty, least, c_lo)
+            c_hi = np.where(empty, least, c_hi)
+            lo = np.maximum(lo, c_lo.max(axis=1))
+            hi = np.minimum(hi, c_hi.min(axis=1))
+        if self.row_bound.size:
+            bx = self.row_beta * x[:, None]
+            with np.errstate(divide="ignore", invalid="ignore"):
+                r1 = (-self.row_bound - bx) / self.row_alpha
+                r2 = (self.row_bound - bx) / self.row_alpha
+            free = np.abs(bx) <= self.row_bound
+            flat = self.row_alpha == 0
+            r_lo = np.where(flat, np.where(free, -np.inf, np.inf), np.minimum(r1, r2))
+            r_hi = np.where(flat, np.where(free, np.inf, -np.inf), np.maximum(r1, r2))
+            lo = np.maximum(lo, r_lo.max(axis=1))
+            hi = np.minimum(hi, r_hi.min(axis=1))
+        return lo, hi
+
     def max_velocity_curve(self) -> dict[str, np.ndarray]:
         """Largest ``x = v^2`` each constraint family allows at some ``u``, (m/s)^2.
 
@@ -579,6 +720,8 @@ def path_constraints(
     objects: Sequence[CarriedObject],
     g: float,
     friction_margin: float = 1.0,
+    servo_ripple: Sequence[float] = (1.0,),
+    steady_points: Sequence[tuple[np.ndarray, np.ndarray, np.ndarray]] | None = None,
 ) -> PathConstraints:
     """Assemble every constraint of the problem at the given course points.
 
@@ -593,7 +736,26 @@ def path_constraints(
     friction_margin : float, optional
         Plan with ``mu_static / friction_margin`` (>= 1 is conservative). Applies to
         translational and rotational slip, not to tipping.
-
+    servo_ripple : sequence of float, optional
+        Factors rho by which the actuators scale the rate terms of the object's
+        acceleration (:func:`rate_and_steady_coefficients`), for example the two ends of
+        :func:`servo_ripple`. Every friction and tipping circle, and every rectangle
+        tipping row, is imposed once per factor, ``|rho (A_u u + A_rate x) + A_steady x|
+        <= r``; the rotational rows (the yaw acceleration, all rate) with the largest
+        factor. Default ``(1.0,)``: the plan's own accelerations, one constraint each.
+        The wheel-acceleration rows are left alone: they bound the mean over a period,
+        which a servo that saturates at that limit delivers without exceeding it.
+    steady_points : sequence of (kappa, dkappa, delta), optional
+        One per factor of ``servo_ripple``, arrays of shape (P,): where the steady
+        terms that go with that factor are taken, ``delta`` (m) from the point, with the
+        curvature (1/m) and curvature rate (1/m^2) there. A factor multiplies the *mean*
+        rate over a control period, which is the rate at the period's middle; the point
+        stands for that middle, and the factor applies at an instant ``delta`` away
+        (the period's start, ``-v h/2``, for r; its end, ``+v h/2``, for ``r
+        exp(-h/tau)``). There the squared speed is ``x + 2 delta u`` (constant u over
+        the period), so the cone is ``|rho (A_u u + A_rate x) + A_steady(s + delta)
+        (x + 2 delta u)| <= r``, still linear in (u, x) inside the norm. Default: each
+        point's own, ``delta = 0``.
     Returns
     -------
     PathConstraints
@@ -604,37 +766,62 @@ def path_constraints(
     au_list, ax_list, radius, cone_label = [], [], [], []
     alpha_list, beta_list, bound, row_label = [], [], [], []
 
+    factors = tuple(float(r) for r in servo_ripple)
+    if not factors or not all(math.isfinite(r) and r > 0 for r in factors):
+        raise ValueError(f"servo_ripple must be positive factors, got {servo_ripple!r}")
+    if steady_points is None:
+        steady_points = [(kappa, dkappa, np.zeros(P))] * len(factors)
+    if len(steady_points) != len(factors):
+        raise ValueError("steady_points needs one (kappa, dkappa, delta) per servo_ripple factor")
+    steady_points = [
+        tuple(np.broadcast_to(np.asarray(a, dtype=float), (P,)) for a in sp)
+        for sp in steady_points
+    ]
     for obj in objects:
         mu = obj.mu_static / friction_margin
         pts = obj.points
-        A_u, A_x = path_coefficients(kappa[:, None], dkappa[:, None], pts[:, 0], pts[:, 1])
-        # Eq. 23: one friction circle per placement vertex.
+        A_u, A_rate, _ = rate_and_steady_coefficients(
+            kappa[:, None], dkappa[:, None], pts[:, 0], pts[:, 1]
+        )
+        # (u and x coefficients) of each ripple factor, with its own steady point.
+        terms = []
+        for rho, (k_s, dk_s, delta) in zip(factors, steady_points, strict=True):
+            _, _, A_steady = rate_and_steady_coefficients(
+                k_s[:, None], dk_s[:, None], pts[:, 0], pts[:, 1]
+            )
+            shift = 2.0 * delta[:, None, None]
+            terms.append((rho * A_u + shift * A_steady, rho * A_rate + A_steady))
+        # Eq. 23: one friction circle per placement vertex (and ripple factor).
         for j in range(len(pts)):
-            au_list.append(A_u[:, j])
-            ax_list.append(A_x[:, j])
-            radius.append(mu * g)
-            cone_label.append(f"friction:{obj.name}")
+            for cu, cx in terms:
+                au_list.append(cu[:, j])
+                ax_list.append(cx[:, j])
+                radius.append(mu * g)
+                cone_label.append(f"friction:{obj.name}")
         if obj.has_footprint:
-            # Eq. 14/18: |kappa u + kappa' x| <= rotational limit.
-            alpha_list.append(kappa)
-            beta_list.append(dkappa)
+            # Eq. 14/18: |kappa u + kappa' x| <= rotational limit, at the largest factor.
+            rho_max = max(factors)
+            alpha_list.append(rho_max * kappa)
+            beta_list.append(rho_max * dkappa)
             bound.append(rotational_limit(obj, g, mu))
             row_label.append(f"rotation:{obj.name}")
         if obj.can_tip:
             h = obj.height
             if obj.footprint_radius is not None:
                 for j in range(len(pts)):
-                    au_list.append(A_u[:, j])
-                    ax_list.append(A_x[:, j])
-                    radius.append(g * obj.footprint_radius / h)
-                    cone_label.append(f"tipping:{obj.name}")
+                    for cu, cx in terms:
+                        au_list.append(cu[:, j])
+                        ax_list.append(cx[:, j])
+                        radius.append(g * obj.footprint_radius / h)
+                        cone_label.append(f"tipping:{obj.name}")
             else:
                 for j in range(len(pts)):
                     for axis, half in enumerate(obj.footprint):
-                        alpha_list.append(A_u[:, j, axis])
-                        beta_list.append(A_x[:, j, axis])
-                        bound.append(g * half / h)
-                        row_label.append(f"tipping:{obj.name}")
+                        for cu, cx in terms:
+                            alpha_list.append(cu[:, j, axis])
+                            beta_list.append(cx[:, j, axis])
+                            bound.append(g * half / h)
+                            row_label.append(f"tipping:{obj.name}")
 
     if math.isfinite(robot.max_wheel_accel):
         half = 0.5 * robot.tread

@@ -62,6 +62,10 @@ def plan(
     friction_margin: float | None = None,
     polygon_sides: int | None = None,
     warm_start: Plan | None = None,
+    servo_ripple: tuple[float, ...] | None = None,
+    ripple_offset: tuple[float, ...] | None = None,
+    reference_speed=None,
+    grid=None,
 ) -> Plan:
     """The fastest velocity profile along the course that keeps every object in place.
 
@@ -91,6 +95,19 @@ def plan(
         Sides of the friction polygons of the TOPP-RA backend.
     warm_start : Plan, optional
         A previous plan of the same problem: the CasADi backend starts from it.
+    servo_ripple : tuple of float, optional
+        Factors by which the wheel servos scale the rate terms (path acceleration and
+        yaw acceleration) of the objects' accelerations within a control period, for
+        example :func:`slipplan.slipmodel.servo_ripple`; each is imposed. Default: none,
+        the plan's own accelerations (what ``slipplan plan`` plans).
+    ripple_offset : tuple of float, optional
+        One per ripple factor, s: when, relative to the middle of its control period,
+        the factor applies (see :func:`slipplan.planning.discretisation.discretise`).
+    reference_speed : callable, optional
+        ``s -> v`` (m -> m/s) turning ``ripple_offset`` into a distance.
+    grid : array_like, optional
+        The grid itself, m (the course's ends, jumps and joints are added); overrides
+        ``grid_step``, ``grid_points`` and ``grid_tolerance``.
 
     Returns
     -------
@@ -149,6 +166,23 @@ def plan(
         raise ProblemError(
             f"must be an integer >= 2, got {grid_points!r}", problem.source, "plan.grid_points"
         )
+    if servo_ripple is None:
+        servo_ripple = (1.0,)
+    try:
+        servo_ripple = tuple(float(r) for r in servo_ripple)
+    except (TypeError, ValueError):
+        servo_ripple = ()
+    if not servo_ripple or not all(math.isfinite(r) and r > 0 for r in servo_ripple):
+        raise ProblemError(
+            "must be a non-empty sequence of finite factors > 0", key="servo_ripple"
+        )
+    if ripple_offset is not None and (
+        len(ripple_offset) != len(servo_ripple)
+        or not all(math.isfinite(x) for x in ripple_offset)
+    ):
+        raise ProblemError(
+            "must give one finite time (s) per servo_ripple factor", key="ripple_offset"
+        )
     sides = problem.plan.polygon_sides if polygon_sides is None else int(polygon_sides)
     if sides < 8:
         raise ProblemError(f"must be >= 8, got {sides!r}", problem.source, "plan.polygon_sides")
@@ -160,6 +194,10 @@ def plan(
         grid_points=grid_points,
         grid_tolerance=grid_tolerance,
         friction_margin=friction_margin,
+        servo_ripple=servo_ripple,
+        ripple_offset=ripple_offset,
+        reference_speed=reference_speed,
+        grid=grid,
     )
     t_disc = time.perf_counter() - t0
     if not periodic:

@@ -39,6 +39,7 @@ from slipplan.slipmodel import PathConstraints, path_constraints
 __all__ = [
     "Discretisation",
     "discretise",
+    "constraints_at",
     "auto_grid_step",
     "local_spacing",
     "MIN_POINTS",
@@ -77,6 +78,13 @@ class Discretisation:
         at the left limits (``end.*[i+1]`` applies to ``(u_i, x_{i+1})``).
     friction_margin : float
         The margin applied to mu_static and the rotational-slip limits.
+    servo_ripple : tuple of float
+        The factors on the rate terms of the objects' accelerations
+        (:func:`slipplan.slipmodel.path_constraints`); ``(1.0,)`` for the plan's own.
+    ripple_offset : tuple of float or None
+        When each factor applies relative to the middle of its period, s.
+    reference_speed : callable or None
+        The speed (m -> m/s) that turns ``ripple_offset`` into a distance.
     x_upper : ndarray, shape (N+1,)
         Upper bound of ``x`` at each grid point over both sides, (m/s)^2; 0 where the
         plan must stop.
@@ -95,6 +103,9 @@ class Discretisation:
     x_upper: np.ndarray
     stops: tuple[float, ...]
     closed: bool
+    servo_ripple: tuple[float, ...] = (1.0,)
+    ripple_offset: tuple[float, ...] | None = None
+    reference_speed: object = None
 
     @property
     def n_stages(self) -> int:
@@ -202,12 +213,19 @@ def discretise(
     grid_points: int | None = None,
     grid_tolerance: float | None = None,
     friction_margin: float | None = None,
+    servo_ripple: tuple[float, ...] = (1.0,),
+    ripple_offset: tuple[float, ...] | None = None,
+    reference_speed=None,
+    grid: np.ndarray | None = None,
 ) -> Discretisation:
     """Build the grid and every stage constraint of ``problem``.
 
     Parameters
     ----------
     problem : Problem
+    grid : ndarray, optional
+        The grid itself, m (sorted; the course's ends, jumps and joints are added);
+        overrides the other grid options.
     grid_step : float, optional
         Largest grid spacing, m; default from ``problem.plan`` or automatic.
     grid_points : int, optional
@@ -217,6 +235,19 @@ def discretise(
         ``problem.plan.grid_tolerance``.
     friction_margin : float, optional
         Default ``problem.plan.friction_margin``.
+    servo_ripple : tuple of float, optional
+        Factors on the rate terms of the objects' accelerations, imposed one by one
+        (:func:`slipplan.slipmodel.servo_ripple`); default ``(1.0,)``, the plan's own.
+    ripple_offset : tuple of float, optional
+        One per factor: when, relative to the middle of its control period, the instant
+        the factor applies at comes, s (the period's start, ``-h/2``, for r; its end,
+        ``+h/2``, for ``r exp(-h/tau)``): each grid point stands for a period's middle,
+        and the factor's steady terms are taken that far away
+        (``steady_points`` of :func:`slipplan.slipmodel.path_constraints`). Needs
+        ``reference_speed``; default: all at the point itself.
+    reference_speed : callable, optional
+        ``s (m) -> v (m/s)``: the speed that turns ``ripple_offset`` into a distance, for
+        example a previous plan's ``speed_at``.
 
     Raises
     ------
@@ -232,15 +263,19 @@ def discretise(
     if grid_tolerance is None:
         grid_tolerance = settings.grid_tolerance
     course = problem.course
-    s = _build_grid(course, grid_step, grid_points, grid_tolerance)
-    right = course.evaluate(s, side=1)
-    left = course.evaluate(s, side=-1)
-    start = path_constraints(
-        right.kappa, right.dkappa, problem.robot, problem.objects, problem.g, friction_margin
-    )
-    end = path_constraints(
-        left.kappa, left.dkappa, problem.robot, problem.objects, problem.g, friction_margin
-    )
+    if grid is not None:
+        L = course.length
+        s = np.unique(np.clip(np.concatenate([np.asarray(grid, dtype=float), _knots(course)]),
+                              0.0, L))
+    else:
+        s = _build_grid(course, grid_step, grid_points, grid_tolerance)
+    right, left = course.evaluate(s, side=1), course.evaluate(s, side=-1)
+    servo_ripple = tuple(float(r) for r in servo_ripple)
+    if reference_speed is None:
+        ripple_offset = None
+    options = (float(friction_margin), servo_ripple, ripple_offset, reference_speed)
+    start = _constraints(problem, right, *options, side=1)
+    end = _constraints(problem, left, *options, side=-1)
     x_upper = np.minimum(start.x_upper, end.x_upper)
     stops: list[float] = []
     jumps = course.curvature_jumps
@@ -271,4 +306,54 @@ def discretise(
         x_upper=x_upper,
         stops=tuple(stops),
         closed=course.closed,
+        servo_ripple=servo_ripple,
+        ripple_offset=ripple_offset,
+        reference_speed=reference_speed,
+    )
+
+
+def _constraints(
+    problem: Problem, pts: CoursePoints, friction_margin, servo_ripple, ripple_offset,
+    reference_speed, side: int,
+) -> PathConstraints:
+    """Every constraint at the course points ``pts`` (one side of each), with the options."""
+    course = problem.course
+    steady = None
+    if ripple_offset is not None:
+        s = np.asarray(pts.s, dtype=float)
+        speed = np.asarray(reference_speed(s), dtype=float)
+        steady = []
+        for offset in ripple_offset:
+            delta = offset * speed
+            shifted = s + delta
+            if not course.closed:
+                shifted = np.clip(shifted, 0.0, course.length)
+                delta = shifted - s
+            there = course.evaluate(shifted, side=side)
+            steady.append((there.kappa, there.dkappa, delta))
+    return path_constraints(
+        pts.kappa, pts.dkappa, problem.robot, problem.objects, problem.g, friction_margin,
+        servo_ripple, steady,
+    )
+
+
+def constraints_at(problem: Problem, disc: Discretisation, s, side: int = 1) -> PathConstraints:
+    """The constraints of ``disc`` (its margin, ripple and offsets) at any arc lengths.
+
+    For checking a plan between its grid points, for example at each stage's middle.
+
+    Parameters
+    ----------
+    problem : Problem
+        The problem ``disc`` was made for.
+    disc : Discretisation
+    s : array_like
+        Arc lengths, m.
+    side : {1, -1}
+        Right or left limits at curvature jumps.
+    """
+    pts = problem.course.evaluate(np.asarray(s, dtype=float), side=side)
+    return _constraints(
+        problem, pts, disc.friction_margin, disc.servo_ripple, disc.ripple_offset,
+        disc.reference_speed, side,
     )

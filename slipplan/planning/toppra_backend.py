@@ -30,7 +30,7 @@ import numpy as np
 from slipplan.errors import InfeasibleError, SolverError
 from slipplan.planning.discretisation import Discretisation
 
-__all__ = ["solve_toppra", "polygon_faces"]
+__all__ = ["solve_toppra", "polygon_faces", "max_end_speed"]
 
 #: Relative tolerance of the bisection for the periodic lap speed.
 PERIODIC_RTOL = 1e-7
@@ -240,6 +240,19 @@ def solve_toppra(
     info["timings"] = {"constraints": t_c - t0, "toppra_setup": t1 - t_c, "toppra_solve": t2 - t1}
     info["controllable_sets"] = K
     return x, u, info
+
+
+def max_end_speed(disc: Discretisation, v_start: float, polygon_sides: int = 64) -> float:
+    """The fastest speed at the end of the course reachable from ``v_start``, m/s.
+
+    The upper end of TOPP-RA's reachable set at the last grid point (0 if the course
+    cannot be driven from ``v_start`` at all).
+    """
+    _quiet_toppra()
+    inst = _instance(disc, build_constraints(disc, polygon_sides))
+    L = inst.compute_reachable_sets(v_start, v_start)
+    top = float(L[-1, 1])
+    return math.sqrt(top) if math.isfinite(top) and top > 0 else 0.0
 
 
 def _controllable_upper(inst, x_target: float) -> tuple[float, float]:
