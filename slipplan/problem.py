@@ -140,21 +140,28 @@ class TrackingSettings:
     laps : int
         Laps driven on a closed course.
     plan_friction_margin : float
-        Extra friction margin (>= 1) of the plan the ``plan`` controller tracks: it
-        tracks ``slipplan.plan(problem, friction_margin=[plan].friction_margin *
-        plan_friction_margin)``, so that tracking errors (servo lag, the guidance arc
-        cutting into a bend) do not make an object slip. Dimensionless.
+        Tracking margin (>= 1) on mu of the plan the ``plan`` controller tracks, on top
+        of ``[plan].friction_margin``; reported as the run's ``tracking_margin``.
+        Dimensionless, default 1.0: what the actuators and the guidance do to the
+        objects is budgeted exactly where it acts (``plan_servo_ripple``,
+        ``plan_path``), so a margin is only for what no model of the robot predicts
+        (pose noise, friction that varies along the route).
+    plan_path : str
+        What the tracked plan is planned on: ``"driven"`` (default), the path the
+        guidance drives, predicted by driving the loop without the load at the plan's
+        speed (:mod:`slipplan.tracking.tracked_plan`); ``"course"``, the course itself.
+    plan_servo_ripple : bool
+        Whether the tracked plan budgets the servo's acceleration ripple within a control
+        period (:func:`slipplan.slipmodel.servo_ripple`, from ``control_period`` and
+        ``servo_time_constant``) on the rate terms of the objects' accelerations.
+        Default true.
     plan_epsilon : float or None
-        The limiter's epsilon (Eq. 27) for the ``plan`` controller, m/s^2; there the
-        limiter is a safety net. ``None``: 0.1 times the lowest ``mu_static g`` of the
-        load (``slipplan.tracking.simulator.PLAN_EPSILON_FRACTION``), which covers what
-        Eq. 25 does not see: the servo's acceleration ripple under step commands (10 %
-        at the default control period and servo) and its yaw-rate lag behind the
-        guidance circle.
-    plan_preview : float or None
-        Preview time of the ``plan`` controller, s: it commands the plan's speed that
-        much ahead, ``v(s) + a(s) * plan_preview``, which cancels the lag of a
-        first-order wheel servo. ``None``: ``servo_time_constant``.
+        The limiter's epsilon (Eq. 27) for the ``plan`` controller, m/s^2, kept from the
+        upper bound only; there the limiter is a safety net, bounding the acceleration
+        at the start of each control period. ``None``: 0
+        (``slipplan.tracking.simulator.PLAN_EPSILON_FRACTION`` times the lowest
+        ``mu_static g``): the tracked plan already budgets the servo's ripple and the
+        guidance's path, so the net acts only where a run leaves its plan.
     curvature_lateral_accel : float or None
         a_lat_max of the ``curvature`` baseline ``v <= sqrt(a_lat_max / |kappa_c|)``,
         m/s^2. ``None``: the lowest ``mu_static * g`` of the load.
@@ -190,9 +197,10 @@ class TrackingSettings:
     seed: int = 0
     time_limit: float | None = None
     laps: int = 2
-    plan_friction_margin: float = 1.15
+    plan_friction_margin: float = 1.0
+    plan_path: str = "driven"
+    plan_servo_ripple: bool = True
     plan_epsilon: float | None = None
-    plan_preview: float | None = None
     curvature_lateral_accel: float | None = None
     curvature_accel: float | None = None
     curvature_decel: float | None = None
@@ -487,8 +495,9 @@ _TRACKING = {
     "time_limit": _Key("float", check=_gt0),
     "laps": _Key("int", check=lambda v: None if v >= 1 else "must be >= 1"),
     "plan_friction_margin": _Key("float", check=_ge1),
+    "plan_path": _Key("str", choices=("driven", "course")),
+    "plan_servo_ripple": _Key("bool"),
     "plan_epsilon": _Key("float", check=_ge0),
-    "plan_preview": _Key("float", check=_ge0),
     "curvature_lateral_accel": _Key("float", check=_gt0),
     "curvature_accel": _Key("float", check=_gt0),
     "curvature_decel": _Key("float", check=_gt0),

@@ -3,6 +3,7 @@ controller on every bundled problem, and the simulate/compare command line."""
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 import re
@@ -28,10 +29,14 @@ G = 9.81
 DT = 1e-3  # s, the simulator's default step
 PAPER_SINE = ROOT / "problems" / "paper_sine.toml"
 PAPER_SEC62 = ROOT / "problems" / "paper_sec62.toml"
-#: Stated bound on the plan controller's cross-track error on every bundled problem, m.
-PLAN_CROSS_TRACK_BOUND = 0.05
-#: Completion (or last lap) within this fraction of the tracked plan's traversal time.
-PLAN_TIME_TOLERANCE = 0.05
+#: Stated bound on the plan controller's cross-track error on every bundled problem, m
+#: (paper_round's speed-scheduled look-ahead, L = 0.07 + 1.9 V^2, reaches 0.6 m on its
+#: straights at the planned speed and cuts its corners by up to about 75 mm).
+PLAN_CROSS_TRACK_BOUND = 0.08
+#: Completion (or each lap after the first) at most this many times the nominal plan's.
+PLAN_TIME_RATIO = 1.03
+#: ... and within this fraction of the tracked plan's own traversal time.
+PLAN_TRACKED_TOLERANCE = 0.01
 
 
 def block_problem(px=0.0, py=0.0, mu=0.3, mu_k=None, course=None, tray=None, **obj_kw):
@@ -257,20 +262,31 @@ def test_plan_controller_completes_every_bundled_problem_without_slip(path):
     if problem.course.closed:
         assert len(m["lap_times_s"]) == problem.tracking.laps
         assert sum(m["lap_times_s"]) == pytest.approx(m["completion_time_s"], abs=1e-9)
-        last = m["lap_times_s"][-1]
-        assert abs(last / m["reference_lap_time_s"] - 1) <= PLAN_TIME_TOLERANCE
+        assert max(m["lap_time_ratios"]) <= PLAN_TIME_RATIO
     else:
-        assert abs(m["completion_time_s"] / m["reference_time_s"] - 1) <= PLAN_TIME_TOLERANCE
+        assert m["time_ratio"] <= PLAN_TIME_RATIO
         assert m["end_distance_m"] <= 0.25
+    tracked = m["completion_time_s"] / m["tracked_time_s"]
+    assert abs(tracked - 1) <= PLAN_TRACKED_TOLERANCE
 
 
-def test_tracked_plan_uses_the_tracking_margin(paper_sine):
-    run = simulate(paper_sine, "plan")
+def test_runs_are_compared_with_the_nominal_plan_and_report_the_tracking_margin(paper_sine):
     plain = slipplan.plan(paper_sine, v_start=0.0, v_end=0.0)
-    margin = paper_sine.tracking.plan_friction_margin
-    assert run.plan_friction_margin == margin
-    # a margin m scales every acceleration by 1/m, so every time by sqrt(m)
-    assert run.reference_time == pytest.approx(plain.traversal_time * math.sqrt(margin), rel=2e-3)
+    run = simulate(paper_sine, "plan")
+    assert run.reference_time == pytest.approx(plain.traversal_time, rel=1e-9)
+    assert run.metrics()["tracking_margin"] == 1.0
+    # With the robot's actuation and path ignored, a tracking margin m scales every
+    # acceleration of the tracked plan by 1/m, so its time by sqrt(m).
+    margin = 1.2
+    run = simulate(paper_sine, "plan", plan_friction_margin=margin, plan_path="course",
+                   plan_servo_ripple=False)
+    m = run.metrics()
+    assert m["tracking_margin"] == margin and run.plan_friction_margin == margin
+    assert m["reference_time_s"] == pytest.approx(plain.traversal_time, rel=1e-8)
+    assert m["tracked_time_s"] == pytest.approx(plain.traversal_time * math.sqrt(margin),
+                                                rel=2e-3)
+    assert m["time_ratio"] == pytest.approx(m["completion_time_s"] / plain.traversal_time,
+                                            rel=1e-5)
 
 
 # ---------------------------------------------------------------------------
@@ -312,8 +328,24 @@ def test_guidance_converges_to_a_straight_course_from_a_lateral_offset(mode):
 
 
 def test_speed_scheduled_lookahead_follows_l0_plus_c_v2(paper_sine):
-    run = simulate(paper_sine, "plan", lookahead=0.07, lookahead_gain=1.9)
+    # The paper's methods schedule L on the measured speed ...
+    run = simulate(paper_sine, "greedy", lookahead=0.07, lookahead_gain=1.9, stop_time=8.0)
     np.testing.assert_allclose(run.lookahead, 0.07 + 1.9 * run.v**2, rtol=1e-12)
+    # ... the plan controller on the planned speed its driven path was predicted with
+    # (that of the plans one prediction before, averaged over one look-ahead), which
+    # follows the measured one.
+    from slipplan.tracking import tracked_plans
+
+    problem = paper_sine.replace(
+        tracking=dataclasses.replace(paper_sine.tracking, lookahead=0.07, lookahead_gain=1.9)
+    )
+    plans = tracked_plans(problem)
+    run = simulate(problem, "plan", plans=plans)
+    scheduled = np.array([plans.lookahead_speed(s) for s in run.s])
+    np.testing.assert_allclose(run.lookahead, 0.07 + 1.9 * scheduled**2, rtol=1e-12)
+    assert np.max(np.abs(scheduled - run.v)) <= 0.25 * np.max(run.v)
+    assert np.median(np.abs(scheduled - run.v)) <= 0.05 * np.max(run.v)
+    assert run.metrics()["slip_events"] == 0
 
 
 # ---------------------------------------------------------------------------
@@ -394,8 +426,9 @@ def test_closed_course_laps_and_json():
     m = run.metrics()
     assert m["laps"] == 1 and len(m["lap_times_s"]) == 1
     assert m["completion_time_s"] == pytest.approx(m["lap_times_s"][0])
-    # one standing-start lap: compared with the standing-start plan
-    assert abs(m["completion_time_s"] / m["reference_time_s"] - 1) <= PLAN_TIME_TOLERANCE
+    # one standing-start lap: compared with the nominal standing-start plan
+    assert m["completion_time_s"] <= PLAN_TIME_RATIO * m["reference_time_s"]
+    assert abs(m["completion_time_s"] / m["tracked_time_s"] - 1) <= PLAN_TRACKED_TOLERANCE
     assert run.s[-1] >= problem.course.length - 0.05
     json.dumps(m, allow_nan=False)
 
@@ -532,7 +565,13 @@ def test_casadi_plan_tracks_like_the_toppra_plan(paper_sine):
     from slipplan.tracking import tracked_plans
 
     a = simulate(paper_sine, "plan", plans=tracked_plans(paper_sine, backend="toppra"))
-    b = simulate(paper_sine, "plan", plans=tracked_plans(paper_sine, backend="casadi"))
+    # CasADi's exact friction circles leave none of the slack of TOPP-RA's inscribed
+    # polygons (up to 0.12 %), and its stage accelerations step from stage to stage, so
+    # that a control period straddling two stages can exceed the plan by about 0.1 %:
+    # a tracked CasADi plan takes a tracking margin of 0.2 %.
+    settings = dataclasses.replace(paper_sine.tracking, plan_friction_margin=1.002)
+    b_plans = tracked_plans(paper_sine, settings, backend="casadi")
+    b = simulate(paper_sine, "plan", plans=b_plans, plan_friction_margin=1.002)
     assert b.reference_time <= a.reference_time * (1 + 1e-6)
     assert b.completion_time == pytest.approx(a.completion_time, rel=5e-3)
     assert a.metrics()["slip_events"] == b.metrics()["slip_events"] == 0

@@ -7,8 +7,9 @@ small registry (:data:`SPEED_COMMANDS`):
 - ``"greedy"`` -- the paper's online method (Sec. 6.1): ``V_0d = (dV_0d/dt) t``, then a
   stop command (:class:`GreedyCommand`). With the limiter off it reproduces the paper's
   unrestricted runs.
-- ``"plan"`` -- the time-optimal plan of :func:`slipplan.plan`, read at the projected arc
-  length with a preview that cancels the servo lag (:class:`PlanCommand`).
+- ``"plan"`` -- the time-optimal plan, planned for the robot that drives it
+  (:mod:`slipplan.tracking.tracked_plan`), read where the robot is, with the wheel
+  servos inverted over each control period (:class:`PlanCommand`).
 - ``"curvature"`` -- the rule of standard pure-pursuit navigation stacks:
   ``v <= sqrt(a_lat_max / |kappa_c|)`` with fixed acceleration and deceleration limits
   (:class:`CurvatureCommand`).
@@ -22,12 +23,14 @@ for.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
 from slipplan.planning.result import Plan
 from slipplan.problem import Problem, TrackingSettings
+from slipplan.tracking.actuation import inverted_horizon
+from slipplan.tracking.driven_path import PathMap, SpeedSchedule
 
 __all__ = [
     "SPEED_COMMANDS",
@@ -72,7 +75,7 @@ class ControlInput:
 
 @dataclass(frozen=True)
 class TrackedPlans:
-    """The plans a ``plan`` run tracks (and every run is compared against).
+    """The plans a ``plan`` run tracks, and the nominal plans every run is compared with.
 
     Attributes
     ----------
@@ -82,24 +85,67 @@ class TrackedPlans:
     periodic : Plan or None
         Closed course: the periodic lap, driven from the second lap on.
     friction_margin : float
-        The friction margin both were planned with.
+        The friction margin both were planned with (``[plan].friction_margin`` times the
+        tracking margin).
+    first_map, periodic_map : PathMap
+        Progress along the course (over the first lap; over a later lap, modulo the
+        course length) -> arc length along the plan's path. The identity for a plan made
+        on the course; for a plan made on the path the guidance drives
+        (:class:`~slipplan.tracking.driven_path.DrivenPath`), the map the prediction
+        measured.
+    nominal_first, nominal_periodic : Plan or None
+        The same plans for the course itself with ``[plan]``'s margin and nothing of the
+        robot's actuation: what ``slipplan plan`` prints. Runs are compared with them.
+    servo_ripple : tuple of float
+        The ripple factors the tracked plans budget (:func:`slipplan.slipmodel.servo_ripple`).
+    path : str
+        ``"driven"`` or ``"course"``: what the tracked plans were planned on.
+    iterations : int
+        How many times the driven path was predicted (0 on the course).
+    lookahead_speed : SpeedSchedule or None
+        With a speed-scheduled look-ahead (``L = L0 + c V^2``, Sec. 6.3): the speed that
+        schedules L along the course, the one the driven path was predicted with, so
+        that the run drives the path its plans were made on
+        (:func:`slipplan.tracking.tracked_plan.lookahead_schedule`). None: the measured
+        speed.
     """
 
     first: Plan
     periodic: Plan | None
     friction_margin: float
+    first_map: PathMap = field(default_factory=PathMap.identity)
+    periodic_map: PathMap = field(default_factory=PathMap.identity)
+    nominal_first: Plan | None = None
+    nominal_periodic: Plan | None = None
+    servo_ripple: tuple[float, ...] = (1.0,)
+    path: str = "course"
+    iterations: int = 0
+    lookahead_speed: SpeedSchedule | None = None
 
-    def reference_time(self, laps: int) -> float:
+    def speed_at_progress(self, progress: float, length: float) -> float:
+        """The plans' speed at ``progress`` along the course (m), m/s."""
+        plan, sigma = self.plan_at(progress, length)
+        return float(plan.speed_at(min(sigma, float(plan.s[-1]))))
+
+    def tracked_time(self, laps: int) -> float:
         """Traversal time of the tracked plans over the run, s (laps on a closed course)."""
         if self.periodic is None:
             return self.first.traversal_time
         return self.first.traversal_time + (laps - 1) * self.periodic.traversal_time
 
+    def nominal_time(self, laps: int) -> float | None:
+        """Traversal time of the nominal plans over the run, s (None if there are none)."""
+        if self.nominal_first is None:
+            return None
+        if self.nominal_periodic is None:
+            return self.nominal_first.traversal_time
+        return self.nominal_first.traversal_time + (laps - 1) * self.nominal_periodic.traversal_time
+
     def plan_at(self, progress: float, length: float) -> tuple[Plan, float]:
         """The plan that applies at ``progress`` (m) and the arc length along it, m."""
         if self.periodic is None or progress < length:
-            return self.first, progress
-        return self.periodic, (progress - length) % length
+            return self.first, self.first_map(progress)
+        return self.periodic, self.periodic_map((progress - length) % length)
 
 
 class GreedyCommand:
@@ -184,6 +230,60 @@ def _plan_time_at(plan: Plan, s: float) -> float:
     return float(plan.t[i]) + (2.0 * ds / (v_i + v) if v_i + v > 0 else 0.0)
 
 
+class _Admissible:
+    """The path accelerations a plan's own constraints admit at (s, v), fast.
+
+    The plan's constraints (its discretisation, with its servo ripple and margin) on
+    the stage around s, interpolated linearly between the stage's two ends, at
+    ``x = v^2`` (:meth:`slipplan.slipmodel.PathConstraints.acceleration_bounds`, here
+    for one point at a time).
+    """
+
+    def __init__(self, plan: Plan):
+        disc = plan.discretisation
+        self.s = disc.s
+        self.closed = disc.closed
+        self.n = disc.n_stages
+        st, en = disc.start, disc.end
+        self.cone = (st.cone_Au[:-1], en.cone_Au[1:], st.cone_Ax[:-1], en.cone_Ax[1:])
+        self.radius2 = st.cone_radius**2
+        self.row = (st.row_alpha[:-1], en.row_alpha[1:], st.row_beta[:-1], en.row_beta[1:])
+        self.bound = st.row_bound
+
+    def __call__(self, s: float, v: float) -> tuple[float, float]:
+        """``(u_min, u_max)``, m/s^2 (``u_min > u_max``: none)."""
+        if self.closed:
+            s = s % float(self.s[-1])
+        i = min(max(int(np.searchsorted(self.s, s, side="right")) - 1, 0), self.n - 1)
+        w = min(max((s - self.s[i]) / (self.s[i + 1] - self.s[i]), 0.0), 1.0)
+        x = v * v
+        lo, hi = -math.inf, math.inf
+        if self.radius2.size:
+            u0, u1, x0, x1 = self.cone
+            au = (1.0 - w) * u0[i] + w * u1[i]
+            ax = ((1.0 - w) * x0[i] + w * x1[i]) * x
+            A = np.einsum("ij,ij->i", au, au)
+            B = np.einsum("ij,ij->i", au, ax)
+            C = np.einsum("ij,ij->i", ax, ax) - self.radius2
+            D = B * B - A * C
+            with np.errstate(divide="ignore", invalid="ignore"):
+                root = np.sqrt(np.maximum(D, 0.0))
+                c_lo = np.where(D < 0, -B / A, (-B - root) / A)
+                c_hi = np.where(D < 0, -B / A, (-B + root) / A)
+            ok = A > 0
+            if ok.any():
+                lo, hi = float(c_lo[ok].max()), float(c_hi[ok].min())
+        if self.bound.size:
+            a0, a1, b0, b1 = self.row
+            alpha = (1.0 - w) * a0[i] + w * a1[i]
+            bx = ((1.0 - w) * b0[i] + w * b1[i]) * x
+            for al, b, bd in zip(alpha, bx, self.bound, strict=True):
+                if al != 0.0:
+                    r1, r2 = (-bd - b) / al, (bd - b) / al
+                    lo, hi = max(lo, min(r1, r2)), min(hi, max(r1, r2))
+        return lo, hi
+
+
 def _plan_speed_at_time(plan: Plan, t: float) -> float:
     """The plan's speed (m/s) at time ``t`` (s) from its start."""
     i = min(max(int(np.searchsorted(plan.t, t, side="right")) - 1, 0), len(plan.t) - 2)
@@ -191,69 +291,97 @@ def _plan_speed_at_time(plan: Plan, t: float) -> float:
 
 
 class PlanCommand:
-    """Track the time-optimal plan.
+    """Track the time-optimal plan: the servo inverted, the plan read where the robot is.
 
-    ``V_0d = v_plan(t_plan(s) + tau_p)``: the speed the plan has ``tau_p`` seconds after
-    it passes the projected arc length s, with ``tau_p = plan_preview`` (default the
-    servo time constant). A first-order servo of time constant tau trails a speed ramp
-    by ``a tau``, so this preview cancels the lag (to first order it is
-    ``v(s) + a(s) tau_p``). Reading the preview in time, not in arc length, also starts
-    the robot from rest, at the start and after a stop the plan makes at a curvature
-    jump. On a closed course the standing-start plan is tracked over the first lap,
-    then the periodic lap plan (the preview runs on across the seam). At the end of an
-    open course (once the preview runs past the plan's end, or the robot past the
-    course's end) the command keeps braking at the plan's final deceleration,
-    ``V_0d = V - a_end tau_p``, until the robot is at rest: a jump of the command to 0
-    would make the servo brake at ``V / tau``, harder than the plan allows. Likewise, on
-    the plan's last braking arc the command never asks for more than the plan's own
-    deceleration there (``V_0d >= V + a(s) tau_p``).
+    Every control period the command is the plan's speed one control period h after the
+    plan passes the robot's place, ``V_0d = v_plan(t_plan(sigma) + h)``, with sigma the
+    robot's progress along the course mapped onto the plan's path
+    (:meth:`TrackedPlans.plan_at`). The simulator then sends each wheel the command
+    that makes its first-order servo reach Eq. 22's wheel speed for ``V_0d`` exactly at
+    the end of the period (:func:`~slipplan.tracking.actuation.servo_command`), so that
+    at every control instant the robot has the plan's speed and the guidance's yaw rate
+    ``kappa_c V``: no servo lag to cancel, in speed or in yaw, and the within-period
+    ripple of the acceleration is the one the plan budgets
+    (:func:`slipplan.slipmodel.servo_ripple`). Eq. 26 divides by
+    :func:`~slipplan.tracking.actuation.inverted_horizon`, so that the limiter, a safety
+    net here, bounds the acceleration at the start of the period, the largest one.
+
+    Why read the plan at the robot's place, not on its clock: a time-optimal profile is
+    the upper boundary of the admissible speeds, so at every s it is already at one of
+    its limits or must brake for one ahead. A robot that fell behind the plan's clock
+    cannot catch up "within the plan's limits" by going faster than ``v_plan(s)``;
+    reading the plan at its own s keeps it exactly on those limits, and the time it
+    loses is only what it lost before (it loses nothing at the start: from rest the
+    inverted servo reaches ``v_plan(h)`` at h, ahead of the plan's linear ramp in
+    distance).
+
+    On a closed course the standing-start plan is tracked over the first lap, then the
+    periodic lap plan (the one-period look-ahead in time runs on across the seam). At
+    the end of an open course (the plan's end within one period) the command is the
+    plan's final speed, 0, which the inverted servo reaches at the end of the period
+    with a mean deceleration below the plan's; past the plan's end the command keeps
+    braking at the plan's final deceleration, ``V_0d = V - a_end h``.
     """
 
     name = "plan"
+    #: The simulator inverts the servo for this command (see the class docstring).
+    inverts_servo = True
 
     def __init__(self, problem: Problem, settings: TrackingSettings, plans: TrackedPlans):
         self.plans = plans
-        self.preview = (
-            settings.servo_time_constant if settings.plan_preview is None else settings.plan_preview
-        )
+        self.period = settings.control_period
+        self.tau = settings.servo_time_constant
         self.length = problem.course.length
         self.closed = problem.course.closed
         #: The last stage's deceleration of the (open-course) plan, m/s^2.
         self.final_decel = abs(float(plans.first.a[-1]))
-        #: Arc length where the plan's last braking arc (down to rest) begins, m.
-        accelerating = np.flatnonzero(plans.first.a[:-1] >= 0.0)
-        self.final_braking_start = (
-            float(plans.first.s[accelerating[-1] + 1]) if accelerating.size else 0.0
-        )
+        self._admissible: dict[int, _Admissible] = {}
 
     @staticmethod
     def default_limiter(settings: TrackingSettings) -> bool:
         """Whether the limiter is on unless the caller says otherwise."""
         return settings.limiter
 
-    def _final_braking(self, v: float) -> float:
-        """Command that brakes a first-order servo at the plan's final deceleration, m/s."""
-        return max(0.0, v - self.final_decel * self.preview)
+    def prediction_horizon(self) -> float:
+        """h of Eq. 26/28 for this command, s (:func:`inverted_horizon`)."""
+        return inverted_horizon(self.period, self.tau)
+
+    def lookahead_speed(self, progress: float, v: float) -> float:
+        """The speed that schedules the look-ahead ``L = L0 + c V^2``, m/s.
+
+        The planned speed there (:attr:`TrackedPlans.lookahead_speed`) when the plans
+        were made on a predicted driven path, else the measured speed ``v``: with a
+        speed-scheduled look-ahead the path the guidance drives depends on the speed
+        almost one for one (a faster robot looks further and cuts more), and scheduling
+        on the speed the path was predicted with makes the run drive that path.
+        """
+        schedule = self.plans.lookahead_speed
+        return v if schedule is None else schedule(progress)
 
     def desired_speed(self, inp: ControlInput) -> float:
-        """V_0d, m/s."""
-        if not self.closed and inp.progress >= self.length:
-            return self._final_braking(inp.v)
-        plan, s = self.plans.plan_at(inp.progress, self.length)
-        t = _plan_time_at(plan, s) + self.preview
+        """V_0d, m/s: the speed to have at the end of this control period."""
+        plan, sigma = self.plans.plan_at(inp.progress, self.length)
+        if self.plans.periodic is None and sigma >= plan.s[-1]:
+            return max(0.0, inp.v - self.final_decel * self.period)
+        t = _plan_time_at(plan, sigma) + self.period
         if t <= plan.traversal_time:
-            v_cmd = _plan_speed_at_time(plan, t)
-            if plan is self.plans.first and not self.closed and s >= self.final_braking_start:
-                # On the plan's last braking arc, never ask the servo for more than the
-                # plan's own deceleration: where the braking curve steepens towards the
-                # stop, a robot slightly ahead of the plan would brake at (V - V_0d)/tau.
-                a_here = float(plan.acceleration_at(s))
-                v_cmd = max(v_cmd, inp.v + min(a_here, 0.0) * self.preview)
-            return v_cmd
-        if self.plans.periodic is None:
-            return self._final_braking(inp.v)
-        lap = self.plans.periodic
-        return _plan_speed_at_time(lap, (t - plan.traversal_time) % lap.traversal_time)
+            target = _plan_speed_at_time(plan, t)
+        elif self.plans.periodic is None:
+            target = float(plan.v[-1])
+        else:
+            lap = self.plans.periodic
+            target = _plan_speed_at_time(lap, (t - plan.traversal_time) % lap.traversal_time)
+        # A robot that fell behind its plan (slower than the plan where it is) catches
+        # up no faster than the plan's own constraints allow where it is. Braking is
+        # not held back: the target never brakes harder than the plan does plus what
+        # returns the robot to the plan within the period, and a robot left above a
+        # profile that brakes at the friction limit could never get back under it.
+        admissible = self._admissible.get(id(plan))
+        if admissible is None:
+            admissible = self._admissible[id(plan)] = _Admissible(plan)
+        _, hi = admissible(sigma, inp.v)
+        accel = min((target - inp.v) / self.period, hi)
+        return inp.v + accel * self.period
 
 
 class CurvatureCommand:

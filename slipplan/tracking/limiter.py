@@ -121,13 +121,20 @@ class Limiter:
         Eq. 27's epsilon, m/s^2 (>= 0), kept from the upper bound.
     epsilon_lower : float, optional
         The epsilon kept from the lower bound, m/s^2; default ``epsilon`` (Eq. 27 is
-        symmetric). The ``plan`` controller passes 0: its plan brakes at the friction
-        limit on purpose, and a safety net that forbade that braking would make the robot
-        arrive too fast at the next bend.
+        symmetric). The ``plan`` controller passes ``-inf`` (no lower bound): its plan
+        brakes at the friction limit on purpose, and a safety net that held that braking
+        back would make the robot arrive too fast at the next bend.
     d_negative : {"paper", "least_slip"}
         What to do when no acceleration avoids slip (module docstring).
     horizon : float
         h of Eq. 26/28, s (:func:`prediction_horizon`).
+    rate_ripple : float, optional
+        Factor on the curvature rate ``d kappa/dt`` of Eq. 25 (default 1). A speed
+        command that inverts the servo requests the acceleration at the start of the
+        period, r times the period's mean (:func:`slipplan.slipmodel.servo_ripple`); the
+        yaw rate's change over the period peaks there by the same factor, so the bound
+        is computed with ``r d kappa/dt``, which makes Eq. 25 the object's acceleration
+        at that instant.
     """
 
     def __init__(
@@ -137,6 +144,7 @@ class Limiter:
         d_negative: str,
         horizon: float,
         epsilon_lower: float | None = None,
+        rate_ripple: float = 1.0,
     ):
         if d_negative not in D_NEGATIVE_MODES:
             raise ProblemError(
@@ -149,6 +157,7 @@ class Limiter:
         self.epsilon_lower = self.epsilon if epsilon_lower is None else float(epsilon_lower)
         self.d_negative = d_negative
         self.horizon = float(horizon)
+        self.rate_ripple = float(rate_ripple)
         self.g = problem.g
         px, py, mu = [], [], []
         for obj in problem.objects:
@@ -163,7 +172,9 @@ class Limiter:
             sm.rotational_limit(obj, problem.g) for obj in problem.objects if obj.has_footprint
         )
 
-    def bounds(self, kappa: float, dkappa_dt: float, v: float) -> LimiterBounds:
+    def bounds(
+        self, kappa: float, dkappa_dt: float, v: float, omega: float | None = None
+    ) -> LimiterBounds:
         """The slip-free acceleration interval (Eq. 25 for every object, intersected).
 
         Parameters
@@ -174,8 +185,14 @@ class Limiter:
             Its rate over the last control period, 1/(m s).
         v : float
             Measured speed, m/s.
+        omega : float, optional
+            Measured yaw rate, rad/s, for the centripetal terms (default ``kappa V``,
+            the paper's; see :func:`slipplan.slipmodel.eq25_bounds`).
         """
-        eb = sm.eq25_bounds(kappa, dkappa_dt, v, self._px, self._py, self._mu, self.g)
+        dkappa_dt = dkappa_dt * self.rate_ripple
+        eb = sm.eq25_bounds(
+            kappa, dkappa_dt, v, self._px, self._py, self._mu, self.g, omega=omega
+        )
         D = eb.D
         d_min = float(np.min(D))
         negative = D < 0

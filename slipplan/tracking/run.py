@@ -19,9 +19,18 @@
 - on a closed course ``lap_times_s`` (s, one per completed lap), ``laps`` and
   ``reference_lap_time_s``; on an open course ``end_distance_m``, how far from the end
   point the robot was when the run ended;
-- and ``reference_time_s`` (the traversal time of the tracked plans over the run, s),
-  ``time_ratio`` (completion over reference), ``reference_lap_time_s`` (closed
-  course), ``plan_friction_margin``, ``limiter``, ``epsilon_mps2``,
+- ``reference_time_s``: the traversal time over the run of the nominal plans, those
+  ``slipplan plan`` makes for the file (open course: rest to rest; closed course: the
+  standing-start lap into the periodic lap, then ``laps - 1`` periodic laps), s, and
+  ``time_ratio`` (completion over reference); on a closed course
+  ``reference_lap_time_s`` (the nominal periodic lap, what ``slipplan plan`` prints) and
+  ``lap_time_ratios`` (each lap after the first over it);
+- ``tracked_time_s`` (and ``tracked_lap_time_s``): the same for the plans the ``plan``
+  controller tracked, planned for the robot (:mod:`slipplan.tracking.tracked_plan`);
+  ``tracking_margin``: the ``plan`` controller's extra friction margin (1.0: none;
+  null for the other controllers); ``plan_friction_margin``: the total margin the
+  tracked plans were planned with;
+- and ``limiter``, ``epsilon_mps2``,
   ``d_negative_mode``, ``guidance``, ``lookahead_m``, ``lookahead_gain_s2pm``,
   ``end`` (``"completed"``, ``"stopped"`` or ``"time_limit"``), ``simulated_time_s``,
   ``time_limit_s``, ``limiter_active_time_s``, ``wall_time_s``, ``fell_off`` (names)
@@ -239,11 +248,18 @@ class Run:
     reference_lap_time : float or None
         The periodic lap's traversal time, s (closed course).
     plan_friction_margin : float or None
-        The friction margin the tracked plans were planned with.
+        The friction margin the tracked plans were planned with (``[plan]``'s times the
+        tracking margin).
     horizon : float
         h of Eq. 26/28, s.
     wall_time : float
         s spent simulating.
+    tracked_time, tracked_lap_time : float or None
+        Traversal time of the tracked plans over the run, and of their periodic lap
+        (closed course), s.
+    tracking_margin : float or None
+        The ``plan`` controller's extra friction margin on top of ``[plan]``'s
+        (``[tracking].plan_friction_margin``); None for the other controllers.
     """
 
     problem: Problem = field(repr=False)
@@ -283,6 +299,9 @@ class Run:
     plan_friction_margin: float | None
     horizon: float
     wall_time: float
+    tracked_time: float | None = None
+    tracked_lap_time: float | None = None
+    tracking_margin: float | None = None
 
     # ------------------------------------------------------------------ derived
     @property
@@ -342,6 +361,12 @@ class Run:
             out["lap_times_s"] = [_num(x) for x in self.lap_times]
             out["laps"] = self.laps
             out["reference_lap_time_s"] = _num(self.reference_lap_time)
+            out["lap_time_ratios"] = (
+                [_num(x / self.reference_lap_time, 6) for x in self.lap_times[1:]]
+                if self.reference_lap_time
+                else []
+            )
+            out["tracked_lap_time_s"] = _num(self.tracked_lap_time)
         dt = float(t[1] - t[0]) if len(t) > 1 else 0.0
         st = self.settings
         out.update(
@@ -350,6 +375,8 @@ class Run:
                 or (Path(self.problem.source).stem if self.problem.source else ""),
                 "reference_time_s": _num(self.reference_time),
                 "time_ratio": _num(ratio, 6),
+                "tracked_time_s": _num(self.tracked_time),
+                "tracking_margin": _num(self.tracking_margin),
                 "plan_friction_margin": _num(self.plan_friction_margin),
                 "limiter": bool(self.limiter),
                 "epsilon_mps2": _num(self.epsilon),
@@ -413,6 +440,8 @@ class Run:
             if self.reference_time:
                 pct = 100 * (m["time_ratio"] - 1)
                 done += f" ({pct:+.1f} % vs plan {self.reference_time:.3f} s)"
+                if self.tracking_margin is not None and self.tracking_margin != 1.0:
+                    done += f", tracking margin {self.tracking_margin:g}"
         else:
             done = f"NOT completed ({self.end_reason} at {self.simulated_time:.2f} s)"
         slip = (
@@ -481,7 +510,8 @@ def comparison_table(runs) -> str:
         name = first.problem.name or (Path(source).stem if source else "")
         ref = first.reference_time
         title = f"{name}: " + (
-            f"tracked plan {ref:.3f} s (friction margin {first.plan_friction_margin:.3g})"
+            f"nominal plan {ref:.3f} s, tracked plan {first.tracked_time:.3f} s (friction "
+            f"margin {first.plan_friction_margin:.3g}); times vs the nominal plan"
             if ref is not None
             else "no plan"
         )

@@ -32,7 +32,7 @@ A run that stops elsewhere (the speed command is 0 and the robot is at rest) or
 reaches the time limit is reported as not complete, with no completion time.
 
 **Time limit.** ``[tracking].time_limit`` or, by default,
-``TIME_LIMIT_FACTOR * reference + TIME_LIMIT_SLACK`` with ``reference`` the traversal
+``TIME_LIMIT_FACTOR * tracked + TIME_LIMIT_SLACK`` with ``tracked`` the traversal
 time of the tracked plans over the run (:func:`tracked_plans`); when no plan exists,
 the distance to drive at ``FALLBACK_SPEED`` plus the slack.
 """
@@ -49,6 +49,7 @@ import numpy as np
 from slipplan import slipmodel as sm
 from slipplan.errors import InfeasibleError, ProblemError
 from slipplan.problem import Problem, TrackingSettings, tracking_with
+from slipplan.tracking.actuation import servo_command, servo_step
 from slipplan.tracking.controllers import (
     SPEED_COMMANDS,
     ControlInput,
@@ -59,6 +60,7 @@ from slipplan.tracking.guidance import Guidance
 from slipplan.tracking.limiter import Limiter, prediction_horizon
 from slipplan.tracking.objects import ObjectBank
 from slipplan.tracking.run import ObjectTrace, Run
+from slipplan.tracking.tracked_plan import tracked_plans
 
 __all__ = [
     "CONTROLLERS",
@@ -92,8 +94,9 @@ FALLBACK_SPEED = 0.05
 #: Half-width of the projection search around the previous projection, m.
 PROJECTION_WINDOW = 0.5
 #: Default epsilon of the ``plan`` controller's safety-net limiter, as a fraction of the
-#: lowest mu_static g of the load (see ``TrackingSettings.plan_epsilon``).
-PLAN_EPSILON_FRACTION = 0.1
+#: lowest mu_static g of the load (see ``TrackingSettings.plan_epsilon``): none, the
+#: tracked plan budgets the servo's ripple itself.
+PLAN_EPSILON_FRACTION = 0.0
 #: Relative tolerance with which control_period must be a multiple of sim_step.
 _STEP_RATIO_TOL = 1e-9
 
@@ -115,54 +118,6 @@ def _true_friction(problem: Problem, scale: float) -> Problem:
         for o in problem.objects
     )
     return problem.replace(objects=objects)
-
-
-def tracked_plans(
-    problem: Problem, settings: TrackingSettings | None = None, backend: str = "toppra"
-) -> TrackedPlans:
-    """The plans a ``plan`` run tracks, planned with the tracking margin.
-
-    ``backend`` is the planner backend (``"toppra"`` or ``"casadi"``); pass the result
-    to :func:`simulate` as ``plans=`` to track a CasADi plan.
-
-    Both are planned with ``friction_margin = [plan].friction_margin *
-    [tracking].plan_friction_margin``. Open course: from rest to rest (whatever
-    ``[plan]`` says of the end speeds: a run starts and ends at rest). Closed course: the
-    periodic lap, and the standing-start lap from rest into the periodic lap's seam speed.
-
-    Raises
-    ------
-    InfeasibleError
-        If no such plan exists.
-    """
-    from slipplan.planning import plan
-
-    settings = problem.tracking if settings is None else settings
-    margin = problem.plan.friction_margin * settings.plan_friction_margin
-    if problem.course.closed:
-        periodic = plan(problem, backend, periodic=True, friction_margin=margin)
-        seam = float(periodic.v[0])
-        first = plan(problem, backend, v_start=0.0, v_end=seam, periodic=False,
-                     friction_margin=margin)
-        return TrackedPlans(first=first, periodic=periodic, friction_margin=margin)
-    first = plan(problem, backend, v_start=0.0, v_end=0.0, periodic=False, friction_margin=margin)
-    return TrackedPlans(first=first, periodic=None, friction_margin=margin)
-
-
-def _servo(v: float, cmd: float, dt: float, tau: float, a_max: float, decay: float) -> float:
-    """Exact step of a first-order lag ``dv/dt = (cmd - v)/tau``, saturated at ``a_max``.
-
-    ``decay = exp(-dt/tau)``. Speeds in m/s, times in s, ``a_max`` in m/s^2.
-    """
-    err = cmd - v
-    if abs(err) <= a_max * tau:
-        return cmd - err * decay
-    sign = 1.0 if err > 0 else -1.0
-    t_sat = (abs(err) - a_max * tau) / a_max  # time spent saturated
-    if t_sat >= dt:
-        return v + sign * a_max * dt
-    edge = cmd - sign * a_max * tau
-    return cmd - (cmd - edge) * math.exp(-(dt - t_sat) / tau)
 
 
 # ---------------------------------------------------------------------------
@@ -268,15 +223,11 @@ def simulate(
             if controller == "plan":
                 raise
             plans = None
-    if plans is not None:
-        reference = plans.reference_time(n_laps)
-        reference_lap = plans.periodic.traversal_time if plans.periodic is not None else None
-    else:
-        reference = reference_lap = None
+    reference, reference_lap = _reference_times(plans, n_laps)
     if settings.time_limit is not None:
         time_limit = settings.time_limit
-    elif reference is not None:
-        time_limit = TIME_LIMIT_FACTOR * reference + TIME_LIMIT_SLACK
+    elif plans is not None:
+        time_limit = TIME_LIMIT_FACTOR * plans.tracked_time(n_laps) + TIME_LIMIT_SLACK
     else:
         time_limit = n_laps * problem.course.length / FALLBACK_SPEED + TIME_LIMIT_SLACK
 
@@ -310,6 +261,21 @@ def simulate(
     )
 
 
+def _reference_times(plans: TrackedPlans | None, laps: int) -> tuple[float | None, float | None]:
+    """What a run is compared with: the nominal plans' time over the run and lap, s.
+
+    The nominal plans are those ``slipplan plan`` makes for the file (the course, the
+    file's margin, no actuation); plans built without them stand for themselves.
+    """
+    if plans is None:
+        return None, None
+    reference = plans.nominal_time(laps)
+    if reference is None:
+        reference = plans.tracked_time(laps)
+    lap = plans.nominal_periodic if plans.nominal_periodic is not None else plans.periodic
+    return reference, (lap.traversal_time if lap is not None else None)
+
+
 def _run(
     problem: Problem,
     controller: str,
@@ -341,14 +307,22 @@ def _run(
         else robot.max_wheel_accel
     )
     decay = math.exp(-dt_s / tau)
-    horizon = prediction_horizon(dt_c, tau)
-    # The plan controller's safety net keeps its epsilon from the upper bound only.
+    # A speed command that inverts the servo (``plan``) sends, per wheel, the command
+    # that reaches Eq. 29's wheel speed at the end of the period; its Eq. 26 horizon
+    # makes the request the acceleration at the start of the period.
+    inverts = getattr(command, "inverts_servo", False)
+    horizon = command.prediction_horizon() if inverts else prediction_horizon(dt_c, tau)
+    # The plan controller's safety net bounds the upper side only: its plan brakes at the
+    # friction limit on purpose, and a net that held back that braking (where its model
+    # of the coming period is a hair tighter than the plan's) would leave the robot above
+    # a profile it can then never get back under.
     lim = Limiter(
         problem,
         epsilon,
         settings.d_negative,
         horizon,
-        epsilon_lower=0.0 if controller == "plan" else None,
+        epsilon_lower=-math.inf if controller == "plan" else None,
+        rate_ripple=sm.servo_ripple(dt_c, tau)[0] if inverts else 1.0,
     )
     bank = ObjectBank(_true_friction(problem, settings.friction_scale))
     n_obj = len(bank)
@@ -441,7 +415,9 @@ def _run(
             s_meas, p_meas = s_true, p_true
 
         # --- guidance (Sec. 4) and speed command -----------------------------------
-        gd = guidance.update(xm, ym, thm, s_meas, v)
+        # The plan controller schedules a speed-dependent look-ahead on its plan's speed.
+        v_look = command.lookahead_speed(p_meas, v) if inverts else v
+        gd = guidance.update(xm, ym, thm, s_meas, v_look)
         kappa = gd.kappa_c
         dkappa_dt = 0.0 if kappa_prev is None else (kappa - kappa_prev) / dt_c
         kappa_prev = kappa
@@ -452,7 +428,8 @@ def _run(
         )
 
         # --- limiter (Sec. 5, Eq. 25-29) --------------------------------------------
-        bounds = lim.bounds(kappa, dkappa_dt, v)
+        # An inverted servo's robot is still on the previous circle at the period start.
+        bounds = lim.bounds(kappa, dkappa_dt, v, (vr - vl) / tread if inverts else None)
         request = (v_desired - v) / horizon  # Eq. 26
         if use_limiter:
             accel = lim.clamp(request, bounds)  # Eq. 27
@@ -462,6 +439,9 @@ def _run(
             v_command = v_desired
         v_command = min(max(v_command, 0.0), v_cap)
         cmd_l, cmd_r = (float(w) for w in sm.wheel_speeds(kappa, v_command, tread))  # Eq. 29
+        if inverts:
+            cmd_l = servo_command(vl, cmd_l, dt_c, tau, a_servo)
+            cmd_r = servo_command(vr, cmd_r, dt_c, tau, a_servo)
 
         # --- record the control instant ---------------------------------------------
         for key, val in (
@@ -492,8 +472,8 @@ def _run(
 
         # --- robot and objects over one control period ------------------------------
         for i in range(n_sub):
-            vl1 = _servo(vl, cmd_l, dt_s, tau, a_servo, decay)
-            vr1 = _servo(vr, cmd_r, dt_s, tau, a_servo, decay)
+            vl1 = servo_step(vl, cmd_l, dt_s, tau, a_servo, decay)
+            vr1 = servo_step(vr, cmd_r, dt_s, tau, a_servo, decay)
             acc_l = (vl1 - vl) / dt_s
             acc_r = (vr1 - vr) / dt_s
             v_mid = 0.25 * (vl + vl1 + vr + vr1)  # Eq. 1, step means
@@ -553,6 +533,11 @@ def _run(
         reference_time=reference,
         reference_lap_time=reference_lap,
         plan_friction_margin=plans.friction_margin if plans is not None else None,
+        tracked_time=plans.tracked_time(n_laps) if plans is not None else None,
+        tracked_lap_time=(
+            plans.periodic.traversal_time if plans is not None and plans.periodic else None
+        ),
+        tracking_margin=settings.plan_friction_margin if controller == "plan" else None,
         horizon=horizon,
         wall_time=time.perf_counter() - wall0,
         **arrays,

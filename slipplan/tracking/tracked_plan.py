@@ -1,0 +1,490 @@
+"""The plan the ``plan`` controller tracks: planned for the robot that drives it.
+
+``slipplan plan`` plans the course for an ideal robot. The robot of ``[tracking]``
+differs from it in two predictable ways, and :func:`tracked_plans` budgets each exactly
+where it acts, instead of a blanket factor on mu:
+
+1. **Servo ripple within a control period.** The ``plan`` controller inverts the wheel
+   servos (:mod:`slipplan.tracking.actuation`): each control period ends exactly at the
+   plan's speed, so the *mean* accelerations are the plan's, but a first-order servo
+   under a held command accelerates at r times the mean at the start of the period and
+   ``r exp(-h/tau)`` times at its end (:func:`slipplan.slipmodel.servo_ripple`, 1.103
+   and 0.903 at h = 10 ms, tau = 50 ms). That scales the rate terms of each object's
+   acceleration (path acceleration and yaw acceleration), not the centripetal ones, so
+   the plan imposes each friction and tipping constraint at both factors
+   (:func:`slipplan.slipmodel.path_constraints`): a steady bend pays nothing, a
+   friction-limited straight pays a factor sqrt(r) in time. The wheel-acceleration
+   limit is a limit on the mean over a period when the servo saturates at it (the
+   default); a servo that saturates lower (``servo_max_accel``) lowers the mean the
+   plan may use to that, and one that saturates higher leaves the peak to the plan,
+   ``r a <= max_wheel_accel`` (:func:`actuated_problem`).
+2. **The guidance's own path.** The robot drives the guidance arcs, which anticipate,
+   cut and settle around every bend; the objects feel that path's curvature and
+   curvature rate. With ``plan_path = "driven"`` (default) the plan is made on the path
+   the loop drives (:class:`~slipplan.tracking.driven_path.DrivenPath`), predicted by
+   driving the closed loop once without the load, without the limiter and without
+   measurement noise (none of which change the robot's motion in a run that tracks
+   well), at the speed of the current plan; the new plan's speed changes that path a
+   little (the distance covered in one control period, and a speed-scheduled
+   look-ahead), so the prediction is repeated until the traversal time changes by
+   less than :data:`PATH_TOLERANCE` (at most :data:`PATH_ITERATIONS` predictions).
+
+A tracking margin on mu (``[tracking].plan_friction_margin``) is still available for
+what a model cannot know (friction that varies, pose noise), and is reported as the
+run's ``tracking_margin``; it defaults to 1.0.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+
+from slipplan import slipmodel as sm
+from slipplan.errors import InfeasibleError, SolverError
+from slipplan.problem import Problem, TrackingSettings
+from slipplan.tracking.controllers import TrackedPlans
+from slipplan.tracking.driven_path import (
+    DrivenPath,
+    PathMap,
+    SpeedSchedule,
+    resample_curvature,
+)
+
+__all__ = [
+    "PATH_ITERATIONS",
+    "PATH_TOLERANCE",
+    "PATH_STEP",
+    "SCHEDULE_UPDATES",
+    "SCHEDULE_WINDOW",
+    "actuated_problem",
+    "lookahead_schedule",
+    "midpoint_utilisation",
+    "nominal_plans",
+    "predict_driven_paths",
+    "tracked_plans",
+]
+
+#: The backend of the plans made while predicting the driven path.
+PREDICTION_BACKEND = "toppra"
+#: Largest number of driven-path predictions.
+PATH_ITERATIONS = 4
+#: Predictions over which a speed-scheduled look-ahead's schedule follows the plans.
+SCHEDULE_UPDATES = 2
+#: The prediction stops when the tracked traversal time changes by less than this
+#: fraction.
+PATH_TOLERANCE = 5e-4
+#: Spacing of the driven path's curvature samples, m (at most; also at most a twentieth
+#: of the look-ahead, which sets the length over which the guidance bends the path).
+PATH_STEP = 0.005
+#: A speed-scheduled look-ahead is scheduled on the planned speed averaged over this
+#: many look-aheads L0 of progress (see lookahead_schedule).
+SCHEDULE_WINDOW = 1.0
+#: Spacing of the look-ahead schedule's samples, m, and their least number.
+_SCHEDULE_STEP = 0.005
+_SCHEDULE_MIN_POINTS = 50
+#: A stage is split when its middle exceeds a constraint by more than this ...
+MIDPOINT_TOLERANCE = 1e-5
+#: ... at most this many times over.
+REFINE_ROUNDS = 3
+#: Relative back-off from the fastest reachable end speed of a first lap (toppra's
+#: forward pass trims each step by a hair and may miss the exact top of its set).
+_END_BACKOFF = 1e-4
+#: Friction scale of the dry run's objects: enough that nothing slips.
+_DRY_FRICTION = 1e6
+#: Speed under which the driven curvature is taken from the guidance command rather
+#: than from yaw rate over speed, m/s.
+_SLOW = 1e-3
+
+
+def actuated_problem(problem: Problem, settings: TrackingSettings) -> Problem:
+    """``problem`` with the wheel-acceleration limit the servo lets the plan use.
+
+    The plan's wheel-acceleration rows bound the mean acceleration over a control period.
+    A servo that saturates at ``a_sat`` (``servo_max_accel``, else the robot's
+    ``max_wheel_accel``) delivers any mean up to ``a_sat`` without ever exceeding it, so:
+
+    - saturation at or below ``max_wheel_accel``: the plan may use a mean of ``a_sat``;
+    - saturation above ``max_wheel_accel`` (an explicit, faster ``servo_max_accel``): the
+      servo's peak, r times the mean, must stay within the wheel limit, so the mean may
+      be ``max_wheel_accel / r`` (at most ``a_sat``).
+
+    Parameters
+    ----------
+    problem : Problem
+    settings : TrackingSettings
+
+    Returns
+    -------
+    Problem
+        ``problem`` itself when nothing changes.
+    """
+    robot = problem.robot
+    a_sat = settings.servo_max_accel
+    if not math.isfinite(a_sat):
+        return problem
+    if a_sat <= robot.max_wheel_accel:
+        limit = a_sat
+    else:
+        r, _ = sm.servo_ripple(settings.control_period, settings.servo_time_constant)
+        limit = min(a_sat, robot.max_wheel_accel / r)
+    if limit == robot.max_wheel_accel:
+        return problem
+    return problem.replace(robot=dataclasses.replace(robot, max_wheel_accel=limit))
+
+
+def nominal_plans(problem: Problem, backend: str = "toppra"):
+    """The plans a run is compared with: the course, ``[plan]``'s margin, no actuation.
+
+    Open course: rest to rest (a run starts and ends at rest). Closed course: the
+    periodic lap (what ``slipplan plan`` prints) and the standing-start lap from rest
+    into its seam speed.
+
+    Returns
+    -------
+    first, periodic : Plan, Plan or None
+    """
+    from slipplan.planning import plan
+
+    if problem.course.closed:
+        periodic = plan(problem, backend, periodic=True)
+        first = _standing_start(problem, backend, float(periodic.v[0]))
+        return first, periodic
+    return plan(problem, backend, v_start=0.0, v_end=0.0, periodic=False), None
+
+
+def _standing_start(problem: Problem, backend: str, seam: float, **options):
+    """The first lap(s) from rest into the periodic lap's seam speed, or as close as allowed.
+
+    When the seam speed cannot be reached at the end (a driven path's first plan ends
+    on the second lap, whose end differs from the periodic lap's seam in its last
+    grid points), the end speed is the fastest the path reaches, a hair less than the
+    seam speed; the ``plan`` controller then joins the periodic plan from below, within
+    the plan's own limits.
+    """
+    from slipplan.planning.discretisation import discretise
+    from slipplan.planning.toppra_backend import max_end_speed
+
+    try:
+        return _plan_holding_between(
+            problem, backend, v_start=0.0, v_end=seam, periodic=False, **options
+        )
+    except (InfeasibleError, SolverError):
+        disc = discretise(problem, **options)
+        reach = max_end_speed(disc, 0.0, problem.plan.polygon_sides)
+        v_end = min(seam, reach) * (1.0 - _END_BACKOFF)
+        return _plan_holding_between(
+            problem, backend, v_start=0.0, v_end=v_end, periodic=False, **options
+        )
+
+
+def midpoint_utilisation(plan) -> np.ndarray:
+    """The largest utilisation of any of the plan's constraints at each stage's middle.
+
+    A plan holds its constraints at its grid points; between them the course's curvature
+    (and its rate) changes while the stage's acceleration is constant, so they can be
+    exceeded a little. With ``x`` linear in s over a stage, the middle has
+    ``x = (x_i + x_{i+1}) / 2``; the constraints there are those of the plan's own
+    discretisation (:func:`slipplan.planning.discretisation.constraints_at`).
+
+    Returns
+    -------
+    ndarray, shape (N,)
+        Dimensionless (1 = at the limit), exact friction circles.
+    """
+    from slipplan.planning.discretisation import constraints_at
+
+    disc = plan.discretisation
+    s = disc.s
+    x = plan.v**2
+    u = np.diff(x) / (2.0 * np.diff(s))
+    middle = 0.5 * (s[:-1] + s[1:])
+    cones, rows, _ = constraints_at(plan.problem, disc, middle).utilisation(
+        u, 0.5 * (x[:-1] + x[1:])
+    )
+    util = np.zeros(len(middle))
+    if cones.size:
+        util = np.maximum(util, cones.max(axis=1))
+    if rows.size:
+        util = np.maximum(util, rows.max(axis=1))
+    return util
+
+
+def _plan_holding_between(problem: Problem, backend: str, **options):
+    """:func:`slipplan.plan`, with its grid split where a stage's middle exceeds a limit.
+
+    The stages whose middle exceeds a constraint (:func:`midpoint_utilisation`) are
+    split in two and the plan is made again, up to :data:`REFINE_ROUNDS` times: the
+    tracked plan is driven exactly, so what it promises between its grid points counts.
+    """
+    from slipplan.planning import plan
+
+    result = plan(problem, backend, **options)
+    for _ in range(REFINE_ROUNDS):
+        over = np.flatnonzero(midpoint_utilisation(result) > 1.0 + MIDPOINT_TOLERANCE)
+        if not over.size:
+            break
+        s = result.s
+        grid = np.sort(np.concatenate([s, 0.5 * (s[over] + s[over + 1])]))
+        result = plan(problem, backend, grid=grid, **options)
+    return result
+
+
+@dataclasses.dataclass(frozen=True)
+class _SpeedOf:
+    """``s -> v`` of a pair of plans, the periodic lap continuing after the first plan."""
+
+    first: object
+    periodic: object
+
+    def __call__(self, s):
+        s = np.asarray(s, dtype=float)
+        if self.periodic is None:
+            return self.first.speed_at(s)
+        end = float(self.first.s[-1])
+        return np.where(s <= end, self.first.speed_at(s), self.periodic.speed_at(s - end))
+
+
+def _plans_on(
+    problem: Problem,
+    backend: str,
+    margin: float,
+    ripple: tuple[float, ...],
+    period: float,
+    reference: tuple,
+    first_path=None,
+    periodic_path=None,
+):
+    """Tracked plans on the given paths (None: the course itself).
+
+    ``reference`` is the (first, periodic) pair of plans whose speed places the instant
+    each ripple factor applies at, half a control period before (r, the period's start)
+    or after (``r exp(-h/tau)``, its end) each point, which stands for the middle of a
+    period.
+    """
+
+    options = {"friction_margin": margin, "servo_ripple": ripple}
+    if len(ripple) == 2:
+        options["ripple_offset"] = (-0.5 * period, 0.5 * period)
+        options["reference_speed"] = _SpeedOf(*reference)
+    if problem.course.closed:
+        lap = problem if periodic_path is None else problem.replace(course=periodic_path)
+        lap_options = dict(options)
+        if "reference_speed" in options:
+            lap_options["reference_speed"] = reference[1].speed_at
+        periodic = _plan_holding_between(lap, backend, periodic=True, **lap_options)
+        start = problem if first_path is None else problem.replace(course=first_path)
+        first = _standing_start(start, backend, float(periodic.v[0]), **options)
+        return first, periodic
+    start = problem if first_path is None else problem.replace(course=first_path)
+    first = _plan_holding_between(start, backend, v_start=0.0, v_end=0.0, periodic=False, **options)
+    return first, None
+
+
+def _piece(run, p0: float, p1: float, step: float):
+    """Driven-path samples over progress ``[p0, p1]`` of a dry run.
+
+    Returns
+    -------
+    sigma, kappa : ndarray
+        A uniform grid of arc length from 0 (m) and the curvature on it (1/m).
+    path_map : PathMap
+        Progress from ``p0`` -> arc length from the piece's start.
+    pose : tuple
+        The robot's pose at ``p0``.
+    """
+    x, y, th = run.x, run.y, run.theta
+    sigma = np.concatenate([[0.0], np.cumsum(np.hypot(np.diff(x), np.diff(y)))])
+    kc = run.kappa_c
+    # With the servo inverted, the curvature at the end of a period is the guidance
+    # command of its start; measured as yaw rate over speed wherever the robot moves.
+    prev = np.concatenate([kc[:1], kc[:-1]])
+    v = run.v
+    kappa = np.where(v > _SLOW, run.omega / np.maximum(v, _SLOW), prev)
+    progress = np.maximum.accumulate(run.s)
+    keep = np.concatenate([[True], np.diff(progress) > 1e-12])
+    progress, sigma, kappa = progress[keep], sigma[keep], kappa[keep]
+    x, y, th = x[keep], y[keep], th[keep]
+    p1 = min(p1, float(progress[-1]))
+    s0 = float(np.interp(p0, progress, sigma))
+    s1 = float(np.interp(p1, progress, sigma))
+    inside = (progress > p0) & (progress < p1)
+    sig_piece = np.concatenate([[s0], sigma[inside], [s1]]) - s0
+    kap_piece = np.concatenate(
+        [[np.interp(p0, progress, kappa)], kappa[inside], [np.interp(p1, progress, kappa)]]
+    )
+    map_p = np.concatenate([[p0], progress[inside], [p1]]) - p0
+    grid, kap = resample_curvature(sig_piece, kap_piece, step)
+    pose = tuple(float(np.interp(p0, progress, c)) for c in (x, y, th))
+    return grid, kap, PathMap(map_p, sig_piece), pose
+
+
+def predict_driven_paths(problem: Problem, settings: TrackingSettings, plans: TrackedPlans):
+    """Drive the loop once with ``plans`` and return the path it drove.
+
+    The run is :func:`~slipplan.tracking.simulator.simulate` with the ``plan``
+    controller, the limiter off and no measurement noise; on a closed course two laps,
+    the first giving the standing-start path, the second the periodic one.
+
+    Returns
+    -------
+    first_path, first_map, periodic_path, periodic_map
+        :class:`DrivenPath` and :class:`PathMap` (the periodic pair None on an open
+        course; on a closed one the first path covers both laps), or None if the run
+        did not complete.
+    """
+    from slipplan.tracking.simulator import simulate
+
+    closed = problem.course.closed
+    L = problem.course.length
+    # The load does not move the robot, so the dry run's objects are made to stick (no
+    # stick-slip integration to pay for).
+    dry = dataclasses.replace(
+        settings, pose_noise=0.0, heading_noise=0.0, friction_scale=_DRY_FRICTION
+    )
+    run = simulate(
+        problem.replace(tracking=dry), "plan", plans=plans, limiter=False,
+        laps=2 if closed else None,
+    )
+    if not run.completed:
+        return None
+    step = min(PATH_STEP, settings.lookahead / 20.0)
+    if not closed:
+        grid, kap, first_map, pose = _piece(run, 0.0, float(np.max(run.s)), step)
+        return DrivenPath(grid, kap, pose), first_map, None, None
+    # The first plan covers the first lap; the periodic lap is the second, which the dry
+    # run drives with the periodic plan.
+    g1, k1, first_map, pose1 = _piece(run, 0.0, L, step)
+    g2, k2, m2, pose2 = _piece(run, L, 2.0 * L, step)
+    first = DrivenPath(g1, k1, pose1)
+    lap = DrivenPath(g2, k2, pose2, closed=True)
+    return first, first_map, lap, m2
+
+
+def lookahead_schedule(
+    plans: TrackedPlans, problem: Problem, settings: TrackingSettings
+) -> SpeedSchedule:
+    """The speed that schedules a speed-dependent look-ahead for a run of ``plans``.
+
+    The plans' speed along the course, averaged over :data:`SCHEDULE_WINDOW` look-aheads
+    ``L0`` of progress. ``L = L0 + c V^2`` of the measured speed makes the target point
+    run along the course at ``V (1 + 2 c dV/dt)``, which jumps wherever the plan
+    switches between accelerating and braking; the guidance's curvature rate then
+    jumps there too, at a place that moves with every change of the plan. Scheduled on
+    the averaged planned speed, L follows the same law (``L0 + c V^2`` to within the
+    average), the driven path has no such kinks, and it depends on the plan only as
+    much as a constant look-ahead's does.
+
+    Returns
+    -------
+    SpeedSchedule
+        Over one course length (open course), or the first lap and one periodic lap
+        after it (closed course).
+    """
+    from scipy.ndimage import uniform_filter1d
+
+    L = problem.course.length
+    closed = problem.course.closed
+    span = 2.0 * L if closed else L
+    n = max(_SCHEDULE_MIN_POINTS, math.ceil(span / _SCHEDULE_STEP) + 1)
+    grid = np.linspace(0.0, span, n)
+    speed = np.array([plans.speed_at_progress(float(p), L) for p in grid])
+    width = max(1, round(SCHEDULE_WINDOW * settings.lookahead / (grid[1] - grid[0])))
+    smooth = uniform_filter1d(speed, size=width, mode="nearest")
+    return SpeedSchedule(grid, smooth, L if closed else None)
+
+
+def tracked_plans(
+    problem: Problem, settings: TrackingSettings | None = None, backend: str = "toppra"
+) -> TrackedPlans:
+    """The plans a ``plan`` run tracks, planned for the robot of ``settings``.
+
+    See the module docstring for what is budgeted. ``backend`` is the planner backend
+    (``"toppra"`` or ``"casadi"``) of the nominal and of the tracked plans; the
+    driven-path predictions in between always plan with TOPP-RA, which is fast, and the
+    path depends on the plan's speed only through the distance of a control period.
+    Pass the result to :func:`simulate` as ``plans=``.
+
+    Parameters
+    ----------
+    problem : Problem
+    settings : TrackingSettings, optional
+        Default ``problem.tracking``.
+    backend : str
+
+    Returns
+    -------
+    TrackedPlans
+        With the nominal plans (:func:`nominal_plans`) for the comparison.
+
+    Raises
+    ------
+    InfeasibleError
+        If no such plan exists.
+    """
+    settings = problem.tracking if settings is None else settings
+    margin = problem.plan.friction_margin * settings.plan_friction_margin
+    ripple = (
+        sm.servo_ripple(settings.control_period, settings.servo_time_constant)
+        if settings.plan_servo_ripple
+        else (1.0,)
+    )
+    nominal_first, nominal_periodic = nominal_plans(problem, backend)
+    robot_problem = actuated_problem(problem, settings)
+    h = settings.control_period
+    reference = (nominal_first, nominal_periodic)
+    course_backend = backend if settings.plan_path == "course" else PREDICTION_BACKEND
+    first, periodic = _plans_on(robot_problem, course_backend, margin, ripple, h, reference)
+    common = {
+        "friction_margin": margin,
+        "nominal_first": nominal_first,
+        "nominal_periodic": nominal_periodic,
+        "servo_ripple": tuple(ripple),
+    }
+    plans = TrackedPlans(first=first, periodic=periodic, **common)
+    if settings.plan_path == "course":
+        return plans
+    laps = 2 if problem.course.closed else 1
+    scheduled = settings.lookahead_gain > 0
+    schedule = None
+    for iteration in range(1, PATH_ITERATIONS + 1):
+        # The dry run schedules a speed-dependent look-ahead on the speed of the plans it
+        # drives; the plans made on its path keep that schedule (see TrackedPlans). The
+        # schedule follows the plans for SCHEDULE_UPDATES predictions and is then held,
+        # so that the last predictions converge as for a constant look-ahead.
+        if scheduled and iteration <= SCHEDULE_UPDATES:
+            schedule = lookahead_schedule(plans, problem, settings)
+        plans = dataclasses.replace(plans, lookahead_speed=schedule)
+        predicted = predict_driven_paths(problem, settings, plans)
+        if predicted is None:
+            break
+        first_path, first_map, lap_path, lap_map = predicted
+        reference = (plans.first, plans.periodic)
+        first, periodic = _plans_on(
+            robot_problem, PREDICTION_BACKEND, margin, ripple, h, reference, first_path,
+            lap_path,
+        )
+        new = TrackedPlans(
+            first=first,
+            periodic=periodic,
+            first_map=first_map,
+            periodic_map=lap_map if lap_map is not None else PathMap.identity(),
+            path="driven",
+            iterations=iteration,
+            lookahead_speed=schedule,
+            **common,
+        )
+        change = abs(new.tracked_time(laps) / plans.tracked_time(laps) - 1.0)
+        plans = new
+        held = not scheduled or iteration > SCHEDULE_UPDATES
+        if held and change < PATH_TOLERANCE:
+            break
+    if backend != PREDICTION_BACKEND and plans.path == "driven":
+        first, periodic = _plans_on(
+            robot_problem, backend, margin, ripple, h, reference,
+            plans.first.problem.course,
+            plans.periodic.problem.course if plans.periodic is not None else None,
+        )
+        plans = dataclasses.replace(plans, first=first, periodic=periodic)
+    return plans
