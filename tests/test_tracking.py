@@ -11,7 +11,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import PROBLEMS, ROOT
+from conftest import ROOT
 
 import slipplan
 from slipplan import slipmodel as sm
@@ -29,10 +29,6 @@ G = 9.81
 DT = 1e-3  # s, the simulator's default step
 PAPER_SINE = ROOT / "problems" / "paper_sine.toml"
 PAPER_SEC62 = ROOT / "problems" / "paper_sec62.toml"
-#: Stated bound on the plan controller's cross-track error on every bundled problem, m
-#: (paper_round's speed-scheduled look-ahead, L = 0.07 + 1.9 V^2, reaches 0.6 m on its
-#: straights at the planned speed and cuts its corners by up to about 75 mm).
-PLAN_CROSS_TRACK_BOUND = 0.08
 #: Completion (or each lap after the first) at most this many times the nominal plan's.
 PLAN_TIME_RATIO = 1.03
 #: ... and within this fraction of the tracked plan's own traversal time.
@@ -248,28 +244,8 @@ def test_paper_sec62_lookahead_trades_d_negative_for_tracking_accuracy():
 
 
 # ---------------------------------------------------------------------------
-# The plan controller on every bundled problem
+# The plan controller's reference (every bundled problem: tests/test_closed_loop.py)
 # ---------------------------------------------------------------------------
-@pytest.mark.parametrize("path", PROBLEMS, ids=[p.stem for p in PROBLEMS])
-def test_plan_controller_completes_every_bundled_problem_without_slip(path):
-    problem = load_problem(path)
-    run = simulate(problem, "plan")
-    m = run.metrics()
-    assert m["completed"] and m["end"] == "completed"
-    assert m["slip_events"] == 0 and m["max_friction_utilisation"] <= 1.0
-    assert m["fell_off"] == []
-    assert m["max_cross_track_m"] <= PLAN_CROSS_TRACK_BOUND
-    if problem.course.closed:
-        assert len(m["lap_times_s"]) == problem.tracking.laps
-        assert sum(m["lap_times_s"]) == pytest.approx(m["completion_time_s"], abs=1e-9)
-        assert max(m["lap_time_ratios"]) <= PLAN_TIME_RATIO
-    else:
-        assert m["time_ratio"] <= PLAN_TIME_RATIO
-        assert m["end_distance_m"] <= 0.25
-    tracked = m["completion_time_s"] / m["tracked_time_s"]
-    assert abs(tracked - 1) <= PLAN_TRACKED_TOLERANCE
-
-
 def test_runs_are_compared_with_the_nominal_plan_and_report_the_tracking_margin(paper_sine):
     plain = slipplan.plan(paper_sine, v_start=0.0, v_end=0.0)
     run = simulate(paper_sine, "plan")
@@ -565,13 +541,11 @@ def test_casadi_plan_tracks_like_the_toppra_plan(paper_sine):
     from slipplan.tracking import tracked_plans
 
     a = simulate(paper_sine, "plan", plans=tracked_plans(paper_sine, backend="toppra"))
-    # CasADi's exact friction circles leave none of the slack of TOPP-RA's inscribed
-    # polygons (up to 0.12 %), and its stage accelerations step from stage to stage, so
-    # that a control period straddling two stages can exceed the plan by about 0.1 %:
-    # a tracked CasADi plan takes a tracking margin of 0.2 %.
-    settings = dataclasses.replace(paper_sine.tracking, plan_friction_margin=1.002)
-    b_plans = tracked_plans(paper_sine, settings, backend="casadi")
-    b = simulate(paper_sine, "plan", plans=b_plans, plan_friction_margin=1.002)
+    # CasADi's exact friction circles get the budget of TOPP-RA's inscribed polygons
+    # (slipplan.tracking.tracked_plan.EXACT_CIRCLE_MARGIN).
+    b_plans = tracked_plans(paper_sine, backend="casadi")
+    assert b_plans.friction_margin == pytest.approx(1 / math.cos(math.pi / 64))
+    b = simulate(paper_sine, "plan", plans=b_plans)
     assert b.reference_time <= a.reference_time * (1 + 1e-6)
     assert b.completion_time == pytest.approx(a.completion_time, rel=5e-3)
     assert a.metrics()["slip_events"] == b.metrics()["slip_events"] == 0

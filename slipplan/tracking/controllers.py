@@ -319,8 +319,10 @@ class PlanCommand:
     periodic lap plan (the one-period look-ahead in time runs on across the seam). At
     the end of an open course (the plan's end within one period) the command is the
     plan's final speed, 0, which the inverted servo reaches at the end of the period
-    with a mean deceleration below the plan's; past the plan's end the command keeps
-    braking at the plan's final deceleration, ``V_0d = V - a_end h``.
+    with a mean deceleration below the plan's; a robot a hair faster than the plan there
+    is braked no harder than the plan's final deceleration (``V_0d >= V - a_end h``: at
+    a wheel-acceleration limit both wheels would saturate alike and bend the path at the
+    stop), and past the plan's end the command keeps braking at that deceleration.
     """
 
     name = "plan"
@@ -367,7 +369,8 @@ class PlanCommand:
         if t <= plan.traversal_time:
             target = _plan_speed_at_time(plan, t)
         elif self.plans.periodic is None:
-            target = float(plan.v[-1])
+            # The plan ends within this period: stop, but no harder than the plan stops.
+            target = max(float(plan.v[-1]), inp.v - self.final_decel * self.period)
         else:
             lap = self.plans.periodic
             target = _plan_speed_at_time(lap, (t - plan.traversal_time) % lap.traversal_time)

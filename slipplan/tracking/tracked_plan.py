@@ -26,8 +26,10 @@ where it acts, instead of a blanket factor on mu:
    measurement noise (none of which change the robot's motion in a run that tracks
    well), at the speed of the current plan; the new plan's speed changes that path a
    little (the distance covered in one control period, and a speed-scheduled
-   look-ahead), so the prediction is repeated until the traversal time changes by
-   less than :data:`PATH_TOLERANCE` (at most :data:`PATH_ITERATIONS` predictions).
+   look-ahead), so the prediction is repeated until the path's curvature changes by
+   less than :data:`PATH_TOLERANCE` of its largest value (at most
+   :data:`PATH_ITERATIONS` predictions). A speed-scheduled look-ahead is scheduled on
+   the planned speed the path was predicted with (:func:`lookahead_schedule`).
 
 A tracking margin on mu (``[tracking].plan_friction_margin``) is still available for
 what a model cannot know (friction that varies, pose noise), and is reported as the
@@ -57,6 +59,7 @@ __all__ = [
     "PATH_TOLERANCE",
     "PATH_STEP",
     "SCHEDULE_UPDATES",
+    "WHEEL_HEADROOM",
     "SCHEDULE_WINDOW",
     "actuated_problem",
     "lookahead_schedule",
@@ -66,15 +69,27 @@ __all__ = [
     "tracked_plans",
 ]
 
+#: Fraction of a saturating servo's acceleration the tracked plan leaves the inverted
+#: servo for corrections (see actuated_problem).
+WHEEL_HEADROOM = 0.02
+#: Extra friction margin of the tracked plans of a backend with exact friction circles:
+#: TOPP-RA's inscribed 64-gons give away up to cos(pi/64), 0.12 % of the budget, which
+#: absorbs the part of a control period that straddles two stages of different
+#: acceleration; CasADi's stage accelerations step from stage to stage at the limit
+#: (measured: up to 0.1 % over the plan in such a period), so its tracked plans keep
+#: the same 0.12 %.
+EXACT_CIRCLE_MARGIN = {"casadi": 1.0 / math.cos(math.pi / 64)}
 #: The backend of the plans made while predicting the driven path.
 PREDICTION_BACKEND = "toppra"
 #: Largest number of driven-path predictions.
-PATH_ITERATIONS = 4
+PATH_ITERATIONS = 5
 #: Predictions over which a speed-scheduled look-ahead's schedule follows the plans.
 SCHEDULE_UPDATES = 2
-#: The prediction stops when the tracked traversal time changes by less than this
-#: fraction.
-PATH_TOLERANCE = 5e-4
+#: The prediction stops when the path's curvature changes by less than this fraction of
+#: its largest value from one prediction to the next.
+PATH_TOLERANCE = 1e-3
+#: Points of the progress grid on which two predictions are compared.
+_CHANGE_POINTS = 2000
 #: Spacing of the driven path's curvature samples, m (at most; also at most a twentieth
 #: of the look-ahead, which sets the length over which the guidance bends the path).
 PATH_STEP = 0.005
@@ -105,7 +120,12 @@ def actuated_problem(problem: Problem, settings: TrackingSettings) -> Problem:
     A servo that saturates at ``a_sat`` (``servo_max_accel``, else the robot's
     ``max_wheel_accel``) delivers any mean up to ``a_sat`` without ever exceeding it, so:
 
-    - saturation at or below ``max_wheel_accel``: the plan may use a mean of ``a_sat``;
+    - saturation at or below ``max_wheel_accel`` (by default the servo saturates at the
+      robot's ``max_wheel_accel``): the plan may use a mean of ``a_sat`` less
+      :data:`WHEEL_HEADROOM`. A plan that rides the saturation exactly leaves the
+      inverted servo nothing to correct with: a wheel a hair behind its plan stays
+      behind, the two wheels saturate unlike the plan's and bend the path, and a robot
+      left above a profile that brakes at the wheel limit cannot get back under it;
     - saturation above ``max_wheel_accel`` (an explicit, faster ``servo_max_accel``): the
       servo's peak, r times the mean, must stay within the wheel limit, so the mean may
       be ``max_wheel_accel / r`` (at most ``a_sat``).
@@ -123,14 +143,14 @@ def actuated_problem(problem: Problem, settings: TrackingSettings) -> Problem:
     robot = problem.robot
     a_sat = settings.servo_max_accel
     if not math.isfinite(a_sat):
+        a_sat = robot.max_wheel_accel
+    if not math.isfinite(a_sat):
         return problem
     if a_sat <= robot.max_wheel_accel:
-        limit = a_sat
+        limit = a_sat * (1.0 - WHEEL_HEADROOM)
     else:
         r, _ = sm.servo_ripple(settings.control_period, settings.servo_time_constant)
-        limit = min(a_sat, robot.max_wheel_accel / r)
-    if limit == robot.max_wheel_accel:
-        return problem
+        limit = min(a_sat * (1.0 - WHEEL_HEADROOM), robot.max_wheel_accel / r)
     return problem.replace(robot=dataclasses.replace(robot, max_wheel_accel=limit))
 
 
@@ -227,7 +247,7 @@ def _plan_holding_between(problem: Problem, backend: str, **options):
             break
         s = result.s
         grid = np.sort(np.concatenate([s, 0.5 * (s[over] + s[over + 1])]))
-        result = plan(problem, backend, grid=grid, **options)
+        result = plan(problem, backend, **{**options, "grid": grid})
     return result
 
 
@@ -255,8 +275,9 @@ def _plans_on(
     reference: tuple,
     first_path=None,
     periodic_path=None,
+    grids: tuple = (None, None),
 ):
-    """Tracked plans on the given paths (None: the course itself).
+    """Tracked plans on the given paths (None: the course itself), on given grids if any.
 
     ``reference`` is the (first, periodic) pair of plans whose speed places the instant
     each ripple factor applies at, half a control period before (r, the period's start)
@@ -268,17 +289,22 @@ def _plans_on(
     if len(ripple) == 2:
         options["ripple_offset"] = (-0.5 * period, 0.5 * period)
         options["reference_speed"] = _SpeedOf(*reference)
+    first_options = dict(options, grid=grids[0]) if grids[0] is not None else options
     if problem.course.closed:
         lap = problem if periodic_path is None else problem.replace(course=periodic_path)
         lap_options = dict(options)
         if "reference_speed" in options:
             lap_options["reference_speed"] = reference[1].speed_at
+        if grids[1] is not None:
+            lap_options["grid"] = grids[1]
         periodic = _plan_holding_between(lap, backend, periodic=True, **lap_options)
         start = problem if first_path is None else problem.replace(course=first_path)
-        first = _standing_start(start, backend, float(periodic.v[0]), **options)
+        first = _standing_start(start, backend, float(periodic.v[0]), **first_options)
         return first, periodic
     start = problem if first_path is None else problem.replace(course=first_path)
-    first = _plan_holding_between(start, backend, v_start=0.0, v_end=0.0, periodic=False, **options)
+    first = _plan_holding_between(
+        start, backend, v_start=0.0, v_end=0.0, periodic=False, **first_options
+    )
     return first, None
 
 
@@ -395,6 +421,29 @@ def lookahead_schedule(
     return SpeedSchedule(grid, smooth, L if closed else None)
 
 
+def _path_change(old: TrackedPlans, new: TrackedPlans, length: float) -> float:
+    """Largest change of the path's curvature between two predictions, relative.
+
+    Both compared at the same progress along the course, over the first lap and (closed
+    course) the periodic lap; relative to the largest curvature.
+    """
+    grid = np.linspace(0.0, length, _CHANGE_POINTS)
+    pairs = [(old.first, old.first_map, new.first, new.first_map)]
+    if new.periodic is not None:
+        pairs.append((old.periodic, old.periodic_map, new.periodic, new.periodic_map))
+    change, scale = 0.0, 0.0
+    for a, a_map, b, b_map in pairs:
+        ka = a.problem.course.evaluate(
+            np.clip([a_map(p) for p in grid], 0.0, a.problem.course.length)
+        ).kappa
+        kb = b.problem.course.evaluate(
+            np.clip([b_map(p) for p in grid], 0.0, b.problem.course.length)
+        ).kappa
+        change = max(change, float(np.max(np.abs(ka - kb))))
+        scale = max(scale, float(np.max(np.abs(kb))))
+    return change / scale if scale > 0 else change
+
+
 def tracked_plans(
     problem: Problem, settings: TrackingSettings | None = None, backend: str = "toppra"
 ) -> TrackedPlans:
@@ -445,7 +494,6 @@ def tracked_plans(
     plans = TrackedPlans(first=first, periodic=periodic, **common)
     if settings.plan_path == "course":
         return plans
-    laps = 2 if problem.course.closed else 1
     scheduled = settings.lookahead_gain > 0
     schedule = None
     for iteration in range(1, PATH_ITERATIONS + 1):
@@ -475,16 +523,22 @@ def tracked_plans(
             lookahead_speed=schedule,
             **common,
         )
-        change = abs(new.tracked_time(laps) / plans.tracked_time(laps) - 1.0)
+        change = (
+            _path_change(plans, new, problem.course.length) if plans.path == "driven" else 1.0
+        )
         plans = new
         held = not scheduled or iteration > SCHEDULE_UPDATES
         if held and change < PATH_TOLERANCE:
             break
     if backend != PREDICTION_BACKEND and plans.path == "driven":
+        # The final plans with the wanted backend, on the predicted paths and on the
+        # grids TOPP-RA's plans there were refined to (one solve each, as a rule).
+        exact = margin * EXACT_CIRCLE_MARGIN.get(backend, 1.0)
         first, periodic = _plans_on(
-            robot_problem, backend, margin, ripple, h, reference,
+            robot_problem, backend, exact, ripple, h, reference,
             plans.first.problem.course,
             plans.periodic.problem.course if plans.periodic is not None else None,
+            grids=(plans.first.s, plans.periodic.s if plans.periodic is not None else None),
         )
-        plans = dataclasses.replace(plans, first=first, periodic=periodic)
+        plans = dataclasses.replace(plans, first=first, periodic=periodic, friction_margin=exact)
     return plans

@@ -1,0 +1,314 @@
+"""The plan controller keeps the plan's promise in the loop (issue 10).
+
+On every course type (line, arc, sine, waypoints open and closed, segments with
+clothoids; one to three objects off the reference point; with and without a
+wheel-acceleration limit) and on every bundled problem, the ``plan`` controller
+completes with no slip, a peak friction utilisation of at most 1 and a completion time
+within 3 % of the nominal plan (closed course: every lap after the first against the
+nominal periodic lap), and drives its tracked plan to within 1 %. Then the pieces:
+the servo's exact inverse, its ripple, the split of the object's acceleration, the
+admissible acceleration interval and the driven path as a course.
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+
+import numpy as np
+import pytest
+from conftest import PROBLEMS
+
+import slipplan
+from slipplan import slipmodel as sm
+from slipplan.course import Sine
+from slipplan.problem import load_problem, parse_problem
+from slipplan.robot import CarriedObject, Robot
+from slipplan.tracking import simulate, tracked_plans
+from slipplan.tracking.actuation import inverted_horizon, servo_command, servo_step
+from slipplan.tracking.driven_path import DrivenPath
+
+#: Completion (or each lap after the first) at most this many times the nominal plan's.
+TIME_RATIO = 1.03
+#: ... and within this fraction of the tracked plan's own traversal time.
+TRACKED_TOLERANCE = 0.01
+#: The bundled problems' guidance cuts corners by at most this much, m (paper_round's
+#: speed-scheduled look-ahead, L = 0.07 + 1.9 V^2, reaches 0.6 m on its straights).
+CROSS_TRACK_BOUND = 0.08
+
+
+def _robot(max_speed: float = 0.8, wheel_accel: float | None = None) -> str:
+    accel = "" if wheel_accel is None else f"max_wheel_accel = {wheel_accel}\n"
+    return f"""
+[robot]
+tread = 0.35
+max_wheel_speed = 1.0
+max_speed = {max_speed}
+{accel}"""
+
+
+def _obj(name: str, x: float, y: float, mu: float) -> str:
+    return f"""
+[[objects]]
+name = "{name}"
+position = [{x}, {y}]
+mu_static = {mu}
+mu_kinetic = {0.8 * mu:.4g}
+"""
+
+
+_CORNER = """
+[course]
+type = "segments"
+[[course.segments]]
+type = "line"
+length = 1.5
+[[course.segments]]
+type = "clothoid"
+length = 0.3
+curvature_end = 2.5
+[[course.segments]]
+type = "arc"
+radius = 0.4
+angle = 0.8707963267948966   # pi/2 - 2 * (0.3 m * 2.5 / 2)
+[[course.segments]]
+type = "clothoid"
+length = 0.3
+curvature_end = 0.0
+[[course.segments]]
+type = "line"
+length = 1.5
+"""
+
+_STADIUM = """
+[course]
+type = "segments"
+closed = true
+[[course.segments]]
+type = "line"
+length = 1.5
+[[course.segments]]
+type = "clothoid"
+length = 0.25
+curvature_end = 2.0
+[[course.segments]]
+type = "arc"
+radius = 0.5
+angle = 2.641592653589793    # pi - 2 * (0.25 m * 2.0 / 2)
+[[course.segments]]
+type = "clothoid"
+length = 0.25
+curvature_end = 0.0
+[[course.segments]]
+type = "line"
+length = 1.5
+[[course.segments]]
+type = "clothoid"
+length = 0.25
+curvature_end = 2.0
+[[course.segments]]
+type = "arc"
+radius = 0.5
+angle = 2.641592653589793
+[[course.segments]]
+type = "clothoid"
+length = 0.25
+curvature_end = 0.0
+"""
+
+#: New problems of every course type, as problem files.
+CASES = {
+    "line_two_objects": """
+[course]
+type = "line"
+length = 4.0
+""" + _robot(0.5) + _obj("cup", 0.12, 0.06, 0.15) + _obj("box", -0.1, -0.08, 0.2),
+    "arc_two_objects_wheel_limit": """
+[course]
+type = "arc"
+radius = 0.8
+angle = 3.0
+""" + _robot(0.8, 1.0) + _obj("cup", 0.1, 0.08, 0.1) + _obj("plate", -0.06, -0.1, 0.12),
+    "sine_three_objects_wheel_limit": """
+[course]
+type = "sine"
+amplitude = 0.15
+wavenumber = 4.0
+x_end = 3.2
+""" + _robot(0.8, 0.8) + _obj("a", 0.1, 0.1, 0.05) + _obj("b", -0.08, 0.05, 0.08)
+    + _obj("c", 0.02, -0.12, 0.1),
+    # The issue's failing case: the paper's sine with two cups and a wheel limit.
+    "sine_two_cups_wheel_limit": """
+[course]
+type = "sine"
+amplitude = 0.2
+wavenumber = 4.19
+x_end = 3.0
+""" + _robot(0.8, 0.3) + _obj("cup1", -0.05, 0.10, 0.025) + _obj("cup2", 0.08, -0.06, 0.03),
+    "waypoints_open_two_objects": """
+[course]
+type = "waypoints"
+points = [[0.0, 0.0], [1.5, 0.2], [2.5, 1.2], [2.2, 2.5], [1.0, 3.0]]
+""" + _robot(0.8) + _obj("cup", 0.12, -0.05, 0.2) + _obj("tote", -0.05, 0.1, 0.3),
+    "waypoints_closed_one_object_wheel_limit": """
+[course]
+type = "waypoints"
+closed = true
+points = [[0.0, 0.0], [2.0, 0.0], [2.6, 1.0], [1.5, 2.0], [0.0, 1.5]]
+""" + _robot(0.8, 1.0) + _obj("block", 0.1, 0.1, 0.1),
+    # The issue's other failing case: line - clothoid - arc - clothoid - line, two cups.
+    "corner_two_cups": _CORNER + _robot(0.8) + _obj("cup1", 0.1, 0.1, 0.1)
+    + _obj("cup2", -0.08, -0.1, 0.12),
+    "corner_two_cups_wheel_limit": _CORNER + _robot(0.8, 1.2) + _obj("cup1", 0.1, 0.1, 0.1)
+    + _obj("cup2", -0.08, -0.1, 0.12),
+    "stadium_three_objects": _STADIUM + _robot(0.8) + _obj("a", 0.12, 0.0, 0.15)
+    + _obj("b", -0.05, 0.1, 0.2) + _obj("c", 0.0, -0.1, 0.25),
+}
+
+
+def _check_run(problem, run) -> dict:
+    m = run.metrics()
+    assert m["completed"] and m["end"] == "completed"
+    assert m["slip_events"] == 0 and m["max_friction_utilisation"] <= 1.0
+    assert m["fell_off"] == []
+    assert m["tracking_margin"] == 1.0
+    if problem.course.closed:
+        assert len(m["lap_times_s"]) == problem.tracking.laps
+        assert sum(m["lap_times_s"]) == pytest.approx(m["completion_time_s"], rel=1e-8)
+        assert max(m["lap_time_ratios"]) <= TIME_RATIO
+    else:
+        assert m["time_ratio"] <= TIME_RATIO
+        assert m["end_distance_m"] <= 0.25
+    assert abs(m["completion_time_s"] / m["tracked_time_s"] - 1) <= TRACKED_TOLERANCE
+    return m
+
+
+@pytest.mark.parametrize("name", list(CASES))
+def test_plan_controller_keeps_its_promise_on_every_course_type(name):
+    problem = parse_problem(tomllib.loads(CASES[name]), name)
+    assert any(np.any(o.points != 0.0) for o in problem.objects)
+    m = _check_run(problem, simulate(problem, "plan"))
+    assert m["max_cross_track_m"] <= 0.02
+
+
+@pytest.mark.parametrize("path", PROBLEMS, ids=[p.stem for p in PROBLEMS])
+def test_plan_controller_keeps_its_promise_on_every_bundled_problem(path):
+    problem = load_problem(path)
+    m = _check_run(problem, simulate(problem, "plan"))
+    assert m["max_cross_track_m"] <= CROSS_TRACK_BOUND
+
+
+def test_the_run_is_at_the_plans_speed_and_curvature_at_every_control_instant():
+    # The servo is inverted over every period and the plan is made on the path the
+    # guidance drives: at each control instant the robot has the plan's speed and the
+    # plan's curvature where it is, to a fraction of a percent.
+    problem = parse_problem(tomllib.loads(CASES["corner_two_cups"]), "corner")
+    plans = tracked_plans(problem)
+    run = simulate(problem, "plan", plans=plans)
+    length = problem.course.length
+    moving = run.v > 0.05
+    v_plan, k_plan = [], []
+    for p in run.s[moving]:
+        plan, sigma = plans.plan_at(float(p), length)
+        v_plan.append(float(plan.speed_at(sigma)))
+        k_plan.append(float(plan.problem.course.evaluate(min(sigma, plan.s[-1])).kappa))
+    v_plan, k_plan = np.array(v_plan), np.array(k_plan)
+    assert np.max(np.abs(run.v[moving] - v_plan)) <= 2e-3 * np.max(v_plan)
+    kappa = run.omega[moving] / run.v[moving]
+    assert np.max(np.abs(kappa - k_plan)) <= 2e-3 * np.max(np.abs(k_plan))
+    # ... and that path is not the course's: the guidance turns in before the clothoid
+    # and overshoots the arc's curvature a little, as a damped second-order response.
+    k_course = problem.course.evaluate(run.s[moving]).kappa
+    assert np.max(np.abs(k_plan - k_course)) > 0.05 * 2.5
+
+
+def test_ripple_is_budgeted_only_where_it_acts():
+    # On a friction-limited straight only the path acceleration counts: the ripple r
+    # divides the usable acceleration, so the bang-bang time grows by sqrt(r) exactly.
+    # On a circle at steady speed nothing ripples: the speed limit is unchanged.
+    r = sm.servo_ripple(0.01, 0.05)
+    block = CarriedObject(name="block", position=(0.1, 0.05), mu_static=0.05)
+    line = slipplan.Problem(
+        course=slipplan.Line(2.0), robot=Robot(0.3, 5.0), objects=(block,)
+    )
+    plain = slipplan.plan(line)
+    rippled = slipplan.plan(line, servo_ripple=r)
+    assert rippled.traversal_time == pytest.approx(plain.traversal_time * math.sqrt(r[0]),
+                                                   rel=2e-3)
+    arc = line.replace(course=slipplan.Arc(0.8, 2.0))
+    k, dk = np.array([1 / 0.8]), np.array([0.0])
+    plain_c = sm.path_constraints(k, dk, arc.robot, arc.objects, arc.g)
+    rippled_c = sm.path_constraints(k, dk, arc.robot, arc.objects, arc.g, servo_ripple=r)
+    assert rippled_c.max_velocity_curve()["friction"][0] == pytest.approx(
+        plain_c.max_velocity_curve()["friction"][0], rel=1e-12
+    )
+
+
+def test_servo_ripple_is_the_peak_and_trough_of_the_exponential():
+    h, tau = 0.01, 0.05
+    r_start, r_end = sm.servo_ripple(h, tau)
+    t = np.linspace(0.0, h, 100001)
+    accel = np.exp(-t / tau)  # any command: the acceleration decays as exp(-t/tau)
+    mean = np.trapezoid(accel, t) / h
+    assert r_start == pytest.approx(accel[0] / mean, rel=1e-9)
+    assert r_end == pytest.approx(accel[-1] / mean, rel=1e-9)
+    assert inverted_horizon(h, tau) == pytest.approx(h / r_start, rel=1e-12)
+
+
+@pytest.mark.parametrize("a_max", [math.inf, 3.0, 0.8])
+def test_servo_command_reaches_the_target_at_the_end_of_the_period(a_max):
+    rng = np.random.default_rng(1)
+    h, tau, n = 0.01, 0.05, 10
+    decay = math.exp(-h / n / tau)
+    for _ in range(200):
+        v0, target = rng.uniform(0.0, 1.0, 2)
+        cmd = servo_command(v0, target, h, tau, a_max)
+        v = v0
+        for _ in range(n):  # the simulator's sub-steps
+            v = servo_step(v, cmd, h / n, tau, a_max, decay)
+        if abs(target - v0) < a_max * h:
+            assert v == pytest.approx(target, abs=1e-9)
+        else:  # out of reach: saturated the whole period
+            assert abs(v - v0) == pytest.approx(a_max * h, rel=1e-9)
+
+
+def test_rate_and_steady_terms_add_up_to_the_path_coefficients():
+    rng = np.random.default_rng(2)
+    k, dk, px, py = rng.normal(size=(4, 50))
+    A_u, A_x = sm.path_coefficients(k, dk, px, py)
+    B_u, A_rate, A_steady = sm.rate_and_steady_coefficients(k, dk, px, py)
+    np.testing.assert_allclose(B_u, A_u, rtol=1e-14)
+    np.testing.assert_allclose(A_rate + A_steady, A_x, rtol=1e-12, atol=1e-15)
+
+
+def test_acceleration_bounds_are_where_a_constraint_reaches_its_limit():
+    rng = np.random.default_rng(3)
+    robot = Robot(0.35, 1.0, max_wheel_accel=1.5)
+    objs = [CarriedObject(name="cup", position=(0.1, 0.05), mu_static=0.2,
+                          footprint_radius=0.04)]
+    k, dk = rng.uniform(-2, 2, 30), rng.uniform(-5, 5, 30)
+    pc = sm.path_constraints(k, dk, robot, objs, 9.81, servo_ripple=(1.1, 0.9))
+    x = rng.uniform(0.0, 0.2, 30)
+    lo, hi = pc.acceleration_bounds(x)
+    ok = lo <= hi
+    assert ok.any()
+    for u, expect in ((lo, 1.0), (hi, 1.0), (0.5 * (lo + hi), None)):
+        cones, rows, _ = pc.utilisation(np.where(ok, u, 0.0), x)
+        worst = np.maximum(cones.max(axis=1), rows.max(axis=1))[ok]
+        if expect is None:
+            assert np.all(worst <= 1.0 + 1e-9)
+        else:
+            np.testing.assert_allclose(worst, expect, rtol=1e-7)
+
+
+def test_driven_path_from_samples_reproduces_a_course():
+    course = Sine(0.2, 4.19, 3.0)
+    s = np.linspace(0.0, course.length, 800)
+    pts = course.evaluate(s)
+    path = DrivenPath(s, pts.kappa, course.start_pose)
+    check = np.linspace(0.0, course.length, 333)
+    a, b = course.evaluate(check), path.evaluate(check)
+    np.testing.assert_allclose(b.kappa, a.kappa, atol=2e-5)
+    np.testing.assert_allclose(b.dkappa, a.dkappa, atol=2e-3 * np.max(np.abs(a.dkappa)))
+    assert np.max(np.hypot(b.x - a.x, b.y - a.y)) < 1e-4
+    assert not path.curvature_jumps
