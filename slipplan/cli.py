@@ -151,10 +151,11 @@ def _tracking_options(args: argparse.Namespace, problem) -> dict:
 
 
 def _cmd_simulate(args: argparse.Namespace) -> int:
-    from slipplan.problem import load_problem
-    from slipplan.tracking import simulate
+    from slipplan.problem import load_problem, tracking_with
+    from slipplan.tracking import simulate, tracked_plans
+    from slipplan.tracking.tracked_plan import tracked_plan_csv
 
-    _check_outputs(args, ("--csv", "--plot", "--json"))
+    _check_outputs(args, ("--csv", "--plot", "--json", "--plan-csv"))
     problem = load_problem(args.problem)
     options = _tracking_options(args, problem)
     if args.limiter is not None:
@@ -167,10 +168,15 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
                 key="--stop-time",
             )
         options["stop_time"] = args.stop_time
-    run = simulate(problem, args.controller, **options)
+    plans = None
+    if args.plan_csv:
+        plans = tracked_plans(problem, tracking_with(problem, **options))
+    run = simulate(problem, args.controller, plans=plans, **options)
     outputs: list = []
     if args.csv:
         outputs.append((args.csv, _text_writer(run.csv_text())))
+    if args.plan_csv:
+        outputs.append((args.plan_csv, _text_writer(tracked_plan_csv(plans))))
     if args.json:
         outputs.append((args.json, _text_writer(run.json_text())))
     if args.plot:
@@ -242,6 +248,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--csv", metavar="OUT.csv", help="write the time series as CSV")
     p.add_argument("--plot", metavar="OUT.png", help="draw the run as PNG")
     p.add_argument("--json", metavar="OUT.json", help="write the run's metrics as JSON")
+    p.add_argument(
+        "--plan-csv",
+        metavar="OUT.csv",
+        help="write the plan the plan controller tracks (planned for the robot, on the "
+        "path its guidance drives) as CSV",
+    )
     p.set_defaults(func=_cmd_simulate)
 
     p = sub.add_parser("compare", help="run the three speed commands on equal terms")

@@ -312,3 +312,25 @@ def test_driven_path_from_samples_reproduces_a_course():
     np.testing.assert_allclose(b.dkappa, a.dkappa, atol=2e-3 * np.max(np.abs(a.dkappa)))
     assert np.max(np.hypot(b.x - a.x, b.y - a.y)) < 1e-4
     assert not path.curvature_jumps
+
+
+def test_cli_simulate_reports_the_nominal_ratio_and_writes_the_tracked_plan(
+    write_problem, tmp_path, capsys
+):
+    import json
+
+    from slipplan.cli import main
+
+    path = write_problem(CASES["line_two_objects"], "line.toml")
+    out, report = tmp_path / "plan.csv", tmp_path / "run.json"
+    assert main(["simulate", str(path), "--plan-csv", str(out), "--json", str(report)]) == 0
+    assert "vs plan" in capsys.readouterr().out
+    m = json.loads(report.read_text())
+    nominal = slipplan.plan(load_problem(path)).traversal_time
+    assert m["reference_time_s"] == pytest.approx(nominal, rel=1e-8)
+    assert m["tracking_margin"] == 1.0 and m["time_ratio"] <= TIME_RATIO
+    rows = out.read_text().splitlines()
+    head = rows[0].split(",")
+    assert head[:2] == ["t_s", "s_m"] and head[-1] == "binding"
+    t_end = float(rows[-1].split(",")[0])
+    assert t_end == pytest.approx(m["tracked_time_s"], rel=1e-8)

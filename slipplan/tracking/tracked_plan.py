@@ -66,6 +66,7 @@ __all__ = [
     "midpoint_utilisation",
     "nominal_plans",
     "predict_driven_paths",
+    "tracked_plan_csv",
     "tracked_plans",
 ]
 
@@ -542,3 +543,25 @@ def tracked_plans(
         )
         plans = dataclasses.replace(plans, first=first, periodic=periodic, friction_margin=exact)
     return plans
+
+
+def tracked_plan_csv(plans: TrackedPlans) -> str:
+    """The tracked plans as one CSV document (``slipplan simulate --plan-csv``).
+
+    The columns of :meth:`slipplan.Plan.csv_text`, along the plan's own path (the driven
+    path: its ``x_m, y_m`` are where the guidance drives, ``s_m`` its arc length). On a
+    closed course the standing-start lap, then one periodic lap with time and arc
+    length counted on.
+    """
+    first = plans.first
+    if plans.periodic is None:
+        return first.csv_text()
+    lap = plans.periodic
+    cols = lap.columns()
+    cols["t_s"] = cols["t_s"] + first.t[-1]
+    cols["s_m"] = cols["s_m"] + first.s[-1]
+    lines = [first.csv_text().rstrip("\n")]
+    data = np.column_stack(list(cols.values()))
+    for row, bind in zip(data[1:], lap.binding[1:], strict=True):
+        lines.append(",".join(f"{v:.9g}" for v in row) + f",{bind}")
+    return "\n".join(lines) + "\n"
