@@ -9,8 +9,10 @@ One run, :func:`simulate`:
   V_0d (:mod:`.controllers`), caps it at the robot's ``max_speed`` and at the speed
   where the outer wheel reaches ``max_wheel_speed``, passes it through the limiter of
   Sec. 5 when the limiter is on (:mod:`.limiter`; its bounds are computed and recorded
-  in every run; for the ``plan`` controller it keeps its epsilon from the upper bound
-  only), and sends wheel commands by Eq. 22/29. The robot never reverses: a
+  in every run; for the ``plan`` controller it bounds the upper side only, at the start
+  of the period), and sends wheel commands by Eq. 22/29. A speed command that inverts
+  the servo (``plan``, :mod:`.actuation`) has each wheel sent the command that reaches
+  Eq. 22's wheel speed exactly at the end of the period. The robot never reverses: a
   negative speed command is sent as 0.
 - **Wheel servos**: each wheel follows its command through a first-order lag with time
   constant ``servo_time_constant`` (default 50 ms), saturated at ``servo_max_accel`` or,
