@@ -22,7 +22,6 @@ import slipstudy as ss  # notebooks/slipstudy.py, the studies' shared helpers
 
 import slipplan
 from slipplan.sweep import run_metrics, sweep
-from slipplan.tracking import tracked_plans
 
 print(f"repository: {ss.ROOT}; quick mode: {ss.QUICK}")
 
@@ -149,14 +148,14 @@ ss.show_markdown(ss.markdown_table(
 # ## A sweep over L
 #
 # The same greedy runs over a range of L, and the tracked time-optimal plan (notebook 04)
-# over the same range, which drives the bend at a speed the block admits.
+# over the same range, which drives the bend at a speed the block admits: planned, for
+# each L, for the robot that drives it (on the path that L's guidance drives).
 
 # %%
 sweep_lookaheads = ss.pick(np.round(np.linspace(0.05, 0.4, 15), 3),
                            np.array([0.05, 0.1, 0.2, 0.3, 0.4]))
-plans = tracked_plans(problem)
 cases = [(problem, "greedy", {"lookahead": float(L)}) for L in sweep_lookaheads]
-cases += [(problem, "plan", {"lookahead": float(L), "plans": plans}) for L in sweep_lookaheads]
+cases += [(problem, "plan", {"lookahead": float(L)}) for L in sweep_lookaheads]
 records = sweep(run_metrics, cases)
 n = len(sweep_lookaheads)
 by_controller = {"greedy + limiter": records[:n], "tracked plan": records[n:]}
@@ -196,10 +195,10 @@ for name, recs in by_controller.items():
 # **Finding.** The cross-track error grows roughly with L^2 (a chord of length L cuts a bend
 # of radius R by its sagitta L^2 / 8R). The greedy run's completion time barely depends on
 # L (its stop command at a fixed time decides it, and a run that stops short of the goal
-# does not complete); its slips are where L is short. The tracked plan completes in about
-# the same time for every L; the printout lists the L at which its block slipped anyway:
-# its 15 % tracking margin was set at the file's L, and a guidance that turns earlier or
-# later than the planned path eats it.
+# does not complete); its slips are where L is short. The tracked plan, made for each L on
+# the path that L drives, completes at every L (the printout lists any L at which its block
+# slipped), faster the longer L is: a longer L drives a gentler path, at the price of the
+# cross-track error.
 
 # %% [markdown]
 # ## A rule for L
@@ -275,13 +274,13 @@ policies = ss.LOOKAHEAD_POLICIES
 cases, labels = [], []
 for stem, p in problems.items():
     v_adm = ss.admissible_speed(p)
-    p_plans = tracked_plans(p)
     for policy_name, policy in policies.items():
         options = ss.policy_options(p, policy)
         for fraction in cruise_fractions:
             cases.append(ss.cruise_case(p, fraction * v_adm, options))
             labels.append((stem, policy_name, f"cruise {fraction:g} V_adm"))
-        cases.append((p, "plan", {**options, "plans": p_plans}))
+        # the tracked plan, planned for the robot with this look-ahead policy
+        cases.append((p, "plan", options))
         labels.append((stem, policy_name, "tracked plan"))
 evidence = dict(zip(labels, sweep(run_metrics, cases), strict=True))
 print(f"{len(cases)} runs")

@@ -104,6 +104,7 @@ _SCHEDULE_MIN_POINTS = 50
 MIDPOINT_TOLERANCE = 1e-5
 #: ... at most this many times over.
 REFINE_ROUNDS = 3
+REFINE_ROUNDS_DEFAULT = REFINE_ROUNDS
 #: Relative back-off from the fastest reachable end speed of a first lap (toppra's
 #: forward pass trims each step by a hair and may miss the exact top of its set).
 _END_BACKOFF = 1e-4
@@ -192,7 +193,7 @@ def _standing_start(problem: Problem, backend: str, seam: float, **options):
             problem, backend, v_start=0.0, v_end=seam, periodic=False, **options
         )
     except (InfeasibleError, SolverError):
-        disc = discretise(problem, **options)
+        disc = discretise(problem, **{k: v for k, v in options.items() if k != "rounds"})
         reach = max_end_speed(disc, 0.0, problem.plan.polygon_sides)
         v_end = min(seam, reach) * (1.0 - _END_BACKOFF)
         return _plan_holding_between(
@@ -232,17 +233,19 @@ def midpoint_utilisation(plan) -> np.ndarray:
     return util
 
 
-def _plan_holding_between(problem: Problem, backend: str, **options):
+def _plan_holding_between(
+    problem: Problem, backend: str, rounds: int = REFINE_ROUNDS_DEFAULT, **options
+):
     """:func:`slipplan.plan`, with its grid split where a stage's middle exceeds a limit.
 
     The stages whose middle exceeds a constraint (:func:`midpoint_utilisation`) are
-    split in two and the plan is made again, up to :data:`REFINE_ROUNDS` times: the
-    tracked plan is driven exactly, so what it promises between its grid points counts.
+    split in two and the plan is made again, up to ``rounds`` times: the tracked plan is
+    driven exactly, so what it promises between its grid points counts.
     """
     from slipplan.planning import plan
 
     result = plan(problem, backend, **options)
-    for _ in range(REFINE_ROUNDS):
+    for _ in range(rounds):
         over = np.flatnonzero(midpoint_utilisation(result) > 1.0 + MIDPOINT_TOLERANCE)
         if not over.size:
             break
@@ -277,8 +280,12 @@ def _plans_on(
     first_path=None,
     periodic_path=None,
     grids: tuple = (None, None),
+    rounds: int = REFINE_ROUNDS,
 ):
     """Tracked plans on the given paths (None: the course itself), on given grids if any.
+
+    ``rounds``: how many times a plan's grid may be split where it exceeds a constraint
+    between its grid points (:func:`_plan_holding_between`).
 
     ``reference`` is the (first, periodic) pair of plans whose speed places the instant
     each ripple factor applies at, half a control period before (r, the period's start)
@@ -286,7 +293,7 @@ def _plans_on(
     period.
     """
 
-    options = {"friction_margin": margin, "servo_ripple": ripple}
+    options = {"friction_margin": margin, "servo_ripple": ripple, "rounds": rounds}
     if len(ripple) == 2:
         options["ripple_offset"] = (-0.5 * period, 0.5 * period)
         options["reference_speed"] = _SpeedOf(*reference)
@@ -533,13 +540,14 @@ def tracked_plans(
             break
     if backend != PREDICTION_BACKEND and plans.path == "driven":
         # The final plans with the wanted backend, on the predicted paths and on the
-        # grids TOPP-RA's plans there were refined to (one solve each, as a rule).
+        # grids TOPP-RA's plans there were refined to (one solve each).
         exact = margin * EXACT_CIRCLE_MARGIN.get(backend, 1.0)
         first, periodic = _plans_on(
             robot_problem, backend, exact, ripple, h, reference,
             plans.first.problem.course,
             plans.periodic.problem.course if plans.periodic is not None else None,
             grids=(plans.first.s, plans.periodic.s if plans.periodic is not None else None),
+            rounds=0,
         )
         plans = dataclasses.replace(plans, first=first, periodic=periodic, friction_margin=exact)
     return plans
