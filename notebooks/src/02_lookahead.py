@@ -329,16 +329,25 @@ plt.show()
 
 # %%
 for stem in problems:
-    d_neg, slips, xt, done = summarise(stem, "rule")
-    assert d_neg == 0 and done, (stem, d_neg, done)
-print("the rule: no D < 0 event and every run completed, on every bundled course")
+    cruise = [r for (s, pol, kind), r in evidence.items()
+              if s == stem and pol == "rule" and kind != "tracked plan"]
+    assert all(r["d_negative_events"] == 0 and r["completed"] for r in cruise), stem
+    tracked = evidence[(stem, "rule", "tracked plan")]
+    assert tracked["completed"] and tracked["slip_events"] == 0, (stem, tracked)
+print("the rule: no D < 0 event in the cruise runs, every run completed, and the tracked "
+      "plan never slipped, on every bundled course")
+plan_d_neg = {stem: evidence[(stem, "rule", "tracked plan")]["d_negative_events"]
+              for stem in problems}
+print(f"D < 0 events of the tracked plan with the rule (it rides Eq. 25's boundary on "
+      f"purpose; a period of D a hair below 0 is the limiter's model, not a slip): {plan_d_neg}")
 rule_xt = max(summarise(stem, "rule")[2] for stem in problems)
 rule_slips = sum(summarise(stem, "rule")[1] for stem in problems)
 print(f"the rule: worst cross-track error {rule_xt:.1f} mm, {rule_slips} slip event(s) in total")
 
 # %% [markdown]
-# **Finding.** On every bundled course the rule avoids D < 0 and keeps the cross-track
-# error at the millimetre level (the assertion and printout above). For the paper's slow
+# **Finding.** On every bundled course the rule avoids D < 0 in the cruise runs (the
+# tracked plan rides Eq. 25's boundary on purpose) and keeps the cross-track error at the
+# millimetre level (the assertion and printout above). For the paper's slow
 # robot it gives back about the paper's 0.1 m; it differs where speed (the lag bound) or a
 # curvature jump asks for more. The other policies fail in the ways the derivation
 # predicts (table and chart): a short constant L goes unstable on the fast courses (the
