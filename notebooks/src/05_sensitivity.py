@@ -155,9 +155,10 @@ for stem, recs in zip(problems, scale_records, strict=True):
           f"{'below ' + str(min(scales)) if first is None else first} x the file's")
 
 # %% [markdown]
-# **Finding.** The tracked plan uses its tracking margin for tracking, not for friction:
-# on the problems where friction binds and the file asks for no margin, a few per cent
-# less friction than planned already makes the block slide, and on the slick paper trays
+# **Finding.** The tracked plan has no margin left for friction: it budgets what the servo
+# and the guidance add exactly and rides the friction limit, so on the problems where
+# friction binds and the file asks for no margin, any friction below the planned one
+# makes the block slide, and on the slick paper trays
 # (no outline) it then slides far. Problems whose speed is set by the robot or by a
 # margin in the file (`waiter_tray` plans with mu / 1.25) tolerate a correspondingly
 # lower mu.
@@ -165,8 +166,8 @@ for stem, recs in zip(problems, scale_records, strict=True):
 # %% [markdown]
 # ### The margin needed
 #
-# For each real mu, the smallest `[plan] friction_margin` m (planning with mu / m, on top
-# of the tracking margin) from which on no run in the grid slips. Planning with the real
+# For each real mu, the smallest `[plan] friction_margin` m (planning with mu / m) from
+# which on no run in the grid slips. Planning with the real
 # mu would be m = 1 / (real mu / file mu): the dotted line.
 
 # %%
