@@ -54,12 +54,13 @@ def section(studies: dict, wall: float) -> str:
             savings[stem] = saved[1]
         laps = st["plan_toppra"].get("laps")
         name = f"`{stem}`" + (f" ({laps} laps)" if laps else "")
-        shares[stem] = ss.load_limited_share(st["plans"].first)
+        shares[stem] = st["plans"].first.load_limited_share
         rows.append([
             name,
             f"{st['plan_toppra']['completion_time_s']:.2f} / "
             f"{st['plan_casadi']['completion_time_s']:.2f}",
-            (f"{best['greedy_accel_mps2']:.3g} ({best['greedy_accel_mps2'] / st['mu_g']:.2g} mu g)"
+            (f"{best['greedy_accel_mps2']:.3g} "
+             f"({best['greedy_accel_mps2'] / st['problem'].friction_budget:.2g} mu g)"
              if best else "none in the range"),
             f"{best['completion_time_s']:.2f}" if best else "-",
             f"{saved[0]:.2f} s ({saved[1]:.0f} %)" if saved else "-",

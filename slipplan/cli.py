@@ -8,11 +8,15 @@ unless the whole command succeeded.
 from __future__ import annotations
 
 import argparse
+import json
+import math
 import sys
 from collections.abc import Sequence
 
 from slipplan.errors import InfeasibleError, ProblemError, SlipplanError, SolverError
-from slipplan.outputs import write_all
+from slipplan.outputs import text_writer, write_all
+from slipplan.provenance import VERSION
+from slipplan.settings import add_arguments, overrides_from_args, specs
 
 EXIT_OK = 0
 EXIT_INTERNAL = 1
@@ -38,9 +42,15 @@ def _cmd_check(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+#: An output path that means standard output (``--csv -``, ``--json -``).
+STDOUT = "-"
+#: The outputs that may go to standard output (text); ``--plot`` needs a file.
+_STDOUT_FLAGS = ("--csv", "--json", "--plan-csv")
+
+
 def _check_output(path: str | None, flag: str) -> None:
     """Refuse an output path whose directory does not exist, before any work is done."""
-    if path is None:
+    if path is None or path == STDOUT:
         return
     import os
 
@@ -51,21 +61,60 @@ def _check_output(path: str | None, flag: str) -> None:
         raise ProblemError(f"{path!r} is a directory", key=flag)
 
 
+def _same_file(a: str, b: str) -> bool:
+    import os
+
+    if os.path.realpath(a) == os.path.realpath(b):
+        return True
+    try:
+        return os.path.samefile(a, b)  # hard links, case-insensitive file systems
+    except OSError:
+        return False
+
+
+def _check_outputs(args: argparse.Namespace, flags: Sequence[str]) -> None:
+    """``_check_output`` for every given output flag; no file named twice, ``-`` (standard
+    output) only for text outputs and only once."""
+    seen: list[tuple[str, str]] = []
+    for flag in flags:
+        path = getattr(args, flag.lstrip("-").replace("-", "_"))
+        if path is None:
+            continue
+        if path == STDOUT and flag not in _STDOUT_FLAGS:
+            raise ProblemError("standard output ('-') takes only text: give a file name",
+                               key=flag)
+        _check_output(path, flag)
+        for other_flag, other in seen:
+            if (path == STDOUT) != (other == STDOUT):
+                continue
+            if path == STDOUT or _same_file(path, other):
+                where = "standard output" if path == STDOUT else repr(path)
+                raise ProblemError(f"{where} is also the {other_flag} output: give each "
+                                   "output its own path", key=flag)
+        seen.append((flag, path))
+
+
 def _emit(outputs: list, summary: str) -> int:
-    """Write every output (all or nothing), then print the summary and what was written."""
-    write_all(outputs)
-    print(summary)
-    for path, _ in outputs:
-        print(f"wrote {path}")
+    """Write every output, then print the summary and what was written.
+
+    ``outputs`` are ``(path, payload)`` pairs, the payload a text or a figure. Files are
+    written all or nothing (:func:`slipplan.outputs.write_all`), then the text for
+    standard output (path ``-``) is printed. When an output goes to standard output, the
+    summary and the list of files go to standard error, so that standard output holds
+    only the data.
+    """
+    files = [(p, _figure_writer(x) if not isinstance(x, str) else text_writer(x))
+             for p, x in outputs if p != STDOUT]
+    piped = [x for p, x in outputs if p == STDOUT]
+    write_all(files)
+    for text in piped:
+        sys.stdout.write(text)
+        sys.stdout.flush()
+    report = sys.stderr if piped else sys.stdout
+    print(summary, file=report)
+    for path, _ in files:
+        print(f"wrote {path}", file=report)
     return EXIT_OK
-
-
-def _text_writer(text: str):
-    def writer(tmp: str) -> None:
-        with open(tmp, "w", encoding="utf-8", newline="") as fh:
-            fh.write(text)
-
-    return writer
 
 
 def _figure_writer(fig):
@@ -82,133 +131,160 @@ def _figure_writer(fig):
 
 def _cmd_plan(args: argparse.Namespace) -> int:
     from slipplan.planning import plan
-    from slipplan.problem import load_problem
+    from slipplan.problem import PlanSettings, load_problem
+    from slipplan.robot import Robot
 
-    _check_output(args.csv, "--csv")
-    _check_output(args.plot, "--plot")
+    _check_outputs(args, ("--csv", "--json", "--plot"))
+    if args.dt is not None and not args.csv:
+        raise ProblemError("samples the CSV in time: give --csv too", key="--dt")
     problem = load_problem(args.problem)
-    result = plan(problem, backend=args.backend)
-    outputs: list = []
-    if args.csv:
-        outputs.append((args.csv, _text_writer(result.csv_text())))
-    if args.plot:
-        from slipplan.plotting import plan_figure
-
-        outputs.append((args.plot, _figure_writer(plan_figure(result))))
+    robot = overrides_from_args(args, Robot, _ROBOT)
+    if robot:
+        problem = problem.with_robot(**robot)
+    overrides = overrides_from_args(args, PlanSettings, _PLAN)
+    given = dict(overrides)
+    result = plan(problem, overrides.pop("backend", None), **overrides)
+    outputs = _outputs(args, result)
+    if args.dt is not None and args.csv:
+        outputs[0] = (args.csv, result.sample_uniform(args.dt).csv_text())
+    if args.json:
+        # the command line's [plan] options too, so that the JSON says how it was planned
+        record = {**result.record(), "options": given}
+        outputs = [(p, json.dumps(record, indent=2, allow_nan=False) + "\n")
+                   if p == args.json else (p, x) for p, x in outputs]
     return _emit(outputs, result.summary())
 
 
-def _positive_float(text: str) -> float:
-    """argparse type: a finite number > 0 (the error names the value)."""
-    import math
+def _outputs(args: argparse.Namespace, result) -> list:
+    """The asked-for outputs of a plan or a run: (path, text or figure), nothing written.
 
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"must be a finite number > 0, got {text!r}") from None
-    if not math.isfinite(value) or value <= 0:
-        raise argparse.ArgumentTypeError(f"must be a finite number > 0, got {text!r}")
-    return value
-
-
-def _positive_int(text: str) -> int:
-    """argparse type: an integer >= 1 (the error names the value)."""
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"must be an integer >= 1, got {text!r}") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"must be an integer >= 1, got {text!r}")
-    return value
+    ``--csv`` and ``--json`` take the result's ``csv_text()`` and ``json_text()``,
+    ``--plot`` its ``plot()``; ``--csv`` comes first.
+    """
+    outputs: list = []
+    for flag, make in (("csv", "csv_text"), ("json", "json_text")):
+        path = getattr(args, flag, None)
+        if path:
+            outputs.append((path, getattr(result, make)()))
+    if getattr(args, "plot", None):
+        outputs.append((args.plot, result.plot()))
+    return outputs
 
 
-def _check_outputs(args: argparse.Namespace, flags: Sequence[str]) -> None:
-    """``_check_output`` for every given output flag, and no file named twice."""
-    import os
+def _checked_number(convert, what: str, ok, rule: str):
+    """An argparse type: ``convert(text)`` (else "expected <what>"), then ``ok(value)``
+    (else "<rule>")."""
 
-    seen: dict[str, str] = {}
-    for flag in flags:
-        path = getattr(args, flag.lstrip("-").replace("-", "_"))
-        _check_output(path, flag)
-        if path is not None:
-            key = os.path.abspath(path)
-            if key in seen:
-                raise ProblemError(f"{path!r} is also the {seen[key]} file", key=flag)
-            seen[key] = flag
+    def parse(text: str):
+        try:
+            value = convert(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected {what}, got {text!r}") from None
+        if not ok(value):
+            raise argparse.ArgumentTypeError(f"{rule}, got {text!r}")
+        return value
+
+    return parse
 
 
-def _tracking_options(args: argparse.Namespace, problem) -> dict:
-    """The simulate/compare options shared by both commands, checked against the problem."""
-    options: dict = {"lookahead": args.lookahead}
-    if args.laps is not None:
-        if not problem.course.closed:
-            raise ProblemError(
-                f"laps only apply to a closed course, this one is open (got {args.laps})",
-                key="--laps",
-            )
-        options["laps"] = args.laps
-    return options
+#: ``--dt``: a positive, finite number of seconds.
+_time_step = _checked_number(float, "a number of seconds",
+                             lambda v: math.isfinite(v) and v > 0,
+                             "must be a positive number of seconds")
+#: ``--jobs``: a worker count (negative: all cores but |N| - 1, as joblib counts).
+_jobs = _checked_number(int, "an integer", lambda v: v != 0, "must not be 0")
 
 
 def _cmd_simulate(args: argparse.Namespace) -> int:
-    from slipplan.problem import load_problem, tracking_with
+    from slipplan.problem import TrackingSettings, load_problem
     from slipplan.tracking import simulate, tracked_plans
     from slipplan.tracking.tracked_plan import tracked_plan_csv
 
     _check_outputs(args, ("--csv", "--plot", "--json", "--plan-csv"))
     problem = load_problem(args.problem)
-    options = _tracking_options(args, problem)
-    if args.limiter is not None:
-        options["limiter"] = args.limiter == "on"
-    if args.stop_time is not None:
-        if args.controller != "greedy":
-            raise ProblemError(
-                f"only the greedy controller has a stop command, got --controller "
-                f"{args.controller} (and --stop-time {args.stop_time:g})",
-                key="--stop-time",
-            )
-        options["stop_time"] = args.stop_time
+    overrides = overrides_from_args(args, TrackingSettings, _TRACKING)
+    controller = overrides.pop("controller", None)
     plans = None
     if args.plan_csv:
-        plans = tracked_plans(problem, tracking_with(problem, **options))
-    run = simulate(problem, args.controller, plans=plans, **options)
-    outputs: list = []
-    if args.csv:
-        outputs.append((args.csv, _text_writer(run.csv_text())))
+        name = problem.tracking.controller if controller is None else controller
+        if name != "plan":
+            raise ProblemError(
+                f"only the plan controller tracks a plan, this run uses {name!r}",
+                key="--plan-csv",
+            )
+        plans = tracked_plans(problem.with_tracking(**overrides))
+    run = simulate(problem, controller, plans=plans, **overrides)
+    outputs = _outputs(args, run)
     if args.plan_csv:
-        outputs.append((args.plan_csv, _text_writer(tracked_plan_csv(plans))))
-    if args.json:
-        outputs.append((args.json, _text_writer(run.json_text())))
-    if args.plot:
-        from slipplan.tracking.plotting import run_figure
-
-        outputs.append((args.plot, _figure_writer(run_figure(run))))
+        outputs.insert(1 if args.csv else 0, (args.plan_csv, tracked_plan_csv(plans)))
     return _emit(outputs, run.summary())
 
 
 def _cmd_compare(args: argparse.Namespace) -> int:
-    import json
-
-    from slipplan.problem import load_problem
+    from slipplan.problem import TrackingSettings, load_problem
     from slipplan.tracking import compare
-    from slipplan.tracking.run import comparison_table
 
     _check_outputs(args, ("--json",))
     problem = load_problem(args.problem)
-    runs = compare(problem, **_tracking_options(args, problem))
-    outputs: list = []
-    if args.json:
-        text = json.dumps([r.metrics() for r in runs], indent=2, allow_nan=False) + "\n"
-        outputs.append((args.json, _text_writer(text)))
-    return _emit(outputs, comparison_table(runs))
+    runs = compare(problem, **overrides_from_args(args, TrackingSettings, _TRACKING))
+    return _emit(_outputs(args, runs), runs.table())
+
+
+#: Exit code of a batch for each problem's status; the batch exits with the first one
+#: of this order that occurred (bad input before solver failures before infeasible).
+BATCH_EXIT = (("bad_input", EXIT_BAD_INPUT), ("solver_failed", EXIT_SOLVER),
+              ("infeasible", EXIT_INFEASIBLE))
+#: How each status is reported (one line per problem; failures on stderr).
+_BATCH_PREFIX = {"bad_input": "error", "solver_failed": "solver failed",
+                 "infeasible": "infeasible"}
+
+
+def _cmd_batch(args: argparse.Namespace) -> int:
+    from slipplan.batch import batch
+    from slipplan.problem import PlanSettings
+
+    overrides = overrides_from_args(args, PlanSettings, _PLAN)
+    backend = overrides.pop("backend", None)
+    result = batch(args.problems, args.out, backend, n_jobs=args.jobs, dask=args.dask,
+                   dt=args.dt, **overrides)
+    for item in result.items:
+        if item.status == "planned":
+            rec = item.record
+            print(f"planned {item.problem}: {rec['traversal_time_s']:.4f} s, peak friction "
+                  f"utilisation {rec['peak_friction_utilisation']:.4f}, "
+                  f"{result.profiles[item.problem]}")
+        else:
+            print(f"{_BATCH_PREFIX[item.status]}: {item.error}", file=sys.stderr)
+    counts = ", ".join(f"{result.count(s)} {s.replace('_', ' ')}" for s in
+                       ("planned", "infeasible", "bad_input", "solver_failed") if result.count(s))
+    print(f"{len(result.items)} problem(s): {counts}; wrote {result.summary_path}")
+    for status, code in BATCH_EXIT:
+        if result.count(status):
+            return code
+    return EXIT_OK
+
+
+#: Destination prefixes of the generated options (keeps the two tables apart).
+_PLAN = "plan_"
+_TRACKING = "tracking_"
+_ROBOT = "robot_"
 
 
 def build_parser() -> argparse.ArgumentParser:
-    """The argument parser of the ``slipplan`` command."""
+    """The argument parser of the ``slipplan`` command.
+
+    The planning and tracking options, their choices (the registered backends and
+    controllers) and their help texts are generated from the settings' declarations
+    (:func:`slipplan.settings.add_arguments`).
+    """
+    from slipplan.problem import PlanSettings, TrackingSettings
+    from slipplan.robot import Robot
+
     parser = _Parser(
         prog="slipplan",
         description="Fastest velocity profiles that keep a robot's load from slipping.",
     )
+    parser.add_argument("--version", action="version", version=f"slipplan {VERSION}")
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
     p = sub.add_parser("check", help="validate a problem file")
     p.add_argument("problem", help="problem file (TOML)")
@@ -216,67 +292,55 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("plan", help="plan the fastest slip-free velocity profile")
     p.add_argument("problem", help="problem file (TOML)")
-    p.add_argument("--csv", metavar="OUT.csv", help="write the profile as CSV")
+    p.add_argument("--csv", metavar="OUT.csv",
+                   help="write the profile as CSV ('-': standard output)")
+    p.add_argument("--dt", type=_time_step, metavar="DT",
+                   help="with --csv: one row every DT seconds (s) instead of one per grid "
+                        "point, and the traversal time as the last row")
+    p.add_argument("--json", metavar="OUT.json",
+                   help="write the plan's summary as JSON ('-': standard output)")
     p.add_argument("--plot", metavar="OUT.png", help="draw the profile as PNG")
-    p.add_argument(
-        "--backend", choices=("toppra", "casadi"), default="toppra", help="solver (default: toppra)"
-    )
+    add_arguments(p, PlanSettings, dest_prefix=_PLAN)
+    add_arguments(p, Robot, dest_prefix=_ROBOT)
     p.set_defaults(func=_cmd_plan)
+
+    p = sub.add_parser("batch", help="plan many problem files: one profile each and a summary")
+    p.add_argument("problems", nargs="+", metavar="PROBLEM",
+                   help="problem files (TOML); a directory stands for its *.toml files")
+    p.add_argument("--out", required=True, metavar="DIR",
+                   help="output directory (made if missing): <stem>.csv per problem and "
+                        "summary.csv")
+    p.add_argument("--jobs", type=_jobs, metavar="N",
+                   help="local worker processes (default: $SLIPPLAN_JOBS, else every core)")
+    p.add_argument("--dask", metavar="ADDRESS",
+                   help="plan on this Dask scheduler (tcp://host:8786) instead; needs "
+                        "slipplan[dask]")
+    p.add_argument("--dt", type=_time_step, metavar="DT",
+                   help="write each profile sampled every DT seconds (s)")
+    add_arguments(p, PlanSettings, dest_prefix=_PLAN)
+    p.set_defaults(func=_cmd_batch)
 
     p = sub.add_parser("simulate", help="drive the course in closed loop and simulate the load")
     p.add_argument("problem", help="problem file (TOML)")
-    p.add_argument(
-        "--controller",
-        choices=("plan", "greedy", "curvature"),
-        default="plan",
-        help="speed command: track the plan, the paper's greedy ramp, or the "
-        "curvature-regulated baseline (default: plan)",
-    )
-    p.add_argument(
-        "--limiter",
-        choices=("on", "off"),
-        help="the acceleration limiter of Sec. 5 (default: on for plan and greedy unless "
-        "the file's [tracking] says otherwise, off for curvature)",
-    )
-    _add_tracking_arguments(p)
-    p.add_argument(
-        "--stop-time",
-        type=_positive_float,
-        metavar="T",
-        help="greedy: give the stop command at T s (the paper's 8.0 s of Sec. 6.1)",
-    )
-    p.add_argument("--csv", metavar="OUT.csv", help="write the time series as CSV")
+    add_arguments(p, TrackingSettings, dest_prefix=_TRACKING)
+    p.add_argument("--csv", metavar="OUT.csv",
+                   help="write the time series as CSV ('-': standard output)")
     p.add_argument("--plot", metavar="OUT.png", help="draw the run as PNG")
-    p.add_argument("--json", metavar="OUT.json", help="write the run's metrics as JSON")
-    p.add_argument(
-        "--plan-csv",
-        metavar="OUT.csv",
-        help="write the plan the plan controller tracks (planned for the robot, on the "
-        "path its guidance drives) as CSV",
-    )
+    p.add_argument("--json", metavar="OUT.json",
+                   help="write the run's metrics as JSON ('-': standard output)")
+    p.add_argument("--plan-csv", metavar="OUT.csv",
+                   help="write the plan the plan controller tracks (planned for the robot, "
+                        "on the path its guidance drives) as CSV ('-': standard output)")
     p.set_defaults(func=_cmd_simulate)
 
-    p = sub.add_parser("compare", help="run the three speed commands on equal terms")
+    p = sub.add_parser("compare", help="run every speed command on equal terms")
     p.add_argument("problem", help="problem file (TOML)")
-    _add_tracking_arguments(p)
-    p.add_argument("--json", metavar="OUT.json", help="write a list of the runs' metrics")
+    shared = [n for n, s in specs(TrackingSettings).items() if s.cli and n != "controller"]
+    add_arguments(p, TrackingSettings, shared, dest_prefix=_TRACKING)
+    p.add_argument("--json", metavar="OUT.json",
+                   help="write a list of the runs' metrics ('-': standard output)")
     p.set_defaults(func=_cmd_compare)
     return parser
-
-
-def _add_tracking_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument(
-        "--lookahead",
-        type=_positive_float,
-        metavar="L",
-        help="look-ahead L0 of the guidance, m (default: the file's [tracking].lookahead)",
-    )
-    p.add_argument(
-        "--laps",
-        type=_positive_int,
-        metavar="N",
-        help="laps on a closed course (default: the file's [tracking].laps, 2)",
-    )
 
 
 #: How each expected failure is reported: exception type, message prefix, exit code.

@@ -43,10 +43,16 @@ __all__ = [
     "friction_utilisation",
     "rotational_utilisation",
     "tipping_utilisation",
-    "eq25_bounds",
-    "Eq25Bounds",
+    "slip_free_accel_bounds",
+    "AccelBounds",
+    "wheel_speed_cap",
+    "speed_cap",
+    "yaw_rate_cap",
     "PathConstraints",
     "path_constraints",
+    "RateConstraints",
+    "rate_constraints",
+    "rate_values",
 ]
 
 
@@ -98,10 +104,8 @@ def sliding_acceleration(dvdt, v, omega, domega, r, rho, mu_kinetic, g) -> np.nd
         Object position in the robot frame, m.
     rho : array_like, shape (..., 2)
         Object velocity relative to the robot, robot frame, m/s (non-zero).
-    mu_kinetic : float
-        Sliding friction coefficient.
-    g : float
-        Gravity, m/s^2.
+    mu_kinetic, g : float
+        Sliding friction coefficient and gravity (m/s^2).
 
     Returns
     -------
@@ -268,18 +272,12 @@ def rate_and_steady_coefficients(kappa, dkappa, px, py):
     A wheel servo that ripples within a control period (:func:`servo_ripple`) scales the
     rate terms only: both wheels' accelerations decay together, so the speed's and the
     yaw rate's time derivatives do, while the speed and the yaw rate stay continuous.
-
-    Parameters
-    ----------
-    kappa, dkappa : array_like
-        Curvature (1/m) and its arc-length derivative (1/m^2).
-    px, py : array_like
-        Object position in the robot frame, m.
+    The parameters are those of :func:`path_coefficients` (1/m, 1/m^2, m, m).
 
     Returns
     -------
     A_u : ndarray, shape (..., 2)
-        Dimensionless.
+        Dimensionless, as in :func:`path_coefficients`.
     A_rate, A_steady : ndarray, shape (..., 2)
         1/m; ``A_rate + A_steady`` is ``A_x`` of :func:`path_coefficients`.
     """
@@ -374,6 +372,33 @@ def wheel_accelerations(kappa, dkappa, v, a, tread: float) -> tuple[np.ndarray, 
     return a * (1.0 - half * kappa) - turn, a * (1.0 + half * kappa) + turn
 
 
+def wheel_speed_cap(kappa, robot: Robot) -> np.ndarray:
+    """The speed at which the outer wheel reaches ``max_wheel_speed`` (Eq. 22), m/s.
+
+    ``v_max_wheel / (1 + |kappa| T / 2)``: on a circle of curvature kappa the outer wheel
+    runs ``1 + |kappa| T/2`` times as fast as the axle midpoint.
+    """
+    return robot.max_wheel_speed / (1.0 + 0.5 * robot.tread * np.abs(np.asarray(kappa)))
+
+
+def yaw_rate_cap(kappa, robot: Robot) -> np.ndarray:
+    """The speed at which the yaw rate ``|kappa| v`` reaches ``max_yaw_rate``, m/s (inf on a
+    straight or without the limit)."""
+    k = np.abs(np.asarray(kappa, dtype=float))
+    with np.errstate(divide="ignore"):
+        return np.where(k > 0, robot.max_yaw_rate / k, np.inf)
+
+
+def speed_cap(kappa, robot: Robot) -> np.ndarray:
+    """The largest speed of the axle midpoint on a circle of curvature kappa, m/s.
+
+    The smallest of :func:`wheel_speed_cap`, :func:`yaw_rate_cap` and the robot's
+    ``max_speed``.
+    """
+    return np.minimum(np.minimum(wheel_speed_cap(kappa, robot), robot.max_speed),
+                      yaw_rate_cap(kappa, robot))
+
+
 # ---------------------------------------------------------------------------
 # Limits of one object
 # ---------------------------------------------------------------------------
@@ -398,8 +423,14 @@ def rotational_limit(obj: CarriedObject, g: float, mu: float | None = None) -> f
     return mu * g * obj.mean_contact_radius() / obj.polar_radius_of_gyration2()
 
 
-def _placements(obj: CarriedObject) -> np.ndarray:
-    return obj.points
+def _placement_accelerations(obj: CarriedObject, kappa, dkappa, v, a) -> np.ndarray:
+    """Eq. 10 at every placement of ``obj`` (its position, or its region's hull vertices):
+    shape ``(..., n_placements, 2)``, m/s^2."""
+    pts = obj.points
+    return object_acceleration(
+        np.asarray(kappa)[..., None], np.asarray(dkappa)[..., None],
+        np.asarray(v)[..., None], np.asarray(a)[..., None], pts[:, 0], pts[:, 1],
+    )
 
 
 def friction_utilisation(obj: CarriedObject, kappa, dkappa, v, a, g: float) -> np.ndarray:
@@ -410,15 +441,7 @@ def friction_utilisation(obj: CarriedObject, kappa, dkappa, v, a, g: float) -> n
     ndarray
         Utilisation (dimensionless): the object slips above 1.
     """
-    pts = _placements(obj)
-    acc = object_acceleration(
-        np.asarray(kappa)[..., None],
-        np.asarray(dkappa)[..., None],
-        np.asarray(v)[..., None],
-        np.asarray(a)[..., None],
-        pts[:, 0],
-        pts[:, 1],
-    )
+    acc = _placement_accelerations(obj, kappa, dkappa, v, a)
     return np.linalg.norm(acc, axis=-1).max(axis=-1) / (obj.mu_static * g)
 
 
@@ -438,15 +461,7 @@ def tipping_utilisation(obj: CarriedObject, kappa, dkappa, v, a, g: float) -> np
     """
     if not obj.can_tip:
         return np.zeros(np.broadcast(kappa, dkappa, v, a).shape)
-    pts = _placements(obj)
-    acc = object_acceleration(
-        np.asarray(kappa)[..., None],
-        np.asarray(dkappa)[..., None],
-        np.asarray(v)[..., None],
-        np.asarray(a)[..., None],
-        pts[:, 0],
-        pts[:, 1],
-    )
+    acc = _placement_accelerations(obj, kappa, dkappa, v, a)
     h = obj.height
     if obj.footprint_radius is not None:
         util = np.linalg.norm(acc, axis=-1) * h / (g * obj.footprint_radius)
@@ -460,15 +475,15 @@ def tipping_utilisation(obj: CarriedObject, kappa, dkappa, v, a, g: float) -> np
 # The online limiter's bounds (Eq. 25) in curvature form
 # ---------------------------------------------------------------------------
 @dataclass(frozen=True)
-class Eq25Bounds:
-    """Result of :func:`eq25_bounds`; arrays broadcast over the inputs.
+class AccelBounds:
+    """Result of :func:`slip_free_accel_bounds`; arrays broadcast over the inputs.
 
     Attributes
     ----------
     dvdt_max, dvdt_min : ndarray
         The acceleration interval that keeps ``|a| <= mu g``, m/s^2; NaN where D < 0.
-    D : ndarray
-        The discriminant of Eq. 25, (m/s^2)^2 scaled by A; negative when no
+    discriminant : ndarray
+        The paper's D of Eq. 25, (m/s^2)^2 scaled by A; negative when no
         acceleration avoids slip.
     least_slip : ndarray
         ``-B/A``, the acceleration that minimises ``|a|``, m/s^2.
@@ -476,12 +491,16 @@ class Eq25Bounds:
 
     dvdt_max: np.ndarray
     dvdt_min: np.ndarray
-    D: np.ndarray
+    discriminant: np.ndarray
     least_slip: np.ndarray
 
 
-def eq25_bounds(kappa, dkappa_dt, v, px, py, mu: float, g: float, omega=None) -> Eq25Bounds:
-    """Acceleration bounds that keep an object from slipping (Eq. 25, curvature form).
+def slip_free_accel_bounds(
+    kappa, dkappa_dt, v, px, py, mu: float, g: float, omega=None
+) -> AccelBounds:
+    """Acceleration bounds that keep an object from slipping (the paper's Eq. 25).
+
+    This is Eq. 25 in curvature form (``physics.md``).
 
     With ``omega = kappa V`` and ``d omega/dt = (d kappa/dt) V + kappa dV/dt`` the
     object's acceleration is ``a = alpha dV/dt + beta`` (from :func:`rigid_acceleration`);
@@ -504,7 +523,7 @@ def eq25_bounds(kappa, dkappa_dt, v, px, py, mu: float, g: float, omega=None) ->
     g : float
         Gravity, m/s^2.
     omega : array_like, optional
-        The robot's yaw rate now, rad/s, for the centripetal and Coriolis-free terms
+        The robot's yaw rate now, rad/s, for the centripetal terms
         ``[0, V omega] - omega^2 [px, py]``. Default ``kappa V`` (the paper's: the robot
         on the guidance circle). A robot whose yaw rate reaches the circle's only by the
         end of the period (a servo inverted over the period) is still on the previous
@@ -512,7 +531,7 @@ def eq25_bounds(kappa, dkappa_dt, v, px, py, mu: float, g: float, omega=None) ->
 
     Returns
     -------
-    Eq25Bounds
+    AccelBounds
     """
     kappa = np.asarray(kappa, dtype=float)
     v = np.asarray(v, dtype=float)
@@ -539,7 +558,7 @@ def eq25_bounds(kappa, dkappa_dt, v, px, py, mu: float, g: float, omega=None) ->
         dvdt_min = np.where(free, -np.inf, dvdt_min)
         least = np.where(degenerate, 0.0, least)
         D = np.where(degenerate, np.where(C <= 0, 0.0, -1.0), D)
-    return Eq25Bounds(dvdt_max=dvdt_max, dvdt_min=dvdt_min, D=D, least_slip=least)
+    return AccelBounds(dvdt_max=dvdt_max, dvdt_min=dvdt_min, discriminant=D, least_slip=least)
 
 
 # ---------------------------------------------------------------------------
@@ -549,87 +568,97 @@ def eq25_bounds(kappa, dkappa_dt, v, px, py, mu: float, g: float, omega=None) ->
 class PathConstraints:
     """Every constraint of a problem on a set of course points, in the TOPP plane.
 
-    Three families, all convex in ``(u, x)``; ``P`` is the number of points:
+    Three families, all convex in the path acceleration u and the squared speed
+    ``x = v^2`` (the TOPP plane; ``x`` is a local name only, the public names say
+    ``v2``); ``P`` is the number of points:
 
-    - cones: ``|Au[p, j] u + Ax[p, j] x| <= cone_radius[j]`` (2-vector norm): friction
-      circles (one per object placement) and disc tipping;
-    - rows: ``|alpha[p, j] u + beta[p, j] x| <= row_bound[j]``: wheel accelerations,
-      rotational slip and rectangle tipping;
-    - ``0 <= x <= x_upper[p]``: wheel speeds and the speed limit.
+    - cones: ``|cone_accel_coef[p, j] u + cone_v2_coef[p, j] x| <= cone_radius[j]``
+      (2-vector norm): friction circles (one per object placement) and disc tipping;
+    - rows: ``|row_accel_coef[p, j] u + row_v2_coef[p, j] x| <= row_bound[j]``: wheel
+      accelerations, the yaw-acceleration limit, rotational slip and rectangle tipping;
+    - ``0 <= x <= v2_upper[p]``: wheel speeds, the speed limit and the yaw-rate limit.
 
     Attributes
     ----------
-    cone_Au, cone_Ax : ndarray, shape (P, n_cones, 2)
+    cone_accel_coef : ndarray, shape (P, n_cones, 2)
+        Acceleration of the cone's point per unit path acceleration (dimensionless).
+    cone_v2_coef : ndarray, shape (P, n_cones, 2)
+        Acceleration per unit squared speed, 1/m.
     cone_radius : ndarray, shape (n_cones,)
         m/s^2.
     cone_label : tuple of str
         For example ``"friction:cup"``, ``"tipping:bottle"``.
-    row_alpha, row_beta : ndarray, shape (P, n_rows)
+    row_accel_coef, row_v2_coef : ndarray, shape (P, n_rows)
+        The row's coefficients of u and of v^2 (units of ``row_bound`` per m/s^2 and per
+        (m/s)^2).
     row_bound : ndarray, shape (n_rows,)
     row_label : tuple of str
-        ``"wheel_accel"``, ``"rotation:<name>"``, ``"tipping:<name>"``.
-    x_upper : ndarray, shape (P,)
+        ``"wheel_accel"``, ``"yaw_accel"``, ``"rotation:<name>"``, ``"tipping:<name>"``.
+    v2_upper : ndarray, shape (P,)
         (m/s)^2.
-    x_upper_label : ndarray of str, shape (P,)
-        ``"wheel_speed"`` or ``"max_speed"``.
+    v2_upper_label : ndarray of str, shape (P,)
+        ``"wheel_speed"``, ``"max_speed"`` or ``"yaw_rate"``, whichever is lowest.
     """
 
-    cone_Au: np.ndarray
-    cone_Ax: np.ndarray
+    cone_accel_coef: np.ndarray
+    cone_v2_coef: np.ndarray
     cone_radius: np.ndarray
     cone_label: tuple[str, ...]
-    row_alpha: np.ndarray
-    row_beta: np.ndarray
+    row_accel_coef: np.ndarray
+    row_v2_coef: np.ndarray
     row_bound: np.ndarray
     row_label: tuple[str, ...]
-    x_upper: np.ndarray
-    x_upper_label: np.ndarray
+    v2_upper: np.ndarray
+    v2_upper_label: np.ndarray
 
     @property
     def n_points(self) -> int:
         """Number of course points P."""
-        return self.x_upper.shape[0]
+        return self.v2_upper.shape[0]
 
     def take(self, index) -> PathConstraints:
         """The constraints at a subset of the points (a slice or an index array)."""
         return PathConstraints(
-            self.cone_Au[index], self.cone_Ax[index], self.cone_radius, self.cone_label,
-            self.row_alpha[index], self.row_beta[index], self.row_bound, self.row_label,
-            self.x_upper[index], self.x_upper_label[index],
+            self.cone_accel_coef[index], self.cone_v2_coef[index], self.cone_radius,
+            self.cone_label, self.row_accel_coef[index], self.row_v2_coef[index],
+            self.row_bound, self.row_label, self.v2_upper[index], self.v2_upper_label[index],
         )
 
-    def utilisation(self, u, x) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Utilisation of every constraint at states ``(u[p], x[p])``.
+    def utilisation(self, u, v2) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Utilisation of every constraint at states ``(u[p], v2[p])``.
+
+        ``u`` path accelerations (m/s^2), ``v2`` squared speeds ((m/s)^2).
 
         Returns
         -------
         cones : ndarray, shape (P, n_cones)
         rows : ndarray, shape (P, n_rows)
         speed : ndarray, shape (P,)
-            ``sqrt(x / x_upper)``, the speed as a fraction of its limit.
+            ``sqrt(v2 / v2_upper)``, the speed as a fraction of its limit.
         """
         u = np.asarray(u, dtype=float)
-        x = np.asarray(x, dtype=float)
-        acc = self.cone_Au * u[:, None, None] + self.cone_Ax * x[:, None, None]
+        x = np.asarray(v2, dtype=float)
+        acc = self.cone_accel_coef * u[:, None, None] + self.cone_v2_coef * x[:, None, None]
         cones = np.linalg.norm(acc, axis=-1) / self.cone_radius
-        rows = np.abs(self.row_alpha * u[:, None] + self.row_beta * x[:, None]) / self.row_bound
+        rows = np.abs(self.row_accel_coef * u[:, None] + self.row_v2_coef * x[:, None])
+        rows = rows / self.row_bound
         with np.errstate(divide="ignore", invalid="ignore"):
-            speed = np.sqrt(np.maximum(x, 0.0) / self.x_upper)
-        speed = np.where(self.x_upper > 0, speed, np.where(x > 0, np.inf, 0.0))
+            speed = np.sqrt(np.maximum(x, 0.0) / self.v2_upper)
+        speed = np.where(self.v2_upper > 0, speed, np.where(x > 0, np.inf, 0.0))
         return cones, rows, speed
 
-    def acceleration_bounds(self, x) -> tuple[np.ndarray, np.ndarray]:
-        """The interval of path acceleration u that meets every constraint at ``x``.
+    def accel_bounds(self, v2) -> tuple[np.ndarray, np.ndarray]:
+        """The interval of path acceleration u that meets every constraint at ``v2``.
 
         Each cone ``|A_u u + A_x x| <= r`` is a quadratic inequality in u,
         ``|A_u|^2 u^2 + 2 (A_u . A_x) x u + |A_x|^2 x^2 - r^2 <= 0``, so an interval
-        (empty when ``|A_u x A_x| x / |A_u| > r``: x above the cone's maximum velocity
-        curve); each row ``|alpha u + beta x| <= b`` an interval (or all u or none
-        when ``alpha = 0``). Their intersection is returned.
+        (empty when ``|A_u x A_x| x / |A_u| > r``: x above the cone's largest squared
+        speed, :meth:`v2_limits`); each row ``|alpha u + beta x| <= b`` an interval (or
+        all u or none when ``alpha = 0``). Their intersection is returned.
 
         Parameters
         ----------
-        x : array_like, shape (P,)
+        v2 : array_like, shape (P,)
             Squared speed at each point, (m/s)^2.
 
         Returns
@@ -640,40 +669,41 @@ class PathConstraints:
             acceleration ``-(A_u . A_x) x / |A_u|^2`` to both ends, so that the bounds
             stay finite and point the way out.
         """
-        x = np.asarray(x, dtype=float)
+        x = np.asarray(v2, dtype=float)
         lo = np.full(x.shape, -np.inf)
         hi = np.full(x.shape, np.inf)
         if self.cone_radius.size:
-            ax = self.cone_Ax * x[:, None, None]
-            A = np.sum(self.cone_Au * self.cone_Au, axis=-1)
-            B = np.sum(self.cone_Au * ax, axis=-1)
+            au = self.cone_accel_coef
+            ax = self.cone_v2_coef * x[:, None, None]
+            A = np.sum(au * au, axis=-1)
+            B = np.sum(au * ax, axis=-1)
             C = np.sum(ax * ax, axis=-1) - self.cone_radius**2
             D = B * B - A * C
             with np.errstate(divide="ignore", invalid="ignore"):
                 root = np.sqrt(np.maximum(D, 0.0))
                 c_lo = np.where(A > 0, (-B - root) / A, np.where(C <= 0, -np.inf, np.inf))
                 c_hi = np.where(A > 0, (-B + root) / A, np.where(C <= 0, np.inf, -np.inf))
-            empty = (D < 0) & (A > 0)
-            with np.errstate(divide="ignore", invalid="ignore"):
                 least = -B / A
+            empty = (D < 0) & (A > 0)
             c_lo = np.where(empty, least, c_lo)
             c_hi = np.where(empty, least, c_hi)
             lo = np.maximum(lo, c_lo.max(axis=1))
             hi = np.minimum(hi, c_hi.min(axis=1))
         if self.row_bound.size:
-            bx = self.row_beta * x[:, None]
+            alpha = self.row_accel_coef
+            bx = self.row_v2_coef * x[:, None]
             with np.errstate(divide="ignore", invalid="ignore"):
-                r1 = (-self.row_bound - bx) / self.row_alpha
-                r2 = (self.row_bound - bx) / self.row_alpha
+                r1 = (-self.row_bound - bx) / alpha
+                r2 = (self.row_bound - bx) / alpha
             free = np.abs(bx) <= self.row_bound
-            flat = self.row_alpha == 0
+            flat = alpha == 0
             r_lo = np.where(flat, np.where(free, -np.inf, np.inf), np.minimum(r1, r2))
             r_hi = np.where(flat, np.where(free, np.inf, -np.inf), np.maximum(r1, r2))
             lo = np.maximum(lo, r_lo.max(axis=1))
             hi = np.minimum(hi, r_hi.min(axis=1))
         return lo, hi
 
-    def max_velocity_curve(self) -> dict[str, np.ndarray]:
+    def v2_limits(self) -> dict[str, np.ndarray]:
         """Largest ``x = v^2`` each constraint family allows at some ``u``, (m/s)^2.
 
         A cone ``|A_u u + A_x x| <= r`` admits a ``u`` iff the line ``x A_x + t A_u``
@@ -687,16 +717,16 @@ class PathConstraints:
             the family does not limit x.
         """
         cross = np.abs(
-            self.cone_Au[..., 0] * self.cone_Ax[..., 1]
-            - self.cone_Au[..., 1] * self.cone_Ax[..., 0]
+            self.cone_accel_coef[..., 0] * self.cone_v2_coef[..., 1]
+            - self.cone_accel_coef[..., 1] * self.cone_v2_coef[..., 0]
         )
-        norm_u = np.linalg.norm(self.cone_Au, axis=-1)
+        norm_u = np.linalg.norm(self.cone_accel_coef, axis=-1)
         with np.errstate(divide="ignore"):
             x_cone = np.where(cross > 0, self.cone_radius * norm_u / cross, np.inf)
         x_cone = np.where(
             norm_u > 0,
             x_cone,
-            (self.cone_radius / np.linalg.norm(self.cone_Ax, axis=-1).clip(1e-300)),
+            (self.cone_radius / np.linalg.norm(self.cone_v2_coef, axis=-1).clip(1e-300)),
         )
         out: dict[str, np.ndarray] = {}
         for kind in ("friction", "tipping"):
@@ -704,12 +734,12 @@ class PathConstraints:
             out[kind] = x_cone[:, cols].min(axis=1) if cols else np.full(self.n_points, np.inf)
         with np.errstate(divide="ignore"):
             x_row = np.where(
-                np.abs(self.row_alpha) > 0,
+                np.abs(self.row_accel_coef) > 0,
                 np.inf,
-                self.row_bound / np.abs(self.row_beta).clip(1e-300),
+                self.row_bound / np.abs(self.row_v2_coef).clip(1e-300),
             )
         out["rows"] = x_row.min(axis=1) if x_row.shape[1] else np.full(self.n_points, np.inf)
-        out["speed"] = self.x_upper.copy()
+        out["speed"] = self.v2_upper.copy()
         return out
 
 
@@ -741,10 +771,11 @@ def path_constraints(
         acceleration (:func:`rate_and_steady_coefficients`), for example the two ends of
         :func:`servo_ripple`. Every friction and tipping circle, and every rectangle
         tipping row, is imposed once per factor, ``|rho (A_u u + A_rate x) + A_steady x|
-        <= r``; the rotational rows (the yaw acceleration, all rate) with the largest
-        factor. Default ``(1.0,)``: the plan's own accelerations, one constraint each.
-        The wheel-acceleration rows are left alone: they bound the mean over a period,
-        which a servo that saturates at that limit delivers without exceeding it.
+        <= r``; the rotational rows and the yaw-acceleration row (the yaw acceleration
+        is all rate) with the largest factor. Default ``(1.0,)``: the plan's own
+        accelerations, one constraint each. The wheel-acceleration rows are left alone:
+        they bound the mean over a period, which a servo that saturates at that limit
+        delivers without exceeding it.
     steady_points : sequence of (kappa, dkappa, delta), optional
         One per factor of ``servo_ripple``, arrays of shape (P,): where the steady
         terms that go with that factor are taken, ``delta`` (m) from the point, with the
@@ -756,9 +787,16 @@ def path_constraints(
         the period), so the cone is ``|rho (A_u u + A_rate x) + A_steady(s + delta)
         (x + 2 delta u)| <= r``, still linear in (u, x) inside the norm. Default: each
         point's own, ``delta = 0``.
+
     Returns
     -------
     PathConstraints
+
+    Raises
+    ------
+    ValueError
+        For a factor that is not finite and positive, or ``steady_points`` of another
+        length than ``servo_ripple`` (a programming error: the planner checks user input).
     """
     kappa = np.asarray(kappa, dtype=float)
     dkappa = np.asarray(dkappa, dtype=float)
@@ -777,13 +815,14 @@ def path_constraints(
         tuple(np.broadcast_to(np.asarray(a, dtype=float), (P,)) for a in sp)
         for sp in steady_points
     ]
+    rho_max = max(factors)
     for obj in objects:
         mu = obj.mu_static / friction_margin
         pts = obj.points
         A_u, A_rate, _ = rate_and_steady_coefficients(
             kappa[:, None], dkappa[:, None], pts[:, 0], pts[:, 1]
         )
-        # (u and x coefficients) of each ripple factor, with its own steady point.
+        # The (u, x) coefficients of each ripple factor, with its own steady point.
         terms = []
         for rho, (k_s, dk_s, delta) in zip(factors, steady_points, strict=True):
             _, _, A_steady = rate_and_steady_coefficients(
@@ -800,7 +839,6 @@ def path_constraints(
                 cone_label.append(f"friction:{obj.name}")
         if obj.has_footprint:
             # Eq. 14/18: |kappa u + kappa' x| <= rotational limit, at the largest factor.
-            rho_max = max(factors)
             alpha_list.append(rho_max * kappa)
             beta_list.append(rho_max * dkappa)
             bound.append(rotational_limit(obj, g, mu))
@@ -831,23 +869,159 @@ def path_constraints(
             bound.append(robot.max_wheel_accel)
             row_label.append("wheel_accel")
 
-    x_wheel = (robot.max_wheel_speed / (1.0 + 0.5 * robot.tread * np.abs(kappa))) ** 2
+    if math.isfinite(robot.max_yaw_accel):
+        # |d omega/dt| = |kappa u + kappa' x| <= max_yaw_accel (physics.md), at its peak
+        # within a control period (the largest ripple factor).
+        alpha_list.append(rho_max * kappa)
+        beta_list.append(rho_max * dkappa)
+        bound.append(robot.max_yaw_accel)
+        row_label.append("yaw_accel")
+
+    x_wheel = wheel_speed_cap(kappa, robot) ** 2
     x_speed = np.full(P, robot.max_speed**2)
-    x_upper = np.minimum(x_wheel, x_speed)
+    x_yaw = yaw_rate_cap(kappa, robot) ** 2  # omega = kappa v <= max_yaw_rate
+    v2_upper = np.minimum(np.minimum(x_wheel, x_speed), x_yaw)
     x_label = np.where(x_wheel <= x_speed, "wheel_speed", "max_speed")
+    x_label = np.where(x_yaw < np.minimum(x_wheel, x_speed), "yaw_rate", x_label)
 
     def stack(items, shape):
         return np.stack(items, axis=1) if items else np.zeros(shape)
 
     return PathConstraints(
-        cone_Au=stack(au_list, (P, 0, 2)),
-        cone_Ax=stack(ax_list, (P, 0, 2)),
+        cone_accel_coef=stack(au_list, (P, 0, 2)),
+        cone_v2_coef=stack(ax_list, (P, 0, 2)),
         cone_radius=np.asarray(radius, dtype=float),
         cone_label=tuple(cone_label),
-        row_alpha=stack(alpha_list, (P, 0)),
-        row_beta=stack(beta_list, (P, 0)),
+        row_accel_coef=stack(alpha_list, (P, 0)),
+        row_v2_coef=stack(beta_list, (P, 0)),
         row_bound=np.asarray(bound, dtype=float),
         row_label=tuple(row_label),
-        x_upper=x_upper,
-        x_upper_label=x_label,
+        v2_upper=v2_upper,
+        v2_upper_label=x_label,
     )
+
+
+# ---------------------------------------------------------------------------
+# Constraints between stages: rates of change (jerk)
+# ---------------------------------------------------------------------------
+@dataclass(frozen=True)
+class RateConstraints:
+    """Limits on how fast a stage quantity may change from one stage to the next.
+
+    The inter-stage kind of path constraint. Each row ``j`` is a quantity that is affine
+    in the stage's acceleration and its squared speed at the stage's midpoint,
+
+        ``q[i, j] = accel_coef[i, j] u_i + v2_coef[i, j] (v2_i + v2_{i+1}) / 2``,
+
+    and its rate is limited, ``|d q / dt| <= bound[j]``. Discretised between the
+    midpoints of consecutive stages (:func:`rate_values`):
+
+        ``|q[i, j] - q[i-1, j]| <= bound[j] tau_i``,
+        ``tau_i = Delta_{i-1} / (v_{i-1} + v_i) + Delta_i / (v_i + v_{i+1})``,
+
+    the time from the middle of stage ``i-1`` to the middle of stage ``i``. At an end of
+    the course where the robot is at rest the quantity is 0 beyond the end (a robot at
+    rest has no acceleration), with half a stage of time; on a periodic lap the last
+    stage precedes the first. The time between midpoints stays finite at a stop (v_i = 0)
+    as long as the neighbouring speeds are not, which is what keeps a jerk limit well
+    posed at the start, at the end and at a stop at a curvature jump: along the path
+    ``j = v du/ds`` vanishes at v = 0 and would not restrain the acceleration there.
+
+    Rows today (physics.md, "Derivatives along the path"): the path jerk ``da/dt``
+    (``q = u``, label ``"jerk"``) and each wheel's jerk (``q = u (1 -/+ kappa b) -/+ b
+    kappa' v^2``, ``b = T/2``, label ``"wheel_jerk"``), whose continuous form is ``j (1
+    -/+ kappa b) -/+ b v (3 u kappa' + v^2 kappa'')``.
+
+    Attributes
+    ----------
+    accel_coef, v2_coef : ndarray, shape (N, n_rows)
+        Coefficients of u (dimensionless) and of the midpoint squared speed (1/m) at
+        each stage's midpoint.
+    bound : ndarray, shape (n_rows,)
+        Largest rate, units of q per second (m/s^3 for the jerks).
+    label : tuple of str
+    """
+
+    accel_coef: np.ndarray
+    v2_coef: np.ndarray
+    bound: np.ndarray
+    label: tuple[str, ...]
+
+    @property
+    def n_rows(self) -> int:
+        """Number of rate-limited quantities."""
+        return len(self.bound)
+
+
+def rate_constraints(kappa_mid, dkappa_mid, robot: Robot) -> RateConstraints | None:
+    """The rate constraints of a robot at the stage midpoints, or None if it has none.
+
+    Parameters
+    ----------
+    kappa_mid, dkappa_mid : ndarray, shape (N,)
+        Curvature (1/m) and its arc-length derivative (1/m^2) at the stage midpoints.
+    robot : Robot
+        ``max_jerk`` and ``max_wheel_jerk`` (m/s^3) are the bounds.
+    """
+    kappa_mid = np.asarray(kappa_mid, dtype=float)
+    dkappa_mid = np.asarray(dkappa_mid, dtype=float)
+    accel, v2, bound, label = [], [], [], []
+    if math.isfinite(robot.max_jerk):
+        accel.append(np.ones_like(kappa_mid))
+        v2.append(np.zeros_like(kappa_mid))
+        bound.append(robot.max_jerk)
+        label.append("jerk")
+    if math.isfinite(robot.max_wheel_jerk):
+        half = 0.5 * robot.tread
+        for sign in (1.0, -1.0):  # right wheel, left wheel (the wheel accelerations)
+            accel.append(1.0 + sign * half * kappa_mid)
+            v2.append(sign * half * dkappa_mid)
+            bound.append(robot.max_wheel_jerk)
+            label.append("wheel_jerk")
+    if not bound:
+        return None
+    return RateConstraints(np.stack(accel, axis=1), np.stack(v2, axis=1),
+                           np.asarray(bound, dtype=float), tuple(label))
+
+
+def rate_values(rates: RateConstraints, u, v2, deltas, *, rest_start: bool, rest_end: bool,
+                periodic: bool) -> np.ndarray:
+    """The discrete rates of :class:`RateConstraints` at every grid point.
+
+    Parameters
+    ----------
+    rates : RateConstraints
+    u : ndarray, shape (N,)
+        Stage accelerations, m/s^2.
+    v2 : ndarray, shape (N+1,)
+        Squared speeds at the grid points, (m/s)^2.
+    deltas : ndarray, shape (N,)
+        Stage lengths, m.
+    rest_start, rest_end : bool
+        Whether the robot is at rest before the first and after the last stage.
+    periodic : bool
+        Whether the last stage precedes the first (a periodic lap).
+
+    Returns
+    -------
+    ndarray, shape (N+1, n_rows)
+        The rate arriving at each grid point (at grid point i, from the middle of the
+        stage before to the middle of the stage after), units of q per second; 0 where no
+        stage or no rest lies on one side.
+    """
+    u = np.asarray(u, dtype=float)
+    v = np.sqrt(np.maximum(np.asarray(v2, dtype=float), 0.0))
+    deltas = np.asarray(deltas, dtype=float)
+    q = rates.accel_coef * u[:, None] + rates.v2_coef * (0.5 * (v[:-1] ** 2 + v[1:] ** 2))[:, None]
+    half = deltas / (v[:-1] + v[1:])  # half of each stage's time, s
+    out = np.zeros((len(v), rates.n_rows))
+    out[1:-1] = (q[1:] - q[:-1]) / (half[:-1] + half[1:])[:, None]
+    if periodic:
+        wrap = (q[0] - q[-1]) / (half[-1] + half[0])
+        out[0] = out[-1] = wrap
+    else:
+        if rest_start:
+            out[0] = q[0] / half[0]
+        if rest_end:
+            out[-1] = -q[-1] / half[-1]
+    return out

@@ -22,6 +22,7 @@ from conftest import PROBLEMS
 import slipplan
 from slipplan import slipmodel as sm
 from slipplan.course import Sine
+from slipplan.planning import ServoBudget
 from slipplan.problem import load_problem, parse_problem
 from slipplan.robot import CarriedObject, Robot
 from slipplan.tracking import simulate, tracked_plans
@@ -173,7 +174,7 @@ def _check_run(problem, run) -> dict:
     assert m["fell_off"] == []
     assert m["tracking_margin"] == 1.0
     if problem.course.closed:
-        assert len(m["lap_times_s"]) == problem.tracking.laps
+        assert len(m["lap_times_s"]) == problem.tracking.n_laps
         assert sum(m["lap_times_s"]) == pytest.approx(m["completion_time_s"], rel=1e-8)
         assert max(m["lap_time_ratios"]) <= TIME_RATIO
     else:
@@ -232,15 +233,15 @@ def test_ripple_is_budgeted_only_where_it_acts():
         course=slipplan.Line(2.0), robot=Robot(0.3, 5.0), objects=(block,)
     )
     plain = slipplan.plan(line)
-    rippled = slipplan.plan(line, servo_ripple=r)
+    rippled = slipplan.plan(line, servo=ServoBudget(r))
     assert rippled.traversal_time == pytest.approx(plain.traversal_time * math.sqrt(r[0]),
                                                    rel=2e-3)
     arc = line.replace(course=slipplan.Arc(0.8, 2.0))
     k, dk = np.array([1 / 0.8]), np.array([0.0])
     plain_c = sm.path_constraints(k, dk, arc.robot, arc.objects, arc.g)
     rippled_c = sm.path_constraints(k, dk, arc.robot, arc.objects, arc.g, servo_ripple=r)
-    assert rippled_c.max_velocity_curve()["friction"][0] == pytest.approx(
-        plain_c.max_velocity_curve()["friction"][0], rel=1e-12
+    assert rippled_c.v2_limits()["friction"][0] == pytest.approx(
+        plain_c.v2_limits()["friction"][0], rel=1e-12
     )
 
 
@@ -281,7 +282,7 @@ def test_rate_and_steady_terms_add_up_to_the_path_coefficients():
     np.testing.assert_allclose(A_rate + A_steady, A_x, rtol=1e-12, atol=1e-15)
 
 
-def test_acceleration_bounds_are_where_a_constraint_reaches_its_limit():
+def test_accel_bounds_are_where_a_constraint_reaches_its_limit():
     rng = np.random.default_rng(3)
     robot = Robot(0.35, 1.0, max_wheel_accel=1.5)
     objs = [CarriedObject(name="cup", position=(0.1, 0.05), mu_static=0.2,
@@ -289,7 +290,7 @@ def test_acceleration_bounds_are_where_a_constraint_reaches_its_limit():
     k, dk = rng.uniform(-2, 2, 30), rng.uniform(-5, 5, 30)
     pc = sm.path_constraints(k, dk, robot, objs, 9.81, servo_ripple=(1.1, 0.9))
     x = rng.uniform(0.0, 0.2, 30)
-    lo, hi = pc.acceleration_bounds(x)
+    lo, hi = pc.accel_bounds(x)
     ok = lo <= hi
     assert ok.any()
     for u, expect in ((lo, 1.0), (hi, 1.0), (0.5 * (lo + hi), None)):

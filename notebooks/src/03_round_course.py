@@ -20,8 +20,10 @@ import numpy as np
 import slipstudy as ss  # notebooks/slipstudy.py, the studies' shared helpers
 
 import slipplan
+from slipplan.plotting import shade_intervals
 from slipplan.sweep import run_metrics, sweep
 from slipplan.tracking import tracked_plans
+from slipplan.tracking.plotting import accel_panel
 
 print(f"repository: {ss.ROOT}; quick mode: {ss.QUICK}")
 
@@ -39,32 +41,15 @@ print(f"tracked plan: standing-start lap {plans.first.traversal_time:.2f} s, per
       f"{plans.periodic.traversal_time:.2f} s")
 
 
-def per_lap(run):
-    """Per lap: time, peak speed, slip starts, D < 0 starts, time with the limiter acting."""
-    starts = np.concatenate([[0.0], np.cumsum(run.lap_times)])
-    lap_of = np.clip(np.searchsorted(starts, run.t, side="right") - 1, 0, len(run.lap_times))
-    dt = float(run.t[1] - run.t[0])
-    rows = []
-    for k, lap_time in enumerate(run.lap_times):
-        mask = lap_of == k
-        slips = [a for a, _ in run.objects[0].slip_intervals if starts[k] <= a < starts[k + 1]]
-        d_neg = [a for a, _ in run.d_negative_intervals if starts[k] <= a < starts[k + 1]]
-        sliding = any(a < starts[k + 1] and (b is None or b >= starts[k + 1])
-                      for a, b in run.objects[0].slip_intervals)
-        rows.append({"lap": k + 1, "time": lap_time, "v_peak": float(run.v[mask].max()),
-                     "slips": len(slips), "sliding_at_end": sliding, "d_negative": len(d_neg),
-                     "limiter_s": float(run.limiter_active[mask].sum() * dt)})
-    return rows
-
-
 def lap_table(run):
-    """A markdown table of :func:`per_lap`."""
-    rows = [[r["lap"], f"{r['time']:.2f}", f"{r['v_peak']:.3f}", r["slips"],
-             "yes" if r["sliding_at_end"] else "no", r["d_negative"], f"{r['limiter_s']:.1f}"]
-            for r in per_lap(run)]
+    """A markdown table of the run's per-lap records (``Run.lap_metrics``)."""
+    rows = [[r["lap"], f"{r['lap_time_s']:.2f}", f"{r['max_speed_mps']:.3f}", r["slip_starts"],
+             "yes" if r["sliding_at_end"] else "no", "yes" if r["objects_lost"] else "no",
+             r["d_negative_starts"], f"{r['limiter_active_time_s']:.1f}"]
+            for r in run.lap_metrics()]
     return ss.markdown_table(["lap", "lap time [s]", "peak speed [m/s]", "slips started",
-                              "block sliding at lap end", "D < 0 events", "limiter acting [s]"],
-                             rows, "rrrrlrr")
+                              "block sliding at lap end", "block lost by lap end",
+                              "D < 0 events", "limiter acting [s]"], rows, "rrrrllrr")
 
 
 # %% [markdown]
@@ -78,6 +63,8 @@ PAPER_EPSILON = 0.1  # m/s^2, the epsilon of Sec. 6.1-6.3
 absolute = slipplan.simulate(problem, "greedy", laps=N_LAPS, plans=plans, greedy_ramp="time",
                              epsilon=PAPER_EPSILON)
 print(absolute.summary())
+print(f"without a tray outline the block counts as lost once it is more than "
+      f"{1e3 * tracking.max_slip_distance:.0f} mm from its place (max_slip_distance)")
 ss.show_markdown(lap_table(absolute))
 
 # %% [markdown]
@@ -86,8 +73,9 @@ ss.show_markdown(lap_table(absolute))
 # limiter held the robot back, the gap to V_0d is closed on the next straight at the
 # limiter's bound, so the robot enters each corner faster than the one before until the
 # corner's friction limit is passed (the table shows when D < 0 and slip begin). The tray
-# of this problem has no outline, so a block that has started to slide is never lost; it
-# may slide on for the rest of the run (last-but-two column).
+# of this problem has no outline: a block that slides further than `max_slip_distance`
+# from its place counts as lost (the summary line says when) and is simulated no more,
+# so the later laps are driven without a load to keep (the "lost" column).
 
 # %% [markdown]
 # ## The ramp as an acceleration request: V_0d = V + (dV_0d/dt) h
@@ -174,23 +162,16 @@ plt.show()
 # ### Figs. 18 and 19 counterpart: acceleration and velocity
 
 # %%
-accel_clip = 2.0 * ss.mu_g(problem)
 fig, (ax_a, ax_v) = plt.subplots(2, 1, figsize=(13, 7.5), layout="constrained", sharex=True)
-t_end = float(relative.t[-1])
-ax_a.plot(relative.t, np.clip(relative.accel_max, -accel_clip, accel_clip), color="tab:red",
-          lw=0.9, label="dV/dt_max (Eq. 25)")
-ax_a.plot(relative.t, np.clip(relative.accel_command, -accel_clip, accel_clip),
-          color="tab:blue", lw=1.0, label="commanded dV/dt (Eq. 27)")
-ss.shade(ax_a, relative.d_negative_intervals, t_end, "k", "D < 0")
-ss.label_axes(ax_a, "Fig. 18 counterpart: commanded acceleration against dV/dt_max",
-              "time t [s]", "acceleration [m/s^2]")
+accel_panel(ax_a, relative)
+ax_a.set_title("Fig. 18 counterpart: commanded acceleration against dV/dt_max")
 ax_v.plot(relative.t, relative.v_command, color="tab:orange", lw=0.9,
           label="guidance output V~_0d (Eq. 28)")
 ax_v.plot(relative.t, relative.v, color="tab:blue", lw=1.3, label="speed V_0 (relative ramp)")
 ax_v.plot(absolute.t, absolute.v, color="tab:red", lw=0.9, alpha=0.7,
           label="speed V_0 (ramp in time)")
-ss.shade(ax_v, absolute.objects[0].slip_intervals, float(absolute.t[-1]), "tab:red",
-         "block slips (ramp in time)", alpha=0.1)
+shade_intervals(ax_v, absolute.intervals("slip"), float(absolute.t[-1]), "tab:red",
+                "block slips (ramp in time)", alpha=0.1)
 for t_lap in starts[1:-1]:
     ax_v.axvline(t_lap, color="0.6", lw=0.6, ls=":")
 ss.label_axes(ax_v, "Fig. 19 counterpart: translational velocity (dotted: lap ends)",
@@ -219,7 +200,8 @@ ax_laps.axhline(plans.periodic.traversal_time, color="tab:green", ls=":", lw=1.0
                 label="time-optimal periodic lap (planned)")
 ss.label_axes(ax_laps, "Lap times", "lap [-]", "lap time [s]")
 
-s_lim, v_lim = ss.speed_limit_profile(problem)
+limits = ss.limit_plan(problem)
+s_lim, v_lim = limits.s, limits.load_speed_limit()
 
 k_last = len(relative.lap_times) - 1
 mask = relative.t >= starts[k_last]
@@ -237,6 +219,11 @@ saturated = relative.lap_times[-1]
 print(f"relative ramp: last lap {saturated:.2f} s; tracked plan: last lap "
       f"{planned.lap_times[-1]:.2f} s ({100 * (saturated / planned.lap_times[-1] - 1):+.0f} % "
       f"for the greedy method)")
+above = relative.v[mask] - np.interp(relative.s[mask] - k_last * lap_length, s_lim, v_lim)
+dt = float(relative.t[1] - relative.t[0])
+print(f"relative ramp, lap {k_last + 1}: up to {above.max():+.3f} m/s above the course's "
+      f"steady limit, for {dt * np.count_nonzero(above > 0):.2f} s; slips started in it: "
+      f"{relative.lap_metrics()[k_last]['slip_starts']}")
 
 # %% [markdown]
 # **Finding.** The saturated, slip-free greedy lap is slower than the tracked time-optimal
@@ -244,6 +231,6 @@ print(f"relative ramp: last lap {saturated:.2f} s; tracked plan: last lap "
 # a corner once the friction circle already binds and crawls up on the straights at its
 # small ramp, whereas the plan uses the friction budget on the straights and brakes before
 # each corner as much as the corner needs. Greedy laps faster than the plan are laps in
-# which the block was sliding (tables above). In the corners the greedy robot can exceed
-# the course's steady limit without slip only because its long look-ahead makes it drive a
-# wider path than the course.
+# which the block had been lost (tables and summary lines above). In the corners the
+# greedy robot can exceed the course's steady limit without slip (printout) only because
+# its long look-ahead makes it drive a wider path than the course.

@@ -84,8 +84,9 @@ def row(stem, label, rec, setting="-"):
 
 
 def accel_label(rec, study):
+    """A greedy ramp in m/s^2 and as a fraction of the load's friction budget."""
     a = rec["greedy_accel_mps2"]
-    return f"{a:.3g} m/s^2 ({a / study['mu_g']:.2g} mu g)"
+    return f"{a:.3g} m/s^2 ({a / study['problem'].friction_budget:.2g} mu g)"
 
 
 rows = []
@@ -111,14 +112,30 @@ ss.show_markdown(ss.markdown_table(
 
 # %%
 stems = list(studies)
-n_cols = 3
-n_rows = int(np.ceil(len(stems) / n_cols))
-fig, axes = plt.subplots(n_rows, n_cols, figsize=(15, 4.2 * n_rows), layout="constrained",
-                         squeeze=False)
-for ax, stem in zip(axes.flat, stems, strict=False):
-    study = studies[stem]
-    greedy = study["greedy"]
-    accel = np.array([r["greedy_accel_mps2"] for r in greedy])
+
+
+def course_panels(row_height):
+    """A figure with one panel per course (three a row, spare panels hidden).
+
+    Returns the figure and, per course, ``(ax, stem, study, greedy records, their
+    dV_0d/dt in m/s^2)``.
+    """
+    n_cols = 3
+    n_rows = int(np.ceil(len(stems) / n_cols))
+    fig, axes = plt.subplots(n_rows, n_cols, figsize=(15, row_height * n_rows),
+                             layout="constrained", squeeze=False)
+    for ax in list(axes.flat)[len(stems):]:
+        ax.set_visible(False)
+    panels = []
+    for ax, stem in zip(axes.flat, stems, strict=False):
+        greedy = studies[stem]["greedy"]
+        accel = np.array([r["greedy_accel_mps2"] for r in greedy])
+        panels.append((ax, stem, studies[stem], greedy, accel))
+    return fig, panels
+
+
+fig, panels = course_panels(4.2)
+for ax, stem, study, greedy, accel in panels:
     t_done = np.array([r["completion_time_s"] if r["completed"] else np.nan for r in greedy])
     clean = np.array([ss.slip_free(r) for r in greedy])
     slipped = np.array([r["slip_events"] > 0 for r in greedy])
@@ -145,26 +162,35 @@ for ax, stem in zip(axes.flat, stems, strict=False):
                 mec="tab:blue", mew=1.5, label="fastest slip-free greedy")
     ax.set_xscale("log")
     ss.label_axes(ax, stem, "greedy ramp dV_0d/dt [m/s^2]", "completion time [s]")
-for ax in list(axes.flat)[len(stems):]:
-    ax.set_visible(False)
 fig.suptitle("Completion time of the greedy method against its ramp, with the tracked plans "
              "and the curvature baseline")
 plt.show()
+
+print("ramps steeper than the fastest slip-free one: slipped (of these, not completed) / "
+      "slip-free but slower / not completed without a slip")
+for stem, study in studies.items():
+    best = study["fastest_greedy"]
+    if best is None:
+        continue
+    steeper = [r for r in study["greedy"] if r["greedy_accel_mps2"] > best["greedy_accel_mps2"]]
+    slipped = [r for r in steeper if r["slip_events"] > 0]
+    stopped = [r for r in slipped if not r["completed"]]
+    slower = [r for r in steeper if ss.slip_free(r)]
+    print(f"  {stem:22s} {len(slipped)} ({len(stopped)}) / {len(slower)} / "
+          f"{len(steeper) - len(slipped) - len(slower)}")
 
 # %% [markdown]
 # **Finding.** On every course the greedy method gets faster with a steeper ramp until the
 # load starts to slip (red crosses); the fastest slip-free setting (circled) is still
 # slower than the tracked plan wherever friction limits the speed, and close to it only
 # where the robot's own speed and wheel limits bind (the table quantifies both). Steeper
-# ramps than that either slip or, braking as hard as they accelerate, overshoot the goal.
+# ramps than that slip, and some of them also stop away from the goal; only where the
+# robot's own limits bind do steeper ramps stay slip-free, and they gain nothing (the
+# printout counts each case per course).
 
 # %%
-fig, axes = plt.subplots(n_rows, n_cols, figsize=(15, 4.0 * n_rows), layout="constrained",
-                         squeeze=False)
-for ax, stem in zip(axes.flat, stems, strict=False):
-    study = studies[stem]
-    greedy = study["greedy"]
-    accel = np.array([r["greedy_accel_mps2"] for r in greedy])
+fig, panels = course_panels(4.0)
+for ax, stem, study, greedy, accel in panels:
     util = np.array([r["max_friction_utilisation"] for r in greedy])
     ax.plot(accel, util, "o-", color="tab:blue", label="greedy + limiter")
     ax.axhline(study["plan_toppra"]["max_friction_utilisation"], color="tab:green",
@@ -175,17 +201,16 @@ for ax, stem in zip(axes.flat, stems, strict=False):
     ax.set_xscale("log")
     ax.set_yscale("log")
     ss.label_axes(ax, stem, "greedy ramp dV_0d/dt [m/s^2]", "peak friction utilisation [-]")
-for ax in list(axes.flat)[len(stems):]:
-    ax.set_visible(False)
 fig.suptitle("Peak friction utilisation of the load (1 = about to slip; above 1 it slipped)")
 plt.show()
 
 # %% [markdown]
 # **Finding.** The tracked plan stays below 1 on every course, close to it where friction
-# binds and the file asks for no extra margin; the greedy method
-# crosses 1 once its ramp is steep enough, and a slipping load's utilisation shoots up by
-# orders of magnitude once it slides (there is no tray edge in the paper problems, so a
-# sliding block is never lost). Where friction is ample, nobody comes near 1.
+# binds and the file asks for no extra margin; the greedy method crosses 1 once its ramp
+# is steep enough, and on the slick paper problems its peak grows with the ramp to several
+# times 1 (the paper problems have no tray edge: a block that slides further than
+# `max_slip_distance` from its place counts as lost and is simulated no more). Where
+# friction is ample, nobody comes near 1.
 
 # %% [markdown]
 # ## Time saved by planning, at zero slip
@@ -250,7 +275,7 @@ print("courses by the time planning saves, with the share of the plan's time in 
 ranked = sorted(studies, key=lambda st: -(ss.time_saved(studies[st]) or (0.0, -1.0))[1])
 for stem in ranked:
     saved = ss.time_saved(studies[stem])
-    share = ss.load_limited_share(studies[stem]["plans"].first)
+    share = studies[stem]["plans"].first.load_limited_share
     print(f"  {stem:22s} saved {ss.fmt(saved[1] if saved else None, '.0f'):>4s} %   "
           f"load-limited {100 * share:3.0f} % of the plan")
 beats = [st for st, study in studies.items() if (ss.time_saved(study) or (-1.0, 0.0))[0] >= 0]

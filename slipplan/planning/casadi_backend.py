@@ -28,6 +28,7 @@ New constraints that TOPP-RA cannot take (jerk, on differences of ``u``) belong 
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
 from collections import OrderedDict
@@ -35,9 +36,10 @@ from collections import OrderedDict
 import numpy as np
 
 from slipplan.errors import InfeasibleError, SolverError
+from slipplan.planning.backend import BACKENDS, Backend, Solution
 from slipplan.planning.discretisation import Discretisation
 
-__all__ = ["solve_casadi", "IPOPT_OPTIONS"]
+__all__ = ["CasadiBackend", "solve_casadi", "IPOPT_OPTIONS"]
 
 #: IPOPT options (documented in the IPOPT manual); tolerances are tight so that the
 #: two backends can be compared to well below their 0.5 % agreement target.
@@ -57,7 +59,17 @@ _CACHE_SIZE = 8
 _SOLVERS: OrderedDict = OrderedDict()
 
 
-def _build_solver(N: int, n_cones: int, n_rows: int, periodic: bool):
+def _build_solver(N: int, n_cones: int, n_rows: int, periodic: bool, n_rates: int = 0,
+                  rest_start: bool = False, rest_end: bool = False):
+    """The IPOPT solver of one problem structure (see the module docstring).
+
+    ``n_rates > 0`` adds the constraints between stages (:class:`~slipplan.slipmodel.
+    RateConstraints`): ``|q_i - q_{i-1}| <= bound tau_i`` with ``tau_i`` the time between
+    the stages' midpoints, written with ``c``, and then ``c_i^2 = x_i`` (an equality:
+    with ``c`` only bounded by ``sqrt(x)``, lowering c would lengthen tau and loosen the
+    constraint without the profile becoming any slower). That problem is no longer
+    convex; it is started from the jerk-free optimum.
+    """
     import casadi as ca
 
     x = ca.SX.sym("x", N + 1)  # squared speeds
@@ -82,10 +94,31 @@ def _build_solver(N: int, n_cones: int, n_rows: int, periodic: bool):
     g.append(c * c - x)
     if periodic:
         g.append(x[0] - x[N])
+    rate = ca.SX.sym("rate", N, 2 * n_rates)
+    n_rate_g = 0
+    if n_rates:
+        half = delta / (c[:-1] + c[1:])  # half of each stage's time
+        xm = 0.5 * (x0 + x1)
+        for j in range(n_rates):
+            q = rate[:, 2 * j] * u + rate[:, 2 * j + 1] * xm  # already divided by the bound
+            diffs = [q[1:] - q[:-1]]
+            taus = [half[:-1] + half[1:]]
+            if periodic:
+                diffs.append(q[0] - q[N - 1])
+                taus.append(half[N - 1] + half[0])
+            if rest_start and not periodic:
+                diffs.append(q[0])
+                taus.append(half[0])
+            if rest_end and not periodic:
+                diffs.append(-q[N - 1])
+                taus.append(half[N - 1])
+            dq, tau = ca.vertcat(*diffs), ca.vertcat(*taus)
+            g += [dq - tau, -dq - tau]
+            n_rate_g += 2 * dq.shape[0]
     f = ca.sum1(2 * delta / (c[:-1] + c[1:]))
     nlp = {
         "x": ca.vertcat(x, u, c),
-        "p": ca.vertcat(delta, ca.vec(cone), ca.vec(row)),
+        "p": ca.vertcat(delta, ca.vec(cone), ca.vec(row), ca.vec(rate)),
         "f": f,
         "g": ca.vertcat(*g),
     }
@@ -98,18 +131,22 @@ def _build_solver(N: int, n_cones: int, n_rows: int, periodic: bool):
             np.zeros(N),
             np.full(n_cone_g, -np.inf),
             -np.ones(n_row_g),
-            np.full(N + 1, -np.inf),
+            # c^2 - x: <= 0 (convex), or = 0 with constraints between stages
+            np.zeros(N + 1) if n_rates else np.full(N + 1, -np.inf),
             np.zeros(n_per),
+            np.full(n_rate_g, -np.inf),
         ]
     )
     ubg = np.concatenate(
-        [np.zeros(N), np.ones(n_cone_g), np.ones(n_row_g), np.zeros(N + 1), np.zeros(n_per)]
+        [np.zeros(N), np.ones(n_cone_g), np.ones(n_row_g), np.zeros(N + 1), np.zeros(n_per),
+         np.zeros(n_rate_g)]
     )
     return solver, lbg, ubg
 
 
-def _solver(N: int, n_cones: int, n_rows: int, periodic: bool):
-    key = (N, n_cones, n_rows, periodic)
+def _solver(N: int, n_cones: int, n_rows: int, periodic: bool, n_rates: int = 0,
+            rest_start: bool = False, rest_end: bool = False):
+    key = (N, n_cones, n_rows, periodic, n_rates, rest_start, rest_end)
     if key in _SOLVERS:
         _SOLVERS.move_to_end(key)
         return _SOLVERS[key], True
@@ -128,25 +165,38 @@ def _parameters(disc: Discretisation) -> np.ndarray:
     cone = np.empty((N, 8 * n_cones))
     for j in range(n_cones):
         r = st.cone_radius[j]
-        cone[:, 8 * j + 0 : 8 * j + 2] = st.cone_Au[:-1, j] / r
-        cone[:, 8 * j + 2 : 8 * j + 4] = st.cone_Ax[:-1, j] / r
-        cone[:, 8 * j + 4 : 8 * j + 6] = en.cone_Au[1:, j] / r
-        cone[:, 8 * j + 6 : 8 * j + 8] = en.cone_Ax[1:, j] / r
+        cone[:, 8 * j + 0 : 8 * j + 2] = st.cone_accel_coef[:-1, j] / r
+        cone[:, 8 * j + 2 : 8 * j + 4] = st.cone_v2_coef[:-1, j] / r
+        cone[:, 8 * j + 4 : 8 * j + 6] = en.cone_accel_coef[1:, j] / r
+        cone[:, 8 * j + 6 : 8 * j + 8] = en.cone_v2_coef[1:, j] / r
     row = np.empty((N, 4 * n_rows))
     for j in range(n_rows):
         gam = st.row_bound[j]
-        row[:, 4 * j + 0] = st.row_alpha[:-1, j] / gam
-        row[:, 4 * j + 1] = st.row_beta[:-1, j] / gam
-        row[:, 4 * j + 2] = en.row_alpha[1:, j] / gam
-        row[:, 4 * j + 3] = en.row_beta[1:, j] / gam
+        row[:, 4 * j + 0] = st.row_accel_coef[:-1, j] / gam
+        row[:, 4 * j + 1] = st.row_v2_coef[:-1, j] / gam
+        row[:, 4 * j + 2] = en.row_accel_coef[1:, j] / gam
+        row[:, 4 * j + 3] = en.row_v2_coef[1:, j] / gam
+    rates = disc.rates
+    n_rates = 0 if rates is None else rates.n_rows
+    rate = np.empty((N, 2 * n_rates))
+    for j in range(n_rates):
+        rate[:, 2 * j] = rates.accel_coef[:, j] / rates.bound[j]
+        rate[:, 2 * j + 1] = rates.v2_coef[:, j] / rates.bound[j]
     # casadi's vec() stacks columns (column-major)
-    return np.concatenate([disc.deltas, cone.ravel(order="F"), row.ravel(order="F")])
+    return np.concatenate([disc.deltas, cone.ravel(order="F"), row.ravel(order="F"),
+                           rate.ravel(order="F")])
 
 
 def initial_profile(
-    disc: Discretisation, x_start: float, x_end: float, periodic: bool
+    disc: Discretisation, v2_start: float, v2_end: float, periodic: bool
 ) -> np.ndarray:
-    """A start point for IPOPT: speeds below the maximum-velocity curve, ramped at rest points.
+    """A start point for IPOPT: speeds below the maximum-velocity curve, slope-limited.
+
+    ``0.8`` of the maximum-velocity curve, ramped down to the end speeds and to every
+    forced stop, and everywhere limited to a path acceleration of magnitude ``a0`` (a
+    fraction of the smallest friction budget): a profile whose u are small is close to
+    feasible where the curve has narrow dips. Measured on the benchmark problem (sine
+    course, two objects, 1000 stages) this halves IPOPT's iterations (89 to 40).
 
     Returns
     -------
@@ -154,44 +204,53 @@ def initial_profile(
         Speeds, m/s.
     """
     s = disc.s
-    x_cap = disc.x_upper.copy()
+    x_cap = disc.v2_upper.copy()
     for pc in (disc.start, disc.end):
-        mvc = pc.max_velocity_curve()
+        mvc = pc.v2_limits()
         for key in ("friction", "tipping", "rows"):
             x_cap = np.minimum(x_cap, mvc[key])
     a0 = 0.3 * float(np.min(disc.start.cone_radius)) if len(disc.start.cone_radius) else 1.0
-    rests = [float(s[i]) for i in np.flatnonzero(disc.x_upper == 0.0)]
+    rests = [float(s[i]) for i in np.flatnonzero(disc.v2_upper == 0.0)]
     x = 0.8 * x_cap
     if not periodic:
-        x = np.minimum(x, x_start + 2 * a0 * s)
-        x = np.minimum(x, x_end + 2 * a0 * (s[-1] - s))
+        x = np.minimum(x, v2_start + 2 * a0 * s)
+        x = np.minimum(x, v2_end + 2 * a0 * (s[-1] - s))
     for r in rests:
         x = np.minimum(x, 2 * a0 * np.abs(s - r))
+    # |u| <= a0: x_i <= x_j + 2 a0 |s_i - s_j| for all j, i.e. running minima of
+    # x - 2 a0 s forward and of x + 2 a0 s backward.
+    ramp = 2.0 * a0 * s
+    x = np.minimum(np.minimum.accumulate(x - ramp) + ramp,
+                   np.minimum.accumulate((x + ramp)[::-1])[::-1] - ramp)
     v = np.sqrt(np.maximum(x, 0.0))
     if not periodic:
-        v[0], v[-1] = math.sqrt(x_start), math.sqrt(x_end)
+        v[0], v[-1] = math.sqrt(v2_start), math.sqrt(v2_end)
     return v
 
 
 def solve_casadi(
     disc: Discretisation,
     *,
-    x_start: float | None,
-    x_end: float | None,
+    v2_start: float | None,
+    v2_end: float | None,
     periodic: bool,
     warm_start=None,
+    start_v2: np.ndarray | None = None,
 ) -> tuple[np.ndarray, np.ndarray, dict]:
     """Solve the discretised problem with IPOPT.
 
     Parameters
     ----------
     disc : Discretisation
-    x_start, x_end : float or None
+    v2_start, v2_end : float or None
         Squared end speeds, (m/s)^2 (ignored when periodic).
     periodic : bool
     warm_start : Plan, optional
         Start from this plan's speeds (and its multipliers when it came from CasADi on
         the same grid).
+    start_v2 : ndarray, optional
+        Start from these squared speeds at the grid points, (m/s)^2 (for constraints
+        between stages: the jerk-free optimum).
 
     Returns
     -------
@@ -203,28 +262,39 @@ def solve_casadi(
     N = disc.n_stages
     n_cones = len(disc.start.cone_radius)
     n_rows = len(disc.start.row_bound)
-    (solver, lbg, ubg), reused = _solver(N, n_cones, n_rows, periodic)
+    n_rates = 0 if disc.rates is None else disc.rates.n_rows
+    rest_start = not periodic and v2_start == 0.0
+    rest_end = not periodic and v2_end == 0.0
+    (solver, lbg, ubg), reused = _solver(N, n_cones, n_rows, periodic, n_rates,
+                                         rest_start and n_rates > 0, rest_end and n_rates > 0)
     t_nlp = time.perf_counter()
     p = _parameters(disc)
-    ub_x = disc.x_upper.copy()
+    ub_x = disc.v2_upper.copy()
     lb_x = np.zeros(N + 1)
     if not periodic:
-        lb_x[0] = ub_x[0] = x_start
-        lb_x[-1] = ub_x[-1] = x_end
-    lbz = np.concatenate([lb_x, np.full(N, -np.inf), np.zeros(N + 1)])
-    ubz = np.concatenate([ub_x, np.full(N, np.inf), np.sqrt(ub_x)])
+        lb_x[0] = ub_x[0] = v2_start
+        lb_x[-1] = ub_x[-1] = v2_end
+    # |u_i| <= (ub_i + ub_{i+1}) / (2 Delta_i) holds for every profile within the speed
+    # bounds, so it cuts nothing; as a bound it gives IPOPT's barrier curvature in u,
+    # which otherwise has none, and saves inertia corrections (40 -> 31 iterations on
+    # the benchmark problem).
+    u_cap = (ub_x[:-1] + ub_x[1:]) / (2 * disc.deltas)
+    lbz = np.concatenate([lb_x, -u_cap, np.zeros(N + 1)])
+    ubz = np.concatenate([ub_x, u_cap, np.sqrt(ub_x)])
     args: dict = {}
     if warm_start is not None:
         v0 = np.asarray(warm_start.speed_at(disc.s), dtype=float)
-        lam = warm_start.extras.get("casadi_multipliers")
+        lam = warm_start.solution.warm_data if warm_start.backend == "casadi" else None
         if (
             lam is not None
             and len(warm_start.s) == len(disc.s)
             and np.allclose(warm_start.s, disc.s)
         ):
             args["lam_x0"], args["lam_g0"] = lam
+    elif start_v2 is not None:
+        v0 = np.sqrt(np.maximum(start_v2, 0.0))
     else:
-        v0 = initial_profile(disc, x_start or 0.0, x_end or 0.0, periodic)
+        v0 = initial_profile(disc, v2_start or 0.0, v2_end or 0.0, periodic)
     x_init = np.clip(v0**2, lb_x, ub_x)
     u_init = np.diff(x_init) / (2 * disc.deltas)
     c_init = np.sqrt(x_init)
@@ -252,3 +322,48 @@ def solve_casadi(
     if not stats.get("success", False) and status != "Solved_To_Acceptable_Level":
         raise SolverError(f"IPOPT failed: {status} after {stats.get('iter_count')} iterations")
     return x, u, info
+
+
+@BACKENDS.register
+class CasadiBackend(Backend):
+    """Exact second-order-cone transcription solved by IPOPT (module docstring)."""
+
+    name = "casadi"
+    exact = True
+    rate_constraints = True
+
+    def solve(self, disc, *, v2_start, v2_end, periodic, options, warm_start=None) -> Solution:
+        """See :meth:`slipplan.planning.backend.Backend.solve`.
+
+        With constraints between stages (jerk limits) and no ``warm_start``, IPOPT starts
+        from the jerk-free optimum, computed first by the fastest exact backend that
+        does not take such constraints (or by this one without them).
+        """
+        start_v2 = None
+        t0 = time.perf_counter()
+        if disc.rates is not None and warm_start is None:
+            free = dataclasses.replace(disc, rates=None)
+            helper = next((BACKENDS[n] for n in BACKENDS
+                           if BACKENDS[n].exact and not BACKENDS[n].rate_constraints), None)
+            if helper is None:
+                start_v2 = solve_casadi(free, v2_start=v2_start, v2_end=v2_end,
+                                        periodic=periodic)[0]
+            else:
+                start_v2 = helper().solve(free, v2_start=v2_start, v2_end=v2_end,
+                                          periodic=periodic, options=helper.Options()).v2
+        t_free = time.perf_counter() - t0
+        x, _, info = solve_casadi(
+            disc, v2_start=v2_start, v2_end=v2_end, periodic=periodic, warm_start=warm_start,
+            start_v2=start_v2,
+        )
+        if start_v2 is not None:
+            info["build_time"] += t_free
+            info["timings"] = {"jerk_free_start": t_free, **info["timings"]}
+        status = info["return_status"]
+        return Solution(
+            v2=x, build_time=info["build_time"], solve_time=info["solve_time"],
+            timings=info["timings"], iterations=info["iterations"],
+            status="acceptable" if status == "Solved_To_Acceptable_Level" else "optimal",
+            periodic_v2=float(x[0]) if periodic else None,
+            warm_data=info["casadi_multipliers"],
+        )

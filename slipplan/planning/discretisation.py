@@ -19,25 +19,33 @@ curvature changes (``benchmarks/grid_convergence.py`` reruns the measurement). T
 is therefore non-uniform, with local spacing
 ``Delta(s) = min(L / 200, 8 tol ell(s))`` (``ell`` smoothed by a running maximum of its
 inverse over 1 % of the course), and N is kept within [50, 20000]. Every curvature
-jump, and every joint of a ``segments`` course, is a grid point. ``grid_step`` (m) or
-``grid_points`` give a uniform grid instead. The test suite checks that the traversal
-time changes by less than 0.2 % when the automatic grid is halved.
+jump, and every joint of the course (segment joints, spline knots), is a grid point,
+on every grid. ``grid_step`` (m) or ``grid_points`` give a uniform grid instead. The
+test suite checks that the traversal time changes by less than 0.2 % when the
+automatic grid is halved.
 """
 
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
 
 from slipplan.course import Course, CoursePoints
 from slipplan.errors import ProblemError
-from slipplan.problem import Problem
-from slipplan.slipmodel import PathConstraints, path_constraints
+from slipplan.problem import PlanSettings, Problem
+from slipplan.slipmodel import (
+    PathConstraints,
+    RateConstraints,
+    path_constraints,
+    rate_constraints,
+)
 
 __all__ = [
     "Discretisation",
+    "ServoBudget",
     "discretise",
     "constraints_at",
     "auto_grid_step",
@@ -63,6 +71,54 @@ PROBE_POINTS = 8001
 
 
 @dataclass(frozen=True)
+class ServoBudget:
+    """What the wheel servos do to the objects' accelerations, for the planner to budget.
+
+    A plan made for the ``plan`` controller (:mod:`slipplan.tracking.tracked_plan`)
+    imposes each friction and tipping constraint once per ripple factor
+    (:func:`slipplan.slipmodel.path_constraints`); ``slipplan plan`` plans without one
+    (``factors = (1.0,)``).
+
+    Attributes
+    ----------
+    factors : tuple of float
+        Factors on the rate terms of the objects' accelerations
+        (:func:`slipplan.slipmodel.servo_ripple`), dimensionless, each > 0.
+    offsets : tuple of float or None
+        One per factor: when, relative to the middle of its control period, the instant
+        the factor applies at comes, s (the period's start, ``-h/2``, for r; its end,
+        ``+h/2``, for ``r exp(-h/tau)``). Each grid point stands for a period's middle,
+        and the factor's steady terms are taken that far away (``steady_points`` of
+        :func:`slipplan.slipmodel.path_constraints`). None: all at the point itself.
+    reference_speed : callable or None
+        ``s (m) -> v (m/s)``, vectorised: the speed that turns ``offsets`` into
+        distances, for example a previous plan's ``speed_at``. Needed with ``offsets``.
+    """
+
+    factors: tuple[float, ...] = (1.0,)
+    offsets: tuple[float, ...] | None = None
+    reference_speed: Callable[[np.ndarray], np.ndarray] | None = None
+
+    def __post_init__(self) -> None:
+        factors = tuple(float(r) for r in self.factors)
+        if not factors or not all(math.isfinite(r) and r > 0 for r in factors):
+            raise ProblemError(
+                f"must be finite factors > 0, got {self.factors!r}", key="servo_ripple"
+            )
+        object.__setattr__(self, "factors", factors)
+        if self.offsets is not None:
+            offsets = tuple(float(t) for t in self.offsets)
+            if len(offsets) != len(factors) or not all(math.isfinite(t) for t in offsets):
+                raise ProblemError(
+                    f"must give one finite time (s) per ripple factor, got {self.offsets!r}",
+                    key="ripple_offset",
+                )
+            if self.reference_speed is None:
+                raise ProblemError("offsets need a reference speed", key="reference_speed")
+            object.__setattr__(self, "offsets", offsets)
+
+
+@dataclass(frozen=True)
 class Discretisation:
     """A discretised planning problem, shared by every backend.
 
@@ -78,20 +134,18 @@ class Discretisation:
         at the left limits (``end.*[i+1]`` applies to ``(u_i, x_{i+1})``).
     friction_margin : float
         The margin applied to mu_static and the rotational-slip limits.
-    servo_ripple : tuple of float
-        The factors on the rate terms of the objects' accelerations
-        (:func:`slipplan.slipmodel.path_constraints`); ``(1.0,)`` for the plan's own.
-    ripple_offset : tuple of float or None
-        When each factor applies relative to the middle of its period, s.
-    reference_speed : callable or None
-        The speed (m -> m/s) that turns ``ripple_offset`` into a distance.
-    x_upper : ndarray, shape (N+1,)
+    v2_upper : ndarray, shape (N+1,)
         Upper bound of ``x`` at each grid point over both sides, (m/s)^2; 0 where the
         plan must stop.
     stops : tuple of float
         Arc lengths where the plan must come to rest (curvature jumps), m.
     closed : bool
         Whether the course is closed.
+    rates : RateConstraints or None
+        The constraints between consecutive stages (jerk limits), evaluated at the stage
+        midpoints; None when the problem has none.
+    servo : ServoBudget
+        The servo ripple the constraints budget (none by default).
     """
 
     s: np.ndarray
@@ -100,12 +154,11 @@ class Discretisation:
     start: PathConstraints
     end: PathConstraints
     friction_margin: float
-    x_upper: np.ndarray
+    v2_upper: np.ndarray
     stops: tuple[float, ...]
     closed: bool
-    servo_ripple: tuple[float, ...] = (1.0,)
-    ripple_offset: tuple[float, ...] | None = None
-    reference_speed: object = None
+    rates: RateConstraints | None = None
+    servo: ServoBudget = ServoBudget()
 
     @property
     def n_stages(self) -> int:
@@ -119,11 +172,15 @@ class Discretisation:
 
 
 def _knots(course: Course) -> np.ndarray:
-    """Arc lengths that must be grid points: ends, curvature jumps, segment joints."""
+    """Arc lengths that must be grid points: ends, curvature jumps and every joint.
+
+    The joints (``course.breakpoints``: segment joints, spline knots) are where the
+    curvature or its derivative jumps; a stage that straddled one would see only the
+    values at its ends.
+    """
     L = course.length
     knots = [0.0, L] + [j.s for j in course.curvature_jumps]
-    if course.kind == "segments":
-        knots += list(np.asarray(course.breakpoints, dtype=float))
+    knots += list(np.asarray(course.breakpoints, dtype=float))
     knots = np.unique(np.clip(np.asarray(knots, dtype=float), 0.0, L))
     keep = np.concatenate([[True], np.diff(knots) > 1e-9 * L])
     knots = knots[keep]
@@ -198,7 +255,7 @@ def _build_grid(
 
 def _jump_matters(problem: Problem) -> bool:
     """Whether an infinite yaw acceleration at a curvature jump violates a constraint."""
-    if math.isfinite(problem.robot.max_wheel_accel):
+    if math.isfinite(problem.robot.max_wheel_accel) or math.isfinite(problem.robot.max_yaw_accel):
         return True
     for obj in problem.objects:
         if obj.has_footprint or np.any(obj.points != 0.0):
@@ -208,14 +265,9 @@ def _jump_matters(problem: Problem) -> bool:
 
 def discretise(
     problem: Problem,
+    settings: PlanSettings | None = None,
     *,
-    grid_step: float | None = None,
-    grid_points: int | None = None,
-    grid_tolerance: float | None = None,
-    friction_margin: float | None = None,
-    servo_ripple: tuple[float, ...] = (1.0,),
-    ripple_offset: tuple[float, ...] | None = None,
-    reference_speed=None,
+    servo: ServoBudget | None = None,
     grid: np.ndarray | None = None,
 ) -> Discretisation:
     """Build the grid and every stage constraint of ``problem``.
@@ -223,31 +275,13 @@ def discretise(
     Parameters
     ----------
     problem : Problem
-    grid : ndarray, optional
-        The grid itself, m (sorted; the course's ends, jumps and joints are added);
-        overrides the other grid options.
-    grid_step : float, optional
-        Largest grid spacing, m; default from ``problem.plan`` or automatic.
-    grid_points : int, optional
-        Number of grid points (overrides ``grid_step``).
-    grid_tolerance : float, optional
-        Wanted relative accuracy of the traversal time for the automatic grid; default
-        ``problem.plan.grid_tolerance``.
-    friction_margin : float, optional
-        Default ``problem.plan.friction_margin``.
-    servo_ripple : tuple of float, optional
-        Factors on the rate terms of the objects' accelerations, imposed one by one
-        (:func:`slipplan.slipmodel.servo_ripple`); default ``(1.0,)``, the plan's own.
-    ripple_offset : tuple of float, optional
-        One per factor: when, relative to the middle of its control period, the instant
-        the factor applies at comes, s (the period's start, ``-h/2``, for r; its end,
-        ``+h/2``, for ``r exp(-h/tau)``): each grid point stands for a period's middle,
-        and the factor's steady terms are taken that far away
-        (``steady_points`` of :func:`slipplan.slipmodel.path_constraints`). Needs
-        ``reference_speed``; default: all at the point itself.
-    reference_speed : callable, optional
-        ``s (m) -> v (m/s)``: the speed that turns ``ripple_offset`` into a distance, for
-        example a previous plan's ``speed_at``.
+    settings : PlanSettings, optional
+        The grid and margin to use; default ``problem.plan``.
+    servo : ServoBudget, optional
+        The servo ripple to budget (default none).
+    grid : array_like, optional
+        The grid itself, m (the course's ends, jumps and joints are added); overrides
+        the grid settings.
 
     Raises
     ------
@@ -255,28 +289,23 @@ def discretise(
         If the course has a curvature jump that matters and ``plan.curvature_jump`` is
         ``"error"``.
     """
-    settings = problem.plan
-    if grid_step is None and grid_points is None:
-        grid_step, grid_points = settings.grid_step, settings.grid_points
-    if friction_margin is None:
-        friction_margin = settings.friction_margin
-    if grid_tolerance is None:
-        grid_tolerance = settings.grid_tolerance
+    settings = problem.plan if settings is None else settings
+    friction_margin = settings.friction_margin
+    servo = ServoBudget() if servo is None else servo
     course = problem.course
     if grid is not None:
-        L = course.length
-        s = np.unique(np.clip(np.concatenate([np.asarray(grid, dtype=float), _knots(course)]),
-                              0.0, L))
+        given = np.asarray(grid, dtype=float)
+        if given.ndim != 1 or not np.all(np.isfinite(given)):
+            raise ProblemError("must be a 1-d array of finite arc lengths (m)", key="grid")
+        s = np.unique(np.clip(np.concatenate([given, _knots(course)]), 0.0, course.length))
     else:
-        s = _build_grid(course, grid_step, grid_points, grid_tolerance)
-    right, left = course.evaluate(s, side=1), course.evaluate(s, side=-1)
-    servo_ripple = tuple(float(r) for r in servo_ripple)
-    if reference_speed is None:
-        ripple_offset = None
-    options = (float(friction_margin), servo_ripple, ripple_offset, reference_speed)
-    start = _constraints(problem, right, *options, side=1)
-    end = _constraints(problem, left, *options, side=-1)
-    x_upper = np.minimum(start.x_upper, end.x_upper)
+        s = _build_grid(course, settings.grid_step, settings.grid_points,
+                        settings.grid_tolerance)
+    right = course.evaluate(s, side=1)
+    left = course.evaluate(s, side=-1)
+    start = _constraints(problem, right, friction_margin, servo, side=1)
+    end = _constraints(problem, left, friction_margin, servo, side=-1)
+    v2_upper = np.minimum(start.v2_upper, end.v2_upper)
     stops: list[float] = []
     jumps = course.curvature_jumps
     if jumps and _jump_matters(problem):
@@ -292,10 +321,15 @@ def discretise(
             )
         for j in jumps:
             idx = int(np.argmin(np.abs(s - j.s)))
-            x_upper[idx] = 0.0
+            v2_upper[idx] = 0.0
             if course.closed and idx == 0:
-                x_upper[-1] = 0.0
+                v2_upper[-1] = 0.0
             stops.append(float(s[idx]))
+    rates = None
+    robot = problem.robot
+    if math.isfinite(robot.max_jerk) or math.isfinite(robot.max_wheel_jerk):
+        mid = course.evaluate(0.5 * (s[:-1] + s[1:]))
+        rates = rate_constraints(mid.kappa, mid.dkappa, robot)
     return Discretisation(
         s=s,
         right=right,
@@ -303,27 +337,25 @@ def discretise(
         start=start,
         end=end,
         friction_margin=float(friction_margin),
-        x_upper=x_upper,
+        v2_upper=v2_upper,
         stops=tuple(stops),
         closed=course.closed,
-        servo_ripple=servo_ripple,
-        ripple_offset=ripple_offset,
-        reference_speed=reference_speed,
+        rates=rates,
+        servo=servo,
     )
 
 
 def _constraints(
-    problem: Problem, pts: CoursePoints, friction_margin, servo_ripple, ripple_offset,
-    reference_speed, side: int,
+    problem: Problem, pts: CoursePoints, friction_margin: float, servo: ServoBudget, side: int
 ) -> PathConstraints:
-    """Every constraint at the course points ``pts`` (one side of each), with the options."""
+    """Every constraint at the course points ``pts`` (one side of each), with ``servo``."""
     course = problem.course
     steady = None
-    if ripple_offset is not None:
+    if servo.offsets is not None:
         s = np.asarray(pts.s, dtype=float)
-        speed = np.asarray(reference_speed(s), dtype=float)
+        speed = np.asarray(servo.reference_speed(s), dtype=float)
         steady = []
-        for offset in ripple_offset:
+        for offset in servo.offsets:
             delta = offset * speed
             shifted = s + delta
             if not course.closed:
@@ -333,12 +365,12 @@ def _constraints(
             steady.append((there.kappa, there.dkappa, delta))
     return path_constraints(
         pts.kappa, pts.dkappa, problem.robot, problem.objects, problem.g, friction_margin,
-        servo_ripple, steady,
+        servo.factors, steady,
     )
 
 
 def constraints_at(problem: Problem, disc: Discretisation, s, side: int = 1) -> PathConstraints:
-    """The constraints of ``disc`` (its margin, ripple and offsets) at any arc lengths.
+    """The constraints of ``disc`` (its margin and servo budget) at any arc lengths.
 
     For checking a plan between its grid points, for example at each stage's middle.
 
@@ -353,7 +385,4 @@ def constraints_at(problem: Problem, disc: Discretisation, s, side: int = 1) -> 
         Right or left limits at curvature jumps.
     """
     pts = problem.course.evaluate(np.asarray(s, dtype=float), side=side)
-    return _constraints(
-        problem, pts, disc.friction_margin, disc.servo_ripple, disc.ripple_offset,
-        disc.reference_speed, side,
-    )
+    return _constraints(problem, pts, disc.friction_margin, disc.servo, side)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -11,10 +12,28 @@ import numpy as np
 from slipplan import slipmodel as sm
 from slipplan.errors import SolverError
 from slipplan.outputs import write_text
+from slipplan.planning.backend import Solution
 from slipplan.planning.discretisation import Discretisation
+from slipplan.planning.sampling import (
+    PlanSamples,
+    arc_length_query,
+    sample_times,
+    stage_index,
+    uniform_times,
+)
 from slipplan.problem import Problem
 
-__all__ = ["Plan", "build_plan", "CSV_BASE_COLUMNS", "BINDING_THRESHOLD", "FEASIBILITY_TOL"]
+__all__ = [
+    "Plan",
+    "build_plan",
+    "binding_labels",
+    "stage_utilisation",
+    "max_violation",
+    "CSV_BASE_COLUMNS",
+    "BINDING_THRESHOLD",
+    "LOAD_CONSTRAINT_PREFIXES",
+    "FEASIBILITY_TOL",
+]
 
 #: The columns every CSV starts with, in this order (SI units in the names).
 CSV_BASE_COLUMNS = (
@@ -30,6 +49,8 @@ CSV_BASE_COLUMNS = (
     "v_left_mps",
     "v_right_mps",
 )
+#: Binding labels that belong to the load (not to the robot's own limits).
+LOAD_CONSTRAINT_PREFIXES = ("friction:", "tipping:", "rotation:")
 #: A constraint counts as binding at a sample when its utilisation is at least this.
 BINDING_THRESHOLD = 0.995
 #: Largest utilisation a backend's solution may show at the grid points before the
@@ -63,12 +84,21 @@ class Plan:
     binding : ndarray of str
         The constraint that binds at each sample (``"friction:cup"``,
         ``"wheel_speed"``, ...), or ``"none"``.
+    jerk : ndarray or None
+        When the robot has a jerk limit: the path jerk at each sample, m/s^3, the change
+        from the acceleration of the stage arriving to that of the stage leaving over the
+        time between their midpoints (:class:`~slipplan.slipmodel.RateConstraints`); at a
+        rest end, from or to zero acceleration over half a stage. None otherwise.
     traversal_time : float
         s.
     backend : str
-    status : str
-    build_time, solve_time : float
-        Wall time spent building the constraints and in the backend, s.
+        The backend that solved it.
+    solution : Solution
+        What the backend returned: its status (``"optimal"`` or ``"acceptable"``),
+        timings and iterations.
+    discretise_time, assemble_time : float
+        Wall time spent building the grid and constraints, and checking the solution
+        and deriving this plan from it, s.
     periodic : bool
         True for the periodic lap profile of a closed course.
     stops : tuple of float
@@ -94,15 +124,15 @@ class Plan:
     tip_util: dict[str, np.ndarray] = field(repr=False)
     rot_util: dict[str, np.ndarray] = field(repr=False)
     binding: np.ndarray = field(repr=False)
+    jerk: np.ndarray | None = field(repr=False)
     traversal_time: float
     backend: str
-    status: str
-    build_time: float
-    solve_time: float
+    solution: Solution = field(repr=False)
+    discretise_time: float
+    assemble_time: float
     periodic: bool
     stops: tuple[float, ...]
     friction_margin: float
-    extras: dict = field(default_factory=dict, repr=False)
 
     @property
     def n_points(self) -> int:
@@ -121,31 +151,97 @@ class Plan:
         return math.inf if peak <= 0 else 1.0 / peak
 
     @property
+    def status(self) -> str:
+        """The backend's status: ``"optimal"`` or ``"acceptable"`` (looser tolerance)."""
+        return self.solution.status
+
+    @property
+    def build_time(self) -> float:
+        """Wall time spent building the problem (grid, constraints, solver set-up), s."""
+        return self.discretise_time + self.solution.build_time
+
+    @property
+    def solve_time(self) -> float:
+        """Wall time spent in the backend's solver, s."""
+        return self.solution.solve_time
+
+    @property
+    def timings(self) -> dict[str, float]:
+        """Wall time of every step, s: ``discretise``, the backend's steps, ``assemble``."""
+        return {"discretise": self.discretise_time, **self.solution.timings,
+                "assemble": self.assemble_time}
+
+    @property
     def total_time(self) -> float:
         """End-to-end planning time: build, solve and assembling the plan, s."""
-        post = self.extras.get("timings", {}).get("postprocess", 0.0)
-        return self.build_time + self.solve_time + post
+        return self.build_time + self.solve_time + self.assemble_time
 
     def speed_at(self, s) -> np.ndarray:
         """Planned speed at arc length(s) ``s`` (m), m/s; exact for constant u per stage.
 
-        On a closed course, ``s`` is taken modulo the lap length.
+        On a periodic lap, ``s`` is taken modulo the lap length.
+
+        Raises
+        ------
+        ProblemError
+            For an arc length outside ``[0, L]`` on a plan that is not periodic.
         """
-        s = np.asarray(s, dtype=float)
-        if self.periodic:
-            s = np.mod(s, self.s[-1])
-        s = np.clip(s, self.s[0], self.s[-1])
-        i = np.clip(np.searchsorted(self.s, s, side="right") - 1, 0, len(self.s) - 2)
+        s = arc_length_query(self, s)
+        i = stage_index(self.s, s)
         x = self.v[i] ** 2 + 2.0 * self.a[i] * (s - self.s[i])
         return np.sqrt(np.maximum(x, 0.0))
 
     def acceleration_at(self, s) -> np.ndarray:
-        """Planned path acceleration at arc length(s) ``s`` (m), m/s^2."""
-        s = np.asarray(s, dtype=float)
-        if self.periodic:
-            s = np.mod(s, self.s[-1])
-        i = np.clip(np.searchsorted(self.s, s, side="right") - 1, 0, len(self.s) - 2)
-        return self.a[i]
+        """Planned path acceleration at arc length(s) ``s`` (m), m/s^2.
+
+        That of the stage ``s`` falls in (the stage that starts there at a grid point);
+        periodic laps and the range as :meth:`speed_at`.
+        """
+        s = arc_length_query(self, s)
+        return self.a[stage_index(self.s, s)]
+
+    def sample(self, t) -> PlanSamples:
+        """The plan at times ``t`` (s from its start), exact for its constant-acceleration
+        stages (:func:`slipplan.planning.sampling.sample_times`).
+
+        Returns arc length, pose, curvature, speed, acceleration, yaw rate and wheel
+        speeds, each of the shape of ``t``. A time outside ``[0, traversal_time]`` is a
+        :class:`~slipplan.errors.ProblemError`; on a periodic lap ``t`` is taken modulo
+        the lap time.
+        """
+        return sample_times(self, t)
+
+    def sample_uniform(self, dt: float) -> PlanSamples:
+        """The plan every ``dt`` seconds: ``t = 0, dt, 2 dt, ...`` and the traversal time
+        as the last row (what ``slipplan plan --dt`` writes)."""
+        return sample_times(self, uniform_times(self, dt))
+
+    def limit_curves(self) -> dict[str, np.ndarray]:
+        """Speed limits along the grid by constraint family, m/s
+        (:func:`slipplan.plotting.limit_curves`)."""
+        from slipplan.plotting import limit_curves
+
+        return limit_curves(self)
+
+    def load_speed_limit(self) -> np.ndarray:
+        """The load's steady speed limit along the grid, m/s, shape (P,).
+
+        At each grid point the smallest of the curves of :meth:`limit_curves` other
+        than ``"wheel"`` (the robot's speed caps: wheel speed, ``max_speed``, yaw rate):
+        friction, tipping and the ``"rows"`` of rotational slip. Above it no acceleration
+        keeps every object in place (with the plan's friction margin; plan with
+        ``friction_margin = 1`` for the load's own limit). ``inf`` where the load does
+        not limit the speed. (A robot row that bounds v^2 alone, as ``max_yaw_accel``
+        does where kappa = 0 but dkappa/ds is not, is counted in ``"rows"`` too.)
+        """
+        curves = self.limit_curves()
+        return np.min([v for key, v in curves.items() if key != "wheel"], axis=0)
+
+    def plot(self):
+        """The plan's figure (:func:`slipplan.plotting.plan_figure`)."""
+        from slipplan.plotting import plan_figure
+
+        return plan_figure(self)
 
     def columns(self) -> dict[str, np.ndarray]:
         """The CSV columns, in order: the base columns, then per-object utilisations."""
@@ -168,6 +264,8 @@ class Plan:
                 strict=True,
             )
         )
+        if self.jerk is not None:
+            cols["j_mps3"] = self.jerk
         for name, util in self.slip_util.items():
             cols[f"slip_util_{name}"] = util
         for name, util in self.tip_util.items():
@@ -194,6 +292,92 @@ class Plan:
             lines.append(",".join(f"{v:.9g}" for v in row) + f",{bind}")
         return "\n".join(lines) + "\n"
 
+    def binding_share(self) -> dict[str, float]:
+        """Share of the traversal time in which each constraint binds, 0..1, by label.
+
+        Each stage counts with the label of the sample it starts at
+        (:attr:`binding`); ``"none"`` is the share in which nothing binds. The shares
+        add up to 1 (a plan of zero duration has none).
+        """
+        dt = np.diff(self.t)
+        total = float(dt.sum())
+        if total <= 0:
+            return {}
+        labels = np.asarray(self.binding[:-1]).astype(str)
+        shares = {str(lab): float(dt[labels == lab].sum() / total) for lab in np.unique(labels)}
+        return dict(sorted(shares.items(), key=lambda kv: -kv[1]))
+
+    @property
+    def load_limited_share(self) -> float:
+        """Share of the traversal time in which a constraint of the load (friction,
+        tipping, rotational slip) binds, not one of the robot, 0..1."""
+        return float(sum(v for k, v in self.binding_share().items()
+                         if k.startswith(LOAD_CONSTRAINT_PREFIXES)))
+
+    def record(self) -> dict:
+        """The plan's summary as a JSON-safe dict (what ``slipplan plan --json`` writes).
+
+        Keys: the provenance (``slipplan_version``, ``input_path``, ``input_sha256``),
+        ``problem``, ``backend``, ``status``, ``periodic``, ``traversal_time_s``,
+        ``length_m``, ``peak_speed_mps``, ``max_friction_utilisation`` (nominal mu),
+        ``friction_margin`` (planned with), ``margin_achieved`` (null if unlimited),
+        ``peak_utilisation`` (per object: ``friction``, ``tipping``, ``rotation``, null
+        where not checked), ``binding_share`` (:meth:`binding_share`),
+        ``load_limited_share``, ``stops_m``, ``grid`` (``points``, ``min_step_m``,
+        ``max_step_m``), ``solve_time_s``,
+        ``build_time_s``, ``total_time_s``, ``timings_s`` and ``iterations``.
+        """
+        from slipplan.provenance import provenance
+
+        def num(value) -> float | None:
+            value = None if value is None else float(value)
+            return value if value is not None and math.isfinite(value) else None
+
+        steps = np.diff(self.s)
+        peaks = {
+            o.name: {
+                "friction": num(np.max(self.slip_util[o.name])),
+                "tipping": num(np.max(self.tip_util[o.name])) if o.name in self.tip_util
+                else None,
+                "rotation": num(np.max(self.rot_util[o.name])) if o.name in self.rot_util
+                else None,
+            }
+            for o in self.problem.objects
+        }
+        return {
+            **provenance(self.problem),
+            "problem": self.problem.label,
+            "backend": self.backend,
+            "status": self.status,
+            "periodic": bool(self.periodic),
+            "traversal_time_s": num(self.traversal_time),
+            "length_m": num(self.s[-1]),
+            "peak_speed_mps": num(np.max(self.v)),
+            "max_friction_utilisation": num(self.max_friction_utilisation),
+            "friction_margin": num(self.friction_margin),
+            "margin_achieved": num(self.margin_achieved),
+            "peak_utilisation": peaks,
+            "binding_share": self.binding_share(),
+            "load_limited_share": self.load_limited_share,
+            "stops_m": [float(x) for x in self.stops],
+            "grid": {
+                "points": int(self.n_points),
+                "min_step_m": num(steps.min()),
+                "max_step_m": num(steps.max()),
+            },
+            "solve_time_s": num(self.solve_time),
+            "build_time_s": num(self.build_time),
+            "total_time_s": num(self.total_time),
+            "timings_s": {k: num(v) for k, v in self.timings.items()},
+            "iterations": self.solution.iterations,
+        }
+
+    def json_text(self) -> str:
+        """:meth:`record` as a JSON document."""
+        import json
+
+        return json.dumps(self.record(), indent=2, allow_nan=False) + "\n"
+
     def summary(self) -> str:
         """One line: traversal time, peak speed, peak utilisation, backend, timing."""
         txt = (
@@ -210,29 +394,32 @@ class Plan:
         return txt
 
 
-def stage_utilisation(disc: Discretisation, u: np.ndarray, x: np.ndarray):
+def stage_utilisation(disc: Discretisation, u: np.ndarray, v2: np.ndarray):
     """Utilisation of every constraint at both ends of every stage.
+
+    ``u`` are the stage accelerations (m/s^2), ``v2`` the squared speeds at the grid
+    points ((m/s)^2).
 
     Returns
     -------
     start, end : tuple of (cones, rows, speed)
-        ``start`` at ``(u_i, x_i)`` with right limits, shape (N, ...); ``end`` at
-        ``(u_i, x_{i+1})`` with left limits.
+        ``start`` at ``(u_i, v2_i)`` with right limits, shape (N, ...); ``end`` at
+        ``(u_i, v2_{i+1})`` with left limits.
     """
     N = disc.n_stages
-    start = disc.start.take(slice(0, N)).utilisation(u, x[:-1])
-    end = disc.end.take(slice(1, N + 1)).utilisation(u, x[1:])
+    start = disc.start.take(slice(0, N)).utilisation(u, v2[:-1])
+    end = disc.end.take(slice(1, N + 1)).utilisation(u, v2[1:])
     return start, end
 
 
 def max_violation(
-    disc: Discretisation, u: np.ndarray, x: np.ndarray, util=None
+    disc: Discretisation, u: np.ndarray, v2: np.ndarray, util=None
 ) -> tuple[float, int, str]:
     """Largest utilisation over every constraint and stage end, with where and what.
 
     ``util`` is the result of :func:`stage_utilisation` when already computed.
     """
-    (c0, r0, _), (c1, r1, _) = util if util is not None else stage_utilisation(disc, u, x)
+    (c0, r0, _), (c1, r1, _) = util if util is not None else stage_utilisation(disc, u, v2)
     worst, where, what = 0.0, 0, "none"
     for arr, labels, offset in (
         (c0, disc.start.cone_label, 0),
@@ -245,7 +432,7 @@ def max_violation(
             if arr[i, j] > worst:
                 worst, where, what = float(arr[i, j]), int(i) + offset, labels[j]
     with np.errstate(divide="ignore", invalid="ignore"):
-        speed = np.where(disc.x_upper > 0, x / disc.x_upper, np.where(x > 0, np.inf, 0.0))
+        speed = np.where(disc.v2_upper > 0, v2 / disc.v2_upper, np.where(v2 > 0, np.inf, 0.0))
     i = int(np.argmax(speed))
     if speed[i] > worst:
         worst, where, what = float(speed[i]), i, "speed"
@@ -255,20 +442,17 @@ def max_violation(
 def build_plan(
     problem: Problem,
     disc: Discretisation,
-    x: np.ndarray,
+    solution: Solution,
     *,
     backend: str,
-    build_time: float,
-    solve_time: float,
     periodic: bool,
-    status: str = "optimal",
-    extras: dict | None = None,
+    discretise_time: float = 0.0,
 ) -> Plan:
-    """Assemble a :class:`Plan` from a backend's ``x = v^2`` on the grid.
+    """Assemble a :class:`Plan` from a backend's solution (squared speeds on the grid).
 
-    The stage accelerations are taken from ``x`` itself, ``u_i = (x_{i+1} - x_i) /
-    (2 Delta_i)``, so that the plan is exactly consistent; the constraints are then
-    checked on that profile.
+    The stage accelerations are taken from the squared speeds themselves,
+    ``u_i = (v2_{i+1} - v2_i) / (2 Delta_i)``, so that the plan is exactly consistent;
+    the constraints are then checked on that profile.
 
     Raises
     ------
@@ -276,7 +460,8 @@ def build_plan(
         If the solution violates a constraint by more than :data:`FEASIBILITY_TOL`
         at a grid point: a plan is never returned silently wrong.
     """
-    x = np.maximum(np.asarray(x, dtype=float), 0.0)
+    t0 = time.perf_counter()
+    x = np.maximum(np.asarray(solution.v2, dtype=float), 0.0)
     s = disc.s
     u = np.diff(x) / (2.0 * np.diff(s))
     util = stage_utilisation(disc, u, x)
@@ -326,7 +511,10 @@ def build_plan(
         if obj.has_footprint:
             rot[obj.name] = worst_of(sm.rotational_utilisation)
 
-    binding = _binding_labels(disc, u, x, util)
+    binding = binding_labels(disc, u, x, util)
+    jerk = None
+    if disc.rates is not None:
+        jerk = _check_rates(disc, u, x, periodic, backend)
     return Plan(
         problem=problem,
         discretisation=disc,
@@ -345,21 +533,49 @@ def build_plan(
         tip_util=tip,
         rot_util=rot,
         binding=binding,
+        jerk=jerk,
         traversal_time=float(t[-1]),
         backend=backend,
-        status=status,
-        build_time=float(build_time),
-        solve_time=float(solve_time),
+        solution=solution,
+        discretise_time=float(discretise_time),
+        assemble_time=time.perf_counter() - t0,
         periodic=periodic,
         stops=disc.stops,
         friction_margin=disc.friction_margin,
-        extras=extras or {},
     )
 
 
-def _binding_labels(disc: Discretisation, u: np.ndarray, x: np.ndarray, util=None) -> np.ndarray:
-    """Label of the most utilised constraint at each sample, ``"none"`` below threshold."""
-    (c0, r0, sp0), (c1, r1, sp1) = util if util is not None else stage_utilisation(disc, u, x)
+def _check_rates(disc: Discretisation, u: np.ndarray, v2: np.ndarray, periodic: bool,
+                 backend: str) -> np.ndarray:
+    """Check the constraints between stages; return the path jerk at every sample, m/s^3.
+
+    Raises SolverError when a rate exceeds its bound by more than FEASIBILITY_TOL.
+    """
+    rest = dict(rest_start=not periodic and v2[0] == 0.0, rest_end=not periodic and v2[-1] == 0.0,
+                periodic=periodic)
+    rates = disc.rates
+    values = sm.rate_values(rates, u, v2, disc.deltas, **rest)
+    util = np.abs(values) / rates.bound
+    i, j = np.unravel_index(int(np.argmax(util)), util.shape)
+    if util[i, j] > 1 + FEASIBILITY_TOL:
+        raise SolverError(
+            f"{backend} returned a profile whose {rates.label[j]} exceeds its limit by "
+            f"{100 * (util[i, j] - 1):.3g} % at s = {disc.s[i]:.4g} m; refusing it"
+        )
+    n = len(u)
+    path = sm.RateConstraints(np.ones((n, 1)), np.zeros((n, 1)), np.array([np.inf]), ("jerk",))
+    return sm.rate_values(path, u, v2, disc.deltas, **rest)[:, 0]
+
+
+def binding_labels(disc: Discretisation, u: np.ndarray, v2: np.ndarray, util=None) -> np.ndarray:
+    """Label of the most utilised constraint at each sample, ``"none"`` below threshold.
+
+    ``u`` are the stage accelerations (m/s^2), ``v2`` the squared speeds at the grid
+    points ((m/s)^2), ``util`` the result of :func:`stage_utilisation` if computed.
+    """
+    (c0, r0, sp0), (c1, r1, sp1) = (
+        util if util is not None else stage_utilisation(disc, u, v2)
+    )
     N = disc.n_stages
     labels = np.array(
         list(disc.start.cone_label) + list(disc.start.row_label) + ["speed"], dtype=object
@@ -377,9 +593,7 @@ def _binding_labels(disc: Discretisation, u: np.ndarray, x: np.ndarray, util=Non
     peak = util[np.arange(N + 1), j]
     out = labels[j].astype(object)
     speed_idx = leave.shape[1] - 1
-    speed_label = np.where(
-        disc.start.x_upper_label == "max_speed", "max_speed", "wheel_speed"
-    ).astype(object)
+    speed_label = np.asarray(disc.start.v2_upper_label).astype(object)
     out = np.where(j == speed_idx, speed_label, out)
-    out = np.where(disc.x_upper == 0.0, "stop", out)
-    return np.where((peak >= BINDING_THRESHOLD) | (disc.x_upper == 0.0), out, "none").astype(str)
+    out = np.where(disc.v2_upper == 0.0, "stop", out)
+    return np.where((peak >= BINDING_THRESHOLD) | (disc.v2_upper == 0.0), out, "none").astype(str)

@@ -1,8 +1,10 @@
-"""The three ways of choosing the speed command V_0d.
+"""The ways of choosing the speed command V_0d, and their registry.
 
 Every control period the simulator asks the speed command for the desired speed V_0d
-(before the limiter); the guidance turns it into wheel commands. Three commands, in a
-small registry (:data:`SPEED_COMMANDS`):
+(before the limiter); the guidance turns it into wheel commands. The commands are
+classes registered in :data:`SPEED_COMMANDS` (the one list: ``[tracking] controller``,
+the command line's ``--controller`` and :func:`~slipplan.tracking.compare` read it),
+built with one signature, ``Command(problem, settings, plans)``:
 
 - ``"greedy"`` -- the paper's online method (Sec. 6.1): ``V_0d = (dV_0d/dt) t``, then a
   stop command (:class:`GreedyCommand`). With the limiter off it reproduces the paper's
@@ -14,10 +16,13 @@ small registry (:data:`SPEED_COMMANDS`):
   ``v <= sqrt(a_lat_max / |kappa_c|)`` with fixed acceleration and deceleration limits
   (:class:`CurvatureCommand`).
 
-Each command also states whether the limiter is on by default (``default_limiter``):
-``greedy`` and ``plan`` follow ``[tracking].limiter`` (on unless the file turns it off);
-``curvature`` is common practice, which has no slip limiter, so it is off unless asked
-for.
+Each command also states whether it needs the tracked plans (``needs_plans``), whether
+the limiter is on by default (``default_limiter``: ``greedy`` and ``plan`` follow
+``[tracking].limiter``; ``curvature`` is common practice, which has no slip limiter, so
+it is off unless asked for), the limiter's epsilons (``limiter_epsilons``), whether the
+simulator inverts the wheel servos for it (``inverts_servo``) and the speed that
+schedules a speed-dependent look-ahead (``guidance_speed``).
+A new command is a class decorated with ``@SPEED_COMMANDS.register``.
 """
 
 from __future__ import annotations
@@ -29,11 +34,14 @@ import numpy as np
 
 from slipplan.planning.result import Plan
 from slipplan.problem import Problem, TrackingSettings
+from slipplan.registry import Registry
 from slipplan.tracking.actuation import inverted_horizon
 from slipplan.tracking.driven_path import PathMap, SpeedSchedule
+from slipplan.tracking.limiter import prediction_horizon
 
 __all__ = [
     "SPEED_COMMANDS",
+    "SpeedCommand",
     "ControlInput",
     "CurvatureCommand",
     "GreedyCommand",
@@ -148,7 +156,66 @@ class TrackedPlans:
         return self.periodic, self.periodic_map((progress - length) % length)
 
 
-class GreedyCommand:
+class SpeedCommand:
+    """Base class of the speed commands.
+
+    Parameters
+    ----------
+    problem : Problem
+    settings : TrackingSettings
+        The run's tracking settings.
+    plans : TrackedPlans or None
+        The tracked plans (None when the problem has none and the command does not
+        need them).
+    """
+
+    name = ""
+    #: Whether the command cannot run without the tracked plans.
+    needs_plans = False
+
+    def __init__(self, problem: Problem, settings: TrackingSettings, plans: TrackedPlans | None):
+        self.problem = problem
+        self.settings = settings
+        self.plans = plans
+
+    def default_limiter(self) -> bool:
+        """Whether the limiter is on unless the caller says otherwise."""
+        return self.settings.limiter
+
+    #: Whether the simulator inverts the wheel servos for this command: each wheel is
+    #: sent the command that reaches Eq. 22's wheel speed exactly at the end of the
+    #: period (:func:`~slipplan.tracking.actuation.servo_command`), Eq. 26's horizon is
+    #: :func:`~slipplan.tracking.actuation.inverted_horizon` and the limiter bounds the
+    #: acceleration at the start of the period. False: the paper's wheel commands.
+    inverts_servo = False
+
+    def limiter_epsilons(self) -> tuple[float, float]:
+        """The limiter's epsilons kept from its upper and from its lower bound, m/s^2."""
+        return self.settings.epsilon, self.settings.epsilon
+
+    def prediction_horizon(self) -> float:
+        """h of Eq. 26/28, s: :func:`~slipplan.tracking.limiter.prediction_horizon`."""
+        return prediction_horizon(self.settings.control_period,
+                                  self.settings.servo_time_constant)
+
+    def guidance_speed(self, progress: float, v: float) -> float:
+        """The speed that schedules the look-ahead ``L = L0 + c V^2``, m/s.
+
+        Default: the measured speed ``v`` (Sec. 6.3). ``progress`` is the measured
+        progress along the course, m.
+        """
+        return v
+
+    def desired_speed(self, inp: ControlInput) -> float:
+        """V_0d, m/s."""
+        raise NotImplementedError
+
+
+#: Controller name -> speed-command class, in the order :func:`compare` runs them.
+SPEED_COMMANDS: Registry[type[SpeedCommand]] = Registry("controller", "tracking.controller")
+
+
+class GreedyCommand(SpeedCommand):
     """The paper's greedy online method (Sec. 6.1).
 
     ``V_0d(t) = (dV_0d/dt) t`` with ``dV_0d/dt = greedy_accel``, until a stop command:
@@ -175,11 +242,10 @@ class GreedyCommand:
 
     name = "greedy"
 
-    def __init__(self, problem: Problem, settings: TrackingSettings):
-        from slipplan.tracking.limiter import prediction_horizon
-
+    def __init__(self, problem: Problem, settings: TrackingSettings, plans=None):
+        super().__init__(problem, settings, plans)
         self.ramp = settings.greedy_ramp
-        self.horizon = prediction_horizon(settings.control_period, settings.servo_time_constant)
+        self.horizon = self.prediction_horizon()
         self.accel = settings.greedy_accel
         self.decel = settings.greedy_decel
         self.stop_time = settings.stop_time
@@ -188,11 +254,6 @@ class GreedyCommand:
         self._stop_at: float | None = None
         self._stop_speed = 0.0
         self._to_end = False
-
-    @staticmethod
-    def default_limiter(settings: TrackingSettings) -> bool:
-        """Whether the limiter is on unless the caller says otherwise."""
-        return settings.limiter
 
     @property
     def stopping(self) -> bool:
@@ -235,7 +296,7 @@ class _Admissible:
 
     The plan's constraints (its discretisation, with its servo ripple and margin) on
     the stage around s, interpolated linearly between the stage's two ends, at
-    ``x = v^2`` (:meth:`slipplan.slipmodel.PathConstraints.acceleration_bounds`, here
+    ``x = v^2`` (:meth:`slipplan.slipmodel.PathConstraints.accel_bounds`, here
     for one point at a time).
     """
 
@@ -245,9 +306,11 @@ class _Admissible:
         self.closed = disc.closed
         self.n = disc.n_stages
         st, en = disc.start, disc.end
-        self.cone = (st.cone_Au[:-1], en.cone_Au[1:], st.cone_Ax[:-1], en.cone_Ax[1:])
+        self.cone = (st.cone_accel_coef[:-1], en.cone_accel_coef[1:],
+                     st.cone_v2_coef[:-1], en.cone_v2_coef[1:])
         self.radius2 = st.cone_radius**2
-        self.row = (st.row_alpha[:-1], en.row_alpha[1:], st.row_beta[:-1], en.row_beta[1:])
+        self.row = (st.row_accel_coef[:-1], en.row_accel_coef[1:],
+                    st.row_v2_coef[:-1], en.row_v2_coef[1:])
         self.bound = st.row_bound
 
     def __call__(self, s: float, v: float) -> tuple[float, float]:
@@ -290,7 +353,7 @@ def _plan_speed_at_time(plan: Plan, t: float) -> float:
     return max(0.0, float(plan.v[i] + plan.a[i] * (t - plan.t[i])))
 
 
-class PlanCommand:
+class PlanCommand(SpeedCommand):
     """Track the time-optimal plan: the servo inverted, the plan read where the robot is.
 
     Every control period the command is the plan's speed one control period h after the
@@ -326,11 +389,11 @@ class PlanCommand:
     """
 
     name = "plan"
-    #: The simulator inverts the servo for this command (see the class docstring).
+    needs_plans = True
     inverts_servo = True
 
     def __init__(self, problem: Problem, settings: TrackingSettings, plans: TrackedPlans):
-        self.plans = plans
+        super().__init__(problem, settings, plans)
         self.period = settings.control_period
         self.tau = settings.servo_time_constant
         self.length = problem.course.length
@@ -339,16 +402,21 @@ class PlanCommand:
         self.final_decel = abs(float(plans.first.a[-1]))
         self._admissible: dict[int, _Admissible] = {}
 
-    @staticmethod
-    def default_limiter(settings: TrackingSettings) -> bool:
-        """Whether the limiter is on unless the caller says otherwise."""
-        return settings.limiter
+    def limiter_epsilons(self) -> tuple[float, float]:
+        """``plan_epsilon`` from the upper bound, no lower bound at all.
+
+        The limiter is a safety net here: the plan brakes at the friction limit on
+        purpose, and a net that held that braking back (where its model of the coming
+        period is a hair tighter than the plan's) would leave the robot above a profile
+        it can then never get back under.
+        """
+        return self.settings.plan_epsilon, -math.inf
 
     def prediction_horizon(self) -> float:
         """h of Eq. 26/28 for this command, s (:func:`inverted_horizon`)."""
         return inverted_horizon(self.period, self.tau)
 
-    def lookahead_speed(self, progress: float, v: float) -> float:
+    def guidance_speed(self, progress: float, v: float) -> float:
         """The speed that schedules the look-ahead ``L = L0 + c V^2``, m/s.
 
         The planned speed there (:attr:`TrackedPlans.lookahead_speed`) when the plans
@@ -387,7 +455,7 @@ class PlanCommand:
         return inp.v + accel * self.period
 
 
-class CurvatureCommand:
+class CurvatureCommand(SpeedCommand):
     """The curvature-regulated speed rule of pure-pursuit navigation stacks (baseline).
 
     The target speed is the smallest of the speed cap (``ControlInput.v_cap``),
@@ -407,8 +475,9 @@ class CurvatureCommand:
 
     name = "curvature"
 
-    def __init__(self, problem: Problem, settings: TrackingSettings):
-        mu_g = min(obj.mu_static for obj in problem.objects) * problem.g
+    def __init__(self, problem: Problem, settings: TrackingSettings, plans=None):
+        super().__init__(problem, settings, plans)
+        mu_g = problem.friction_budget
         self.lateral = (
             mu_g if settings.curvature_lateral_accel is None else settings.curvature_lateral_accel
         )
@@ -419,8 +488,7 @@ class CurvatureCommand:
         self.closed = problem.course.closed
         self._last = 0.0
 
-    @staticmethod
-    def default_limiter(settings: TrackingSettings) -> bool:
+    def default_limiter(self) -> bool:
         """Whether the limiter is on unless the caller says otherwise (never: baseline)."""
         return False
 
@@ -437,5 +505,7 @@ class CurvatureCommand:
         return cmd
 
 
-#: Controller name -> speed-command class.
-SPEED_COMMANDS = {"greedy": GreedyCommand, "plan": PlanCommand, "curvature": CurvatureCommand}
+# Registration order is the order of compare(): the plan first, then the paper's
+# online method, then the navigation stacks' baseline.
+for _command in (PlanCommand, GreedyCommand, CurvatureCommand):
+    SPEED_COMMANDS.register(_command)

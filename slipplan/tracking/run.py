@@ -2,8 +2,12 @@
 
 :meth:`Run.metrics` gives the JSON record of a run. Its keys:
 
-- ``controller``; ``completed`` (bool); ``completion_time_s`` (s, null unless
-  completed; on a closed course the time at which the last lap ends);
+- ``controller``; ``load_intact`` (bool: no object was lost) and ``objects_lost``
+  (names of the objects lost: over the tray outline's edge, or, without an outline,
+  further than ``[tracking] max_slip_distance`` from where they stood; see
+  :mod:`slipplan.tracking.objects`); ``completed`` (bool: the robot reached the end,
+  whatever became of its load); ``completion_time_s`` (s, null unless completed; on a
+  closed course the time at which the last lap ends);
 - ``rms_cross_track_m``, ``max_cross_track_m``: the true distance of the robot's axle
   midpoint from the course, over the control instants of the run;
 - ``slip_events``: the number of intervals in which some object slipped (translation
@@ -33,10 +37,13 @@
 - and ``limiter``, ``epsilon_mps2``,
   ``d_negative_mode``, ``guidance``, ``lookahead_m``, ``lookahead_gain_s2pm``,
   ``end`` (``"completed"``, ``"stopped"`` or ``"time_limit"``), ``simulated_time_s``,
-  ``time_limit_s``, ``limiter_active_time_s``, ``wall_time_s``, ``fell_off`` (names)
-  and ``objects``: one record per object (start position, whether a region object
-  was simulated at its centroid, slip intervals, distance and rotation slid, final
-  displacement, fall-off time, peak utilisations).
+  ``time_limit_s``, ``limiter_active_time_s``, ``wall_time_s``, ``fell_off`` (names of
+  the objects lost over the outline's edge), ``max_slip_distance_m`` (null when a tray
+  outline decides), the provenance ``slipplan_version``, ``input_path``, ``input_sha256``
+  (:mod:`slipplan.provenance`), and ``objects``: one record per object (start position,
+  whether a region object was simulated at its centroid, slip intervals, distance and
+  rotation slid, final displacement, fall-off time, whether, when and why it was lost,
+  peak utilisations).
 """
 
 from __future__ import annotations
@@ -48,15 +55,28 @@ from pathlib import Path
 
 import numpy as np
 
+from slipplan.errors import ProblemError
 from slipplan.outputs import write_text
 from slipplan.problem import Problem, TrackingSettings
+from slipplan.provenance import provenance
 from slipplan.tracking.objects import STATE_NAMES
 
-__all__ = ["Run", "ObjectTrace", "METRIC_KEYS", "RUN_CSV_COLUMNS", "comparison_table"]
+__all__ = [
+    "Run",
+    "RunList",
+    "ObjectTrace",
+    "METRIC_KEYS",
+    "RUN_CSV_COLUMNS",
+    "INTERVAL_KINDS",
+    "comparison_table",
+    "intervals",
+]
 
 #: The keys every metrics record has (the issue's list, plus ``completed``).
 METRIC_KEYS = (
     "controller",
+    "load_intact",
+    "objects_lost",
     "completed",
     "completion_time_s",
     "rms_cross_track_m",
@@ -84,7 +104,7 @@ RUN_CSV_COLUMNS = (
     ("accel_command_mps2", "accel_command"),
     ("accel_max_mps2", "accel_max"),
     ("accel_min_mps2", "accel_min"),
-    ("D_m2ps4", "D"),
+    ("discriminant_m2ps4", "discriminant"),
     ("kappa_c_radpm", "kappa_c"),
     ("r_c_m", "r_c"),
     ("lookahead_m", "lookahead"),
@@ -103,8 +123,13 @@ def _num(value: float | None, digits: int = 9) -> float | None:
     return float(f"{value:.{digits}g}")
 
 
-def _intervals(flags: np.ndarray, t: np.ndarray) -> list[tuple[float, float]]:
-    """Start and end times of the runs of True in ``flags`` (sampled at ``t``)."""
+#: What :meth:`Run.intervals` can report.
+INTERVAL_KINDS = ("limiter", "d_negative", "slip")
+
+
+def intervals(flags, t) -> list[tuple[float, float]]:
+    """Start and end times (s) of the runs of True in ``flags``, sampled at times ``t`` (s)."""
+    flags = np.asarray(flags, dtype=bool)
     if not flags.any():
         return []
     f = np.concatenate([[False], flags, [False]]).astype(np.int8)
@@ -139,6 +164,12 @@ class ObjectTrace:
         Angle turned relative to the robot, rad.
     fell_off_time : float or None
         When it left the tray outline, s.
+    lost_time : float or None
+        When it was lost (over the outline's edge, or further than
+        ``max_slip_distance`` from its place without an outline), s.
+    lost_reason : str or None
+        ``"fell_off"`` or ``"slid_too_far"``
+        (:data:`~slipplan.tracking.objects.LOSS_REASONS`).
     max_utilisation : float
         Peak friction utilisation at sim-step resolution.
     max_rotational_utilisation : float or None
@@ -158,6 +189,13 @@ class ObjectTrace:
     fell_off_time: float | None
     max_utilisation: float
     max_rotational_utilisation: float | None
+    lost_time: float | None = None
+    lost_reason: str | None = None
+
+    @property
+    def lost(self) -> bool:
+        """Whether the object was lost during the run."""
+        return self.lost_time is not None
 
     @property
     def displacement(self) -> np.ndarray:
@@ -182,6 +220,9 @@ class ObjectTrace:
             "final_displacement_m": [_num(c) for c in self.final_displacement],
             "fell_off": self.fell_off_time is not None,
             "fell_off_time_s": _num(self.fell_off_time),
+            "lost": self.lost,
+            "lost_time_s": _num(self.lost_time),
+            "lost_reason": self.lost_reason,
             "max_friction_utilisation": _num(self.max_utilisation, 6),
             "max_rotational_utilisation": _num(self.max_rotational_utilisation, 6),
         }
@@ -225,8 +266,8 @@ class Run:
         Eq. 26 before and Eq. 27 after the limiter, m/s^2.
     accel_max, accel_min : ndarray
         The limiter's bounds dV/dt_max, dV/dt_min (after the D < 0 handling), m/s^2.
-    D : ndarray
-        Smallest Eq. 25 discriminant over the objects, (m/s^2)^2.
+    discriminant : ndarray
+        Smallest discriminant over the objects (the paper's D of Eq. 25), (m/s^2)^2.
     kappa_c : ndarray
         Guidance circle curvature, 1/m.
     lookahead : ndarray
@@ -282,7 +323,7 @@ class Run:
     accel_command: np.ndarray = field(repr=False)
     accel_max: np.ndarray = field(repr=False)
     accel_min: np.ndarray = field(repr=False)
-    D: np.ndarray = field(repr=False)
+    discriminant: np.ndarray = field(repr=False)
     kappa_c: np.ndarray = field(repr=False)
     lookahead: np.ndarray = field(repr=False)
     limiter_active: np.ndarray = field(repr=False)
@@ -325,7 +366,104 @@ class Run:
     @property
     def d_negative_intervals(self) -> list[tuple[float, float]]:
         """Start and end of each interval without a slip-free acceleration, s."""
-        return _intervals(self.d_negative, self.t)
+        return intervals(self.d_negative, self.t)
+
+    def intervals(self, kind: str) -> list[tuple[float, float | None]]:
+        """Time intervals of one kind of event, s, by start.
+
+        Parameters
+        ----------
+        kind : {"limiter", "d_negative", "slip"}
+            ``"limiter"``: the limiter changed the command; ``"d_negative"``: no
+            acceleration avoided slip (D < 0 of Eq. 25); ``"slip"``: some object slipped
+            (end None if it still slipped when the run ended).
+        """
+        if kind == "limiter":
+            return intervals(self.limiter_active, self.t)
+        if kind == "d_negative":
+            return self.d_negative_intervals
+        if kind == "slip":
+            return [(a, b) for _, a, b in self.slip_intervals]
+        raise ProblemError(
+            f"must be one of {', '.join(map(repr, INTERVAL_KINDS))}, got {kind!r}", key="kind"
+        )
+
+    def progress_at(self, t):
+        """Progress along the course at time(s) ``t``, m (linear between control instants).
+
+        Parameters
+        ----------
+        t : float or array_like
+            Times within the run, s.
+
+        Returns
+        -------
+        float or ndarray
+            Like :attr:`s`, counted on over laps; a float for a scalar ``t``.
+
+        Raises
+        ------
+        ProblemError
+            For a time outside ``[0, t_end]``.
+        """
+        times = np.asarray(t, dtype=float)
+        t_end = float(self.t[-1])
+        if times.size and not (np.all(times >= 0) and np.all(times <= t_end)):
+            raise ProblemError(f"must lie in the run's 0 .. {t_end:g} s, got {t!r}", key="t")
+        out = np.interp(times, self.t, self.s)
+        return float(out) if out.ndim == 0 else out
+
+    def time_at(self, s: float) -> float | None:
+        """The first control instant at which the progress had reached ``s`` (m), s.
+
+        None when the run never got that far.
+        """
+        reached = np.flatnonzero(self.s >= s)
+        return float(self.t[reached[0]]) if reached.size else None
+
+    def lap_metrics(self) -> list[dict]:
+        """One record per completed lap of a closed course (none on an open course).
+
+        Lap k runs from the end of lap k - 1 (s) up to, not including, its own end.
+
+        Returns
+        -------
+        list of dict
+            ``lap`` (from 1), ``start_s``, ``lap_time_s``, ``max_speed_mps``,
+            ``slip_starts`` (slips of any object that began in the lap),
+            ``sliding_at_end`` (an object was still slipping when the lap ended),
+            ``objects_lost`` (names of the objects lost before the lap ended; a lost
+            object no longer slips), ``d_negative_starts`` (D < 0 intervals that began
+            in the lap) and ``limiter_active_time_s``.
+        """
+        ends = np.cumsum(self.lap_times, dtype=float)
+        starts = np.concatenate([[0.0], ends])[:-1]
+        dt = float(self.t[1] - self.t[0]) if len(self.t) > 1 else 0.0
+        slips = self.intervals("slip")
+        d_negative = self.d_negative_intervals
+        out = []
+        for k, (a, b) in enumerate(zip(starts, ends, strict=True)):
+            inside = (self.t >= a) & (self.t < b)
+            out.append({
+                "lap": k + 1,
+                "start_s": float(a),
+                "lap_time_s": float(self.lap_times[k]),
+                "max_speed_mps": float(np.max(self.v[inside])) if inside.any() else 0.0,
+                "slip_starts": sum(a <= t0 < b for t0, _ in slips),
+                "sliding_at_end": any(t0 < b and (t1 is None or t1 >= b) for t0, t1 in slips),
+                "objects_lost": [o.name for o in self.objects
+                                 if o.lost_time is not None and o.lost_time < b],
+                "d_negative_starts": sum(a <= t0 < b for t0, _ in d_negative),
+                "limiter_active_time_s": float(np.count_nonzero(self.limiter_active[inside]))
+                * dt,
+            })
+        return out
+
+    def plot(self):
+        """The run's figure (:func:`slipplan.tracking.plotting.run_figure`)."""
+        from slipplan.tracking.plotting import run_figure
+
+        return run_figure(self)
 
     # ------------------------------------------------------------------ metrics
     def metrics(self) -> dict:
@@ -339,8 +477,11 @@ class Run:
             if self.completion_time is not None and self.reference_time
             else None
         )
+        lost = [o.name for o in self.objects if o.lost]
         out = {
             "controller": self.controller,
+            "load_intact": not lost,
+            "objects_lost": lost,
             "completed": bool(self.completed),
             "completion_time_s": _num(self.completion_time),
             "rms_cross_track_m": _num(float(np.sqrt(np.mean(d * d)))),
@@ -371,8 +512,7 @@ class Run:
         st = self.settings
         out.update(
             {
-                "problem": self.problem.name
-                or (Path(self.problem.source).stem if self.problem.source else ""),
+                "problem": self.problem.label,
                 "reference_time_s": _num(self.reference_time),
                 "time_ratio": _num(ratio, 6),
                 "tracked_time_s": _num(self.tracked_time),
@@ -391,8 +531,13 @@ class Run:
                 "simulated_time_s": _num(self.simulated_time),
                 "time_limit_s": _num(self.time_limit),
                 "limiter_active_time_s": _num(float(np.count_nonzero(self.limiter_active)) * dt),
+                "limiter_intervals_s": [[_num(a), _num(b)] for a, b in self.intervals("limiter")],
                 "wall_time_s": _num(self.wall_time, 4),
                 "fell_off": [o.name for o in self.objects if o.fell_off_time is not None],
+                "max_slip_distance_m": (
+                    None if self.problem.tray is not None else _num(st.max_slip_distance)
+                ),
+                **provenance(self.problem),
                 "objects": [o.record() for o in self.objects],
             }
         )
@@ -432,8 +577,21 @@ class Run:
         """Write :meth:`csv_text` atomically."""
         write_text(path, self.csv_text())
 
+    def load_status(self) -> str:
+        """``"load intact"``, or ``"LOAD LOST: <name> (<why> at <t> s), ..."``."""
+        lost = [o for o in self.objects if o.lost]
+        if not lost:
+            return "load intact"
+        why = {"fell_off": "fell off the tray", "slid_too_far": "slid more than "
+               f"{1e3 * self.settings.max_slip_distance:.0f} mm from its place"}
+        return "LOAD LOST: " + ", ".join(
+            f"{o.name} ({why.get(o.lost_reason, o.lost_reason)} at {o.lost_time:.2f} s)"
+            for o in lost
+        )
+
     def summary(self) -> str:
-        """One line: controller, completion, cross-track, slips, D < 0 events."""
+        """One line: whether the load is intact, then controller, completion, cross-track,
+        slips, D < 0 events."""
         m = self.metrics()
         if self.completed:
             done = f"completed in {self.completion_time:.3f} s"
@@ -450,14 +608,14 @@ class Run:
             if m["slip_events"]
             else "no slip"
         )
-        fell = f", fell off: {', '.join(m['fell_off'])}" if m["fell_off"] else ""
         laps = ""
         if self.lap_times:
             laps = ", laps " + " / ".join(f"{x:.3f}" for x in self.lap_times) + " s"
         return (
+            f"{self.load_status()}; "
             f"{self.controller} (limiter {'on' if self.limiter else 'off'}): {done}{laps}; "
             f"cross-track rms {1e3 * m['rms_cross_track_m']:.1f} mm, max "
-            f"{1e3 * m['max_cross_track_m']:.1f} mm; {slip}{fell}; peak friction utilisation "
+            f"{1e3 * m['max_cross_track_m']:.1f} mm; {slip}; peak friction utilisation "
             f"{m['max_friction_utilisation']:.3f}; {m['d_negative_events']} D<0 event(s)"
         )
 
@@ -476,14 +634,16 @@ def comparison_table(runs) -> str:
     """
     runs = list(runs)
     head = (
-        "controller", "limiter", "completed", "time [s]", "vs plan", "rms xt [mm]",
+        "load", "controller", "limiter", "completed", "time [s]", "vs plan", "rms xt [mm]",
         "max xt [mm]", "slips", "1st slip [s]", "slid [mm]", "peak util", "D<0",
     )
     rows = []
     for r in runs:
         m = r.metrics()
+        lost = m["objects_lost"]
         rows.append(
             (
+                "intact" if not lost else f"LOST {len(lost)}/{len(r.objects)}",
                 r.controller,
                 "on" if r.limiter else "off",
                 "yes" if r.completed else f"no ({r.end_reason})",
@@ -506,8 +666,7 @@ def comparison_table(runs) -> str:
     first = runs[0] if runs else None
     title = ""
     if first is not None:
-        source = first.problem.source
-        name = first.problem.name or (Path(source).stem if source else "")
+        name = first.problem.label
         ref = first.reference_time
         title = f"{name}: " + (
             f"nominal plan {ref:.3f} s, tracked plan {first.tracked_time:.3f} s (friction "
@@ -518,3 +677,23 @@ def comparison_table(runs) -> str:
         if first.laps is not None:
             title += f", {first.laps} laps"
     return "\n".join([title, line(head), *(line(r) for r in rows)])
+
+
+class RunList(list):
+    """The runs of :func:`~slipplan.tracking.compare`: a list of :class:`Run` with views."""
+
+    def table(self) -> str:
+        """The comparison table (:func:`comparison_table`)."""
+        return comparison_table(self)
+
+    def metrics(self) -> list[dict]:
+        """Every run's metrics record."""
+        return [r.metrics() for r in self]
+
+    def json_text(self) -> str:
+        """The metrics of every run as a JSON list."""
+        return json.dumps(self.metrics(), indent=2, allow_nan=False) + "\n"
+
+    def by_controller(self) -> dict[str, Run]:
+        """The runs by controller name (the last one wins if a name repeats)."""
+        return {r.controller: r for r in self}

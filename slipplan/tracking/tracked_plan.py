@@ -44,7 +44,9 @@ import math
 import numpy as np
 
 from slipplan import slipmodel as sm
+from slipplan.course import Course
 from slipplan.errors import InfeasibleError, SolverError
+from slipplan.planning.discretisation import ServoBudget
 from slipplan.problem import Problem, TrackingSettings
 from slipplan.tracking.controllers import TrackedPlans
 from slipplan.tracking.driven_path import (
@@ -66,6 +68,7 @@ __all__ = [
     "midpoint_utilisation",
     "nominal_plans",
     "predict_driven_paths",
+    "reference_plans",
     "tracked_plan_csv",
     "tracked_plans",
 ]
@@ -73,14 +76,15 @@ __all__ = [
 #: Fraction of a saturating servo's acceleration the tracked plan leaves the inverted
 #: servo for corrections (see actuated_problem).
 WHEEL_HEADROOM = 0.02
-#: Extra friction margin of the tracked plans of a backend with exact friction circles:
-#: TOPP-RA's inscribed 64-gons give away up to cos(pi/64), 0.12 % of the budget, which
-#: absorbs the part of a control period that straddles two stages of different
-#: acceleration; CasADi's stage accelerations step from stage to stage at the limit
-#: (measured: up to 0.1 % over the plan in such a period), so its tracked plans keep
-#: the same 0.12 %.
-EXACT_CIRCLE_MARGIN = {"casadi": 1.0 / math.cos(math.pi / 64)}
-#: The backend of the plans made while predicting the driven path.
+#: Extra friction margin of the tracked plans of a backend with exact friction circles
+#: (``Backend.exact``): TOPP-RA's inscribed 64-gons give away up to cos(pi/64), 0.12 % of
+#: the budget, which absorbs the part of a control period that straddles two stages of
+#: different acceleration; an exact backend's stage accelerations step from stage to
+#: stage at the limit (measured with CasADi: up to 0.1 % over the plan in such a
+#: period), so its tracked plans keep the same 0.12 %.
+EXACT_CIRCLE_MARGIN = 1.0 / math.cos(math.pi / 64)
+#: The backend of the plans made while predicting the driven path (when the problem has
+#: no constraints between stages, which only some backends impose).
 PREDICTION_BACKEND = "toppra"
 #: Largest number of driven-path predictions.
 PATH_ITERATIONS = 5
@@ -153,15 +157,37 @@ def actuated_problem(problem: Problem, settings: TrackingSettings) -> Problem:
     else:
         r, _ = sm.servo_ripple(settings.control_period, settings.servo_time_constant)
         limit = min(a_sat * (1.0 - WHEEL_HEADROOM), robot.max_wheel_accel / r)
-    return problem.replace(robot=dataclasses.replace(robot, max_wheel_accel=limit))
+    return problem.with_robot(max_wheel_accel=limit)
 
 
-def nominal_plans(problem: Problem, backend: str = "toppra"):
+def _on_path(problem: Problem, path: Course | None) -> Problem:
+    """``problem`` planned on ``path`` (None: its own course).
+
+    The tracking settings go back to their defaults (a planning problem has no guidance
+    of its own: ``"paper"`` guidance needs a graph that a driven path has not), and the
+    end speeds and periodicity to theirs (each plan sets its own).
+    """
+    if path is None:
+        return problem
+    return problem.replace(
+        course=path,
+        tracking=TrackingSettings(),
+        plan=problem.plan.replace(v_start=None, v_end=None, periodic=None),
+    )
+
+
+def nominal_plans(problem: Problem, backend: str | None = None):
     """The plans a run is compared with: the course, ``[plan]``'s margin, no actuation.
 
     Open course: rest to rest (a run starts and ends at rest). Closed course: the
     periodic lap (what ``slipplan plan`` prints) and the standing-start lap from rest
     into its seam speed.
+
+    Parameters
+    ----------
+    problem : Problem
+    backend : str, optional
+        Default ``[plan] backend``.
 
     Returns
     -------
@@ -170,13 +196,28 @@ def nominal_plans(problem: Problem, backend: str = "toppra"):
     from slipplan.planning import plan
 
     if problem.course.closed:
-        periodic = plan(problem, backend, periodic=True)
+        periodic = plan(problem, backend, periodic=True, v_start=None, v_end=None)
         first = _standing_start(problem, backend, float(periodic.v[0]))
         return first, periodic
     return plan(problem, backend, v_start=0.0, v_end=0.0, periodic=False), None
 
 
-def _standing_start(problem: Problem, backend: str, seam: float, **options):
+def reference_plans(problem: Problem, backend: str | None = None) -> TrackedPlans:
+    """The nominal plans alone (:func:`nominal_plans`), as the plans of a run.
+
+    What a run of a controller that tracks no plan is compared with (``greedy``,
+    ``curvature``): it costs one or two plans, not the predictions of
+    :func:`tracked_plans`. A ``plan`` run given these tracks the nominal plan on the
+    course itself.
+    """
+    first, periodic = nominal_plans(problem, backend)
+    return TrackedPlans(
+        first=first, periodic=periodic, friction_margin=problem.plan.friction_margin,
+        nominal_first=first, nominal_periodic=periodic,
+    )
+
+
+def _standing_start(problem: Problem, backend: str | None, seam: float, **options):
     """The first lap(s) from rest into the periodic lap's seam speed, or as close as allowed.
 
     When the seam speed cannot be reached at the end (a driven path's first plan ends
@@ -193,8 +234,12 @@ def _standing_start(problem: Problem, backend: str, seam: float, **options):
             problem, backend, v_start=0.0, v_end=seam, periodic=False, **options
         )
     except (InfeasibleError, SolverError):
-        disc = discretise(problem, **{k: v for k, v in options.items() if k != "rounds"})
-        reach = max_end_speed(disc, 0.0, problem.plan.polygon_sides)
+        settings = problem.plan.replace(
+            friction_margin=options.get("friction_margin", problem.plan.friction_margin)
+        )
+        disc = discretise(problem, settings, servo=options.get("servo"),
+                          grid=options.get("grid"))
+        reach = max_end_speed(disc, 0.0, problem.options_for("toppra").polygon_sides)
         v_end = min(seam, reach) * (1.0 - _END_BACKOFF)
         return _plan_holding_between(
             problem, backend, v_start=0.0, v_end=v_end, periodic=False, **options
@@ -234,7 +279,7 @@ def midpoint_utilisation(plan) -> np.ndarray:
 
 
 def _plan_holding_between(
-    problem: Problem, backend: str, rounds: int = REFINE_ROUNDS_DEFAULT, **options
+    problem: Problem, backend: str | None, rounds: int = REFINE_ROUNDS_DEFAULT, **options
 ):
     """:func:`slipplan.plan`, with its grid split where a stage's middle exceeds a limit.
 
@@ -257,22 +302,28 @@ def _plan_holding_between(
 
 @dataclasses.dataclass(frozen=True)
 class _SpeedOf:
-    """``s -> v`` of a pair of plans, the periodic lap continuing after the first plan."""
+    """``s -> v`` of a pair of plans, the periodic lap continuing after the first plan.
+
+    The plans were made on another path (the previous prediction's), a little longer or
+    shorter than the one planned now: past the first plan's end, without a periodic lap,
+    its final speed holds.
+    """
 
     first: object
     periodic: object
 
     def __call__(self, s):
         s = np.asarray(s, dtype=float)
-        if self.periodic is None:
-            return self.first.speed_at(s)
         end = float(self.first.s[-1])
-        return np.where(s <= end, self.first.speed_at(s), self.periodic.speed_at(s - end))
+        first = self.first.speed_at(np.clip(s, 0.0, end))
+        if self.periodic is None:
+            return first
+        return np.where(s <= end, first, self.periodic.speed_at(np.maximum(s - end, 0.0)))
 
 
 def _plans_on(
     problem: Problem,
-    backend: str,
+    backend: str | None,
     margin: float,
     ripple: tuple[float, ...],
     period: float,
@@ -293,23 +344,22 @@ def _plans_on(
     period.
     """
 
-    options = {"friction_margin": margin, "servo_ripple": ripple, "rounds": rounds}
-    if len(ripple) == 2:
-        options["ripple_offset"] = (-0.5 * period, 0.5 * period)
-        options["reference_speed"] = _SpeedOf(*reference)
-    first_options = dict(options, grid=grids[0]) if grids[0] is not None else options
+    def servo(speed) -> ServoBudget:
+        if len(ripple) == 2:
+            return ServoBudget(ripple, (-0.5 * period, 0.5 * period), speed)
+        return ServoBudget(ripple)
+
+    options = {"friction_margin": margin, "rounds": rounds}
+    first_options = dict(options, servo=servo(_SpeedOf(*reference)), grid=grids[0])
     if problem.course.closed:
-        lap = problem if periodic_path is None else problem.replace(course=periodic_path)
-        lap_options = dict(options)
-        if "reference_speed" in options:
-            lap_options["reference_speed"] = reference[1].speed_at
-        if grids[1] is not None:
-            lap_options["grid"] = grids[1]
-        periodic = _plan_holding_between(lap, backend, periodic=True, **lap_options)
-        start = problem if first_path is None else problem.replace(course=first_path)
+        lap = _on_path(problem, periodic_path)
+        lap_options = dict(options, servo=servo(reference[1].speed_at), grid=grids[1])
+        periodic = _plan_holding_between(lap, backend, periodic=True, v_start=None,
+                                         v_end=None, **lap_options)
+        start = _on_path(problem, first_path)
         first = _standing_start(start, backend, float(periodic.v[0]), **first_options)
         return first, periodic
-    start = problem if first_path is None else problem.replace(course=first_path)
+    start = _on_path(problem, first_path)
     first = _plan_holding_between(
         start, backend, v_start=0.0, v_end=0.0, periodic=False, **first_options
     )
@@ -374,12 +424,10 @@ def predict_driven_paths(problem: Problem, settings: TrackingSettings, plans: Tr
     L = problem.course.length
     # The load does not move the robot, so the dry run's objects are made to stick (no
     # stick-slip integration to pay for).
-    dry = dataclasses.replace(
-        settings, pose_noise=0.0, heading_noise=0.0, friction_scale=_DRY_FRICTION
-    )
+    dry = problem.replace(tracking=settings)
     run = simulate(
-        problem.replace(tracking=dry), "plan", plans=plans, limiter=False,
-        laps=2 if closed else None,
+        dry, "plan", plans=plans, limiter=False, pose_noise=0.0, heading_noise=0.0,
+        friction_scale=_DRY_FRICTION, time_limit=None, **({"laps": 2} if closed else {}),
     )
     if not run.completed:
         return None
@@ -453,22 +501,24 @@ def _path_change(old: TrackedPlans, new: TrackedPlans, length: float) -> float:
 
 
 def tracked_plans(
-    problem: Problem, settings: TrackingSettings | None = None, backend: str = "toppra"
+    problem: Problem, settings: TrackingSettings | None = None, backend: str | None = None
 ) -> TrackedPlans:
     """The plans a ``plan`` run tracks, planned for the robot of ``settings``.
 
     See the module docstring for what is budgeted. ``backend`` is the planner backend
-    (``"toppra"`` or ``"casadi"``) of the nominal and of the tracked plans; the
-    driven-path predictions in between always plan with TOPP-RA, which is fast, and the
-    path depends on the plan's speed only through the distance of a control period.
-    Pass the result to :func:`simulate` as ``plans=``.
+    of the nominal and of the tracked plans (default ``[plan] backend``); the
+    driven-path predictions in between plan with :data:`PREDICTION_BACKEND`, which is
+    fast (the path depends on the plan's speed only through the distance of a control
+    period), unless the problem has constraints between stages (jerk limits), which
+    only some backends impose. Pass the result to :func:`simulate` as ``plans=``.
 
     Parameters
     ----------
     problem : Problem
     settings : TrackingSettings, optional
         Default ``problem.tracking``.
-    backend : str
+    backend : str, optional
+        A name of :data:`slipplan.planning.BACKENDS`.
 
     Returns
     -------
@@ -487,11 +537,15 @@ def tracked_plans(
         if settings.plan_servo_ripple
         else (1.0,)
     )
+    from slipplan.planning import BACKENDS
+
     nominal_first, nominal_periodic = nominal_plans(problem, backend)
+    backend = nominal_first.backend
+    predictor = PREDICTION_BACKEND if nominal_first.discretisation.rates is None else backend
     robot_problem = actuated_problem(problem, settings)
     h = settings.control_period
     reference = (nominal_first, nominal_periodic)
-    course_backend = backend if settings.plan_path == "course" else PREDICTION_BACKEND
+    course_backend = backend if settings.plan_path == "course" else predictor
     first, periodic = _plans_on(robot_problem, course_backend, margin, ripple, h, reference)
     common = {
         "friction_margin": margin,
@@ -518,8 +572,7 @@ def tracked_plans(
         first_path, first_map, lap_path, lap_map = predicted
         reference = (plans.first, plans.periodic)
         first, periodic = _plans_on(
-            robot_problem, PREDICTION_BACKEND, margin, ripple, h, reference, first_path,
-            lap_path,
+            robot_problem, predictor, margin, ripple, h, reference, first_path, lap_path,
         )
         new = TrackedPlans(
             first=first,
@@ -538,10 +591,10 @@ def tracked_plans(
         held = not scheduled or iteration > SCHEDULE_UPDATES
         if held and change < PATH_TOLERANCE:
             break
-    if backend != PREDICTION_BACKEND and plans.path == "driven":
+    if backend != predictor and plans.path == "driven":
         # The final plans with the wanted backend, on the predicted paths and on the
-        # grids TOPP-RA's plans there were refined to (one solve each).
-        exact = margin * EXACT_CIRCLE_MARGIN.get(backend, 1.0)
+        # grids the predictor's plans there were refined to (one solve each).
+        exact = margin * (EXACT_CIRCLE_MARGIN if BACKENDS[backend].exact else 1.0)
         first, periodic = _plans_on(
             robot_problem, backend, exact, ripple, h, reference,
             plans.first.problem.course,
