@@ -45,7 +45,7 @@ def _cmd_check(args: argparse.Namespace) -> int:
 #: An output path that means standard output (``--csv -``, ``--json -``).
 STDOUT = "-"
 #: The outputs that may go to standard output (text); ``--plot`` needs a file.
-_STDOUT_FLAGS = ("--csv", "--json")
+_STDOUT_FLAGS = ("--csv", "--json", "--plan-csv")
 
 
 def _check_output(path: str | None, flag: str) -> None:
@@ -197,13 +197,27 @@ _jobs = _checked_number(int, "an integer", lambda v: v != 0, "must not be 0")
 
 def _cmd_simulate(args: argparse.Namespace) -> int:
     from slipplan.problem import TrackingSettings, load_problem
-    from slipplan.tracking import simulate
+    from slipplan.tracking import simulate, tracked_plans
+    from slipplan.tracking.tracked_plan import tracked_plan_csv
 
-    _check_outputs(args, ("--csv", "--plot", "--json"))
+    _check_outputs(args, ("--csv", "--plot", "--json", "--plan-csv"))
     problem = load_problem(args.problem)
     overrides = overrides_from_args(args, TrackingSettings, _TRACKING)
-    run = simulate(problem, overrides.pop("controller", None), **overrides)
-    return _emit(_outputs(args, run), run.summary())
+    controller = overrides.pop("controller", None)
+    plans = None
+    if args.plan_csv:
+        name = problem.tracking.controller if controller is None else controller
+        if name != "plan":
+            raise ProblemError(
+                f"only the plan controller tracks a plan, this run uses {name!r}",
+                key="--plan-csv",
+            )
+        plans = tracked_plans(problem.with_tracking(**overrides))
+    run = simulate(problem, controller, plans=plans, **overrides)
+    outputs = _outputs(args, run)
+    if args.plan_csv:
+        outputs.insert(1 if args.csv else 0, (args.plan_csv, tracked_plan_csv(plans)))
+    return _emit(outputs, run.summary())
 
 
 def _cmd_compare(args: argparse.Namespace) -> int:
@@ -314,6 +328,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--plot", metavar="OUT.png", help="draw the run as PNG")
     p.add_argument("--json", metavar="OUT.json",
                    help="write the run's metrics as JSON ('-': standard output)")
+    p.add_argument("--plan-csv", metavar="OUT.csv",
+                   help="write the plan the plan controller tracks (planned for the robot, "
+                        "on the path its guidance drives) as CSV ('-': standard output)")
     p.set_defaults(func=_cmd_simulate)
 
     p = sub.add_parser("compare", help="run every speed command on equal terms")

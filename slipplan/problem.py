@@ -134,7 +134,9 @@ class TrackingSettings(Settings):
         c in the speed-scheduled look-ahead ``L = L0 + c V^2`` (Sec. 6.3), s^2/m.
     guidance : str
         ``"general"`` (target at s_projected + L) or ``"paper"`` (target at x0 + L on a
-        course y = f(x)).
+        course y = f(x)); ``"course"`` is a diagnostic reference that drives the
+        course's own curvature (not the paper's guidance, see
+        :mod:`slipplan.tracking.guidance`).
     control_period : float
         Controller period, s.
     sim_step : float
@@ -178,21 +180,27 @@ class TrackingSettings(Settings):
     laps : int or None
         Laps driven on a closed course (``None``: 2); an error on an open course.
     plan_friction_margin : float
-        Extra friction margin (>= 1) of the plan the ``plan`` controller tracks: it
-        tracks ``slipplan.plan(problem, friction_margin=[plan].friction_margin *
-        plan_friction_margin)``, so that tracking errors (servo lag, the guidance arc
-        cutting into a bend) do not make an object slip. Dimensionless.
-    plan_epsilon : float or None
-        The limiter's epsilon (Eq. 27) for the ``plan`` controller, m/s^2; there the
-        limiter is a safety net. ``None``: 0.1 times the lowest ``mu_static g`` of the
-        load (``slipplan.tracking.controllers.PLAN_EPSILON_FRACTION``), which covers
-        what Eq. 25 does not see: the servo's acceleration ripple under step commands
-        (10 % at the default control period and servo) and its yaw-rate lag behind the
-        guidance circle.
-    plan_preview : float or None
-        Preview time of the ``plan`` controller, s: it commands the plan's speed that
-        much ahead, ``v(s) + a(s) * plan_preview``, which cancels the lag of a
-        first-order wheel servo. ``None``: ``servo_time_constant``.
+        Tracking margin (>= 1) on mu of the plan the ``plan`` controller tracks, on top
+        of ``[plan].friction_margin``; reported as the run's ``tracking_margin``.
+        Dimensionless, default 1.0: what the actuators and the guidance do to the
+        objects is budgeted exactly where it acts (``plan_servo_ripple``,
+        ``plan_path``), so a margin is only for what no model of the robot predicts
+        (friction that varies along the route).
+    plan_path : str
+        What the tracked plan is planned on: ``"driven"`` (default), the path the
+        guidance drives, predicted by driving the loop without the load at the plan's
+        speed (:mod:`slipplan.tracking.tracked_plan`); ``"course"``, the course itself.
+    plan_servo_ripple : bool
+        Whether the tracked plan budgets the servo's acceleration ripple within a control
+        period (:func:`slipplan.slipmodel.servo_ripple`, from ``control_period`` and
+        ``servo_time_constant``) on the rate terms of the objects' accelerations.
+        Default true.
+    plan_epsilon : float
+        The limiter's epsilon (Eq. 27) for the ``plan`` controller, m/s^2, kept from the
+        upper bound only; there the limiter is a safety net, bounding the acceleration
+        at the start of each control period. Default 0: the tracked plan already
+        budgets the servo's ripple and the guidance's path, so the net acts only where
+        a run leaves its plan.
     curvature_lateral_accel : float or None
         a_lat_max of the ``curvature`` baseline ``v <= sqrt(a_lat_max / |kappa_c|)``,
         m/s^2. ``None``: the lowest ``mu_static * g`` of the load.
@@ -225,8 +233,9 @@ class TrackingSettings(Settings):
                                doc="look-ahead L0 to the guidance target (Sec. 4)")
     lookahead_gain: float = setting(0.0, unit="s^2/m", ge=0, cli=True,
                                     doc="c of the look-ahead L = L0 + c V^2 (Sec. 6.3)")
-    guidance: str = setting("general", choices=("general", "paper"),
-                            doc="target at s + L on the course, or at x0 + L on y = f(x)")
+    guidance: str = setting("general", choices=("general", "paper", "course"),
+                            doc="target at s + L on the course, or at x0 + L on y = f(x); "
+                            "course: a diagnostic that drives the course's curvature")
     control_period: float = setting(0.01, unit="s", gt=0, doc="controller period")
     sim_step: float = setting(0.001, unit="s", gt=0,
                               doc="integration step (divides control_period)")
@@ -255,12 +264,14 @@ class TrackingSettings(Settings):
                                        doc="end an incomplete run here (default from the plan)")
     laps: int | None = setting(None, "int", unit="laps", ge=1, cli=True,
                                doc="laps on a closed course (default 2)")
-    plan_friction_margin: float = setting(1.15, unit="-", ge=1, applies_to="plan",
-                                          doc="extra margin of the tracked plan")
-    plan_epsilon: float | None = setting(None, "float", unit="m/s^2", ge=0, applies_to="plan",
-                                         doc="plan: the safety-net limiter's epsilon")
-    plan_preview: float | None = setting(None, "float", unit="s", ge=0, applies_to="plan",
-                                         doc="plan: preview time (default the servo's)")
+    plan_friction_margin: float = setting(1.0, unit="-", ge=1, applies_to="plan",
+                                          doc="tracking margin on mu of the tracked plan")
+    plan_path: str = setting("driven", choices=("driven", "course"), applies_to="plan",
+                             doc="plan on the path the guidance drives, or on the course")
+    plan_servo_ripple: bool = setting(True, applies_to="plan",
+                                      doc="budget the servo's ripple within a period")
+    plan_epsilon: float = setting(0.0, unit="m/s^2", ge=0, applies_to="plan",
+                                  doc="plan: the safety-net limiter's epsilon")
     curvature_lateral_accel: float | None = setting(
         None, "float", unit="m/s^2", gt=0, applies_to="curvature",
         doc="curvature baseline: lateral acceleration limit (default min mu g)")

@@ -162,19 +162,20 @@ for stem, recs in zip(problems, scale_records, strict=True):
           f"({lost_by}) at {first_scale(recs, lambda r: not r['load_intact'])} x")
 
 # %% [markdown]
-# **Finding.** The tracked plan uses its tracking margin for tracking, not for friction:
-# on the problems where friction binds and the file asks for no margin, a few per cent
-# less friction than planned already makes the block slide, and on the slick paper trays
-# (no outline) it then slides until it counts as lost (further than `max_slip_distance`
-# from its place; printout). Problems whose speed is set by the robot or by a
+# **Finding.** The tracked plan has no margin left for friction: it budgets what the servo
+# and the guidance add exactly and rides the friction limit, so on the problems where
+# friction binds and the file asks for no margin, any friction below the planned one
+# makes the block slide, and on the slick paper trays (no outline) it then slides until
+# it counts as lost (further than `max_slip_distance` from its place; printout).
+# Problems whose speed is set by the robot or by a
 # margin in the file (`waiter_tray` plans with mu / 1.25) tolerate a correspondingly
 # lower mu.
 
 # %% [markdown]
 # ### The margin needed
 #
-# For each real mu, the smallest `[plan] friction_margin` m (planning with mu / m, on top
-# of the tracking margin) from which on no run in the grid slips. Planning with the real
+# For each real mu, the smallest `[plan] friction_margin` m (planning with mu / m) from
+# which on no run in the grid slips. Planning with the real
 # mu would be m = 1 / (real mu / file mu): the dotted line.
 
 # %%

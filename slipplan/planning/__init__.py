@@ -19,13 +19,13 @@ from typing import Any
 from slipplan.errors import InfeasibleError, ProblemError, SolverError
 from slipplan.planning.backend import BACKENDS, Backend, Solution
 from slipplan.planning.diagnose import max_speeds_at
-from slipplan.planning.discretisation import Discretisation, discretise
+from slipplan.planning.discretisation import Discretisation, ServoBudget, discretise
 from slipplan.planning.result import Plan, build_plan
 from slipplan.problem import PlanSettings, Problem
 from slipplan.progress import activity
 from slipplan.settings import specs, unknown_key_message
 
-__all__ = ["plan", "BACKENDS", "Backend", "Plan", "Solution"]
+__all__ = ["plan", "BACKENDS", "Backend", "Plan", "ServoBudget", "Solution"]
 
 
 def _needs_rates(problem: Problem) -> bool:
@@ -120,6 +120,8 @@ def plan(
     backend: str | None = None,
     *,
     warm_start: Plan | None = None,
+    servo: ServoBudget | None = None,
+    grid=None,
     **overrides: Any,
 ) -> Plan:
     """The fastest velocity profile along the course that keeps every object in place.
@@ -137,6 +139,13 @@ def plan(
     warm_start : Plan, optional
         A previous plan of a similar problem, for backends that can start from one
         (CasADi).
+    servo : ServoBudget, optional
+        What the wheel servos do to the objects' accelerations within a control period,
+        budgeted where it acts (:mod:`slipplan.tracking.tracked_plan` plans with it);
+        default none: the plan's own accelerations, what ``slipplan plan`` plans.
+    grid : array_like, optional
+        The grid itself, m (the course's ends, jumps and joints are added); overrides
+        ``grid_step``, ``grid_points`` and ``grid_tolerance``.
     **overrides
         Any ``[plan]`` key (:class:`~slipplan.problem.PlanSettings`: ``v_start``,
         ``v_end``, ``periodic``, ``friction_margin``, ``grid_step``, ``grid_points``,
@@ -174,7 +183,7 @@ def plan(
     with activity(f"planning {problem.label} ({name})") as status:
         status.step("grid and constraints")
         t0 = time.perf_counter()
-        disc = discretise(problem, settings)
+        disc = discretise(problem, settings, servo=servo, grid=grid)
         t_disc = time.perf_counter() - t0
         if not periodic:
             _check_end_speeds(disc, vs, ve)

@@ -28,6 +28,7 @@ automatic grid is halved.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -44,7 +45,9 @@ from slipplan.slipmodel import (
 
 __all__ = [
     "Discretisation",
+    "ServoBudget",
     "discretise",
+    "constraints_at",
     "auto_grid_step",
     "local_spacing",
     "MIN_POINTS",
@@ -65,6 +68,54 @@ DEFAULT_GRID_TOLERANCE = 1e-3
 MIN_STAGES_PER_PIECE = 2
 #: Points of the probe sample that measures how fast the curvature changes.
 PROBE_POINTS = 8001
+
+
+@dataclass(frozen=True)
+class ServoBudget:
+    """What the wheel servos do to the objects' accelerations, for the planner to budget.
+
+    A plan made for the ``plan`` controller (:mod:`slipplan.tracking.tracked_plan`)
+    imposes each friction and tipping constraint once per ripple factor
+    (:func:`slipplan.slipmodel.path_constraints`); ``slipplan plan`` plans without one
+    (``factors = (1.0,)``).
+
+    Attributes
+    ----------
+    factors : tuple of float
+        Factors on the rate terms of the objects' accelerations
+        (:func:`slipplan.slipmodel.servo_ripple`), dimensionless, each > 0.
+    offsets : tuple of float or None
+        One per factor: when, relative to the middle of its control period, the instant
+        the factor applies at comes, s (the period's start, ``-h/2``, for r; its end,
+        ``+h/2``, for ``r exp(-h/tau)``). Each grid point stands for a period's middle,
+        and the factor's steady terms are taken that far away (``steady_points`` of
+        :func:`slipplan.slipmodel.path_constraints`). None: all at the point itself.
+    reference_speed : callable or None
+        ``s (m) -> v (m/s)``, vectorised: the speed that turns ``offsets`` into
+        distances, for example a previous plan's ``speed_at``. Needed with ``offsets``.
+    """
+
+    factors: tuple[float, ...] = (1.0,)
+    offsets: tuple[float, ...] | None = None
+    reference_speed: Callable[[np.ndarray], np.ndarray] | None = None
+
+    def __post_init__(self) -> None:
+        factors = tuple(float(r) for r in self.factors)
+        if not factors or not all(math.isfinite(r) and r > 0 for r in factors):
+            raise ProblemError(
+                f"must be finite factors > 0, got {self.factors!r}", key="servo_ripple"
+            )
+        object.__setattr__(self, "factors", factors)
+        if self.offsets is not None:
+            offsets = tuple(float(t) for t in self.offsets)
+            if len(offsets) != len(factors) or not all(math.isfinite(t) for t in offsets):
+                raise ProblemError(
+                    f"must give one finite time (s) per ripple factor, got {self.offsets!r}",
+                    key="ripple_offset",
+                )
+            if self.reference_speed is None:
+                raise ProblemError("offsets need a reference speed", key="reference_speed")
+            object.__setattr__(self, "offsets", offsets)
 
 
 @dataclass(frozen=True)
@@ -93,6 +144,8 @@ class Discretisation:
     rates : RateConstraints or None
         The constraints between consecutive stages (jerk limits), evaluated at the stage
         midpoints; None when the problem has none.
+    servo : ServoBudget
+        The servo ripple the constraints budget (none by default).
     """
 
     s: np.ndarray
@@ -105,6 +158,7 @@ class Discretisation:
     stops: tuple[float, ...]
     closed: bool
     rates: RateConstraints | None = None
+    servo: ServoBudget = ServoBudget()
 
     @property
     def n_stages(self) -> int:
@@ -209,7 +263,13 @@ def _jump_matters(problem: Problem) -> bool:
     return False
 
 
-def discretise(problem: Problem, settings: PlanSettings | None = None) -> Discretisation:
+def discretise(
+    problem: Problem,
+    settings: PlanSettings | None = None,
+    *,
+    servo: ServoBudget | None = None,
+    grid: np.ndarray | None = None,
+) -> Discretisation:
     """Build the grid and every stage constraint of ``problem``.
 
     Parameters
@@ -217,6 +277,11 @@ def discretise(problem: Problem, settings: PlanSettings | None = None) -> Discre
     problem : Problem
     settings : PlanSettings, optional
         The grid and margin to use; default ``problem.plan``.
+    servo : ServoBudget, optional
+        The servo ripple to budget (default none).
+    grid : array_like, optional
+        The grid itself, m (the course's ends, jumps and joints are added); overrides
+        the grid settings.
 
     Raises
     ------
@@ -226,16 +291,20 @@ def discretise(problem: Problem, settings: PlanSettings | None = None) -> Discre
     """
     settings = problem.plan if settings is None else settings
     friction_margin = settings.friction_margin
+    servo = ServoBudget() if servo is None else servo
     course = problem.course
-    s = _build_grid(course, settings.grid_step, settings.grid_points, settings.grid_tolerance)
+    if grid is not None:
+        given = np.asarray(grid, dtype=float)
+        if given.ndim != 1 or not np.all(np.isfinite(given)):
+            raise ProblemError("must be a 1-d array of finite arc lengths (m)", key="grid")
+        s = np.unique(np.clip(np.concatenate([given, _knots(course)]), 0.0, course.length))
+    else:
+        s = _build_grid(course, settings.grid_step, settings.grid_points,
+                        settings.grid_tolerance)
     right = course.evaluate(s, side=1)
     left = course.evaluate(s, side=-1)
-    start = path_constraints(
-        right.kappa, right.dkappa, problem.robot, problem.objects, problem.g, friction_margin
-    )
-    end = path_constraints(
-        left.kappa, left.dkappa, problem.robot, problem.objects, problem.g, friction_margin
-    )
+    start = _constraints(problem, right, friction_margin, servo, side=1)
+    end = _constraints(problem, left, friction_margin, servo, side=-1)
     v2_upper = np.minimum(start.v2_upper, end.v2_upper)
     stops: list[float] = []
     jumps = course.curvature_jumps
@@ -272,4 +341,48 @@ def discretise(problem: Problem, settings: PlanSettings | None = None) -> Discre
         stops=tuple(stops),
         closed=course.closed,
         rates=rates,
+        servo=servo,
     )
+
+
+def _constraints(
+    problem: Problem, pts: CoursePoints, friction_margin: float, servo: ServoBudget, side: int
+) -> PathConstraints:
+    """Every constraint at the course points ``pts`` (one side of each), with ``servo``."""
+    course = problem.course
+    steady = None
+    if servo.offsets is not None:
+        s = np.asarray(pts.s, dtype=float)
+        speed = np.asarray(servo.reference_speed(s), dtype=float)
+        steady = []
+        for offset in servo.offsets:
+            delta = offset * speed
+            shifted = s + delta
+            if not course.closed:
+                shifted = np.clip(shifted, 0.0, course.length)
+                delta = shifted - s
+            there = course.evaluate(shifted, side=side)
+            steady.append((there.kappa, there.dkappa, delta))
+    return path_constraints(
+        pts.kappa, pts.dkappa, problem.robot, problem.objects, problem.g, friction_margin,
+        servo.factors, steady,
+    )
+
+
+def constraints_at(problem: Problem, disc: Discretisation, s, side: int = 1) -> PathConstraints:
+    """The constraints of ``disc`` (its margin and servo budget) at any arc lengths.
+
+    For checking a plan between its grid points, for example at each stage's middle.
+
+    Parameters
+    ----------
+    problem : Problem
+        The problem ``disc`` was made for.
+    disc : Discretisation
+    s : array_like
+        Arc lengths, m.
+    side : {1, -1}
+        Right or left limits at curvature jumps.
+    """
+    pts = problem.course.evaluate(np.asarray(s, dtype=float), side=side)
+    return _constraints(problem, pts, disc.friction_margin, disc.servo, side)

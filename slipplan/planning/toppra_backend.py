@@ -34,7 +34,7 @@ from slipplan.planning.discretisation import Discretisation
 from slipplan.progress import current_activity
 from slipplan.settings import Settings, setting
 
-__all__ = ["ToppraBackend", "ToppraOptions", "solve_toppra", "polygon_faces"]
+__all__ = ["ToppraBackend", "ToppraOptions", "solve_toppra", "polygon_faces", "max_end_speed"]
 
 #: Relative tolerance of the bisection for the periodic lap speed.
 PERIODIC_RTOL = 1e-7
@@ -310,6 +310,19 @@ class ToppraBackend(Backend):
             v2=x, build_time=info["build_time"], solve_time=info["solve_time"],
             timings=info["timings"], periodic_v2=info.get("v2_periodic"),
         )
+
+
+def max_end_speed(disc: Discretisation, v_start: float, polygon_sides: int = 64) -> float:
+    """The fastest speed at the end of the course reachable from ``v_start``, m/s.
+
+    The upper end of TOPP-RA's reachable set at the last grid point (0 if the course
+    cannot be driven from ``v_start`` at all).
+    """
+    _quiet_toppra()
+    inst = _instance(disc, build_constraints(disc, polygon_sides))
+    L = inst.compute_reachable_sets(v_start, v_start)
+    top = float(L[-1, 1])
+    return math.sqrt(top) if math.isfinite(top) and top > 0 else 0.0
 
 
 def _controllable_upper(inst, v2_target: float) -> tuple[float, float]:

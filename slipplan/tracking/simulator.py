@@ -9,8 +9,10 @@ One run, :func:`simulate`:
   V_0d (:mod:`.controllers`), caps it at the robot's ``max_speed`` and at the speed
   where the outer wheel reaches ``max_wheel_speed``, passes it through the limiter of
   Sec. 5 when the limiter is on (:mod:`.limiter`; its bounds are computed and recorded
-  in every run; for the ``plan`` controller it keeps its epsilon from the upper bound
-  only), and sends wheel commands by Eq. 22/29. The robot never reverses: a
+  in every run; for the ``plan`` controller it bounds the upper side only, at the start
+  of the period), and sends wheel commands by Eq. 22/29. A speed command that inverts
+  the servo (``plan``, :mod:`.actuation`) has each wheel sent the command that reaches
+  Eq. 22's wheel speed exactly at the end of the period. The robot never reverses: a
   negative speed command is sent as 0.
 - **Wheel servos**: each wheel follows its command through a first-order lag with time
   constant ``servo_time_constant`` (default 50 ms), saturated at ``servo_max_accel`` or,
@@ -37,10 +39,15 @@ runs each control period as a handful of named steps: :meth:`~Simulation.observe
 :meth:`~Simulation.command`, :meth:`~Simulation.limit`, :meth:`~Simulation.record`,
 :meth:`~Simulation.actuate` (servos, pose, objects over the period).
 
+**Plans.** A ``plan`` run tracks the plans of :func:`tracked_plans`, planned for the
+robot (:mod:`.tracked_plan`); every run is compared with the nominal plans, those
+``slipplan plan`` prints (:func:`reference_plans`), which is all a run of another
+controller plans.
+
 **Time limit.** ``[tracking].time_limit`` or, by default,
-``TIME_LIMIT_FACTOR * reference + TIME_LIMIT_SLACK`` with ``reference`` the traversal
-time of the tracked plans over the run (:func:`tracked_plans`); when no plan exists,
-the distance to drive at ``FALLBACK_SPEED`` plus the slack.
+``TIME_LIMIT_FACTOR * tracked + TIME_LIMIT_SLACK`` with ``tracked`` the traversal
+time of the plans over the run; when no plan exists, the distance to drive at
+``FALLBACK_SPEED`` plus the slack.
 """
 
 from __future__ import annotations
@@ -58,6 +65,7 @@ from slipplan.errors import InfeasibleError, ProblemError
 from slipplan.problem import Problem, TrackingSettings
 from slipplan.progress import progress
 from slipplan.settings import specs
+from slipplan.tracking.actuation import servo_command, servo_step
 from slipplan.tracking.controllers import (
     SPEED_COMMANDS,
     ControlInput,
@@ -65,9 +73,10 @@ from slipplan.tracking.controllers import (
     TrackedPlans,
 )
 from slipplan.tracking.guidance import Guidance, GuidanceOutput
-from slipplan.tracking.limiter import Limiter, LimiterBounds, prediction_horizon
+from slipplan.tracking.limiter import Limiter, LimiterBounds
 from slipplan.tracking.objects import ObjectBank
 from slipplan.tracking.run import ObjectTrace, Run, RunList
+from slipplan.tracking.tracked_plan import reference_plans, tracked_plans
 
 __all__ = [
     "COMPLETION_RADIUS",
@@ -80,6 +89,7 @@ __all__ = [
     "Simulation",
     "simulate",
     "compare",
+    "reference_plans",
     "tracked_plans",
     "servo_step",
 ]
@@ -105,56 +115,6 @@ _SERIES = (
     "accel_request", "accel_command", "accel_max", "accel_min", "discriminant", "kappa_c",
     "lookahead", "limiter_active", "d_negative",
 )
-
-
-def tracked_plans(
-    problem: Problem, settings: TrackingSettings | None = None, backend: str | None = None
-) -> TrackedPlans:
-    """The plans a ``plan`` run tracks, planned with the tracking margin.
-
-    ``backend`` is the planner backend (default ``[plan] backend``); pass the result to
-    :func:`simulate` as ``plans=`` to track a plan of another backend.
-
-    Both are planned with ``friction_margin = [plan].friction_margin *
-    [tracking].plan_friction_margin``. Open course: from rest to rest (whatever
-    ``[plan]`` says of the end speeds: a run starts and ends at rest). Closed course: the
-    periodic lap, and the standing-start lap from rest into the periodic lap's seam speed.
-
-    Raises
-    ------
-    InfeasibleError
-        If no such plan exists.
-    """
-    from slipplan.planning import plan
-
-    settings = problem.tracking if settings is None else settings
-    margin = problem.plan.friction_margin * settings.plan_friction_margin
-    if problem.course.closed:
-        periodic = plan(problem, backend, periodic=True, friction_margin=margin,
-                        v_start=None, v_end=None)
-        seam = float(periodic.v[0])
-        first = plan(problem, backend, v_start=0.0, v_end=seam, periodic=False,
-                     friction_margin=margin)
-        return TrackedPlans(first=first, periodic=periodic, friction_margin=margin)
-    first = plan(problem, backend, v_start=0.0, v_end=0.0, periodic=False,
-                 friction_margin=margin)
-    return TrackedPlans(first=first, periodic=None, friction_margin=margin)
-
-
-def servo_step(v: float, cmd: float, dt: float, tau: float, a_max: float, decay: float) -> float:
-    """Exact step of a first-order lag ``dv/dt = (cmd - v)/tau``, saturated at ``a_max``.
-
-    ``decay = exp(-dt/tau)``. Speeds in m/s, times in s, ``a_max`` in m/s^2.
-    """
-    err = cmd - v
-    if abs(err) <= a_max * tau:
-        return cmd - err * decay
-    sign = 1.0 if err > 0 else -1.0
-    t_sat = (abs(err) - a_max * tau) / a_max  # time spent saturated
-    if t_sat >= dt:
-        return v + sign * a_max * dt
-    edge = cmd - sign * a_max * tau
-    return cmd - (cmd - edge) * math.exp(-(dt - t_sat) / tau)
 
 
 @dataclass
@@ -253,28 +213,30 @@ class Simulation:
             st.servo_max_accel if math.isfinite(st.servo_max_accel)
             else problem.robot.max_wheel_accel
         )
-        self.horizon = prediction_horizon(self.dt_c, self.tau)
+        # A command that inverts the servo (``plan``) sends, per wheel, the command that
+        # reaches Eq. 29's wheel speed at the end of the period; its Eq. 26 horizon makes
+        # the request the acceleration at the start of the period, where it peaks, and
+        # the limiter sees the yaw rate's change peak there by the same ripple factor.
+        self.inverts = command.inverts_servo
+        self.horizon = command.prediction_horizon()
         self.guidance = Guidance(course, st.guidance, st.lookahead, st.lookahead_gain)
         eps_upper, eps_lower = command.limiter_epsilons()
         self.epsilon = eps_upper
-        self.limiter = Limiter(problem, eps_upper, st.d_negative, self.horizon,
-                               epsilon_lower=eps_lower)
+        self.limiter = Limiter(
+            problem, eps_upper, st.d_negative, self.horizon, epsilon_lower=eps_lower,
+            rate_ripple=sm.servo_ripple(self.dt_c, self.tau)[0] if self.inverts else 1.0,
+        )
         self.bank = ObjectBank(problem.with_friction_scale(st.friction_scale))
         self.rng = np.random.default_rng(st.seed)
         self.noisy = st.pose_noise > 0 or st.heading_noise > 0
         end = course.evaluate(self.length)
         self.end_xy = (float(end.x), float(end.y))
-        if plans is not None:
-            self.reference = plans.reference_time(self.n_laps)
-            self.reference_lap = (
-                plans.periodic.traversal_time if plans.periodic is not None else None
-            )
-        else:
-            self.reference = self.reference_lap = None
+        self.reference, self.reference_lap = _reference_times(plans, self.n_laps)
         if st.time_limit is not None:
             self.time_limit = st.time_limit
-        elif self.reference is not None:
-            self.time_limit = TIME_LIMIT_FACTOR * self.reference + TIME_LIMIT_SLACK
+        elif plans is not None:
+            self.time_limit = TIME_LIMIT_FACTOR * plans.tracked_time(self.n_laps) + (
+                TIME_LIMIT_SLACK)
         else:
             self.time_limit = self.n_laps * self.length / FALLBACK_SPEED + TIME_LIMIT_SLACK
         x, y, th = (float(c) for c in (start_pose if start_pose is not None
@@ -352,7 +314,8 @@ class Simulation:
     def guide(self, pose: tuple[float, float, float]) -> tuple[GuidanceOutput, float]:
         """The guidance circle (Sec. 4) and its curvature rate over the last period."""
         st = self.state
-        gd = self.guidance.update(*pose, st.s_meas, st.v)
+        v_look = self.command_source.guidance_speed(st.progress_meas, st.v)
+        gd = self.guidance.update(*pose, st.s_meas, v_look)
         rate = 0.0 if st.kappa_prev is None else (gd.kappa_c - st.kappa_prev) / self.dt_c
         st.kappa_prev = gd.kappa_c
         return gd, rate
@@ -368,8 +331,11 @@ class Simulation:
     def limit(self, gd: GuidanceOutput, kappa_rate: float, v_desired: float,
               v_cap: float) -> _Decision:
         """The limiter of Sec. 5: Eq. 25 bounds, Eq. 26 request, Eq. 27 clamp, Eq. 28."""
-        v = self.state.v
-        bounds = self.limiter.bounds(gd.kappa_c, kappa_rate, v)
+        st = self.state
+        v = st.v
+        # An inverted servo's robot is still on the previous circle at the period start.
+        omega = (st.v_right - st.v_left) / self.problem.robot.tread if self.inverts else None
+        bounds = self.limiter.bounds(gd.kappa_c, kappa_rate, v, omega)
         request = (v_desired - v) / self.horizon  # Eq. 26
         if self.use_limiter:
             accel = self.limiter.clamp(request, bounds)  # Eq. 27
@@ -404,12 +370,26 @@ class Simulation:
             rec["dy"].append(dy)
             rec["util"].append(util)
 
+    def wheel_commands(self, dec: _Decision) -> tuple[float, float]:
+        """The held wheel commands of this period, m/s (Eq. 29).
+
+        For a command that inverts the servo, each wheel's is the command that brings it
+        to Eq. 29's wheel speed at the end of the period
+        (:func:`~slipplan.tracking.actuation.servo_command`).
+        """
+        st = self.state
+        cmd_l, cmd_r = (float(w) for w in sm.wheel_speeds(
+            dec.guidance.kappa_c, dec.v_command, self.problem.robot.tread))  # Eq. 29
+        if self.inverts:
+            cmd_l = servo_command(st.v_left, cmd_l, self.dt_c, self.tau, self.a_servo)
+            cmd_r = servo_command(st.v_right, cmd_r, self.dt_c, self.tau, self.a_servo)
+        return cmd_l, cmd_r
+
     def actuate(self, dec: _Decision) -> None:
         """Wheel servos, pose (Eq. 1-2 along each step's arc) and objects over a period."""
         st = self.state
         tread = self.problem.robot.tread
-        cmd_l, cmd_r = (float(w) for w in sm.wheel_speeds(dec.guidance.kappa_c,
-                                                          dec.v_command, tread))  # Eq. 29
+        cmd_l, cmd_r = self.wheel_commands(dec)
         dvdt, vel, omega, domega = self._buffers
         dt = self.dt_s
         vl, vr, x, y, th = st.v_left, st.v_right, st.x, st.y, st.theta
@@ -509,10 +489,34 @@ class Simulation:
             plan_friction_margin=(
                 self.plans.friction_margin if self.plans is not None else None
             ),
+            tracked_time=self.plans.tracked_time(self.n_laps) if self.plans else None,
+            tracked_lap_time=(
+                self.plans.periodic.traversal_time
+                if self.plans is not None and self.plans.periodic is not None else None
+            ),
+            tracking_margin=(
+                self.settings.plan_friction_margin if self.command_source.name == "plan"
+                else None
+            ),
             horizon=self.horizon,
             wall_time=wall,
             **arrays,
         )
+
+
+def _reference_times(plans: TrackedPlans | None, laps: int) -> tuple[float | None, float | None]:
+    """What a run is compared with: the nominal plans' time over the run and lap, s.
+
+    The nominal plans are those ``slipplan plan`` makes for the file (the course, the
+    file's margin, no actuation); plans built without them stand for themselves.
+    """
+    if plans is None:
+        return None, None
+    reference = plans.nominal_time(laps)
+    if reference is None:
+        reference = plans.tracked_time(laps)
+    lap = plans.nominal_periodic if plans.nominal_periodic is not None else plans.periodic
+    return reference, (lap.traversal_time if lap is not None else None)
 
 
 # ---------------------------------------------------------------------------
@@ -565,7 +569,9 @@ def simulate(
         Start pose, m, m, rad; default the course's start pose.
     plans : TrackedPlans, optional
         Plans computed before by :func:`tracked_plans` with the same settings (saves
-        planning again, as :func:`compare` does).
+        planning again, as :func:`compare` does). Default: :func:`tracked_plans` for a
+        command that tracks them (``plan``), else only the nominal plans the run is
+        compared with (:func:`reference_plans`).
     **overrides
         Any ``[tracking]`` key, checked like the file's values, for example
         ``lookahead=0.2``, ``laps=3``, ``limiter=False``, ``stop_time=8.0`` or
@@ -592,7 +598,7 @@ def simulate(
     problem = problem.with_tracking(**overrides, controller=name)
     if plans is None:
         try:
-            plans = tracked_plans(problem)
+            plans = tracked_plans(problem) if cls.needs_plans else reference_plans(problem)
         except InfeasibleError:
             if cls.needs_plans:
                 raise
@@ -635,10 +641,11 @@ def compare(
     for c in names:
         SPEED_COMMANDS.get_checked(c, "controller")
     checked = problem.with_tracking(**overrides)  # every override checked once, up front
+    tracking = any(SPEED_COMMANDS[c].needs_plans for c in names)
     try:
-        plans = tracked_plans(checked)
+        plans = tracked_plans(checked) if tracking else reference_plans(checked)
     except InfeasibleError:
-        if any(SPEED_COMMANDS[c].needs_plans for c in names):
+        if tracking:
             raise
         plans = None
     declared = specs(TrackingSettings)
