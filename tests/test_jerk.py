@@ -185,3 +185,57 @@ def test_sine_course_is_jerk_limited_with_both_limits():
     p = Problem(course=Sine(0.2, 4.19, 2.0), robot=robot, objects=(obj,))
     plan = slipplan.plan(p, grid_points=300)
     assert np.max(np.abs(independent_jerk(plan))) <= 2.0 * (1 + 1e-4)
+
+
+def _servo_overshoot(mean, ref_start, ref_end, h, tau) -> float:
+    """Largest |servo acceleration - plan acceleration| at both ends of every period, m/s^2.
+
+    A first-order servo (time constant tau) whose command is held for a period h and
+    chosen to reach the period's end speed (the plan controller's inversion) accelerates
+    at ``r * mean`` at the period's start, ``r = h / (tau (1 - exp(-h/tau)))``, decaying
+    to ``r * mean * exp(-h/tau)`` at its end; ``mean`` is the period's speed change / h.
+    """
+    h = np.asarray(h, dtype=float)
+    r = h / (tau * (1.0 - np.exp(-h / tau)))
+    start = r * mean
+    end = start * np.exp(-h / tau)
+    return float(np.max(np.maximum(np.abs(start - ref_start), np.abs(end - ref_end))))
+
+
+def _stage_accel(plan, s, side: int) -> np.ndarray:
+    """The plan's stage acceleration just after (side > 0) or before ``s``, m/s^2."""
+    i = np.searchsorted(plan.s, s, side="right" if side > 0 else "left") - 1
+    return plan.a[np.clip(i, 0, len(plan.s) - 2)]
+
+
+def test_jerk_limit_lowers_the_servo_acceleration_overshoot_of_plan_and_tracked_run():
+    from slipplan.tracking import simulate, tracked_plans
+
+    out = {}
+    for jerk in (math.inf, 2.0):
+        p = line_problem(jerk)
+        tau, h = p.tracking.servo_time_constant, p.tracking.control_period
+        plan = slipplan.plan(p)
+        # the plan: the inverted servo driven at every control instant of the plan's time
+        t = np.append(np.arange(0.0, plan.traversal_time, h), plan.traversal_time)
+        v = plan.sample(t).v
+        a_start = plan.sample(np.minimum(t[:-1] + 1e-9, plan.traversal_time)).a
+        a_end = plan.sample(t[1:] - 1e-9).a
+        on_plan = _servo_overshoot(np.diff(v) / np.diff(t), a_start, a_end, np.diff(t), tau)
+        # the tracked run: the servo's acceleration from the run's own speeds, against
+        # the tracked plan's acceleration where the robot is
+        plans = tracked_plans(p)
+        run = simulate(p, "plan", plans=plans)
+        assert run.metrics()["slip_events"] == 0
+        sigma = np.array([plans.plan_at(float(s), p.course.length)[1] for s in run.s])
+        moving = run.v[1:] > 0.02  # leave out the completion test's creep at rest
+        in_run = _servo_overshoot(
+            (np.diff(run.v) / h)[moving], _stage_accel(plans.first, sigma[:-1], 1)[moving],
+            _stage_accel(plans.first, sigma[1:], -1)[moving], h, tau,
+        )
+        out[jerk] = (on_plan, in_run)
+    free, limited = out[math.inf], out[2.0]
+    # jerk-free, the plan's acceleration jumps by the friction budget's order (mu g =
+    # 1.96 m/s^2) within one period; jerk-limited by at most J h plus the ripple
+    assert free[0] > 1.0 and free[1] > 1.0
+    assert limited[0] < 0.5 * free[0] and limited[1] < 0.5 * free[1]
