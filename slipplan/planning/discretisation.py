@@ -198,17 +198,24 @@ def local_spacing(course: Course, tolerance: float = DEFAULT_GRID_TOLERANCE):
     spacing : ndarray
         Wanted grid spacing at each probe point, m.
     """
-    from scipy.ndimage import maximum_filter1d
-
     probe = course.sample(PROBE_POINTS)
     rate = np.maximum(np.abs(probe.kappa), np.sqrt(np.abs(probe.dkappa)))
     # Use both one-sided values at jumps, and look a little ahead and behind.
     window = max(3, int(0.01 * PROBE_POINTS) | 1)
-    rate = maximum_filter1d(rate, size=window, mode="nearest")
+    rate = _running_max(rate, window)
     L = course.length
     with np.errstate(divide="ignore"):
         spacing = np.minimum(L * AUTO_LENGTH_FRACTION, AUTO_SCALE_PER_TOL * tolerance / rate)
     return probe.s, spacing
+
+
+def _running_max(x: np.ndarray, window: int) -> np.ndarray:
+    """The largest value within ``window // 2`` samples either side (edges repeated), as
+    scipy.ndimage.maximum_filter1d(mode="nearest") for an odd window, whose import costs
+    a one-shot command more than the whole plan."""
+    half = window // 2
+    padded = np.concatenate([np.full(half, x[0]), x, np.full(half, x[-1])])
+    return np.lib.stride_tricks.sliding_window_view(padded, window).max(axis=1)
 
 
 def auto_grid_step(course: Course, tolerance: float = DEFAULT_GRID_TOLERANCE) -> float:
