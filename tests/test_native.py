@@ -8,8 +8,7 @@ exactly (:mod:`slipplan.planning.native_polish`). Every plan must agree with Cas
 within its certified gap (the default 1e-5, and 1e-6 asked for) plus IPOPT's
 tolerance, and CasADi's optimum must never beat the certified lower bound.
 
-``SLIPPLAN_NATIVE_CASES`` sets the number of seeded random problems (default 200) and
-``SLIPPLAN_NATIVE_AGREE_CASES`` how many of them are compared with CasADi (default 80).
+``SLIPPLAN_NATIVE_CASES`` sets the number of seeded random problems (default 200).
 """
 
 from __future__ import annotations
@@ -56,9 +55,6 @@ SOLVER_RTOL = 1e-6
 #: about 1e-12; build_plan itself refuses above 1 + 1e-4).
 UTILISATION_TOL = 1e-9
 N_CASES = int(os.environ.get("SLIPPLAN_NATIVE_CASES", "200"))
-#: Of those, how many are also solved by CasADi and compared (each costs about 0.5 s;
-#: the coverage tests below run over all N_CASES with the native backend only).
-N_AGREE = min(N_CASES, int(os.environ.get("SLIPPLAN_NATIVE_AGREE_CASES", "80")))
 
 
 def make(course, objects, robot=None, **plan_kw) -> Problem:
@@ -367,7 +363,7 @@ def _masked(message: str) -> str:
     return re.sub(r"[-+]?\d+(\.\d+)?(e[-+]?\d+)?", "#", message)
 
 
-@pytest.mark.parametrize("seed", range(N_AGREE))
+@pytest.mark.parametrize("seed", range(N_CASES))
 def test_agrees_with_casadi_on_random_problem(seed):
     problem, options, _ = random_problem(seed)
     try:
