@@ -214,6 +214,26 @@ class TrackingSettings(Settings):
         ``mu_static`` and ``mu_kinetic`` (> 0). Only the objects' physics in the
         simulator uses it; the plans, the limiter and the baseline still believe the
         file's values, as a robot would that does not know today's tray. Dimensionless.
+    replan_period : float
+        How often the ``replan`` controller plans the rest of the course (or its
+        window) again from the measured place and speed, s; at least
+        ``control_period``. Default 0.1 (:mod:`slipplan.tracking.replan`).
+    replan_window : float or None
+        ``replan``: how far ahead each replanning plans, m, to rest at the window's end
+        (a receding horizon); ``None`` (default): to the end of the course.
+    replan_friction_scale : float
+        ``replan``: the friction the controller believes at the start of the leg, as a
+        fraction of the file's (the user's estimate of today's tray), dimensionless.
+    replan_learn : bool
+        ``replan``: lower the friction estimate when an object is seen to creep
+        (:mod:`slipplan.tracking.replan`). Default true.
+    disturbance_time : float or None
+        A disturbance for every controller: from this time (s) for
+        ``disturbance_duration`` the speed command sent to the wheels may not rise above
+        the speed the robot had then (a slow vehicle ahead, a person crossing): the robot
+        falls behind its plan. ``None`` (default): none.
+    disturbance_duration : float
+        How long the disturbance lasts, s (default 1).
     max_slip_distance : float
         On a problem without a ``[tray]`` outline, an object whose centre of mass moves
         further than this from where it stood counts as lost (``objects_lost``,
@@ -286,9 +306,35 @@ class TrackingSettings(Settings):
     max_slip_distance: float = setting(
         0.03, unit="m", gt=0, allow_inf=True,
         doc="without a [tray] outline: an object further than this from its place is lost")
+    replan_period: float = setting(0.1, unit="s", gt=0, applies_to="replan",
+                                   doc="replan: plan the rest of the course this often "
+                                   "(>= control_period)")
+    replan_window: float | None = setting(
+        None, "float", unit="m", gt=0, applies_to="replan",
+        doc="replan: plan this far ahead, to rest at its end (default: the rest of the course)")
+    replan_friction_scale: float = setting(
+        1.0, unit="-", gt=0, applies_to="replan",
+        doc="replan: the friction it believes at the start, as a fraction of the file's")
+    replan_learn: bool = setting(True, applies_to="replan",
+                                 doc="replan: lower its friction estimate when an object creeps")
+    disturbance_time: float | None = setting(
+        None, "float", unit="s", ge=0,
+        doc="from this time the speed command may not rise above the speed then")
+    disturbance_duration: float = setting(1.0, unit="s", gt=0,
+                                          doc="how long the disturbance holds the speed")
 
     def check(self) -> None:
-        """``sim_step`` divides ``control_period`` into a whole number of steps."""
+        """``sim_step`` divides ``control_period`` into a whole number of steps; the
+        ``replan`` controller's ``replan_period`` is at least one control period."""
+        if self.controller == "replan" and self.replan_period < self.control_period * (
+            1.0 - STEP_RATIO_TOL
+        ):
+            raise ProblemError(
+                f"must be at least control_period ({self.control_period!r} s): a plan "
+                f"cannot be made more often than the controller runs, got "
+                f"{self.replan_period!r} s",
+                key="tracking.replan_period",
+            )
         n_sub = round(self.control_period / self.sim_step)
         if n_sub < 1 or abs(n_sub * self.sim_step - self.control_period) > (
             STEP_RATIO_TOL * self.control_period

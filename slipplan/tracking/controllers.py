@@ -12,6 +12,9 @@ built with one signature, ``Command(problem, settings, plans)``:
 - ``"plan"`` -- the time-optimal plan, planned for the robot that drives it
   (:mod:`slipplan.tracking.tracked_plan`), read where the robot is, with the wheel
   servos inverted over each control period (:class:`PlanCommand`).
+- ``"replan"`` -- the ``plan`` command's tracking, of a speed profile planned again
+  every ``replan_period`` from the measured place and speed, with a friction estimate
+  learned online (:class:`~slipplan.tracking.replan.ReplanCommand`).
 - ``"curvature"`` -- the rule of standard pure-pursuit navigation stacks:
   ``v <= sqrt(a_lat_max / |kappa_c|)`` with fixed acceleration and deceleration limits
   (:class:`CurvatureCommand`).
@@ -71,6 +74,14 @@ class ControlInput:
         The speed cap on this circle: the robot's ``max_speed`` and the speed at which
         the outer wheel reaches ``max_wheel_speed``, m/s. The simulator applies it to
         every command.
+    creeping : tuple of bool
+        Per object: whether it is seen to move on the tray (not stuck now, or broke
+        away during the last period), as a tray camera would see it. Lost objects:
+        False.
+    friction_demand : tuple of float
+        Per object: the largest friction it needed over the last period as a fraction
+        of what the file's mu_s holds, ``|f*| / (mu_s m g)`` (dimensionless), what the
+        robot computes from its own motion and the object's place.
     """
 
     t: float
@@ -79,6 +90,8 @@ class ControlInput:
     v: float
     kappa_c: float
     v_cap: float = math.inf
+    creeping: tuple[bool, ...] = ()
+    friction_demand: tuple[float, ...] = ()
 
 
 @dataclass(frozen=True)
@@ -172,6 +185,10 @@ class SpeedCommand:
     name = ""
     #: Whether the command cannot run without the tracked plans.
     needs_plans = False
+    #: Other commands whose own settings (``applies_to``) this command uses too.
+    shares_settings_of: tuple[str, ...] = ()
+    #: Whether :func:`~slipplan.tracking.compare` runs it when not told which to run.
+    compared_by_default = True
 
     def __init__(self, problem: Problem, settings: TrackingSettings, plans: TrackedPlans | None):
         self.problem = problem
@@ -428,17 +445,29 @@ class PlanCommand(SpeedCommand):
         schedule = self.plans.lookahead_speed
         return v if schedule is None else schedule(progress)
 
+    def tracked_here(self, inp: ControlInput) -> tuple[Plan, float]:
+        """The plan that applies where the robot is, and its arc length along it, m."""
+        return self.plans.plan_at(inp.progress, self.length)
+
+    def admissible(self, plan: Plan) -> _Admissible:
+        """The path accelerations ``plan``'s own constraints admit (cached per plan)."""
+        admissible = self._admissible.get(id(plan))
+        if admissible is None:
+            admissible = self._admissible[id(plan)] = _Admissible(plan)
+        return admissible
+
     def desired_speed(self, inp: ControlInput) -> float:
         """V_0d, m/s: the speed to have at the end of this control period."""
-        plan, sigma = self.plans.plan_at(inp.progress, self.length)
+        plan, sigma = self.tracked_here(inp)
+        final_decel = abs(float(plan.a[-1])) if self.plans.periodic is None else 0.0
         if self.plans.periodic is None and sigma >= plan.s[-1]:
-            return max(0.0, inp.v - self.final_decel * self.period)
+            return max(0.0, inp.v - final_decel * self.period)
         t = _plan_time_at(plan, sigma) + self.period
         if t <= plan.traversal_time:
             target = _plan_speed_at_time(plan, t)
         elif self.plans.periodic is None:
             # The plan ends within this period: stop, but no harder than the plan stops.
-            target = max(float(plan.v[-1]), inp.v - self.final_decel * self.period)
+            target = max(float(plan.v[-1]), inp.v - final_decel * self.period)
         else:
             lap = self.plans.periodic
             target = _plan_speed_at_time(lap, (t - plan.traversal_time) % lap.traversal_time)
@@ -447,10 +476,7 @@ class PlanCommand(SpeedCommand):
         # not held back: the target never brakes harder than the plan does plus what
         # returns the robot to the plan within the period, and a robot left above a
         # profile that brakes at the friction limit could never get back under it.
-        admissible = self._admissible.get(id(plan))
-        if admissible is None:
-            admissible = self._admissible[id(plan)] = _Admissible(plan)
-        _, hi = admissible(sigma, inp.v)
+        _, hi = self.admissible(plan)(sigma, inp.v)
         accel = min((target - inp.v) / self.period, hi)
         return inp.v + accel * self.period
 
@@ -509,3 +535,6 @@ class CurvatureCommand(SpeedCommand):
 # online method, then the navigation stacks' baseline.
 for _command in (PlanCommand, GreedyCommand, CurvatureCommand):
     SPEED_COMMANDS.register(_command)
+
+# The replanning command (slipplan.tracking.replan) registers itself after these.
+from slipplan.tracking import replan as _replan  # noqa: E402,F401

@@ -38,7 +38,9 @@
   ``d_negative_mode``, ``guidance``, ``lookahead_m``, ``lookahead_gain_s2pm``,
   ``end`` (``"completed"``, ``"stopped"`` or ``"time_limit"``), ``simulated_time_s``,
   ``time_limit_s``, ``limiter_active_time_s``, ``wall_time_s``, ``fell_off`` (names of
-  the objects lost over the outline's edge), ``max_slip_distance_m`` (null when a tray
+  the objects lost over the outline's edge), ``replan_calls``, ``replan_time_median_s``
+  and ``replan_time_max_s`` (the ``replan`` controller's replannings and their wall time
+  per call, s; 0 and null for the other controllers), ``max_slip_distance_m`` (null when a tray
   outline decides), the provenance ``slipplan_version``, ``input_path``, ``input_sha256``
   (:mod:`slipplan.provenance`), and ``objects``: one record per object (start position,
   whether a region object was simulated at its centroid, slip intervals, distance and
@@ -301,6 +303,8 @@ class Run:
     tracking_margin : float or None
         The ``plan`` controller's extra friction margin on top of ``[plan]``'s
         (``[tracking].plan_friction_margin``); None for the other controllers.
+    replan_times : tuple of float
+        Wall time of each replanning of the ``replan`` controller, s (empty otherwise).
     """
 
     problem: Problem = field(repr=False)
@@ -343,6 +347,7 @@ class Run:
     tracked_time: float | None = None
     tracked_lap_time: float | None = None
     tracking_margin: float | None = None
+    replan_times: tuple[float, ...] = ()
 
     # ------------------------------------------------------------------ derived
     @property
@@ -533,6 +538,13 @@ class Run:
                 "limiter_active_time_s": _num(float(np.count_nonzero(self.limiter_active)) * dt),
                 "limiter_intervals_s": [[_num(a), _num(b)] for a, b in self.intervals("limiter")],
                 "wall_time_s": _num(self.wall_time, 4),
+                "replan_calls": len(self.replan_times),
+                "replan_time_median_s": (
+                    _num(float(np.median(self.replan_times)), 6) if self.replan_times else None
+                ),
+                "replan_time_max_s": (
+                    _num(float(np.max(self.replan_times)), 6) if self.replan_times else None
+                ),
                 "fell_off": [o.name for o in self.objects if o.fell_off_time is not None],
                 "max_slip_distance_m": (
                     None if self.problem.tray is not None else _num(st.max_slip_distance)

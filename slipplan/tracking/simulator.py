@@ -74,7 +74,7 @@ from slipplan.tracking.controllers import (
 )
 from slipplan.tracking.guidance import Guidance, GuidanceOutput
 from slipplan.tracking.limiter import Limiter, LimiterBounds
-from slipplan.tracking.objects import ObjectBank
+from slipplan.tracking.objects import SLIDING, SLIDING_SPINNING, SPINNING, STUCK, ObjectBank
 from slipplan.tracking.run import ObjectTrace, Run, RunList
 from slipplan.tracking.tracked_plan import reference_plans, tracked_plans
 
@@ -251,6 +251,7 @@ class Simulation:
             {"state": [], "dx": [], "dy": [], "util": []} for _ in range(len(self.bank))
         ]
         self._buffers = np.empty((4, self.n_sub))
+        self._held: float | None = None
 
     # ------------------------------------------------------------------ steps
     def _advance_progress(self, prev_s: float, prev_p: float, s: float) -> float:
@@ -325,8 +326,37 @@ class Simulation:
         st = self.state
         v_cap = float(sm.speed_cap(gd.kappa_c, self.problem.robot))
         remaining = math.inf if self.closed else self.length - st.progress_meas
-        inp = ControlInput(st.t, st.progress_meas, remaining, st.v, gd.kappa_c, v_cap)
+        inp = ControlInput(st.t, st.progress_meas, remaining, st.v, gd.kappa_c, v_cap,
+                           *self._load_seen())
         return min(self.command_source.desired_speed(inp), v_cap), v_cap
+
+    def _load_seen(self) -> tuple[tuple[bool, ...], tuple[float, ...]]:
+        """What the robot sees of its load: which objects creep, and their demand.
+
+        An object creeps when it is not stuck (and not lost) or broke away during the
+        last period (its utilisation of the true friction exceeded 1). Its demand is
+        ``|f*| / (mu_s m g)`` with the file's mu_s: the true utilisation times the true
+        friction's scale, the same number the robot computes from its own motion.
+        """
+        util = self.state.util
+        codes = self.bank.codes()
+        scale = self.settings.friction_scale
+        creeping = tuple(
+            code in (SLIDING, SPINNING, SLIDING_SPINNING) or (code == STUCK and u > 1.0)
+            for code, u in zip(codes, util, strict=True)
+        )
+        return creeping, tuple(u * scale for u in util)
+
+    def disturb(self, v_command: float) -> float:
+        """The disturbance (``disturbance_time``): no rise above the speed it began at."""
+        start = self.settings.disturbance_time
+        if start is None or self.state.t < start - 1e-12:
+            return v_command
+        if self.state.t >= start + self.settings.disturbance_duration - 1e-12:
+            return v_command
+        if self._held is None:
+            self._held = self.state.v
+        return min(v_command, self._held)
 
     def limit(self, gd: GuidanceOutput, kappa_rate: float, v_desired: float,
               v_cap: float) -> _Decision:
@@ -342,7 +372,7 @@ class Simulation:
             v_command = v + accel * self.horizon  # Eq. 28
         else:
             accel, v_command = request, v_desired
-        v_command = min(max(v_command, 0.0), v_cap)  # never reverse
+        v_command = min(max(self.disturb(v_command), 0.0), v_cap)  # never reverse
         return _Decision(gd, v_desired, bounds, request, accel, v_command,
                          self.use_limiter and accel != request)
 
@@ -495,9 +525,11 @@ class Simulation:
                 if self.plans is not None and self.plans.periodic is not None else None
             ),
             tracking_margin=(
-                self.settings.plan_friction_margin if self.command_source.name == "plan"
+                self.settings.plan_friction_margin
+                if "plan" in (self.command_source.name, *self.command_source.shares_settings_of)
                 else None
             ),
+            replan_times=tuple(getattr(self.command_source, "replan_times", ())),
             horizon=self.horizon,
             wall_time=wall,
             **arrays,
@@ -522,12 +554,18 @@ def _reference_times(plans: TrackedPlans | None, laps: int) -> tuple[float | Non
 # ---------------------------------------------------------------------------
 # The API
 # ---------------------------------------------------------------------------
+def _uses(controller: str) -> tuple[str, ...]:
+    """The controllers whose own settings ``controller`` uses (itself included)."""
+    cls = SPEED_COMMANDS[controller] if controller in SPEED_COMMANDS.names() else None
+    return (controller, *getattr(cls, "shares_settings_of", ()))
+
+
 def _check_applies(controller: str, overrides: dict[str, Any], source: str | None) -> None:
     """Refuse an override that belongs to another controller (``applies_to``)."""
     declared = specs(TrackingSettings)
     for name in overrides:
         owner = declared[name].applies_to if name in declared else None
-        if owner is not None and owner != controller:
+        if owner is not None and owner not in _uses(controller):
             raise ProblemError(
                 f"only the {owner} controller uses it, this run uses {controller!r} "
                 f"(got {overrides[name]!r})",
@@ -637,7 +675,10 @@ def compare(
     RunList
         The runs in the order of ``controllers``, with :meth:`~RunList.table`.
     """
-    names = tuple(SPEED_COMMANDS) if controllers is None else tuple(controllers)
+    names = (
+        tuple(c for c in SPEED_COMMANDS if SPEED_COMMANDS[c].compared_by_default)
+        if controllers is None else tuple(controllers)
+    )
     for c in names:
         SPEED_COMMANDS.get_checked(c, "controller")
     checked = problem.with_tracking(**overrides)  # every override checked once, up front
@@ -652,6 +693,6 @@ def compare(
     runs = []
     for c in progress(names, desc=f"compare {problem.label}", unit="run"):
         own = {k: v for k, v in overrides.items()
-               if k not in declared or declared[k].applies_to in (None, c)}
+               if k not in declared or declared[k].applies_to in (None, *_uses(c))}
         runs.append(simulate(problem, c, plans=plans, **own))
     return RunList(runs)

@@ -1,0 +1,387 @@
+"""Replanning in the loop: the ``replan`` speed command (issue 12, item 2).
+
+:class:`ReplanCommand` tracks its plan exactly as the ``plan`` controller does
+(:class:`~slipplan.tracking.controllers.PlanCommand`: the servo inverted, the plan read
+where the robot is, catching up no faster than the plan's own constraints allow), but
+every ``[tracking] replan_period`` (default 0.1 s, at least one control period) it
+replaces that plan by a new speed profile from the measured place and speed to rest at
+the end of the course (or at the end of a receding window of ``replan_window`` m).
+
+**What is replanned.** Only the speed profile. The path, its grid and every
+constraint on it are those of the tracked plan of :func:`~slipplan.tracking.
+tracked_plan.tracked_plans` (planned on the path the guidance drives, with the servo's
+ripple budgeted, :mod:`slipplan.tracking.tracked_plan`), made once before departure;
+the native kernel's per-stage bands (:func:`slipplan.planning.native_backend.
+kernel_arrays`) are computed once too (again only when the friction estimate
+changes), and a replanning is the native kernel's backward pass over the stages ahead
+and its greedy forward pass (:mod:`slipplan.planning.native_kernel`; TOPP-RA's two
+passes, the time-optimal profile of the discretised problem wherever the greedy step is
+optimal: no certificate and no barrier polish, which a 10 ms control period has no
+room for). ``benchmarks/bench_replan.py`` measures one call.
+
+**Where the profile starts.** At the grid point at or behind the measured arc length
+(at most one stage, 5 mm on a driven path, behind the robot), at the measured speed.
+When that speed is outside the controllable set there (the robot is faster than it can
+still brake from, for example after the friction estimate was lowered, or slower than
+the set's lower end), the profile starts from the nearest end of the set: from the
+bound when the robot is too fast; the command then brakes at once as the ``plan``
+command does when it finds itself above its plan (braking is never held back), so the
+profile it tracks is the fastest one that is still feasible from where the robot
+should be. The profile ends at rest at the course's end (or the window's).
+
+**Friction learned online.** The controller keeps an estimate ``f`` of the true friction
+as a fraction of the file's; the plans it makes scale every friction cone and every
+rotational-slip limit by ``f`` (both are proportional to mu, Eq. 17-18). It starts at
+``replan_friction_scale`` (1.0: the file is right; the user may pass what today's tray
+is known to be, at the start of each leg). With ``replan_learn`` (default) it is
+lowered from what the robot can see:
+
+- *creep*: an object is seen to move on the tray (a tray camera or tactile sensor; in
+  the simulator an object that is not stuck, or broke away during the last control
+  period);
+- *demand*: the friction each object needs, ``|f*| / (mu_s m g)`` with the file's mu_s,
+  which the robot computes from its own measured motion and the object's place
+  (:attr:`~slipplan.tracking.controllers.ControlInput.friction_demand`).
+
+At the onset of a creep the object's demand is what its true friction holds at most,
+so ``f = min(f, (1 - LEARN_BACKOFF) * demand)``. While any object creeps the plans use
+the kinetic friction, ``f * min(mu_k / mu_s)`` over the load, so that the creeping
+object is decelerated relative to the tray and sticks again; once every object is
+stuck again the plans return to ``f``. Each change of the estimate replans at once.
+Learning from creep means the first creep happens (a few millimetres at most at the
+defaults): the estimate cannot be lowered before the friction has shown it is lower.
+The estimate is never raised. ``replan_learn = false`` keeps ``f`` at
+``replan_friction_scale``.
+
+Open courses only (a closed course's rest of the course is endless, and a window over
+the seam would need the periodic lap's grid tiled); the run's metrics report
+``replan_calls``, ``replan_time_median_s`` and ``replan_time_max_s``
+(:meth:`slipplan.tracking.run.Run.metrics`).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+from types import SimpleNamespace
+
+import numpy as np
+
+from slipplan.errors import ProblemError
+from slipplan.planning.discretisation import Discretisation
+from slipplan.problem import Problem, TrackingSettings
+from slipplan.tracking.controllers import (
+    SPEED_COMMANDS,
+    ControlInput,
+    PlanCommand,
+    TrackedPlans,
+    _Admissible,
+)
+
+__all__ = ["LEARN_BACKOFF", "MIN_FRICTION_SCALE", "Profile", "Replanner", "ReplanCommand"]
+
+#: Relative back-off of the learned friction from the demand at the onset of a creep.
+LEARN_BACKOFF = 0.02
+#: The learned friction estimate is never lowered below this fraction of the file's.
+MIN_FRICTION_SCALE = 0.05
+
+
+@dataclasses.dataclass(frozen=True)
+class Profile:
+    """A replanned speed profile along the tracked plan's path, from ``s[0]`` on.
+
+    Attributes
+    ----------
+    s : ndarray, shape (n+1,)
+        Arc length along the tracked plan's path, m (a slice of its grid).
+    v : ndarray, shape (n+1,)
+        Speed, m/s.
+    a : ndarray, shape (n,)
+        Path acceleration of each stage, m/s^2 (constant over the stage).
+    t : ndarray, shape (n+1,)
+        Time from the profile's start, s.
+    discretisation : Discretisation
+        The constraints it was planned with (the friction estimate applied).
+    clipped : bool
+        Whether the measured start speed was outside the controllable set and the
+        profile starts from its nearest end instead.
+    """
+
+    s: np.ndarray
+    v: np.ndarray
+    a: np.ndarray
+    t: np.ndarray
+    discretisation: Discretisation
+    clipped: bool = False
+
+    @property
+    def traversal_time(self) -> float:
+        """Time from the profile's start to its end, s."""
+        return float(self.t[-1])
+
+    def speed_at(self, s) -> np.ndarray:
+        """Speed at arc length ``s`` (m), m/s (constant acceleration per stage)."""
+        s = np.clip(np.asarray(s, dtype=float), self.s[0], self.s[-1])
+        i = np.clip(np.searchsorted(self.s, s, side="right") - 1, 0, len(self.a) - 1)
+        return np.sqrt(np.maximum(self.v[i] ** 2 + 2.0 * self.a[i] * (s - self.s[i]), 0.0))
+
+
+def _scaled(disc: Discretisation, scale: float) -> Discretisation:
+    """``disc`` with every friction cone and rotational-slip limit scaled by ``scale``."""
+    if scale == 1.0:
+        return disc
+    out = {}
+    for side in ("start", "end"):
+        pc = getattr(disc, side)
+        radius = pc.cone_radius.copy()
+        radius[[lab.startswith("friction:") for lab in pc.cone_label]] *= scale
+        bound = pc.row_bound.copy()
+        bound[[lab.startswith("rotation:") for lab in pc.row_label]] *= scale
+        out[side] = dataclasses.replace(pc, cone_radius=radius, row_bound=bound)
+    return dataclasses.replace(disc, **out)
+
+
+class Replanner:
+    """Fast replanning of the speed profile on a fixed discretisation (native kernel).
+
+    Parameters
+    ----------
+    disc : Discretisation
+        The path's grid and constraints (an open course's).
+    kernel : str, optional
+        ``"auto"``, ``"compiled"`` (default: the control loop calls it thousands of
+        times) or ``"interpreted"``.
+    """
+
+    def __init__(self, disc: Discretisation, kernel: str | None = None, calls: int = 1):
+        from slipplan.planning.native_backend import (
+            EVALUATIONS_OPEN,
+            INTERPRETED_COST,
+            kernel_arrays,
+            kernel_module,
+        )
+
+        self.base = disc
+        n_bands = 2 * (len(disc.start.cone_radius) + len(disc.start.row_bound))
+        work = INTERPRETED_COST * disc.n_stages * (n_bands + 1) * EVALUATIONS_OPEN * calls
+        self.nk = kernel_module(disc.n_stages, n_bands, False, kernel, work)
+        self._kernel_arrays = kernel_arrays
+        self._arrays: dict[float, tuple] = {}
+        self.arrays(1.0)  # the kernel's first call (a compile, or loading its cache)
+
+    def arrays(self, scale: float) -> tuple:
+        """``(disc, bands, x_cap, deltas)`` at a friction scale (cached)."""
+        out = self._arrays.get(scale)
+        if out is None:
+            disc = _scaled(self.base, scale)
+            out = self._arrays[scale] = (disc, *self._kernel_arrays(disc, self.nk))
+        return out
+
+    def _first_stage(self, disc: Discretisation, i: int, length: float):
+        """The kernel's band and cap of the part of stage ``i`` ahead of the robot.
+
+        The stage's own constraints (at its two grid points) over the shorter length
+        ``length`` (m) from the robot to the stage's end.
+        """
+        st, en = disc.start, disc.end
+        cut = slice(i, i + 2)
+        return self.nk.stage_bands(
+            st.cone_accel_coef[cut], st.cone_v2_coef[cut], en.cone_accel_coef[cut],
+            en.cone_v2_coef[cut], st.cone_radius, st.row_accel_coef[cut],
+            st.row_v2_coef[cut], en.row_accel_coef[cut], en.row_v2_coef[cut], st.row_bound,
+            disc.v2_upper[cut], np.array([length]),
+        )
+
+    def __call__(self, sigma: float, v: float, window: float | None = None,
+                 scale: float = 1.0) -> Profile | None:
+        """The fastest profile from ``(sigma, v)`` to rest at the end (or window's end).
+
+        Parameters
+        ----------
+        sigma : float
+            Arc length along the path, m.
+        v : float
+            Measured speed, m/s (clipped into the controllable set, see the module
+            docstring).
+        window : float, optional
+            Plan this far ahead, m (to rest at the window's end, on a grid point);
+            default the rest of the path.
+        scale : float
+            Friction estimate as a fraction of the discretisation's.
+
+        Returns
+        -------
+        Profile or None
+            None when no profile exists from there (empty controllable sets), or the
+            robot is at the path's end.
+        """
+        disc, bands, x_cap, deltas = self.arrays(scale)
+        s = disc.s
+        N = disc.n_stages
+        if sigma >= s[-1] - _SNAP:
+            return None
+        sigma = max(float(sigma), float(s[0]))
+        # The robot is in stage i0; the profile starts at the robot, with the part of
+        # stage i0 ahead of it (unless the robot is at its end) and then stages i0+1...
+        i0 = min(max(int(np.searchsorted(s, sigma, side="right")) - 1, 0), N - 1)
+        head = float(s[i0 + 1]) - sigma
+        first = i0 + 1 if head <= _SNAP else i0
+        i1 = N
+        if window is not None:
+            i1 = min(N, max(first + 1, int(np.searchsorted(s, sigma + window, side="left"))))
+        nk = self.nk
+        count = np.zeros(3, dtype=np.int64)
+        K = np.empty((i1 - i0, 2))  # controllable sets at s[i0 + 1] ... s[i1]
+        if i1 > i0 + 1 and nk.backward_pass(bands[i0 + 1:i1], x_cap[i0 + 1:i1],
+                                            deltas[i0 + 1:i1], 0.0, 0.0, K, count) >= 0:
+            return None
+        if i1 == i0 + 1:
+            K[0] = 0.0
+        if first == i0:
+            b0, c0 = self._first_stage(disc, i0, head)
+            K0 = np.empty((2, 2))
+            if nk.backward_pass(b0, c0, np.array([head]), K[0, 0], K[0, 1], K0, count) >= 0:
+                return None
+            x0 = v * v
+            clipped = not (K0[0, 0] <= x0 <= K0[0, 1])
+            x0 = min(max(x0, float(K0[0, 0])), float(K0[0, 1]))
+            x_head, u_head = np.empty(2), np.empty(1)
+            if nk.forward_pass(b0, np.array([head]), K0, x0, x_head, u_head,
+                               np.empty(1, dtype=np.bool_)) >= 0:
+                return None
+            x1 = float(x_head[1])
+        else:
+            x1 = v * v
+            clipped = not (K[0, 0] <= x1 <= K[0, 1])
+            x1 = min(max(x1, float(K[0, 0])), float(K[0, 1]))
+            x0 = x1
+        n = i1 - i0 - 1
+        x = np.empty(n + 1)
+        u = np.empty(n)
+        if n and nk.forward_pass(bands[i0 + 1:i1], deltas[i0 + 1:i1], K, x1, x, u,
+                                 np.empty(n, dtype=np.bool_)) >= 0:
+            return None
+        x[0] = x1
+        if first == i0:
+            grid = np.concatenate([[sigma], s[i0 + 1:i1 + 1]])
+            x = np.concatenate([[x0], x])
+        else:
+            grid = s[i0 + 1:i1 + 1]
+        d = np.diff(grid)
+        vel = np.sqrt(np.maximum(x, 0.0))
+        pair = vel[:-1] + vel[1:]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            dt = np.where(pair > 0, 2.0 * d / pair, 0.0)
+        t = np.concatenate([[0.0], np.cumsum(dt)])
+        return Profile(grid, vel, np.diff(x) / (2.0 * d), t, disc, clipped)
+
+
+#: A robot within this distance of a grid point (m) starts its profile there.
+_SNAP = 1e-6
+
+
+class ReplanCommand(PlanCommand):
+    """Track a plan made again every ``replan_period`` from the measured state.
+
+    See the module docstring. The tracking itself is :class:`PlanCommand`'s, on the
+    latest profile; the first profile is the tracked plan itself (planned from rest
+    before departure), the first replanning comes one ``replan_period`` later, and any
+    change of the friction estimate replans at once.
+    """
+
+    name = "replan"
+    needs_plans = True
+    inverts_servo = True
+    shares_settings_of = ("plan",)
+    compared_by_default = False
+
+    def __init__(self, problem: Problem, settings: TrackingSettings, plans: TrackedPlans):
+        if problem.course.closed:
+            raise ProblemError(
+                "the replan controller drives open courses only (use plan on a closed one)",
+                problem.source, "tracking.controller",
+            )
+        super().__init__(problem, settings, plans)
+        calls = max(1, round(plans.first.traversal_time / settings.replan_period))
+        self.replanner = Replanner(plans.first.discretisation, calls=calls)
+        self.replan_period = settings.replan_period
+        self.window = settings.replan_window
+        self.learn = settings.replan_learn
+        self.friction_estimate = settings.replan_friction_scale
+        ratios = [(o.mu_kinetic or o.mu_static) / o.mu_static for o in problem.objects]
+        self.kinetic_ratio = min(ratios) if ratios else 1.0
+        #: Wall time of each replanning, s.
+        self.replan_times: list[float] = []
+        #: ``(t, friction scale used)`` at each change of the scale the plans use.
+        self.friction_history: list[tuple[float, float]] = []
+        #: Times at which a profile started from the controllable set's bound, s.
+        self.clipped_times: list[float] = []
+        self._scale_used = self.friction_estimate
+        self._next = self.replan_period
+        self._seen = [False] * len(problem.objects)
+        first = self._first_profile(plans.first, self._scale_used)
+        self.profile = first
+        self._admissible_by_scale: dict[float, _Admissible] = {}
+
+    def _first_profile(self, plan, scale: float):
+        """The tracked plan itself (scale 1), else a plan from rest at the scale."""
+        if scale == 1.0:
+            return plan
+        profile = self.replanner(0.0, 0.0, self.window, scale)
+        if profile is None:
+            raise ProblemError(
+                f"no slip-free plan from rest at friction scale {scale!r}",
+                self.problem.source, "tracking.replan_friction_scale",
+            )
+        return profile
+
+    def tracked_here(self, inp: ControlInput):
+        """The latest profile and the robot's arc length along its path, m."""
+        return self.profile, self.plans.first_map(inp.progress)
+
+    def admissible(self, plan) -> _Admissible:
+        """The constraints of the latest profile (at the friction scale it used)."""
+        scale = self._scale_used
+        adm = self._admissible_by_scale.get(scale)
+        if adm is None:
+            disc = self.replanner.arrays(scale)[0]
+            adm = self._admissible_by_scale[scale] = _Admissible(
+                SimpleNamespace(discretisation=disc))
+        return adm
+
+    def _learn(self, inp: ControlInput) -> float:
+        """Update the friction estimate from the objects; the scale the plans use now."""
+        creeping = inp.creeping
+        if not self.learn or not creeping:
+            return self.friction_estimate
+        for k, c in enumerate(creeping):
+            if c and not self._seen[k] and k < len(inp.friction_demand):
+                demand = inp.friction_demand[k]
+                self.friction_estimate = max(
+                    MIN_FRICTION_SCALE,
+                    min(self.friction_estimate, (1.0 - LEARN_BACKOFF) * demand),
+                )
+            self._seen[k] = c
+        return self.friction_estimate * (self.kinetic_ratio if any(creeping) else 1.0)
+
+    def desired_speed(self, inp: ControlInput) -> float:
+        """V_0d, m/s: replan when due, then track as :class:`PlanCommand` does."""
+        scale = self._learn(inp)
+        if inp.t >= self._next - 1e-9 or scale != self._scale_used:
+            sigma = self.plans.first_map(inp.progress)
+            t0 = time.perf_counter()
+            profile = self.replanner(sigma, inp.v, self.window, scale)
+            self.replan_times.append(time.perf_counter() - t0)
+            if profile is not None:
+                if scale != self._scale_used:
+                    self.friction_history.append((inp.t, scale))
+                self.profile = profile
+                self._scale_used = scale
+                if profile.clipped and inp.v * inp.v > profile.v[0] ** 2:
+                    self.clipped_times.append(inp.t)
+            while self._next <= inp.t + 1e-9:
+                self._next += self.replan_period
+        return super().desired_speed(inp)
+
+
+SPEED_COMMANDS.register(ReplanCommand)
