@@ -207,9 +207,9 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     plans = None
     if args.plan_csv:
         name = problem.tracking.controller if controller is None else controller
-        if name != "plan":
+        if name not in ("plan", "replan"):
             raise ProblemError(
-                f"only the plan controller tracks a plan, this run uses {name!r}",
+                f"only the plan and replan controllers track a plan, this run uses {name!r}",
                 key="--plan-csv",
             )
         plans = tracked_plans(problem.with_tracking(**overrides))

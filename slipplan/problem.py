@@ -306,7 +306,7 @@ class TrackingSettings(Settings):
     max_slip_distance: float = setting(
         0.03, unit="m", gt=0, allow_inf=True,
         doc="without a [tray] outline: an object further than this from its place is lost")
-    replan_period: float = setting(0.1, unit="s", gt=0, applies_to="replan",
+    replan_period: float = setting(0.1, unit="s", gt=0, applies_to="replan", cli=True,
                                    doc="replan: plan the rest of the course this often "
                                    "(>= control_period)")
     replan_window: float | None = setting(
@@ -318,7 +318,7 @@ class TrackingSettings(Settings):
     replan_learn: bool = setting(True, applies_to="replan",
                                  doc="replan: lower its friction estimate when an object creeps")
     disturbance_time: float | None = setting(
-        None, "float", unit="s", ge=0,
+        None, "float", unit="s", ge=0, cli=True,
         doc="from this time the speed command may not rise above the speed then")
     disturbance_duration: float = setting(1.0, unit="s", gt=0,
                                           doc="how long the disturbance holds the speed")

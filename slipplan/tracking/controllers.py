@@ -79,9 +79,10 @@ class ControlInput:
         away during the last period), as a tray camera would see it. Lost objects:
         False.
     friction_demand : tuple of float
-        Per object: the largest friction it needed over the last period as a fraction
-        of what the file's mu_s holds, ``|f*| / (mu_s m g)`` (dimensionless), what the
-        robot computes from its own motion and the object's place.
+        Per object: the largest friction it needed over the last control period in
+        which it stayed stuck, as a fraction of what the file's mu_s holds, ``|f*| /
+        (mu_s m g)`` (dimensionless), what the robot computes from its own motion and
+        the object's place: friction that held, a lower bound of the true one.
     """
 
     t: float
@@ -476,9 +477,15 @@ class PlanCommand(SpeedCommand):
         # not held back: the target never brakes harder than the plan does plus what
         # returns the robot to the plan within the period, and a robot left above a
         # profile that brakes at the friction limit could never get back under it.
-        _, hi = self.admissible(plan)(sigma, inp.v)
-        accel = min((target - inp.v) / self.period, hi)
+        lo, hi = self.admissible(plan)(sigma, inp.v)
+        accel = self.bounded((target - inp.v) / self.period, lo, hi)
         return inp.v + accel * self.period
+
+    def bounded(self, accel: float, lo: float, hi: float) -> float:
+        """The path acceleration to command, m/s^2, from the one the plan asks for and
+        the interval ``[lo, hi]`` its constraints admit where the robot is: catching up
+        is held to ``hi``, braking is not held back (see :meth:`desired_speed`)."""
+        return min(accel, hi)
 
 
 class CurvatureCommand(SpeedCommand):

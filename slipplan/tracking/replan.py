@@ -39,17 +39,22 @@ lowered from what the robot can see:
 - *creep*: an object is seen to move on the tray (a tray camera or tactile sensor; in
   the simulator an object that is not stuck, or broke away during the last control
   period);
-- *demand*: the friction each object needs, ``|f*| / (mu_s m g)`` with the file's mu_s,
-  which the robot computes from its own measured motion and the object's place
-  (:attr:`~slipplan.tracking.controllers.ControlInput.friction_demand`).
+- *demand*: the friction each object needed over the last control period in which it
+  held, ``|f*| / (mu_s m g)`` with the file's mu_s, which the robot computes from its
+  own measured motion and the object's place
+  (:attr:`~slipplan.tracking.controllers.ControlInput.friction_demand`): friction that
+  held, so a lower bound of the true one.
 
-At the onset of a creep the object's demand is what its true friction holds at most,
-so ``f = min(f, (1 - LEARN_BACKOFF) * demand)``. While any object creeps the plans use
-the kinetic friction, ``f * min(mu_k / mu_s)`` over the load, so that the creeping
-object is decelerated relative to the tray and sticks again; once every object is
-stuck again the plans return to ``f``. Each change of the estimate replans at once.
-Learning from creep means the first creep happens (a few millimetres at most at the
-defaults): the estimate cannot be lowered before the friction has shown it is lower.
+At the onset of a creep ``f`` falls by :data:`LEARN_STEP` and to at most ``(1 -
+LEARN_BACKOFF)`` times the demand that last held (if the object held any: one that
+breaks away in the first moment of motion tells nothing), but by at most half. While
+any object creeps the plans use the kinetic friction, ``f * min(mu_k / mu_s)`` over the
+load, so that the creeping object is decelerated relative to the tray and sticks again,
+and ``f`` falls by :data:`LEARN_STEP` at each replanning until it does; once every
+object is stuck again the plans return to ``f``. Each change of the scale the plans use
+replans at once. Learning from creep means the first creep happens: the estimate
+cannot be lowered before the friction has shown that it is lower (a run that must not
+creep at all is given ``replan_friction_scale`` instead).
 The estimate is never raised. ``replan_learn = false`` keeps ``f`` at
 ``replan_friction_scale``.
 
@@ -78,10 +83,15 @@ from slipplan.tracking.controllers import (
     _Admissible,
 )
 
-__all__ = ["LEARN_BACKOFF", "MIN_FRICTION_SCALE", "Profile", "Replanner", "ReplanCommand"]
+__all__ = [
+    "LEARN_BACKOFF", "LEARN_STEP", "MIN_FRICTION_SCALE", "Profile", "Replanner", "ReplanCommand",
+]
 
-#: Relative back-off of the learned friction from the demand at the onset of a creep.
+#: Relative back-off of the learned friction from the demand that last held before a creep.
 LEARN_BACKOFF = 0.02
+#: The friction estimate falls by this fraction at each creep's onset and at each
+#: replanning while an object still creeps.
+LEARN_STEP = 0.05
 #: The learned friction estimate is never lowered below this fraction of the file's.
 MIN_FRICTION_SCALE = 0.05
 
@@ -243,7 +253,7 @@ class Replanner:
             if nk.backward_pass(b0, c0, np.array([head]), K[0, 0], K[0, 1], K0, count) >= 0:
                 return None
             x0 = v * v
-            clipped = not (K0[0, 0] <= x0 <= K0[0, 1])
+            clipped = x0 > K0[0, 1] * (1.0 + _CLIP_RTOL) or x0 < K0[0, 0] * (1.0 - _CLIP_RTOL)
             x0 = min(max(x0, float(K0[0, 0])), float(K0[0, 1]))
             x_head, u_head = np.empty(2), np.empty(1)
             if nk.forward_pass(b0, np.array([head]), K0, x0, x_head, u_head,
@@ -252,7 +262,7 @@ class Replanner:
             x1 = float(x_head[1])
         else:
             x1 = v * v
-            clipped = not (K[0, 0] <= x1 <= K[0, 1])
+            clipped = x1 > K[0, 1] * (1.0 + _CLIP_RTOL) or x1 < K[0, 0] * (1.0 - _CLIP_RTOL)
             x1 = min(max(x1, float(K[0, 0])), float(K[0, 1]))
             x0 = x1
         n = i1 - i0 - 1
@@ -278,6 +288,9 @@ class Replanner:
 
 #: A robot within this distance of a grid point (m) starts its profile there.
 _SNAP = 1e-6
+#: A start speed counts as clipped when its square is outside the controllable set by
+#: more than this, relative (a robot that tracks well rides the set's upper end).
+_CLIP_RTOL = 1e-3
 
 
 class ReplanCommand(PlanCommand):
@@ -354,14 +367,18 @@ class ReplanCommand(PlanCommand):
         creeping = inp.creeping
         if not self.learn or not creeping:
             return self.friction_estimate
+        f = self.friction_estimate
+        due = inp.t >= self._next - 1e-9
         for k, c in enumerate(creeping):
-            if c and not self._seen[k] and k < len(inp.friction_demand):
-                demand = inp.friction_demand[k]
-                self.friction_estimate = max(
-                    MIN_FRICTION_SCALE,
-                    min(self.friction_estimate, (1.0 - LEARN_BACKOFF) * demand),
-                )
+            if c and not self._seen[k]:
+                f *= 1.0 - LEARN_STEP
+                held = inp.friction_demand[k] if k < len(inp.friction_demand) else 0.0
+                if held > 0.0:
+                    f = min(f, max((1.0 - LEARN_BACKOFF) * held, 0.5 * f))
+            elif c and due:
+                f *= 1.0 - LEARN_STEP
             self._seen[k] = c
+        self.friction_estimate = max(MIN_FRICTION_SCALE, f)
         return self.friction_estimate * (self.kinetic_ratio if any(creeping) else 1.0)
 
     def desired_speed(self, inp: ControlInput) -> float:

@@ -252,6 +252,7 @@ class Simulation:
         ]
         self._buffers = np.empty((4, self.n_sub))
         self._held: float | None = None
+        self._held_demand = [0.0] * len(self.bank)
 
     # ------------------------------------------------------------------ steps
     def _advance_progress(self, prev_s: float, prev_p: float, s: float) -> float:
@@ -335,8 +336,10 @@ class Simulation:
 
         An object creeps when it is not stuck (and not lost) or broke away during the
         last period (its utilisation of the true friction exceeded 1). Its demand is
-        ``|f*| / (mu_s m g)`` with the file's mu_s: the true utilisation times the true
-        friction's scale, the same number the robot computes from its own motion.
+        the largest ``|f*| / (mu_s m g)``, with the file's mu_s, over the last period
+        in which it held (stayed stuck): the true utilisation times the true friction's
+        scale, the same number the robot computes from its own motion. 0 until the
+        robot has moved.
         """
         util = self.state.util
         codes = self.bank.codes()
@@ -345,7 +348,11 @@ class Simulation:
             code in (SLIDING, SPINNING, SLIDING_SPINNING) or (code == STUCK and u > 1.0)
             for code, u in zip(codes, util, strict=True)
         )
-        return creeping, tuple(u * scale for u in util)
+        held = self._held_demand
+        for k, (c, u) in enumerate(zip(creeping, util, strict=True)):
+            if not c and codes[k] == STUCK:
+                held[k] = u * scale
+        return creeping, tuple(held)
 
     def disturb(self, v_command: float) -> float:
         """The disturbance (``disturbance_time``): no rise above the speed it began at."""
