@@ -177,7 +177,10 @@ class Replanner:
         self.nk = kernel_module(disc.n_stages, n_bands, False, kernel, work)
         self._kernel_arrays = kernel_arrays
         self._arrays: dict[float, tuple] = {}
-        self.arrays(1.0)  # the kernel's first call (a compile, or loading its cache)
+        # The kernel's first calls (a compile, or loading its disk cache), here rather
+        # than in the first timed replanning: one from rest, one from inside a stage.
+        self(float(disc.s[0]), 0.0)
+        self(0.5 * float(disc.s[0] + disc.s[1]), 0.0)
 
     def arrays(self, scale: float) -> tuple:
         """``(disc, bands, x_cap, deltas)`` at a friction scale (cached)."""

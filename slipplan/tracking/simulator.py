@@ -672,7 +672,9 @@ def compare(
     ----------
     problem : Problem
     controllers : sequence of str, optional
-        Default: every registered speed command, in registration order.
+        Default: every registered speed command that is compared by default
+        (``compared_by_default``: all but ``replan``, which only runs when named), in
+        registration order.
     **overrides
         ``[tracking]`` keys as for :func:`simulate`; a key that belongs to one
         controller goes to that controller's run only.
