@@ -34,6 +34,7 @@ NOTEBOOKS = (
     "03_round_course",
     "04_planned_vs_greedy",
     "05_sensitivity",
+    "06_replan",
 )
 KERNEL = "python3"
 #: Seconds any one cell may take (a whole quick-mode notebook takes 10 s to 2.5 min on two

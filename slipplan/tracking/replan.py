@@ -80,7 +80,6 @@ from slipplan.tracking.controllers import (
     ControlInput,
     PlanCommand,
     TrackedPlans,
-    _Admissible,
 )
 
 __all__ = [
@@ -337,7 +336,7 @@ class ReplanCommand(PlanCommand):
         self._seen = [False] * len(problem.objects)
         first = self._first_profile(plans.first, self._scale_used)
         self.profile = first
-        self._admissible_by_scale: dict[float, _Admissible] = {}
+        self._constraints_by_scale: dict[float, SimpleNamespace] = {}
 
     def _first_profile(self, plan, scale: float):
         """The tracked plan itself (scale 1), else a plan from rest at the scale."""
@@ -355,15 +354,14 @@ class ReplanCommand(PlanCommand):
         """The latest profile and the robot's arc length along its path, m."""
         return self.profile, self.plans.first_map(inp.progress)
 
-    def admissible(self, plan) -> _Admissible:
+    def admissible(self, plan):
         """The constraints of the latest profile (at the friction scale it used)."""
         scale = self._scale_used
-        adm = self._admissible_by_scale.get(scale)
-        if adm is None:
+        holder = self._constraints_by_scale.get(scale)
+        if holder is None:
             disc = self.replanner.arrays(scale)[0]
-            adm = self._admissible_by_scale[scale] = _Admissible(
-                SimpleNamespace(discretisation=disc))
-        return adm
+            holder = self._constraints_by_scale[scale] = SimpleNamespace(discretisation=disc)
+        return super().admissible(holder)
 
     def _learn(self, inp: ControlInput) -> float:
         """Update the friction estimate from the objects; the scale the plans use now."""

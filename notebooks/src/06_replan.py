@@ -1,0 +1,265 @@
+# %% [markdown]
+# # 06 · Smooth and online: jerk-limited plans and replanning in the loop
+#
+# A time-optimal profile is bang-bang: its acceleration jumps, which a wheel servo cannot
+# follow and which shakes a load. And a plan made once before departure cannot absorb a
+# robot that falls behind or a tray that turns out more slippery than the file says.
+# This notebook shows slipplan's two answers (issue 12) on a short corner with two cups,
+# against the plain time-optimal plan:
+#
+# - **a jerk limit**, `[robot] max_jerk` (m/s^3, the path jerk da/dt), planned with the
+#   CasADi backend;
+# - **the `replan` controller**: every `[tracking] replan_period` (0.1 s) it plans the rest
+#   of the course again from the measured place and speed (native kernel, a fraction of
+#   a millisecond here), tracks that plan as the `plan` controller tracks its own, and
+#   lowers its friction estimate when a cup is seen to creep.
+#
+# Shown: speed and acceleration against time for the plans and for the closed-loop runs
+# (the servo's acceleration), the time each disturbance costs, and a tray whose friction
+# is 20 % lower than the file says.
+
+# %%
+import time
+import tomllib
+
+import matplotlib.pyplot as plt
+import numpy as np
+import slipstudy as ss  # notebooks/slipstudy.py, the studies' shared helpers
+
+import slipplan
+from slipplan.problem import parse_problem
+from slipplan.tracking import simulate, tracked_plans
+
+print(f"repository: {ss.ROOT}; quick mode: {ss.QUICK}")
+wall = time.perf_counter()
+
+# %% [markdown]
+# ## The course
+#
+# A 0.8 m straight, a clothoid into a 0.4 m arc, a clothoid out and a 0.8 m straight; two
+# cups off the reference point (mu_static 0.12 and 0.15); the wheels may accelerate at
+# 1 m/s^2, more than the cups' friction allows, so friction sets the start and the bend
+# (the same corner as `tests/test_replan.py`).
+
+# %%
+CORNER = """
+name = "replan-corner"
+[course]
+type = "segments"
+[[course.segments]]
+type = "line"
+length = 0.8
+[[course.segments]]
+type = "clothoid"
+length = 0.3
+curvature_end = 2.5
+[[course.segments]]
+type = "arc"
+radius = 0.4
+angle = 0.8707963267948966   # pi/2 - 2 * (0.3 m * 2.5 / 2)
+[[course.segments]]
+type = "clothoid"
+length = 0.3
+curvature_end = 0.0
+[[course.segments]]
+type = "line"
+length = 0.8
+[robot]
+tread = 0.35
+max_wheel_speed = 1.0
+max_speed = 0.8
+max_wheel_accel = 1.0
+[[objects]]
+name = "cup1"
+position = [0.1, 0.1]
+mu_static = 0.12
+mu_kinetic = 0.096
+[[objects]]
+name = "cup2"
+position = [-0.08, -0.1]
+mu_static = 0.15
+mu_kinetic = 0.12
+"""
+problem = parse_problem(tomllib.loads(CORNER), "corner")
+MAX_JERK = 5.0  # m/s^3
+jerky = problem.with_robot(max_jerk=MAX_JERK)
+print(f"course {problem.course.length:.2f} m, friction budget mu_min g = "
+      f"{problem.friction_budget:.2f} m/s^2, jerk limit {MAX_JERK} m/s^3")
+
+# %% [markdown]
+# ## The plans: bang-bang against jerk-limited
+#
+# The plain plan is the native backend's (the default); a jerk limit needs constraints
+# between stages, which only the CasADi backend imposes (warm-started from the jerk-free
+# solution).
+
+# %%
+t0 = time.perf_counter()
+plain = slipplan.plan(problem)
+t_plain = time.perf_counter() - t0
+t0 = time.perf_counter()
+smooth = slipplan.plan(jerky)
+t_smooth = time.perf_counter() - t0
+jerk = smooth.columns()["j_mps3"]
+assert smooth.backend == "casadi" and np.nanmax(np.abs(jerk)) <= MAX_JERK * (1 + 1e-6)
+assert smooth.traversal_time > plain.traversal_time
+print(f"plain plan ({plain.backend}): {plain.traversal_time:.3f} s, planned in "
+      f"{1e3 * t_plain:.0f} ms")
+print(f"jerk-limited plan ({smooth.backend}): {smooth.traversal_time:.3f} s "
+      f"(+{100 * (smooth.traversal_time / plain.traversal_time - 1):.1f} %), planned in "
+      f"{t_smooth:.1f} s; peak |jerk| {np.nanmax(np.abs(jerk)):.3f} m/s^3")
+
+# %%
+fig, (ax_v, ax_a) = plt.subplots(2, 1, figsize=(10, 6), sharex=True, layout="constrained")
+for p, label, color in ((plain, "plain (bang-bang)", "tab:blue"),
+                        (smooth, f"jerk-limited, {MAX_JERK:g} m/s^3", "tab:orange")):
+    ax_v.plot(p.t, p.v, color=color, label=label)
+    ax_a.step(p.t, p.a, where="post", color=color, label=label)
+ss.label_axes(ax_v, "The plans", "", "speed [m/s]")
+ss.label_axes(ax_a, "", "time [s]", "path acceleration [m/s^2]")
+plt.show()
+
+# %% [markdown]
+# ## In the loop: the servo's acceleration
+#
+# Two closed-loop runs (guidance, inverted wheel servos, stick-slip cups): the `plan`
+# controller tracking the plain plan, and the `replan` controller. Both track plans made
+# on the path the guidance drives (the default `plan_path = "driven"`). The servo's
+# acceleration is the robot's speed change over each control period. (A jerk-limited plan
+# is not tracked here: on the driven path every prediction of that path is a CasADi solve,
+# about half a minute on this course; tracked on the course itself, `plan_path =
+# "course"`, it slips, as the driven path's curvature is not the course's.)
+
+# %%
+t0 = time.perf_counter()
+plans = tracked_plans(problem)
+print(f"tracked plans: {time.perf_counter() - t0:.1f} s")
+runs = {
+    "plan": simulate(problem, "plan", plans=plans),
+    "replan": simulate(problem, "replan", plans=plans),
+}
+
+
+def servo_accel(run):
+    """The robot's mean acceleration over each control period, m/s^2."""
+    return np.diff(run.v) / np.diff(run.t)
+
+
+rows = []
+for name, run in runs.items():
+    m = run.metrics()
+    acc = servo_accel(run)
+    rows.append([name, ss.fmt(m["completion_time_s"]), m["slip_events"],
+                 f"{np.max(np.abs(acc)):.2f}", f"{np.max(np.abs(np.diff(acc))) / 0.01:.0f}",
+                 m["replan_calls"], ss.fmt(m["replan_time_median_s"] and
+                                           1e3 * m["replan_time_median_s"], ".3f"),
+                 ss.fmt(m["replan_time_max_s"] and 1e3 * m["replan_time_max_s"], ".3f")])
+    assert ss.slip_free(m), name
+ss.show_markdown(ss.markdown_table(
+    ["run", "time [s]", "slips", "peak |accel| [m/s^2]", "peak |jerk| [m/s^3]",
+     "replannings", "median [ms]", "max [ms]"], rows, "lrrrrrrr"))
+
+# %%
+fig, (ax_v, ax_a) = plt.subplots(2, 1, figsize=(10, 6), sharex=True, layout="constrained")
+for (name, run), color in zip(runs.items(), ("tab:blue", "tab:green"), strict=True):
+    ax_v.plot(run.t, run.v, color=color, label=name)
+    ax_a.plot(run.t[1:], servo_accel(run), color=color, lw=1.0, label=name)
+ss.label_axes(ax_v, "Closed-loop runs", "", "speed [m/s]")
+ss.label_axes(ax_a, "", "time [s]", "servo acceleration [m/s^2]")
+plt.show()
+
+# %% [markdown]
+# Undisturbed, `replan` drives what `plan` drives: its first profile is the tracked plan
+# itself, and each replanning from where the robot is finds the same profile again. The
+# servo follows the bang-bang profile's steps within a control period or two (the table's
+# peak jerk), which is what the jerk limit of the plans above removes, for 5 % more time.
+#
+# ## Disturbances: the speed held for a second
+#
+# From `disturbance_time` for `disturbance_duration` (1 s) the speed command may not rise
+# above the speed the robot had then (a person crossing, a slow vehicle ahead): the robot
+# falls behind its plan. The loss is the completion time over the undisturbed run's.
+
+# %%
+starts = ss.pick([0.25, 0.5, 1.0, 1.5, 2.0, 2.5, 3.0], [0.5, 1.5])
+base = {c: runs[c].metrics()["completion_time_s"] for c in ("plan", "replan")}
+disturbed = {c: [simulate(problem, c, plans=plans, disturbance_time=t).metrics()
+                 for t in starts] for c in ("plan", "replan")}
+rows = []
+for k, t in enumerate(starts):
+    row = [f"{t:g}"]
+    for c in ("plan", "replan"):
+        m = disturbed[c][k]
+        loss = m["completion_time_s"] - base[c] if m["completed"] else None
+        row += [ss.fmt(loss), f"{m['slip_events']} / {1e3 * m['slip_distance_m']:.1f}",
+                "yes" if m["load_intact"] else "NO"]
+    rows.append(row)
+ss.show_markdown(ss.markdown_table(
+    ["held from [s]", "plan: loss [s]", "plan: slips / slid [mm]", "plan: intact",
+     "replan: loss [s]", "replan: slips / slid [mm]", "replan: intact"], rows, "rrrrrrr"))
+
+fig, ax = plt.subplots(figsize=(9, 3.5), layout="constrained")
+width = 0.35 * min(np.diff(starts)) if len(starts) > 1 else 0.2
+for off, c, color in ((-0.5, "plan", "tab:blue"), (0.5, "replan", "tab:green")):
+    loss = [m["completion_time_s"] - base[c] if m["completed"] else np.nan for m in disturbed[c]]
+    ax.bar(np.array(starts) + off * width, loss, width, color=color, label=c)
+ss.label_axes(ax, "Time lost to a 1 s hold", "disturbance starts at [s]", "loss [s]")
+plt.show()
+
+# %% [markdown]
+# **Finding.** On the straight the two controllers lose the same time, to the control
+# period: the `plan` controller reads its plan where the robot is and catches up no faster
+# than the plan's own constraints allow, which is already the time-optimal recovery for a
+# robot that is *slower* than its plan (below a time-optimal profile the fastest motion
+# accelerates at the limit until it meets the profile), and that is what replanning finds
+# too. A hold inside the bend leaves the robot on a slightly different driven path from
+# the one the plans were made on, at the friction limit: both controllers may then see
+# a cup creep (the table counts it), and `replan` takes any creep for low friction and
+# slows down for the rest of the course, the price of learning from creep.
+#
+# ## A tray 20 % more slippery than the file says
+#
+# The true friction is `friction_scale = 0.8` of the file's. The plan for the file's
+# friction loses a cup; a margin of 1.25 on mu plans for exactly the true friction (1/1.25
+# = 0.8), which a robot cannot know in advance; `replan` learns it from the first creep
+# (the friction that held just before, less 2 %), or is told it at the start of the leg
+# (`replan_friction_scale = 0.8`).
+
+# %%
+true = 0.8
+margin = problem.with_tracking(plan_friction_margin=1.25)
+slippery = {
+    "plan, file's friction": simulate(problem, "plan", plans=plans, friction_scale=true),
+    "plan, margin 1.25": simulate(margin, "plan", plans=tracked_plans(margin),
+                                  friction_scale=true),
+    "replan, learned": simulate(problem, "replan", plans=plans, friction_scale=true),
+    "replan, told 0.8": simulate(problem, "replan", plans=plans, friction_scale=true,
+                                 replan_friction_scale=true, replan_learn=False),
+}
+rows = []
+for name, run in slippery.items():
+    m = run.metrics()
+    rows.append([name, ss.fmt(m["completion_time_s"]), m["slip_events"],
+                 f"{1e3 * m['slip_distance_m']:.1f}", "yes" if m["load_intact"] else "NO"])
+ss.show_markdown(ss.markdown_table(
+    ["run", "time [s]", "slips", "slid [mm]", "load intact"], rows, "lrrrr"))
+assert not slippery["plan, file's friction"].metrics()["load_intact"]
+assert slippery["replan, learned"].metrics()["load_intact"]
+
+fig, ax = plt.subplots(figsize=(10, 3.5), layout="constrained")
+for name, run in slippery.items():
+    ax.plot(run.t, run.v, label=name)
+ss.label_axes(ax, "Friction 20 % lower than the file says", "time [s]", "speed [m/s]")
+plt.show()
+print(f"notebook run time: {time.perf_counter() - wall:.1f} s")
+
+# %% [markdown]
+# **Finding.** Told the friction, `replan` is the margin's plan (the same problem). Learning
+# it costs a creep of a few millimetres at the start and a little time: the estimate is
+# lowered at the creep and again at each replanning while the cup still creeps (the plans
+# then use the kinetic friction, so that it sticks again), so it ends somewhat below the
+# true friction. No margin chosen in advance does better than the one that happens to be
+# exact; what learning buys is not needing to know it. Learning only works where a creep
+# can be stopped: on a straight, easing off the acceleration at once lowers the cup's
+# demand; inside a bend at speed the centripetal part cannot be shed quickly, and a cup
+# that starts to creep there slides on.
