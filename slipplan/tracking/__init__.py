@@ -5,6 +5,7 @@
 - :mod:`.controllers` -- the registry of speed commands (:data:`SPEED_COMMANDS`):
   ``plan`` (track the time-optimal plan), ``greedy`` (the paper's online method) and
   ``curvature`` (the pure-pursuit baseline);
+- :mod:`.replan` -- the ``replan`` speed command: the plan made again in the loop;
 - :mod:`.objects` -- stick-slip dynamics of the carried objects (Eq. 13-20);
 - :mod:`.simulator` -- the closed loop: :func:`simulate` and :func:`compare`;
 - :mod:`.run` -- the :class:`Run` result, its metrics and views, and :class:`RunList`;
@@ -18,6 +19,7 @@
 
 from slipplan.tracking.controllers import SPEED_COMMANDS, SpeedCommand, TrackedPlans
 from slipplan.tracking.objects import ObjectBank
+from slipplan.tracking.replan import ReplanCommand
 from slipplan.tracking.run import METRIC_KEYS, ObjectTrace, Run, RunList
 from slipplan.tracking.simulator import Simulation, compare, simulate, tracked_plans
 
@@ -27,6 +29,7 @@ __all__ = [
     "ObjectBank",
     "ObjectTrace",
     "Run",
+    "ReplanCommand",
     "RunList",
     "Simulation",
     "SpeedCommand",

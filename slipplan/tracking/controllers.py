@@ -542,6 +542,6 @@ class CurvatureCommand(SpeedCommand):
 # online method, then the navigation stacks' baseline.
 for _command in (PlanCommand, GreedyCommand, CurvatureCommand):
     SPEED_COMMANDS.register(_command)
-
-# The replanning command (slipplan.tracking.replan) registers itself after these.
-from slipplan.tracking import replan as _replan  # noqa: E402,F401
+# The replanning command registers itself after these, when slipplan.tracking (whose
+# __init__ imports slipplan.tracking.replan) is imported, as any import of this module
+# does first.
