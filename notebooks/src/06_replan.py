@@ -182,40 +182,47 @@ plt.show()
 
 # %%
 starts = ss.pick([0.25, 0.5, 1.0, 1.5, 2.0, 2.5, 3.0], [0.5, 1.5])
-base = {c: runs[c].metrics()["completion_time_s"] for c in ("plan", "replan")}
-disturbed = {c: [simulate(problem, c, plans=plans, disturbance_time=t).metrics()
-                 for t in starts] for c in ("plan", "replan")}
+variants = {"plan": ("plan", {}), "replan": ("replan", {}),
+            "replan, no learning": ("replan", {"replan_learn": False})}
+base = {name: runs[c].metrics()["completion_time_s"] for name, (c, _) in variants.items()}
+disturbed = {name: [simulate(problem, c, plans=plans, disturbance_time=t, **opts).metrics()
+                    for t in starts] for name, (c, opts) in variants.items()}
 rows = []
 for k, t in enumerate(starts):
     row = [f"{t:g}"]
-    for c in ("plan", "replan"):
-        m = disturbed[c][k]
-        loss = m["completion_time_s"] - base[c] if m["completed"] else None
-        row += [ss.fmt(loss), f"{m['slip_events']} / {1e3 * m['slip_distance_m']:.1f}",
-                "yes" if m["load_intact"] else "NO"]
+    for name in variants:
+        m = disturbed[name][k]
+        assert m["completed"] and m["load_intact"], (name, t)
+        row += [ss.fmt(m["completion_time_s"] - base[name]),
+                f"{m['slip_events']} / {1e3 * m['slip_distance_m']:.1f}"]
     rows.append(row)
-ss.show_markdown(ss.markdown_table(
-    ["held from [s]", "plan: loss [s]", "plan: slips / slid [mm]", "plan: intact",
-     "replan: loss [s]", "replan: slips / slid [mm]", "replan: intact"], rows, "rrrrrrr"))
+headers = ["held from [s]"]
+for name in variants:
+    headers += [f"{name}: loss [s]", f"{name}: slips / slid [mm]"]
+ss.show_markdown(ss.markdown_table(headers, rows, "r" * len(headers)))
 
 fig, ax = plt.subplots(figsize=(9, 3.5), layout="constrained")
-width = 0.35 * min(np.diff(starts)) if len(starts) > 1 else 0.2
-for off, c, color in ((-0.5, "plan", "tab:blue"), (0.5, "replan", "tab:green")):
-    loss = [m["completion_time_s"] - base[c] if m["completed"] else np.nan for m in disturbed[c]]
-    ax.bar(np.array(starts) + off * width, loss, width, color=color, label=c)
-ss.label_axes(ax, "Time lost to a 1 s hold", "disturbance starts at [s]", "loss [s]")
+width = 0.25 * min(np.diff(starts)) if len(starts) > 1 else 0.2
+for off, name, color in ((-1, "plan", "tab:blue"), (0, "replan", "tab:green"),
+                         (1, "replan, no learning", "tab:olive")):
+    loss = [m["completion_time_s"] - base[name] for m in disturbed[name]]
+    ax.bar(np.array(starts) + off * width, loss, width, color=color, label=name)
+ss.label_axes(ax, "Time lost to a 1 s hold (every load intact)", "disturbance starts at [s]",
+              "loss [s]")
 plt.show()
 
 # %% [markdown]
-# **Finding.** On the straight the two controllers lose the same time, to the control
+# **Finding.** Held on the straight, the controllers lose the same time, to the control
 # period: the `plan` controller reads its plan where the robot is and catches up no faster
 # than the plan's own constraints allow, which is already the time-optimal recovery for a
 # robot that is *slower* than its plan (below a time-optimal profile the fastest motion
 # accelerates at the limit until it meets the profile), and that is what replanning finds
-# too. A hold inside the bend leaves the robot on a slightly different driven path from
-# the one the plans were made on, at the friction limit: both controllers may then see
-# a cup creep (the table counts it), and `replan` takes any creep for low friction and
-# slows down for the rest of the course, the price of learning from creep.
+# too. Held inside the bend, the robot drives a slightly different path from the one the
+# plans were made on, at the friction limit, and a cup creeps a little under both. Without
+# learning, `replan` then does exactly what `plan` does; learning takes the creep for low
+# friction, brakes in the bend (where braking adds to the cup's demand, so it slides a
+# little further) and drives the rest of the course slower: the price of learning from
+# creep.
 #
 # ## A tray 20 % more slippery than the file says
 #
