@@ -112,8 +112,9 @@ def main(argv=None) -> None:
     print(f"load (1, 5, 15 min): {load()}")
     print(f"course {L:.2f} m, {disc.n_stages} stages of {STEP * 1000:.0f} mm, "
           f"{len(p.objects)} objects, {disc.start.cone_radius.size} cones and "
-          f"{disc.start.row_bound.size} rows per point; discretisation {t_disc:.2f} s "
-          f"and the kernel's bands {t_init * 1000:.0f} ms, once per run")
+          f"{disc.start.row_bound.size} rows per point; once per run: the discretisation "
+          f"{t_disc:.2f} s, the replanner {t_init * 1000:.0f} ms (the kernel's bands, "
+          f"loading its compiled code, two warm-up calls)")
     print()
     print("| replanning call (20 m window) | stages | median [ms] | max [ms] | target [ms] "
           "| met |")
