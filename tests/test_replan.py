@@ -163,6 +163,17 @@ def test_cli_refuses_a_replan_period_below_the_control_period(tmp_path, capsys):
     assert err.count("\n") == 1 and "tracking.replan_period" in err and "Traceback" not in err
 
 
+def test_a_closed_course_is_refused_before_planning():
+    loop = parse_problem(tomllib.loads(
+        '[course]\ntype = "waypoints"\nclosed = true\n'
+        'points = [[0.0, 0.0], [2.0, 0.0], [2.6, 1.0], [1.5, 2.0], [0.0, 1.5]]\n'
+        '[robot]\ntread = 0.3\nmax_wheel_speed = 1.0\n'
+        '[[objects]]\nname = "b"\nposition = [0.0, 0.0]\nmu_static = 0.1\n'), "loop")
+    assert loop.course.closed
+    with pytest.raises(ProblemError, match="open courses only"):
+        simulate(loop, "replan")
+
+
 @pytest.fixture(scope="module")
 def corner():
     problem = parse_problem(tomllib.loads(CORNER), "corner")

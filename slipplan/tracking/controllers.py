@@ -24,8 +24,11 @@ the limiter is on by default (``default_limiter``: ``greedy`` and ``plan`` follo
 ``[tracking].limiter``; ``curvature`` is common practice, which has no slip limiter, so
 it is off unless asked for), the limiter's epsilons (``limiter_epsilons``), whether the
 simulator inverts the wheel servos for it (``inverts_servo``) and the speed that
-schedules a speed-dependent look-ahead (``guidance_speed``).
-A new command is a class decorated with ``@SPEED_COMMANDS.register``.
+schedules a speed-dependent look-ahead (``guidance_speed``), which other commands'
+own settings it uses too (``shares_settings_of``: ``replan`` uses ``plan``'s), whether
+:func:`~slipplan.tracking.compare` runs it unless told which to run
+(``compared_by_default``) and which problems it refuses before anything is planned
+(``check_problem``). A new command is a class decorated with ``@SPEED_COMMANDS.register``.
 """
 
 from __future__ import annotations
@@ -195,6 +198,16 @@ class SpeedCommand:
         self.problem = problem
         self.settings = settings
         self.plans = plans
+
+    @classmethod
+    def check_problem(cls, problem: Problem) -> None:
+        """Refuse a problem the command cannot drive, before anything is planned.
+
+        Raises
+        ------
+        ProblemError
+            Default: never.
+        """
 
     def default_limiter(self) -> bool:
         """Whether the limiter is on unless the caller says otherwise."""

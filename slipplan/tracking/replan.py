@@ -310,12 +310,17 @@ class ReplanCommand(PlanCommand):
     shares_settings_of = ("plan",)
     compared_by_default = False
 
-    def __init__(self, problem: Problem, settings: TrackingSettings, plans: TrackedPlans):
+    @classmethod
+    def check_problem(cls, problem: Problem) -> None:
+        """Refuse a closed course (see the module docstring)."""
         if problem.course.closed:
             raise ProblemError(
                 "the replan controller drives open courses only (use plan on a closed one)",
                 problem.source, "tracking.controller",
             )
+
+    def __init__(self, problem: Problem, settings: TrackingSettings, plans: TrackedPlans):
+        self.check_problem(problem)
         super().__init__(problem, settings, plans)
         calls = max(1, round(plans.first.traversal_time / settings.replan_period))
         self.replanner = Replanner(plans.first.discretisation, calls=calls)

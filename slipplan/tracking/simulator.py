@@ -13,7 +13,11 @@ One run, :func:`simulate`:
   of the period), and sends wheel commands by Eq. 22/29. A speed command that inverts
   the servo (``plan``, :mod:`.actuation`) has each wheel sent the command that reaches
   Eq. 22's wheel speed exactly at the end of the period. The robot never reverses: a
-  negative speed command is sent as 0.
+  negative speed command is sent as 0. With ``disturbance_time`` set, the command may
+  not rise above the speed the robot had then for ``disturbance_duration``
+  (:meth:`Simulation.disturb`). The speed command also sees which objects creep and the
+  friction each needed while it held (:meth:`Simulation._load_seen`,
+  :class:`~slipplan.tracking.controllers.ControlInput`).
 - **Wheel servos**: each wheel follows its command through a first-order lag with time
   constant ``servo_time_constant`` (default 50 ms), saturated at ``servo_max_accel`` or,
   when that is unset, at the robot's ``max_wheel_accel`` (no saturation if neither is
@@ -638,6 +642,7 @@ def simulate(
     """
     name = problem.tracking.controller if controller is None else controller
     cls = SPEED_COMMANDS.get_checked(name, "controller")
+    cls.check_problem(problem)
     _check_applies(name, overrides, problem.source)
     pose = _start_pose(start_pose)
     problem = problem.with_tracking(**overrides, controller=name)
@@ -689,7 +694,7 @@ def compare(
         if controllers is None else tuple(controllers)
     )
     for c in names:
-        SPEED_COMMANDS.get_checked(c, "controller")
+        SPEED_COMMANDS.get_checked(c, "controller").check_problem(problem)
     checked = problem.with_tracking(**overrides)  # every override checked once, up front
     tracking = any(SPEED_COMMANDS[c].needs_plans for c in names)
     try:
