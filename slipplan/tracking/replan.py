@@ -19,15 +19,16 @@ passes, the time-optimal profile of the discretised problem wherever the greedy 
 optimal: no certificate and no barrier polish, which a 10 ms control period has no
 room for). ``benchmarks/bench_replan.py`` measures one call.
 
-**Where the profile starts.** At the grid point at or behind the measured arc length
-(at most one stage, 5 mm on a driven path, behind the robot), at the measured speed.
-When that speed is outside the controllable set there (the robot is faster than it can
-still brake from, for example after the friction estimate was lowered, or slower than
-the set's lower end), the profile starts from the nearest end of the set: from the
-bound when the robot is too fast; the command then brakes at once as the ``plan``
-command does when it finds itself above its plan (braking is never held back), so the
-profile it tracks is the fastest one that is still feasible from where the robot
-should be. The profile ends at rest at the course's end (or the window's).
+**Where the profile starts.** At the robot: at the measured arc length (mapped onto the
+plan's path) and the measured speed, with the part of the robot's stage that lies ahead
+of it as the first, shorter stage (its constraints are the stage's own, at its two grid
+points). When the measured speed is outside the controllable set there, the profile
+starts from the nearest end of the set: from its upper bound when the robot is faster
+than it can still brake from (for example after the friction estimate was lowered;
+``Profile.clipped`` says so); the command then brakes at once, as the ``plan`` command
+does when it finds itself above its plan (braking is never held back), so the profile it
+tracks is the fastest one that is still feasible from where the robot should be. The
+profile ends at rest at the course's end (or the window's).
 
 **Friction learned online.** The controller keeps an estimate ``f`` of the true friction
 as a fraction of the file's; the plans it makes scale every friction cone and every
@@ -374,16 +375,14 @@ class ReplanCommand(PlanCommand):
         if not self.learn or not creeping:
             return self.friction_estimate
         f = self.friction_estimate
-        due = inp.t >= self._next - 1e-9
-        for k, c in enumerate(creeping):
-            if c and not self._seen[k]:
-                f *= 1.0 - LEARN_STEP
-                held = inp.friction_demand[k] if k < len(inp.friction_demand) else 0.0
-                if held > 0.0:
-                    f = min(f, max((1.0 - LEARN_BACKOFF) * held, 0.5 * f))
-            elif c and due:
-                f *= 1.0 - LEARN_STEP
-            self._seen[k] = c
+        onsets = [k for k, c in enumerate(creeping) if c and not self._seen[k]]
+        if onsets or (any(creeping) and inp.t >= self._next - 1e-9):
+            f *= 1.0 - LEARN_STEP  # once per onset or replanning, however many creep
+        for k in onsets:
+            held = inp.friction_demand[k] if k < len(inp.friction_demand) else 0.0
+            if held > 0.0:
+                f = min(f, max((1.0 - LEARN_BACKOFF) * held, 0.5 * f))
+        self._seen = list(creeping)
         self.friction_estimate = max(MIN_FRICTION_SCALE, f)
         return self.friction_estimate * (self.kinetic_ratio if any(creeping) else 1.0)
 
