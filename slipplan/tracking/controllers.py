@@ -12,6 +12,9 @@ built with one signature, ``Command(problem, settings, plans)``:
 - ``"plan"`` -- the time-optimal plan, planned for the robot that drives it
   (:mod:`slipplan.tracking.tracked_plan`), read where the robot is, with the wheel
   servos inverted over each control period (:class:`PlanCommand`).
+- ``"replan"`` -- the ``plan`` command's tracking, of a speed profile planned again
+  every ``replan_period`` from the measured place and speed, with a friction estimate
+  learned online (:class:`~slipplan.tracking.replan.ReplanCommand`).
 - ``"curvature"`` -- the rule of standard pure-pursuit navigation stacks:
   ``v <= sqrt(a_lat_max / |kappa_c|)`` with fixed acceleration and deceleration limits
   (:class:`CurvatureCommand`).
@@ -21,8 +24,11 @@ the limiter is on by default (``default_limiter``: ``greedy`` and ``plan`` follo
 ``[tracking].limiter``; ``curvature`` is common practice, which has no slip limiter, so
 it is off unless asked for), the limiter's epsilons (``limiter_epsilons``), whether the
 simulator inverts the wheel servos for it (``inverts_servo``) and the speed that
-schedules a speed-dependent look-ahead (``guidance_speed``).
-A new command is a class decorated with ``@SPEED_COMMANDS.register``.
+schedules a speed-dependent look-ahead (``guidance_speed``), which other commands'
+own settings it uses too (``shares_settings_of``: ``replan`` uses ``plan``'s), whether
+:func:`~slipplan.tracking.compare` runs it unless told which to run
+(``compared_by_default``) and which problems it refuses before anything is planned
+(``check_problem``). A new command is a class decorated with ``@SPEED_COMMANDS.register``.
 """
 
 from __future__ import annotations
@@ -71,6 +77,15 @@ class ControlInput:
         The speed cap on this circle: the robot's ``max_speed`` and the speed at which
         the outer wheel reaches ``max_wheel_speed``, m/s. The simulator applies it to
         every command.
+    creeping : tuple of bool
+        Per object: whether it is seen to move on the tray (not stuck now, or broke
+        away during the last period), as a tray camera would see it. Lost objects:
+        False.
+    friction_demand : tuple of float
+        Per object: the largest friction it needed over the last control period in
+        which it stayed stuck, as a fraction of what the file's mu_s holds, ``|f*| /
+        (mu_s m g)`` (dimensionless), what the robot computes from its own motion and
+        the object's place: friction that held, a lower bound of the true one.
     """
 
     t: float
@@ -79,6 +94,8 @@ class ControlInput:
     v: float
     kappa_c: float
     v_cap: float = math.inf
+    creeping: tuple[bool, ...] = ()
+    friction_demand: tuple[float, ...] = ()
 
 
 @dataclass(frozen=True)
@@ -172,11 +189,25 @@ class SpeedCommand:
     name = ""
     #: Whether the command cannot run without the tracked plans.
     needs_plans = False
+    #: Other commands whose own settings (``applies_to``) this command uses too.
+    shares_settings_of: tuple[str, ...] = ()
+    #: Whether :func:`~slipplan.tracking.compare` runs it when not told which to run.
+    compared_by_default = True
 
     def __init__(self, problem: Problem, settings: TrackingSettings, plans: TrackedPlans | None):
         self.problem = problem
         self.settings = settings
         self.plans = plans
+
+    @classmethod
+    def check_problem(cls, problem: Problem) -> None:
+        """Refuse a problem the command cannot drive, before anything is planned.
+
+        Raises
+        ------
+        ProblemError
+            Default: never.
+        """
 
     def default_limiter(self) -> bool:
         """Whether the limiter is on unless the caller says otherwise."""
@@ -428,17 +459,29 @@ class PlanCommand(SpeedCommand):
         schedule = self.plans.lookahead_speed
         return v if schedule is None else schedule(progress)
 
+    def tracked_here(self, inp: ControlInput) -> tuple[Plan, float]:
+        """The plan that applies where the robot is, and its arc length along it, m."""
+        return self.plans.plan_at(inp.progress, self.length)
+
+    def admissible(self, plan: Plan) -> _Admissible:
+        """The path accelerations ``plan``'s own constraints admit (cached per plan)."""
+        admissible = self._admissible.get(id(plan))
+        if admissible is None:
+            admissible = self._admissible[id(plan)] = _Admissible(plan)
+        return admissible
+
     def desired_speed(self, inp: ControlInput) -> float:
         """V_0d, m/s: the speed to have at the end of this control period."""
-        plan, sigma = self.plans.plan_at(inp.progress, self.length)
+        plan, sigma = self.tracked_here(inp)
+        final_decel = abs(float(plan.a[-1])) if self.plans.periodic is None else 0.0
         if self.plans.periodic is None and sigma >= plan.s[-1]:
-            return max(0.0, inp.v - self.final_decel * self.period)
+            return max(0.0, inp.v - final_decel * self.period)
         t = _plan_time_at(plan, sigma) + self.period
         if t <= plan.traversal_time:
             target = _plan_speed_at_time(plan, t)
         elif self.plans.periodic is None:
             # The plan ends within this period: stop, but no harder than the plan stops.
-            target = max(float(plan.v[-1]), inp.v - self.final_decel * self.period)
+            target = max(float(plan.v[-1]), inp.v - final_decel * self.period)
         else:
             lap = self.plans.periodic
             target = _plan_speed_at_time(lap, (t - plan.traversal_time) % lap.traversal_time)
@@ -447,12 +490,15 @@ class PlanCommand(SpeedCommand):
         # not held back: the target never brakes harder than the plan does plus what
         # returns the robot to the plan within the period, and a robot left above a
         # profile that brakes at the friction limit could never get back under it.
-        admissible = self._admissible.get(id(plan))
-        if admissible is None:
-            admissible = self._admissible[id(plan)] = _Admissible(plan)
-        _, hi = admissible(sigma, inp.v)
-        accel = min((target - inp.v) / self.period, hi)
+        lo, hi = self.admissible(plan)(sigma, inp.v)
+        accel = self.bounded((target - inp.v) / self.period, lo, hi)
         return inp.v + accel * self.period
+
+    def bounded(self, accel: float, lo: float, hi: float) -> float:
+        """The path acceleration to command, m/s^2, from the one the plan asks for and
+        the interval ``[lo, hi]`` its constraints admit where the robot is: catching up
+        is held to ``hi``, braking is not held back (see :meth:`desired_speed`)."""
+        return min(accel, hi)
 
 
 class CurvatureCommand(SpeedCommand):
@@ -509,3 +555,6 @@ class CurvatureCommand(SpeedCommand):
 # online method, then the navigation stacks' baseline.
 for _command in (PlanCommand, GreedyCommand, CurvatureCommand):
     SPEED_COMMANDS.register(_command)
+# The replanning command registers itself after these, when slipplan.tracking (whose
+# __init__ imports slipplan.tracking.replan) is imported, as any import of this module
+# does first.

@@ -13,7 +13,11 @@ One run, :func:`simulate`:
   of the period), and sends wheel commands by Eq. 22/29. A speed command that inverts
   the servo (``plan``, :mod:`.actuation`) has each wheel sent the command that reaches
   Eq. 22's wheel speed exactly at the end of the period. The robot never reverses: a
-  negative speed command is sent as 0.
+  negative speed command is sent as 0. With ``disturbance_time`` set, the command may
+  not rise above the speed the robot had then for ``disturbance_duration``
+  (:meth:`Simulation.disturb`). The speed command also sees which objects creep and the
+  friction each needed while it held (:meth:`Simulation._load_seen`,
+  :class:`~slipplan.tracking.controllers.ControlInput`).
 - **Wheel servos**: each wheel follows its command through a first-order lag with time
   constant ``servo_time_constant`` (default 50 ms), saturated at ``servo_max_accel`` or,
   when that is unset, at the robot's ``max_wheel_accel`` (no saturation if neither is
@@ -74,7 +78,7 @@ from slipplan.tracking.controllers import (
 )
 from slipplan.tracking.guidance import Guidance, GuidanceOutput
 from slipplan.tracking.limiter import Limiter, LimiterBounds
-from slipplan.tracking.objects import ObjectBank
+from slipplan.tracking.objects import SLIDING, SLIDING_SPINNING, SPINNING, STUCK, ObjectBank
 from slipplan.tracking.run import ObjectTrace, Run, RunList
 from slipplan.tracking.tracked_plan import reference_plans, tracked_plans
 
@@ -251,6 +255,8 @@ class Simulation:
             {"state": [], "dx": [], "dy": [], "util": []} for _ in range(len(self.bank))
         ]
         self._buffers = np.empty((4, self.n_sub))
+        self._held: float | None = None
+        self._held_demand = [0.0] * len(self.bank)
 
     # ------------------------------------------------------------------ steps
     def _advance_progress(self, prev_s: float, prev_p: float, s: float) -> float:
@@ -325,8 +331,43 @@ class Simulation:
         st = self.state
         v_cap = float(sm.speed_cap(gd.kappa_c, self.problem.robot))
         remaining = math.inf if self.closed else self.length - st.progress_meas
-        inp = ControlInput(st.t, st.progress_meas, remaining, st.v, gd.kappa_c, v_cap)
+        inp = ControlInput(st.t, st.progress_meas, remaining, st.v, gd.kappa_c, v_cap,
+                           *self._load_seen())
         return min(self.command_source.desired_speed(inp), v_cap), v_cap
+
+    def _load_seen(self) -> tuple[tuple[bool, ...], tuple[float, ...]]:
+        """What the robot sees of its load: which objects creep, and their demand.
+
+        An object creeps when it is not stuck (and not lost) or broke away during the
+        last period (its utilisation of the true friction exceeded 1). Its demand is
+        the largest ``|f*| / (mu_s m g)``, with the file's mu_s, over the last period
+        in which it held (stayed stuck): the true utilisation times the true friction's
+        scale, the same number the robot computes from its own motion. 0 until the
+        robot has moved.
+        """
+        util = self.state.util
+        codes = self.bank.codes()
+        scale = self.settings.friction_scale
+        creeping = tuple(
+            code in (SLIDING, SPINNING, SLIDING_SPINNING) or (code == STUCK and u > 1.0)
+            for code, u in zip(codes, util, strict=True)
+        )
+        held = self._held_demand
+        for k, (c, u) in enumerate(zip(creeping, util, strict=True)):
+            if not c and codes[k] == STUCK:
+                held[k] = u * scale
+        return creeping, tuple(held)
+
+    def disturb(self, v_command: float) -> float:
+        """The disturbance (``disturbance_time``): no rise above the speed it began at."""
+        start = self.settings.disturbance_time
+        if start is None or self.state.t < start - 1e-12:
+            return v_command
+        if self.state.t >= start + self.settings.disturbance_duration - 1e-12:
+            return v_command
+        if self._held is None:
+            self._held = self.state.v
+        return min(v_command, self._held)
 
     def limit(self, gd: GuidanceOutput, kappa_rate: float, v_desired: float,
               v_cap: float) -> _Decision:
@@ -342,7 +383,7 @@ class Simulation:
             v_command = v + accel * self.horizon  # Eq. 28
         else:
             accel, v_command = request, v_desired
-        v_command = min(max(v_command, 0.0), v_cap)  # never reverse
+        v_command = min(max(self.disturb(v_command), 0.0), v_cap)  # never reverse
         return _Decision(gd, v_desired, bounds, request, accel, v_command,
                          self.use_limiter and accel != request)
 
@@ -495,9 +536,11 @@ class Simulation:
                 if self.plans is not None and self.plans.periodic is not None else None
             ),
             tracking_margin=(
-                self.settings.plan_friction_margin if self.command_source.name == "plan"
+                self.settings.plan_friction_margin
+                if "plan" in (self.command_source.name, *self.command_source.shares_settings_of)
                 else None
             ),
+            replan_times=tuple(getattr(self.command_source, "replan_times", ())),
             horizon=self.horizon,
             wall_time=wall,
             **arrays,
@@ -522,12 +565,18 @@ def _reference_times(plans: TrackedPlans | None, laps: int) -> tuple[float | Non
 # ---------------------------------------------------------------------------
 # The API
 # ---------------------------------------------------------------------------
+def _uses(controller: str) -> tuple[str, ...]:
+    """The controllers whose own settings ``controller`` uses (itself included)."""
+    cls = SPEED_COMMANDS[controller] if controller in SPEED_COMMANDS.names() else None
+    return (controller, *getattr(cls, "shares_settings_of", ()))
+
+
 def _check_applies(controller: str, overrides: dict[str, Any], source: str | None) -> None:
     """Refuse an override that belongs to another controller (``applies_to``)."""
     declared = specs(TrackingSettings)
     for name in overrides:
         owner = declared[name].applies_to if name in declared else None
-        if owner is not None and owner != controller:
+        if owner is not None and owner not in _uses(controller):
             raise ProblemError(
                 f"only the {owner} controller uses it, this run uses {controller!r} "
                 f"(got {overrides[name]!r})",
@@ -593,6 +642,7 @@ def simulate(
     """
     name = problem.tracking.controller if controller is None else controller
     cls = SPEED_COMMANDS.get_checked(name, "controller")
+    cls.check_problem(problem)
     _check_applies(name, overrides, problem.source)
     pose = _start_pose(start_pose)
     problem = problem.with_tracking(**overrides, controller=name)
@@ -627,7 +677,9 @@ def compare(
     ----------
     problem : Problem
     controllers : sequence of str, optional
-        Default: every registered speed command, in registration order.
+        Default: every registered speed command that is compared by default
+        (``compared_by_default``: all but ``replan``, which only runs when named), in
+        registration order.
     **overrides
         ``[tracking]`` keys as for :func:`simulate`; a key that belongs to one
         controller goes to that controller's run only.
@@ -637,9 +689,12 @@ def compare(
     RunList
         The runs in the order of ``controllers``, with :meth:`~RunList.table`.
     """
-    names = tuple(SPEED_COMMANDS) if controllers is None else tuple(controllers)
+    names = (
+        tuple(c for c in SPEED_COMMANDS if SPEED_COMMANDS[c].compared_by_default)
+        if controllers is None else tuple(controllers)
+    )
     for c in names:
-        SPEED_COMMANDS.get_checked(c, "controller")
+        SPEED_COMMANDS.get_checked(c, "controller").check_problem(problem)
     checked = problem.with_tracking(**overrides)  # every override checked once, up front
     tracking = any(SPEED_COMMANDS[c].needs_plans for c in names)
     try:
@@ -652,6 +707,6 @@ def compare(
     runs = []
     for c in progress(names, desc=f"compare {problem.label}", unit="run"):
         own = {k: v for k, v in overrides.items()
-               if k not in declared or declared[k].applies_to in (None, c)}
+               if k not in declared or declared[k].applies_to in (None, *_uses(c))}
         runs.append(simulate(problem, c, plans=plans, **own))
     return RunList(runs)
