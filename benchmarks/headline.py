@@ -3,8 +3,8 @@
 Run from anywhere:  ``python benchmarks/headline.py``  (``--print`` only prints the
 section, the README is left alone).
 
-For every bundled problem it simulates the time-optimal plan tracked online (TOPP-RA and
-CasADi) and the paper's greedy method over a range of ramps dV_0d/dt, finds the fastest
+For every bundled problem it simulates the time-optimal plan tracked online (the default backend
+and CasADi) and the paper's greedy method over a range of ramps dV_0d/dt, finds the fastest
 greedy setting that never slips, and writes a small markdown table -- the plan's
 completion time against that greedy setting's, and the time planning saves -- between
 the markers ``<!-- headline:start -->`` and ``<!-- headline:end -->`` of README.md,
@@ -37,27 +37,25 @@ def study() -> tuple[dict, float]:
     wall = time.perf_counter()
     problems = ss.bundled()
     casadi = dict(zip(problems, ss.casadi_tracked_plans(problems.values()), strict=True))
-    studies = {
-        stem: ss.compare_course(p, ss.GREEDY_FRACTIONS_FULL, ss.REFINE_STEPS_FULL, casadi[stem])
-        for stem, p in problems.items()
-    }
+    studies = ss.compare_courses(problems, ss.GREEDY_FRACTIONS_FULL, ss.REFINE_STEPS_FULL, casadi)
     return studies, time.perf_counter() - wall
 
 
 def section(studies: dict, wall: float) -> str:
     """The README text between the markers."""
     rows, savings, shares = [], {}, {}
+    backend = next(iter(studies.values()))["plans"].first.backend  # the default backend
     for stem, st in studies.items():
         best = st["fastest_greedy"]
         saved = ss.time_saved(st)
         if saved:
             savings[stem] = saved[1]
-        laps = st["plan_toppra"].get("laps")
+        laps = st["plan_default"].get("laps")
         name = f"`{stem}`" + (f" ({laps} laps)" if laps else "")
         shares[stem] = st["plans"].first.load_limited_share
         rows.append([
             name,
-            f"{st['plan_toppra']['completion_time_s']:.2f} / "
+            f"{st['plan_default']['completion_time_s']:.2f} / "
             f"{st['plan_casadi']['completion_time_s']:.2f}",
             (f"{best['greedy_accel_mps2']:.3g} "
              f"({best['greedy_accel_mps2'] / st['problem'].friction_budget:.2g} mu g)"
@@ -67,7 +65,7 @@ def section(studies: dict, wall: float) -> str:
             f"{100 * shares[stem]:.0f} %",
         ])
     table = ss.markdown_table(
-        ["problem", "tracked plan [s] TOPP-RA / CasADi", "fastest slip-free greedy dV_0d/dt "
+        ["problem", f"tracked plan [s] {backend} / CasADi", "fastest slip-free greedy dV_0d/dt "
          "[m/s^2]", "its time [s]", "saved by planning", "plan time limited by the load"],
         rows, "lrrrrr")
     fractions = ss.GREEDY_FRACTIONS_FULL

@@ -16,7 +16,7 @@ the notebooks call it there.
 - **Studies**: the load's steady speed limit at the file's mu (:func:`limit_plan`), the
   look-ahead rule of notebook 02 (:func:`lookahead_rule`) and its cruise runs, and the
   planned-vs-greedy comparison of notebook 04 and the headline script
-  (:func:`compare_course`). (Notebook 03's greedy ramp read as an acceleration request
+  (:func:`compare_courses`). (Notebook 03's greedy ramp read as an acceleration request
   is the package's ``greedy_ramp = "speed"``.)
 - **Output**: a pandas-free markdown table (:func:`markdown_table`) and a few plotting
   helpers (matplotlib only).
@@ -66,6 +66,46 @@ def bundled(closed: bool | None = None) -> dict[str, slipplan.Problem]:
         if closed is None or problem.course.closed == closed:
             out[path.stem] = problem
     return out
+
+
+#: The bundled problems a quick-mode study runs where the full study runs every bundled
+#: problem (:func:`study_problems`): the two open paper courses, slick (friction decides
+#: the speed) and the cheapest to plan for the robot and to simulate.
+QUICK_STEMS = ("paper_sec62", "paper_sine")
+
+
+def study_problems(closed: bool | None = None) -> dict[str, slipplan.Problem]:
+    """:func:`bundled`, or in quick mode only its problems in :data:`QUICK_STEMS`."""
+    problems = bundled(closed)
+    if QUICK:
+        problems = {stem: p for stem, p in problems.items() if stem in QUICK_STEMS}
+    return problems
+
+
+def plans_of(problems: dict[str, slipplan.Problem], backend: str | None = None) -> dict:
+    """``tracked_plans(p, backend=backend)`` of every problem by stem, in one sweep.
+
+    A study that runs several ``plan`` runs of one problem whose plan does not change
+    (``friction_scale`` only changes the simulated contacts, and the plan and the limiter
+    keep the file's mu) passes these as ``plans=``, instead of planning for each run.
+    """
+    func = tracked_plans if backend is None else partial(tracked_plans, backend=backend)
+    return dict(zip(problems, sweep(func, list(problems.values())), strict=True))
+
+
+def simulate_case(case: tuple):
+    """The run of a :func:`run_metrics` case ``(problem, controller, options)``.
+
+    A ``plan`` case without ``plans`` returns ``(tracked plans, run)``: the plans it
+    planned for the robot, for the study to reuse. A sweep over these cases runs the
+    expensive planning in a worker, next to the other runs.
+    """
+    problem, controller, options = case
+    if controller == "plan" and "plans" not in options:
+        # the plans simulate() would make: for the problem with the run's settings
+        plans = tracked_plans(problem.with_tracking(**options, controller=controller))
+        return plans, slipplan.simulate(problem, controller, plans=plans, **options)
+    return slipplan.simulate(problem, controller, **options)
 
 
 def limit_plan(problem: slipplan.Problem) -> slipplan.Plan:
@@ -203,7 +243,7 @@ def cruise_case(problem: slipplan.Problem, speed: float, options: dict) -> tuple
 # ---------------------------------------------------------------------------
 #: dV_0d/dt of the greedy sweep as fractions of the load's friction budget mu_min g.
 GREEDY_FRACTIONS_FULL = tuple(float(f) for f in np.geomspace(0.01, 1.0, 13))
-GREEDY_FRACTIONS_QUICK = (0.01, 0.03, 0.1, 0.3, 1.0)
+GREEDY_FRACTIONS_QUICK = (0.05, 0.1, 0.3, 1.0)
 #: Bisection steps (in log dV_0d/dt) that refine the fastest slip-free greedy setting.
 REFINE_STEPS_FULL = 3
 REFINE_STEPS_QUICK = 1
@@ -232,21 +272,78 @@ def fastest_slip_free(records: Sequence[dict]) -> dict | None:
     return min(good, key=lambda r: r["completion_time_s"]) if good else None
 
 
-def _refine(problem, plans, accels: list[float], records: list[dict], steps: int) -> None:
-    """Bisect (geometrically) between the fastest slip-free ramp and the next one up."""
-    for _ in range(steps):
-        best = fastest_slip_free(records)
-        if best is None:
-            return
+def _refine_step(studies: dict, steps_left: dict, n_jobs: int | None) -> bool:
+    """One bisection step (geometric, between the fastest slip-free ramp and the next one
+    up) on every course that still has one to do, all in one sweep; False when none did."""
+    todo = []
+    for stem, st in studies.items():
+        best = fastest_slip_free(st["greedy"])
+        if steps_left[stem] <= 0 or best is None:
+            continue
         a_best = best["greedy_accel_mps2"]
-        higher = sorted(a for a in accels if a > a_best)
+        higher = sorted(r["greedy_accel_mps2"] for r in st["greedy"]
+                        if r["greedy_accel_mps2"] > a_best)
         if not higher:
-            return
-        a_mid = math.sqrt(a_best * higher[0])
-        rec = run_metrics(greedy_case(problem, a_mid, plans))
-        rec["greedy_accel_mps2"] = a_mid
-        accels.append(a_mid)
-        records.append(rec)
+            continue
+        todo.append((stem, math.sqrt(a_best * higher[0])))
+        steps_left[stem] -= 1
+    if not todo:
+        return False
+    cases = [greedy_case(studies[stem]["problem"], a, studies[stem]["plans"])
+             for stem, a in todo]
+    for (stem, a), rec in zip(todo, sweep(run_metrics, cases, n_jobs=n_jobs), strict=True):
+        rec["greedy_accel_mps2"] = a
+        studies[stem]["greedy"].append(rec)
+    return True
+
+
+def compare_courses(
+    problems: dict[str, slipplan.Problem],
+    fractions: Sequence[float],
+    refine_steps: int = 0,
+    casadi_plans: dict | None = None,
+    n_jobs: int | None = None,
+) -> dict[str, dict]:
+    """Every run of the planned-vs-greedy study on every course, by stem.
+
+    Each study is a dict with ``"plan_default"`` (metrics of the tracked plan of the
+    ``[plan]`` backend), ``"plan_casadi"`` (None unless ``casadi_plans`` has plans for
+    the course), ``"curvature"`` (metric records), ``"greedy"`` (records sorted by
+    dV_0d/dt, each with ``greedy_accel_mps2``), ``"fastest_greedy"`` (the fastest
+    slip-free greedy record, or None), ``"problem"`` and ``"plans"`` (the tracked plans).
+    The tracked plans are planned in one sweep, all the runs in another, and the
+    ``refine_steps`` bisection steps of the fastest slip-free greedy ramp one sweep each.
+    """
+    casadi_plans = casadi_plans or {}
+    all_plans = plans_of(problems)
+    cases, index = [], []
+    for stem, problem in problems.items():
+        plans = all_plans[stem]
+        cases += [(problem, "plan", {"plans": plans}), (problem, "curvature", {"plans": plans})]
+        index += [(stem, "plan_default", None), (stem, "curvature", None)]
+        if casadi_plans.get(stem) is not None:
+            cases.append((problem, "plan", {"plans": casadi_plans[stem]}))
+            index.append((stem, "plan_casadi", None))
+        for f in fractions:
+            a = f * problem.friction_budget
+            cases.append(greedy_case(problem, a, plans))
+            index.append((stem, "greedy", a))
+    studies = {stem: {"problem": p, "plans": all_plans[stem], "plan_casadi": None,
+                      "greedy": []} for stem, p in problems.items()}
+    for (stem, key, a), rec in zip(index, sweep(run_metrics, cases, n_jobs=n_jobs),
+                                   strict=True):
+        if key == "greedy":
+            rec["greedy_accel_mps2"] = a
+            studies[stem]["greedy"].append(rec)
+        else:
+            studies[stem][key] = rec
+    steps_left = dict.fromkeys(problems, refine_steps)
+    while _refine_step(studies, steps_left, n_jobs):
+        pass
+    for st in studies.values():
+        st["greedy"].sort(key=lambda r: r["greedy_accel_mps2"])
+        st["fastest_greedy"] = fastest_slip_free(st["greedy"])
+    return studies
 
 
 def compare_course(
@@ -256,36 +353,10 @@ def compare_course(
     casadi_plans=None,
     n_jobs: int | None = None,
 ) -> dict:
-    """Every run of the planned-vs-greedy study on one course.
-
-    Returns a dict with ``"plan_toppra"``, ``"plan_casadi"`` (None without
-    ``casadi_plans``), ``"curvature"`` (metric records), ``"greedy"`` (records sorted by
-    dV_0d/dt, each with ``greedy_accel_mps2``) and ``"fastest_greedy"`` (the fastest
-    slip-free greedy record, or None).
-    """
-    plans = tracked_plans(problem)
-    cases = [(problem, "plan", {"plans": plans}), (problem, "curvature", {"plans": plans})]
-    if casadi_plans is not None:
-        cases.append((problem, "plan", {"plans": casadi_plans}))
-    budget = problem.friction_budget
-    accels = [f * budget for f in fractions]
-    cases += [greedy_case(problem, a, plans) for a in accels]
-    records = sweep(run_metrics, cases, n_jobs=n_jobs)
-    fixed = 3 if casadi_plans is not None else 2
-    greedy = records[fixed:]
-    for rec, a in zip(greedy, accels, strict=True):
-        rec["greedy_accel_mps2"] = a
-    _refine(problem, plans, accels, greedy, refine_steps)
-    greedy.sort(key=lambda r: r["greedy_accel_mps2"])
-    return {
-        "problem": problem,
-        "plans": plans,
-        "plan_toppra": records[0],
-        "curvature": records[1],
-        "plan_casadi": records[2] if casadi_plans is not None else None,
-        "greedy": greedy,
-        "fastest_greedy": fastest_slip_free(greedy),
-    }
+    """:func:`compare_courses` of one course (``casadi_plans``: its CasADi-tracked plans)."""
+    stem = problem.name
+    return compare_courses({stem: problem}, fractions, refine_steps,
+                           {stem: casadi_plans}, n_jobs)[stem]
 
 
 def casadi_tracked_plans(problems: Iterable[slipplan.Problem], n_jobs: int = 1):
@@ -301,7 +372,7 @@ def casadi_tracked_plans(problems: Iterable[slipplan.Problem], n_jobs: int = 1):
     return sweep(partial(tracked_plans, backend="casadi"), list(problems), n_jobs=n_jobs)
 
 
-def time_saved(study: dict, key: str = "plan_toppra") -> tuple[float, float] | None:
+def time_saved(study: dict, key: str = "plan_default") -> tuple[float, float] | None:
     """Seconds and percent the tracked plan saves over the fastest slip-free greedy run."""
     best = study["fastest_greedy"]
     plan = study[key]

@@ -329,3 +329,67 @@ else:
 # brakes, and by the time the guidance circle tightens, D < 0 and the block slips with
 # the limiter on. Preventing that needs a preview of at least the braking distance, which
 # is what tracking a plan provides (notebook 04).
+
+# %% [markdown]
+# ## Is there a set-up in which both of the paper's runs hold?
+#
+# The paper reports both: the unrestricted run slips at about 7.7 s, and the restricted
+# one drives on without slipping until its stop command at 15.5 s. With the file's
+# numbers the second does not hold here (above). The scan below varies the two numbers
+# that decide where the ramp's speed meets each bend's steady limit: the block's
+# friction (mu_static and mu_kinetic scaled together) and the course's amplitude
+# (its curvature, amplitude x wavenumber^2, at the same wavenumber and length), and for
+# each set-up runs both of the paper's runs: unrestricted with the stop command at 8.0 s,
+# restricted with the stop command at 15.5 s. (Quick mode: a 2 x 2 corner of the grid.)
+
+# %%
+from slipplan.course import Sine  # noqa: E402
+from slipplan.sweep import run_metrics, sweep  # noqa: E402
+
+scan_mu = ss.pick(np.array([0.8, 0.9, 1.0, 1.1, 1.2, 1.35, 1.5]), np.array([1.0, 1.2]))
+scan_amplitude = ss.pick(np.array([0.1, 0.15, 0.2, 0.25, 0.3]), np.array([0.15, 0.2]))  # m
+course = problem.course
+
+
+def variant(mu_factor, amplitude):
+    """The paper's problem with the block's mu scaled and the sine's amplitude changed."""
+    sine = Sine(float(amplitude), course.wavenumber, course.x_end)
+    return problem.with_friction_scale(float(mu_factor)).replace(course=sine)
+
+
+cases = []
+for f in scan_mu:
+    for amp in scan_amplitude:
+        cases.append((variant(f, amp), "greedy", {"limiter": False, "stop_time": STOP_COMMAND_S}))
+        cases.append((variant(f, amp), "greedy", {"limiter": True, "stop_time": STOP_PAPER_B_S}))
+scan = np.array(sweep(run_metrics, cases), dtype=object).reshape(len(scan_mu),
+                                                                len(scan_amplitude), 2)
+slip_a = np.array([[ss.fmt(r[0]["first_slip_time_s"], ".1f") for r in row] for row in scan])
+slip_b = np.array([[ss.fmt(r[1]["first_slip_time_s"], ".1f") for r in row] for row in scan])
+rows = [[f"{f:g}", f"{f * block.mu_static:.4f}"]
+        + [f"{a} / {b}" for a, b in zip(slip_a[i], slip_b[i], strict=True)]
+        for i, f in enumerate(scan_mu)]
+ss.show_markdown(ss.markdown_table(
+    ["mu factor", "mu_static"] + [f"A = {a:g} m" for a in scan_amplitude], rows,
+    "rr" + "r" * len(scan_amplitude)))
+print("first slip [s], unrestricted (stop at 8.0 s) / restricted (stop at 15.5 s); "
+      "'-': no slip")
+
+# %%
+def paper_like(pair):
+    """Both of the paper's results: (a) slips at 7.4-8.0 s, (b) never slips."""
+    t_a, t_b = pair[0]["first_slip_time_s"], pair[1]["first_slip_time_s"]
+    return t_a is not None and 7.4 <= t_a <= 8.0 and t_b is None
+
+
+both = [(f, a) for i, f in enumerate(scan_mu) for j, a in enumerate(scan_amplitude)
+        if paper_like(scan[i, j])]
+i_file = int(np.argmin(np.abs(scan_mu - 1.0)))
+j_file = int(np.argmin(np.abs(scan_amplitude - course.amplitude)))
+assert not paper_like(scan[i_file, j_file])  # the file's set-up: (b) slips (above)
+print("set-ups of the grid in which both of the paper's runs hold: "
+      + (", ".join(f"mu x {f:g}, A = {a:g} m" for f, a in both) or "none"))
+b_clean = [(f, a) for i, f in enumerate(scan_mu) for j, a in enumerate(scan_amplitude)
+           if scan[i, j, 1]["first_slip_time_s"] is None]
+print("set-ups in which the restricted run never slips: "
+      + (", ".join(f"mu x {f:g}, A = {a:g} m" for f, a in b_clean) or "none"))

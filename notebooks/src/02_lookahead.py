@@ -20,7 +20,6 @@ import matplotlib.pyplot as plt
 import numpy as np
 import slipstudy as ss  # notebooks/slipstudy.py, the studies' shared helpers
 
-import slipplan
 from slipplan.sweep import run_metrics, sweep
 from slipplan.tracking.plotting import accel_panel
 
@@ -41,7 +40,8 @@ print(f"tightest bend radius {1 / kappa_course.max():.3f} m; greedy ramp "
 
 # %%
 PAPER_LOOKAHEADS_M = (0.1, 0.2, 0.3)
-runs = {L: slipplan.simulate(problem, "greedy", lookahead=L) for L in PAPER_LOOKAHEADS_M}
+paper_cases = [(problem, "greedy", {"lookahead": L}) for L in PAPER_LOOKAHEADS_M]
+runs = dict(zip(PAPER_LOOKAHEADS_M, sweep(ss.simulate_case, paper_cases), strict=True))
 
 rows = []
 for L, run in runs.items():
@@ -137,35 +137,38 @@ ss.show_markdown(ss.markdown_table(
 #
 # The same greedy runs over a range of L, and the tracked time-optimal plan (notebook 04)
 # over the same range, which drives the bend at a speed the block admits: planned, for
-# each L, for the robot that drives it (on the path that L's guidance drives).
+# each L, for the robot that drives it (on the path that L's guidance drives). (Quick
+# mode: fewer L, and the tracked plan at the two ends of the range only.)
 
 # %%
-sweep_lookaheads = ss.pick(np.round(np.linspace(0.05, 0.4, 15), 3),
-                           np.array([0.05, 0.1, 0.2, 0.3, 0.4]))
-cases = [(problem, "greedy", {"lookahead": float(L)}) for L in sweep_lookaheads]
-cases += [(problem, "plan", {"lookahead": float(L)}) for L in sweep_lookaheads]
+greedy_lookaheads = ss.pick(np.round(np.linspace(0.05, 0.4, 15), 3),
+                            np.array([0.05, 0.1, 0.2, 0.4]))
+plan_lookaheads = ss.pick(greedy_lookaheads, np.array([0.05, 0.4]))
+cases = [(problem, "greedy", {"lookahead": float(L)}) for L in greedy_lookaheads]
+cases += [(problem, "plan", {"lookahead": float(L)}) for L in plan_lookaheads]
 records = sweep(run_metrics, cases)
-n = len(sweep_lookaheads)
-by_controller = {"greedy + limiter": records[:n], "tracked plan": records[n:]}
+n = len(greedy_lookaheads)
+by_controller = {"greedy + limiter": (greedy_lookaheads, records[:n]),
+                 "tracked plan": (plan_lookaheads, records[n:])}
 
 # %%
 fig, (ax_xt, ax_t) = plt.subplots(1, 2, figsize=(13, 4.4), layout="constrained")
 colors = {"greedy + limiter": "tab:blue", "tracked plan": "tab:green"}
-for name, recs in by_controller.items():
+for name, (lookaheads, recs) in by_controller.items():
     color = colors[name]
     rms = np.array([1e3 * r["rms_cross_track_m"] for r in recs])
     peak = np.array([1e3 * r["max_cross_track_m"] for r in recs])
-    ax_xt.plot(sweep_lookaheads, rms, "o-", color=color, label=f"{name}: rms")
-    ax_xt.plot(sweep_lookaheads, peak, "s--", color=color, mfc="none", label=f"{name}: max")
+    ax_xt.plot(lookaheads, rms, "o-", color=color, label=f"{name}: rms")
+    ax_xt.plot(lookaheads, peak, "s--", color=color, mfc="none", label=f"{name}: max")
     t_end = np.array([r["completion_time_s"] if r["completed"] else r["simulated_time_s"]
                       for r in recs])
     done = np.array([r["completed"] for r in recs])
     slipped = np.array([r["slip_events"] > 0 for r in recs])
-    ax_t.plot(sweep_lookaheads, t_end, "-", color=color, lw=1.0)
-    ax_t.plot(sweep_lookaheads[done & ~slipped], t_end[done & ~slipped], "o", color=color,
+    ax_t.plot(lookaheads, t_end, "-", color=color, lw=1.0)
+    ax_t.plot(lookaheads[done & ~slipped], t_end[done & ~slipped], "o", color=color,
               label=f"{name}: completed, no slip")
-    ax_t.plot(sweep_lookaheads[slipped], t_end[slipped], "x", color="tab:red", ms=9, mew=2)
-    ax_t.plot(sweep_lookaheads[~done], t_end[~done], "v", color=color, mfc="none", ms=8)
+    ax_t.plot(lookaheads[slipped], t_end[slipped], "x", color="tab:red", ms=9, mew=2)
+    ax_t.plot(lookaheads[~done], t_end[~done], "v", color=color, mfc="none", ms=8)
 ax_t.plot([], [], "x", color="tab:red", ms=9, mew=2, label="block slipped")
 ax_t.plot([], [], "v", color="0.3", mfc="none", ms=8, label="stopped away from the end")
 ss.label_axes(ax_xt, "Tracking accuracy against L", "look-ahead L [m]", "cross-track error [mm]")
@@ -173,20 +176,35 @@ ss.label_axes(ax_t, "Completion time against L (end of run if not completed)",
               "look-ahead L [m]", "time [s]")
 plt.show()
 
-for name, recs in by_controller.items():
-    bad = [f"{L:g}" for L, r in zip(sweep_lookaheads, recs, strict=True) if r["slip_events"]]
-    neg = [f"{L:g}" for L, r in zip(sweep_lookaheads, recs, strict=True) if r["d_negative_events"]]
+for name, (lookaheads, recs) in by_controller.items():
+    bad = [f"{L:g}" for L, r in zip(lookaheads, recs, strict=True) if r["slip_events"]]
+    neg = [f"{L:g}" for L, r in zip(lookaheads, recs, strict=True) if r["d_negative_events"]]
     print(f"{name}: slips at L = {', '.join(bad) or 'none'} m; D < 0 at L = "
           f"{', '.join(neg) or 'none'} m")
+plan_records = by_controller["tracked plan"][1]
+assert all(ss.slip_free(r) for r in plan_records), plan_records
+plan_times = [r["completion_time_s"] for r in plan_records]
+assert plan_times[-1] < plan_times[0], plan_times  # the longest L drives the gentlest path
+print(f"tracked plan: completed without slip at every L from {plan_lookaheads[0]:g} to "
+      f"{plan_lookaheads[-1]:g} m, {plan_times[0]:.2f} s to {plan_times[-1]:.2f} s")
 
 # %% [markdown]
 # **Finding.** The cross-track error grows roughly with L^2 (a chord of length L cuts a bend
 # of radius R by its sagitta L^2 / 8R). The greedy run's completion time barely depends on
 # L (its stop command at a fixed time decides it, and a run that stops short of the goal
 # does not complete); its slips are where L is short. The tracked plan, made for each L on
-# the path that L drives, completes at every L (the printout lists any L at which its block
-# slipped), faster the longer L is: a longer L drives a gentler path, at the price of the
+# the path that L drives, completes without a slip at every L from 0.05 to 0.4 m (the
+# assertion), faster the longer L is: a longer L drives a gentler path, at the price of the
 # cross-track error.
+#
+# On the other bundled courses the plan controller holds over the same range of L0 too,
+# with two exceptions that `benchmarks/robustness.py` measures (`benchmarks/README.md`,
+# robustness): on `paper_round`, whose speed-scheduled look-ahead keeps its gain
+# (L = L0 + 1.9 V^2), the block slips once at L0 = 0.4 m, where the robot cuts the
+# corners by 24 cm; and on `paper_sine` with a speed-scheduled look-ahead (the paper's
+# 0.07 + 1.9 V^2) the block creeps in the final braking with the exact backends (native,
+# CasADi; peak utilisation 1.004), because the driven-path prediction has not converged
+# when it stops (a known weakness, the strict xfail in `tests/test_tracking.py`).
 
 # %% [markdown]
 # ## A rule for L
@@ -217,15 +235,13 @@ for name, recs in by_controller.items():
 #    \frac{2\,\Delta\kappa_{jump}}{g}\,\max_i \frac{r_i}{\mu_i}\right),
 #    \qquad \tau_e = \tau_{servo} + \Delta t_{control}, $$
 #
-# with L_f = 0.1 m (the paper's L of Sec. 6.1, and the look-ahead at which the tracked
-# plan keeps its margin on every bundled course: see the sweep above for how narrow that
-# is on the slick paper course), Delta kappa_jump the largest curvature
+# with L_f = 0.1 m (the paper's L of Sec. 6.1), Delta kappa_jump the largest curvature
 # jump of the course (0 when the curvature is continuous), r_i the largest distance of
 # object i (or of its region's corners) from the axle midpoint and mu_i its static
 # friction. Every number comes from the problem file.
 
 # %%
-problems = ss.bundled()
+problems = ss.study_problems()  # quick mode: the two open paper courses
 rows = []
 rules, admissible = {}, {}
 for stem, p in problems.items():
@@ -255,10 +271,12 @@ ss.show_markdown(ss.markdown_table(
 # - and tracking the time-optimal plan, which brakes for every bend.
 #
 # The policies: three constant L, the paper's 0.07 + 1.9 V^2 of Sec. 6.3, and the rule.
+# (Quick mode: one cruise speed, and the tracked plan with the rule only.)
 
 # %%
 cruise_fractions = ss.pick((0.5, 1.0), (1.0,))
 policies = ss.LOOKAHEAD_POLICIES
+plan_policies = ss.pick(tuple(policies), ("rule",))
 cases, labels = [], []
 for stem, p in problems.items():
     v_adm = admissible[stem]
@@ -268,8 +286,9 @@ for stem, p in problems.items():
             cases.append(ss.cruise_case(p, fraction * v_adm, options))
             labels.append((stem, policy_name, f"cruise {fraction:g} V_adm"))
         # the tracked plan, planned for the robot with this look-ahead policy
-        cases.append((p, "plan", options))
-        labels.append((stem, policy_name, "tracked plan"))
+        if policy_name in plan_policies:
+            cases.append((p, "plan", options))
+            labels.append((stem, policy_name, "tracked plan"))
 evidence = dict(zip(labels, sweep(run_metrics, cases), strict=True))
 print(f"{len(cases)} runs")
 
@@ -354,9 +373,11 @@ print(f"the rule: worst cross-track error {rule_xt:.1f} mm, {rule_slips} slip ev
 
 # %%
 AHEAD_M = 0.5  # m, the stretch ahead whose lowest steady speed limit is printed
-for stem in ("paper_sine", "paper_sec62", "paper_round"):
+paper_stems = [s for s in ("paper_sine", "paper_sec62", "paper_round") if s in problems]
+rule_runs = sweep(ss.simulate_case, [(problems[s], "greedy", rules[s].options())
+                                     for s in paper_stems])
+for stem, run in zip(paper_stems, rule_runs, strict=True):
     p = problems[stem]
-    run = slipplan.simulate(p, "greedy", **rules[stem].options())
     limits = ss.limit_plan(p)
     s_p, lim_p = limits.s, limits.load_speed_limit()
     print(f"{stem}: {run.summary()}")

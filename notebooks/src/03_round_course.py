@@ -19,10 +19,8 @@ import matplotlib.pyplot as plt
 import numpy as np
 import slipstudy as ss  # notebooks/slipstudy.py, the studies' shared helpers
 
-import slipplan
 from slipplan.plotting import shade_intervals
-from slipplan.sweep import run_metrics, sweep
-from slipplan.tracking import tracked_plans
+from slipplan.sweep import sweep
 from slipplan.tracking.plotting import accel_panel
 
 print(f"repository: {ss.ROOT}; quick mode: {ss.QUICK}")
@@ -31,12 +29,23 @@ print(f"repository: {ss.ROOT}; quick mode: {ss.QUICK}")
 problem = ss.load("paper_round")
 tracking = problem.tracking
 lap_length = problem.course.length
-N_LAPS = ss.pick(6, 5)
+N_LAPS = ss.pick(6, 3)
+PAPER_EPSILON = 0.1  # m/s^2, the epsilon of Sec. 6.1-6.3
+# epsilon of the relative ramp (below), as multiples of the paper's; the file's is among them
+epsilon_factors = ss.pick((1.0, 1.25, 1.5, 2.0), (1.0, 1.5))
+epsilons = [factor * PAPER_EPSILON for factor in epsilon_factors]  # m/s^2
 print(problem.summary())
 print(f"lap {lap_length:.3f} m; look-ahead L = {tracking.lookahead} + {tracking.lookahead_gain} "
-      f"V^2 m; ramp {tracking.greedy_accel} m/s^2; epsilon {tracking.epsilon} m/s^2; "
-      f"{N_LAPS} laps")
-plans = tracked_plans(problem)
+      f"V^2 m; ramp {tracking.greedy_ramp!r} {tracking.greedy_accel} m/s^2; epsilon "
+      f"{tracking.epsilon} m/s^2; {N_LAPS} laps")
+
+# Every run of the notebook in one sweep: the tracked plan (planned for the robot in its
+# worker, the most expensive job) and the greedy runs next to it.
+cases = [(problem, "plan", {"laps": N_LAPS}),
+         (problem, "greedy", {"laps": N_LAPS, "greedy_ramp": "time", "epsilon": PAPER_EPSILON})]
+cases += [(problem, "greedy", {"laps": N_LAPS, "greedy_ramp": "speed", "epsilon": e})
+          for e in epsilons]
+(plans, planned), absolute, *relative_runs = sweep(ss.simulate_case, cases)
 print(f"tracked plan: standing-start lap {plans.first.traversal_time:.2f} s, periodic lap "
       f"{plans.periodic.traversal_time:.2f} s")
 
@@ -59,9 +68,6 @@ def lap_table(run):
 # literally: the desired speed is a ramp in time. It is run here with the paper's epsilon.
 
 # %%
-PAPER_EPSILON = 0.1  # m/s^2, the epsilon of Sec. 6.1-6.3
-absolute = slipplan.simulate(problem, "greedy", laps=N_LAPS, plans=plans, greedy_ramp="time",
-                             epsilon=PAPER_EPSILON)
 print(absolute.summary())
 print(f"without a tray outline the block counts as lost once it is more than "
       f"{1e3 * tracking.max_slip_distance:.0f} mm from its place (max_slip_distance)")
@@ -88,12 +94,7 @@ ss.show_markdown(lap_table(absolute))
 # larger ones (the file's epsilon is among them).
 
 # %%
-epsilon_factors = ss.pick((1.0, 1.25, 1.5, 2.0), (1.0, 1.5))
-epsilons = [factor * PAPER_EPSILON for factor in epsilon_factors]  # m/s^2
-cases = [(problem, "greedy", {"laps": N_LAPS, "epsilon": e, "plans": plans,
-                              "greedy_ramp": "speed"})
-         for e in epsilons]
-relative_records = sweep(run_metrics, cases)
+relative_records = [run.metrics() for run in relative_runs]
 rows = []
 for e, rec in zip(epsilons, relative_records, strict=True):
     laps = rec["lap_times_s"]
@@ -108,17 +109,16 @@ ss.show_markdown(ss.markdown_table(
 slip_free_eps = [e for e, r in zip(epsilons, relative_records, strict=True)
                  if r["slip_events"] == 0]
 eps_shown = min(slip_free_eps) if slip_free_eps else max(epsilons)
-relative_paper_eps = slipplan.simulate(problem, "greedy", laps=N_LAPS, plans=plans,
-                                       greedy_ramp="speed", epsilon=PAPER_EPSILON)
-relative = slipplan.simulate(problem, "greedy", laps=N_LAPS, plans=plans, greedy_ramp="speed",
-                             epsilon=eps_shown)
-planned = slipplan.simulate(problem, "plan", laps=N_LAPS, plans=plans)
+relative_paper_eps = relative_runs[epsilons.index(PAPER_EPSILON)]
+relative = relative_runs[epsilons.index(eps_shown)]
 print(f"file: greedy_ramp = {tracking.greedy_ramp!r}, epsilon = {tracking.epsilon} m/s^2")
 print(f"relative ramp, paper epsilon:  {relative_paper_eps.summary()}")
 print(f"relative ramp, epsilon {eps_shown:.3f}: {relative.summary()}")
 print(f"tracked plan:                  {planned.summary()}")
 print("smallest slip-free epsilon in the grid: "
       + (f"{eps_shown:.3f} m/s^2" if slip_free_eps else "none"))
+planned_metrics = planned.metrics()
+assert planned_metrics["completed"] and planned_metrics["slip_events"] == 0, planned.summary()
 ss.show_markdown(lap_table(relative))
 
 # %% [markdown]

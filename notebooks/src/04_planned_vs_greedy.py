@@ -6,8 +6,9 @@
 # plan the fastest slip-free speed profile for the whole course and track it online with
 # the same guidance and limiter. This notebook compares, on **every bundled course**:
 #
-# - **the tracked plan**, planned with TOPP-RA and, independently, with CasADi/IPOPT
-#   (both with the tracking margin of `[tracking] plan_friction_margin`);
+# - **the tracked plan**, planned for the robot that drives it (`tracked_plans`: the
+#   servo's ripple and the path the guidance drives are budgeted where they act) with the
+#   default backend and, independently, with CasADi/IPOPT;
 # - **the greedy method** over a range of ramps dV_0d/dt, given as fractions of the load's
 #   friction budget mu_min g (the stop command brakes at the same rate and starts where
 #   the rest of the course needs it; limiter on, the file's epsilon);
@@ -17,6 +18,10 @@
 # Every run uses the same closed-loop simulator (guidance, wheel servos, stick-slip load)
 # and the file's guidance settings. The question: how much time does planning save at
 # zero slip?
+#
+# Quick mode (`SLIPPLAN_NOTEBOOK_QUICK=1`, the test suite's) studies only the two open
+# paper courses, on a coarser greedy grid, and skips the CasADi-tracked plans (their
+# IPOPT solves take most of a full run); every cell still runs.
 
 # %%
 # Jupyter runs the kernel in notebooks/: slipstudy imports from there, and finds the
@@ -36,41 +41,52 @@ print(f"repository: {ss.ROOT}; quick mode: {ss.QUICK}")
 # bisection steps (geometric, between it and the next faster setting of the grid).
 
 # %%
-problems = ss.bundled()
+problems = ss.study_problems()
 fractions = ss.pick(ss.GREEDY_FRACTIONS_FULL, ss.GREEDY_FRACTIONS_QUICK)
 refine_steps = ss.pick(ss.REFINE_STEPS_FULL, ss.REFINE_STEPS_QUICK)
 print(f"greedy dV_0d/dt = mu_min g x {', '.join(f'{f:.3g}' for f in fractions)}; "
       f"{refine_steps} refinement step(s)")
 
 wall = time.perf_counter()
-casadi_plans = dict(zip(problems, ss.casadi_tracked_plans(problems.values()), strict=True))
-print(f"CasADi plans: {time.perf_counter() - wall:.1f} s")
-studies = {}
-for stem, problem in problems.items():
-    studies[stem] = ss.compare_course(problem, fractions, refine_steps, casadi_plans[stem])
+if ss.QUICK:
+    casadi_plans = dict.fromkeys(problems)
+else:
+    casadi_plans = dict(zip(problems, ss.casadi_tracked_plans(problems.values()),
+                            strict=True))
+    print(f"CasADi plans: {time.perf_counter() - wall:.1f} s")
+studies = ss.compare_courses(problems, fractions, refine_steps, casadi_plans)
 print(f"all runs: {time.perf_counter() - wall:.1f} s")
+BACKEND = next(iter(studies.values()))["plans"].first.backend  # the default backend
+HAVE_CASADI = not ss.QUICK
 
 # %%
 for stem, study in studies.items():
-    toppra, casadi = study["plan_toppra"], study["plan_casadi"]
-    assert ss.slip_free(toppra) and ss.slip_free(casadi), stem
-    gap = abs(toppra["completion_time_s"] / casadi["completion_time_s"] - 1)
-    assert gap < 0.02, (stem, gap)
-print("both backends' tracked plans complete every course without slip, within 2 % of each other")
+    default, casadi = study["plan_default"], study["plan_casadi"]
+    assert ss.slip_free(default), stem
+    if HAVE_CASADI:
+        assert ss.slip_free(casadi), stem
+        gap = abs(default["completion_time_s"] / casadi["completion_time_s"] - 1)
+        assert gap < 0.02, (stem, gap)
+if HAVE_CASADI:
+    print(f"both backends' ({BACKEND}, casadi) tracked plans complete every course without "
+          f"slip, within 2 % of each other")
+else:
+    print(f"the {BACKEND} backend's tracked plans complete every course without slip "
+          f"(quick mode: no CasADi-tracked plans)")
 
 # %% [markdown]
 # ## The comparison table
 #
 # One block per course: the two tracked plans, the fastest greedy setting that never
 # slips, the fastest greedy setting of all (whatever it did to the load), and the
-# curvature baseline. "vs plan" is relative to the TOPP-RA plan's tracked run;
+# curvature baseline. "vs plan" is relative to the default backend's tracked plan;
 # "peak util." is the largest friction utilisation of any object (above 1 at a
 # break-away).
 
 # %%
 def row(stem, label, rec, setting="-"):
     """One table row of a metrics record."""
-    plan_time = studies[stem]["plan_toppra"]["completion_time_s"]
+    plan_time = studies[stem]["plan_default"]["completion_time_s"]
     done = rec["completed"]
     t = rec["completion_time_s"]
     return [
@@ -91,8 +107,9 @@ def accel_label(rec, study):
 
 rows = []
 for stem, study in studies.items():
-    rows.append(row(stem, "plan (TOPP-RA)", study["plan_toppra"]))
-    rows.append(row(stem, "plan (CasADi)", study["plan_casadi"]))
+    rows.append(row(stem, f"plan ({BACKEND})", study["plan_default"]))
+    if HAVE_CASADI:
+        rows.append(row(stem, "plan (CasADi)", study["plan_casadi"]))
     best = study["fastest_greedy"]
     if best is not None:
         rows.append(row(stem, "greedy, fastest slip-free", best, accel_label(best, study)))
@@ -148,10 +165,11 @@ for ax, stem, study, greedy, accel in panels:
         y_fail = np.nanmax(t_done) if np.isfinite(t_done).any() else 1.0
         ax.plot(accel[failed], np.full(failed.sum(), y_fail), "v", color="0.3", mfc="none",
                 ms=8, label="greedy, not completed (drawn at the top)")
-    ax.axhline(study["plan_toppra"]["completion_time_s"], color="tab:green", lw=1.5,
-               label="tracked plan (TOPP-RA)")
-    ax.axhline(study["plan_casadi"]["completion_time_s"], color="tab:olive", lw=1.0, ls="--",
-               label="tracked plan (CasADi)")
+    ax.axhline(study["plan_default"]["completion_time_s"], color="tab:green", lw=1.5,
+               label=f"tracked plan ({BACKEND})")
+    if HAVE_CASADI:
+        ax.axhline(study["plan_casadi"]["completion_time_s"], color="tab:olive", lw=1.0,
+                   ls="--", label="tracked plan (CasADi)")
     curv = study["curvature"]
     if curv["completed"]:
         ax.axhline(curv["completion_time_s"], color="tab:purple", lw=1.0, ls=":",
@@ -193,8 +211,8 @@ fig, panels = course_panels(4.0)
 for ax, stem, study, greedy, accel in panels:
     util = np.array([r["max_friction_utilisation"] for r in greedy])
     ax.plot(accel, util, "o-", color="tab:blue", label="greedy + limiter")
-    ax.axhline(study["plan_toppra"]["max_friction_utilisation"], color="tab:green",
-               label="tracked plan (TOPP-RA)")
+    ax.axhline(study["plan_default"]["max_friction_utilisation"], color="tab:green",
+               label=f"tracked plan ({BACKEND})")
     ax.axhline(study["curvature"]["max_friction_utilisation"], color="tab:purple", ls=":",
                label="curvature baseline")
     ax.axhline(1.0, color="k", lw=0.8, ls="--", label="break-away (1)")
@@ -219,17 +237,19 @@ plt.show()
 fig, (ax_t, ax_xt) = plt.subplots(1, 2, figsize=(14, 4.6), layout="constrained")
 x_pos = np.arange(len(stems))
 series = [
-    ("plan (TOPP-RA)", lambda st: st["plan_toppra"], "tab:green"),
+    (f"plan ({BACKEND})", lambda st: st["plan_default"], "tab:green"),
     ("plan (CasADi)", lambda st: st["plan_casadi"], "tab:olive"),
     ("greedy, fastest slip-free", lambda st: st["fastest_greedy"], "tab:blue"),
     ("curvature baseline", lambda st: st["curvature"], "tab:purple"),
 ]
+if not HAVE_CASADI:
+    del series[1]
 width = 0.8 / len(series)
 for k, (_name, get, color) in enumerate(series):
     ratio, xt, hatch = [], [], []
     for stem in stems:
         rec = get(studies[stem])
-        plan_time = studies[stem]["plan_toppra"]["completion_time_s"]
+        plan_time = studies[stem]["plan_default"]["completion_time_s"]
         ok = rec is not None and rec["completed"]
         ratio.append(rec["completion_time_s"] / plan_time if ok else np.nan)
         xt.append(1e3 * rec["max_cross_track_m"] if rec is not None else np.nan)
@@ -247,7 +267,7 @@ ax_t.axhline(1.0, color="k", lw=0.8)
 legend_handles = [ss.patch_handle(name, color) for name, _, color in series]
 legend_handles.append(ss.hatch_handle("the load slipped"))
 ss.label_axes(ax_t, "Completion time relative to the tracked plan", "bundled problem",
-              "completion time / tracked plan (TOPP-RA) [-]", extra_handles=legend_handles)
+              f"completion time / tracked plan ({BACKEND}) [-]", extra_handles=legend_handles)
 ax_xt.set_yscale("log")
 ss.label_axes(ax_xt, "Tracking error", "bundled problem", "max cross-track error [mm] (log)",
               extra_handles=legend_handles)
@@ -259,14 +279,14 @@ for stem, study in studies.items():
     saved = ss.time_saved(study)
     best = study["fastest_greedy"]
     headline.append([
-        stem, f"{study['plan_toppra']['completion_time_s']:.2f}",
-        f"{study['plan_casadi']['completion_time_s']:.2f}",
+        stem, f"{study['plan_default']['completion_time_s']:.2f}",
+        ss.fmt((study["plan_casadi"] or {}).get("completion_time_s")),
         accel_label(best, study) if best else "none in the range",
         f"{best['completion_time_s']:.2f}" if best else "-",
         f"{saved[0]:.2f}" if saved else "-", f"{saved[1]:.0f} %" if saved else "-",
     ])
 ss.show_markdown(ss.markdown_table(
-    ["problem", "plan TOPP-RA [s]", "plan CasADi [s]", "fastest slip-free greedy",
+    ["problem", f"plan {BACKEND} [s]", "plan CasADi [s]", "fastest slip-free greedy",
      "greedy time [s]", "saved [s]", "saved [%]"], headline, "lrrlrrr"))
 
 # %%
@@ -278,11 +298,14 @@ for stem in ranked:
     share = studies[stem]["plans"].first.load_limited_share
     print(f"  {stem:22s} saved {ss.fmt(saved[1] if saved else None, '.0f'):>4s} %   "
           f"load-limited {100 * share:3.0f} % of the plan")
+for stem, study in studies.items():  # where the load sets the speed, planning saves time
+    if study["plans"].first.load_limited_share >= 0.9:
+        assert (ss.time_saved(study) or (-1.0, 0.0))[0] > 0, stem
 beats = [st for st, study in studies.items() if (ss.time_saved(study) or (-1.0, 0.0))[0] >= 0]
 print(f"the tracked plan is at least as fast as the best slip-free greedy ramp on "
       f"{len(beats)} of {len(studies)} courses")
 faster = [st for st, study in studies.items() if study["curvature"]["completed"]
-          and study["curvature"]["completion_time_s"] < study["plan_toppra"]["completion_time_s"]]
+          and study["curvature"]["completion_time_s"] < study["plan_default"]["completion_time_s"]]
 print(f"curvature baseline faster than the tracked plan on: {', '.join(faster) or 'none'}; "
       f"of these its load slipped on: "
       f"{', '.join(st for st in faster if studies[st]['curvature']['slip_events']) or 'none'}")
@@ -293,7 +316,7 @@ print(f"curvature baseline faster than the tracked plan on: {', '.join(faster) o
 # the load, rather than the robot's own speed and wheel limits, decides the speed (the
 # ranking above): where friction rules, the greedy ramp must stay gentle enough for the
 # worst bend everywhere, while the plan brakes only where a bend needs it; where the
-# robot's limits rule, both end up at the same speed cap. The two backends agree. Where
+# robot's limits rule, both end up at the same speed cap. The two backends agree (full mode). Where
 # the curvature baseline is faster than the plan, its load slipped (printout and hatched
 # bars): it adds tangential and lateral acceleration and ignores the yaw acceleration and
 # where the objects stand. The right-hand chart shows the tracking errors; the round

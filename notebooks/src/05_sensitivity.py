@@ -124,13 +124,20 @@ for stem, grid in zip(heat_stems, heat, strict=True):
 # ## 3. When the real mu is lower than the planned one
 #
 # The tracked plan on every course, with the simulated contacts' friction a fraction of
-# the file's (`friction_scale`); the plan and the limiter keep the file's mu.
+# the file's (`friction_scale`); the plan and the limiter keep the file's mu, so each
+# course's tracked plan is made once and driven at every friction. (Quick mode: the two
+# open paper courses only, and fewer frictions.)
 
 # %%
-scales = ss.pick((1.0, 0.95, 0.9, 0.85, 0.8, 0.7, 0.6), (1.0, 0.9, 0.8, 0.6))
-cases = [(p, "plan", {"friction_scale": s}) for p in problems.values() for s in scales]
+problems = ss.study_problems()
+plans = ss.plans_of(problems)
+scales = ss.pick((1.0, 0.95, 0.9, 0.85, 0.8, 0.7, 0.6), (1.0, 0.9, 0.8))
+cases = [(p, "plan", {"friction_scale": s, "plans": plans[stem]})
+         for stem, p in problems.items() for s in scales]
 scale_records = np.array(sweep(run_metrics, cases), dtype=object).reshape(len(problems),
                                                                           len(scales))
+nominal = {stem: recs[0] for stem, recs in zip(problems, scale_records, strict=True)}
+assert all(ss.slip_free(r) for r in nominal.values()), nominal  # at the planned mu
 
 fig, (ax_d, ax_u) = plt.subplots(1, 2, figsize=(14, 4.6), layout="constrained")
 for stem, recs in zip(problems, scale_records, strict=True):
@@ -180,7 +187,7 @@ for stem, recs in zip(problems, scale_records, strict=True):
 
 # %%
 needed_scales = ss.pick((0.9, 0.8, 0.7), (0.8,))
-margins = ss.pick((1.0, 1.1, 1.2, 1.35, 1.5, 1.7, 2.0, 2.4, 3.0), (1.0, 1.25, 1.6, 2.0, 2.5))
+margins = ss.pick((1.0, 1.1, 1.2, 1.35, 1.5, 1.7, 2.0, 2.4, 3.0), (1.0, 1.25, 1.6))
 cases = [(p.with_plan(friction_margin=m), "plan", {"friction_scale": s})
          for p in problems.values() for s in needed_scales for m in margins]
 margin_records = np.array(sweep(run_metrics, cases), dtype=object).reshape(
@@ -206,8 +213,7 @@ for k, (stem, per_scale) in enumerate(zip(problems, margin_records, strict=True)
             ls="-" if k % 2 == 0 else "--", label=stem)
     base = problems[stem]
     for s, (m, rec) in zip(needed_scales, needed, strict=True):
-        t0 = next(r for r, sc in zip(scale_records[list(problems).index(stem)], scales,
-                                       strict=True) if sc == 1.0)["completion_time_s"]
+        t0 = nominal[stem]["completion_time_s"]
         rows.append([stem, f"{s:g}", f"{base.plan.friction_margin:g}",
                      ss.fmt(m, "g", f"> {max(margins):g}"),
                      f"{1 / s:.2f}",
