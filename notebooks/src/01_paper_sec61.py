@@ -346,8 +346,8 @@ else:
 from slipplan.course import Sine  # noqa: E402
 from slipplan.sweep import run_metrics, sweep  # noqa: E402
 
-scan_mu = ss.pick(np.array([0.8, 0.9, 1.0, 1.1, 1.2, 1.35, 1.5]), np.array([1.0, 1.2]))
-scan_amplitude = ss.pick(np.array([0.1, 0.15, 0.2, 0.25, 0.3]), np.array([0.15, 0.2]))  # m
+scan_mu = ss.pick(np.array([0.7, 0.8, 0.9, 1.0, 1.1, 1.25, 1.5]), np.array([1.0, 1.25]))
+scan_amplitude = ss.pick(np.array([0.1, 0.15, 0.2, 0.3]), np.array([0.15, 0.2]))  # m
 course = problem.course
 
 
@@ -393,3 +393,21 @@ b_clean = [(f, a) for i, f in enumerate(scan_mu) for j, a in enumerate(scan_ampl
            if scan[i, j, 1]["first_slip_time_s"] is None]
 print("set-ups in which the restricted run never slips: "
       + (", ".join(f"mu x {f:g}, A = {a:g} m" for f, a in b_clean) or "none"))
+
+# %% [markdown]
+# **Finding.** In the full grid (mu x 0.7 to 1.5, amplitude 0.1 to 0.3 m) no set-up gives
+# both of the paper's results (printout; the table gives every first slip). Wherever the
+# unrestricted run slips before its stop command, near 7.7 s at the file's amplitude and
+# mu at most the file's, the restricted run slips too, at a later bend (10.6 to 12.9 s;
+# 8.0 s at 0.3 m); where friction is higher or the course gentler, it slips later (up to
+# 16 s, in the braking after the stop command at 15.5 s), never not at all. At the
+# file's amplitude the restricted run's first slip hardly moves with mu (10.9 s from
+# mu x 0.7 to 1.0): the limiter holds the block at the first crest in every case, and
+# what fails is the no-preview limiter at a later bend, which the ramp in time enters
+# faster each time (previous section). So in this model (time ramp, arc guidance with
+# L = 0.1 m, first-order servos, Eq. 25-29 limiter) neither the block's friction nor the
+# course's amplitude reconciles the two runs; the paper's set-up must have differed in
+# something the scan does not vary: how the command behaves after the limiter acted (for
+# example the ramp read as an acceleration request, notebook 03, which does not catch up
+# with V_0d = (dV_0d/dt) t after a bend), or a speed that the robot's own limits capped
+# below the later bends' steady limits. Neither is tested here.

@@ -29,7 +29,7 @@ print(f"repository: {ss.ROOT}; quick mode: {ss.QUICK}")
 problem = ss.load("paper_round")
 tracking = problem.tracking
 lap_length = problem.course.length
-N_LAPS = ss.pick(6, 3)
+N_LAPS = ss.pick(6, 2)
 PAPER_EPSILON = 0.1  # m/s^2, the epsilon of Sec. 6.1-6.3
 # epsilon of the relative ramp (below), as multiples of the paper's; the file's is among them
 epsilon_factors = ss.pick((1.0, 1.25, 1.5, 2.0), (1.0, 1.5))

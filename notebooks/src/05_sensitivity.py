@@ -12,7 +12,8 @@
 #
 # Every sweep goes through `slipplan.sweep.sweep`, a thin layer over joblib: local worker
 # processes by default (one per core, `SLIPPLAN_JOBS` caps them), any joblib backend
-# when asked (the last section shows Dask).
+# when asked (the last section shows Dask). Quick mode (`SLIPPLAN_NOTEBOOK_QUICK=1`, the
+# test suite's) studies only the two open paper courses, on coarser grids.
 
 # %%
 # Jupyter runs the kernel in notebooks/: slipstudy imports from there, and finds the
@@ -24,7 +25,7 @@ import slipstudy as ss  # notebooks/slipstudy.py, the studies' shared helpers
 from slipplan.sweep import run_metrics, sweep, traversal_time
 
 print(f"repository: {ss.ROOT}; quick mode: {ss.QUICK}")
-problems = ss.bundled()
+problems = ss.study_problems()  # every bundled problem (quick mode: the open paper courses)
 
 # %% [markdown]
 # ## 1. Traversal time against mu
@@ -125,11 +126,9 @@ for stem, grid in zip(heat_stems, heat, strict=True):
 #
 # The tracked plan on every course, with the simulated contacts' friction a fraction of
 # the file's (`friction_scale`); the plan and the limiter keep the file's mu, so each
-# course's tracked plan is made once and driven at every friction. (Quick mode: the two
-# open paper courses only, and fewer frictions.)
+# course's tracked plan is made once and driven at every friction.
 
 # %%
-problems = ss.study_problems()
 plans = ss.plans_of(problems)
 scales = ss.pick((1.0, 0.95, 0.9, 0.85, 0.8, 0.7, 0.6), (1.0, 0.9, 0.8))
 cases = [(p, "plan", {"friction_scale": s, "plans": plans[stem]})
@@ -187,7 +186,7 @@ for stem, recs in zip(problems, scale_records, strict=True):
 
 # %%
 needed_scales = ss.pick((0.9, 0.8, 0.7), (0.8,))
-margins = ss.pick((1.0, 1.1, 1.2, 1.35, 1.5, 1.7, 2.0, 2.4, 3.0), (1.0, 1.25, 1.6))
+margins = ss.pick((1.0, 1.1, 1.2, 1.35, 1.5, 1.7, 2.0, 2.4, 3.0), (1.0, 1.25))
 cases = [(p.with_plan(friction_margin=m), "plan", {"friction_scale": s})
          for p in problems.values() for s in needed_scales for m in margins]
 margin_records = np.array(sweep(run_metrics, cases), dtype=object).reshape(
