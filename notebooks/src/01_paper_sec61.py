@@ -340,14 +340,15 @@ else:
 # friction (mu_static and mu_kinetic scaled together) and the course's amplitude
 # (its curvature, amplitude x wavenumber^2, at the same wavenumber and length), and for
 # each set-up runs both of the paper's runs: unrestricted with the stop command at 8.0 s,
-# restricted with the stop command at 15.5 s. (Quick mode: a 2 x 2 corner of the grid.)
+# restricted with the stop command at 15.5 s. (Quick mode: the file's amplitude at two
+# frictions.)
 
 # %%
 from slipplan.course import Sine  # noqa: E402
 from slipplan.sweep import run_metrics, sweep  # noqa: E402
 
 scan_mu = ss.pick(np.array([0.7, 0.8, 0.9, 1.0, 1.1, 1.25, 1.5]), np.array([1.0, 1.25]))
-scan_amplitude = ss.pick(np.array([0.1, 0.15, 0.2, 0.3]), np.array([0.15, 0.2]))  # m
+scan_amplitude = ss.pick(np.array([0.1, 0.15, 0.2, 0.3]), np.array([0.2]))  # m
 course = problem.course
 
 
@@ -357,13 +358,19 @@ def variant(mu_factor, amplitude):
     return problem.with_friction_scale(float(mu_factor)).replace(course=sine)
 
 
+# the file's set-up is the two runs above: (a) unrestricted and (b) stop at 15.5 s
+file_pair = (unrestricted.metrics(), continued["stop at 15.5 s"].metrics())
+grid = [(f, amp) for f in scan_mu for amp in scan_amplitude]
+new = [g for g in grid if not (g[0] == 1.0 and g[1] == course.amplitude)]
 cases = []
-for f in scan_mu:
-    for amp in scan_amplitude:
-        cases.append((variant(f, amp), "greedy", {"limiter": False, "stop_time": STOP_COMMAND_S}))
-        cases.append((variant(f, amp), "greedy", {"limiter": True, "stop_time": STOP_PAPER_B_S}))
-scan = np.array(sweep(run_metrics, cases), dtype=object).reshape(len(scan_mu),
-                                                                len(scan_amplitude), 2)
+for f, amp in new:
+    cases.append((variant(f, amp), "greedy", {"limiter": False, "stop_time": STOP_COMMAND_S}))
+    cases.append((variant(f, amp), "greedy", {"limiter": True, "stop_time": STOP_PAPER_B_S}))
+records = iter(sweep(run_metrics, cases))
+pairs = {g: (next(records), next(records)) for g in new}
+scan = np.empty((len(scan_mu), len(scan_amplitude), 2), dtype=object)
+for k, g in enumerate(grid):
+    scan[k // len(scan_amplitude), k % len(scan_amplitude)] = pairs.get(g, file_pair)
 slip_a = np.array([[ss.fmt(r[0]["first_slip_time_s"], ".1f") for r in row] for row in scan])
 slip_b = np.array([[ss.fmt(r[1]["first_slip_time_s"], ".1f") for r in row] for row in scan])
 rows = [[f"{f:g}", f"{f * block.mu_static:.4f}"]
