@@ -142,7 +142,7 @@ ss.show_markdown(ss.markdown_table(
 
 # %%
 greedy_lookaheads = ss.pick(np.round(np.linspace(0.05, 0.4, 15), 3),
-                            np.array([0.05, 0.1, 0.2, 0.4]))
+                            np.array([0.05, 0.2, 0.4]))
 plan_lookaheads = ss.pick(greedy_lookaheads, np.array([0.05, 0.4]))
 cases = [(problem, "greedy", {"lookahead": float(L)}) for L in greedy_lookaheads]
 cases += [(problem, "plan", {"lookahead": float(L)}) for L in plan_lookaheads]
@@ -271,11 +271,13 @@ ss.show_markdown(ss.markdown_table(
 # - and tracking the time-optimal plan, which brakes for every bend.
 #
 # The policies: three constant L, the paper's 0.07 + 1.9 V^2 of Sec. 6.3, and the rule.
-# (Quick mode: one cruise speed, and the tracked plan with the rule only.)
+# (Quick mode: three of the policies at one cruise speed, and the tracked plan with the
+# rule only.)
 
 # %%
 cruise_fractions = ss.pick((0.5, 1.0), (1.0,))
-policies = ss.LOOKAHEAD_POLICIES
+policies = {name: policy for name, policy in ss.LOOKAHEAD_POLICIES.items()
+            if not ss.QUICK or name in ("L = 0.05 m", "paper 0.07 + 1.9 V^2", "rule")}
 plan_policies = ss.pick(tuple(policies), ("rule",))
 cases, labels = [], []
 for stem, p in problems.items():
