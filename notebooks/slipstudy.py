@@ -243,7 +243,7 @@ def cruise_case(problem: slipplan.Problem, speed: float, options: dict) -> tuple
 # ---------------------------------------------------------------------------
 #: dV_0d/dt of the greedy sweep as fractions of the load's friction budget mu_min g.
 GREEDY_FRACTIONS_FULL = tuple(float(f) for f in np.geomspace(0.01, 1.0, 13))
-GREEDY_FRACTIONS_QUICK = (0.05, 0.1, 0.3, 1.0)
+GREEDY_FRACTIONS_QUICK = (0.1, 0.3, 1.0)
 #: Bisection steps (in log dV_0d/dt) that refine the fastest slip-free greedy setting.
 REFINE_STEPS_FULL = 3
 REFINE_STEPS_QUICK = 1
