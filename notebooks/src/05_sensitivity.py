@@ -187,9 +187,16 @@ for stem, recs in zip(problems, scale_records, strict=True):
 # %%
 needed_scales = ss.pick((0.9, 0.8, 0.7), (0.8,))
 margins = ss.pick((1.0, 1.1, 1.2, 1.35, 1.5, 1.7, 2.0, 2.4, 3.0), (1.0, 1.25))
-cases = [(p.with_plan(friction_margin=m), "plan", {"friction_scale": s})
-         for p in problems.values() for s in needed_scales for m in margins]
-margin_records = np.array(sweep(run_metrics, cases), dtype=object).reshape(
+# a run at the file's own margin and a friction of the sweep above is already there
+done = {(stem, s, problems[stem].plan.friction_margin): rec
+        for stem, recs in zip(problems, scale_records, strict=True)
+        for s, rec in zip(scales, recs, strict=True)}
+keys = [(stem, s, m) for stem in problems for s in needed_scales for m in margins]
+todo = [k for k in keys if k not in done]
+cases = [(problems[stem].with_plan(friction_margin=m), "plan", {"friction_scale": s})
+         for stem, s, m in todo]
+done.update(zip(todo, sweep(run_metrics, cases), strict=True))
+margin_records = np.array([done[k] for k in keys], dtype=object).reshape(
     len(problems), len(needed_scales), len(margins))
 
 
