@@ -16,10 +16,11 @@ import tomllib
 
 import numpy as np
 import pytest
+from conftest import ROOT
 
 from slipplan.errors import ProblemError
 from slipplan.planning import plan
-from slipplan.problem import parse_problem
+from slipplan.problem import load_problem, parse_problem
 from slipplan.tracking import simulate, tracked_plans
 from slipplan.tracking.replan import LEARN_BACKOFF, ReplanCommand, Replanner
 
@@ -41,44 +42,7 @@ mu_static = {mu}
 #: A short corner (0.8 m straight, clothoid, arc of 0.4 m, clothoid, 0.8 m straight)
 #: with two cups; the wheels' acceleration limit is above the cups' friction at the
 #: file's mu and at 80 % of it, so that a slippery tray first shows on the straight.
-CORNER = """
-name = "replan-corner"
-[course]
-type = "segments"
-[[course.segments]]
-type = "line"
-length = 0.8
-[[course.segments]]
-type = "clothoid"
-length = 0.3
-curvature_end = 2.5
-[[course.segments]]
-type = "arc"
-radius = 0.4
-angle = 0.8707963267948966   # pi/2 - 2 * (0.3 m * 2.5 / 2)
-[[course.segments]]
-type = "clothoid"
-length = 0.3
-curvature_end = 0.0
-[[course.segments]]
-type = "line"
-length = 0.8
-[robot]
-tread = 0.35
-max_wheel_speed = 1.0
-max_speed = 0.8
-max_wheel_accel = 1.0
-[[objects]]
-name = "cup1"
-position = [0.1, 0.1]
-mu_static = 0.12
-mu_kinetic = 0.096
-[[objects]]
-name = "cup2"
-position = [-0.08, -0.1]
-mu_static = 0.15
-mu_kinetic = 0.12
-"""
+CORNER = ROOT / "notebooks" / "replan_corner.toml"
 
 
 def _line(length=2.0, vmax=0.5, mu=0.05):
@@ -176,7 +140,7 @@ def test_a_closed_course_is_refused_before_planning():
 
 @pytest.fixture(scope="module")
 def corner():
-    problem = parse_problem(tomllib.loads(CORNER), "corner")
+    problem = load_problem(CORNER)
     return problem, tracked_plans(problem)
 
 

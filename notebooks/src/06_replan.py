@@ -20,14 +20,12 @@
 
 # %%
 import time
-import tomllib
 
 import matplotlib.pyplot as plt
 import numpy as np
 import slipstudy as ss  # notebooks/slipstudy.py, the studies' shared helpers
 
 import slipplan
-from slipplan.problem import parse_problem
 from slipplan.tracking import simulate, tracked_plans
 
 print(f"repository: {ss.ROOT}; quick mode: {ss.QUICK}")
@@ -39,48 +37,11 @@ wall = time.perf_counter()
 # A 0.8 m straight, a clothoid into a 0.4 m arc, a clothoid out and a 0.8 m straight; two
 # cups off the reference point (mu_static 0.12 and 0.15); the wheels may accelerate at
 # 1 m/s^2, more than the cups' friction allows, so friction sets the start and the bend
-# (the same corner as `tests/test_replan.py`).
+# (`notebooks/replan_corner.toml`, the same corner as `tests/test_replan.py`).
 
 # %%
-CORNER = """
-name = "replan-corner"
-[course]
-type = "segments"
-[[course.segments]]
-type = "line"
-length = 0.8
-[[course.segments]]
-type = "clothoid"
-length = 0.3
-curvature_end = 2.5
-[[course.segments]]
-type = "arc"
-radius = 0.4
-angle = 0.8707963267948966   # pi/2 - 2 * (0.3 m * 2.5 / 2)
-[[course.segments]]
-type = "clothoid"
-length = 0.3
-curvature_end = 0.0
-[[course.segments]]
-type = "line"
-length = 0.8
-[robot]
-tread = 0.35
-max_wheel_speed = 1.0
-max_speed = 0.8
-max_wheel_accel = 1.0
-[[objects]]
-name = "cup1"
-position = [0.1, 0.1]
-mu_static = 0.12
-mu_kinetic = 0.096
-[[objects]]
-name = "cup2"
-position = [-0.08, -0.1]
-mu_static = 0.15
-mu_kinetic = 0.12
-"""
-problem = parse_problem(tomllib.loads(CORNER), "corner")
+CORNER = ss.ROOT / "notebooks" / "replan_corner.toml"
+problem = slipplan.load_problem(CORNER)
 MAX_JERK = 5.0  # m/s^3
 jerky = problem.with_robot(max_jerk=MAX_JERK)
 print(f"course {problem.course.length:.2f} m, friction budget mu_min g = "
