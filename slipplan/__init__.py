@@ -36,7 +36,28 @@ from slipplan.errors import (
 from slipplan.planning import BACKENDS, Plan, plan
 from slipplan.problem import PlanSettings, Problem, TrackingSettings, load_problem, parse_problem
 from slipplan.robot import CarriedObject, Robot, Tray
-from slipplan.tracking import Run, compare, simulate
+
+# The closed loop (slipplan.tracking) is imported on first use: planning alone, the
+# CLI's `plan` in a fresh process, does not pay for it.
+_LAZY = {"Run": "slipplan.tracking", "compare": "slipplan.tracking",
+         "simulate": "slipplan.tracking"}
+
+
+def __getattr__(name: str):
+    import importlib
+
+    if name in _LAZY:
+        value = getattr(importlib.import_module(_LAZY[name]), name)
+        globals()[name] = value
+        return value
+    if name == "tracking":
+        return importlib.import_module("slipplan.tracking")
+    raise AttributeError(f"module 'slipplan' has no attribute {name!r}")
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(_LAZY))
+
 
 __version__ = provenance.VERSION
 

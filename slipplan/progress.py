@@ -174,6 +174,8 @@ class Activity:
 class _Idle:
     """What :func:`current_activity` gives outside an activity: it ignores everything."""
 
+    shown = False
+
     def step(self, name: str, total: int | None = None) -> None:
         pass
 
@@ -194,6 +196,9 @@ def activity(desc: str) -> Iterator[Activity]:
     Code deeper down reports to it through :func:`current_activity`, without being
     handed it.
     """
+    if not progress_enabled():  # nothing to draw: skip making a hidden bar (online use)
+        yield _IDLE
+        return
     bar = progress(total=None, desc=desc, unit="step",
                    bar_format="{desc}: {elapsed}{postfix}")
     act = Activity(bar)

@@ -24,6 +24,7 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import difflib
+import functools
 import math
 from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
 from dataclasses import dataclass
@@ -335,11 +336,16 @@ def setting(
 
 def specs(cls_or_obj: Any) -> dict[str, Spec]:
     """The declared settings of a settings type (or instance), by field name, in order."""
-    return {
-        f.name: f.metadata["spec"]
-        for f in dataclasses.fields(cls_or_obj)
-        if "spec" in f.metadata
-    }
+    cls = cls_or_obj if isinstance(cls_or_obj, type) else type(cls_or_obj)
+    return dict(_specs_of(cls))
+
+
+@functools.cache
+def _specs_of(cls: type) -> tuple[tuple[str, Spec], ...]:
+    # A type's fields do not change: read them once (plan() checks its keywords online).
+    return tuple(
+        (f.name, f.metadata["spec"]) for f in dataclasses.fields(cls) if "spec" in f.metadata
+    )
 
 
 def check_value(cls: type, name: str, value: Any) -> Any:

@@ -87,7 +87,10 @@ def rigid_acceleration(dvdt, v, omega, domega, px, py) -> np.ndarray:
     """
     ax = dvdt - domega * py - omega * omega * px
     ay = v * omega + domega * px - omega * omega * py
-    return np.stack(np.broadcast_arrays(ax, ay), axis=-1)
+    out = np.empty(np.broadcast_shapes(np.shape(ax), np.shape(ay)) + (2,))
+    out[..., 0] = ax
+    out[..., 1] = ay
+    return out
 
 
 def sliding_acceleration(dvdt, v, omega, domega, r, rho, mu_kinetic, g) -> np.ndarray:
@@ -624,6 +627,25 @@ class PathConstraints:
             self.row_bound, self.row_label, self.v2_upper[index], self.v2_upper_label[index],
         )
 
+    def splice(self, index, other: PathConstraints) -> PathConstraints:
+        """These constraints with the points at ``index`` replaced by ``other``'s.
+
+        ``other`` holds the same constraints (labels and bounds) at ``len(index)``
+        points, for example the left limits at a course's joints.
+        """
+        if other.cone_label != self.cone_label or other.row_label != self.row_label:
+            raise ValueError("splice needs the same constraints at the other points")
+        arrays = []
+        for name in ("cone_accel_coef", "cone_v2_coef", "row_accel_coef", "row_v2_coef",
+                     "v2_upper", "v2_upper_label"):
+            mine, theirs = getattr(self, name), np.asarray(getattr(other, name))
+            arr = mine.astype(np.result_type(mine, theirs))  # a copy; labels keep length
+            arr[index] = theirs
+            arrays.append(arr)
+        ca, cx, ra, rx, up, lab = arrays
+        return PathConstraints(ca, cx, self.cone_radius, self.cone_label, ra, rx,
+                               self.row_bound, self.row_label, up, lab)
+
     def utilisation(self, u, v2) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Utilisation of every constraint at states ``(u[p], v2[p])``.
 
@@ -638,8 +660,10 @@ class PathConstraints:
         """
         u = np.asarray(u, dtype=float)
         x = np.asarray(v2, dtype=float)
-        acc = self.cone_accel_coef * u[:, None, None] + self.cone_v2_coef * x[:, None, None]
-        cones = np.linalg.norm(acc, axis=-1) / self.cone_radius
+        au, ax = self.cone_accel_coef, self.cone_v2_coef
+        ux, xx = u[:, None], x[:, None]
+        cones = np.hypot(au[..., 0] * ux + ax[..., 0] * xx, au[..., 1] * ux + ax[..., 1] * xx)
+        cones /= self.cone_radius
         rows = np.abs(self.row_accel_coef * u[:, None] + self.row_v2_coef * x[:, None])
         rows = rows / self.row_bound
         with np.errstate(divide="ignore", invalid="ignore"):
@@ -807,7 +831,8 @@ def path_constraints(
     factors = tuple(float(r) for r in servo_ripple)
     if not factors or not all(math.isfinite(r) and r > 0 for r in factors):
         raise ValueError(f"servo_ripple must be positive factors, got {servo_ripple!r}")
-    if steady_points is None:
+    own_points = steady_points is None
+    if own_points:
         steady_points = [(kappa, dkappa, np.zeros(P))] * len(factors)
     if len(steady_points) != len(factors):
         raise ValueError("steady_points needs one (kappa, dkappa, delta) per servo_ripple factor")
@@ -819,12 +844,16 @@ def path_constraints(
     for obj in objects:
         mu = obj.mu_static / friction_margin
         pts = obj.points
-        A_u, A_rate, _ = rate_and_steady_coefficients(
+        A_u, A_rate, A_here = rate_and_steady_coefficients(
             kappa[:, None], dkappa[:, None], pts[:, 0], pts[:, 1]
         )
         # The (u, x) coefficients of each ripple factor, with its own steady point.
         terms = []
         for rho, (k_s, dk_s, delta) in zip(factors, steady_points, strict=True):
+            if own_points:  # the steady terms at the point itself, delta = 0
+                terms.append((rho * A_u if rho != 1.0 else A_u,
+                              rho * A_rate + A_here if rho != 1.0 else A_rate + A_here))
+                continue
             _, _, A_steady = rate_and_steady_coefficients(
                 k_s[:, None], dk_s[:, None], pts[:, 0], pts[:, 1]
             )

@@ -83,7 +83,11 @@ def _split_overrides(
 
 def _check_end_speeds(disc: Discretisation, v_start: float, v_end: float) -> None:
     """Refuse end speeds above what the constraints allow there, saying which one."""
-    ends = (("v_start", v_start, 0), ("v_end", v_end, disc.n_stages))
+    ends = tuple(
+        end for end in (("v_start", v_start, 0), ("v_end", v_end, disc.n_stages)) if end[1] > 0
+    )
+    if not ends:  # rest is always allowed
+        return
     limits = max_speeds_at(disc, [i for _, _, i in ends])
     for (name, v, i), (v_max, what) in zip(ends, limits, strict=True):
         if v > v_max * (1 + 1e-9) + 1e-12:

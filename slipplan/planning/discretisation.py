@@ -308,10 +308,28 @@ def discretise(
     else:
         s = _build_grid(course, settings.grid_step, settings.grid_points,
                         settings.grid_tolerance)
+    # Left and right limits differ only at the course's joints (and the seam of a closed
+    # course): evaluate the course and the constraints once, then the left limits at
+    # the grid points next to a joint, and splice them in.
     right = course.evaluate(s, side=1)
-    left = course.evaluate(s, side=-1)
     start = _constraints(problem, right, friction_margin, servo, side=1)
-    end = _constraints(problem, left, friction_margin, servo, side=-1)
+    left, end = right, start
+    near = _near_joints(course, s)
+    left_near = course.evaluate(s[near], side=-1)
+    differ = np.flatnonzero(
+        (left_near.kappa != right.kappa[near]) | (left_near.dkappa != right.dkappa[near])
+        | (left_near.theta != right.theta[near])
+    )
+    if differ.size:
+        near = near[differ]
+        left_near = CoursePoints(**{
+            name: np.asarray(getattr(left_near, name))[differ]
+            for name in ("s", "x", "y", "theta", "kappa", "dkappa")
+        })
+        left = _splice_points(right, near, left_near)
+        end = start.splice(
+            near, _constraints(problem, left_near, friction_margin, servo, side=-1)
+        )
     v2_upper = np.minimum(start.v2_upper, end.v2_upper)
     stops: list[float] = []
     jumps = course.curvature_jumps
@@ -350,6 +368,32 @@ def discretise(
         rates=rates,
         servo=servo,
     )
+
+
+def _near_joints(course: Course, s: np.ndarray) -> np.ndarray:
+    """Indices of the grid points at or next to a joint, where left limits may differ.
+
+    Elsewhere the course is smooth and its left and right limits are the same. The two
+    grid points around every joint are taken, so that a joint that is not exactly a grid
+    point (one closer than ``1e-9 L`` to another, merged by :func:`_knots`) is covered.
+    """
+    joints = np.concatenate([
+        np.asarray(course.breakpoints, dtype=float),
+        np.array([j.s for j in course.curvature_jumps], dtype=float),
+        [0.0, course.length],
+    ])
+    i = np.searchsorted(s, joints)
+    return np.unique(np.clip(np.concatenate([i - 1, i]), 0, len(s) - 1))
+
+
+def _splice_points(pts: CoursePoints, index: np.ndarray, other: CoursePoints) -> CoursePoints:
+    """``pts`` with the samples at ``index`` replaced by ``other`` (one per index)."""
+    fields = {}
+    for name in ("s", "x", "y", "theta", "kappa", "dkappa"):
+        arr = np.array(getattr(pts, name), dtype=float)
+        arr[index] = getattr(other, name)
+        fields[name] = arr
+    return CoursePoints(**fields)
 
 
 def _constraints(

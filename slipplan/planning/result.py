@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import dataclass, field
+from functools import cached_property
 from pathlib import Path
 
 import numpy as np
@@ -83,7 +84,8 @@ class Plan:
         Tipping and rotational-slip utilisation of objects that have them.
     binding : ndarray of str
         The constraint that binds at each sample (``"friction:cup"``,
-        ``"wheel_speed"``, ...), or ``"none"``.
+        ``"wheel_speed"``, ...), or ``"none"``. These four are derived on first use
+        (a plan made online is used for its profile), then kept.
     jerk : ndarray or None
         When the robot has a jerk limit: the path jerk at each sample, m/s^3, the change
         from the acceleration of the stage arriving to that of the stage leaving over the
@@ -105,6 +107,9 @@ class Plan:
         Arc lengths where the plan stops at a curvature jump, m.
     friction_margin : float
         The margin the plan was computed with.
+    stage_util : tuple
+        The constraint re-check: the utilisation of every constraint at both ends of
+        every stage (:func:`stage_utilisation`).
     """
 
     problem: Problem = field(repr=False)
@@ -120,10 +125,6 @@ class Plan:
     omega: np.ndarray = field(repr=False)
     v_left: np.ndarray = field(repr=False)
     v_right: np.ndarray = field(repr=False)
-    slip_util: dict[str, np.ndarray] = field(repr=False)
-    tip_util: dict[str, np.ndarray] = field(repr=False)
-    rot_util: dict[str, np.ndarray] = field(repr=False)
-    binding: np.ndarray = field(repr=False)
     jerk: np.ndarray | None = field(repr=False)
     traversal_time: float
     backend: str
@@ -133,6 +134,40 @@ class Plan:
     periodic: bool
     stops: tuple[float, ...]
     friction_margin: float
+    #: The re-check's utilisation of every constraint at both ends of every stage
+    #: (:func:`stage_utilisation`), kept for :attr:`binding`.
+    stage_util: tuple = field(repr=False, default=None)
+
+    # The per-sample utilisations and labels are derived on first use: planning online
+    # (replanning in the loop, sweeps) needs the profile and its check, not these.
+    @cached_property
+    def _utilisations(self) -> tuple[dict, dict, dict]:
+        return sample_utilisations(self.problem, self.discretisation, self.v, self.a[:-1],
+                                   self.periodic)
+
+    @cached_property
+    def slip_util(self) -> dict[str, np.ndarray]:
+        """Friction utilisation ``|a|/(mu_static g)`` of each object, by name.
+
+        Worst placement, nominal mu, worst of the two stages meeting at the sample.
+        """
+        return self._utilisations[0]
+
+    @cached_property
+    def tip_util(self) -> dict[str, np.ndarray]:
+        """Tipping utilisation of each object that can tip, by name."""
+        return self._utilisations[1]
+
+    @cached_property
+    def rot_util(self) -> dict[str, np.ndarray]:
+        """Rotational-slip utilisation of each object with a footprint, by name."""
+        return self._utilisations[2]
+
+    @cached_property
+    def binding(self) -> np.ndarray:
+        """The constraint that binds at each sample (``"friction:cup"``, ...) or ``"none"``."""
+        x = self.v**2
+        return binding_labels(self.discretisation, self.a[:-1], x, self.stage_util)
 
     @property
     def n_points(self) -> int:
@@ -484,13 +519,65 @@ def build_plan(
     pts = disc.right
     omega = sm.yaw_rate(pts.kappa, v)
     v_left, v_right = sm.wheel_speeds(pts.kappa, v, problem.robot.tread)
+    jerk = None
+    if disc.rates is not None:
+        jerk = _check_rates(disc, u, x, periodic, backend)
+    return Plan(
+        problem=problem,
+        discretisation=disc,
+        s=s.copy(),
+        t=t,
+        x=np.asarray(pts.x, dtype=float),
+        y=np.asarray(pts.y, dtype=float),
+        theta=np.asarray(pts.theta, dtype=float),
+        kappa=np.asarray(pts.kappa, dtype=float),
+        v=v,
+        a=a,
+        omega=omega,
+        v_left=v_left,
+        v_right=v_right,
+        jerk=jerk,
+        traversal_time=float(t[-1]),
+        backend=backend,
+        solution=solution,
+        discretise_time=float(discretise_time),
+        assemble_time=time.perf_counter() - t0,
+        periodic=periodic,
+        stops=disc.stops,
+        friction_margin=disc.friction_margin,
+        stage_util=util,
+    )
 
-    # Per-sample utilisations: worst of the stage arriving (left limits, u_{i-1}) and
-    # the stage leaving (right limits, u_i). At the ends of an open course (or of a
-    # lap that is not periodic) only one stage meets the sample; on a periodic lap the
-    # last stage arrives at sample 0 and the first leaves sample N.
+
+def sample_utilisations(problem: Problem, disc: Discretisation, v: np.ndarray, u: np.ndarray,
+                        periodic: bool) -> tuple[dict, dict, dict]:
+    """Friction, tipping and rotational-slip utilisation of every object at every sample.
+
+    Each is the worst of the stage arriving (left limits, ``u_{i-1}``) and the stage
+    leaving (right limits, ``u_i``). At the ends of an open course (or of a lap that is
+    not periodic) only one stage meets the sample; on a periodic lap the last stage
+    arrives at sample 0 and the first leaves sample N. Nominal mu (no margin), the
+    plan's own accelerations (no servo budget).
+
+    Parameters
+    ----------
+    problem : Problem
+    disc : Discretisation
+    v : ndarray, shape (N+1,)
+        Speeds at the samples, m/s.
+    u : ndarray, shape (N,)
+        Stage accelerations, m/s^2.
+    periodic : bool
+
+    Returns
+    -------
+    slip, tip, rot : dict of str to ndarray, shape (N+1,)
+        By object name; ``tip`` for objects that can tip, ``rot`` for objects with a
+        footprint (dimensionless, 1 at the limit).
+    """
     a_in = np.concatenate([u[-1:] if periodic else u[:1], u])
     a_out = np.concatenate([u, u[:1] if periodic else u[-1:]])
+    pts = disc.right
     left_k, left_dk = disc.left.kappa.copy(), disc.left.dkappa.copy()
     right_k, right_dk = pts.kappa.copy(), pts.dkappa.copy()
     if not periodic:
@@ -510,39 +597,7 @@ def build_plan(
             tip[obj.name] = worst_of(sm.tipping_utilisation)
         if obj.has_footprint:
             rot[obj.name] = worst_of(sm.rotational_utilisation)
-
-    binding = binding_labels(disc, u, x, util)
-    jerk = None
-    if disc.rates is not None:
-        jerk = _check_rates(disc, u, x, periodic, backend)
-    return Plan(
-        problem=problem,
-        discretisation=disc,
-        s=s.copy(),
-        t=t,
-        x=np.asarray(pts.x, dtype=float),
-        y=np.asarray(pts.y, dtype=float),
-        theta=np.asarray(pts.theta, dtype=float),
-        kappa=np.asarray(pts.kappa, dtype=float),
-        v=v,
-        a=a,
-        omega=omega,
-        v_left=v_left,
-        v_right=v_right,
-        slip_util=slip,
-        tip_util=tip,
-        rot_util=rot,
-        binding=binding,
-        jerk=jerk,
-        traversal_time=float(t[-1]),
-        backend=backend,
-        solution=solution,
-        discretise_time=float(discretise_time),
-        assemble_time=time.perf_counter() - t0,
-        periodic=periodic,
-        stops=disc.stops,
-        friction_margin=disc.friction_margin,
-    )
+    return slip, tip, rot
 
 
 def _check_rates(disc: Discretisation, u: np.ndarray, v2: np.ndarray, periodic: bool,
