@@ -223,6 +223,7 @@ else:
 __all__ = [
     "INTERPRETED",
     "stage_bands",
+    "stage_bands_vectorised",
     "backward_pass",
     "forward_pass",
     "braking_pass",
@@ -381,6 +382,75 @@ def stage_bands(
                 k += 1
         x_cap[i] = max(cap, 0.0)
     return bands, x_cap
+
+
+def stage_bands_vectorised(
+    cone_accel_start,
+    cone_v2_start,
+    cone_accel_end,
+    cone_v2_end,
+    cone_radius,
+    row_accel_start,
+    row_v2_start,
+    row_accel_end,
+    row_v2_end,
+    row_bound,
+    v2_upper,
+    deltas,
+):
+    """:func:`stage_bands` in numpy over the stages: the interpreted kernel's version.
+
+    The same arithmetic in the same order, on whole arrays (the result is identical,
+    which tests/test_native.py checks); interpreted, the per-stage loop costs about a
+    hundred times more. Parameters and returns as :func:`stage_bands`.
+    """
+    N = deltas.shape[0]
+    nc = cone_radius.shape[0]
+    nr = row_bound.shape[0]
+    two_d = 2.0 * deltas
+    cap = v2_upper[:N].copy()
+    parts = []
+    with np.errstate(divide="ignore", invalid="ignore"):
+        if nc:
+            # (N, nc, 2 sides, 2): side 0 applies to (u_i, x_i), side 1 to (u_i, x_{i+1})
+            b_end = cone_v2_end[1:]
+            a_end = cone_accel_end[1:] + two_d[:, None, None] * b_end
+            a = np.stack([cone_accel_start[:N], a_end], axis=2)
+            b = np.stack([cone_v2_start[:N], b_end], axis=2)
+            a0, a1, b0, b1 = a[..., 0], a[..., 1], b[..., 0], b[..., 1]
+            na2 = a0 * a0 + a1 * a1
+            na = np.sqrt(na2)
+            r = cone_radius[None, :, None]
+            flat = na <= COEFF_TINY
+            nb = np.sqrt(b0 * b0 + b1 * b1)
+            w = r / na
+            q = np.abs(a0 * b1 - a1 * b0) / na2
+            c = -(a0 * b0 + a1 * b1) / na2
+            cone_cap = np.where(flat, np.where(nb > 0.0, r / nb, _INF),
+                                np.where(q > 0.0, w / q, _INF))
+            cap = np.minimum(cap, cone_cap.reshape(N, -1).min(axis=1))
+            band = np.stack([np.where(flat, 0.0, c), np.where(flat, _INF, w),
+                             np.where(flat, 0.0, q)], axis=-1)
+            parts.append(band.reshape(N, 2 * nc, 3))
+        if nr:
+            be_end = row_v2_end[1:]
+            al = np.stack([row_accel_start[:N], row_accel_end[1:] + two_d[:, None] * be_end],
+                          axis=2)
+            be = np.stack([row_v2_start[:N], be_end], axis=2)
+            gam = row_bound[None, :, None]
+            flat = np.abs(al) <= COEFF_TINY
+            row_cap = np.where(flat & (be != 0.0), gam / np.abs(be), _INF)
+            cap = np.minimum(cap, row_cap.reshape(N, -1).min(axis=1))
+            band = np.stack([np.where(flat, 0.0, -be / al),
+                             np.where(flat, _INF, gam / np.abs(al)), np.zeros_like(al)],
+                            axis=-1)
+            parts.append(band.reshape(N, 2 * nr, 3))
+    bands = np.concatenate(parts, axis=1) if parts else np.empty((N, 0, 3))
+    return bands, np.maximum(cap, 0.0)
+
+
+if INTERPRETED:
+    stage_bands = stage_bands_vectorised  # noqa: F811 - the interpreted tier's version
 
 
 @njit(inline="always", **_JIT)
