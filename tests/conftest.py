@@ -34,3 +34,30 @@ def write_problem(tmp_path):
         return path
 
     return _write
+
+
+@pytest.fixture(scope="session")
+def bundled_plans():
+    """The tracked plans of a bundled problem as its file sets it up, made once a session.
+
+    ``bundled_plans("paper_round")`` is ``tracked_plans(load_problem(...))`` for
+    ``problems/paper_round.toml``. Planning for the robot is the dear part of a ``plan``
+    run (paper_round's takes about 15 s on the 2-core machine) and it is deterministic,
+    so the test files that drive a bundled problem with its own settings share one
+    result (one per pytest-xdist worker) instead of planning it again in every test.
+    Pass it to ``simulate(..., plans=...)`` only with overrides that the tracked plans do
+    not depend on: ``laps`` (the driven-path prediction always drives two laps), the
+    measurement noise and its seed (the prediction drives without noise), the load's
+    ``max_slip_distance`` and the controller.
+    """
+    from slipplan.problem import load_problem
+    from slipplan.tracking import tracked_plans
+
+    cache: dict = {}
+
+    def _plans(stem: str):
+        if stem not in cache:
+            cache[stem] = tracked_plans(load_problem(ROOT / "problems" / f"{stem}.toml"))
+        return cache[stem]
+
+    return _plans

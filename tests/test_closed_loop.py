@@ -193,9 +193,9 @@ def test_plan_controller_keeps_its_promise_on_every_course_type(name):
 
 
 @pytest.mark.parametrize("path", PROBLEMS, ids=[p.stem for p in PROBLEMS])
-def test_plan_controller_keeps_its_promise_on_every_bundled_problem(path):
+def test_plan_controller_keeps_its_promise_on_every_bundled_problem(path, bundled_plans):
     problem = load_problem(path)
-    m = _check_run(problem, simulate(problem, "plan"))
+    m = _check_run(problem, simulate(problem, "plan", plans=bundled_plans(path.stem)))
     assert m["max_cross_track_m"] <= CROSS_TRACK_BOUND
 
 

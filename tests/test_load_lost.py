@@ -64,11 +64,11 @@ def test_with_an_outline_the_edge_decides_not_the_distance():
     assert rec["lost_time"] is None
 
 
-def test_metrics_summary_and_table_say_first_that_the_load_was_lost(capsys):
+def test_metrics_summary_and_table_say_first_that_the_load_was_lost(capsys, bundled_plans):
     # The case: the curvature baseline on the round course has no tray outline
     # and throws the block off its place; the tracked plan keeps it.
     problem = load_problem(PAPER_ROUND)
-    runs = compare(problem, controllers=["plan", "curvature"])
+    runs = compare(problem, controllers=["plan", "curvature"], plans=bundled_plans("paper_round"))
     plan_run, curv = runs
     m = curv.metrics()
     assert m["completed"]  # the robot got round ...

@@ -248,9 +248,11 @@ def test_paper_sec62_lookahead_trades_d_negative_for_tracking_accuracy():
 # ---------------------------------------------------------------------------
 # The plan controller's reference (every bundled problem: tests/test_closed_loop.py)
 # ---------------------------------------------------------------------------
-def test_runs_are_compared_with_the_nominal_plan_and_report_the_tracking_margin(paper_sine):
+def test_runs_are_compared_with_the_nominal_plan_and_report_the_tracking_margin(
+    paper_sine, bundled_plans
+):
     plain = slipplan.plan(paper_sine, v_start=0.0, v_end=0.0)
-    run = simulate(paper_sine, "plan")
+    run = simulate(paper_sine, "plan", plans=bundled_plans("paper_sine"))
     assert run.reference_time == pytest.approx(plain.traversal_time, rel=1e-9)
     assert run.metrics()["tracking_margin"] == 1.0
     # With the robot's actuation and path ignored, a tracking margin m scales every
@@ -417,9 +419,9 @@ def test_rotational_accel_bounds_match_the_yaw_acceleration():
 # ---------------------------------------------------------------------------
 # Runs: closed courses, time limit, noise, settings
 # ---------------------------------------------------------------------------
-def test_closed_course_laps_and_json():
+def test_closed_course_laps_and_json(bundled_plans):
     problem = load_problem(ROOT / "problems" / "paper_round.toml")
-    run = simulate(problem, "plan", laps=1)
+    run = simulate(problem, "plan", laps=1, plans=bundled_plans("paper_round"))
     m = run.metrics()
     assert m["laps"] == 1 and len(m["lap_times_s"]) == 1
     assert m["completion_time_s"] == pytest.approx(m["lap_times_s"][0])
@@ -437,13 +439,15 @@ def test_run_that_runs_out_of_time_is_not_complete(paper_sine):
     assert m["end"] == "time_limit" and run.t[-1] == pytest.approx(5.0)
 
 
-def test_noise_is_seeded(paper_sine):
-    a = simulate(paper_sine, "plan", pose_noise=0.002, heading_noise=0.005, seed=3)
-    b = simulate(paper_sine, "plan", pose_noise=0.002, heading_noise=0.005, seed=3)
-    c = simulate(paper_sine, "plan", pose_noise=0.002, heading_noise=0.005, seed=4)
+def test_noise_is_seeded(paper_sine, bundled_plans):
+    # The tracked plans do not depend on the noise (the driven path is predicted without).
+    plans = bundled_plans("paper_sine")
+    a = simulate(paper_sine, "plan", pose_noise=0.002, heading_noise=0.005, seed=3, plans=plans)
+    b = simulate(paper_sine, "plan", pose_noise=0.002, heading_noise=0.005, seed=3, plans=plans)
+    c = simulate(paper_sine, "plan", pose_noise=0.002, heading_noise=0.005, seed=4, plans=plans)
     np.testing.assert_array_equal(a.x, b.x)
     assert not np.array_equal(a.x, c.x)
-    quiet = simulate(paper_sine, "plan")
+    quiet = simulate(paper_sine, "plan", plans=plans)
     assert a.metrics()["rms_cross_track_m"] > quiet.metrics()["rms_cross_track_m"]
 
 

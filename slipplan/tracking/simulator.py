@@ -664,6 +664,7 @@ def compare(
     problem: Problem,
     *,
     controllers: Sequence[str] | None = None,
+    plans: TrackedPlans | None = None,
     **overrides: Any,
 ) -> RunList:
     """Run the speed commands on equal terms.
@@ -697,12 +698,13 @@ def compare(
         SPEED_COMMANDS.get_checked(c, "controller").check_problem(problem)
     checked = problem.with_tracking(**overrides)  # every override checked once, up front
     tracking = any(SPEED_COMMANDS[c].needs_plans for c in names)
-    try:
-        plans = tracked_plans(checked) if tracking else reference_plans(checked)
-    except InfeasibleError:
-        if tracking:
-            raise
-        plans = None
+    if plans is None:
+        try:
+            plans = tracked_plans(checked) if tracking else reference_plans(checked)
+        except InfeasibleError:
+            if tracking:
+                raise
+            plans = None
     declared = specs(TrackingSettings)
     runs = []
     for c in progress(names, desc=f"compare {problem.label}", unit="run"):
