@@ -37,6 +37,13 @@ interpolated between control instants; lap times likewise); the robot does not s
 A run that stops elsewhere (the speed command is 0 and the robot is at rest) or
 reaches the time limit is reported as not complete, with no completion time.
 
+**Projection.** The robot's progress is its projection onto the course: at the start the
+course's own start (s = 0), or for a given ``start_pose`` the closest course point on the
+branch the robot heads along (:func:`start_projection`); from then on the closest point
+within ``PROJECTION_WINDOW`` of arc length of the previous projection. Where the course
+crosses itself (a figure eight) the other branch is further away along the course than
+that, so the projection stays on the branch the robot drives.
+
 **Structure.** :class:`Simulation` holds the per-period state (:class:`LoopState`) and
 runs each control period as a handful of named steps: :meth:`~Simulation.observe`
 (progress, completion), :meth:`~Simulation.measure`, :meth:`~Simulation.guide`,
@@ -65,6 +72,7 @@ from typing import Any
 import numpy as np
 
 from slipplan import slipmodel as sm
+from slipplan.course import Course
 from slipplan.errors import InfeasibleError, ProblemError
 from slipplan.problem import Problem, TrackingSettings
 from slipplan.progress import progress
@@ -89,11 +97,13 @@ __all__ = [
     "TIME_LIMIT_SLACK",
     "FALLBACK_SPEED",
     "PROJECTION_WINDOW",
+    "START_BRANCH_DISTANCE",
     "LoopState",
     "Simulation",
     "simulate",
     "compare",
     "reference_plans",
+    "start_projection",
     "tracked_plans",
     "servo_step",
 ]
@@ -112,6 +122,11 @@ TIME_LIMIT_SLACK = 10.0
 FALLBACK_SPEED = 0.05
 #: Half-width of the projection search around the previous projection, m.
 PROJECTION_WINDOW = 0.5
+#: A given start pose projects onto the branch whose tangent is closest to its heading
+#: among the course points at most this much further away than the closest one, m.
+START_BRANCH_DISTANCE = 0.1
+#: Most local searches of the start projection (a longer course gets wider windows).
+_START_SEARCHES = 10_000
 
 #: The time series recorded at every control instant (the :class:`Run` fields).
 _SERIES = (
@@ -243,9 +258,12 @@ class Simulation:
                 TIME_LIMIT_SLACK)
         else:
             self.time_limit = self.n_laps * self.length / FALLBACK_SPEED + TIME_LIMIT_SLACK
-        x, y, th = (float(c) for c in (start_pose if start_pose is not None
-                                       else course.start_pose))
-        s0, _ = course.project(x, y)
+        if start_pose is None:
+            x, y, th = (float(c) for c in course.start_pose)
+            s0 = 0.0
+        else:
+            x, y, th = (float(c) for c in start_pose)
+            s0 = start_projection(course, x, y, th)
         p0 = s0 - self.length if self.closed and s0 > 0.5 * self.length else s0
         self.state = LoopState(t=0.0, x=x, y=y, theta=th, s_true=s0, progress_true=p0,
                                s_meas=s0, progress_meas=p0, prev_progress=p0,
@@ -545,6 +563,50 @@ class Simulation:
             wall_time=wall,
             **arrays,
         )
+
+
+def start_projection(course: Course, x: float, y: float, theta: float) -> float:
+    """Arc length (m) of a start pose's projection, on the branch the robot heads along.
+
+    Where the course crosses or nearly touches itself, a point has two or more nearly
+    closest course points, one on each branch. Of the local closest points (searched in
+    overlapping windows of ``PROJECTION_WINDOW`` along the whole course) that lie at most
+    ``START_BRANCH_DISTANCE`` further away than the closest one, this picks the one whose
+    tangent is closest to the heading; elsewhere that is the closest point.
+
+    Parameters
+    ----------
+    course : Course
+    x, y : float
+        Start position, m.
+    theta : float
+        Start heading, rad.
+
+    Returns
+    -------
+    float
+        Arc length, m.
+    """
+    s_near, _ = course.project(x, y)
+    length = course.length
+    width = max(PROJECTION_WINDOW, length / _START_SEARCHES)
+    if length <= 2.0 * width:
+        return s_near
+    # Overlapping windows: a local closest point on the edge of one lies inside the next;
+    # a search that ends on its window's edge found no local closest point there.
+    found = [s_near]
+    for h in np.arange(0.0, length + 0.5 * width, width):
+        s_h = course.project(x, y, float(h), width)[0]
+        gap = abs(math.remainder(s_h - h, length)) if course.closed else abs(s_h - h)
+        at_end = not course.closed and s_h in (0.0, length)
+        if gap < width * (1.0 - 1e-9) or at_end:
+            found.append(s_h)
+    s_all = np.array(found)
+    pts = course.evaluate(s_all)
+    dist = np.hypot(np.asarray(pts.x) - x, np.asarray(pts.y) - y)
+    near = dist <= dist[0] + START_BRANCH_DISTANCE
+    best = int(np.argmax(np.cos(np.asarray(pts.theta)[near] - theta)))
+    return float(s_all[near][best])
 
 
 def _reference_times(plans: TrackedPlans | None, laps: int) -> tuple[float | None, float | None]:
