@@ -36,6 +36,7 @@ from typing import Any, ClassVar
 
 import numpy as np
 
+from slipplan import limits as lim
 from slipplan.errors import CourseError, ProblemError
 from slipplan.settings import Settings, Spec, setting
 
@@ -76,6 +77,13 @@ _CLOSE_HEADING_TOL = 1e-6  # rad
 _CELL_TURN = 0.05  # rad, largest heading change across one table cell
 _CLOTHOID_PHASE = 0.25  # rad, largest phase change across one clothoid quadrature cell
 _MAX_CELLS = 100_000
+
+# The ranges of typed lengths (m), signed radii (m) and curvatures (1/m): slipplan.limits.
+_LENGTH: dict[str, float] = {"ge": lim.LENGTH_MIN, "le": lim.COURSE_LENGTH_MAX}
+_RADIUS: dict[str, float] = {
+    "ge": -lim.COURSE_LENGTH_MAX, "le": lim.COURSE_LENGTH_MAX, "abs_ge": 1.0 / lim.CURVATURE_MAX
+}
+_CURVATURE: dict[str, float] = {"ge": -lim.CURVATURE_MAX, "le": lim.CURVATURE_MAX}
 
 
 def _table_step(length: float) -> float:
@@ -597,6 +605,17 @@ class Course(abc.ABC):
 # --------------------------------------------------------------------------------------------
 
 
+def _check_length(length: float, key: str, what: str) -> None:
+    """CourseError naming ``key`` unless ``LENGTH_MIN <= length <= COURSE_LENGTH_MAX`` (m);
+    called before anything of that length is built."""
+    if not (lim.LENGTH_MIN <= length <= lim.COURSE_LENGTH_MAX):
+        raise CourseError(
+            f"{what} is {length:.6g} m: a course must be {lim.LENGTH_MIN:g} m to "
+            f"{lim.COURSE_LENGTH_MAX:g} m long",
+            key=key,
+        )
+
+
 def _uniform_table(length: float, kappa_max: float, extra: np.ndarray | None = None) -> np.ndarray:
     """Uniform arc lengths (m) from 0 to ``length`` for the projection table.
 
@@ -630,7 +649,8 @@ class Line(Course):
 
     kind: ClassVar[str] = "line"
     PARAMS: ClassVar[dict[str, Spec]] = {
-        "length": Spec("float", unit="m", gt=0, required=True, doc="length of the line"),
+        "length": Spec("float", unit="m", **_LENGTH, required=True,
+                       doc="length of the line"),
     }
 
     def __init__(self, length: float):
@@ -680,9 +700,10 @@ class Arc(Course):
 
     kind: ClassVar[str] = "arc"
     PARAMS: ClassVar[dict[str, Spec]] = {
-        "radius": Spec("float", unit="m", ne=0, required=True,
-                       doc="signed radius, positive = left turn"),
-        "angle": Spec("float", unit="rad", gt=0, required=True, doc="turning angle"),
+        "radius": Spec("float", unit="m", **_RADIUS,
+                       required=True, doc="signed radius, positive = left turn"),
+        "angle": Spec("float", unit="rad", gt=0, le=lim.ANGLE_MAX, required=True,
+                      doc="turning angle"),
     }
 
     def __init__(self, radius: float, angle: float):
@@ -692,6 +713,7 @@ class Arc(Course):
         self.angle = phi
         self._k = 1.0 / R
         L = abs(R) * phi
+        _check_length(L, "course.angle", f"|radius| angle = {abs(R):g} m x {phi:g} rad")
         self._finish(
             length=L,
             closed=False,
@@ -846,11 +868,14 @@ class Sine(Course):
 
     kind: ClassVar[str] = "sine"
     PARAMS: ClassVar[dict[str, Spec]] = {
-        "amplitude": Spec("float", unit="m", required=True,
+        "amplitude": Spec("float", unit="m", ge=-lim.COURSE_LENGTH_MAX,
+                          le=lim.COURSE_LENGTH_MAX, required=True,
                           doc="A of y = A (1 - cos(k x))"),
-        "wavenumber": Spec("float", unit="rad/m", gt=0, required=True,
+        "wavenumber": Spec("float", unit="rad/m", ge=1.0 / lim.COURSE_LENGTH_MAX,
+                           le=lim.CURVATURE_MAX, required=True,
                            doc="k of y = A (1 - cos(k x))"),
-        "x_end": Spec("float", unit="m", gt=0, required=True, doc="last x of the course"),
+        "x_end": Spec("float", unit="m", **_LENGTH, required=True,
+                      doc="last x of the course"),
     }
 
     def __init__(self, amplitude: float, wavenumber: float, x_end: float):
@@ -865,6 +890,14 @@ class Sine(Course):
         self._a3 = A * k**3
         slope = abs(self._a1)
         vmax = math.sqrt(1.0 + slope * slope)
+        if abs(self._a2) > lim.CURVATURE_MAX:
+            raise CourseError(
+                f"makes a curvature |amplitude| wavenumber^2 = {abs(self._a2):.3g} 1/m at "
+                f"x = 0, more than {lim.CURVATURE_MAX:g} 1/m, got {A!r} m",
+                key="course.amplitude",
+            )
+        # the length lies between x_end and x_end sqrt(1 + (A k)^2)
+        _check_length(xe * vmax, "course.x_end", "the length of the sine (at most)")
         hx = _table_step(xe) / vmax
         if self._a2 != 0.0:
             hx = min(hx, _CELL_TURN / abs(self._a2))
@@ -1002,7 +1035,8 @@ class Waypoints(Course):
 
     kind: ClassVar[str] = "waypoints"
     PARAMS: ClassVar[dict[str, Spec]] = {
-        "points": Spec("points", unit="m", min_items=2, required=True,
+        "points": Spec("points", unit="m", min_items=2, max_items=lim.MAX_ITEMS,
+                       ge=-lim.WORLD_COORD_MAX, le=lim.WORLD_COORD_MAX, required=True,
                        doc="the [x, y] points the spline passes through"),
         "closed": Spec("bool", default=False, doc="whether the course is a loop"),
     }
@@ -1015,10 +1049,15 @@ class Waypoints(Course):
         P = np.vstack([pts, pts[:1]]) if closed else pts
         chords = np.hypot(*np.diff(P, axis=0).T)
         tk = np.concatenate([[0.0], np.cumsum(chords)])
+        _check_length(float(tk[-1]), "course.points", "the polygon through the points")
         # scipy is imported here, not at module level, to keep `import slipplan` light.
         from scipy.interpolate import CubicSpline
 
-        spline = CubicSpline(tk, P, axis=0, bc_type="periodic" if closed else "natural")
+        try:
+            spline = CubicSpline(tk, P, axis=0, bc_type="periodic" if closed else "natural")
+        except ValueError as err:
+            raise CourseError(f"no spline passes through these points ({err})",
+                              key="course.points") from None
         c = np.asarray(spline.c)  # (4, pieces, 2): P = c0 tau^3 + c1 tau^2 + c2 tau + c3
         npc = c.shape[1]
         self._period = float(tk[-1])
@@ -1220,7 +1259,8 @@ class LineSegment(_SegmentBase):
     """A straight segment: ``length`` (m, > 0)."""
 
     name: ClassVar[str] = "line"
-    length: float = setting(None, "float", unit="m", gt=0, required=True, doc="length")
+    length: float = setting(None, "float", unit="m", **_LENGTH, required=True,
+                            doc="length")
 
 
 @dataclass(frozen=True)
@@ -1229,9 +1269,10 @@ class ArcSegment(_SegmentBase):
     ``angle`` (rad, > 0); its length is ``|radius| angle``."""
 
     name: ClassVar[str] = "arc"
-    radius: float = setting(None, "float", unit="m", ne=0, required=True,
-                            doc="signed radius, positive = left turn")
-    angle: float = setting(None, "float", unit="rad", gt=0, required=True, doc="turning angle")
+    radius: float = setting(None, "float", unit="m", **_RADIUS,
+                            required=True, doc="signed radius, positive = left turn")
+    angle: float = setting(None, "float", unit="rad", gt=0, le=lim.ANGLE_MAX, required=True,
+                           doc="turning angle")
 
 
 @dataclass(frozen=True)
@@ -1241,11 +1282,12 @@ class ClothoidSegment(_SegmentBase):
     the first)."""
 
     name: ClassVar[str] = "clothoid"
-    length: float = setting(None, "float", unit="m", gt=0, required=True, doc="length")
-    curvature_end: float = setting(None, "float", unit="1/m", required=True,
+    length: float = setting(None, "float", unit="m", **_LENGTH, required=True,
+                            doc="length")
+    curvature_end: float = setting(None, "float", unit="1/m", **_CURVATURE, required=True,
                                    doc="curvature at the end")
     curvature_start: float | None = setting(
-        None, "float", unit="1/m",
+        None, "float", unit="1/m", **_CURVATURE,
         doc="curvature at the start (default: where the previous segment ends)",
     )
 
@@ -1306,7 +1348,7 @@ class Segments(Course):
 
     kind: ClassVar[str] = "segments"
     PARAMS: ClassVar[dict[str, Spec]] = {
-        "segments": Spec("tables", required=True,
+        "segments": Spec("tables", required=True, max_items=lim.MAX_ITEMS,
                          doc="the chain: tables with type = line, arc or clothoid"),
         "closed": Spec("bool", default=False, doc="whether the course is a loop"),
     }
@@ -1349,6 +1391,7 @@ class Segments(Course):
             k_starts.append(k0)
             sharp.append(cc)
             k_prev = k0 + cc * ln
+        _check_length(math.fsum(lengths), "course.segments", "the sum of the segments' lengths")
 
         # Cells: one per line/arc, several per clothoid (bounded phase change per cell).
         seg_len = np.array(lengths)
@@ -1365,6 +1408,14 @@ class Segments(Course):
             ),
             1,
         ).astype(np.intp)
+        if int(n_sub.sum()) > lim.COURSE_CELLS_MAX:
+            worst = int(np.argmax(n_sub))
+            raise CourseError(
+                f"the clothoids turn too much: {int(n_sub.sum())} quadrature cells of "
+                f"{_CLOTHOID_PHASE:g} rad (at most {lim.COURSE_CELLS_MAX}); this segment "
+                f"makes {int(n_sub[worst])}: shorten it or lower its curvature",
+                key=f"course.segments[{worst}]",
+            )
         seg_start = np.concatenate([[0.0], np.cumsum(seg_len)])
         L = float(seg_start[-1])
         cell_seg = np.repeat(np.arange(seg_len.size), n_sub)

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 __all__ = [
     "printable",
+    "shorten",
     "SlipplanError",
     "ProblemError",
     "CourseError",
@@ -28,6 +29,19 @@ def printable(text: str) -> str:
         return text
     return "".join(c if c.isprintable() else c.encode("unicode_escape").decode("ascii")
                    for c in text)
+
+
+#: Longest message of a ProblemError, characters: a value quoted in it (a list of a
+#: hundred thousand points) is cut in the middle.
+MAX_MESSAGE = 2000
+
+
+def shorten(text: str, limit: int = MAX_MESSAGE) -> str:
+    """``text`` cut to about ``limit`` characters, with ``" ... "`` where it was cut."""
+    if len(text) <= limit:
+        return text
+    tail = limit // 5
+    return f"{text[:limit - tail - 5]} ... {text[-tail:]}"
 
 
 class SlipplanError(Exception):
@@ -59,7 +73,7 @@ class ProblemError(SlipplanError, ValueError):
             prefix += f"{printable(source)}: "
         if key:
             prefix += f"{printable(key)}: "
-        super().__init__(prefix + printable(message))
+        super().__init__(prefix + shorten(printable(message)))
 
 
 class CourseError(ProblemError):

@@ -9,6 +9,7 @@ and the value.
 
 from __future__ import annotations
 
+import copy
 import dataclasses
 import math
 import tomllib
@@ -17,6 +18,7 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
+from slipplan import limits as lim
 from slipplan.course import COURSE_TYPES, SEGMENT_TYPES, Course, make_course
 from slipplan.errors import ProblemError
 from slipplan.provenance import sha256_of
@@ -97,17 +99,19 @@ class PlanSettings(Settings):
         None, "str", choices=_backend_names, cli=True,
         doc="the planner backend (default: native, or casadi when a jerk limit is set: the "
         "first one that imposes every constraint of the problem)")
-    v_start: float | None = setting(None, "float", unit="m/s", ge=0, cli=True,
+    v_start: float | None = setting(None, "float", unit="m/s", ge=0, le=lim.SPEED_MAX, cli=True,
                                     doc="speed at the start (default 0; see periodic)")
-    v_end: float | None = setting(None, "float", unit="m/s", ge=0, cli=True,
+    v_end: float | None = setting(None, "float", unit="m/s", ge=0, le=lim.SPEED_MAX, cli=True,
                                   doc="speed at the end (default 0; see periodic)")
     periodic: bool | None = setting(
         None, "bool", doc="closed course: the periodic lap (default: when no end speed is set)")
-    friction_margin: float = setting(1.0, unit="-", ge=1, cli=True,
+    friction_margin: float = setting(1.0, unit="-", ge=1, le=lim.MARGIN_MAX, cli=True,
                                      doc="plan with mu_static / friction_margin")
-    grid_step: float | None = setting(None, "float", unit="m", gt=0, cli=True,
+    grid_step: float | None = setting(None, "float", unit="m", ge=lim.GRID_STEP_MIN,
+                                      le=lim.COURSE_LENGTH_MAX, cli=True,
                                       doc="a uniform grid with at most this spacing")
-    grid_points: int | None = setting(None, "int", unit="points", ge=2, cli=True,
+    grid_points: int | None = setting(None, "int", unit="points", ge=2,
+                                      le=lim.GRID_POINTS_MAX, cli=True,
                                       doc="a uniform grid of this many points")
     grid_tolerance: float = setting(1e-3, unit="-", ge=1e-6, le=0.1, cli=True,
                                     doc="relative accuracy of the traversal time (auto grid)")
@@ -249,78 +253,87 @@ class TrackingSettings(Settings):
 
     controller: str = setting("plan", choices=_controller_names, cli=True,
                               doc="the speed command")
-    lookahead: float = setting(0.1, unit="m", gt=0, cli=True,
+    lookahead: float = setting(0.1, unit="m", ge=1e-4, le=100.0, cli=True,
                                doc="look-ahead L0 to the guidance target (Sec. 4)")
-    lookahead_gain: float = setting(0.0, unit="s^2/m", ge=0, cli=True,
+    lookahead_gain: float = setting(0.0, unit="s^2/m", ge=0, le=100.0, cli=True,
                                     doc="c of the look-ahead L = L0 + c V^2 (Sec. 6.3)")
     guidance: str = setting("general", choices=("general", "paper", "course"),
                             doc="target at s + L on the course, or at x0 + L on y = f(x); "
                             "course: a diagnostic that drives the course's curvature")
-    control_period: float = setting(0.01, unit="s", gt=0, doc="controller period")
-    sim_step: float = setting(0.001, unit="s", gt=0,
+    control_period: float = setting(0.01, unit="s", ge=1e-4, le=1.0, doc="controller period")
+    sim_step: float = setting(0.001, unit="s", ge=1e-5, le=1.0,
                               doc="integration step (divides control_period)")
-    epsilon: float = setting(0.1, unit="m/s^2", ge=0, doc="the limiter's epsilon (Eq. 27)")
+    epsilon: float = setting(0.1, unit="m/s^2", ge=0, le=lim.ACCEL_MAX,
+                             doc="the limiter's epsilon (Eq. 27)")
     limiter: bool = setting(True, cli=True, doc="the acceleration limiter of Sec. 5")
     d_negative: str = setting("paper", choices=("paper", "least_slip"),
                               doc="the limiter when D < 0 (Eq. 25): the paper's 1.0, or -B/A")
-    greedy_accel: float = setting(0.03, unit="m/s^2", gt=0, applies_to="greedy",
+    greedy_accel: float = setting(0.03, unit="m/s^2", ge=1e-4, le=lim.ACCEL_MAX,
+                                  applies_to="greedy",
                                   doc="dV_0d/dt of the greedy ramp (Sec. 6.1)")
     greedy_ramp: str = setting("time", choices=("time", "speed"), applies_to="greedy",
                                doc="the ramp in time (Sec. 6.1) or as a desired acceleration")
-    greedy_decel: float = setting(0.04, unit="m/s^2", gt=0, applies_to="greedy",
+    greedy_decel: float = setting(0.04, unit="m/s^2", ge=1e-4, le=lim.ACCEL_MAX,
+                                  applies_to="greedy",
                                   doc="deceleration of the greedy stop command")
-    stop_time: float | None = setting(None, "float", unit="s", gt=0, applies_to="greedy",
+    stop_time: float | None = setting(None, "float", unit="s", gt=0, le=lim.TIME_MAX,
+                                      applies_to="greedy",
                                       cli=True, doc="greedy: give the stop command at this time")
-    stop_distance: float | None = setting(None, "float", unit="m", gt=0, applies_to="greedy",
+    stop_distance: float | None = setting(None, "float", unit="m", gt=0,
+                                          le=lim.COURSE_LENGTH_MAX, applies_to="greedy",
                                           doc="greedy: give the stop command at this arc length")
-    servo_time_constant: float = setting(0.05, unit="s", gt=0,
+    servo_time_constant: float = setting(0.05, unit="s", ge=1e-4, le=10.0,
                                          doc="time constant of each wheel's first-order servo")
-    servo_max_accel: float = setting(math.inf, unit="m/s^2", gt=0, allow_inf=True,
+    servo_max_accel: float = setting(math.inf, unit="m/s^2", ge=lim.ACCEL_MIN,
+                                     le=lim.ACCEL_MAX, allow_inf=True,
                                      doc="servo saturation (unset: the robot's max_wheel_accel)")
-    pose_noise: float = setting(0.0, unit="m", ge=0, doc="std. dev. of measured x and y")
-    heading_noise: float = setting(0.0, unit="rad", ge=0, doc="std. dev. of measured heading")
-    seed: int = setting(0, unit="-", ge=0, doc="seed of the noise")
-    time_limit: float | None = setting(None, "float", unit="s", gt=0,
+    pose_noise: float = setting(0.0, unit="m", ge=0, le=1.0, doc="std. dev. of measured x and y")
+    heading_noise: float = setting(0.0, unit="rad", ge=0, le=1.0,
+                                   doc="std. dev. of measured heading")
+    seed: int = setting(0, unit="-", ge=0, le=2**63 - 1, doc="seed of the noise")
+    time_limit: float | None = setting(None, "float", unit="s", gt=0, le=lim.TIME_MAX,
                                        doc="end an incomplete run here (default from the plan)")
-    laps: int | None = setting(None, "int", unit="laps", ge=1, cli=True,
+    laps: int | None = setting(None, "int", unit="laps", ge=1, le=1000, cli=True,
                                doc="laps on a closed course (default 2)")
-    plan_friction_margin: float = setting(1.0, unit="-", ge=1, applies_to="plan",
+    plan_friction_margin: float = setting(1.0, unit="-", ge=1, le=lim.MARGIN_MAX,
+                                          applies_to="plan",
                                           doc="tracking margin on mu of the tracked plan")
     plan_path: str = setting("driven", choices=("driven", "course"), applies_to="plan",
                              doc="plan on the path the guidance drives, or on the course")
     plan_servo_ripple: bool = setting(True, applies_to="plan",
                                       doc="budget the servo's ripple within a period")
-    plan_epsilon: float = setting(0.0, unit="m/s^2", ge=0, applies_to="plan",
+    plan_epsilon: float = setting(0.0, unit="m/s^2", ge=0, le=lim.ACCEL_MAX, applies_to="plan",
                                   doc="plan: the safety-net limiter's epsilon")
     curvature_lateral_accel: float | None = setting(
-        None, "float", unit="m/s^2", gt=0, applies_to="curvature",
+        None, "float", unit="m/s^2", ge=lim.ACCEL_MIN, le=lim.ACCEL_MAX, applies_to="curvature",
         doc="curvature baseline: lateral acceleration limit (default min mu g)")
     curvature_accel: float | None = setting(
-        None, "float", unit="m/s^2", gt=0, applies_to="curvature",
+        None, "float", unit="m/s^2", ge=lim.ACCEL_MIN, le=lim.ACCEL_MAX, applies_to="curvature",
         doc="curvature baseline: acceleration limit (default min mu g)")
     curvature_decel: float | None = setting(
-        None, "float", unit="m/s^2", gt=0, applies_to="curvature",
+        None, "float", unit="m/s^2", ge=lim.ACCEL_MIN, le=lim.ACCEL_MAX, applies_to="curvature",
         doc="curvature baseline: deceleration limit (default min mu g)")
-    friction_scale: float = setting(1.0, unit="-", gt=0,
+    friction_scale: float = setting(1.0, unit="-", ge=1e-3, le=1e6,
                                     doc="the simulated contacts' true friction / the file's")
     max_slip_distance: float = setting(
-        0.03, unit="m", gt=0, allow_inf=True,
+        0.03, unit="m", ge=1e-6, le=100.0, allow_inf=True,
         doc="without a [tray] outline: an object further than this from its place is lost")
-    replan_period: float = setting(0.1, unit="s", gt=0, applies_to="replan", cli=True,
+    replan_period: float = setting(0.1, unit="s", ge=1e-4, le=lim.TIME_MAX, applies_to="replan",
+                                   cli=True,
                                    doc="replan: plan the rest of the course this often "
                                    "(>= control_period)")
     replan_window: float | None = setting(
-        None, "float", unit="m", gt=0, applies_to="replan",
+        None, "float", unit="m", ge=1e-3, le=lim.COURSE_LENGTH_MAX, applies_to="replan",
         doc="replan: plan this far ahead, to rest at its end (default: the rest of the course)")
     replan_friction_scale: float = setting(
-        1.0, unit="-", gt=0, applies_to="replan",
+        1.0, unit="-", ge=1e-3, le=1e3, applies_to="replan",
         doc="replan: the friction it believes at the start, as a fraction of the file's")
     replan_learn: bool = setting(True, applies_to="replan",
                                  doc="replan: lower its friction estimate when an object creeps")
     disturbance_time: float | None = setting(
-        None, "float", unit="s", ge=0, cli=True,
+        None, "float", unit="s", ge=0, le=lim.TIME_MAX, cli=True,
         doc="from this time the speed command may not rise above the speed then")
-    disturbance_duration: float = setting(1.0, unit="s", gt=0,
+    disturbance_duration: float = setting(1.0, unit="s", gt=0, le=lim.TIME_MAX,
                                           doc="how long the disturbance holds the speed")
 
     def check(self) -> None:
@@ -439,6 +452,14 @@ class Problem:
         if self.plan.periodic and not closed:
             raise ProblemError("a periodic plan needs a closed course", self.source,
                                "plan.periodic")
+        step = self.plan.grid_step
+        if step is not None and self.course.length / step + 1 > lim.GRID_POINTS_MAX:
+            raise ProblemError(
+                f"makes a grid of {self.course.length / step + 1:.3g} points on this "
+                f"{self.course.length:.6g} m course, more than {lim.GRID_POINTS_MAX}: give a "
+                f"larger grid_step (m), got {step!r}",
+                self.source, "plan.grid_step",
+            )
 
     def replace(self, **changes: Any) -> Problem:
         """A copy with some fields changed (``dataclasses.replace``), revalidated."""
@@ -499,16 +520,23 @@ class Problem:
         """A copy with every object's ``mu_static`` and ``mu_kinetic`` multiplied by ``scale``.
 
         The simulator uses it for ``[tracking] friction_scale`` (the contacts it
-        simulates); studies use it for a load more or less slippery than the file says.
+        simulates, up to 1e6 for a dry run in which nothing slips); studies use it for a
+        load more or less slippery than the file says. The scaled coefficients are not
+        a file's values: the range of ``mu_static`` (:mod:`slipplan.limits`) does not
+        apply to them, only that they are finite and > 0.
         """
         if scale == 1.0:
             return self
-        objects = tuple(
-            dataclasses.replace(o, mu_static=o.mu_static * scale,
-                                mu_kinetic=o.mu_kinetic * scale)
-            for o in self.objects
-        )
-        return self.replace(objects=objects)
+        if not (math.isfinite(scale) and scale > 0):
+            raise ProblemError(f"must be a finite number > 0, got {scale!r}", self.source,
+                               "friction_scale")
+        objects = []
+        for o in self.objects:
+            scaled = copy.copy(o)  # a frozen dataclass: set its two fields on the copy
+            object.__setattr__(scaled, "mu_static", o.mu_static * scale)
+            object.__setattr__(scaled, "mu_kinetic", o.mu_kinetic * scale)
+            objects.append(scaled)
+        return self.replace(objects=tuple(objects))
 
     def options_for(self, backend: str) -> Settings:
         """The options of a backend: the file's ``[plan.<backend>]`` or the defaults."""
@@ -561,14 +589,16 @@ def _in_file(source: str | None, check: Callable[[], Any]) -> Any:
 _ROOT_SPECS = {
     "name": Spec("str", doc="a name for reports"),
     "description": Spec("str", doc="a sentence for reports"),
-    "g": Spec("float", unit="m/s^2", gt=0, doc="gravity (default 9.81)"),
+    "g": Spec("float", unit="m/s^2", ge=lim.G_MIN, le=lim.G_MAX, doc="gravity (default 9.81)"),
     "course": Spec("tables", required=True),
     "robot": Spec("tables", required=True),
-    "objects": Spec("tables", required=True),
+    "objects": Spec("tables", required=True, max_items=lim.MAX_OBJECTS),
     "plan": Spec("tables"),
     "tray": Spec("tables"),
     "tracking": Spec("tables"),
 }
+#: The declarations of the top level (public, for the README's table of ranges).
+ROOT_SPECS = _ROOT_SPECS
 _TABLES = ("course", "robot", "plan", "tray", "tracking")
 
 
@@ -596,7 +626,7 @@ def load_problem(path: str | Path) -> Problem:
     source = str(path)
     try:
         with open(path, "rb") as fh:
-            raw = fh.read()
+            raw = fh.read(lim.MAX_FILE_BYTES + 1)
     except FileNotFoundError:
         raise ProblemError("no such file", source) from None
     except IsADirectoryError:
@@ -624,12 +654,21 @@ def problem_from_bytes(raw: bytes, source: str | None = None) -> Problem:
     Problem
         With ``source_sha256`` the SHA-256 of ``raw``.
     """
+    if len(raw) > lim.MAX_FILE_BYTES:
+        raise ProblemError(
+            f"is larger than {lim.MAX_FILE_BYTES // 2**20} MiB, too large for a problem file "
+            f"(at most {lim.MAX_ITEMS} segments or waypoints)", source)
     try:
         data = tomllib.loads(raw.decode("utf-8"))
     except tomllib.TOMLDecodeError as err:
         raise ProblemError(f"not valid TOML: {err}", source) from None
     except UnicodeDecodeError:
         raise ProblemError("not valid TOML: the file is not UTF-8 text", source) from None
+    except RecursionError:
+        raise ProblemError("not a problem file: arrays or tables nested too deeply",
+                           source) from None
+    except MemoryError:  # pragma: no cover - the size limit comes first
+        raise ProblemError("not a problem file: too large to read", source) from None
     return replace(parse_problem(data, source), source_sha256=sha256_of(raw))
 
 
@@ -669,6 +708,7 @@ def parse_problem(data: Mapping[str, Any], source: str | None = None) -> Problem
     robot = Robot.from_table(root["robot"], source)
     if not root["objects"]:
         raise ProblemError("at least one [[objects]] table is needed", source, "objects")
+    _in_file(source, lambda: ROOT_SPECS["objects"].check(root["objects"], "objects"))
     objects = []
     for i, raw in enumerate(root["objects"]):
         raw = dict(raw)

@@ -19,6 +19,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from slipplan import limits as lim
 from slipplan.errors import ProblemError
 from slipplan.settings import Settings, setting
 
@@ -142,21 +143,29 @@ class Robot(Settings):
     """
 
     TABLE = "robot"
-    tread: float = setting(None, "float", unit="m", gt=0, required=True,
+    tread: float = setting(None, "float", unit="m", ge=lim.SIZE_MIN, le=lim.ROBOT_COORD_MAX,
+                           required=True,
                            doc="distance between the driving wheels")
-    max_wheel_speed: float = setting(None, "float", unit="m/s", gt=0, required=True,
+    max_wheel_speed: float = setting(None, "float", unit="m/s", ge=lim.SPEED_MIN,
+                                     le=lim.SPEED_MAX, required=True,
                                      doc="largest speed of either wheel")
-    max_wheel_accel: float = setting(math.inf, unit="m/s^2", gt=0, allow_inf=True,
+    max_wheel_accel: float = setting(math.inf, unit="m/s^2", ge=lim.ACCEL_MIN,
+                                     le=lim.ACCEL_MAX, allow_inf=True,
                                      doc="largest acceleration of either wheel (unset: none)")
-    max_speed: float = setting(math.inf, unit="m/s", gt=0, allow_inf=True,
+    max_speed: float = setting(math.inf, unit="m/s", ge=lim.SPEED_MIN, le=lim.SPEED_MAX,
+                               allow_inf=True,
                                doc="largest speed of the axle midpoint (unset: none)")
-    max_yaw_rate: float = setting(math.inf, unit="rad/s", gt=0, allow_inf=True,
+    max_yaw_rate: float = setting(math.inf, unit="rad/s", ge=lim.ACCEL_MIN, le=lim.ACCEL_MAX,
+                                  allow_inf=True,
                                   doc="largest yaw rate (unset: none)")
-    max_yaw_accel: float = setting(math.inf, unit="rad/s^2", gt=0, allow_inf=True,
+    max_yaw_accel: float = setting(math.inf, unit="rad/s^2", ge=lim.ACCEL_MIN,
+                                   le=10 * lim.ACCEL_MAX, allow_inf=True,
                                    doc="largest yaw acceleration (unset: none)")
-    max_jerk: float = setting(math.inf, unit="m/s^3", gt=0, allow_inf=True, cli=True,
+    max_jerk: float = setting(math.inf, unit="m/s^3", ge=lim.ACCEL_MIN,
+                              le=1000 * lim.ACCEL_MAX, allow_inf=True, cli=True,
                               doc="largest path jerk da/dt (unset: none)")
-    max_wheel_jerk: float = setting(math.inf, unit="m/s^3", gt=0, allow_inf=True, cli=True,
+    max_wheel_jerk: float = setting(math.inf, unit="m/s^3", ge=lim.ACCEL_MIN,
+                                    le=1000 * lim.ACCEL_MAX, allow_inf=True, cli=True,
                                     doc="largest jerk of either wheel (unset: none)")
 
 
@@ -196,23 +205,29 @@ class CarriedObject(Settings):
     EXCLUSIVE = (("footprint_radius", "footprint"),)
     name: str = setting(None, "str", required=True,
                         doc="letters, digits, _ and -; names the CSV columns (default objectN)")
-    mu_static: float = setting(None, "float", unit="-", gt=0, required=True,
+    mu_static: float = setting(None, "float", unit="-", ge=lim.MU_MIN, le=lim.MU_MAX,
+                               required=True,
                                doc="static friction coefficient with the tray")
     position: tuple[float, float] | None = setting(
-        None, "point", unit="m", doc="centre of mass, robot frame (x forward, y left)")
+        None, "point", unit="m", ge=-lim.ROBOT_COORD_MAX, le=lim.ROBOT_COORD_MAX,
+        doc="centre of mass, robot frame (x forward, y left)")
     region: tuple[tuple[float, float], ...] | None = setting(
-        None, "points", unit="m", min_items=3,
+        None, "points", unit="m", min_items=3, max_items=lim.MAX_POLYGON_POINTS,
+        ge=-lim.ROBOT_COORD_MAX, le=lim.ROBOT_COORD_MAX,
         doc="instead of position: a polygon anywhere in which the object may stand")
-    mu_kinetic: float | None = setting(None, "float", unit="-", gt=0,
+    mu_kinetic: float | None = setting(None, "float", unit="-", ge=lim.MU_MIN, le=lim.MU_MAX,
                                        doc="sliding friction coefficient (default mu_static)")
-    mass: float | None = setting(None, "float", unit="kg", gt=0,
+    mass: float | None = setting(None, "float", unit="kg", ge=1e-6, le=1e6,
                                  doc="mass (cancels from every no-slip condition)")
     footprint_radius: float | None = setting(
-        None, "float", unit="m", gt=0, doc="disc footprint: enables rotational slip (Eq. 14/18)")
+        None, "float", unit="m", ge=lim.SIZE_MIN, le=lim.ROBOT_COORD_MAX,
+        doc="disc footprint: enables rotational slip (Eq. 14/18)")
     footprint: tuple[float, float] | None = setting(
-        None, "point", unit="m", gt=0, doc="instead: half-lengths (forward, sideways) of a "
+        None, "point", unit="m", ge=lim.SIZE_MIN, le=lim.ROBOT_COORD_MAX,
+        doc="instead: half-lengths (forward, sideways) of a "
         "rectangle")
-    height: float | None = setting(None, "float", unit="m", gt=0,
+    height: float | None = setting(None, "float", unit="m", ge=lim.SIZE_MIN,
+                                   le=lim.ROBOT_COORD_MAX,
                                    doc="centre of mass above the tray: enables tipping")
     points: np.ndarray = field(init=False, repr=False, compare=False)
 
@@ -306,7 +321,8 @@ class Tray(Settings):
 
     TABLE = "tray"
     outline: tuple[tuple[float, float], ...] = setting(
-        None, "points", unit="m", min_items=3, required=True,
+        None, "points", unit="m", min_items=3, max_items=lim.MAX_POLYGON_POINTS,
+        ge=-lim.ROBOT_COORD_MAX, le=lim.ROBOT_COORD_MAX, required=True,
         doc="vertices of a simple polygon, robot frame")
     polygon: np.ndarray = field(init=False, repr=False, compare=False)
 

@@ -83,6 +83,8 @@ class Spec:
         each coordinate of a point.
     ne : float or None
         A value the number must not take (a radius of 0).
+    abs_ge : float or None
+        A bound on the magnitude: ``|x| >= abs_ge`` (a signed radius).
     choices : tuple of str or callable
         Allowed strings; a callable returning them when they come from a registry.
     nullable : bool
@@ -91,7 +93,9 @@ class Spec:
         Whether ``+inf`` is a value (an unlimited limit). A problem file omits the key
         instead; only the API passes ``inf``.
     min_items : int
-        Fewest items of a ``points`` value.
+        Fewest items of a ``points`` or ``tables`` value.
+    max_items : int or None
+        Most items of a ``points`` or ``tables`` value (checked before the items are).
     cli : bool
         Whether the command line offers the setting as an option.
     applies_to : str or None
@@ -110,10 +114,12 @@ class Spec:
     le: float | None = None
     lt: float | None = None
     ne: float | None = None
+    abs_ge: float | None = None
     choices: tuple[str, ...] | Callable[[], Sequence[str]] = ()
     nullable: bool = False
     allow_inf: bool = False
     min_items: int = 1
+    max_items: int | None = None
     cli: bool = False
     applies_to: str | None = None
     required: bool = False
@@ -135,7 +141,9 @@ class Spec:
             (">=", self.ge), (">", self.gt), ("<=", self.le), ("<", self.lt), ("!=", self.ne)
         ):
             if bound is not None:
-                parts.append(f"{op} {bound:g}")
+                parts.append(f"{op} {bound}" if isinstance(bound, int) else f"{op} {bound:g}")
+        if self.abs_ge is not None:
+            parts.append(f"magnitude >= {self.abs_ge:g}")
         if self.kind == "str" and self.allowed():
             return "one of " + ", ".join(map(repr, self.allowed()))
         return " and ".join(parts)
@@ -182,16 +190,24 @@ class Spec:
                 raise ProblemError(
                     f"needs at least {self.min_items} entries, got {len(value)}", key=key
                 )
+            self._count(len(value), key, "entries")
             return list(value)
         # points
         if isinstance(value, (str, bytes, Mapping)) or not isinstance(value, Iterable):
             raise ProblemError(f"expected a list of [x, y] pairs, got {value!r}", key=key)
+        if isinstance(value, Sequence):
+            self._count(len(value), key, "points")
         pts = tuple(self._pair(p, f"{key}[{i}]") for i, p in enumerate(value))
         if len(pts) < self.min_items:
             raise ProblemError(
                 f"needs at least {self.min_items} points, got {len(pts)}", key=key
             )
+        self._count(len(pts), key, "points")
         return pts
+
+    def _count(self, n: int, key: str, what: str) -> None:
+        if self.max_items is not None and n > self.max_items:
+            raise ProblemError(f"must have at most {self.max_items} {what}, got {n}", key=key)
 
     def _number(self, value: Any, key: str, integer: bool) -> float | int:
         if isinstance(value, bool) or not _is_number(value):
@@ -212,12 +228,14 @@ class Spec:
                     f"got {value!r}",
                     key=key,
                 )
-        ok = (
+        unlimited = self.allow_inf and number == math.inf  # an unset limit: no upper bound
+        ok = unlimited or (
             (self.ge is None or number >= self.ge)
             and (self.gt is None or number > self.gt)
             and (self.le is None or number <= self.le)
             and (self.lt is None or number < self.lt)
             and (self.ne is None or number != self.ne)
+            and (self.abs_ge is None or abs(number) >= self.abs_ge)
         )
         if not ok:
             raise ProblemError(
@@ -283,10 +301,12 @@ def setting(
     le: float | None = None,
     lt: float | None = None,
     ne: float | None = None,
+    abs_ge: float | None = None,
     choices: tuple[str, ...] | Callable[[], Sequence[str]] = (),
     nullable: bool | None = None,
     allow_inf: bool = False,
     min_items: int = 1,
+    max_items: int | None = None,
     cli: bool = False,
     applies_to: str | None = None,
     required: bool = False,
@@ -300,7 +320,8 @@ def setting(
         Ignored with ``required=True``.
     kind : str, optional
         One of :data:`KINDS`; inferred from ``default`` when it is a number, bool or str.
-    unit, doc, ge, gt, le, lt, ne, choices, nullable, allow_inf, min_items, cli, applies_to
+    unit, doc, ge, gt, le, lt, ne, abs_ge, choices, nullable, allow_inf, min_items, max_items, cli,
+    applies_to
         See :class:`Spec`.
     required : bool
         The field has no default: a problem file must give it.
@@ -323,8 +344,9 @@ def setting(
     if nullable is None:
         nullable = default is None and not required
     spec = Spec(
-        kind=kind, unit=unit, doc=doc, ge=ge, gt=gt, le=le, lt=lt, ne=ne, choices=choices,
-        nullable=nullable, allow_inf=allow_inf, min_items=min_items, cli=cli,
+        kind=kind, unit=unit, doc=doc, ge=ge, gt=gt, le=le, lt=lt, ne=ne, abs_ge=abs_ge,
+        choices=choices,
+        nullable=nullable, allow_inf=allow_inf, min_items=min_items, max_items=max_items, cli=cli,
         applies_to=applies_to, required=required, default=None if required else default,
     )
     meta = {"spec": spec}

@@ -402,7 +402,7 @@ class NativeOptions(Settings):
         "numba's start-up pays for itself); unset: SLIPPLAN_NATIVE_KERNEL, else auto",
     )
     optimality_gap: float = setting(
-        1e-5, unit="-", gt=0, allow_inf=True, applies_to="native",
+        1e-5, unit="-", ge=1e-9, allow_inf=True, applies_to="native",
         doc="relative gap in traversal time to the optimum of the discretised problem "
         "that the plan is certified within (inf: TOPP-RA's greedy profile, uncertified)",
     )
