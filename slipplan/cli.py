@@ -13,7 +13,13 @@ import math
 import sys
 from collections.abc import Sequence
 
-from slipplan.errors import InfeasibleError, ProblemError, SlipplanError, SolverError
+from slipplan.errors import (
+    InfeasibleError,
+    ProblemError,
+    SlipplanError,
+    SolverError,
+    printable,
+)
 from slipplan.outputs import text_writer, write_all
 from slipplan.provenance import VERSION
 from slipplan.settings import add_arguments, overrides_from_args, specs
@@ -356,7 +362,23 @@ _FAILURES = (
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """Run the command line; returns the exit code."""
+    """Run the command line; returns the exit code.
+
+    Floating-point warnings of numpy and the warnings of the solvers are kept off
+    stderr (an overflow in an intermediate result is not an error of the command; the
+    plan is checked against every constraint before it is returned), so that a failure
+    is the one line of its error.
+    """
+    import warnings
+
+    import numpy as np
+
+    with warnings.catch_warnings(), np.errstate(all="ignore"):
+        warnings.simplefilter("ignore")
+        return _main(argv)
+
+
+def _main(argv: Sequence[str] | None) -> int:
     try:
         args = build_parser().parse_args(argv)
         return args.func(args)
@@ -366,7 +388,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     except tuple(kind for kind, _, _ in _FAILURES) as err:
         for kind, prefix, code in _FAILURES:
             if isinstance(err, kind):
-                print(f"{prefix}: {err}", file=sys.stderr)
+                print(f"{prefix}: {printable(str(err))}", file=sys.stderr)
                 return code
         raise  # pragma: no cover - every listed type matched above
 
