@@ -18,6 +18,7 @@ __all__ = [
     "MAX_ITEMS",
     "MAX_POLYGON_POINTS",
     "MAX_OBJECTS",
+    "MAX_PLACEMENTS",
     "LENGTH_MIN",
     "COURSE_LENGTH_MAX",
     "WORLD_COORD_MAX",
@@ -34,6 +35,7 @@ __all__ = [
     "MU_MIN",
     "MU_MAX",
     "MARGIN_MAX",
+    "BUDGET_MIN",
     "GRID_POINTS_MAX",
     "GRID_STEP_MIN",
     "COURSE_CELLS_MAX",
@@ -48,6 +50,10 @@ MAX_ITEMS = 10_000
 MAX_POLYGON_POINTS = 256
 #: Most carried objects.
 MAX_OBJECTS = 64
+#: Most placements checked at every grid point: the positions and the vertices of the
+#: regions' convex hulls, summed over the objects (the constraint rows, and so the
+#: planner's memory and time, grow with them).
+MAX_PLACEMENTS = 1024
 
 #: Shortest typed length (a segment, a line, x_end), m.
 LENGTH_MIN = 1e-4
@@ -78,9 +84,12 @@ MU_MIN = 1e-3
 MU_MAX = 10.0
 #: Largest friction margin, dimensionless.
 MARGIN_MAX = 100.0
+#: Smallest friction budget of an object, ``mu_static g / friction_margin``, m/s^2 (g and
+#: mu at their lowest together; below it TOPP-RA's polygons lose the profile).
+BUDGET_MIN = 1e-4
 
 #: Most grid points of a uniform grid (``grid_points``, or length / ``grid_step``).
-GRID_POINTS_MAX = 100_000
+GRID_POINTS_MAX = 50_000
 #: Smallest ``grid_step``, m.
 GRID_STEP_MIN = 1e-5
 #: Most quadrature cells of a segments course (clothoids are cut where the heading

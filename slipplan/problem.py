@@ -10,7 +10,6 @@ and the value.
 from __future__ import annotations
 
 import copy
-import dataclasses
 import math
 import tomllib
 from collections.abc import Callable, Mapping
@@ -422,6 +421,14 @@ class Problem:
         )
         if not self.objects:
             raise ProblemError("at least one object is needed", self.source, "objects")
+        placements = sum(len(o.points) for o in self.objects)
+        if placements > lim.MAX_PLACEMENTS:
+            raise ProblemError(
+                f"{len(self.objects)} objects stand at {placements} placements (positions "
+                f"and region hull vertices), more than {lim.MAX_PLACEMENTS}: give fewer "
+                "objects or simpler regions",
+                self.source, "objects",
+            )
         names = [o.name for o in self.objects]
         for i, n in enumerate(names):
             if names.index(n) != i:
@@ -452,7 +459,31 @@ class Problem:
         if self.plan.periodic and not closed:
             raise ProblemError("a periodic plan needs a closed course", self.source,
                                "plan.periodic")
-        step = self.plan.grid_step
+        self._check_grid(self.plan)
+
+    def check_plan_settings(self, settings: PlanSettings) -> None:
+        """Refuse plan settings that make this problem too large or too slight to plan.
+
+        The loader calls it with the file's settings and the planner with those a plan
+        is made with (the file's and the overrides of :func:`slipplan.plan` or the
+        command line): a uniform grid of more than
+        :data:`~slipplan.limits.GRID_POINTS_MAX` points (checked before it is built, and
+        on construction too), or an object whose friction budget ``mu_static g /
+        friction_margin`` (m/s^2) is under :data:`~slipplan.limits.BUDGET_MIN`. (The
+        budget is not checked on construction: the simulator's contacts of a low
+        ``[tracking] friction_scale`` are a problem that is never planned.)
+
+        Raises
+        ------
+        ProblemError
+            Naming ``plan.grid_step``, ``plan.friction_margin`` or the object's
+            ``mu_static``.
+        """
+        self._check_grid(settings)
+        self._check_budget(settings.friction_margin)
+
+    def _check_grid(self, settings: PlanSettings) -> None:
+        step = settings.grid_step
         if step is not None and self.course.length / step + 1 > lim.GRID_POINTS_MAX:
             raise ProblemError(
                 f"makes a grid of {self.course.length / step + 1:.3g} points on this "
@@ -460,6 +491,18 @@ class Problem:
                 f"larger grid_step (m), got {step!r}",
                 self.source, "plan.grid_step",
             )
+
+    def _check_budget(self, margin: float) -> None:
+        for i, obj in enumerate(self.objects):
+            budget = obj.mu_static * self.g / margin
+            if budget < lim.BUDGET_MIN:
+                key = "plan.friction_margin" if margin > 1 else f"objects[{i}].mu_static"
+                raise ProblemError(
+                    f"leaves {obj.name!r} a friction budget mu_static g / friction_margin = "
+                    f"{obj.mu_static:g} x {self.g:g} m/s^2 / {margin:g} = {budget:.3g} m/s^2, "
+                    f"less than {lim.BUDGET_MIN:g} m/s^2",
+                    self.source, key,
+                )
 
     def replace(self, **changes: Any) -> Problem:
         """A copy with some fields changed (``dataclasses.replace``), revalidated."""
@@ -717,7 +760,7 @@ def parse_problem(data: Mapping[str, Any], source: str | None = None) -> Problem
     plan, options = _parse_plan(root.get("plan"), source)
     tracking = TrackingSettings.from_table(root.get("tracking"), source)
     tray = Tray.from_table(root["tray"], source) if "tray" in root else None
-    return Problem(
+    problem = Problem(
         course=course,
         robot=robot,
         objects=tuple(objects),
@@ -730,6 +773,8 @@ def parse_problem(data: Mapping[str, Any], source: str | None = None) -> Problem
         source=source,
         backend_options=options,
     )
+    problem.check_plan_settings(problem.plan)
+    return problem
 
 
 def _parse_plan(raw: Mapping[str, Any] | None, source: str | None):

@@ -78,6 +78,7 @@ def _split_overrides(
         )
     except ProblemError as err:
         raise ProblemError(err.detail, problem.source, err.key) from None
+    problem.check_plan_settings(settings)
     return settings, options
 
 
