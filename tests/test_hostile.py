@@ -405,6 +405,57 @@ def test_too_many_placements_are_refused(tmp_path):
     assert "2048 placements" in stderr
 
 
+#: The issue's list (issue 14): values that ended in a traceback or in exit 4. Each is
+#: exit 2 naming its key: (file, path in the document, value, key in the message).
+ISSUE_CASES = [
+    ("paper_sine", ("course", "amplitude"), 1e300, "course.amplitude"),
+    ("paper_sine", ("course", "amplitude"), 1e-300, None),  # a straight line: plans
+    ("paper_sine", ("course", "wavenumber"), 1e300, "course.wavenumber"),
+    ("paper_sine", ("course", "wavenumber"), 1e-300, "course.wavenumber"),
+    ("paper_sec62", ("course", "segments", 0, "length"), 1e300, "course.segments[0].length"),
+    (
+        "paper_sec62",
+        ("course", "segments", 1, "curvature_end"),
+        1e300,
+        "course.segments[1].curvature_end",
+    ),
+    ("paper_sec62", ("course", "segments", 2, "radius"), 1e300, "course.segments[2].radius"),
+    ("paper_sec62", ("course", "segments", 2, "radius"), 1e-300, "course.segments[2].radius"),
+    ("warehouse_waypoints", ("course", "points", 3, 0), 1e300, "course.points[3][0]"),
+    ("paper_sine", ("robot", "max_speed"), 1e300, "robot.max_speed"),
+    ("delivery_box_bottle", ("objects", 0, "footprint", 0), 1e300, "objects[0].footprint[0]"),
+    ("paper_sine", ("plan", "grid_points"), 10**18, "plan.grid_points"),
+    ("paper_sine", ("plan", "grid_step"), 1e-300, "plan.grid_step"),
+    ("paper_sine", ("plan", "toppra"), {"polygon_sides": 10**9}, "plan.toppra.polygon_sides"),
+    ("paper_sine", ("g",), 1e-300, "g"),
+    ("paper_sine", ("objects", 0, "mu_static"), 1e-300, "objects[0].mu_static"),
+    ("paper_sine", ("robot", "max_wheel_speed"), 1e-300, "robot.max_wheel_speed"),
+    ("paper_sine", ("robot", "max_speed"), 1e-300, "robot.max_speed"),
+    ("paper_sine", ("robot", "max_wheel_accel"), 1e-300, "robot.max_wheel_accel"),
+    ("paper_sine", ("robot", "tread"), 1e300, "robot.tread"),
+    ("waiter_tray", ("objects", 2, "height"), 1e300, "objects[2].height"),
+    ("paper_sine", ("plan", "friction_margin"), 1e300, "plan.friction_margin"),
+    ("paper_sine", ("objects", 0, "position", 0), 1e300, "objects[0].position[0]"),
+    ("paper_sine", ("objects", 0, "position", 1), -1e300, "objects[0].position[1]"),
+    ("paper_sine", ("course", "x_end"), 1e300, "course.x_end"),
+]
+
+
+@pytest.mark.parametrize(
+    "name,path,value,key", ISSUE_CASES, ids=[f"{c[0]}-{c[3] or 'plans'}" for c in ISSUE_CASES]
+)
+def test_the_issues_values_are_refused_naming_their_key(tmp_path, name, path, value, key):
+    doc = tomllib.loads((ROOT / "problems" / f"{name}.toml").read_text())
+    _get(doc, path[:-1])[path[-1]] = value
+    problem = tmp_path / f"{name}.toml"
+    problem.write_text(dumps(doc))
+    out = tmp_path / "out.csv"
+    code, _, stderr, seconds = run_cli(problem, out)
+    check_contract(code, stderr, out, seconds, f"{path} = {value!r}", key is not None)
+    if key is not None:
+        assert f"{name}.toml: {key}: " in stderr, stderr
+
+
 @pytest.mark.parametrize("mutation", ["nan", "newline_key", "deep_tables", "garbage", "valid"])
 def test_real_subprocess_keeps_the_contract(tmp_path, mutation):
     """A few cases through the console entry point in a fresh interpreter (warnings,
