@@ -91,14 +91,16 @@ BAD = [
         "robot.max_wheel_speed",
         "finite",
     ),
-    ("zero-tread", _replace("tread = 0.3", "tread = 0.0"), "robot.tread", ">= 0.0001 and <= 10 (m)"),
+    ("zero-tread", _replace("tread = 0.3", "tread = 0.0"), "robot.tread",
+     ">= 0.0001 and <= 10 (m)"),
     (
         "negative-speed",
         _replace("max_wheel_speed = 1.0", "max_wheel_speed = -1.0"),
         "robot.max_wheel_speed",
         ">= 0.001 and <= 100 (m/s)",
     ),
-    ("zero-length", _replace("length = 2.0", "length = 0"), "course.length", ">= 0.0001 and <= 100000 (m)"),
+    ("zero-length", _replace("length = 2.0", "length = 0"), "course.length",
+     ">= 0.0001 and <= 100000 (m)"),
     (
         "zero-radius",
         _replace('type = "line"\nlength = 2.0', 'type = "arc"\nradius = 0.0\nangle = 1.0'),

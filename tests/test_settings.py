@@ -99,7 +99,9 @@ def test_issue_examples_are_refused():
         PlanSettings(friction_margin=0.5)
     with pytest.raises(ProblemError, match=r"plan\.toppra\.polygon_sides: must be >= 8"):
         ToppraOptions(polygon_sides=3)
-    with pytest.raises(ProblemError, match=r"tracking\.lookahead: must be >= 0\.0001 and <= 100 \(m\), got -1"):
+    with pytest.raises(
+        ProblemError, match=r"tracking\.lookahead: must be >= 0\.0001 and <= 100 \(m\), got -1"
+    ):
         TrackingSettings(lookahead=-1)
     with pytest.raises(ProblemError, match=r"tracking\.d_negative: must be one of"):
         TrackingSettings(d_negative="bogus")
@@ -154,7 +156,10 @@ max_wheel_speed = 1.0
 position = [0.0, 0.0]
 mu_static = 0.3
 """
-    with pytest.raises(ProblemError, match=r"course\.segments\[1\]\.radius: must be .*magnitude >= 0\.0001 \(m\), got 0\.0"):
+    with pytest.raises(
+        ProblemError,
+        match=r"course\.segments\[1\]\.radius: must be .*magnitude >= 0\.0001 \(m\), got 0\.0",
+    ):
         load_problem(write_problem(text))
 
 
