@@ -103,20 +103,31 @@ def fresh_process_times() -> list[str]:
         "slipplan.plan(p, 'native').to_csv('/tmp/bench_native_out.csv')"
     )
 
-    def run(code: str, env=None) -> float:
+    def run(code: str | list[str], env=None) -> float:
+        cmd = [py, "-c", code] if isinstance(code, str) else code
         t0 = time.perf_counter()
-        subprocess.run([py, "-c", code], check=True, cwd=ROOT, env=env)
+        subprocess.run(cmd, check=True, cwd=ROOT, env=env, stdout=subprocess.DEVNULL)
         return time.perf_counter() - t0
 
-    def best(code: str, k: int = 5, env=None) -> float:
+    def best(code: str | list[str], k: int = 5, env=None) -> float:
         return min(run(code, env) for _ in range(k))
 
-    auto = {k: v for k, v in os.environ.items() if k != "SLIPPLAN_NATIVE_KERNEL"}
+    # As on a user's machine: Python may write (and then reads) its bytecode caches; a
+    # PYTHONDONTWRITEBYTECODE=1 environment would compile every module at every start.
+    auto = {k: v for k, v in os.environ.items()
+            if k not in ("SLIPPLAN_NATIVE_KERNEL", "PYTHONDONTWRITEBYTECODE")}
     compiled = dict(auto, SLIPPLAN_NATIVE_KERNEL="compiled")
+    cli = [str(Path(py).with_name("slipplan")), "plan", "problems/paper_sine.toml", "--csv",
+           os.path.join(tempfile_dir() + "-out", "out.csv")]
+    os.makedirs(os.path.dirname(cli[-1]), exist_ok=True)
+    run(cli, auto)  # bytecode caches written
     lines = ["### Fresh processes (best of 5 runs; Python start-up included)", ""]
-    lines.append(f"- `python -c pass`: {1e3 * best('pass'):.0f} ms")
-    lines.append(f"- `import slipplan`: {1e3 * best('import slipplan'):.0f} ms")
-    lines.append(f"- `import numba`: {1e3 * best('import numba'):.0f} ms")
+    lines.append(f"- `slipplan plan problems/paper_sine.toml --csv out.csv`, end to end: "
+                 f"{1e3 * best(cli, env=auto):.0f} ms (issue 11: < 500 ms)")
+    lines.append(f"- `python -c pass`: {1e3 * best('pass', env=auto):.0f} ms")
+    lines.append(f"- `import numpy`: {1e3 * best('import numpy', env=auto):.0f} ms")
+    lines.append(f"- `import slipplan`: {1e3 * best('import slipplan', env=auto):.0f} ms")
+    lines.append(f"- `import numba`: {1e3 * best('import numba', env=auto):.0f} ms")
     run(code_plan, compiled)  # make sure the cache is warm
     what = "load `paper_sine.toml`, plan with `native`, write the CSV (what `slipplan plan"
     lines.append(
