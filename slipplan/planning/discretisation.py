@@ -13,16 +13,25 @@ Both backends solve the same discretised problem, built here once:
 Grid choice (when neither ``grid_step`` nor ``grid_points`` is given) follows from the
 wanted accuracy ``plan.grid_tolerance`` (relative traversal time, default 1e-3). The
 error of this discretisation is first order in the step and grows with how fast the
-curvature changes: measured on the bundled courses it is at most ``0.11 Delta / ell``
+curvature changes: measured on the bundled courses it is at most ``0.125 Delta / ell``
 with ``ell(s) = 1 / max(|kappa|, sqrt(|kappa'|))`` the local length over which the
-curvature changes (``benchmarks/grid_convergence.py`` reruns the measurement). The grid
-is therefore non-uniform, with local spacing
-``Delta(s) = min(L / 200, 8 tol ell(s))`` (``ell`` smoothed by a running maximum of its
-inverse over 1 % of the course), and N is kept within [50, 20000]. Every curvature
-jump, and every joint of the course (segment joints, spline knots), is a grid point,
-on every grid. ``grid_step`` (m) or ``grid_points`` give a uniform grid instead. The
-test suite checks that the traversal time changes by less than 0.2 % when the
-automatic grid is halved.
+curvature changes (``benchmarks/grid_convergence.py`` reruns the measurement). Where
+the curvature does not change (lines, arcs) what costs time is a speed ramp that ends
+inside a stage: the profile under it is its chord, and a ramp shorter than a stage
+costs that stage's time (:func:`ramp_step`, with the ramp length of
+:func:`ramp_length`). The grid is therefore non-uniform, with local spacing
+``Delta(s) = min(L / 200, ramp_step, 6 tol ell(s))`` (``ell`` smoothed by a running
+maximum of its inverse over 1 % of the course), and N is kept within [50, 20000]: the
+traversal time is then within ``grid_tolerance`` of the converged optimum on every
+course kind (``tests/test_grid_accuracy.py`` against closed forms on lines and arcs and
+a converged reference on a sine).
+
+Every curvature jump, and every joint of the course (segment joints, spline knots:
+where dkappa/ds jumps), is a grid point, on every grid. ``grid_step`` (m) or
+``grid_points`` give a uniform grid instead: each piece between two joints is divided
+into equal stages of at most ``grid_step`` (``L / (grid_points - 1)``), so the grid has
+at least ``grid_points`` points (more where the joints fall between them), and at least
+two stages per piece.
 """
 
 from __future__ import annotations
@@ -50,6 +59,8 @@ __all__ = [
     "constraints_at",
     "auto_grid_step",
     "local_spacing",
+    "ramp_length",
+    "ramp_step",
     "MIN_POINTS",
     "MAX_POINTS",
 ]
@@ -59,8 +70,9 @@ MIN_POINTS = 50
 MAX_POINTS = 20000
 #: Automatic grid: at most this fraction of the course length per step ...
 AUTO_LENGTH_FRACTION = 1.0 / 200.0
-#: ... and at most ``AUTO_SCALE_PER_TOL * tol * ell(s)``.
-AUTO_SCALE_PER_TOL = 8.0
+#: ... and at most ``AUTO_SCALE_PER_TOL * tol * ell(s)`` (measured error at most
+#: ``0.125 Delta / ell``: 0.75 tol, benchmarks/grid_convergence.md).
+AUTO_SCALE_PER_TOL = 6.0
 #: Default relative accuracy of the traversal time.
 DEFAULT_GRID_TOLERANCE = 1e-3
 #: Stages between two consecutive knots, at least: a piece between two stops needs two
@@ -188,8 +200,55 @@ def _knots(course: Course) -> np.ndarray:
     return knots
 
 
-def local_spacing(course: Course, tolerance: float = DEFAULT_GRID_TOLERANCE):
+def ramp_length(problem: Problem, friction_margin: float = 1.0) -> float:
+    """The distance over which the robot reaches its top speed on a straight, m.
+
+    ``v_top^2 / (2 a_top)``: ``v_top`` the lower of ``max_speed`` and
+    ``max_wheel_speed``, ``a_top`` the largest path acceleration every object and the
+    wheels allow on a straight (``mu_static g / friction_margin``, tipping ``g b_x / h``
+    or ``g R / h``, ``max_wheel_accel``). Where a ramp ends inside a stage the profile
+    under it is linear, and the time that costs is what :func:`ramp_step` bounds.
+    """
+    robot = problem.robot
+    g = problem.g
+    limits = [robot.max_wheel_accel]
+    for obj in problem.objects:
+        limits.append(obj.mu_static * g / friction_margin)
+        if obj.can_tip:
+            reach = obj.footprint_radius if obj.footprint_radius is not None else obj.footprint[0]
+            limits.append(g * reach / obj.height)
+    v_top = min(robot.max_speed, robot.max_wheel_speed)
+    return float(v_top * v_top / (2.0 * min(limits)))
+
+
+def ramp_step(length: float, ramp: float, tolerance: float) -> float:
+    """The grid step that resolves a speed ramp of length ``ramp`` (m) to ``tolerance``, m.
+
+    A ramp that ends inside a stage of length Delta costs the stage's time, relative to
+    the traversal time (about ``L / v_top``), ``Delta^2 / (8 d L)`` per ramp end when
+    ``Delta <= d`` (the profile's kink replaced by its chord) and ``(Delta - d) / L``
+    when the whole ramp fits in one stage. With two ramp ends the step
+    ``min(sqrt(4 tol d L), max(d, tol L / 2))`` keeps the sum under ``tol`` (measured on
+    lines: at most 0.3 tol, ``tests/test_grid_accuracy.py``).
+    """
+    if not ramp > 0 or not math.isfinite(ramp):
+        return math.inf if math.isinf(ramp) else tolerance * length / 2.0
+    return min(math.sqrt(4.0 * tolerance * ramp * length), max(ramp, tolerance * length / 2.0))
+
+
+def local_spacing(
+    course: Course, tolerance: float = DEFAULT_GRID_TOLERANCE, ramp: float = math.inf
+):
     """The automatic grid spacing along the course (see the module docstring).
+
+    Parameters
+    ----------
+    course : Course
+    tolerance : float
+        Wanted relative accuracy of the traversal time.
+    ramp : float, optional
+        The length of the robot's speed ramps on a straight (:func:`ramp_length`), m;
+        default none (infinite).
 
     Returns
     -------
@@ -204,8 +263,9 @@ def local_spacing(course: Course, tolerance: float = DEFAULT_GRID_TOLERANCE):
     window = max(3, int(0.01 * PROBE_POINTS) | 1)
     rate = _running_max(rate, window)
     L = course.length
+    cap = min(L * AUTO_LENGTH_FRACTION, ramp_step(L, ramp, tolerance))
     with np.errstate(divide="ignore"):
-        spacing = np.minimum(L * AUTO_LENGTH_FRACTION, AUTO_SCALE_PER_TOL * tolerance / rate)
+        spacing = np.minimum(cap, AUTO_SCALE_PER_TOL * tolerance / rate)
     return probe.s, spacing
 
 
@@ -218,13 +278,16 @@ def _running_max(x: np.ndarray, window: int) -> np.ndarray:
     return np.lib.stride_tricks.sliding_window_view(padded, window).max(axis=1)
 
 
-def auto_grid_step(course: Course, tolerance: float = DEFAULT_GRID_TOLERANCE) -> float:
+def auto_grid_step(
+    course: Course, tolerance: float = DEFAULT_GRID_TOLERANCE, ramp: float = math.inf
+) -> float:
     """The smallest spacing of the automatic grid, m."""
-    return float(np.min(local_spacing(course, tolerance)[1]))
+    return float(np.min(local_spacing(course, tolerance, ramp)[1]))
 
 
 def _build_grid(
-    course: Course, step: float | None, n_points: int | None, tolerance: float
+    course: Course, step: float | None, n_points: int | None, tolerance: float,
+    ramp: float = math.inf,
 ) -> np.ndarray:
     L = course.length
     knots = _knots(course)
@@ -237,7 +300,7 @@ def _build_grid(
             pieces.append(np.linspace(a, b, n + 1)[:-1])
         pieces.append(np.array([L]))
         return np.concatenate(pieces)
-    s_probe, spacing = local_spacing(course, tolerance)
+    s_probe, spacing = local_spacing(course, tolerance, ramp)
     density = 1.0 / spacing
     # cumulative number of stages along the course (trapezoid rule on the probe)
     cum = np.concatenate([[0.0], np.cumsum(0.5 * (density[1:] + density[:-1]) * np.diff(s_probe))])
@@ -307,7 +370,7 @@ def discretise(
         s = np.unique(np.clip(np.concatenate([given, _knots(course)]), 0.0, course.length))
     else:
         s = _build_grid(course, settings.grid_step, settings.grid_points,
-                        settings.grid_tolerance)
+                        settings.grid_tolerance, ramp_length(problem, friction_margin))
     right = course.evaluate(s, side=1)
     left = course.evaluate(s, side=-1)
     start = _constraints(problem, right, friction_margin, servo, side=1)
