@@ -16,11 +16,19 @@ import math
 import time
 from typing import Any
 
+import numpy as np
+
 from slipplan.errors import InfeasibleError, ProblemError, SolverError
 from slipplan.planning.backend import BACKENDS, Backend, Solution
 from slipplan.planning.diagnose import max_speeds_at
 from slipplan.planning.discretisation import Discretisation, ServoBudget, discretise
-from slipplan.planning.result import Plan, build_plan
+from slipplan.planning.result import (
+    INTERIOR_ROUNDS,
+    INTERIOR_TOL,
+    InteriorCheck,
+    Plan,
+    build_plan,
+)
 from slipplan.problem import PlanSettings, Problem
 from slipplan.progress import activity
 from slipplan.settings import specs, unknown_key_message
@@ -122,6 +130,7 @@ def plan(
     warm_start: Plan | None = None,
     servo: ServoBudget | None = None,
     grid=None,
+    check_interior: bool = True,
     **overrides: Any,
 ) -> Plan:
     """The fastest velocity profile along the course that keeps every object in place.
@@ -146,6 +155,12 @@ def plan(
     grid : array_like, optional
         The grid itself, m (the course's ends, jumps and joints are added); overrides
         ``grid_step``, ``grid_points`` and ``grid_tolerance``.
+    check_interior : bool, optional
+        Check the profile inside every stage, and tighten and solve again where it
+        exceeds a constraint there (:class:`~slipplan.planning.result.InteriorCheck`),
+        so that it holds anywhere along the course to ``1 + INTERIOR_TOL`` (default).
+        False returns the optimum of the discretised problem itself, which holds at the
+        grid points only (to compare backends on one discretisation).
     **overrides
         Any ``[plan]`` key (:class:`~slipplan.problem.PlanSettings`: ``v_start``,
         ``v_end``, ``periodic``, ``friction_margin``, ``grid_step``, ``grid_points``,
@@ -196,6 +211,52 @@ def plan(
             if err.s is not None or cls.diagnoses_infeasibility:
                 raise
             _locate(err, name, disc, vs * vs, ve * ve, periodic, problem)
+        interior = (math.nan, 0, 0.0)
+        if check_interior:
+            status.step("checking the profile inside the stages")
+            solution, interior = _hold_inside_stages(
+                problem, disc, solution, cls, options, vs, ve, periodic
+            )
         status.step("checking the profile")
         return build_plan(problem, disc, solution, backend=name, periodic=periodic,
-                          discretise_time=t_disc)
+                          discretise_time=t_disc, interior=interior)
+
+
+def _hold_inside_stages(problem, disc, solution, cls, options, vs, ve, periodic):
+    """Solve again, with the stages that exceed a constraint inside tightened, until
+    none does (:class:`~slipplan.planning.result.InteriorCheck`).
+
+    Returns the solution that holds and ``(peak utilisation, rounds, time in s)``.
+
+    Raises
+    ------
+    SolverError
+        If a stage still exceeds a constraint inside by more than ``INTERIOR_TOL`` after
+        ``INTERIOR_ROUNDS`` rounds: the plan is not returned silently wrong.
+    """
+    t0 = time.perf_counter()
+    check = InteriorCheck(problem, disc)
+    tight = disc
+    for rounds in range(INTERIOR_ROUNDS + 1):
+        load, ratio, speed = check.peaks(solution.v2)
+        peak = float(max(load.max(initial=0.0), speed.max(initial=0.0)))
+        if peak <= 1.0 + 0.5 * INTERIOR_TOL:
+            return solution, (peak, rounds, time.perf_counter() - t0)
+        if rounds == INTERIOR_ROUNDS:
+            break
+        tight = check.tightened(tight, solution.v2, load, ratio, speed, periodic)
+        try:
+            solution = cls().solve(tight, v2_start=vs * vs, v2_end=ve * ve,
+                                   periodic=periodic, options=options)
+        except InfeasibleError as err:
+            raise InfeasibleError(
+                f"{err} (with the stages where the profile exceeded a constraint between "
+                "grid points tightened: the given end speeds leave no room there)",
+                s=err.s, constraint=err.constraint,
+            ) from None
+    i = int(np.argmax(np.maximum(load, speed)))
+    raise SolverError(
+        f"the profile exceeds a constraint by {100 * (peak - 1):.3g} % inside the stage at "
+        f"s = {disc.s[i]:.4g} m after {INTERIOR_ROUNDS} tightenings; plan on a finer grid "
+        "(grid_tolerance, grid_step or grid_points)"
+    )

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
 from dataclasses import dataclass, field
@@ -13,7 +14,7 @@ from slipplan import slipmodel as sm
 from slipplan.errors import SolverError
 from slipplan.outputs import write_text
 from slipplan.planning.backend import Solution
-from slipplan.planning.discretisation import Discretisation
+from slipplan.planning.discretisation import Discretisation, _knots, constraints_at
 from slipplan.planning.sampling import (
     PlanSamples,
     arc_length_query,
@@ -33,6 +34,8 @@ __all__ = [
     "BINDING_THRESHOLD",
     "LOAD_CONSTRAINT_PREFIXES",
     "FEASIBILITY_TOL",
+    "INTERIOR_TOL",
+    "InteriorCheck",
 ]
 
 #: The columns every CSV starts with, in this order (SI units in the names).
@@ -56,6 +59,26 @@ BINDING_THRESHOLD = 0.995
 #: Largest utilisation a backend's solution may show at the grid points before the
 #: plan is rejected as wrong (relative, on top of 1).
 FEASIBILITY_TOL = 1e-4
+#: Largest utilisation a returned profile may have anywhere along the course, inside its
+#: stages included (relative, on top of 1; :class:`InteriorCheck`).
+INTERIOR_TOL = 1e-6
+#: Interior points per stage at which the interior check evaluates the constraints, at
+#: least; with the two ends, a parabola through each three neighbours gives the peak
+#: between them ...
+INTERIOR_POINTS = 1
+#: ... and one more pair per this much of the local length ``ell = 1 / max(|kappa|,
+#: sqrt|kappa'|)`` that the longest stage spans (coarse grids), up to
+#: :data:`INTERIOR_MAX_POINTS`.
+INTERIOR_SPAN = 0.01
+INTERIOR_MAX_POINTS = 31
+#: Grids whose stages span at most this much of ``ell`` take the constraints inside a
+#: stage interpolated from the grid points' (:class:`InteriorCheck`).
+INTERPOLATE_SPAN = 0.025
+#: How many times the stages that exceed a constraint inside are tightened and the
+#: problem solved again before the planner gives up.
+INTERIOR_ROUNDS = 6
+#: Largest factor by which one round tightens a stage's constraints (a guard only).
+MAX_TIGHTENING = 1e6
 
 
 @dataclass(frozen=True, eq=False)
@@ -105,6 +128,16 @@ class Plan:
         Arc lengths where the plan stops at a curvature jump, m.
     friction_margin : float
         The margin the plan was computed with.
+    interior_utilisation : float
+        The largest utilisation of any of the plan's constraints anywhere along the
+        course, inside the stages included (:class:`InteriorCheck`; with the planning
+        margin, like the backends' constraints), at most ``1 + INTERIOR_TOL``; NaN for
+        a plan made with ``check_interior=False``.
+    interior_rounds : int
+        How many times stages that exceeded a constraint inside were tightened and the
+        problem solved again (0: the first solution held everywhere).
+    interior_time : float
+        Wall time of the interior check and of those solves, s.
     """
 
     problem: Problem = field(repr=False)
@@ -133,6 +166,9 @@ class Plan:
     periodic: bool
     stops: tuple[float, ...]
     friction_margin: float
+    interior_utilisation: float = 0.0
+    interior_rounds: int = 0
+    interior_time: float = 0.0
 
     @property
     def n_points(self) -> int:
@@ -169,12 +205,13 @@ class Plan:
     def timings(self) -> dict[str, float]:
         """Wall time of every step, s: ``discretise``, the backend's steps, ``assemble``."""
         return {"discretise": self.discretise_time, **self.solution.timings,
-                "assemble": self.assemble_time}
+                "interior": self.interior_time, "assemble": self.assemble_time}
 
     @property
     def total_time(self) -> float:
-        """End-to-end planning time: build, solve and assembling the plan, s."""
-        return self.build_time + self.solve_time + self.assemble_time
+        """End-to-end planning time: build, solve, the interior check (with any solves
+        it asked for) and assembling the plan, s."""
+        return self.build_time + self.solve_time + self.interior_time + self.assemble_time
 
     def speed_at(self, s) -> np.ndarray:
         """Planned speed at arc length(s) ``s`` (m), m/s; exact for constant u per stage.
@@ -439,6 +476,270 @@ def max_violation(
     return worst, where, what
 
 
+def interior_fractions(disc: Discretisation) -> tuple[np.ndarray, float]:
+    """Where inside every stage :class:`InteriorCheck` looks, as fractions of the stage.
+
+    :data:`INTERIOR_POINTS` equally spaced points, more on a grid whose longest stage
+    spans more of the local length over which the curvature changes (the parabolas
+    between the samples then fit less well). Returns the fractions and that span,
+    ``max Delta / ell`` (dimensionless).
+    """
+    rate = np.maximum(
+        np.maximum(np.abs(disc.right.kappa[:-1]), np.sqrt(np.abs(disc.right.dkappa[:-1]))),
+        np.maximum(np.abs(disc.left.kappa[1:]), np.sqrt(np.abs(disc.left.dkappa[1:]))),
+    )
+    span = float(np.max(disc.deltas * rate, initial=0.0))
+    n = INTERIOR_POINTS + 2 * math.ceil(max(span / INTERIOR_SPAN - 1.0, 0.0))
+    n = min(n, INTERIOR_MAX_POINTS)
+    return np.arange(1, n + 1) / (n + 1.0), span
+
+
+class InteriorCheck:
+    """The constraints inside every stage, and the profile's peak utilisation there.
+
+    A backend meets every constraint at both ends of each stage. Inside a stage the
+    acceleration u is constant and ``v^2`` linear in s, while the curvature and its
+    rate (so every constraint's coefficients) change: a profile at the limit at both
+    ends can exceed it in between, most where the stage is long against the length over
+    which the curvature changes (at a bend's apex the speed limit is convex in s, and
+    the chord of ``v^2`` lies above it). The check takes every constraint of the
+    discretisation (its margin and servo budget) at :func:`interior_fractions` of every
+    stage, once per plan, and estimates each stage's peak by the largest value of the
+    parabola through each three neighbouring samples (ends included): exact for a
+    utilisation quadratic in s, and otherwise off by the third derivative's share, an
+    order of the step smaller than the excess.
+
+    The constraints inside a stage are the cubic through the coefficients of four grid
+    points around it within one piece between the course's joints
+    (:func:`slipplan.slipmodel.path_constraints` gave them, and they are smooth there:
+    error of order ``(Delta / ell)^4``), and the speed bound that of the curvature
+    interpolated the same way (:func:`slipplan.slipmodel.speed_cap`). Stages of a piece
+    of fewer than three stages, and every stage of a grid whose stages span more than
+    :data:`INTERPOLATE_SPAN` of the local length ``ell``, are evaluated on the course
+    itself (:func:`.discretisation.constraints_at`).
+
+    :func:`slipplan.plan` tightens the stages whose peak exceeds ``1 + INTERIOR_TOL``
+    (:meth:`tightened`) and solves again, so that no returned profile exceeds a
+    constraint anywhere along the course.
+
+    Parameters
+    ----------
+    problem : Problem
+    disc : Discretisation
+        The discretisation the profiles are checked against.
+    """
+
+    def __init__(self, problem: Problem, disc: Discretisation):
+        self.disc = disc
+        s = disc.s
+        N = disc.n_stages
+        deltas = disc.deltas
+        self.fractions, span = interior_fractions(disc)
+        F = len(self.fractions)
+        # the four grid points of one smooth piece (between the course's joints) around
+        # each stage: as centred as the piece allows
+        knot = np.zeros(N + 1, dtype=bool)
+        knot[[0, N]] = True
+        knots = _knots(problem.course)
+        idx = np.clip(np.searchsorted(s, knots), 0, N)
+        knot[idx[np.abs(s[idx] - knots) <= 1e-9 * max(s[-1], 1.0)]] = True
+        where = np.flatnonzero(knot)
+        stage = np.arange(N)
+        first = where[np.searchsorted(where, stage, side="right") - 1]
+        last = where[np.searchsorted(where, stage + 1, side="left")]
+        smooth = (last - first >= 3) & (span <= INTERPOLATE_SPAN)
+        self._smooth = np.flatnonzero(smooth)
+        self._exact = np.flatnonzero(~smooth)
+        window = np.clip(stage - 1, first, last - 3)[self._smooth]
+        pc = _interpolated(disc, self._smooth, window, self.fractions, problem.robot)
+        if self._exact.size:
+            at = (s[self._exact, None] + deltas[self._exact, None] * self.fractions).T.ravel()
+            exact = constraints_at(problem, disc, at)
+            pc = _joined(pc, exact, F)
+        # stage order: fraction-major, the smooth stages and then the exact ones
+        self.order = np.concatenate([self._smooth, self._exact])
+        self.inner = pc
+
+    def peaks(self, v2: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Each stage's peak utilisation of the load and wheel constraints, and of speed.
+
+        Parameters
+        ----------
+        v2 : ndarray, shape (N+1,)
+            Squared speeds at the grid points, (m/s)^2.
+
+        Returns
+        -------
+        load : ndarray, shape (N,)
+            The largest utilisation of any cone or row over each stage, its ends
+            included, dimensionless.
+        ratio : ndarray, shape (N,)
+            That constraint's peak over its larger value at the stage's two ends (>= 1).
+        speed : ndarray, shape (N,)
+            The largest speed utilisation over each stage.
+        """
+        disc = self.disc
+        x = np.maximum(np.asarray(v2, dtype=float), 0.0)
+        N = disc.n_stages
+        u = np.diff(x) / (2.0 * disc.deltas)
+        F = len(self.fractions)
+        o = self.order
+        xi = (x[o, None] + (x[o + 1] - x[o])[:, None] * self.fractions[None, :]).T.ravel()
+        cones, rows, speed = self.inner.utilisation(np.tile(u[o], F), xi)
+        (c0, r0, sp0), (c1, r1, sp1) = stage_utilisation(disc, u, x)
+
+        def samples(first, middle, last):
+            # (N, n, F + 2): the stage's start, its interior points, its end
+            mid = np.empty((N, middle.shape[1], F))
+            mid[o] = middle.reshape(F, N, -1).transpose(1, 2, 0)
+            return np.concatenate([first[:, :, None], mid, last[:, :, None]], axis=2)
+
+        f = np.concatenate([[0.0], self.fractions, [1.0]])
+        every = [samples(a, b, c) for a, b, c in ((c0, cones, c1), (r0, rows, r1)) if a.shape[1]]
+        load = np.zeros(N)
+        ratio = np.ones(N)
+        if every:
+            vals = np.concatenate(every, axis=1)  # (N, n, F + 2)
+            top = _parabola_peak(vals, f)  # (N, n)
+            j = np.argmax(top, axis=1)
+            rows_n = np.arange(N)
+            load = top[rows_n, j]
+            ends = np.maximum(vals[rows_n, j, 0], vals[rows_n, j, -1])
+            with np.errstate(divide="ignore", invalid="ignore"):
+                ratio = np.where(ends > 0, np.maximum(load / ends, 1.0), np.inf)
+        sp = samples(sp0[:, None], speed[:, None], sp1[:, None])
+        return load, ratio, _parabola_peak(sp, f)[:, 0]
+
+    def tightened(self, disc: Discretisation, v2: np.ndarray, load: np.ndarray,
+                  ratio: np.ndarray, speed: np.ndarray, periodic: bool = False
+                  ) -> Discretisation:
+        """``disc`` with every stage that exceeds a constraint inside tightened, so that
+        solving it again brings that stage within its constraints.
+
+        Every constraint is homogeneous in ``(u, v^2)``. A stage whose ``load`` peak
+        exceeds 1 has every cone and row at both its ends scaled by ``ratio`` (the
+        exceeding constraint's peak over its value at the ends): were the stage's
+        shape kept, its peak would then meet the bound. A stage whose ``speed`` peak
+        ``p`` exceeds 1 has the squared speed at both its ends bounded by ``v2 / p^2``
+        (the speed's utilisation depends on ``v2`` alone). The peaks are those of
+        :meth:`peaks` for the profile ``v2``; ``disc`` may already be a tightened one,
+        and the factors multiply. On a ``periodic`` lap the seam's two ends are one point.
+        """
+        N = disc.n_stages
+        grow = np.where(load > 1.0, np.minimum(ratio, MAX_TIGHTENING) * (1.0 + 0.1 * INTERIOR_TOL),
+                        1.0)
+        start = _scaled(disc.start, np.concatenate([grow, [1.0]]))
+        end = _scaled(disc.end, np.concatenate([[1.0], grow]))
+        x = np.maximum(np.asarray(v2, dtype=float), 0.0)
+        over = np.flatnonzero(speed > 1.0)
+        shrink = np.ones(N + 1)
+        factor = (speed[over] * (1.0 + 0.1 * INTERIOR_TOL)) ** 2
+        np.maximum.at(shrink, over, factor)
+        np.maximum.at(shrink, over + 1, factor)
+        cap = np.where((shrink > 1.0) & (x > 0.0), x / shrink, np.inf)
+        if periodic:  # the seam is one point
+            cap[0] = cap[-1] = min(cap[0], cap[-1])
+        return dataclasses.replace(disc, start=start, end=end,
+                                   v2_upper=np.minimum(disc.v2_upper, cap))
+
+
+def _scaled(pc: sm.PathConstraints, factor: np.ndarray) -> sm.PathConstraints:
+    """``pc`` with every cone and row at point p scaled by ``factor[p]`` (the same as
+    dividing its bound by it)."""
+    return dataclasses.replace(
+        pc,
+        cone_accel_coef=pc.cone_accel_coef * factor[:, None, None],
+        cone_v2_coef=pc.cone_v2_coef * factor[:, None, None],
+        row_accel_coef=pc.row_accel_coef * factor[:, None],
+        row_v2_coef=pc.row_v2_coef * factor[:, None],
+    )
+
+
+def _lagrange_weights(s: np.ndarray, stages: np.ndarray, window: np.ndarray,
+                      fractions: np.ndarray) -> np.ndarray:
+    """Weights of the cubic through grid points ``window .. window+3`` at
+    ``s_i + f Delta_i`` for every stage i of ``stages``, shape (F, len(stages), 4)."""
+    nodes = s[window[:, None] + np.arange(4)]  # (M, 4)
+    at = s[stages, None] + (s[stages + 1] - s[stages])[:, None] * fractions[None, :]  # (M, F)
+    gap = at[:, :, None] - nodes[:, None, :]  # (M, F, 4), never 0 inside a stage
+    diff = nodes[:, :, None] - nodes[:, None, :]  # (M, 4, 4)
+    diff[:, np.arange(4), np.arange(4)] = 1.0
+    w = np.prod(gap, axis=-1, keepdims=True) / gap / np.prod(diff, axis=-1)[:, None, :]
+    return w.transpose(1, 0, 2)
+
+
+def _interpolated(disc: Discretisation, stages: np.ndarray, window: np.ndarray,
+                  fractions: np.ndarray, robot) -> sm.PathConstraints:
+    """The constraints inside ``stages`` at ``fractions``, fraction-major, from the cubic
+    through the grid points ``window .. window+3`` of each (one smooth piece)."""
+    w = _lagrange_weights(disc.s, stages, window, fractions)  # (F, M, 4)
+    # a node up to the stage's start carries the piece on its right (right limits), one
+    # from the stage's end on its left (left limits)
+    nodes = [window + k for k in range(4)]
+    right = [k <= stages for k in nodes]
+
+    def cubic(start_arr, end_arr) -> np.ndarray:
+        out = 0.0
+        for k in range(4):
+            pick = right[k].reshape((-1,) + (1,) * (start_arr.ndim - 1))
+            arr = np.where(pick, start_arr[nodes[k]], end_arr[nodes[k]])
+            wk = w[..., k].reshape(w.shape[:2] + (1,) * (arr.ndim - 1))
+            out = out + wk * arr[None]
+        return out.reshape((out.shape[0] * out.shape[1],) + out.shape[2:])
+
+    st, en = disc.start, disc.end
+    kappa = cubic(np.asarray(disc.right.kappa), np.asarray(disc.left.kappa))
+    cap = sm.speed_cap(kappa, robot) ** 2
+    return sm.PathConstraints(
+        cone_accel_coef=cubic(st.cone_accel_coef, en.cone_accel_coef),
+        cone_v2_coef=cubic(st.cone_v2_coef, en.cone_v2_coef),
+        cone_radius=st.cone_radius, cone_label=st.cone_label,
+        row_accel_coef=cubic(st.row_accel_coef, en.row_accel_coef),
+        row_v2_coef=cubic(st.row_v2_coef, en.row_v2_coef),
+        row_bound=st.row_bound, row_label=st.row_label,
+        v2_upper=cap, v2_upper_label=np.full(cap.shape, "", dtype=object),
+    )
+
+
+def _joined(a: sm.PathConstraints, b: sm.PathConstraints, F: int) -> sm.PathConstraints:
+    """Two fraction-major sets of constraints, joined fraction by fraction."""
+
+    def join(x, y):
+        x = x.reshape((F, x.shape[0] // F) + x.shape[1:])
+        y = y.reshape((F, y.shape[0] // F) + y.shape[1:])
+        out = np.concatenate([x, y], axis=1)
+        return out.reshape((out.shape[0] * out.shape[1],) + out.shape[2:])
+
+    return dataclasses.replace(
+        a,
+        cone_accel_coef=join(a.cone_accel_coef, b.cone_accel_coef),
+        cone_v2_coef=join(a.cone_v2_coef, b.cone_v2_coef),
+        row_accel_coef=join(a.row_accel_coef, b.row_accel_coef),
+        row_v2_coef=join(a.row_v2_coef, b.row_v2_coef),
+        v2_upper=join(np.asarray(a.v2_upper, dtype=float), np.asarray(b.v2_upper, dtype=float)),
+        v2_upper_label=join(np.asarray(a.v2_upper_label, dtype=object),
+                            np.asarray(b.v2_upper_label, dtype=object)),
+    )
+
+
+def _parabola_peak(values: np.ndarray, f: np.ndarray) -> np.ndarray:
+    """The largest value over ``[f[0], f[-1]]`` of the samples ``values[..., k]`` at
+    ``f[k]``, with the parabola through every three neighbours between them."""
+    peak = values.max(axis=-1)
+    for k in range(1, len(f) - 1):
+        f0, f1, f2 = f[k - 1], f[k], f[k + 1]
+        y0, y1, y2 = values[..., k - 1], values[..., k], values[..., k + 1]
+        # divided differences: p(t) = y0 + d01 (t - f0) + c (t - f0)(t - f1)
+        d01 = (y1 - y0) / (f1 - f0)
+        d12 = (y2 - y1) / (f2 - f1)
+        c = (d12 - d01) / (f2 - f0)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            t = np.clip(0.5 * (f0 + f1) - d01 / (2.0 * c), f0, f2)
+        top = y0 + d01 * (t - f0) + c * (t - f0) * (t - f1)
+        peak = np.maximum(peak, np.where(c < 0, top, peak))
+    return peak
+
+
 def build_plan(
     problem: Problem,
     disc: Discretisation,
@@ -447,12 +748,15 @@ def build_plan(
     backend: str,
     periodic: bool,
     discretise_time: float = 0.0,
+    interior: tuple[float, int, float] = (0.0, 0, 0.0),
 ) -> Plan:
     """Assemble a :class:`Plan` from a backend's solution (squared speeds on the grid).
 
     The stage accelerations are taken from the squared speeds themselves,
     ``u_i = (v2_{i+1} - v2_i) / (2 Delta_i)``, so that the plan is exactly consistent;
-    the constraints are then checked on that profile.
+    the constraints are then checked on that profile. ``interior`` is what the interior
+    check found (:class:`InteriorCheck`): the peak utilisation, the tightening rounds
+    and the time it took, s.
 
     Raises
     ------
@@ -542,6 +846,9 @@ def build_plan(
         periodic=periodic,
         stops=disc.stops,
         friction_margin=disc.friction_margin,
+        interior_utilisation=float(interior[0]),
+        interior_rounds=int(interior[1]),
+        interior_time=float(interior[2]),
     )
 
 
