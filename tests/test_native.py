@@ -8,7 +8,9 @@ exactly (:mod:`slipplan.planning.native_polish`). Every plan must agree with Cas
 within its certified gap (the default 1e-5, and 1e-6 asked for) plus IPOPT's
 tolerance, and CasADi's optimum must never beat the certified lower bound.
 
-``SLIPPLAN_NATIVE_CASES`` sets the number of seeded random problems (default 200).
+``SLIPPLAN_NATIVE_CASES`` sets the number of seeded random problems (default 200), drawn
+by ``tests/random_problems.py``. Plans here skip the interior check (``check_interior =
+False``): they compare the backends' optima of one discretisation.
 """
 
 from __future__ import annotations
@@ -22,6 +24,7 @@ import sys
 import numpy as np
 import pytest
 from conftest import PROBLEMS
+from random_problems import COURSE_KINDS, random_problem
 
 from slipplan.course import (
     Arc,
@@ -30,11 +33,9 @@ from slipplan.course import (
     Line,
     LineSegment,
     Segments,
-    Sine,
-    Waypoints,
 )
 from slipplan.errors import InfeasibleError
-from slipplan.planning import plan
+from slipplan.planning import plan as _plan
 from slipplan.planning.diagnose import max_speed_at
 from slipplan.planning.discretisation import discretise
 from slipplan.planning.result import max_violation
@@ -55,6 +56,13 @@ SOLVER_RTOL = 1e-6
 #: about 1e-12; build_plan itself refuses above 1 + 1e-4).
 UTILISATION_TOL = 1e-9
 N_CASES = int(os.environ.get("SLIPPLAN_NATIVE_CASES", "200"))
+
+
+def plan(*args, **kw):
+    """:func:`slipplan.plan` on the discretised problem itself, ``check_interior=False``:
+    this file compares backends on one discretisation, and each backend's own interior
+    tightening (tests/test_random_problems.py checks it) would make them differ."""
+    return _plan(*args, check_interior=False, **kw)
 
 
 def make(course, objects, robot=None, **plan_kw) -> Problem:
@@ -230,105 +238,8 @@ def test_periodic_lap_is_closed_and_maximal():
 
 
 # ---------------------------------------------------------------------------
-# Seeded random problems
+# Seeded random problems (tests/random_problems.py)
 # ---------------------------------------------------------------------------
-COURSE_KINDS = (
-    "line",
-    "arc",
-    "sine",
-    "waypoints",
-    "waypoints_closed",
-    "segments",
-    "segments_jump",
-    "segments_closed",
-)
-
-
-def _random_course(rng, kind: str):
-    if kind == "line":
-        return Line(rng.uniform(0.5, 4.0))
-    if kind == "arc":
-        return Arc(rng.choice([-1, 1]) * rng.uniform(0.4, 2.0), rng.uniform(0.5, 4.0))
-    if kind == "sine":
-        return Sine(rng.uniform(0.05, 0.4), rng.uniform(1.5, 5.0), rng.uniform(1.0, 4.0))
-    if kind == "waypoints":
-        steps = rng.uniform([0.5, -0.7], [1.3, 0.7], size=(rng.integers(3, 6), 2))
-        return Waypoints(np.vstack([[0.0, 0.0], np.cumsum(steps, axis=0)]))
-    if kind == "waypoints_closed":
-        n = rng.integers(5, 9)
-        ang = np.sort(rng.uniform(0, 2 * np.pi, n)) + np.linspace(0, 0.3, n)
-        rad = rng.uniform(1.0, 1.8) * (1 + 0.15 * rng.uniform(-1, 1, n))
-        return Waypoints(np.stack([rad * np.cos(ang), rad * np.sin(ang)], axis=1), closed=True)
-    if kind in ("segments", "segments_jump"):
-        segs = [LineSegment(rng.uniform(0.3, 1.5))]
-        for _ in range(rng.integers(1, 3)):
-            radius = rng.choice([-1, 1]) * rng.uniform(0.4, 1.5)
-            if kind == "segments":
-                lc = rng.uniform(0.1, 0.4)
-                segs += [
-                    ClothoidSegment(lc, 1 / radius),
-                    ArcSegment(radius, rng.uniform(0.3, 1.5)),
-                    ClothoidSegment(lc, 0.0),
-                ]
-            else:
-                segs.append(ArcSegment(radius, rng.uniform(0.3, 1.5)))
-            segs.append(LineSegment(rng.uniform(0.3, 1.5)))
-        return Segments(segs)
-    # a rounded rectangle: four equal corners, opposite sides equal, so it closes
-    side_a, side_b = rng.uniform(0.5, 2.0, 2)
-    radius = rng.uniform(0.3, 0.8)
-    lc = rng.uniform(0.05, 0.6) * radius
-    corner = [
-        ClothoidSegment(lc, 1 / radius),
-        ArcSegment(radius, math.pi / 2 - lc / radius),
-        ClothoidSegment(lc, 0.0),
-    ]
-    segs = []
-    for side in (side_a, side_b, side_a, side_b):
-        segs += [LineSegment(side), *corner]
-    return Segments(segs, closed=True)
-
-
-def _random_object(rng, name: str) -> CarriedObject:
-    kw: dict = {"name": name, "mu_static": float(rng.uniform(0.1, 0.8))}
-    if rng.uniform() < 0.3:
-        x0, y0 = rng.uniform(-0.15, 0.1, 2)
-        w, h = rng.uniform(0.02, 0.08, 2)
-        kw["region"] = ((x0, y0), (x0 + w, y0), (x0 + w, y0 + h), (x0, y0 + h))
-    else:
-        kw["position"] = tuple(float(v) for v in rng.uniform(-0.15, 0.15, 2))
-    shape = rng.uniform()
-    if shape < 0.3:
-        kw["footprint_radius"] = float(rng.uniform(0.02, 0.06))
-    elif shape < 0.6:
-        kw["footprint"] = tuple(float(v) for v in rng.uniform(0.02, 0.08, 2))
-    if shape < 0.6 and rng.uniform() < 0.6:
-        kw["height"] = float(rng.uniform(0.03, 0.25))
-    return CarriedObject(**kw)
-
-
-def random_problem(seed: int) -> tuple[Problem, dict, str]:
-    """A seeded random problem, the plan() options to solve it with, and its course kind."""
-    rng = np.random.default_rng(seed)
-    kind = COURSE_KINDS[seed % len(COURSE_KINDS)]
-    course = _random_course(rng, kind)
-    objects = [_random_object(rng, f"o{j}") for j in range(rng.integers(1, 5))]
-    robot = Robot(
-        tread=float(rng.uniform(0.25, 0.5)),
-        max_wheel_speed=float(rng.uniform(0.5, 2.0)),
-        max_wheel_accel=float(rng.uniform(0.5, 4.0)) if rng.uniform() < 0.5 else math.inf,
-        max_speed=float(rng.uniform(0.3, 1.5)) if rng.uniform() < 0.5 else math.inf,
-    )
-    settings = {"friction_margin": float(rng.choice([1.0, rng.uniform(1.0, 1.5)]))}
-    if not course.closed and rng.uniform() < 0.3:
-        settings["v_start"] = float(rng.uniform(0.0, 0.3))
-        settings["v_end"] = float(rng.uniform(0.0, 0.3))
-    problem = Problem(
-        course=course, robot=robot, objects=tuple(objects), plan=PlanSettings(**settings)
-    )
-    return problem, {"grid_points": int(rng.integers(60, 121))}, kind
-
-
 def _features(problem: Problem) -> set[str]:
     out = {f"objects={len(problem.objects)}"}
     for o in problem.objects:
