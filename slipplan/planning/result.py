@@ -635,15 +635,16 @@ class InteriorCheck:
         ratio = np.ones(N)
         if every:
             vals = np.concatenate(every, axis=1)  # (N, n, F + 2)
-            top = _parabola_peak(vals, f)  # (N, n)
-            j = np.argmax(top, axis=1)
+            # the parabolas of each stage's most utilised constraint (the others' peaks
+            # rise above their samples by as little, and stay below it)
             rows_n = np.arange(N)
-            load = top[rows_n, j]
+            j = np.argmax(vals.max(axis=2), axis=1)
+            load = _parabola_peak(vals[rows_n, j], f)
             ends = np.maximum(vals[rows_n, j, 0], vals[rows_n, j, -1])
             with np.errstate(divide="ignore", invalid="ignore"):
                 ratio = np.where(ends > 0, np.maximum(load / ends, 1.0), np.inf)
-        sp = samples(sp0[:, None], speed[:, None], sp1[:, None])
-        return load, ratio, _parabola_peak(sp, f)[:, 0]
+        sp = samples(sp0[:, None], speed[:, None], sp1[:, None])[:, 0]
+        return load, ratio, _parabola_peak(sp, f)
 
     def tightened(self, disc: Discretisation, v2: np.ndarray, load: np.ndarray,
                   ratio: np.ndarray, speed: np.ndarray, periodic: bool = False
@@ -709,28 +710,34 @@ def _interpolated(disc: Discretisation, stages: np.ndarray, window: np.ndarray,
     through the grid points ``window .. window+3`` of each (one smooth piece)."""
     w = _lagrange_weights(disc.s, stages, window, fractions)  # (F, M, 4)
     # a node up to the stage's start carries the piece on its right (right limits), one
-    # from the stage's end on its left (left limits)
-    nodes = [window + k for k in range(4)]
-    right = [k <= stages for k in nodes]
+    # from the stage's end on its left (left limits): index [right; left] stacked
+    nodes = window[:, None] + np.arange(4)  # (M, 4)
+    pick = nodes + (disc.n_stages + 1) * (nodes > stages[:, None])
 
-    def cubic(start_arr, end_arr) -> np.ndarray:
-        out = 0.0
-        for k in range(4):
-            pick = right[k].reshape((-1,) + (1,) * (start_arr.ndim - 1))
-            arr = np.where(pick, start_arr[nodes[k]], end_arr[nodes[k]])
-            wk = w[..., k].reshape(w.shape[:2] + (1,) * (arr.ndim - 1))
-            out = out + wk * arr[None]
-        return out.reshape((out.shape[0] * out.shape[1],) + out.shape[2:])
-
+    # every coefficient array (and the curvature) as columns of one block, so that one
+    # gather and one product interpolate them all
     st, en = disc.start, disc.end
-    kappa = cubic(np.asarray(disc.right.kappa), np.asarray(disc.left.kappa))
-    cap = sm.speed_cap(kappa, robot) ** 2
+    names = ("cone_accel_coef", "cone_v2_coef", "row_accel_coef", "row_v2_coef")
+    shapes = [getattr(st, n).shape[1:] for n in names]
+    n1 = disc.n_stages + 1
+
+    def block(pc, pts):
+        cols = [getattr(pc, n).reshape(n1, -1) for n in names]
+        return np.concatenate(cols + [np.asarray(pts.kappa, dtype=float)[:, None]], axis=1)
+
+    both = np.concatenate([block(st, disc.right), block(en, disc.left)])[pick]  # (M, 4, C)
+    out = np.einsum("fmk,mkc->fmc", w, both)
+    out = out.reshape(out.shape[0] * out.shape[1], out.shape[2])
+    parts, at = {}, 0
+    for n, shape in zip(names, shapes, strict=True):
+        size = int(np.prod(shape))
+        parts[n] = out[:, at:at + size].reshape((out.shape[0],) + shape)
+        at += size
+    cap = sm.speed_cap(out[:, at], robot) ** 2
     return sm.PathConstraints(
-        cone_accel_coef=cubic(st.cone_accel_coef, en.cone_accel_coef),
-        cone_v2_coef=cubic(st.cone_v2_coef, en.cone_v2_coef),
+        cone_accel_coef=parts["cone_accel_coef"], cone_v2_coef=parts["cone_v2_coef"],
         cone_radius=st.cone_radius, cone_label=st.cone_label,
-        row_accel_coef=cubic(st.row_accel_coef, en.row_accel_coef),
-        row_v2_coef=cubic(st.row_v2_coef, en.row_v2_coef),
+        row_accel_coef=parts["row_accel_coef"], row_v2_coef=parts["row_v2_coef"],
         row_bound=st.row_bound, row_label=st.row_label,
         v2_upper=cap, v2_upper_label=np.full(cap.shape, "", dtype=object),
     )
