@@ -146,7 +146,8 @@ def test_cli_dt_writes_rows_uniform_in_time(tmp_path):
     assert t[0] == 0.0 and t[-1] == pytest.approx(p.traversal_time, rel=1e-8)  # 9 digits
     np.testing.assert_allclose(np.diff(t[:-1]), 0.01, atol=1e-9)
     assert 0 < t[-1] - t[-2] <= 0.01 + 1e-9
-    ref = p.sample(t)
+    # the last time, T, written with 9 digits can round past T itself
+    ref = p.sample(np.minimum(t, p.traversal_time))
     for j, (_, attr) in enumerate(SAMPLE_COLUMNS):
         # t was written with 9 digits: the reference read at it differs by that much
         np.testing.assert_allclose(data[:, j], getattr(ref, attr), rtol=1e-8, atol=1e-6)

@@ -219,18 +219,20 @@ def plan(
         if check_interior:
             status.step("checking the profile inside the stages")
             solution, interior = _hold_inside_stages(
-                problem, disc, solution, cls, options, vs, ve, periodic
+                problem, disc, solution, cls, options, vs, ve, periodic, warm_start
             )
         status.step("checking the profile")
         return build_plan(problem, disc, solution, backend=name, periodic=periodic,
                           discretise_time=t_disc, interior=interior)
 
 
-def _hold_inside_stages(problem, disc, solution, cls, options, vs, ve, periodic):
+def _hold_inside_stages(problem, disc, solution, cls, options, vs, ve, periodic,
+                        warm_start=None):
     """Solve again, with the stages that exceed a constraint inside tightened, until
     none does (:class:`~slipplan.planning.result.InteriorCheck`).
 
-    Returns the solution that holds and ``(peak utilisation, rounds, time in s)``.
+    Returns the solution that holds and ``(peak utilisation, rounds, time in s)``. The
+    solves again start from ``warm_start`` where the backend can use one.
 
     Raises
     ------
@@ -251,7 +253,7 @@ def _hold_inside_stages(problem, disc, solution, cls, options, vs, ve, periodic)
         tight = check.tightened(tight, solution.v2, load, ratio, speed, periodic)
         try:
             solution = cls().solve(tight, v2_start=vs * vs, v2_end=ve * ve,
-                                   periodic=periodic, options=options)
+                                   periodic=periodic, options=options, warm_start=warm_start)
         except InfeasibleError as err:
             raise InfeasibleError(
                 f"{err} (with the stages where the profile exceeded a constraint between "

@@ -199,6 +199,9 @@ def sample_times(plan: Plan, t) -> PlanSamples:
     tau = t - plan.t[i]
     v_i, a_i = plan.v[i], plan.a[i]
     v = np.maximum(v_i + a_i * tau, 0.0)
+    # At a stage's end the plan's own speed there (rounding must not leave a hair of
+    # speed where the plan comes to rest).
+    v = np.where(t >= plan.t[i + 1], plan.v[i + 1], v)
     s = plan.s[i] + v_i * tau + 0.5 * a_i * tau * tau
     # Rounding must not carry s out of the stage (and so onto the other side of a jump).
     s = np.clip(s, plan.s[i], plan.s[i + 1])
