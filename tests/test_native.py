@@ -491,12 +491,14 @@ def test_import_slipplan_does_not_import_numba():
 
 def test_a_one_shot_plan_compiles_only_a_costly_exact_solve():
     # Four objects at 1000 stages: the passes are cheap interpreted, the barrier solve
-    # (about 40 Newton steps over 16 constraints per stage) is not.
+    # (about 40 Newton steps over 16 constraints per stage) is not. One solve (the
+    # interior check's second solve would find the kernel compiled by then).
     env = {k: v for k, v in os.environ.items() if k != "SLIPPLAN_NATIVE_KERNEL"}
     code = (
         "import sys; sys.path.insert(0, 'benchmarks'); import slipplan; "
         "from bench_plan import sine_problem; "
-        "r = slipplan.plan(sine_problem(4), grid_points=1001, optimality_gap=1e-6).solution; "
+        "r = slipplan.plan(sine_problem(4), grid_points=1001, optimality_gap=1e-6, "
+        "check_interior=False).solution; "
         "assert r.polished, r; "
         "assert (r.kernel, r.solve_kernel) == ('interpreted', 'compiled'), r"
     )

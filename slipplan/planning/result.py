@@ -656,15 +656,15 @@ class InteriorCheck:
         exceeds 1 has every cone and row at both its ends scaled by ``ratio`` (the
         exceeding constraint's peak over its value at the ends), or by the peak itself
         where that is larger (a backend's profile a hair over a bound at a grid point):
-        were the stage's shape kept, its peak would then meet the bound. A stage whose ``speed`` peak
-        ``p`` exceeds 1 has the squared speed at both its ends bounded by ``v2 / p^2``
-        (the speed's utilisation depends on ``v2`` alone). The peaks are those of
+        were the stage's shape kept, its peak would then meet the bound. A stage whose
+        ``speed`` peak ``p`` exceeds 1 has the squared speed at both its ends bounded by
+        ``v2 / p^2`` (the speed's utilisation depends on ``v2`` alone). The peaks are those of
         :meth:`peaks` for the profile ``v2``; ``disc`` may already be a tightened one,
         and the factors multiply. On a ``periodic`` lap the seam's two ends are one point.
         """
         N = disc.n_stages
-        grow = np.where(load > 1.0, np.minimum(np.maximum(ratio, load), MAX_TIGHTENING) * (1.0 + 0.1 * INTERIOR_TOL),
-                        1.0)
+        grow = np.minimum(np.maximum(ratio, load), MAX_TIGHTENING) * (1.0 + 0.1 * INTERIOR_TOL)
+        grow = np.where(load > 1.0, grow, 1.0)
         start = _scaled(disc.start, np.concatenate([grow, [1.0]]))
         end = _scaled(disc.end, np.concatenate([[1.0], grow]))
         x = np.maximum(np.asarray(v2, dtype=float), 0.0)
