@@ -65,8 +65,8 @@ class PlanSettings(Settings):
     backend : str or None
         The planner backend (a name of :data:`slipplan.planning.BACKENDS`); ``None``: the
         first backend of the registry's order (native, toppra, casadi) that imposes
-        every constraint of the problem: native, or casadi when the robot has a jerk
-        limit (a constraint between stages).
+        every constraint of the problem: native (which also imposes jerk limits, the
+        constraints between stages).
     v_start, v_end : float or None
         Speed at the start and at the end of the course, m/s. ``None`` means 0 on an
         open course; on a closed course, when both are ``None`` the plan is the
@@ -95,8 +95,8 @@ class PlanSettings(Settings):
 
     backend: str | None = setting(
         None, "str", choices=_backend_names, cli=True,
-        doc="the planner backend (default: native, or casadi when a jerk limit is set: the "
-        "first one that imposes every constraint of the problem)")
+        doc="the planner backend (default: native, the first one that imposes every "
+        "constraint of the problem)")
     v_start: float | None = setting(None, "float", unit="m/s", ge=0, cli=True,
                                     doc="speed at the start (default 0; see periodic)")
     v_end: float | None = setting(None, "float", unit="m/s", ge=0, cli=True,

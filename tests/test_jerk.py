@@ -78,7 +78,8 @@ def test_limit_holds_at_every_sample_recomputed_from_v_and_a():
     J = 1.5
     p = slipplan.load_problem("problems/paper_sine.toml").with_robot(max_jerk=J)
     plan = slipplan.plan(p, grid_points=600)
-    assert plan.backend == "casadi"  # chosen automatically: it imposes jerk limits
+    assert plan.backend == "native"  # the default imposes jerk limits
+    assert plan.solution.jerk_solver == "barrier"
     j = independent_jerk(plan)
     assert np.max(np.abs(j)) <= J * (1 + 1e-4)
     np.testing.assert_allclose(plan.jerk, j, rtol=1e-9, atol=1e-9)
@@ -139,7 +140,7 @@ def test_bad_jerk_values_are_refused(value, tmp_path, capsys):
         Robot(tread=0.3, max_wheel_speed=1.0, max_jerk=float(value))
 
 
-@pytest.mark.parametrize("backend", ["native", "toppra"])
+@pytest.mark.parametrize("backend", ["toppra"])
 def test_backends_that_cannot_impose_jerk_refuse_it(backend):
     p = line_problem(2.0)
     with pytest.raises(ProblemError, match=rf"robot\.max_jerk.*{backend} backend cannot"):

@@ -3,11 +3,12 @@
 :func:`plan` discretises the problem once (:mod:`.discretisation`) and hands it to a
 backend from the registry :data:`BACKENDS` (:mod:`.backend`): ``"native"`` (the
 default: TOPP-RA's passes with exact friction circles in a numba kernel, certified
-optimal for the discretised problem), ``"toppra"`` (reachability analysis with the
-toppra package, friction circles as inscribed polygons) or ``"casadi"`` (direct
-transcription with exact second-order-cone friction circles, solved by IPOPT; the one
-backend for jerk limits). Every solution is checked against every constraint before
-it is returned as a :class:`Plan`.
+optimal for the discretised problem; jerk limits by an elastic barrier method from
+the jerk-free optimum), ``"toppra"`` (reachability analysis with the toppra package,
+friction circles as inscribed polygons) or ``"casadi"`` (direct transcription with
+exact second-order-cone friction circles, solved by IPOPT; jerk limits from the
+jerk-free optimum, and native's fallback for them). Every solution is checked against
+every constraint before it is returned as a :class:`Plan`.
 """
 
 from __future__ import annotations

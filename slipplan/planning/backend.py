@@ -127,7 +127,7 @@ class Backend:
 
 #: The bundled backends in the order the command line lists them; the first that
 #: imposes every constraint of a problem is the default: native (exact, fastest), then
-#: TOPP-RA, then CasADi (the only one with constraints between stages: jerk limits).
+#: TOPP-RA, then CasADi (native and CasADi impose constraints between stages: jerk limits).
 BUILTIN_ORDER = ("native", "toppra", "casadi")
 
 

@@ -51,16 +51,24 @@ import numpy as np
 from slipplan.errors import SolverError
 from slipplan.planning.discretisation import Discretisation
 
-__all__ = ["solve_barrier", "BarrierResult", "feasible_start", "T_GROWTH", "NEWTON_TOL"]
+__all__ = ["solve_barrier", "solve_jerk_limited", "BarrierResult", "JerkResult", "feasible_start",
+           "point_times", "traversal", "T_GROWTH", "NEWTON_TOL"]
 
 #: Factor by which the barrier parameter grows from one centring to the next.
 T_GROWTH = 20.0
 #: A centring stops when half the squared Newton decrement is below this.
-NEWTON_TOL = 1e-9
+NEWTON_TOL = 1e-7
 #: Newton steps per centring, at most.
 MAX_NEWTON = 80
 #: Armijo fraction of the line search.
 ARMIJO = 0.25
+#: Newton steps in all, at most (a safeguard: the bundled problems need 30-200).
+MAX_STEPS = 2000
+#: Fraction of the distance to the nearest cone, row or bound a step may go.
+TO_BOUNDARY = 0.99
+#: Relative gap ``m / (t T)`` within which a point where rounding stopped the method
+#: is still returned.
+ACCEPT_GAP = 1e-5
 
 
 @dataclass(frozen=True)
@@ -80,6 +88,7 @@ class BarrierResult:
     v2: np.ndarray
     newton_steps: int
     gap: float
+    convex_steps: int = 0
 
 
 class _Terms:
@@ -127,162 +136,6 @@ class _Terms:
         self.m = (len(P) + 2 * len(p)) * n + 2 * int((~fixed).sum()) + 2 * len(self.ra) * (n + 1)
 
 
-def _barrier(x, t, terms: _Terms, rest_start: bool, rest_end: bool, derivs: bool):
-    """phi_t(x), and its gradient and banded Hessian (lower form, 3 rows) if asked.
-
-    Returns ``(inf, None, None, T)`` when x is not strictly feasible.
-    """
-    D, fixed = terms.D, terms.fixed
-    n1 = len(x)
-    v = np.sqrt(np.maximum(x, 0.0))
-    ssum = v[:-1] + v[1:]
-    T = float(np.sum(2.0 * D / ssum))
-    free = ~fixed
-    xa, xb = x[:-1], x[1:]
-    # feasibility first (cheap), then the value
-    e = terms.P * xa[None, :, None] + terms.Q * xb[None, :, None]
-    hc = 1.0 - np.sum(e * e, axis=-1)
-    lr = terms.p * xa + terms.q * xb
-    hr_up, hr_lo = 1.0 - lr, 1.0 + lr
-    lo, hi = x[free], terms.ub[free] - x[free]
-    half = D / ssum
-    # rates at interior points i = 1..N-1 and the rest ends
-    qk = terms.ra * xa + terms.rb * xb  # (n_rates, N)
-    y = qk[:, 1:] - qk[:, :-1]
-    tau = half[:-1] + half[1:]
-    h_in_p, h_in_m = tau - y, tau + y
-    ends = []
-    if rest_start:
-        ends.append((0, 1, qk[:, 0], half[0], 0))
-    if rest_end:
-        ends.append((n1 - 2, n1 - 1, -qk[:, -1], half[-1], n1 - 2))
-    slacks = [hc, hr_up, hr_lo, lo, hi, h_in_p, h_in_m]
-    for _, _, ye, te, _ in ends:
-        slacks += [te - ye, te + ye]
-    for s_ in slacks:
-        if s_.size and not np.all(s_ > 0.0):
-            return math.inf, None, None, T
-    val = t * T - sum(float(np.sum(np.log(s_))) for s_ in slacks if s_.size)
-    if not derivs:
-        return val, None, None, T
-
-    g = np.zeros(n1)
-    H = np.zeros((3, n1))
-    with np.errstate(divide="ignore", invalid="ignore"):
-        vp = np.where(free, 0.5 / v, 0.0)
-        vpp = np.where(free, -0.25 / v**3, 0.0)
-    # objective: f(v_a, v_b) = 2 D / (v_a + v_b)
-    fv, fvv = -2.0 * D / ssum**2, 4.0 * D / ssum**3
-    g[:-1] += t * fv * vp[:-1]
-    g[1:] += t * fv * vp[1:]
-    H[0, :-1] += t * (fvv * vp[:-1] ** 2 + fv * vpp[:-1])
-    H[0, 1:] += t * (fvv * vp[1:] ** 2 + fv * vpp[1:])
-    H[1, :-1] += t * fvv * vp[:-1] * vp[1:]
-    # cones: -log(1 - |e|^2)
-    if hc.size:
-        da = -2.0 * np.sum(terms.P * e, axis=-1)
-        db = -2.0 * np.sum(terms.Q * e, axis=-1)
-        g[:-1] -= np.sum(da / hc, axis=0)
-        g[1:] -= np.sum(db / hc, axis=0)
-        H[0, :-1] += np.sum(da * da / hc**2 + 2.0 * terms.PP / hc, axis=0)
-        H[0, 1:] += np.sum(db * db / hc**2 + 2.0 * terms.QQ / hc, axis=0)
-        H[1, :-1] += np.sum(da * db / hc**2 + 2.0 * terms.PQ / hc, axis=0)
-    # rows: -log(1 -/+ l)
-    if lr.size:
-        w1 = 1.0 / hr_up - 1.0 / hr_lo
-        w2 = 1.0 / hr_up**2 + 1.0 / hr_lo**2
-        g[:-1] += np.sum(terms.p * w1, axis=0)
-        g[1:] += np.sum(terms.q * w1, axis=0)
-        H[0, :-1] += np.sum(terms.p**2 * w2, axis=0)
-        H[0, 1:] += np.sum(terms.q**2 * w2, axis=0)
-        H[1, :-1] += np.sum(terms.p * terms.q * w2, axis=0)
-    # bounds
-    g[free] += -1.0 / lo + 1.0 / hi
-    H[0, free] += 1.0 / lo**2 + 1.0 / hi**2
-    # rates: -log(tau -/+ y); tau_i = half_{i-1} + half_i, half_k = D_k / (v_k + v_{k+1})
-    if y.size:
-        hv, hvv = -D / ssum**2, 2.0 * D / ssum**3  # d half / dv (both), d2 (all four)
-        i = np.arange(1, n1 - 1)
-        VP = np.stack([vp[i - 1], vp[i], vp[i + 1]])
-        VPP = np.stack([vpp[i - 1], vpp[i], vpp[i + 1]])
-        dtv = np.stack([hv[:-1], hv[:-1] + hv[1:], hv[1:]])
-        dtau = dtv * VP  # (3, N-1)
-        # Hessian of tau in x: (3, 3, N-1)
-        Ht = np.zeros((3, 3, len(i)))
-        Ht[0:2, 0:2] += hvv[:-1]
-        Ht[1:3, 1:3] += hvv[1:]
-        Ht *= VP[:, None, :] * VP[None, :, :]
-        Ht[[0, 1, 2], [0, 1, 2]] += dtv * VPP
-        # y_i = q_i - q_{i-1}: coefficients on x_{i-1}, x_i, x_{i+1}, shape (n_rates, 3, N-1)
-        cy = np.stack([-terms.ra[:, :-1], terms.ra[:, 1:] - terms.rb[:, :-1], terms.rb[:, 1:]],
-                      axis=1)
-        for sign, h in ((1.0, h_in_p), (-1.0, h_in_m)):
-            dh = dtau[None] - sign * cy  # (n_rates, 3, N-1)
-            gr = -np.sum(dh / h[:, None, :], axis=0)
-            HH = np.sum(dh[:, :, None, :] * dh[:, None, :, :] / h[:, None, None, :] ** 2
-                        - Ht[None] / h[:, None, None, :], axis=0)
-            for r in range(3):
-                g[i - 1 + r] += gr[r]
-                H[0, i - 1 + r] += HH[r, r]
-            H[1, i - 1] += HH[1, 0]
-            H[1, i] += HH[2, 1]
-            H[2, i - 1] += HH[2, 0]
-        for k0, k1, ye, te, hk in ends:
-            ca_, cb_ = (terms.ra[:, 0], terms.rb[:, 0]) if hk == 0 else (
-                -terms.ra[:, -1], -terms.rb[:, -1])
-            d0t, d1t = hv[hk] * vp[k0], hv[hk] * vp[k1]
-            h00 = hvv[hk] * vp[k0] ** 2 + hv[hk] * vpp[k0]
-            h11 = hvv[hk] * vp[k1] ** 2 + hv[hk] * vpp[k1]
-            h01 = hvv[hk] * vp[k0] * vp[k1]
-            for sign in (1.0, -1.0):
-                h = te - sign * ye
-                d0, d1 = d0t - sign * ca_, d1t - sign * cb_
-                g[k0] -= np.sum(d0 / h)
-                g[k1] -= np.sum(d1 / h)
-                H[0, k0] += np.sum(d0 * d0 / h**2 - h00 / h)
-                H[0, k1] += np.sum(d1 * d1 / h**2 - h11 / h)
-                H[1, k0] += np.sum(d0 * d1 / h**2 - h01 / h)
-    return val, g, H, T
-
-
-#: Fraction of the distance to the nearest boundary a step may go.
-TO_BOUNDARY = 0.99
-
-
-def _max_step(x: np.ndarray, dx: np.ndarray, terms: _Terms) -> float:
-    """The longest step along dx (at most 1) that keeps the cones, rows and bounds strict.
-
-    Exact for these (linear and quadratic in the step); the rate constraints, which are
-    not, are left to the line search. Returns :data:`TO_BOUNDARY` of the distance.
-    """
-    alpha = 1.0 / TO_BOUNDARY
-    free = ~terms.fixed
-    for slack, rate in ((x[free], dx[free]), (terms.ub[free] - x[free], -dx[free])):
-        shrink = rate < 0
-        if shrink.any():
-            alpha = min(alpha, float(np.min(slack[shrink] / -rate[shrink])))
-    xa, xb, da, db = x[:-1], x[1:], dx[:-1], dx[1:]
-    if terms.p.size:
-        lr = terms.p * xa + terms.q * xb
-        dl = terms.p * da + terms.q * db
-        for slack, rate in ((1.0 - lr, -dl), (1.0 + lr, dl)):
-            shrink = rate < 0
-            if shrink.any():
-                alpha = min(alpha, float(np.min(slack[shrink] / -rate[shrink])))
-    if terms.P.size:
-        e = terms.P * xa[None, :, None] + terms.Q * xb[None, :, None]
-        de = terms.P * da[None, :, None] + terms.Q * db[None, :, None]
-        # 1 - |e + a de|^2 = 0: A a^2 + 2 B a - C = 0, C = 1 - |e|^2 > 0
-        A = np.sum(de * de, axis=-1)
-        B = np.sum(e * de, axis=-1)
-        C = 1.0 - np.sum(e * e, axis=-1)
-        with np.errstate(divide="ignore", invalid="ignore"):
-            root = (-B + np.sqrt(B * B + A * C)) / A
-        root = np.where(A > 0, root, np.inf)
-        alpha = min(alpha, float(np.min(root)))
-    return min(1.0, TO_BOUNDARY * alpha)
-
-
 def feasible_start(disc: Discretisation, v2_free: np.ndarray, rate_values: np.ndarray,
                    margin: float = 0.9) -> np.ndarray:
     """The jerk-free optimum scaled to be strictly feasible (see the module docstring).
@@ -302,8 +155,24 @@ def feasible_start(disc: Discretisation, v2_free: np.ndarray, rate_values: np.nd
     return lam * np.asarray(v2_free, dtype=float)
 
 
+def point_times(disc: Discretisation, v2: np.ndarray) -> np.ndarray:
+    """The time of each rate constraint: ``tau_i`` at every grid point, s.
+
+    ``half_{i-1} + half_i`` inside, ``half_0`` and ``half_{N-1}`` at the (rest) ends.
+    """
+    v = np.sqrt(np.maximum(v2, 0.0))
+    half = disc.deltas / (v[:-1] + v[1:])
+    tau = np.empty(len(v))
+    tau[1:-1] = half[:-1] + half[1:]
+    tau[0], tau[-1] = half[0], half[-1]
+    return tau
+
+
 def solve_barrier(disc: Discretisation, v2_start: float, v2_end: float,
-                  v2_init: np.ndarray, gap: float = 1e-7) -> BarrierResult:
+                  v2_init: np.ndarray, gap: float = 1e-7, *, start_gap: float = 1.0,
+                  rho: float = 0.0, slack: np.ndarray | None = None,
+                  accept_gap: float = ACCEPT_GAP, trace: np.ndarray | None = None
+                  ) -> BarrierResult:
     """Minimise the traversal time from a strictly feasible start (module docstring).
 
     Parameters
@@ -313,16 +182,30 @@ def solve_barrier(disc: Discretisation, v2_start: float, v2_end: float,
     v2_start, v2_end : float
         Squared end speeds, (m/s)^2; constraints between stages need both 0.
     v2_init : ndarray, shape (N+1,)
-        A strictly feasible start (:func:`feasible_start`).
+        A strictly feasible start (:func:`feasible_start`), or with ``rho > 0`` one
+        that is strictly feasible for all but the rates.
     gap : float
         Stop when ``m / t`` is below ``gap`` times the traversal time.
+    start_gap : float
+        The first barrier parameter is ``m / (start_gap T(v2_init))``, 1/s: a small
+        ``start_gap`` keeps the first centring close to a good start.
+    rho : float
+        Elastic mode when positive: every rate constraint ``|y_i| <= tau_i + s_i`` gets a
+        slack ``s_i > 0`` (s) charged ``rho`` seconds per second of slack.
+    slack : ndarray, shape (n_rates, N+1), optional
+        The slacks' start (strictly inside), s; updated in place. Needed with ``rho``.
+    accept_gap : float
+        When rounding stops the method (no progress in a line search, or a Newton
+        system that does not factorise), the last centred point is returned if its
+        ``m / t`` is within this fraction of its traversal time.
 
     Raises
     ------
     SolverError
-        If the start is not strictly feasible or a step cannot make progress.
+        If the start is not strictly feasible or the method stops before
+        ``accept_gap``.
     """
-    from scipy.linalg import LinAlgError, solveh_banded
+    from slipplan.planning import jerk_kernel as jk
 
     fixed = disc.v2_upper <= 0.0
     fixed[0] = fixed[-1] = True
@@ -331,49 +214,155 @@ def solve_barrier(disc: Discretisation, v2_start: float, v2_end: float,
     x[0], x[-1] = v2_start, v2_end
     rest_start, rest_end = v2_start == 0.0, v2_end == 0.0
     terms = _Terms(disc, fixed)
-    val, _, _, T = _barrier(x, 1.0, terms, rest_start, rest_end, False)
-    if not math.isfinite(val):
+    free = np.ascontiguousarray(~fixed)
+    # the value forms (P + Q) x_a + Q (x_b - x_a): x_b - x_a is exact for neighbours
+    # (Sterbenz), where P x_a + Q x_b with P ~ -Q ~ 1 / (2 Delta) loses 1e-14 to
+    # cancellation, and an active cone's slack is then rounding
+    args = (terms.P, terms.Q, terms.P + terms.Q, terms.p, terms.q, terms.p + terms.q,
+            terms.ra, terms.rb, terms.ra + terms.rb, terms.D, free, terms.ub,
+            rest_start, rest_end)
+    args = tuple(np.ascontiguousarray(a, dtype=float) if isinstance(a, np.ndarray)
+                 and a.dtype != bool else a for a in args)
+    n_rates = len(terms.ra)
+    if rho > 0.0:
+        if slack is None:
+            raise ValueError("the elastic mode needs a start for the slacks")
+        elastic = np.ascontiguousarray(slack, dtype=float)
+        m = terms.m + n_rates * (len(x) - (0 if rest_start else 1) - (0 if rest_end else 1))
+    else:
+        elastic = np.zeros((n_rates, len(x)))
+        m = terms.m
+    zero = np.zeros_like(x)
+    if not math.isfinite(jk.phi_change(x, zero, 0.0, 1.0, *args, rho, elastic,
+                                       np.zeros_like(elastic))):
         raise SolverError("the barrier method's start point is not strictly feasible")
-    t = terms.m / T
-    steps = 0
-    mask1 = fixed[:-1] | fixed[1:]
-    mask2 = fixed[:-2] | fixed[2:]
-    while True:
-        for _ in range(MAX_NEWTON):
-            val, g, H, T = _barrier(x, t, terms, rest_start, rest_end, True)
-            g[fixed] = 0.0
-            H[0, fixed] = 1.0
-            H[1, :-1][mask1] = 0.0
-            H[2, :-2][mask2] = 0.0
-            delta = 0.0
-            scale = float(np.max(np.abs(H[0])))
-            while True:
-                try:
-                    Hd = H.copy()
-                    Hd[0] += delta
-                    dx = solveh_banded(Hd, -g, lower=True, check_finite=False)
-                    break
-                except LinAlgError:
-                    delta = max(1e-10 * scale, 10.0 * delta)
-                    if delta > 1e6 * scale:
-                        raise SolverError("the barrier method's Newton system is singular") \
-                            from None
-            dx[fixed] = 0.0
-            steps += 1
-            dec = -float(np.dot(g, dx))
-            if 0.5 * dec < NEWTON_TOL:
-                break
-            step = _max_step(x, dx, terms)
-            while step > 1e-14:
-                trial = x + step * dx
-                v_new = _barrier(trial, t, terms, rest_start, rest_end, False)[0]
-                if v_new <= val - ARMIJO * step * dec:
-                    break
-                step *= 0.5
-            else:
-                break
-            x = trial
-        if terms.m / t < gap * T:
-            break
-        t *= T_GROWTH
-    return BarrierResult(v2=x, newton_steps=steps, gap=terms.m / t)
+    T = traversal(disc, x)
+    stats = np.zeros(7)
+    x_done = x.copy()
+    status = jk.barrier_run(x, x_done, m / (start_gap * T), T_GROWTH, float(m), gap,
+                            NEWTON_TOL, MAX_NEWTON, MAX_STEPS, ARMIJO, TO_BOUNDARY, *args,
+                            rho, elastic, stats, np.zeros((0, 4)) if trace is None else trace)
+    if slack is not None and elastic is not slack:
+        slack[...] = elastic
+    t_done = float(stats[6])
+    if status != jk.OK:
+        if not (t_done > 0 and m / t_done <= accept_gap * traversal(disc, x_done)):
+            what = {jk.NO_PROGRESS: "its line search made no progress",
+                    jk.NOT_FACTORISED: "its Newton system is singular",
+                    jk.MAX_STEPS_REACHED: f"it took more than {MAX_STEPS} Newton steps"}
+            raise SolverError(
+                f"the jerk-limited barrier method did not converge: {what[status]} (after "
+                f"{int(stats[0])} Newton steps, last centred gap "
+                f"{m / t_done if t_done else math.inf:.3g} s)"
+            )
+        # rounding stopped it (an active constraint's slack is a difference of nearly
+        # equal numbers): the last centred point is within accept_gap
+        x, t_final = x_done, t_done
+    else:
+        t_final = float(stats[1])
+    return BarrierResult(v2=x, newton_steps=int(stats[0]), gap=m / t_final,
+                         convex_steps=int(stats[2]))
+
+
+def traversal(disc: Discretisation, v2: np.ndarray) -> float:
+    """Traversal time of squared speeds v2 on the grid, s."""
+    v = np.sqrt(np.maximum(v2, 0.0))
+    return float(np.sum(2.0 * disc.deltas / (v[:-1] + v[1:])))
+
+
+#: The elastic start: the jerk-free optimum scaled by START_SCALE (strictly inside its
+#: cones), each rate's slack its excess plus SLACK_MARGIN of its time.
+START_SCALE = 0.95
+SLACK_MARGIN = 0.1
+#: Price of a second of rate slack, s/s: above the rates' multipliers (exact penalty),
+#: measured 1e2-1e4 all reach the same optimum on the bundled problems.
+RHO = 1e3
+#: First barrier parameter of the jerk-limited solve, as ``m / (START_GAP T)``:
+#: measured on waiter_tray (max_jerk 2), 0.1 reaches IPOPT's optimum (+0.001 %),
+#: 0.3 is +0.009 %, 1 (a centring that forgets the start) +0.08 %, 0.03 (a long damped
+#: phase) does not reach a small slack at all.
+START_GAP = 0.1
+#: Relative gap m / (t T) at which the jerk-limited solve stops.
+JERK_GAP = 1e-6
+#: Largest slack, as a fraction of its time, for which the elastic solution counts as
+#: converged (it is then scaled into the limits, which costs that fraction).
+SLACK_TOL = 1e-6
+
+
+@dataclass(frozen=True)
+class JerkResult:
+    """What :func:`solve_jerk_limited` returns.
+
+    Attributes
+    ----------
+    v2 : ndarray, shape (N+1,)
+        Squared speeds within every limit, (m/s)^2.
+    newton_steps : int
+    gap : float
+        The final ``m / t``, s.
+    slack : float
+        The largest elastic slack before the final scaling, as a fraction of its time.
+    scale : float
+        The factor the elastic solution was scaled by to bring every rate within its
+        bound (``1 - scale`` is at most about ``slack``).
+    """
+
+    v2: np.ndarray
+    newton_steps: int
+    gap: float
+    slack: float
+    scale: float
+
+
+def solve_jerk_limited(disc: Discretisation, v2_free: np.ndarray,
+                       gap: float = JERK_GAP) -> JerkResult:
+    """The jerk-limited optimum of a rest-to-rest course from its jerk-free optimum.
+
+    An elastic barrier solve (:func:`solve_barrier` with ``rho``): it starts at the
+    jerk-free optimum scaled by :data:`START_SCALE`, whose rates may exceed their bounds
+    many times over, with a slack on every rate constraint that the objective prices at
+    :data:`RHO`; the slacks vanish as the solve converges (an exact penalty) and the
+    profile stays in the basin of the jerk-free optimum, as IPOPT's does from the same
+    start. The rates left above their bounds by the slacks (at most :data:`SLACK_TOL`
+    of their time) are then removed by scaling the profile (rates scale as
+    ``lambda^(3/2)``, the other constraints stay strict).
+
+    Parameters
+    ----------
+    disc : Discretisation
+        An open course with rate constraints, at rest at both ends.
+    v2_free : ndarray, shape (N+1,)
+        The jerk-free optimum, (m/s)^2.
+    gap : float
+        Stop when ``m / t`` is below this fraction of the traversal time.
+
+    Raises
+    ------
+    SolverError
+        If the solve does not converge or leaves a slack above :data:`SLACK_TOL`.
+    """
+    rates = disc.rates
+    x0 = START_SCALE * np.asarray(v2_free, dtype=float)
+    tau = point_times(disc, x0)
+    util = np.abs(_rates(disc, x0)) / rates.bound
+    slack = np.ascontiguousarray((tau[:, None] * (np.maximum(util - 1.0, 0.0) + SLACK_MARGIN)).T)
+    result = solve_barrier(disc, 0.0, 0.0, x0, gap, start_gap=START_GAP, rho=RHO,
+                           slack=slack)
+    x = result.v2
+    worst = float(np.max(slack / point_times(disc, x)))
+    if worst > SLACK_TOL:
+        raise SolverError(f"the jerk-limited barrier method left a rate {worst:.2g} of its "
+                          f"time above its bound")
+    over = float(np.max(np.abs(_rates(disc, x)) / rates.bound))
+    lam = min(1.0, over ** (-2.0 / 3.0) * (1.0 - 1e-12))
+    return JerkResult(v2=lam * x, newton_steps=result.newton_steps, gap=result.gap,
+                      slack=worst, scale=lam)
+
+
+def _rates(disc: Discretisation, v2: np.ndarray) -> np.ndarray:
+    """The rates of a rest-to-rest profile at every grid point (N+1, n_rates)."""
+    from slipplan import slipmodel as sm
+
+    u = np.diff(v2) / (2.0 * disc.deltas)
+    return sm.rate_values(disc.rates, u, v2, disc.deltas, rest_start=True, rest_end=True,
+                          periodic=False)

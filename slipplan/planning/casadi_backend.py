@@ -336,15 +336,15 @@ class CasadiBackend(Backend):
         """See :meth:`slipplan.planning.backend.Backend.solve`.
 
         With constraints between stages (jerk limits) and no ``warm_start``, IPOPT starts
-        from the jerk-free optimum, computed first by the fastest exact backend that
-        does not take such constraints (or by this one without them).
+        from the jerk-free optimum, computed first by the fastest other exact backend
+        (native) on the problem without them (or by this one without them).
         """
         start_v2 = None
         t0 = time.perf_counter()
         if disc.rates is not None and warm_start is None:
             free = dataclasses.replace(disc, rates=None)
             helper = next((BACKENDS[n] for n in BACKENDS
-                           if BACKENDS[n].exact and not BACKENDS[n].rate_constraints), None)
+                           if BACKENDS[n].exact and n != self.name), None)
             if helper is None:
                 start_v2 = solve_casadi(free, v2_start=v2_start, v2_end=v2_end,
                                         periodic=periodic)[0]

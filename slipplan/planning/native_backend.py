@@ -41,6 +41,7 @@ hindsight would have cost.
 
 from __future__ import annotations
 
+import dataclasses
 import importlib.util
 import math
 import os
@@ -437,6 +438,13 @@ class NativeSolution(Solution):
         The kernel the barrier solve ran on (``""`` when there was none); a process on
         the interpreted kernel switches to the compiled one for it when its estimated
         interpreted cost exceeds numba's start-up (``kernel = "auto"``).
+    jerk_solver : str
+        With rate constraints (jerk limits): ``"barrier"`` (the elastic barrier method
+        of :mod:`.barrier`), or ``"casadi"`` where IPOPT solved it instead (a periodic
+        lap, an end not at rest, or the barrier method not converging; ``jerk_note``
+        says which); ``""`` without.
+    jerk_note : str
+        Why CasADi solved the jerk-limited problem (``""`` when it did not).
     """
 
     kernel: str = "compiled"
@@ -449,24 +457,33 @@ class NativeSolution(Solution):
     newton_steps: int = 0
     polished: bool = False
     solve_kernel: str = ""
+    jerk_solver: str = ""
+    jerk_note: str = ""
 
 
 @BACKENDS.register
 class NativeBackend(Backend):
     """TOPP-RA's passes with exact friction circles, compiled with numba (module docstring).
 
-    Exact (no polygons), locates infeasibility like TOPP-RA; no constraints between
-    stages (jerk limits).
+    Exact (no polygons), locates infeasibility like TOPP-RA. Constraints between stages
+    (jerk limits) are solved from the jerk-free optimum by the elastic barrier method
+    of :mod:`.barrier` (compiled, :mod:`.jerk_kernel`) on a course from rest to rest;
+    a periodic lap or an end speed above 0 (the barrier method's start needs both ends
+    at rest), or a barrier solve that does not converge, is handed to the CasADi
+    backend from the same jerk-free optimum, and the solution says so
+    (:attr:`NativeSolution.jerk_solver`).
     """
 
     name = "native"
     Options = NativeOptions
     diagnoses_infeasibility = True
     exact = True
-    rate_constraints = False
+    rate_constraints = True
 
     def solve(self, disc, *, v2_start, v2_end, periodic, options, warm_start=None) -> Solution:
         """See :meth:`slipplan.planning.backend.Backend.solve` (``warm_start`` is unused)."""
+        if disc.rates is not None:
+            return self._solve_rates(disc, v2_start, v2_end, periodic, options)
         gap = options.optimality_gap
         x, _, info = solve_native(
             disc, v2_start=v2_start, v2_end=v2_end, periodic=periodic, kernel=options.kernel,
@@ -483,4 +500,50 @@ class NativeBackend(Backend):
             greedy_time=info["greedy_time"], lower_bound=info["lower_bound"],
             certified_gap=info["certified_gap"], newton_steps=info["newton_steps"],
             polished=info["polished"], solve_kernel=info.get("solve_kernel", ""),
+        )
+
+    def _solve_rates(self, disc, v2_start, v2_end, periodic, options) -> Solution:
+        """The jerk-limited problem: the jerk-free optimum, then the barrier method."""
+        from slipplan.planning import barrier
+        from slipplan.planning.casadi_backend import solve_casadi
+
+        t0 = time.perf_counter()
+        # the barrier solve is compiled, so the jerk-free passes are too
+        x_free, _, info = solve_native(
+            dataclasses.replace(disc, rates=None), v2_start=v2_start, v2_end=v2_end,
+            periodic=periodic, kernel="compiled", optimality_gap=options.optimality_gap,
+        )
+        t1 = time.perf_counter()
+        note = ""
+        if periodic:
+            note = "a periodic lap"
+        elif v2_start != 0.0 or v2_end != 0.0:
+            note = "an end speed above 0"
+        result = None
+        if not note:
+            try:
+                result = barrier.solve_jerk_limited(disc, x_free)
+            except SolverError as err:
+                note = f"the barrier method did not converge ({err})"
+        t2 = time.perf_counter()
+        timings = {"jerk_free_start": t1 - t0}
+        if result is not None:
+            timings["barrier"] = t2 - t1
+            return NativeSolution(
+                v2=result.v2, build_time=t1 - t0, solve_time=t2 - t1, timings=timings,
+                iterations=result.newton_steps, kernel="compiled",
+                controllable_sets=info["controllable_sets"],
+                newton_steps=result.newton_steps, jerk_solver="barrier",
+            )
+        x, _, cinfo = solve_casadi(disc, v2_start=v2_start, v2_end=v2_end, periodic=periodic,
+                                   start_v2=x_free)
+        t3 = time.perf_counter()
+        timings["ipopt"] = t3 - t2
+        status = cinfo["return_status"]
+        return NativeSolution(
+            v2=x, build_time=t1 - t0, solve_time=t3 - t1, timings=timings,
+            status="acceptable" if status == "Solved_To_Acceptable_Level" else "optimal",
+            iterations=cinfo["iterations"], periodic_v2=float(x[0]) if periodic else None,
+            kernel="compiled", controllable_sets=info["controllable_sets"],
+            jerk_solver="casadi", jerk_note=note,
         )

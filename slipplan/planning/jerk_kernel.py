@@ -1,0 +1,657 @@
+"""The compiled inner loops of the jerk-limited barrier method (:mod:`.barrier`).
+
+One Newton step of the log-barrier method on the squared speeds needs the barrier's
+gradient and its banded Hessian (two sub-diagonals: a rate couples three neighbouring
+points), a banded LDL^T solve, the longest step that keeps the linear and quadratic
+constraints strict, and a backtracking line search. numpy spends most of its time here
+in temporaries and in the Python loop of the line search (0.68 s at 1000 stages); these
+functions do the same arithmetic in one compiled pass each (numba, cached on disk like
+:mod:`.native_kernel`). The problem, the start and the stopping rule are in
+:mod:`.barrier`'s docstring; this module is its arithmetic only.
+
+Arrays (``N`` stages, ``nb`` balls, ``nr`` rows, ``nq`` rates, all divided by their
+bounds): ``P, Q`` (nb, N, 2) with ``|P x_i + Q x_{i+1}| <= 1``; ``p, q`` (nr, N) with
+``|p x_i + q x_{i+1}| <= 1``; ``ra, rb`` (nq, N) with the stage quantity
+``ra x_i + rb x_{i+1}``; ``D`` (N,) stage lengths, m; ``free`` (N+1,) the points that
+vary; ``ub`` (N+1,) caps on x, (m/s)^2.
+
+The line search compares ``Phi_t(x + a dx) - Phi_t(x)`` computed as a sum of exactly
+formed differences (``sqrt``-sum differences through ``(x' - x) / (v' + v)``, slack
+ratios through ``log1p``), not as the difference of two large values: ``t T`` reaches
+about 1e11 while the decrease a step must show is of order 1e-9.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+__all__ = ["barrier_run", "OK", "NO_PROGRESS", "NOT_FACTORISED", "MAX_STEPS_REACHED"]
+
+_JIT = {"cache": True, "error_model": "numpy", "nogil": True}
+
+#: Status codes of :func:`barrier_run`.
+OK = 0
+NO_PROGRESS = 1
+NOT_FACTORISED = 2
+MAX_STEPS_REACHED = 3
+
+
+@njit(inline="always", **_JIT)
+def _stage_q(rs, rb, r, k, x):
+    """Rate quantity r of stage k, ``rs x_k + rb (x_{k+1} - x_k)`` (no cancellation)."""
+    return rs[r, k] * x[k] + rb[r, k] * (x[k + 1] - x[k])
+
+
+@njit(inline="always", **_JIT)
+def _rate_at(r, i, n, x, ra, rb, rs):
+    """Rate constraint r at point i as a term on (x_b, x_b+1, x_b+2): (b, y, c0, c1, c2).
+
+    ``y`` (divided by the bound) is ``q_i - q_{i-1}`` at an interior point, ``q_0`` at a
+    rest start (i = 0) and ``-q_{N-1}`` at a rest end (i = N); ``c`` its coefficients.
+    Its time is ``half_{i-1} + half_i`` inside, ``half_0`` and ``half_{N-1}`` at the ends.
+    """
+    if i == 0:
+        return 0, _stage_q(rs, rb, r, 0, x), ra[r, 0], rb[r, 0], 0.0
+    if i == n:
+        return (n - 2, -_stage_q(rs, rb, r, n - 1, x), 0.0, -ra[r, n - 1], -rb[r, n - 1])
+    y = _stage_q(rs, rb, r, i, x) - _stage_q(rs, rb, r, i - 1, x)
+    return i - 1, y, -ra[r, i - 1], ra[r, i] - rb[r, i - 1], rb[r, i]
+
+
+@njit(inline="always", **_JIT)
+def _rate_points(n, rest_start, rest_end):
+    """First and one-past-last point carrying a rate constraint."""
+    return (0 if rest_start else 1), (n + 1 if rest_end else n)
+
+
+@njit(**_JIT)
+def _speeds(x, free, D):
+    """Speeds, d v/dx, d2 v/dx2, half stage times and their first and second derivatives."""
+    n1 = x.shape[0]
+    n = n1 - 1
+    v = np.empty(n1)
+    vp = np.zeros(n1)
+    vpp = np.zeros(n1)
+    for k in range(n1):
+        v[k] = math.sqrt(max(x[k], 0.0))
+        if free[k]:
+            vp[k] = 0.5 / v[k]
+            vpp[k] = -0.25 / (v[k] * v[k] * v[k])
+    half = np.empty(n)
+    ga = np.empty(n)  # d half_k / d x_k
+    gb = np.empty(n)  # d half_k / d x_{k+1}
+    haa = np.empty(n)
+    hab = np.empty(n)
+    hbb = np.empty(n)
+    for k in range(n):
+        s = v[k] + v[k + 1]
+        half[k] = D[k] / s
+        hv = -D[k] / (s * s)
+        hvv = 2.0 * D[k] / (s * s * s)
+        ga[k] = hv * vp[k]
+        gb[k] = hv * vp[k + 1]
+        haa[k] = hvv * vp[k] * vp[k] + hv * vpp[k]
+        hab[k] = hvv * vp[k] * vp[k + 1]
+        hbb[k] = hvv * vp[k + 1] * vp[k + 1] + hv * vpp[k + 1]
+    return v, half, ga, gb, haa, hab, hbb
+
+
+@njit(**_JIT)
+def assemble(
+    x,
+    t,
+    P,
+    Q,
+    PS,
+    p,
+    q,
+    ps,
+    ra,
+    rb,
+    rs,
+    D,
+    free,
+    ub,
+    rest_start,
+    rest_end,
+    g,
+    H,
+    C,
+    rho,
+    slack,
+    sgs,
+    shs,
+    shz,
+):
+    """Gradient ``g`` and banded Hessian of ``Phi_t`` at x, in place; returns T(x), s.
+
+    ``H`` (3, N+1) holds the convex part (diagonal, first and second sub-diagonal),
+    ``C`` the rates' ``-Hess(tau) / h`` terms (negative semidefinite: ``tau`` is convex),
+    so that ``H + C`` is the exact Hessian and ``H`` alone a positive definite
+    approximation (the Hessian of the barrier with every ``tau`` replaced by its
+    tangent at x, the convex-concave procedure's model).
+    """
+    n1 = x.shape[0]
+    n = n1 - 1
+    g[:] = 0.0
+    H[:, :] = 0.0
+    C[:, :] = 0.0
+    v, half, ga, gb, haa, hab, hbb = _speeds(x, free, D)
+    T = 0.0
+    # objective: 2 D / (v_a + v_b) = 2 half
+    for k in range(n):
+        T += 2.0 * half[k]
+        g[k] += t * 2.0 * ga[k]
+        g[k + 1] += t * 2.0 * gb[k]
+        H[0, k] += t * 2.0 * haa[k]
+        H[0, k + 1] += t * 2.0 * hbb[k]
+        H[1, k] += t * 2.0 * hab[k]
+    # cones: -log(1 - |e|^2), e = P x_a + Q x_b
+    for j in range(P.shape[0]):
+        for k in range(n):
+            e0 = PS[j, k, 0] * x[k] + Q[j, k, 0] * (x[k + 1] - x[k])
+            e1 = PS[j, k, 1] * x[k] + Q[j, k, 1] * (x[k + 1] - x[k])
+            h = 1.0 - e0 * e0 - e1 * e1
+            da = -2.0 * (P[j, k, 0] * e0 + P[j, k, 1] * e1)
+            db = -2.0 * (Q[j, k, 0] * e0 + Q[j, k, 1] * e1)
+            pp = P[j, k, 0] * P[j, k, 0] + P[j, k, 1] * P[j, k, 1]
+            pq = P[j, k, 0] * Q[j, k, 0] + P[j, k, 1] * Q[j, k, 1]
+            qq = Q[j, k, 0] * Q[j, k, 0] + Q[j, k, 1] * Q[j, k, 1]
+            g[k] -= da / h
+            g[k + 1] -= db / h
+            h2 = h * h
+            H[0, k] += da * da / h2 + 2.0 * pp / h
+            H[0, k + 1] += db * db / h2 + 2.0 * qq / h
+            H[1, k] += da * db / h2 + 2.0 * pq / h
+    # rows: -log(1 - l) - log(1 + l)
+    for j in range(p.shape[0]):
+        for k in range(n):
+            lr = ps[j, k] * x[k] + q[j, k] * (x[k + 1] - x[k])
+            up, lo = 1.0 - lr, 1.0 + lr
+            w1 = 1.0 / up - 1.0 / lo
+            w2 = 1.0 / (up * up) + 1.0 / (lo * lo)
+            g[k] += p[j, k] * w1
+            g[k + 1] += q[j, k] * w1
+            H[0, k] += p[j, k] * p[j, k] * w2
+            H[0, k + 1] += q[j, k] * q[j, k] * w2
+            H[1, k] += p[j, k] * q[j, k] * w2
+    # bounds
+    for k in range(n1):
+        if free[k]:
+            lo, hi = x[k], ub[k] - x[k]
+            g[k] += -1.0 / lo + 1.0 / hi
+            H[0, k] += 1.0 / (lo * lo) + 1.0 / (hi * hi)
+    # rates: -log(tau_i + s -/+ y_i) on (x_b, x_b+1, x_b+2); s is the elastic slack
+    # (0 and no terms when rho = 0), eliminated from the Newton system by its Schur
+    # complement (a rank-one update of the 3 x 3 block: the band stays)
+    dt = np.empty(3)
+    cy = np.empty(3)
+    dh = np.empty(3)
+    hz = np.empty(3)
+    Ht = np.zeros((3, 3))
+    i0, i1 = _rate_points(n, rest_start, rest_end)
+    for r in range(ra.shape[0]):
+        for i in range(i0, i1):
+            b, y, cy[0], cy[1], cy[2] = _rate_at(r, i, n, x, ra, rb, rs)
+            Ht[:, :] = 0.0
+            dt[:] = 0.0
+            tau = 0.0
+            if i >= 1:  # the stage before: half_{i-1} on (x_{i-1}, x_i)
+                o = i - 1 - b
+                tau += half[i - 1]
+                dt[o] += ga[i - 1]
+                dt[o + 1] += gb[i - 1]
+                Ht[o, o] += haa[i - 1]
+                Ht[o, o + 1] += hab[i - 1]
+                Ht[o + 1, o + 1] += hbb[i - 1]
+            if i <= n - 1:  # the stage after: half_i on (x_i, x_{i+1})
+                o = i - b
+                tau += half[i]
+                dt[o] += ga[i]
+                dt[o + 1] += gb[i]
+                Ht[o, o] += haa[i]
+                Ht[o, o + 1] += hab[i]
+                Ht[o + 1, o + 1] += hbb[i]
+            sl = slack[r, i] if rho > 0.0 else 0.0
+            hz[:] = 0.0
+            hss = 1.0 / (sl * sl) if rho > 0.0 else 0.0
+            gsl = t * rho - 1.0 / sl if rho > 0.0 else 0.0
+            for sgn in (1.0, -1.0):
+                h = tau + sl - sgn * y
+                for a in range(3):
+                    dh[a] = dt[a] - sgn * cy[a]
+                    g[b + a] -= dh[a] / h
+                h2 = h * h
+                for a in range(3):
+                    for c in range(a, 3):
+                        H[c - a, b + a] += dh[a] * dh[c] / h2
+                        C[c - a, b + a] -= Ht[a, c] / h
+                if rho > 0.0:
+                    gsl -= 1.0 / h
+                    hss += 1.0 / h2
+                    for a in range(3):
+                        hz[a] += dh[a] / h2
+            if rho > 0.0:
+                for a in range(3):
+                    g[b + a] -= hz[a] * gsl / hss
+                    for c in range(a, 3):
+                        H[c - a, b + a] -= hz[a] * hz[c] / hss
+                    shz[r, i, a] = hz[a]
+                sgs[r, i] = gsl
+                shs[r, i] = hss
+    # fixed points: identity rows, no coupling
+    for k in range(n1):
+        if not free[k]:
+            g[k] = 0.0
+            H[0, k] = 1.0
+            C[0, k] = 0.0
+            for M in (H, C):
+                M[1, k] = 0.0
+                M[2, k] = 0.0
+                if k >= 1:
+                    M[1, k - 1] = 0.0
+                if k >= 2:
+                    M[2, k - 2] = 0.0
+    return T
+
+
+@njit(**_JIT)
+def ldl_solve(d0, d1, d2, b, out, huge_pivots):
+    """Solve a symmetric pentadiagonal system by LDL^T; False if it is not positive definite.
+
+    ``d0`` diagonal, ``d1[k] = A[k+1, k]``, ``d2[k] = A[k+2, k]``. With
+    ``huge_pivots`` (for a matrix positive definite in exact arithmetic), a pivot that
+    rounding made tiny or negative is replaced by a huge one, which sets that component
+    of the step to about zero: the barrier Hessian's ill-conditioning near the optimum
+    is benign, and this is how primal-dual codes keep its Cholesky factorisation going
+    (Wright, "Modified Cholesky factorizations in interior-point algorithms for linear
+    programming", SIAM J. Optim. 9, 1999).
+    """
+    n = d0.shape[0]
+    d = np.empty(n)
+    l1 = np.zeros(n)  # L[k, k-1]
+    l2 = np.zeros(n)  # L[k, k-2]
+    for k in range(n):
+        if k >= 2:
+            l2[k] = d2[k - 2] / d[k - 2]
+        if k >= 1:
+            c = d1[k - 1]
+            if k >= 2:
+                c -= l2[k] * d[k - 2] * l1[k - 1]
+            l1[k] = c / d[k - 1]
+        dk = d0[k]
+        if k >= 1:
+            dk -= l1[k] * l1[k] * d[k - 1]
+        if k >= 2:
+            dk -= l2[k] * l2[k] * d[k - 2]
+        if not (dk > 1e-15 * abs(d0[k])):
+            if not huge_pivots:
+                return False
+            dk = 1e128
+        d[k] = dk
+    z = out
+    for k in range(n):
+        zk = b[k]
+        if k >= 1:
+            zk -= l1[k] * z[k - 1]
+        if k >= 2:
+            zk -= l2[k] * z[k - 2]
+        z[k] = zk
+    for k in range(n):
+        z[k] /= d[k]
+    for k in range(n - 1, -1, -1):
+        zk = z[k]
+        if k + 1 < n:
+            zk -= l1[k + 1] * z[k + 1]
+        if k + 2 < n:
+            zk -= l2[k + 2] * z[k + 2]
+        z[k] = zk
+    return True
+
+
+@njit(**_JIT)
+def max_step(x, dx, P, Q, PS, p, q, ps, free, ub, to_boundary):
+    """The longest step along dx, at most 1, that keeps cones, rows and bounds strict.
+
+    Exact for these (linear and quadratic in the step); the rates, which are not, are
+    left to the line search. Returns ``to_boundary`` times the distance, at most 1.
+    """
+    n1 = x.shape[0]
+    n = n1 - 1
+    alpha = 1.0 / to_boundary
+    for k in range(n1):
+        if free[k]:
+            if dx[k] < 0.0:
+                alpha = min(alpha, x[k] / -dx[k])
+            elif dx[k] > 0.0:
+                alpha = min(alpha, (ub[k] - x[k]) / dx[k])
+    for j in range(p.shape[0]):
+        for k in range(n):
+            lr = ps[j, k] * x[k] + q[j, k] * (x[k + 1] - x[k])
+            dl = p[j, k] * dx[k] + q[j, k] * dx[k + 1]
+            if dl > 0.0:
+                alpha = min(alpha, (1.0 - lr) / dl)
+            elif dl < 0.0:
+                alpha = min(alpha, (1.0 + lr) / -dl)
+    for j in range(P.shape[0]):
+        for k in range(n):
+            e0 = PS[j, k, 0] * x[k] + Q[j, k, 0] * (x[k + 1] - x[k])
+            e1 = PS[j, k, 1] * x[k] + Q[j, k, 1] * (x[k + 1] - x[k])
+            f0 = P[j, k, 0] * dx[k] + Q[j, k, 0] * dx[k + 1]
+            f1 = P[j, k, 1] * dx[k] + Q[j, k, 1] * dx[k + 1]
+            A = f0 * f0 + f1 * f1
+            if A > 0.0:
+                B = e0 * f0 + e1 * f1
+                Cc = 1.0 - e0 * e0 - e1 * e1
+                # the positive root of A a^2 + 2 B a - C = 0, formed without cancellation
+                disc = math.sqrt(B * B + A * Cc)
+                root = Cc / (B + disc) if B > 0.0 else (disc - B) / A
+                alpha = min(alpha, root)
+    return min(1.0, to_boundary * alpha)
+
+
+@njit(**_JIT)
+def phi_change(
+    x, dx, a, t, P, Q, PS, p, q, ps, ra, rb, rs, D, free, ub, rest_start, rest_end, rho, slack, ds
+):
+    """``Phi_t(x + a dx) - Phi_t(x)`` from exact differences; inf if not strictly feasible.
+
+    Feasibility is checked twice: the slack plus its change, and the slack evaluated
+    afresh at the new point as :func:`assemble` and :func:`max_step` evaluate it, so that
+    rounding cannot walk an iterate out of a constraint that is active to 1e-16.
+    """
+    n1 = x.shape[0]
+    n = n1 - 1
+    v = np.empty(n1)
+    dv = np.empty(n1)  # v' - v
+    xn_ = np.empty(n1)
+    for k in range(n1):
+        v[k] = math.sqrt(max(x[k], 0.0))
+        xn = x[k] + a * dx[k] if free[k] else x[k]
+        xn_[k] = xn
+        if free[k]:
+            if not (xn > 0.0 and xn < ub[k]):
+                return math.inf
+            vn = math.sqrt(xn)
+            dv[k] = a * dx[k] / (vn + v[k])
+        else:
+            dv[k] = 0.0
+    dhalf = np.empty(n)
+    half = np.empty(n)
+    dT = 0.0
+    for k in range(n):
+        s = v[k] + v[k + 1]
+        sn = s + dv[k] + dv[k + 1]
+        if not (sn > 0.0):
+            return math.inf
+        half[k] = D[k] / s
+        dhalf[k] = -D[k] * (dv[k] + dv[k + 1]) / (s * sn)
+        dT += 2.0 * dhalf[k]
+    total = t * dT
+    for k in range(n1):
+        if free[k]:
+            total -= math.log1p(a * dx[k] / x[k]) + math.log1p(-a * dx[k] / (ub[k] - x[k]))
+    for j in range(P.shape[0]):
+        for k in range(n):
+            e0 = PS[j, k, 0] * x[k] + Q[j, k, 0] * (x[k + 1] - x[k])
+            e1 = PS[j, k, 1] * x[k] + Q[j, k, 1] * (x[k + 1] - x[k])
+            f0 = a * (P[j, k, 0] * dx[k] + Q[j, k, 0] * dx[k + 1])
+            f1 = a * (P[j, k, 1] * dx[k] + Q[j, k, 1] * dx[k + 1])
+            h = 1.0 - e0 * e0 - e1 * e1
+            dh = -(2.0 * (e0 * f0 + e1 * f1) + f0 * f0 + f1 * f1)
+            g0 = PS[j, k, 0] * xn_[k] + Q[j, k, 0] * (xn_[k + 1] - xn_[k])
+            g1 = PS[j, k, 1] * xn_[k] + Q[j, k, 1] * (xn_[k + 1] - xn_[k])
+            if not (h + dh > 0.0 and 1.0 - g0 * g0 - g1 * g1 > 0.0):
+                return math.inf
+            total -= math.log1p(dh / h)
+    for j in range(p.shape[0]):
+        for k in range(n):
+            lr = ps[j, k] * x[k] + q[j, k] * (x[k + 1] - x[k])
+            dl = a * (p[j, k] * dx[k] + q[j, k] * dx[k + 1])
+            ln = ps[j, k] * xn_[k] + q[j, k] * (xn_[k + 1] - xn_[k])
+            if not (1.0 - lr - dl > 0.0 and 1.0 + lr + dl > 0.0 and abs(ln) < 1.0):
+                return math.inf
+            total -= math.log1p(-dl / (1.0 - lr)) + math.log1p(dl / (1.0 + lr))
+    i0, i1 = _rate_points(n, rest_start, rest_end)
+    for r in range(ra.shape[0]):
+        for i in range(i0, i1):
+            b, y, c0, c1, c2 = _rate_at(r, i, n, x, ra, rb, rs)
+            yn = _rate_at(r, i, n, xn_, ra, rb, rs)[1]
+            dy = a * (c0 * dx[b] + c1 * dx[b + 1] + c2 * dx[b + 2])
+            tau = 0.0
+            dtau = 0.0
+            if i >= 1:
+                tau += half[i - 1]
+                dtau += dhalf[i - 1]
+            if i <= n - 1:
+                tau += half[i]
+                dtau += dhalf[i]
+            sl, dsl = 0.0, 0.0
+            if rho > 0.0:
+                sl, dsl = slack[r, i], a * ds[r, i]
+                if not (sl + dsl > 0.0):
+                    return math.inf
+                total += t * rho * dsl - math.log1p(dsl / sl)
+            for sgn in (1.0, -1.0):
+                h = tau + sl - sgn * y
+                dh = dtau + dsl - sgn * dy
+                if not (h + dh > 0.0 and tau + dtau + sl + dsl - sgn * yn > 0.0):
+                    return math.inf
+                total -= math.log1p(dh / h)
+    return total
+
+
+@njit(**_JIT)
+def _direction(H, C, S, g, rhs, dx):
+    """The Newton direction: 0 exact Hessian, 1 its convex part, 2 with huge pivots.
+
+    The exact Hessian ``H + C`` is used where it is positive definite and gives a
+    descent direction; else the convex part ``H`` (positive definite in exact
+    arithmetic); else ``H`` factorised with rounding's tiny pivots made huge
+    (:func:`ldl_solve`), near the optimum where a run of active rate constraints makes
+    ``H`` rank-one-dominated with a condition number beyond 1e16.
+    """
+    n1 = g.shape[0]
+    for k in range(n1):
+        rhs[k] = -g[k]
+        for b in range(3):
+            S[b, k] = H[b, k] + C[b, k]
+    if ldl_solve(S[0], S[1], S[2], rhs, dx, False):
+        dec = 0.0
+        for k in range(n1):
+            dec -= g[k] * dx[k]
+        if dec >= 0.0:
+            return 0
+    if ldl_solve(H[0], H[1], H[2], rhs, dx, False):
+        return 1
+    ldl_solve(H[0], H[1], H[2], rhs, dx, True)
+    return 2
+
+
+#: Rounding floor of the Newton decrement: a centring also ends when half the decrement
+#: is below STALL_DECREMENT and a full Newton step lowered it by less than STALL_RATIO
+#: (in the quadratic phase it squares). At t ~ 1e11 the gradient's rounding keeps the
+#: decrement at 1e-6 to 1e-3 (measured on waiter_tray), above any fixed tolerance.
+STALL_DECREMENT = 1e-2
+STALL_RATIO = 0.25
+
+
+@njit(**_JIT)
+def barrier_run(
+    x,
+    x_done,
+    t,
+    t_growth,
+    m,
+    gap,
+    newton_tol,
+    max_newton,
+    max_steps,
+    armijo,
+    to_boundary,
+    P,
+    Q,
+    PS,
+    p,
+    q,
+    ps,
+    ra,
+    rb,
+    rs,
+    D,
+    free,
+    ub,
+    rest_start,
+    rest_end,
+    rho,
+    slack,
+    stats,
+    trace,
+):
+    """Run the barrier method from a strictly feasible x (updated in place).
+
+    Centres ``Phi_t`` by damped Newton steps (exact Hessian where it is positive
+    definite, else its convex part, :func:`assemble`) until half the squared Newton
+    decrement is below ``newton_tol``, then multiplies t by ``t_growth``, until ``m / t``
+    is below ``gap`` times the traversal time. With ``rho > 0`` every rate constraint
+    has an elastic slack (``slack``, (n_rates, N+1), updated in place, strictly
+    positive) that the objective charges ``rho`` per second. ``x_done`` receives the
+    last centred point; ``stats`` (Newton steps, final t, steps not on the exact
+    Hessian, final T, last decrement, last direction kind, the t of ``x_done`` or 0);
+    ``trace`` (rows: t, decrement, step, direction kind) the first ``len(trace)``
+    Newton steps. Returns a status code.
+    """
+    n1 = x.shape[0]
+    n = n1 - 1
+    nq = ra.shape[0]
+    g = np.empty(n1)
+    H = np.empty((3, n1))
+    C = np.empty((3, n1))
+    S = np.empty((3, n1))
+    dx = np.empty(n1)
+    rhs = np.empty(n1)
+    sgs = np.zeros((nq, n1))
+    shs = np.ones((nq, n1))
+    shz = np.zeros((nq, n1, 3))
+    ds = np.zeros((nq, n1))
+    i0, i1 = _rate_points(n, rest_start, rest_end)
+    steps = 0
+    convex_steps = 0
+    T = 0.0
+    stats[6] = 0.0
+    while True:
+        prev = math.inf  # the decrement before the last full step
+        for _ in range(max_newton):
+            T = assemble(
+                x,
+                t,
+                P,
+                Q,
+                PS,
+                p,
+                q,
+                ps,
+                ra,
+                rb,
+                rs,
+                D,
+                free,
+                ub,
+                rest_start,
+                rest_end,
+                g,
+                H,
+                C,
+                rho,
+                slack,
+                sgs,
+                shs,
+                shz,
+            )
+            kind = _direction(H, C, S, g, rhs, dx)
+            if kind < 0:
+                stats[0], stats[1], stats[2], stats[3] = steps, t, convex_steps, T
+                return NOT_FACTORISED
+            if kind > 0:
+                convex_steps += 1
+            dec = 0.0
+            for k in range(n1):
+                dec -= g[k] * dx[k]
+            a = max_step(x, dx, P, Q, PS, p, q, ps, free, ub, to_boundary)
+            if rho > 0.0:
+                # back-substitute the slacks' steps; the decrement gains g_s^2 / H_ss
+                amax = 1.0 / to_boundary
+                for r in range(nq):
+                    for i in range(i0, i1):
+                        b = i - 1 if 1 <= i <= n - 1 else (0 if i == 0 else n - 2)
+                        hzdx = (
+                            shz[r, i, 0] * dx[b]
+                            + shz[r, i, 1] * dx[b + 1]
+                            + shz[r, i, 2] * dx[b + 2]
+                        )
+                        ds[r, i] = -(sgs[r, i] + hzdx) / shs[r, i]
+                        dec += sgs[r, i] * sgs[r, i] / shs[r, i]
+                        if ds[r, i] < 0.0:
+                            amax = min(amax, slack[r, i] / -ds[r, i])
+                a = min(a, to_boundary * amax)
+            if 0.5 * dec <= newton_tol:
+                break
+            if 0.5 * dec <= STALL_DECREMENT and dec > STALL_RATIO * prev:
+                break  # rounding's floor: a full Newton step no longer lowers it
+            accepted = False
+            for _ls in range(60):
+                change = phi_change(
+                    x,
+                    dx,
+                    a,
+                    t,
+                    P,
+                    Q,
+                    PS,
+                    p,
+                    q,
+                    ps,
+                    ra,
+                    rb,
+                    rs,
+                    D,
+                    free,
+                    ub,
+                    rest_start,
+                    rest_end,
+                    rho,
+                    slack,
+                    ds,
+                )
+                if change <= -armijo * a * dec:
+                    accepted = True
+                    break
+                a *= 0.5
+            if steps < trace.shape[0]:
+                trace[steps, 0], trace[steps, 1], trace[steps, 2] = t, dec, a
+                trace[steps, 3] = kind
+            steps += 1
+            if not accepted:
+                stats[0], stats[1], stats[2], stats[3] = steps, t, convex_steps, T
+                stats[4], stats[5] = dec, kind
+                return NO_PROGRESS
+            prev = dec if a == 1.0 else math.inf
+            for k in range(n1):
+                x[k] += a * dx[k]
+            if rho > 0.0:
+                for r in range(nq):
+                    for i in range(i0, i1):
+                        slack[r, i] += a * ds[r, i]
+            if steps >= max_steps:
+                stats[0], stats[1], stats[2], stats[3] = steps, t, convex_steps, T
+                return MAX_STEPS_REACHED
+        stats[6] = t  # the last t whose centring finished, and its point
+        x_done[:] = x
+        if m / t <= gap * T:
+            break
+        t *= t_growth
+    stats[0], stats[1], stats[2], stats[3] = steps, t, convex_steps, T
+    return OK
