@@ -18,27 +18,62 @@ every rate three, so the Hessian of the barrier function
 
     phi_t(x) = t T(x) - sum log(slack)
 
-is banded with two sub-diagonals: a Newton step is one banded Cholesky solve, O(N).
+is banded with two sub-diagonals: a Newton step is one banded LDL^T solve, O(N).
 
 **Convexity.** T is convex (``1/(sqrt(a) + sqrt(b))``: one over a concave positive
-function), the cones and rows are convex, so without rates the problem is convex and
-the barrier method's iterates approach its optimum with a gap of at most ``m / t`` (m
-slacks). A rate constraint ``tau_i - |y_i| >= 0`` has ``tau_i`` convex: its slack is not
-concave, the problem is not convex, and the barrier's Hessian can be indefinite; it is
-then regularised (``H + delta I`` until the Cholesky factorisation succeeds), which
-gives a descent direction, so the method converges to a local optimum, as IPOPT does on
-the same problem; the tests compare the two.
+function), the cones and rows are convex, so without rates the problem is convex. A
+rate constraint ``tau_i - |y_i| >= 0`` has ``tau_i`` convex: its slack is not concave,
+the problem is not convex, and the barrier's exact Hessian ``H + C`` can be indefinite
+(``C``: the ``-Hess(tau) / h`` terms, negative semidefinite). Where it is, the Newton
+step uses ``H`` alone, the Hessian of the barrier with every ``tau`` replaced by its
+tangent (the convex-concave procedure's model: positive definite), so every step
+descends and the method converges to a local optimum, as IPOPT does on the same
+problem; the tests compare the two.
 
-**Start.** A strictly feasible point: the jerk-free optimum scaled by ``lambda < 1``.
-Cones and rows are homogeneous in (u, x), so scaling makes them strict; the rates
-scale as ``lambda^(3/2)`` (u by lambda, the stage times by ``lambda^(-1/2)``), so lambda
-is chosen to bring every rate under its limit. This needs the ends at rest (or a
-periodic lap, which this module does not take: its cyclic coupling is not banded); the
-caller falls back to a general solver otherwise.
+**The jerk-limited solve** (:func:`solve_jerk_limited`, the native backend's jerk path).
+Which local optimum depends on the start. A strictly feasible start, the jerk-free
+optimum scaled until its rates fit (:func:`feasible_start`: the scale is
+``(J / j_max)^(2/3)``, about 0.02 on waiter_tray, whose jerk-free profile has rate
+spikes of 300 J at its switches), and a first centring at a small t forget the
+jerk-free profile's shape: on waiter_tray (max_jerk 2) that ends 0.14 % slower than
+IPOPT, which starts at the jerk-free optimum itself. So this solve is *elastic*: it
+starts at the jerk-free optimum scaled by :data:`START_SCALE` (strictly inside its
+cones, rows and bounds; its rates far outside), every rate constraint gains a slack
+``|y_i| <= tau_i + s_i``, ``s_i > 0``, priced at :data:`RHO` seconds per second in the
+objective (an exact penalty: above the rates' multipliers the slacks vanish at the
+optimum), and the first t is ``m / (START_GAP T)``, large enough that the first
+centring stays near the start. Each slack couples only to its own three points, so it
+is eliminated from the Newton system by its Schur complement (a rank-one update of a
+3 x 3 block): the Hessian stays banded. The slacks left at the end (below
+:data:`SLACK_TOL` of their time, or the solve raises :class:`SolverError` and the
+backend falls back to CasADi) are removed by scaling the profile, which keeps every
+other constraint strict. Measured: IPOPT's optimum to 1e-7 (relative) on every
+bundled problem it converges on, including waiter_tray; a curvature spike that forces
+the robot almost to rest under a wheel-jerk limit (paper_sec62 and
+delivery_box_bottle with ``max_wheel_jerk``) is not reached from the jerk-free shape
+and falls back.
+
+**Numerics.** Every slack is formed without cancellation: a cone's ``P x_i + Q
+x_{i+1}`` (``P ~ -Q ~ 1/(2 Delta)``) as ``(P + Q) x_i + Q (x_{i+1} - x_i)``, where the
+difference of neighbours is exact, else an active cone's slack is rounding (1e-14). The
+line search compares ``Phi_t`` changes formed from exact differences and checks every
+slack afresh at the trial point (:mod:`.jerk_kernel`). Near the optimum a run of
+active rates makes ``H`` rank-one-dominated beyond double precision; tiny pivots are
+then replaced by huge ones (Wright's modified Cholesky), and a centring also ends when
+a full step no longer lowers the Newton decrement below rounding's floor.
+
+**Start (plain mode).** A strictly feasible point: the jerk-free optimum scaled by
+``lambda < 1``. Cones and rows are homogeneous in (u, x), so scaling makes them strict;
+the rates scale as ``lambda^(3/2)`` (u by lambda, the stage times by
+``lambda^(-1/2)``), so lambda is chosen to bring every rate under its limit. This
+needs the ends at rest (or a periodic lap, which this module does not take: its cyclic
+coupling is not banded); the caller falls back to a general solver otherwise.
 
 **Stopping.** t grows by :data:`T_GROWTH` per centring until ``m / t`` is below
 ``gap`` times the traversal time; each centring runs Newton steps with a backtracking
-line search on ``phi_t`` until the Newton decrement is below :data:`NEWTON_TOL`.
+line search on ``phi_t`` until the Newton decrement is below :data:`NEWTON_TOL`. The
+inner loops run compiled (numba, :mod:`.jerk_kernel`): 66 Newton steps at 1000 stages
+of the benchmark problem take about 65 ms at load 5 on 2 cores.
 """
 
 from __future__ import annotations
@@ -58,12 +93,15 @@ __all__ = ["solve_barrier", "solve_jerk_limited", "BarrierResult", "JerkResult",
 T_GROWTH = 20.0
 #: A centring stops when half the squared Newton decrement is below this.
 NEWTON_TOL = 1e-7
-#: Newton steps per centring, at most.
-MAX_NEWTON = 80
+#: Newton steps per centring, at most. A centring cut short leaves the next one off
+#: the central path: on waiter_tray (max_jerk 2) a cap of 80 cost 400 steps and a
+#: +0.0008 % optimum, 300 (never reached) 211 steps and IPOPT's optimum.
+MAX_NEWTON = 300
 #: Armijo fraction of the line search.
 ARMIJO = 0.25
-#: Newton steps in all, at most (a safeguard: the bundled problems need 30-200).
-MAX_STEPS = 2000
+#: Newton steps in all, at most (the bundled problems need 60-220): bounds the time a
+#: solve that does not converge costs before the caller falls back.
+MAX_STEPS = 1000
 #: Fraction of the distance to the nearest cone, row or bound a step may go.
 TO_BOUNDARY = 0.99
 #: Relative gap ``m / (t T)`` within which a point where rounding stopped the method

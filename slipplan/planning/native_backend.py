@@ -28,6 +28,17 @@ the gap asked for.
 Infeasible problems raise the errors of :mod:`.diagnose` with the same words, ``s`` and
 ``constraint`` as the TOPP-RA backend.
 
+Jerk limits (constraints between stages, :class:`~slipplan.slipmodel.RateConstraints`)
+are not a stage-wise property, so the passes cannot impose them; the backend solves the
+jerk-free problem first and then the jerk-limited one from it with the elastic barrier
+method of :mod:`.barrier` (banded Newton steps, compiled in :mod:`.jerk_kernel`), which
+reaches IPOPT's local optimum from the same start on the bundled problems, 50 times
+faster at 1000 stages (``benchmarks/README.md``). It needs both ends at rest and an
+open course; a periodic lap or a moving end, and a barrier solve that does not
+converge, are solved by IPOPT (:mod:`.casadi_backend`) from the same jerk-free optimum
+instead, and :attr:`NativeSolution.jerk_solver` and ``jerk_note`` say so. The profile
+is checked against every limit, the rates included, like every backend's.
+
 The kernel runs compiled (numba) or interpreted, the same source either way
 (:mod:`.native_kernel`, "Why numba"). ``[plan.native] kernel`` (or the ``kernel=``
 override of :func:`slipplan.plan`) chooses: ``compiled``, ``interpreted`` or ``auto``;

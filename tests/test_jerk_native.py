@@ -1,0 +1,132 @@
+"""The native backend's jerk path (elastic barrier method) against CasADi, and its fallbacks.
+
+Every number is checked against something independent: IPOPT's optimum of the same
+discretisation, the jerk re-evaluated from the plan's own speeds and accelerations, and
+finite differences of the compiled barrier function.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+from test_jerk import independent_jerk, line_problem
+
+import slipplan
+from slipplan import CarriedObject, Problem, Robot, Waypoints
+from slipplan.errors import SolverError
+from slipplan.planning import barrier
+from slipplan.planning.discretisation import discretise
+
+
+@pytest.mark.parametrize(
+    "name,keys,n",
+    [
+        ("paper_sine", {"max_jerk": 1.5}, 400),
+        ("delivery_box_bottle", {"max_jerk": 2.0}, 300),
+        ("warehouse_waypoints", {"max_jerk": 1.0, "max_wheel_jerk": 1.5}, 300),
+    ],
+)
+def test_native_reaches_the_ipopt_optimum(name, keys, n):
+    p = slipplan.load_problem(f"problems/{name}.toml").with_robot(**keys).with_plan(grid_points=n)
+    plan = slipplan.plan(p)
+    assert plan.backend == "native" and plan.solution.jerk_solver == "barrier"
+    ref = slipplan.plan(p, "casadi")
+    # the same local optimum: within 1e-5 (the issue asks 0.1 %), or faster
+    assert plan.traversal_time <= ref.traversal_time * (1 + 1e-5)
+    assert plan.traversal_time == pytest.approx(ref.traversal_time, rel=1e-4)
+    if "max_jerk" in keys:
+        j = independent_jerk(plan)
+        assert np.max(np.abs(j)) <= keys["max_jerk"] * (1 + 1e-9)
+
+
+def test_a_periodic_lap_and_a_moving_start_are_handed_to_casadi():
+    course = Waypoints([[0, 0], [2, 0], [2, 1.5], [0, 1.5]], closed=True)
+    robot = Robot(tread=0.3, max_wheel_speed=1.5, max_jerk=1.0)
+    obj = CarriedObject(name="cup", mu_static=0.3, position=(0.05, 0.0))
+    lap = slipplan.plan(Problem(course=course, robot=robot, objects=(obj,)), grid_points=200)
+    assert lap.backend == "native" and lap.periodic
+    assert lap.solution.jerk_solver == "casadi" and "periodic" in lap.solution.jerk_note
+    moving = slipplan.plan(line_problem(2.0), grid_points=101, v_start=0.3)
+    assert moving.solution.jerk_solver == "casadi" and "end speed" in moving.solution.jerk_note
+    assert moving.v[0] == pytest.approx(0.3)
+
+
+def test_a_barrier_solve_that_does_not_converge_falls_back_to_casadi(monkeypatch):
+    def fail(*args, **kwargs):
+        raise SolverError("no convergence (test)")
+
+    monkeypatch.setattr(barrier, "solve_jerk_limited", fail)
+    plan = slipplan.plan(line_problem(2.0), grid_points=101)
+    assert plan.solution.jerk_solver == "casadi"
+    assert "did not converge" in plan.solution.jerk_note
+    assert np.max(np.abs(independent_jerk(plan))) <= 2.0 * (1 + 1e-4)
+
+
+def test_compiled_barrier_derivatives_match_finite_differences():
+    from slipplan.planning import jerk_kernel as jk
+
+    p = slipplan.load_problem("problems/paper_sine.toml")
+    p = p.with_robot(max_jerk=1.5, max_wheel_jerk=2.0).with_plan(grid_points=40)
+    disc = discretise(p)
+    free_disc = dataclasses.replace(disc, rates=None)
+    x_free = slipplan.plan(p.with_robot(max_jerk=np.inf, max_wheel_jerk=np.inf)).v ** 2
+    assert len(x_free) == len(disc.s) and free_disc.rates is None
+    x = 0.9 * x_free
+    tau = barrier.point_times(disc, x)
+    util = np.abs(barrier._rates(disc, x)) / disc.rates.bound
+    slack = np.ascontiguousarray((tau[:, None] * (np.maximum(util - 1, 0) + 0.1)).T)
+    fixed = np.zeros(len(x), dtype=bool)
+    fixed[[0, -1]] = True
+    te = barrier._Terms(disc, fixed)
+    args = (
+        te.P,
+        te.Q,
+        te.P + te.Q,
+        te.p,
+        te.q,
+        te.p + te.q,
+        te.ra,
+        te.rb,
+        te.ra + te.rb,
+        te.D,
+        ~fixed,
+        te.ub,
+        True,
+        True,
+    )
+    # the same C-contiguous float arrays solve_barrier passes (one numba specialisation)
+    args = tuple(
+        np.ascontiguousarray(v, dtype=float) if isinstance(v, np.ndarray) and v.dtype != bool else v
+        for v in args
+    )
+    n1, nq = len(x), slack.shape[0]
+    g, H, C = np.empty(n1), np.empty((3, n1)), np.empty((3, n1))
+    sgs, shs, shz = np.zeros((nq, n1)), np.ones((nq, n1)), np.zeros((nq, n1, 3))
+    t, rho = 30.0, 100.0
+    jk.assemble(x, t, *args, g, H, C, rho, slack, sgs, shs, shz)
+    # the full gradient in x: undo the slacks' Schur complement on g
+    gx = g.copy()
+    for i in range(n1):
+        b = i - 1 if 1 <= i <= n1 - 2 else (0 if i == 0 else n1 - 3)
+        gx[b : b + 3] += shz[:, i, :].T @ (sgs[:, i] / shs[:, i])
+    gx[fixed] = 0.0
+    rng = np.random.default_rng(1)
+    dx = rng.normal(size=n1) * 1e-3 * x_free.max()
+    dx[fixed] = 0.0
+    ds = rng.normal(size=slack.shape) * 1e-3 * slack
+    a = 1e-6
+    change = jk.phi_change(x, dx, a, t, *args, rho, slack, ds)
+    assert change / a == pytest.approx(gx @ dx + np.sum(sgs * ds), rel=1e-4)
+    # the Newton step's second-order term: Phi(x + a d) - Phi(x) + a dec = a^2 dec / 2
+    S, rhs, d = np.empty((3, n1)), np.empty(n1), np.empty(n1)
+    assert jk._direction(H, C, S, g, rhs, d) == 0  # the exact Hessian, positive definite
+    dec = -g @ d + np.sum(sgs**2 / shs)
+    dsn = np.zeros_like(slack)
+    for i in range(n1):
+        b = i - 1 if 1 <= i <= n1 - 2 else (0 if i == 0 else n1 - 3)
+        dsn[:, i] = -(sgs[:, i] + shz[:, i, :] @ d[b : b + 3]) / shs[:, i]
+    a = 1e-4 * min(1.0, jk.max_step(x, d, *args[:6], args[10], args[11], 0.99))
+    second = (jk.phi_change(x, d, a, t, *args, rho, slack, dsn) + a * dec) / (a * a)
+    assert second == pytest.approx(dec / 2, rel=2e-2)
