@@ -7,8 +7,8 @@
 # This notebook shows slipplan's two answers (issue 12) on a short corner with two cups,
 # against the plain time-optimal plan:
 #
-# - **a jerk limit**, `[robot] max_jerk` (m/s^3, the path jerk da/dt), planned with the
-#   CasADi backend;
+# - **a jerk limit**, `[robot] max_jerk` (m/s^3, the path jerk da/dt), planned by the
+#   native backend (the default);
 # - **the `replan` controller**: every `[tracking] replan_period` (0.1 s) it plans the rest
 #   of the course again from the measured place and speed (native kernel, a fraction of
 #   a millisecond here), tracks that plan as the `plan` controller tracks its own, and
@@ -50,9 +50,10 @@ print(f"course {problem.course.length:.2f} m, friction budget mu_min g = "
 # %% [markdown]
 # ## The plans: bang-bang against jerk-limited
 #
-# The plain plan is the native backend's (the default); a jerk limit needs constraints
-# between stages, which only the CasADi backend imposes (warm-started from the jerk-free
-# solution).
+# Both plans are the native backend's (the default); a jerk limit is a constraint between
+# stages, which it imposes by an elastic barrier method started from the jerk-free
+# solution (CasADi, IPOPT from the same start, reaches the same optimum:
+# `tests/test_jerk_native.py`).
 
 # %%
 t0 = time.perf_counter()
@@ -62,7 +63,7 @@ t0 = time.perf_counter()
 smooth = slipplan.plan(jerky)
 t_smooth = time.perf_counter() - t0
 jerk = smooth.columns()["j_mps3"]
-assert smooth.backend == "casadi" and np.nanmax(np.abs(jerk)) <= MAX_JERK * (1 + 1e-6)
+assert smooth.backend == "native" and np.nanmax(np.abs(jerk)) <= MAX_JERK * (1 + 1e-6)
 assert smooth.traversal_time > plain.traversal_time
 print(f"plain plan ({plain.backend}): {plain.traversal_time:.3f} s, planned in "
       f"{1e3 * t_plain:.0f} ms")
@@ -87,9 +88,8 @@ plt.show()
 # controller tracking the plain plan, and the `replan` controller. Both track plans made
 # on the path the guidance drives (the default `plan_path = "driven"`). The servo's
 # acceleration is the robot's speed change over each control period. (A jerk-limited plan
-# is not tracked here: on the driven path every prediction of that path is a CasADi solve,
-# about half a minute on this course; tracked on the course itself, `plan_path =
-# "course"`, it slips, as the driven path's curvature is not the course's.)
+# is not tracked here; tracked on the course itself, `plan_path = "course"`, it slips, as
+# the driven path's curvature is not the course's.)
 
 # %%
 t0 = time.perf_counter()

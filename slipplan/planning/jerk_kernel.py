@@ -10,10 +10,12 @@ functions do the same arithmetic in one compiled pass each (numba, cached on dis
 :mod:`.barrier`'s docstring; this module is its arithmetic only.
 
 Arrays (``N`` stages, ``nb`` balls, ``nr`` rows, ``nq`` rates, all divided by their
-bounds): ``P, Q`` (nb, N, 2) with ``|P x_i + Q x_{i+1}| <= 1``; ``p, q`` (nr, N) with
-``|p x_i + q x_{i+1}| <= 1``; ``ra, rb`` (nq, N) with the stage quantity
-``ra x_i + rb x_{i+1}``; ``D`` (N,) stage lengths, m; ``free`` (N+1,) the points that
-vary; ``ub`` (N+1,) caps on x, (m/s)^2.
+bounds): ``P, Q`` (nb, N, 2) with ``|P x_i + Q x_{i+1}| <= 1`` and ``PS = P + Q``, so
+that the value is formed as ``PS x_i + Q (x_{i+1} - x_i)`` without cancellation; ``p,
+q, ps`` (nr, N) likewise for ``|p x_i + q x_{i+1}| <= 1``; ``ra, rb, rs`` (nq, N) for
+the stage quantity ``ra x_i + rb x_{i+1}``; ``D`` (N,) stage lengths, m; ``free``
+(N+1,) the points that vary; ``ub`` (N+1,) caps on x, (m/s)^2. In the elastic mode
+(``rho > 0``) ``slack`` (nq, N+1) holds each rate constraint's slack, s, at its point.
 
 The line search compares ``Phi_t(x + a dx) - Phi_t(x)`` computed as a sum of exactly
 formed differences (``sqrt``-sum differences through ``(x' - x) / (v' + v)``, slack
@@ -127,6 +129,11 @@ def assemble(
     shz,
 ):
     """Gradient ``g`` and banded Hessian of ``Phi_t`` at x, in place; returns T(x), s.
+
+    With ``rho > 0`` the slacks are eliminated: ``g`` and ``H`` are the reduced ones
+    (Schur complement), and ``sgs``, ``shs``, ``shz`` (nq, N+1[, 3]) receive each
+    slack's gradient, its diagonal Hessian and its coupling to its three points, for
+    the back-substitution ``ds = -(sgs + shz . dx) / shs``.
 
     ``H`` (3, N+1) holds the convex part (diagonal, first and second sub-diagonal),
     ``C`` the rates' ``-Hess(tau) / h`` terms (negative semidefinite: ``tau`` is convex),
