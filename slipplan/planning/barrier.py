@@ -316,9 +316,9 @@ SLACK_MARGIN = 0.1
 #: measured 1e2-1e4 all reach the same optimum on the bundled problems.
 RHO = 1e3
 #: First barrier parameter of the jerk-limited solve, as ``m / (START_GAP T)``:
-#: measured on waiter_tray (max_jerk 2), 0.1 reaches IPOPT's optimum (+0.001 %),
-#: 0.3 is +0.009 %, 1 (a centring that forgets the start) +0.08 %, 0.03 (a long damped
-#: phase) does not reach a small slack at all.
+#: measured on waiter_tray (max_jerk 2), 0.1 reaches IPOPT's optimum in 211 Newton
+#: steps; 0.03, 0.3 and 1 do not converge within MAX_STEPS (the iterates crawl along
+#: nearly active cones), and the backend falls back to CasADi.
 START_GAP = 0.1
 #: Relative gap m / (t T) at which the jerk-limited solve stops.
 JERK_GAP = 1e-6
