@@ -16,8 +16,9 @@ from slipplan.planning.discretisation import discretise
 
 def _solve(problem: Problem):
     disc = discretise(problem)
+    # both plans of the same discretisation (the interior check would tighten stages)
     free = slipplan.plan(problem.with_robot(max_jerk=math.inf, max_wheel_jerk=math.inf),
-                         "casadi")
+                         "casadi", check_interior=False)
     v2 = free.v**2
     u = np.diff(v2) / (2 * disc.deltas)
     rates = sm.rate_values(disc.rates, u, v2, disc.deltas, rest_start=True, rest_end=True,
@@ -42,7 +43,7 @@ def test_barrier_reaches_the_ipopt_optimum_and_keeps_every_limit(name, robot_key
         p = slipplan.load_problem(f"problems/{name}.toml").with_robot(**robot_keys)
     p = p.with_plan(grid_points=n)
     disc, result, T = _solve(p)
-    ref = slipplan.plan(p, "casadi")
+    ref = slipplan.plan(p, "casadi", check_interior=False)
     assert T == pytest.approx(ref.traversal_time, rel=2e-6)
     # every constraint holds, re-checked with the plan's own check
     u = np.diff(result.v2) / (2 * disc.deltas)
