@@ -454,9 +454,9 @@ def test_noise_is_seeded(paper_sine, bundled_plans):
 def test_bad_settings_name_the_key(paper_sine):
     with pytest.raises(ProblemError, match=r"tracking\.lookahed.*unknown key"):
         simulate(paper_sine, "plan", lookahed=0.2)
-    with pytest.raises(ProblemError, match=r"tracking\.control_period.*> 0.*-0\.01"):
+    with pytest.raises(ProblemError, match=r"tracking\.control_period.*must be.*-0\.01"):
         simulate(paper_sine, "plan", control_period=-0.01)
-    with pytest.raises(ProblemError, match=r"lookahead.*> 0.*nan"):
+    with pytest.raises(ProblemError, match=r"lookahead.*must be.*nan"):
         simulate(paper_sine, "plan", lookahead=float("nan"))
     with pytest.raises(ProblemError, match=r"laps.*closed course"):
         simulate(paper_sine, "plan", laps=2)
@@ -528,14 +528,15 @@ def test_cli_compare_prints_a_table_and_writes_a_list(tmp_path, capsys):
     "args,fragment",
     [
         (["--lookahead", "abc"], "--lookahead: expected a number (m), got 'abc'"),
-        (["--lookahead", "-0.1"], "--lookahead: must be > 0 (m), got -0.1"),
-        (["--lookahead", "nan"], "--lookahead: must be a finite number > 0 (m), got nan"),
-        (["--lookahead", "0"], "--lookahead: must be > 0 (m), got 0.0"),
-        (["--laps", "0"], "--laps: must be >= 1 (laps), got 0"),
+        (["--lookahead", "-0.1"], "--lookahead: must be >= 0.0001 and <= 100 (m), got -0.1"),
+        (["--lookahead", "nan"],
+         "--lookahead: must be a finite number >= 0.0001 and <= 100 (m), got nan"),
+        (["--lookahead", "0"], "--lookahead: must be >= 0.0001 and <= 100 (m), got 0.0"),
+        (["--laps", "0"], "--laps: must be >= 1 and <= 1000 (laps), got 0"),
         (["--laps", "2"], "tracking.laps: laps only apply to a closed course"),
         (["--controller", "fast"], "--controller: invalid choice: 'fast'"),
         (["--limiter", "maybe"], "--limiter: invalid choice: 'maybe'"),
-        (["--stop-time", "-3"], "--stop-time: must be > 0 (s), got -3.0"),
+        (["--stop-time", "-3"], "--stop-time: must be > 0 and <= 1e+06 (s), got -3.0"),
         (["--stop-time", "3"], "tracking.stop_time: only the greedy controller"),
     ],
 )

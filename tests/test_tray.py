@@ -239,19 +239,19 @@ BAD = [
         "negative-height",
         _obj("position = [0.1, 0.05]\nfootprint_radius = 0.02\nheight = -0.2\n"),
         "objects[0].height",
-        "> 0",
+        ">= 0.0001 and <= 10 (m), got -0.2",
     ),
     (
         "zero-footprint-radius",
         _obj("position = [0.1, 0.05]\nfootprint_radius = 0.0\n"),
         "objects[0].footprint_radius",
-        "> 0",
+        ">= 0.0001 and <= 10 (m), got 0.0",
     ),
     (
         "negative-footprint-half-length",
         _obj("position = [0.1, 0.05]\nfootprint = [0.02, -0.01]\n"),
         "objects[0].footprint[1]",
-        "> 0",
+        ">= 0.0001 and <= 10 (m), got -0.01",
     ),
     (
         "two-footprints",

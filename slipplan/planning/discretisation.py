@@ -183,7 +183,7 @@ class Discretisation:
         return np.diff(self.s)
 
 
-def _knots(course: Course) -> np.ndarray:
+def grid_knots(course: Course) -> np.ndarray:
     """Arc lengths that must be grid points: ends, curvature jumps and every joint.
 
     The joints (``course.breakpoints``: segment joints, spline knots) are where the
@@ -290,7 +290,7 @@ def _build_grid(
     ramp: float = math.inf,
 ) -> np.ndarray:
     L = course.length
-    knots = _knots(course)
+    knots = grid_knots(course)
     if n_points is not None or step is not None:
         if n_points is not None:
             step = L / max(n_points - 1, 1)
@@ -367,7 +367,7 @@ def discretise(
         given = np.asarray(grid, dtype=float)
         if given.ndim != 1 or not np.all(np.isfinite(given)):
             raise ProblemError("must be a 1-d array of finite arc lengths (m)", key="grid")
-        s = np.unique(np.clip(np.concatenate([given, _knots(course)]), 0.0, course.length))
+        s = np.unique(np.clip(np.concatenate([given, grid_knots(course)]), 0.0, course.length))
     else:
         s = _build_grid(course, settings.grid_step, settings.grid_points,
                         settings.grid_tolerance, ramp_length(problem, friction_margin))
@@ -438,7 +438,7 @@ def _near_joints(course: Course, s: np.ndarray) -> np.ndarray:
 
     Elsewhere the course is smooth and its left and right limits are the same. The two
     grid points around every joint are taken, so that a joint that is not exactly a grid
-    point (one closer than ``1e-9 L`` to another, merged by :func:`_knots`) is covered.
+    point (one closer than ``1e-9 L`` to another, merged by :func:`grid_knots`) is covered.
     """
     joints = np.concatenate([
         np.asarray(course.breakpoints, dtype=float),

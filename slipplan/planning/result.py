@@ -15,7 +15,7 @@ from slipplan import slipmodel as sm
 from slipplan.errors import SolverError
 from slipplan.outputs import write_text
 from slipplan.planning.backend import Solution
-from slipplan.planning.discretisation import Discretisation, _knots, constraints_at
+from slipplan.planning.discretisation import Discretisation, constraints_at, grid_knots
 from slipplan.planning.sampling import (
     PlanSamples,
     arc_length_query,
@@ -575,7 +575,7 @@ class InteriorCheck:
         # each stage: as centred as the piece allows
         knot = np.zeros(N + 1, dtype=bool)
         knot[[0, N]] = True
-        knots = _knots(problem.course)
+        knots = grid_knots(problem.course)
         idx = np.clip(np.searchsorted(s, knots), 0, N)
         knot[idx[np.abs(s[idx] - knots) <= 1e-9 * max(s[-1], 1.0)]] = True
         where = np.flatnonzero(knot)
