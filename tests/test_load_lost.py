@@ -103,6 +103,7 @@ def test_a_lost_object_fell_off_when_there_is_an_outline():
 def test_max_slip_distance_is_checked_like_every_key(write_problem, capsys):
     path = write_problem(BASE + "[tracking]\nmax_slip_distance = -0.01\n")
     assert main(["simulate", str(path)]) == 2
-    assert "tracking.max_slip_distance: must be >= 1e-06 and <= 100 (m), got -0.01" in capsys.readouterr().err
+    assert ("tracking.max_slip_distance: must be >= 1e-06 and <= 100 (m), got -0.01"
+            in capsys.readouterr().err)
     with pytest.raises(ProblemError, match="max_slip_distance"):
         simulate(load_problem(PAPER_ROUND), "plan", max_slip_distance=0.0)

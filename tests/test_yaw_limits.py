@@ -87,4 +87,5 @@ def test_yaw_keys_in_a_problem_file(write_problem, capsys):
     bad = write_problem(BASE.replace("max_wheel_speed = 1.0", "max_wheel_speed = 1.0\n"
                                      "max_yaw_rate = -1"), "bad.toml")
     assert main(["check", str(bad)]) == 2
-    assert "robot.max_yaw_rate: must be >= 0.001 and <= 1000 (rad/s), got -1" in capsys.readouterr().err
+    err = capsys.readouterr().err
+    assert "robot.max_yaw_rate: must be >= 0.001 and <= 1000 (rad/s), got -1" in err
