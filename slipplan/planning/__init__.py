@@ -13,6 +13,7 @@ every constraint before it is returned as a :class:`Plan`.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
 from typing import Any
@@ -228,6 +229,11 @@ def plan(
                           discretise_time=t_disc, interior=interior)
 
 
+#: Excess over a bound inside the stages (relative) up to which :func:`_hold_inside_stages`
+#: scales the profile rather than tightening the stages and solving again.
+SCALE_EXCESS = 1e-3
+
+
 def _hold_inside_stages(problem, disc, solution, cls, options, vs, ve, periodic,
                         warm_start=None):
     """Solve again, with the stages that exceed a constraint inside tightened, until
@@ -235,6 +241,16 @@ def _hold_inside_stages(problem, disc, solution, cls, options, vs, ve, periodic,
 
     Returns the solution that holds and ``(peak utilisation, rounds, time in s)``. The
     solves again start from ``warm_start`` where the backend can use one.
+
+    Where the profile may be scaled (at rest at both ends, or a periodic lap), an
+    excess of at most :data:`SCALE_EXCESS`, or one left after the rounds, is removed by
+    scaling the squared speeds instead: every constraint is homogeneous in ``(u, v^2)``
+    (the speed bounds in ``v^2``), so ``v^2 -> f v^2`` scales every load utilisation,
+    inside the stages too, by ``f`` and every speed utilisation by ``sqrt f``, and the
+    path jerk by ``f^1.5``. It costs ``(1 - sqrt f)`` of the traversal time (1e-4 of
+    excess, 5e-5 of the time) and no solve, where tightening costs a solve and a check
+    per round, and it ends the rounds where the peak moves from stage to stage (a
+    curvature that changes within a few stages).
 
     Raises
     ------
@@ -249,6 +265,18 @@ def _hold_inside_stages(problem, disc, solution, cls, options, vs, ve, periodic,
         load, ratio, speed = check.peaks(solution.v2)
         peak = float(max(load.max(initial=0.0), speed.max(initial=0.0)))
         if peak <= 1.0 + 0.5 * INTERIOR_TOL:
+            return solution, (peak, rounds, time.perf_counter() - t0)
+        scalable = periodic or (vs == 0.0 and ve == 0.0)
+        if scalable and (peak <= 1.0 + SCALE_EXCESS or rounds == INTERIOR_ROUNDS):
+            f = (1.0 - 0.25 * INTERIOR_TOL) / max(load.max(initial=0.0),
+                                                  speed.max(initial=0.0) ** 2, 1.0)
+            solution = dataclasses.replace(
+                solution, v2=solution.v2 * f,
+                periodic_v2=None if solution.periodic_v2 is None else solution.periodic_v2 * f)
+            # the peaks of the scaled profile, exactly: the check is homogeneous too
+            # (its samples and its parabolas are linear in the utilisations)
+            peak = float(max(f * load.max(initial=0.0),
+                             math.sqrt(f) * speed.max(initial=0.0)))
             return solution, (peak, rounds, time.perf_counter() - t0)
         if rounds == INTERIOR_ROUNDS:
             break
