@@ -18,7 +18,10 @@ It measures, on this machine, in one run:
    discretisation.
 
 "plan" times are ``slipplan.plan()`` end to end (grid, constraints, solve, the
-constraint re-check and the plan's outputs); "solver" times start from the
+constraint re-check and the plan's outputs): on the uniform grids of the discretised
+optimum (``check_interior=False``, the problem every solver is given), and for the
+native backend also with the default check inside every stage (and its scaling or
+re-solve); the bundled problems' plans are the defaults; "solver" times start from the
 discretised problem (``Discretisation``), which every solver is given: for the
 backends their own set-up and solve, for copp-py its constraint rows (the half-polygons
 TOPP-RA gets, see :func:`copp_solve`) and its solve.
@@ -184,7 +187,9 @@ def compare(problem: slipplan.Problem, n: int, repeats: int) -> dict:
     Returns, per solver, ``plan`` (median plan() time, s; backends only), ``solver``
     (median time from the discretisation, s) and ``T`` (traversal time, s).
     """
-    kw = {"grid_points": n + 1}
+    # the discretised optimum of every backend (one discretisation, so comparable);
+    # the native plan() with its check inside the stages is timed on its own
+    kw = {"grid_points": n + 1, "check_interior": False}
     reps = max(3, repeats if n <= 4000 else repeats // 4)
     out: dict[str, dict] = {}
     for name in BACKENDS:
@@ -200,7 +205,10 @@ def compare(problem: slipplan.Problem, n: int, repeats: int) -> dict:
                                    for p in plans)
         out[name] = {"plan": t_plan, "solver": solver, "T": plans[-1].traversal_time,
                      "solution": plans[-1].solution}
-    disc = discretise(problem.with_plan(**kw))
+    slipplan.plan(problem, "native", grid_points=n + 1)
+    out["native"]["checked"], _ = timed(
+        lambda: slipplan.plan(problem, "native", grid_points=n + 1), reps)
+    disc = discretise(problem.with_plan(grid_points=n + 1))
     for sides in COPP_SIDES:
         v2 = copp_solve(disc, sides)
         t, v2 = timed(lambda sides=sides: copp_solve(disc, sides), reps)
@@ -212,10 +220,11 @@ def comparison_table(key: str, values, make, repeats: int) -> tuple[list[str], d
     """Rows of solver time (and its ratio to native) and traversal time against CasADi."""
     head = " | ".join(f"{LABELS[s]} [ms] (x native)" for s in SOLVERS)
     rows = [
-        f"| {key} | native plan() [ms] | {head} | native solver / {key.split()[0]} [us] | "
+        f"| {key} | native plan() [ms] | native plan(), checked inside stages [ms] | "
+        f"{head} | native solver / {key.split()[0]} [us] | "
         "native: what ran | "
         + " | ".join(f"{LABELS[s]} T vs CasADi" for s in SOLVERS if s != "casadi") + " |",
-        "| ---: " * (4 + len(SOLVERS) + len(SOLVERS) - 1) + "|",
+        "| ---: " * (5 + len(SOLVERS) + len(SOLVERS) - 1) + "|",
     ]
     results = {}
     for value in values:
@@ -224,7 +233,8 @@ def comparison_table(key: str, values, make, repeats: int) -> tuple[list[str], d
         results[value] = res
         base = res["native"]["solver"]
         T_opt = res["casadi"]["T"]
-        cells = [f"{value}", f"{1e3 * res['native']['plan']:.3f}"]
+        cells = [f"{value}", f"{1e3 * res['native']['plan']:.3f}",
+                 f"{1e3 * res['native']['checked']:.3f}"]
         for s in SOLVERS:
             t = res[s]["solver"]
             cells.append(f"{1e3 * t:.3f}" + ("" if s == "native" else f" ({t / base:.1f}x)"))
@@ -321,8 +331,11 @@ def main() -> int:
     per_object = np.polyfit(OBJECT_COUNTS, [by_k[k]["native"]["solver"] for k in OBJECT_COUNTS],
                             1)
     targets = [
-        ("native, 1000 stages, sine with two objects, plan() end to end (median)", "< 2 ms",
+        ("native, 1000 stages, sine with two objects, plan() end to end (median), the "
+         "discretised optimum (`check_interior=False`)", "< 2 ms",
          f"{1e3 * b1000['native']['plan']:.2f} ms", b1000["native"]["plan"] < 0.002),
+        ("the same with the default check inside every stage (issue 14)", "< 2 ms",
+         f"{1e3 * b1000['native']['checked']:.2f} ms", b1000["native"]["checked"] < 0.002),
         ("its traversal time against CasADi's optimum", "within 0.02 %",
          f"{100 * agree:.5f} %", agree <= 2e-4),
         ("native solver time ~ N^p over N = 1000 ... 16000", "p = 1 (linear)",
