@@ -164,6 +164,25 @@ points = [[0.0, 0.0], [2.0, 0.0], [2.6, 1.0], [1.5, 2.0], [0.0, 1.5]]
     + _obj("cup2", -0.08, -0.1, 0.12),
     "stadium_three_objects": _STADIUM + _robot(0.8) + _obj("a", 0.12, 0.0, 0.15)
     + _obj("b", -0.05, 0.1, 0.2) + _obj("c", 0.0, -0.1, 0.25),
+    # A slalom whose bends' exits meet the wheel limit at the friction limit: the wheel
+    # servo saturated at the start of a period there and the cup slipped (1.025) before
+    # the tracked plan kept r times its mean wheel acceleration under the saturation.
+    "waypoints_slalom_two_objects_wheel_limit": """
+[course]
+type = "waypoints"
+points = [[0.0, 0.0], [0.8, 0.4], [1.6, -0.4], [2.4, 0.4], [3.2, -0.4], [4.0, 0.4], [4.8, 0.0]]
+""" + _robot(0.7, 0.8) + _obj("cup", 0.1, 0.06, 0.1) + _obj("plate", -0.05, -0.09, 0.13),
+    # A closed three-lobed rose, r = 1 + 0.35 cos(3 t), through 15 waypoints.
+    "waypoints_closed_rose_wheel_limit": """
+[course]
+type = "waypoints"
+closed = true
+points = [%s]
+""" % ", ".join(
+        f"[{(1 + 0.35 * math.cos(3 * a)) * math.cos(a):.6f}, "
+        f"{(1 + 0.35 * math.cos(3 * a)) * math.sin(a):.6f}]"
+        for a in (2 * math.pi * k / 15 for k in range(15))
+    ) + _robot(0.7, 1.0) + _obj("cup", 0.06, -0.07, 0.15) + "\n[tracking]\nlaps = 2\n",
 }
 
 
@@ -335,3 +354,36 @@ def test_cli_simulate_reports_the_nominal_ratio_and_writes_the_tracked_plan(
     assert head[:2] == ["t_s", "s_m"] and head[-1] == "binding"
     t_end = float(rows[-1].split(",")[0])
     assert t_end == pytest.approx(m["tracked_time_s"], rel=1e-8)
+
+
+@pytest.mark.parametrize("period", [0.0, 0.01, 0.05])
+def test_admissible_interval_is_checked_at_the_middle_of_the_coming_period(period):
+    # A tracked plan's grid point stands for the middle of a control period (its ripple
+    # factors' steady terms half a period before and after it). The catch-up bound of the
+    # plan command for a period that starts at (s, v) and holds u is the plan's own
+    # constraints at the period's middle, s + v h / 2, at the squared speed there,
+    # v^2 + u v h: checked here against PathConstraints.utilisation at a grid point.
+    from slipplan.planning.discretisation import constraints_at
+    from slipplan.tracking.controllers import _Admissible
+
+    h, tau = 0.01, 0.05
+    cup = CarriedObject(name="cup", position=(0.08, 0.05), mu_static=0.12)
+    problem = slipplan.Problem(course=Sine(0.2, 4.19, 2.0), robot=Robot(0.35, 1.0),
+                               objects=(cup,))
+    servo = ServoBudget(sm.servo_ripple(h, tau), (-0.5 * h, 0.5 * h),
+                        lambda s: np.full(np.shape(s), 0.4))
+    plan = slipplan.plan(problem, servo=servo)
+    admissible = _Admissible(plan)
+    disc = plan.discretisation
+    checked = 0
+    for i in range(5, len(plan.s) - 5, max(1, len(plan.s) // 40)):
+        v = 0.6 * float(plan.v[i])
+        lo, hi = admissible(float(plan.s[i]) - 0.5 * v * period, v, period)
+        assert lo <= hi and math.isfinite(lo) and math.isfinite(hi)
+        here = constraints_at(problem, disc, np.array([plan.s[i]]))
+        for u in (lo, hi):
+            cones, rows, _ = here.utilisation(np.array([u]), np.array([v * v + u * v * period]))
+            worst = max(cones.max(), rows.max() if rows.size else 0.0)
+            assert worst == pytest.approx(1.0, rel=1e-7)
+        checked += 1
+    assert checked >= 20

@@ -24,6 +24,7 @@ import tomllib
 import numpy as np
 import pytest
 
+from slipplan import slipmodel as sm
 from slipplan.problem import parse_problem
 from slipplan.tracking import simulate, tracked_plans
 from slipplan.tracking.simulator import PROJECTION_WINDOW, start_projection
@@ -52,9 +53,10 @@ def _points(t: np.ndarray) -> list[list[float]]:
     return [[round(A * math.sin(v), 9), round(0.5 * B * math.sin(2 * v), 9)] for v in t]
 
 
-def _problem(closed: bool):
+def _problem(closed: bool, n_closed: int | None = None):
     if closed:
-        points = _points(np.linspace(0.0, 2 * math.pi, N_CLOSED, endpoint=False))
+        n = N_CLOSED if n_closed is None else n_closed
+        points = _points(np.linspace(0.0, 2 * math.pi, n, endpoint=False))
     else:
         points = _points(np.linspace(-T_OPEN, math.pi + T_OPEN, N_OPEN))
     text = f"""
@@ -175,6 +177,38 @@ def test_closed_eight_two_laps_keep_to_the_branch(eights, controller):
 def test_open_eight_keeps_to_the_branch(eights, controller):
     problem, plans = eights[False]
     _check(problem, simulate(problem, controller, plans=plans), controller)
+
+
+@pytest.mark.parametrize("n_points", [12, 16, 20, 24])
+def test_plan_controller_never_slips_on_an_eight_of_any_waypoint_density(n_points):
+    # The module's eight has 32 waypoints; fewer make a spline whose curvature and
+    # curvature rate differ from the lemniscate's (sharper lobes, other bends). With 16 the
+    # robot, a hair behind its plan where the plan accelerates at the friction limit,
+    # caught up at a bound checked half a control period early (issue: 2 slips, the
+    # first at utilisation 1.0006; the object, moved, later needed 1.053); with 20, where
+    # a bend's friction and wheel limits meet, a wheel servo saturated at the start of a
+    # period and the two wheels' ripple parted (1.0006, then 1.008). Each run:
+    # no slip, peak utilisation at most 1, the run and its second lap within 3 % of the
+    # nominal plans' (standing start and periodic lap; the periodic lap alone) and within
+    # 1 % of its tracked plan.
+    problem = _problem(True, n_points)
+    plans = tracked_plans(problem)
+    run = simulate(problem, "plan", plans=plans)
+    m = run.metrics()
+    # Neither wheel servo saturates (a saturated wheel breaks the ripple budget): the
+    # servo's peak in each period, r times the period's mean wheel acceleration (from
+    # the run's speed and yaw rate), stays under the robot's max_wheel_accel.
+    r, _ = sm.servo_ripple(problem.tracking.control_period, problem.tracking.servo_time_constant)
+    half = 0.5 * problem.robot.tread
+    for wheel in (run.v + half * run.omega, run.v - half * run.omega):
+        peak = r * np.abs(np.diff(wheel)) / problem.tracking.control_period
+        assert peak.max() <= problem.robot.max_wheel_accel
+    assert m["completed"] and m["end"] == "completed"
+    assert m["slip_events"] == 0 and m["max_friction_utilisation"] <= 1.0, m
+    assert m["time_ratio"] <= 1.03 and len(m["lap_time_ratios"]) == 1
+    assert m["lap_time_ratios"][0] <= 1.03
+    assert abs(m["completion_time_s"] / m["tracked_time_s"] - 1) <= 0.01
+    assert m["max_cross_track_m"] <= CROSS_TRACK["plan"]
 
 
 def test_a_start_pose_at_the_crossing_projects_onto_the_branch_it_heads_along():

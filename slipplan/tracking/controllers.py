@@ -323,12 +323,18 @@ def _plan_time_at(plan: Plan, s: float) -> float:
 
 
 class _Admissible:
-    """The path accelerations a plan's own constraints admit at (s, v), fast.
+    """The path accelerations a plan's own constraints admit over a control period, fast.
 
     The plan's constraints (its discretisation, with its servo ripple and margin) on
-    the stage around s, interpolated linearly between the stage's two ends, at
-    ``x = v^2`` (:meth:`slipplan.slipmodel.PathConstraints.accel_bounds`, here
-    for one point at a time).
+    the stage around s, interpolated linearly between the stage's two ends
+    (:meth:`slipplan.slipmodel.PathConstraints.accel_bounds`, here for one point at a
+    time). A tracked plan's grid point stands for the *middle* of a control period (its
+    ripple factors' steady terms are taken half a period before and after it,
+    :class:`~slipplan.planning.discretisation.ServoBudget`), so a period that starts at
+    ``(s, v)`` and holds the path acceleration u is checked at its middle: at
+    ``s + v h / 2`` and ``x = v^2 + u v h`` (the squared speed there, to first order in
+    h; the ``(u h / 2)^2`` left out is below 1e-4 of x at the plans' accelerations and
+    periods), still linear in u inside each norm.
     """
 
     def __init__(self, plan: Plan):
@@ -344,8 +350,14 @@ class _Admissible:
                     st.row_v2_coef[:-1], en.row_v2_coef[1:])
         self.bound = st.row_bound
 
-    def __call__(self, s: float, v: float) -> tuple[float, float]:
-        """``(u_min, u_max)``, m/s^2 (``u_min > u_max``: none)."""
+    def __call__(self, s: float, v: float, period: float = 0.0) -> tuple[float, float]:
+        """``(u_min, u_max)``, m/s^2 (``u_min > u_max``: none).
+
+        ``s`` (m) and ``v`` (m/s) at the start of a control period of ``period`` s
+        (0: at the point itself).
+        """
+        lead = v * period
+        s = s + 0.5 * lead
         if self.closed:
             s = s % float(self.s[-1])
         i = min(max(int(np.searchsorted(self.s, s, side="right")) - 1, 0), self.n - 1)
@@ -354,8 +366,9 @@ class _Admissible:
         lo, hi = -math.inf, math.inf
         if self.radius2.size:
             u0, u1, x0, x1 = self.cone
-            au = (1.0 - w) * u0[i] + w * u1[i]
-            ax = ((1.0 - w) * x0[i] + w * x1[i]) * x
+            xc = (1.0 - w) * x0[i] + w * x1[i]
+            au = (1.0 - w) * u0[i] + w * u1[i] + lead * xc
+            ax = xc * x
             A = np.einsum("ij,ij->i", au, au)
             B = np.einsum("ij,ij->i", au, ax)
             C = np.einsum("ij,ij->i", ax, ax) - self.radius2
@@ -369,8 +382,9 @@ class _Admissible:
                 lo, hi = float(c_lo[ok].max()), float(c_hi[ok].min())
         if self.bound.size:
             a0, a1, b0, b1 = self.row
-            alpha = (1.0 - w) * a0[i] + w * a1[i]
-            bx = ((1.0 - w) * b0[i] + w * b1[i]) * x
+            bc = (1.0 - w) * b0[i] + w * b1[i]
+            alpha = (1.0 - w) * a0[i] + w * a1[i] + lead * bc
+            bx = bc * x
             for al, b, bd in zip(alpha, bx, self.bound, strict=True):
                 if al != 0.0:
                     r1, r2 = (-bd - b) / al, (bd - b) / al
@@ -486,17 +500,18 @@ class PlanCommand(SpeedCommand):
             lap = self.plans.periodic
             target = _plan_speed_at_time(lap, (t - plan.traversal_time) % lap.traversal_time)
         # A robot that fell behind its plan (slower than the plan where it is) catches
-        # up no faster than the plan's own constraints allow where it is. Braking is
+        # up no faster than the plan's own constraints allow over the coming period
+        # (checked at its middle, where the plan's grid points stand). Braking is
         # not held back: the target never brakes harder than the plan does plus what
         # returns the robot to the plan within the period, and a robot left above a
         # profile that brakes at the friction limit could never get back under it.
-        lo, hi = self.admissible(plan)(sigma, inp.v)
+        lo, hi = self.admissible(plan)(sigma, inp.v, self.period)
         accel = self.bounded((target - inp.v) / self.period, lo, hi)
         return inp.v + accel * self.period
 
     def bounded(self, accel: float, lo: float, hi: float) -> float:
         """The path acceleration to command, m/s^2, from the one the plan asks for and
-        the interval ``[lo, hi]`` its constraints admit where the robot is: catching up
+        the interval ``[lo, hi]`` its constraints admit over the coming period: catching up
         is held to ``hi``, braking is not held back (see :meth:`desired_speed`)."""
         return min(accel, hi)
 

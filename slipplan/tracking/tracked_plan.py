@@ -13,11 +13,10 @@ where it acts, instead of a blanket factor on mu:
    acceleration (path acceleration and yaw acceleration), not the centripetal ones, so
    the plan imposes each friction and tipping constraint at both factors
    (:func:`slipplan.slipmodel.path_constraints`): a steady bend pays nothing, a
-   friction-limited straight pays a factor sqrt(r) in time. The wheel-acceleration
-   limit is a limit on the mean over a period when the servo saturates at it (the
-   default); a servo that saturates lower (``servo_max_accel``) lowers the mean the
-   plan may use to that, and one that saturates higher leaves the peak to the plan,
-   ``r a <= max_wheel_accel`` (:func:`actuated_problem`).
+   friction-limited straight pays a factor sqrt(r) in time. That budget holds while
+   neither wheel saturates within a period, so the plan's mean wheel acceleration is at
+   most the saturation (``servo_max_accel``, default the robot's ``max_wheel_accel``)
+   over r, and the peak ``r a`` at most ``max_wheel_accel`` (:func:`actuated_problem`).
 2. **The guidance's own path.** The robot drives the guidance arcs, which anticipate,
    cut and settle around every bend; the objects feel that path's curvature and
    curvature rate. With ``plan_path = "driven"`` (default) the plan is made on the path
@@ -128,10 +127,18 @@ def actuated_problem(problem: Problem, settings: TrackingSettings) -> Problem:
 
     - saturation at or below ``max_wheel_accel`` (by default the servo saturates at the
       robot's ``max_wheel_accel``): the plan may use a mean of ``a_sat`` less
-      :data:`WHEEL_HEADROOM`. A plan that rides the saturation exactly leaves the
-      inverted servo nothing to correct with: a wheel a hair behind its plan stays
-      behind, the two wheels saturate unlike the plan's and bend the path, and a robot
-      left above a profile that brakes at the wheel limit cannot get back under it;
+      :data:`WHEEL_HEADROOM`, divided by the servo ripple r when the plan budgets the
+      ripple (``plan_servo_ripple``), so that the servo's peak at the start of a period,
+      r times the mean, stays under its saturation. A wheel that saturates within a
+      period accelerates flatter than the exponential, the other wheel does not, and the
+      two no longer share one ripple factor: the object's rate terms (path and yaw
+      acceleration) then turn away from the plan's, which the ripple budget of the
+      friction constraints does not cover (measured: 0.07 % over mu_s on a figure eight
+      where a bend's friction and wheel limits meet). A plan that rides the saturation
+      exactly also leaves the inverted servo nothing to correct with: a wheel a hair
+      behind its plan stays behind, the two wheels saturate unlike the plan's and bend
+      the path, and a robot left above a profile that brakes at the wheel limit cannot
+      get back under it;
     - saturation above ``max_wheel_accel`` (an explicit, faster ``servo_max_accel``): the
       servo's peak, r times the mean, must stay within the wheel limit, so the mean may
       be ``max_wheel_accel / r`` (at most ``a_sat``).
@@ -152,10 +159,10 @@ def actuated_problem(problem: Problem, settings: TrackingSettings) -> Problem:
         a_sat = robot.max_wheel_accel
     if not math.isfinite(a_sat):
         return problem
+    r, _ = sm.servo_ripple(settings.control_period, settings.servo_time_constant)
     if a_sat <= robot.max_wheel_accel:
-        limit = a_sat * (1.0 - WHEEL_HEADROOM)
+        limit = a_sat * (1.0 - WHEEL_HEADROOM) / (r if settings.plan_servo_ripple else 1.0)
     else:
-        r, _ = sm.servo_ripple(settings.control_period, settings.servo_time_constant)
         limit = min(a_sat * (1.0 - WHEEL_HEADROOM), robot.max_wheel_accel / r)
     return problem.with_robot(max_wheel_accel=limit)
 
