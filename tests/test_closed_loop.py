@@ -117,6 +117,14 @@ length = 0.25
 curvature_end = 0.0
 """
 
+def _rose(n: int) -> str:
+    """``n`` waypoints on the rose r = 1 + 0.35 cos(3 t), m, as a TOML array."""
+    t = 2.0 * math.pi * np.arange(n) / n
+    r = 1.0 + 0.35 * np.cos(3.0 * t)
+    pts = zip(r * np.cos(t), r * np.sin(t), strict=True)
+    return "[" + ", ".join(f"[{x:.6f}, {y:.6f}]" for x, y in pts) + "]"
+
+
 #: New problems of every course type, as problem files.
 CASES = {
     "line_two_objects": """
@@ -177,12 +185,8 @@ points = [[0.0, 0.0], [0.8, 0.4], [1.6, -0.4], [2.4, 0.4], [3.2, -0.4], [4.0, 0.
 [course]
 type = "waypoints"
 closed = true
-points = [%s]
-""" % ", ".join(
-        f"[{(1 + 0.35 * math.cos(3 * a)) * math.cos(a):.6f}, "
-        f"{(1 + 0.35 * math.cos(3 * a)) * math.sin(a):.6f}]"
-        for a in (2 * math.pi * k / 15 for k in range(15))
-    ) + _robot(0.7, 1.0) + _obj("cup", 0.06, -0.07, 0.15) + "\n[tracking]\nlaps = 2\n",
+points = """ + _rose(15) + "\n[tracking]\nlaps = 2\n" + _robot(0.7, 1.0)
+    + _obj("cup", 0.06, -0.07, 0.15),
 }
 
 
