@@ -117,6 +117,7 @@ length = 0.25
 curvature_end = 0.0
 """
 
+
 def _rose(n: int) -> str:
     """``n`` waypoints on the rose r = 1 + 0.35 cos(3 t), m, as a TOML array."""
     t = 2.0 * math.pi * np.arange(n) / n
@@ -131,20 +132,29 @@ CASES = {
 [course]
 type = "line"
 length = 4.0
-""" + _robot(0.5) + _obj("cup", 0.12, 0.06, 0.15) + _obj("box", -0.1, -0.08, 0.2),
+"""
+    + _robot(0.5)
+    + _obj("cup", 0.12, 0.06, 0.15)
+    + _obj("box", -0.1, -0.08, 0.2),
     "arc_two_objects_wheel_limit": """
 [course]
 type = "arc"
 radius = 0.8
 angle = 3.0
-""" + _robot(0.8, 1.0) + _obj("cup", 0.1, 0.08, 0.1) + _obj("plate", -0.06, -0.1, 0.12),
+"""
+    + _robot(0.8, 1.0)
+    + _obj("cup", 0.1, 0.08, 0.1)
+    + _obj("plate", -0.06, -0.1, 0.12),
     "sine_three_objects_wheel_limit": """
 [course]
 type = "sine"
 amplitude = 0.15
 wavenumber = 4.0
 x_end = 3.2
-""" + _robot(0.8, 0.8) + _obj("a", 0.1, 0.1, 0.05) + _obj("b", -0.08, 0.05, 0.08)
+"""
+    + _robot(0.8, 0.8)
+    + _obj("a", 0.1, 0.1, 0.05)
+    + _obj("b", -0.08, 0.05, 0.08)
     + _obj("c", 0.02, -0.12, 0.1),
     # The issue's failing case: the paper's sine with two cups and a wheel limit.
     "sine_two_cups_wheel_limit": """
@@ -153,25 +163,40 @@ type = "sine"
 amplitude = 0.2
 wavenumber = 4.19
 x_end = 3.0
-""" + _robot(0.8, 0.3) + _obj("cup1", -0.05, 0.10, 0.025) + _obj("cup2", 0.08, -0.06, 0.03),
+"""
+    + _robot(0.8, 0.3)
+    + _obj("cup1", -0.05, 0.10, 0.025)
+    + _obj("cup2", 0.08, -0.06, 0.03),
     "waypoints_open_two_objects": """
 [course]
 type = "waypoints"
 points = [[0.0, 0.0], [1.5, 0.2], [2.5, 1.2], [2.2, 2.5], [1.0, 3.0]]
-""" + _robot(0.8) + _obj("cup", 0.12, -0.05, 0.2) + _obj("tote", -0.05, 0.1, 0.3),
+"""
+    + _robot(0.8)
+    + _obj("cup", 0.12, -0.05, 0.2)
+    + _obj("tote", -0.05, 0.1, 0.3),
     "waypoints_closed_one_object_wheel_limit": """
 [course]
 type = "waypoints"
 closed = true
 points = [[0.0, 0.0], [2.0, 0.0], [2.6, 1.0], [1.5, 2.0], [0.0, 1.5]]
-""" + _robot(0.8, 1.0) + _obj("block", 0.1, 0.1, 0.1),
+"""
+    + _robot(0.8, 1.0)
+    + _obj("block", 0.1, 0.1, 0.1),
     # The issue's other failing case: line - clothoid - arc - clothoid - line, two cups.
-    "corner_two_cups": _CORNER + _robot(0.8) + _obj("cup1", 0.1, 0.1, 0.1)
+    "corner_two_cups": _CORNER
+    + _robot(0.8)
+    + _obj("cup1", 0.1, 0.1, 0.1)
     + _obj("cup2", -0.08, -0.1, 0.12),
-    "corner_two_cups_wheel_limit": _CORNER + _robot(0.8, 1.2) + _obj("cup1", 0.1, 0.1, 0.1)
+    "corner_two_cups_wheel_limit": _CORNER
+    + _robot(0.8, 1.2)
+    + _obj("cup1", 0.1, 0.1, 0.1)
     + _obj("cup2", -0.08, -0.1, 0.12),
-    "stadium_three_objects": _STADIUM + _robot(0.8) + _obj("a", 0.12, 0.0, 0.15)
-    + _obj("b", -0.05, 0.1, 0.2) + _obj("c", 0.0, -0.1, 0.25),
+    "stadium_three_objects": _STADIUM
+    + _robot(0.8)
+    + _obj("a", 0.12, 0.0, 0.15)
+    + _obj("b", -0.05, 0.1, 0.2)
+    + _obj("c", 0.0, -0.1, 0.25),
     # A slalom whose bends' exits meet the wheel limit at the friction limit: the wheel
     # servo saturated at the start of a period there and the cup slipped (1.025) before
     # the tracked plan kept r times its mean wheel acceleration under the saturation.
@@ -179,13 +204,19 @@ points = [[0.0, 0.0], [2.0, 0.0], [2.6, 1.0], [1.5, 2.0], [0.0, 1.5]]
 [course]
 type = "waypoints"
 points = [[0.0, 0.0], [0.8, 0.4], [1.6, -0.4], [2.4, 0.4], [3.2, -0.4], [4.0, 0.4], [4.8, 0.0]]
-""" + _robot(0.7, 0.8) + _obj("cup", 0.1, 0.06, 0.1) + _obj("plate", -0.05, -0.09, 0.13),
+"""
+    + _robot(0.7, 0.8)
+    + _obj("cup", 0.1, 0.06, 0.1)
+    + _obj("plate", -0.05, -0.09, 0.13),
     # A closed three-lobed rose, r = 1 + 0.35 cos(3 t), through 15 waypoints.
     "waypoints_closed_rose_wheel_limit": """
 [course]
 type = "waypoints"
 closed = true
-points = """ + _rose(15) + "\n[tracking]\nlaps = 2\n" + _robot(0.7, 1.0)
+points = """
+    + _rose(15)
+    + "\n[tracking]\nlaps = 2\n"
+    + _robot(0.7, 1.0)
     + _obj("cup", 0.06, -0.07, 0.15),
 }
 
@@ -252,13 +283,10 @@ def test_ripple_is_budgeted_only_where_it_acts():
     # On a circle at steady speed nothing ripples: the speed limit is unchanged.
     r = sm.servo_ripple(0.01, 0.05)
     block = CarriedObject(name="block", position=(0.1, 0.05), mu_static=0.05)
-    line = slipplan.Problem(
-        course=slipplan.Line(2.0), robot=Robot(0.3, 5.0), objects=(block,)
-    )
+    line = slipplan.Problem(course=slipplan.Line(2.0), robot=Robot(0.3, 5.0), objects=(block,))
     plain = slipplan.plan(line)
     rippled = slipplan.plan(line, servo=ServoBudget(r))
-    assert rippled.traversal_time == pytest.approx(plain.traversal_time * math.sqrt(r[0]),
-                                                   rel=2e-3)
+    assert rippled.traversal_time == pytest.approx(plain.traversal_time * math.sqrt(r[0]), rel=2e-3)
     arc = line.replace(course=slipplan.Arc(0.8, 2.0))
     k, dk = np.array([1 / 0.8]), np.array([0.0])
     plain_c = sm.path_constraints(k, dk, arc.robot, arc.objects, arc.g)
@@ -308,8 +336,7 @@ def test_rate_and_steady_terms_add_up_to_the_path_coefficients():
 def test_accel_bounds_are_where_a_constraint_reaches_its_limit():
     rng = np.random.default_rng(3)
     robot = Robot(0.35, 1.0, max_wheel_accel=1.5)
-    objs = [CarriedObject(name="cup", position=(0.1, 0.05), mu_static=0.2,
-                          footprint_radius=0.04)]
+    objs = [CarriedObject(name="cup", position=(0.1, 0.05), mu_static=0.2, footprint_radius=0.04)]
     k, dk = rng.uniform(-2, 2, 30), rng.uniform(-5, 5, 30)
     pc = sm.path_constraints(k, dk, robot, objs, 9.81, servo_ripple=(1.1, 0.9))
     x = rng.uniform(0.0, 0.2, 30)
@@ -372,10 +399,10 @@ def test_admissible_interval_is_checked_at_the_middle_of_the_coming_period(perio
 
     h, tau = 0.01, 0.05
     cup = CarriedObject(name="cup", position=(0.08, 0.05), mu_static=0.12)
-    problem = slipplan.Problem(course=Sine(0.2, 4.19, 2.0), robot=Robot(0.35, 1.0),
-                               objects=(cup,))
-    servo = ServoBudget(sm.servo_ripple(h, tau), (-0.5 * h, 0.5 * h),
-                        lambda s: np.full(np.shape(s), 0.4))
+    problem = slipplan.Problem(course=Sine(0.2, 4.19, 2.0), robot=Robot(0.35, 1.0), objects=(cup,))
+    servo = ServoBudget(
+        sm.servo_ripple(h, tau), (-0.5 * h, 0.5 * h), lambda s: np.full(np.shape(s), 0.4)
+    )
     plan = slipplan.plan(problem, servo=servo)
     admissible = _Admissible(plan)
     disc = plan.discretisation

@@ -226,8 +226,7 @@ class SpeedCommand:
 
     def prediction_horizon(self) -> float:
         """h of Eq. 26/28, s: :func:`~slipplan.tracking.limiter.prediction_horizon`."""
-        return prediction_horizon(self.settings.control_period,
-                                  self.settings.servo_time_constant)
+        return prediction_horizon(self.settings.control_period, self.settings.servo_time_constant)
 
     def guidance_speed(self, progress: float, v: float) -> float:
         """The speed that schedules the look-ahead ``L = L0 + c V^2``, m/s.
@@ -343,11 +342,19 @@ class _Admissible:
         self.closed = disc.closed
         self.n = disc.n_stages
         st, en = disc.start, disc.end
-        self.cone = (st.cone_accel_coef[:-1], en.cone_accel_coef[1:],
-                     st.cone_v2_coef[:-1], en.cone_v2_coef[1:])
+        self.cone = (
+            st.cone_accel_coef[:-1],
+            en.cone_accel_coef[1:],
+            st.cone_v2_coef[:-1],
+            en.cone_v2_coef[1:],
+        )
         self.radius2 = st.cone_radius**2
-        self.row = (st.row_accel_coef[:-1], en.row_accel_coef[1:],
-                    st.row_v2_coef[:-1], en.row_v2_coef[1:])
+        self.row = (
+            st.row_accel_coef[:-1],
+            en.row_accel_coef[1:],
+            st.row_v2_coef[:-1],
+            en.row_v2_coef[1:],
+        )
         self.bound = st.row_bound
 
     def __call__(self, s: float, v: float, period: float = 0.0) -> tuple[float, float]:

@@ -219,8 +219,11 @@ def reference_plans(problem: Problem, backend: str | None = None) -> TrackedPlan
     """
     first, periodic = nominal_plans(problem, backend)
     return TrackedPlans(
-        first=first, periodic=periodic, friction_margin=problem.plan.friction_margin,
-        nominal_first=first, nominal_periodic=periodic,
+        first=first,
+        periodic=periodic,
+        friction_margin=problem.plan.friction_margin,
+        nominal_first=first,
+        nominal_periodic=periodic,
     )
 
 
@@ -244,8 +247,7 @@ def _standing_start(problem: Problem, backend: str | None, seam: float, **option
         settings = problem.plan.replace(
             friction_margin=options.get("friction_margin", problem.plan.friction_margin)
         )
-        disc = discretise(problem, settings, servo=options.get("servo"),
-                          grid=options.get("grid"))
+        disc = discretise(problem, settings, servo=options.get("servo"), grid=options.get("grid"))
         reach = max_end_speed(disc, 0.0, problem.options_for("toppra").polygon_sides)
         v_end = min(seam, reach) * (1.0 - _END_BACKOFF)
         return _plan_holding_between(
@@ -361,8 +363,9 @@ def _plans_on(
     if problem.course.closed:
         lap = _on_path(problem, periodic_path)
         lap_options = dict(options, servo=servo(reference[1].speed_at), grid=grids[1])
-        periodic = _plan_holding_between(lap, backend, periodic=True, v_start=None,
-                                         v_end=None, **lap_options)
+        periodic = _plan_holding_between(
+            lap, backend, periodic=True, v_start=None, v_end=None, **lap_options
+        )
         start = _on_path(problem, first_path)
         first = _standing_start(start, backend, float(periodic.v[0]), **first_options)
         return first, periodic
@@ -433,8 +436,15 @@ def predict_driven_paths(problem: Problem, settings: TrackingSettings, plans: Tr
     # stick-slip integration to pay for).
     dry = problem.replace(tracking=settings)
     run = simulate(
-        dry, "plan", plans=plans, limiter=False, pose_noise=0.0, heading_noise=0.0,
-        friction_scale=_DRY_FRICTION, time_limit=None, **({"laps": 2} if closed else {}),
+        dry,
+        "plan",
+        plans=plans,
+        limiter=False,
+        pose_noise=0.0,
+        heading_noise=0.0,
+        friction_scale=_DRY_FRICTION,
+        time_limit=None,
+        **({"laps": 2} if closed else {}),
     )
     if not run.completed:
         return None
@@ -579,7 +589,14 @@ def tracked_plans(
         first_path, first_map, lap_path, lap_map = predicted
         reference = (plans.first, plans.periodic)
         first, periodic = _plans_on(
-            robot_problem, predictor, margin, ripple, h, reference, first_path, lap_path,
+            robot_problem,
+            predictor,
+            margin,
+            ripple,
+            h,
+            reference,
+            first_path,
+            lap_path,
         )
         new = TrackedPlans(
             first=first,
@@ -591,9 +608,7 @@ def tracked_plans(
             lookahead_speed=schedule,
             **common,
         )
-        change = (
-            _path_change(plans, new, problem.course.length) if plans.path == "driven" else 1.0
-        )
+        change = _path_change(plans, new, problem.course.length) if plans.path == "driven" else 1.0
         plans = new
         held = not scheduled or iteration > SCHEDULE_UPDATES
         if held and change < PATH_TOLERANCE:
@@ -603,7 +618,12 @@ def tracked_plans(
         # grids the predictor's plans there were refined to (one solve each).
         exact = margin * (EXACT_CIRCLE_MARGIN if BACKENDS[backend].exact else 1.0)
         first, periodic = _plans_on(
-            robot_problem, backend, exact, ripple, h, reference,
+            robot_problem,
+            backend,
+            exact,
+            ripple,
+            h,
+            reference,
             plans.first.problem.course,
             plans.periodic.problem.course if plans.periodic is not None else None,
             grids=(plans.first.s, plans.periodic.s if plans.periodic is not None else None),
