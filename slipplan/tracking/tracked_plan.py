@@ -13,11 +13,10 @@ where it acts, instead of a blanket factor on mu:
    acceleration (path acceleration and yaw acceleration), not the centripetal ones, so
    the plan imposes each friction and tipping constraint at both factors
    (:func:`slipplan.slipmodel.path_constraints`): a steady bend pays nothing, a
-   friction-limited straight pays a factor sqrt(r) in time. The wheel-acceleration
-   limit is a limit on the mean over a period when the servo saturates at it (the
-   default); a servo that saturates lower (``servo_max_accel``) lowers the mean the
-   plan may use to that, and one that saturates higher leaves the peak to the plan,
-   ``r a <= max_wheel_accel`` (:func:`actuated_problem`).
+   friction-limited straight pays a factor sqrt(r) in time. That budget holds while
+   neither wheel saturates within a period, so the plan's mean wheel acceleration is at
+   most the saturation (``servo_max_accel``, default the robot's ``max_wheel_accel``)
+   over r, and the peak ``r a`` at most ``max_wheel_accel`` (:func:`actuated_problem`).
 2. **The guidance's own path.** The robot drives the guidance arcs, which anticipate,
    cut and settle around every bend; the objects feel that path's curvature and
    curvature rate. With ``plan_path = "driven"`` (default) the plan is made on the path
@@ -128,10 +127,18 @@ def actuated_problem(problem: Problem, settings: TrackingSettings) -> Problem:
 
     - saturation at or below ``max_wheel_accel`` (by default the servo saturates at the
       robot's ``max_wheel_accel``): the plan may use a mean of ``a_sat`` less
-      :data:`WHEEL_HEADROOM`. A plan that rides the saturation exactly leaves the
-      inverted servo nothing to correct with: a wheel a hair behind its plan stays
-      behind, the two wheels saturate unlike the plan's and bend the path, and a robot
-      left above a profile that brakes at the wheel limit cannot get back under it;
+      :data:`WHEEL_HEADROOM`, divided by the servo ripple r when the plan budgets the
+      ripple (``plan_servo_ripple``), so that the servo's peak at the start of a period,
+      r times the mean, stays under its saturation. A wheel that saturates within a
+      period accelerates flatter than the exponential, the other wheel does not, and the
+      two no longer share one ripple factor: the object's rate terms (path and yaw
+      acceleration) then turn away from the plan's, which the ripple budget of the
+      friction constraints does not cover (measured: 0.07 % over mu_s on a figure eight
+      where a bend's friction and wheel limits meet). A plan that rides the saturation
+      exactly also leaves the inverted servo nothing to correct with: a wheel a hair
+      behind its plan stays behind, the two wheels saturate unlike the plan's and bend
+      the path, and a robot left above a profile that brakes at the wheel limit cannot
+      get back under it;
     - saturation above ``max_wheel_accel`` (an explicit, faster ``servo_max_accel``): the
       servo's peak, r times the mean, must stay within the wheel limit, so the mean may
       be ``max_wheel_accel / r`` (at most ``a_sat``).
@@ -152,10 +159,10 @@ def actuated_problem(problem: Problem, settings: TrackingSettings) -> Problem:
         a_sat = robot.max_wheel_accel
     if not math.isfinite(a_sat):
         return problem
+    r, _ = sm.servo_ripple(settings.control_period, settings.servo_time_constant)
     if a_sat <= robot.max_wheel_accel:
-        limit = a_sat * (1.0 - WHEEL_HEADROOM)
+        limit = a_sat * (1.0 - WHEEL_HEADROOM) / (r if settings.plan_servo_ripple else 1.0)
     else:
-        r, _ = sm.servo_ripple(settings.control_period, settings.servo_time_constant)
         limit = min(a_sat * (1.0 - WHEEL_HEADROOM), robot.max_wheel_accel / r)
     return problem.with_robot(max_wheel_accel=limit)
 
@@ -212,8 +219,11 @@ def reference_plans(problem: Problem, backend: str | None = None) -> TrackedPlan
     """
     first, periodic = nominal_plans(problem, backend)
     return TrackedPlans(
-        first=first, periodic=periodic, friction_margin=problem.plan.friction_margin,
-        nominal_first=first, nominal_periodic=periodic,
+        first=first,
+        periodic=periodic,
+        friction_margin=problem.plan.friction_margin,
+        nominal_first=first,
+        nominal_periodic=periodic,
     )
 
 
@@ -237,8 +247,7 @@ def _standing_start(problem: Problem, backend: str | None, seam: float, **option
         settings = problem.plan.replace(
             friction_margin=options.get("friction_margin", problem.plan.friction_margin)
         )
-        disc = discretise(problem, settings, servo=options.get("servo"),
-                          grid=options.get("grid"))
+        disc = discretise(problem, settings, servo=options.get("servo"), grid=options.get("grid"))
         reach = max_end_speed(disc, 0.0, problem.options_for("toppra").polygon_sides)
         v_end = min(seam, reach) * (1.0 - _END_BACKOFF)
         return _plan_holding_between(
@@ -354,8 +363,9 @@ def _plans_on(
     if problem.course.closed:
         lap = _on_path(problem, periodic_path)
         lap_options = dict(options, servo=servo(reference[1].speed_at), grid=grids[1])
-        periodic = _plan_holding_between(lap, backend, periodic=True, v_start=None,
-                                         v_end=None, **lap_options)
+        periodic = _plan_holding_between(
+            lap, backend, periodic=True, v_start=None, v_end=None, **lap_options
+        )
         start = _on_path(problem, first_path)
         first = _standing_start(start, backend, float(periodic.v[0]), **first_options)
         return first, periodic
@@ -426,8 +436,15 @@ def predict_driven_paths(problem: Problem, settings: TrackingSettings, plans: Tr
     # stick-slip integration to pay for).
     dry = problem.replace(tracking=settings)
     run = simulate(
-        dry, "plan", plans=plans, limiter=False, pose_noise=0.0, heading_noise=0.0,
-        friction_scale=_DRY_FRICTION, time_limit=None, **({"laps": 2} if closed else {}),
+        dry,
+        "plan",
+        plans=plans,
+        limiter=False,
+        pose_noise=0.0,
+        heading_noise=0.0,
+        friction_scale=_DRY_FRICTION,
+        time_limit=None,
+        **({"laps": 2} if closed else {}),
     )
     if not run.completed:
         return None
@@ -572,7 +589,14 @@ def tracked_plans(
         first_path, first_map, lap_path, lap_map = predicted
         reference = (plans.first, plans.periodic)
         first, periodic = _plans_on(
-            robot_problem, predictor, margin, ripple, h, reference, first_path, lap_path,
+            robot_problem,
+            predictor,
+            margin,
+            ripple,
+            h,
+            reference,
+            first_path,
+            lap_path,
         )
         new = TrackedPlans(
             first=first,
@@ -584,9 +608,7 @@ def tracked_plans(
             lookahead_speed=schedule,
             **common,
         )
-        change = (
-            _path_change(plans, new, problem.course.length) if plans.path == "driven" else 1.0
-        )
+        change = _path_change(plans, new, problem.course.length) if plans.path == "driven" else 1.0
         plans = new
         held = not scheduled or iteration > SCHEDULE_UPDATES
         if held and change < PATH_TOLERANCE:
@@ -596,7 +618,12 @@ def tracked_plans(
         # grids the predictor's plans there were refined to (one solve each).
         exact = margin * (EXACT_CIRCLE_MARGIN if BACKENDS[backend].exact else 1.0)
         first, periodic = _plans_on(
-            robot_problem, backend, exact, ripple, h, reference,
+            robot_problem,
+            backend,
+            exact,
+            ripple,
+            h,
+            reference,
             plans.first.problem.course,
             plans.periodic.problem.course if plans.periodic is not None else None,
             grids=(plans.first.s, plans.periodic.s if plans.periodic is not None else None),
