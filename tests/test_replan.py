@@ -161,13 +161,6 @@ def test_replanning_absorbs_a_disturbance_without_slip(corner):
     assert runs["plan"].metrics()["replan_calls"] == 0
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "regression from capping the tracked plans' mean wheel acceleration at the servo's "
-    "saturation over its ripple r (figure-eight fix, tracked_plan.actuated_problem): on "
-    "the replan corner the learning replan creeps twice (2.1 mm, load intact) and "
-    "finishes in 4.87 s against 4.46 s for the margin-1.25 plan (the test wants within "
-    "3 %); with the old cap it crept once, 4.53 s. Not yet understood; see the closing "
-    "note of 2026-12-21"))
 def test_friction_lower_than_the_file_is_learned_online(corner, monkeypatch):
     problem, plans = corner
     dt = problem.tracking.control_period

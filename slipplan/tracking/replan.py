@@ -48,7 +48,12 @@ lowered from what the robot can see:
 
 At the onset of a creep ``f`` falls by :data:`LEARN_STEP` and to at most ``(1 -
 LEARN_BACKOFF)`` times the demand that last held (if the object held any: one that
-breaks away in the first moment of motion tells nothing), but by at most half. While
+breaks away in the first moment of motion tells nothing), but by at most half; an
+object that creeps again within a replanning period of sticking continues its creep
+(it re-stuck under the kinetic-friction plan, and one stuck period's demand is no
+measure of the friction: counted as a new onset, it lowered the estimate a second time
+on notebook 06's corner, to 0.63 of the file's against a true 0.8, and cost 9 % in
+time). While
 any object creeps the plans use the kinetic friction, ``f * min(mu_k / mu_s)`` over the
 load, so that the creeping object is decelerated relative to the tray and sticks again,
 and ``f`` falls by :data:`LEARN_STEP` at each replanning until it does; once every
@@ -68,6 +73,7 @@ the seam would need the periodic lap's grid tiled); the run's metrics report
 from __future__ import annotations
 
 import dataclasses
+import math
 import time
 from types import SimpleNamespace
 
@@ -340,6 +346,7 @@ class ReplanCommand(PlanCommand):
         self._scale_used = self.friction_estimate
         self._next = self.replan_period
         self._seen = [False] * len(problem.objects)
+        self._stuck_at = [-math.inf] * len(problem.objects)
         first = self._first_profile(plans.first, self._scale_used)
         self.profile = first
         self._constraints_by_scale: dict[float, SimpleNamespace] = {}
@@ -375,7 +382,14 @@ class ReplanCommand(PlanCommand):
         if not self.learn or not creeping:
             return self.friction_estimate
         f = self.friction_estimate
-        onsets = [k for k, c in enumerate(creeping) if c and not self._seen[k]]
+        for k, c in enumerate(creeping):
+            if self._seen[k] and not c:
+                self._stuck_at[k] = inp.t
+        # an object that creeps again within a replanning period of sticking continues
+        # its creep: it re-stuck under the kinetic-friction plan, and its one stuck
+        # period's demand is no measure of the friction
+        onsets = [k for k, c in enumerate(creeping) if c and not self._seen[k]
+                  and inp.t - self._stuck_at[k] > self.replan_period + 1e-9]
         if onsets or (any(creeping) and inp.t >= self._next - 1e-9):
             f *= 1.0 - LEARN_STEP  # once per onset or replanning, however many creep
         for k in onsets:
