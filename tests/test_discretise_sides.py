@@ -23,7 +23,7 @@ SEGMENTS = """
 name = "joints"
 [course]
 type = "segments"
-closed = {closed}
+closed = false
 [[course.segments]]
 type = "line"
 length = 0.7
@@ -59,6 +59,18 @@ curvature_jump = "stop"
 """
 
 
+#: The robot and load of the stadium and the loop (the course comes first).
+ONE_CUP = """
+[robot]
+tread = 0.3
+max_wheel_speed = 1.0
+[[objects]]
+name = "cup"
+position = [0.1, 0.05]
+mu_static = 0.3
+[plan]
+{grid}
+"""
 STADIUM = """
 name = "stadium"
 [course]
@@ -78,33 +90,15 @@ length = 1.0
 type = "arc"
 radius = 0.4
 angle = 3.141592653589793
-[robot]
-tread = 0.3
-max_wheel_speed = 1.0
-[[objects]]
-name = "cup"
-position = [0.1, 0.05]
-mu_static = 0.3
-[plan]
-{grid}
-"""
+""" + ONE_CUP
 LOOP = """
 name = "loop"
 [course]
 type = "waypoints"
 closed = true
 points = [[0, 0], [1, 0.2], [1.6, 1.0], [0.8, 1.7], [-0.3, 1.1]]
-[robot]
-tread = 0.3
-max_wheel_speed = 1.0
-[[objects]]
-name = "cup"
-position = [0.1, 0.05]
-mu_static = 0.3
-[plan]
-{grid}
-"""
-TEMPLATES = {"segments": SEGMENTS.replace("{closed}", "false"), "stadium": STADIUM, "loop": LOOP}
+""" + ONE_CUP
+TEMPLATES = {"segments": SEGMENTS, "stadium": STADIUM, "loop": LOOP}
 CASES = [path.name for path in PROBLEMS] + [
     f"{kind} {grid}".strip()
     for kind in TEMPLATES
