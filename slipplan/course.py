@@ -172,6 +172,19 @@ class CurvatureJump:
 # --------------------------------------------------------------------------------------------
 
 
+#: Uniformly spaced probe points of :meth:`Course.rate_profile`, ...
+PROBE_POINTS = 8001
+#: ... whose intervals are split into this many parts, ...
+PROBE_SPLIT = 8
+#: ... while an interval's length times the rate at its ends exceeds this (the local
+#: length over which the curvature changes is then sampled at least 1 / PROBE_SPAN
+#: times), ...
+PROBE_SPAN = 0.05
+#: ... up to this many times (a finest spacing of length / 8000 / 8^6, under 0.2 um on a
+#: 100 m course).
+PROBE_DEPTH = 6
+
+
 class Course(abc.ABC):
     """A planar course parametrised by arc length.
 
@@ -358,6 +371,60 @@ class Course(abc.ABC):
     def start_pose(self) -> tuple[float, float, float]:
         """``x`` (m), ``y`` (m) and ``theta`` (rad) at ``s = 0``."""
         return self._start
+
+    def rate_profile(self) -> tuple[np.ndarray, np.ndarray]:
+        """How fast the geometry changes along the course, resolved wherever it changes.
+
+        The rate ``r = max(|kappa|, sqrt|dkappa/ds|)`` (1/m) is the inverse of the local
+        length over which the curvature changes. It is sampled at :data:`PROBE_POINTS`
+        uniformly spaced arc lengths, and every probe interval whose length times the
+        larger rate at its ends exceeds :data:`PROBE_SPAN` is split into
+        :data:`PROBE_SPLIT` parts, up to :data:`PROBE_DEPTH` times: a feature as narrow as
+        a near-cusp of a waypoint spline (a curvature of 100 1/m over a few mm) is then
+        seen, where any fixed sampling would step over it. Computed once per course.
+
+        Returns
+        -------
+        s : ndarray
+            Probe arc lengths from 0 to :attr:`length`, increasing, m.
+        rate : ndarray
+            ``r`` at ``s``, 1/m.
+
+        Raises
+        ------
+        CourseError
+            If the geometry changes faster than the finest probe resolves (a cusp: the
+            curvature grows without bound), naming the place.
+        """
+        cached = self.__dict__.get("_rate_profile")
+        if cached is not None:
+            return cached
+        s = np.linspace(0.0, self._length, PROBE_POINTS)
+        pts = self.evaluate(s)
+        rate = np.maximum(np.abs(pts.kappa), np.sqrt(np.abs(pts.dkappa)))
+        for _ in range(PROBE_DEPTH + 1):
+            wide = np.flatnonzero(np.diff(s) * np.maximum(rate[:-1], rate[1:]) > PROBE_SPAN)
+            if not wide.size:
+                break
+            if _ == PROBE_DEPTH or s[1] - s[0] < 1e-12 * self._length:
+                i = int(wide[np.argmax(rate[wide])])
+                raise CourseError(
+                    f"the curvature changes faster than slipplan resolves near s = "
+                    f"{s[i]:.6g} m (|kappa| or sqrt|dkappa/ds| reaches {rate[i]:.4g} 1/m "
+                    f"over {s[i + 1] - s[i]:.3g} m: a cusp); smooth the course there",
+                    key="course",
+                )
+            h = (s[wide + 1] - s[wide]) / PROBE_SPLIT
+            new = (s[wide, None] + h[:, None] * np.arange(1, PROBE_SPLIT)).ravel()
+            p_new = self.evaluate(new)
+            r_new = np.maximum(np.abs(p_new.kappa), np.sqrt(np.abs(p_new.dkappa)))
+            order = np.argsort(np.concatenate([s, new]), kind="stable")
+            s = np.concatenate([s, new])[order]
+            rate = np.concatenate([rate, r_new])[order]
+        s.flags.writeable = False
+        rate.flags.writeable = False
+        self.__dict__["_rate_profile"] = (s, rate)
+        return s, rate
 
     # ---------------------------------------------------------------- evaluation
 

@@ -145,3 +145,46 @@ def test_interior_check_tightens_a_coarse_uniform_grid():
     # what holding costs is small: under the coarse grid's own error
     assert held.traversal_time >= loose.traversal_time
     assert held.traversal_time <= loose.traversal_time * 1.02
+
+
+#: A closed waypoint spline that turns back sharply near its last point: a curvature
+#: spike of about 140 1/m over a few millimetres, between two grid points of a coarse
+#: grid (the random suite's case that the check once missed).
+CUSP_POINTS = [
+    [1.7676928413395845, 0.08484093935960389], [1.3037211915144646, 1.4120663696412603],
+    [-1.1673053980963326, 1.5174864680530256], [-1.6138233317585466, 0.548119161639504],
+    [-1.717581924281695, -0.6637194297280649], [1.5318786387488381, -0.46421976463085735],
+    [1.785776120085311, -0.11628719267170665], [1.686492029104342, 0.3533533522467268],
+]
+
+
+def _cusp_problem():
+    course = Waypoints(CUSP_POINTS, closed=True)
+    cup = CarriedObject(name="cup", mu_static=0.194, footprint_radius=0.037, height=0.048,
+                        region=((-0.1166, -0.005), (-0.0893, -0.005), (-0.0893, 0.0285),
+                                (-0.1166, 0.0285)))
+    robot = Robot(tread=0.2528, max_wheel_speed=1.15, max_wheel_accel=1.56)
+    return Problem(course=course, robot=robot, objects=(cup,),
+                   plan=PlanSettings(friction_margin=1.445))
+
+
+def test_a_curvature_spike_narrower_than_a_stage_is_held():
+    p = _cusp_problem()
+    probe = p.course.sample(40001)
+    assert np.max(np.abs(probe.kappa)) > 50.0  # the spike is there ...
+    loose = slipplan.plan(p, grid_points=72, check_interior=False)
+    assert plan_peak(p, loose, per_stage=200)[0] > 2.0  # ... and the grid alone misses it
+    held = slipplan.plan(p, grid_points=72)
+    peak, where = plan_peak(p, held, per_stage=200)
+    assert peak <= 1 + INTERIOR_TOL, (peak, where)
+    assert abs(held.interior_utilisation - peak) <= 1e-4
+
+
+def test_a_course_finer_than_its_probe_is_refused(monkeypatch):
+    import slipplan.course as course_module
+    from slipplan.errors import ProblemError
+
+    monkeypatch.setattr(course_module, "PROBE_DEPTH", 0)  # the probe may not refine
+    p = _cusp_problem()
+    with pytest.raises(ProblemError, match=r"course: the curvature changes faster .* near s = "):
+        slipplan.plan(p, grid_points=72)

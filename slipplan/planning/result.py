@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 
 from slipplan import slipmodel as sm
-from slipplan.errors import SolverError
+from slipplan.errors import ProblemError, SolverError
 from slipplan.outputs import write_text
 from slipplan.planning.backend import Solution
 from slipplan.planning.discretisation import Discretisation, constraints_at, grid_knots
@@ -67,14 +67,18 @@ INTERIOR_TOL = 1e-6
 #: least; with the two ends, a parabola through each three neighbours gives the peak
 #: between them ...
 INTERIOR_POINTS = 1
-#: ... and one more pair per this much of the local length ``ell = 1 / max(|kappa|,
-#: sqrt|kappa'|)`` that the longest stage spans (coarse grids), up to
-#: :data:`INTERIOR_MAX_POINTS`.
+#: ... and, inside the stages, one more point per this much of the local length
+#: ``ell = 1 / max(|kappa|, sqrt|kappa'|)`` (taken from the course's fine probe,
+#: :meth:`slipplan.course.Course.rate_profile`, so that a feature narrower than a stage
+#: is seen).
 INTERIOR_SPAN = 0.01
-INTERIOR_MAX_POINTS = 31
-#: Grids whose stages span at most this much of ``ell`` take the constraints inside a
-#: stage interpolated from the grid points' (:class:`InteriorCheck`).
+#: Stages that span at most this much of ``ell`` (with their neighbours) take the
+#: constraints inside interpolated from the grid points' (:class:`InteriorCheck`); the
+#: others are evaluated on the course.
 INTERPOLATE_SPAN = 0.025
+#: Most points at which the check evaluates the course inside the stages; a grid that
+#: needs more (stages far longer than the course's local length) is refused.
+INTERIOR_MAX_SAMPLES = 400_000
 #: How many times the stages that exceed a constraint inside are tightened and the
 #: problem solved again before the planner gives up.
 INTERIOR_ROUNDS = 6
@@ -511,22 +515,30 @@ def max_violation(
     return worst, where, what
 
 
-def interior_fractions(disc: Discretisation) -> tuple[np.ndarray, float]:
-    """Where inside every stage :class:`InteriorCheck` looks, as fractions of the stage.
+def stage_rates(course, disc: Discretisation) -> np.ndarray:
+    """The largest rate ``max(|kappa|, sqrt|kappa'|)`` (1/m) over each stage of ``disc``.
 
-    :data:`INTERIOR_POINTS` equally spaced points, more on a grid whose longest stage
-    spans more of the local length over which the curvature changes (the parabolas
-    between the samples then fit less well). Returns the fractions and that span,
-    ``max Delta / ell`` (dimensionless).
+    Taken from the course's probe (:meth:`slipplan.course.Course.rate_profile`, which
+    resolves features narrower than any stage) and from the stage's two ends (both
+    one-sided limits; a grid finer than the probe). Shape (N,).
     """
-    rate = np.maximum(
+    ps, pr = course.rate_profile()
+    r_int = np.maximum(pr[:-1], pr[1:])  # the larger end of each probe interval
+    a = np.clip(np.searchsorted(ps, disc.s, side="right") - 1, 0, r_int.size - 1)
+    # the probe intervals a_i .. a_{i+1} touch stage i
+    inner = np.maximum(np.maximum.reduceat(r_int, a[:-1]), r_int[a[1:]])
+    ends = np.maximum(
         np.maximum(np.abs(disc.right.kappa[:-1]), np.sqrt(np.abs(disc.right.dkappa[:-1]))),
         np.maximum(np.abs(disc.left.kappa[1:]), np.sqrt(np.abs(disc.left.dkappa[1:]))),
     )
-    span = float(np.max(disc.deltas * rate, initial=0.0))
+    return np.maximum(inner, ends)
+
+
+def _fractions(span: float) -> np.ndarray:
+    """:data:`INTERIOR_POINTS` equally spaced fractions of a stage, and one more pair per
+    :data:`INTERIOR_SPAN` of the local length beyond the first that it ``span`` s."""
     n = INTERIOR_POINTS + 2 * math.ceil(max(span / INTERIOR_SPAN - 1.0, 0.0))
-    n = min(n, INTERIOR_MAX_POINTS)
-    return np.arange(1, n + 1) / (n + 1.0), span
+    return np.arange(1, n + 1) / (n + 1.0)
 
 
 class InteriorCheck:
@@ -538,20 +550,28 @@ class InteriorCheck:
     ends can exceed it in between, most where the stage is long against the length over
     which the curvature changes (at a bend's apex the speed limit is convex in s, and
     the chord of ``v^2`` lies above it). The check takes every constraint of the
-    discretisation (its margin and servo budget) at :func:`interior_fractions` of every
-    stage, once per plan, and estimates each stage's peak by the largest value of the
-    parabola through each three neighbouring samples (ends included): exact for a
-    utilisation quadratic in s, and otherwise off by the third derivative's share, an
-    order of the step smaller than the excess.
+    discretisation (its margin and servo budget) at points inside every stage, once per
+    plan, and estimates each stage's peak by the largest value of the parabola through
+    each three neighbouring samples (ends included): exact for a utilisation quadratic
+    in s, and otherwise off by the third derivative's share, an order of the sample
+    spacing smaller than the excess.
 
-    The constraints inside a stage are the cubic through the coefficients of four grid
-    points around it within one piece between the course's joints
-    (:func:`slipplan.slipmodel.path_constraints` gave them, and they are smooth there:
-    error of order ``(Delta / ell)^4``), and the speed bound that of the curvature
-    interpolated the same way (:func:`slipplan.slipmodel.speed_cap`). Stages of a piece
-    of fewer than three stages, and every stage of a grid whose stages span more than
-    :data:`INTERPOLATE_SPAN` of the local length ``ell``, are evaluated on the course
-    itself (:func:`.discretisation.constraints_at`).
+    How long a stage is against the course is read from the course's probe
+    (:func:`stage_rates`), not from the grid points alone: a near-cusp of a waypoint
+    spline between two grid points (a curvature of 100 1/m over a few mm) would
+    otherwise pass unseen.
+
+    - A stage that spans, with its neighbours, at most :data:`INTERPOLATE_SPAN` of the
+      local length ``ell`` inside one piece between the course's joints (three stages
+      or more) takes its constraints from the cubic through the coefficients of four
+      grid points around it (:func:`slipplan.slipmodel.path_constraints` gave them, and
+      they are smooth there: error of order ``(Delta / ell)^4``), and the speed bound
+      that of the curvature interpolated the same way (:func:`slipplan.slipmodel.
+      speed_cap`), at equally spaced fractions.
+    - Every other stage is evaluated on the course itself
+      (:func:`.discretisation.constraints_at`) at :data:`INTERIOR_POINTS` points and
+      one more per :data:`INTERIOR_SPAN` of the local length, placed where the probe
+      says the curvature changes (denser at a spike).
 
     :func:`slipplan.plan` tightens the stages whose peak exceeds ``1 + INTERIOR_TOL``
     (:meth:`tightened`) and solves again, so that no returned profile exceeds a
@@ -562,38 +582,102 @@ class InteriorCheck:
     problem : Problem
     disc : Discretisation
         The discretisation the profiles are checked against.
+
+    Raises
+    ------
+    ProblemError
+        If the course changes faster than its probe resolves (a cusp), or the grid's
+        stages are so long against the course that the check would need more than
+        :data:`INTERIOR_MAX_SAMPLES` points (a finer grid is then needed).
     """
 
     def __init__(self, problem: Problem, disc: Discretisation):
         self.disc = disc
         s = disc.s
         N = disc.n_stages
-        deltas = disc.deltas
-        self.fractions, span = interior_fractions(disc)
-        F = len(self.fractions)
+        course = problem.course
+        try:
+            rate = stage_rates(course, disc)
+        except ProblemError as err:
+            raise ProblemError(err.detail, problem.source, err.key) from None
+        span = disc.deltas * rate
+        near = span.copy()  # with the neighbours: the interpolation's window
+        near[1:] = np.maximum(near[1:], span[:-1])
+        near[:-1] = np.maximum(near[:-1], span[1:])
         # the four grid points of one smooth piece (between the course's joints) around
         # each stage: as centred as the piece allows
         knot = np.zeros(N + 1, dtype=bool)
         knot[[0, N]] = True
-        knots = grid_knots(problem.course)
+        knots = grid_knots(course)
         idx = np.clip(np.searchsorted(s, knots), 0, N)
         knot[idx[np.abs(s[idx] - knots) <= 1e-9 * max(s[-1], 1.0)]] = True
         where = np.flatnonzero(knot)
         stage = np.arange(N)
         first = where[np.searchsorted(where, stage, side="right") - 1]
         last = where[np.searchsorted(where, stage + 1, side="left")]
-        smooth = (last - first >= 3) & (span <= INTERPOLATE_SPAN)
+        smooth = (last - first >= 3) & (near <= INTERPOLATE_SPAN)
         self._smooth = np.flatnonzero(smooth)
         self._exact = np.flatnonzero(~smooth)
-        window = np.clip(stage - 1, first, last - 3)[self._smooth]
-        pc = _interpolated(disc, self._smooth, window, self.fractions, problem.robot)
+        self.fractions = _fractions(float(span[self._smooth].max(initial=0.0)))
+        if self._smooth.size:
+            window = np.clip(stage - 1, first, last - 3)[self._smooth]
+            self.inner = _interpolated(disc, self._smooth, window, self.fractions,
+                                       problem.robot)
         if self._exact.size:
-            at = (s[self._exact, None] + deltas[self._exact, None] * self.fractions).T.ravel()
-            exact = constraints_at(problem, disc, at)
-            pc = _joined(pc, exact, F)
-        # stage order: fraction-major, the smooth stages and then the exact ones
-        self.order = np.concatenate([self._smooth, self._exact])
-        self.inner = pc
+            self._sample_exact(problem, disc, course)
+
+    def _sample_exact(self, problem: Problem, disc: Discretisation, course) -> None:
+        """Points inside the stages evaluated on the course, and how to gather them.
+
+        Stage i gets ``n_i`` points equally spaced in the coordinate
+        ``G(s) = (INTERIOR_POINTS + 1) g(s) + int_0^s r(s') ds' / INTERIOR_SPAN``
+        (``g`` the grid index, linear over each stage, ``r`` the probe's rate): at least
+        :data:`INTERIOR_POINTS`, and denser where the curvature changes.
+        """
+        s = disc.s
+        ex = self._exact
+        ps, pr = course.rate_profile()
+        r_int = np.maximum(pr[:-1], pr[1:])
+        phi = np.concatenate([[0.0], np.cumsum(r_int * np.diff(ps))]) / INTERIOR_SPAN
+        nodes = np.union1d(ps, s)
+        G = np.interp(nodes, ps, phi) + (INTERIOR_POINTS + 1) * np.interp(
+            nodes, s, np.arange(s.size, dtype=float))
+        g0 = np.interp(s[ex], nodes, G)
+        total = np.interp(s[ex + 1], nodes, G) - g0
+        n = np.maximum(np.ceil(total - 1e-9).astype(int) - 1, INTERIOR_POINTS)
+        if int(n.sum()) > INTERIOR_MAX_SAMPLES:
+            raise ProblemError(
+                f"the grid's stages are too long for the course to be checked between "
+                f"grid points ({int(n.sum())} points needed, at most "
+                f"{INTERIOR_MAX_SAMPLES}); plan on a finer grid",
+                problem.source, "plan.grid_points",
+            )
+        owner = np.repeat(np.arange(ex.size), n)  # exact-stage index of every point
+        k = np.arange(owner.size) - np.repeat(np.cumsum(n) - n, n) + 1.0
+        at = np.interp(g0[owner] + total[owner] * k / (n[owner] + 1.0), G, nodes)
+        i = ex[owner]
+        at = np.clip(at, s[i], s[i + 1])
+        pos = (at - s[i]) / disc.deltas[i]
+        self.exact = constraints_at(problem, disc, at)
+        # rows of every exact stage in order: its start, its points, its end
+        m = ex.size
+        seg = np.cumsum(np.concatenate([[0], n[:-1] + 2]))
+        rows = int(n.sum()) + 2 * m
+        gather = np.empty(rows, dtype=int)  # into [starts (m); points; ends (m)]
+        f = np.empty(rows)
+        gather[seg] = np.arange(m)
+        f[seg] = 0.0
+        gather[seg + n + 1] = m + owner.size + np.arange(m)
+        f[seg + n + 1] = 1.0
+        inside = np.ones(rows, dtype=bool)
+        inside[seg] = inside[seg + n + 1] = False
+        gather[inside] = m + np.arange(owner.size)
+        f[inside] = pos
+        self._ex_owner, self._ex_pos = owner, pos
+        self._ex_seg, self._ex_gather, self._ex_f = seg, gather, f
+        self._ex_row_stage = np.repeat(np.arange(m), n + 2)
+        stage_of = self._ex_row_stage
+        self._ex_same = stage_of[:-2] == stage_of[2:]  # rows k-1, k+1 in one stage
 
     def peaks(self, v2: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Each stage's peak utilisation of the load and wheel constraints, and of speed.
@@ -617,34 +701,48 @@ class InteriorCheck:
         x = np.maximum(np.asarray(v2, dtype=float), 0.0)
         N = disc.n_stages
         u = np.diff(x) / (2.0 * disc.deltas)
-        F = len(self.fractions)
-        o = self.order
-        xi = (x[o, None] + (x[o + 1] - x[o])[:, None] * self.fractions[None, :]).T.ravel()
-        cones, rows, speed = self.inner.utilisation(np.tile(u[o], F), xi)
         (c0, r0, sp0), (c1, r1, sp1) = stage_utilisation(disc, u, x)
-
-        def samples(first, middle, last):
-            # (N, n, F + 2): the stage's start, its interior points, its end
-            mid = np.empty((N, middle.shape[1], F))
-            mid[o] = middle.reshape(F, N, -1).transpose(1, 2, 0)
-            return np.concatenate([first[:, :, None], mid, last[:, :, None]], axis=2)
-
-        f = np.concatenate([[0.0], self.fractions, [1.0]])
-        every = [samples(a, b, c) for a, b, c in ((c0, cones, c1), (r0, rows, r1)) if a.shape[1]]
+        ends0 = np.concatenate([c0, r0], axis=1)  # (N, n): every cone and row
+        ends1 = np.concatenate([c1, r1], axis=1)
         load = np.zeros(N)
         ratio = np.ones(N)
-        if every:
-            vals = np.concatenate(every, axis=1)  # (N, n, F + 2)
-            # the parabolas of each stage's most utilised constraint (the others' peaks
-            # rise above their samples by as little, and stay below it)
-            rows_n = np.arange(N)
-            j = np.argmax(vals.max(axis=2), axis=1)
-            load = _parabola_peak(vals[rows_n, j], f)
-            ends = np.maximum(vals[rows_n, j, 0], vals[rows_n, j, -1])
-            with np.errstate(divide="ignore", invalid="ignore"):
-                ratio = np.where(ends > 0, np.maximum(load / ends, 1.0), np.inf)
-        sp = samples(sp0[:, None], speed[:, None], sp1[:, None])[:, 0]
-        return load, ratio, _parabola_peak(sp, f)
+        speed = np.zeros(N)
+        o = self._smooth
+        if o.size:
+            F = len(self.fractions)
+            M = o.size
+            xi = (x[o, None] + (x[o + 1] - x[o])[:, None] * self.fractions[None, :]).T.ravel()
+            cones, rows, sp = self.inner.utilisation(np.tile(u[o], F), xi)
+            mid = np.concatenate([cones, rows], axis=1).reshape(F, M, -1).transpose(1, 2, 0)
+            f = np.concatenate([[0.0], self.fractions, [1.0]])
+            if mid.shape[1]:
+                vals = np.concatenate([ends0[o, :, None], mid, ends1[o, :, None]], axis=2)
+                # the parabolas of each stage's most utilised constraint (the others'
+                # peaks rise above their samples by as little, and stay below it)
+                j = np.argmax(vals.max(axis=2), axis=1)
+                pick = vals[np.arange(M), j]
+                load[o] = _parabola_peak(pick, f)
+                ratio[o] = _ratio(load[o], np.maximum(pick[:, 0], pick[:, -1]))
+            spv = np.concatenate([sp0[o, None], sp.reshape(F, M).T, sp1[o, None]], axis=1)
+            speed[o] = _parabola_peak(spv, f)
+        e = self._exact
+        if e.size:
+            i = e[self._ex_owner]
+            xi = x[i] + (x[i + 1] - x[i]) * self._ex_pos
+            cones, rows, sp = self.exact.utilisation(u[i], xi)
+            g, seg, same = self._ex_gather, self._ex_seg, self._ex_same
+            vals = np.concatenate([ends0[e], np.concatenate([cones, rows], axis=1),
+                                   ends1[e]])[g]
+            if vals.shape[1]:
+                j = np.argmax(np.maximum.reduceat(vals, seg, axis=0), axis=1)
+                pick = vals[np.arange(len(g)), j[self._ex_row_stage]]
+                load[e] = _segmented_peak(pick, self._ex_f, seg, same)
+                m = e.size
+                ends = np.maximum(pick[seg], pick[np.concatenate([seg[1:], [len(g)]]) - 1])
+                ratio[e] = _ratio(load[e], ends[:m])
+            spv = np.concatenate([sp0[e], sp, sp1[e]])[g]
+            speed[e] = _segmented_peak(spv, self._ex_f, seg, same)
+        return load, ratio, speed
 
     def tightened(self, disc: Discretisation, v2: np.ndarray, load: np.ndarray,
                   ratio: np.ndarray, speed: np.ndarray, periodic: bool = False
@@ -781,6 +879,31 @@ def _parabola_peak(values: np.ndarray, f: np.ndarray) -> np.ndarray:
         top = y0 + d01 * (t - f0) + c * (t - f0) * (t - f1)
         peak = np.maximum(peak, np.where(c < 0, top, peak))
     return peak
+
+
+def _segmented_peak(values: np.ndarray, f: np.ndarray, seg: np.ndarray,
+                    same: np.ndarray) -> np.ndarray:
+    """:func:`_parabola_peak` of every segment of rows: ``values`` and their positions
+    ``f`` in one array, the segments starting at ``seg``; ``same[k]`` says whether rows
+    ``k`` and ``k + 2`` lie in one segment (a parabola through rows ``k .. k + 2``)."""
+    y0, y1, y2 = values[:-2], values[1:-1], values[2:]
+    f0, f1, f2 = f[:-2], f[1:-1], f[2:]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        d01 = (y1 - y0) / (f1 - f0)
+        d12 = (y2 - y1) / (f2 - f1)
+        c = (d12 - d01) / (f2 - f0)
+        t = np.clip(0.5 * (f0 + f1) - d01 / (2.0 * c), f0, f2)
+        top = y0 + d01 * (t - f0) + c * (t - f0) * (t - f1)
+    best = values.copy()
+    best[1:-1] = np.where(same & (c < 0) & (top > y1), top, y1)
+    return np.maximum.reduceat(best, seg)
+
+
+def _ratio(peak: np.ndarray, ends: np.ndarray) -> np.ndarray:
+    """A constraint's peak over its larger value at the stage's ends (>= 1; infinite
+    where it is zero at both)."""
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return np.where(ends > 0, np.maximum(peak / ends, 1.0), np.inf)
 
 
 def build_plan(
