@@ -372,6 +372,18 @@ class Course(abc.ABC):
         """``x`` (m), ``y`` (m) and ``theta`` (rad) at ``s = 0``."""
         return self._start
 
+    def probe(self) -> CoursePoints:
+        """The course at :data:`PROBE_POINTS` uniformly spaced arc lengths (as
+        :meth:`sample`), computed once per course: the automatic grid and
+        :meth:`rate_profile` read it on every plan."""
+        cached = self.__dict__.get("_probe")
+        if cached is None:
+            cached = self.sample(PROBE_POINTS)
+            for name in ("s", "x", "y", "theta", "kappa", "dkappa"):
+                getattr(cached, name).flags.writeable = False
+            self.__dict__["_probe"] = cached
+        return cached
+
     def rate_profile(self) -> tuple[np.ndarray, np.ndarray]:
         """How fast the geometry changes along the course, resolved wherever it changes.
 
@@ -399,8 +411,8 @@ class Course(abc.ABC):
         cached = self.__dict__.get("_rate_profile")
         if cached is not None:
             return cached
-        s = np.linspace(0.0, self._length, PROBE_POINTS)
-        pts = self.evaluate(s)
+        pts = self.probe()
+        s = np.asarray(pts.s)
         rate = np.maximum(np.abs(pts.kappa), np.sqrt(np.abs(pts.dkappa)))
         for _ in range(PROBE_DEPTH + 1):
             wide = np.flatnonzero(np.diff(s) * np.maximum(rate[:-1], rate[1:]) > PROBE_SPAN)

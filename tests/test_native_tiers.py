@@ -90,3 +90,29 @@ def test_vectorised_bands_on_random_coefficients_with_flat_constraints():
     np.testing.assert_array_equal(b_vec, b_loop)
     np.testing.assert_array_equal(cap_vec, cap_loop)
     assert np.isinf(b_loop[:, :, 1]).sum() >= 3  # the flat ones really are flat
+
+
+@pytest.mark.parametrize("path", PROBLEMS, ids=lambda p: p.stem)
+def test_compiled_interior_check_equals_the_numpy_one(path, monkeypatch):
+    # InteriorCheck takes its interpolated stages through a compiled loop when the
+    # compiled kernel is loaded (this module imports it) and through numpy otherwise:
+    # the same peaks up to rounding, on a fine grid and a coarse one, on the plan's
+    # profile and on one 3 % above it (peaks over 1, the case the check exists for).
+    from slipplan.planning import result
+
+    problem = slipplan.load_problem(path)
+    interpolated = 0
+    for n in (401, 61):
+        plan = slipplan.plan(problem, grid_points=n, check_interior=False)
+        disc = plan.discretisation
+        compiled = result.InteriorCheck(problem, disc)
+        assert (compiled._kernel is not None) == bool(compiled._smooth.size)
+        interpolated += compiled._smooth.size
+        with monkeypatch.context() as m:
+            m.setattr(result, "_compiled_kernel_loaded", lambda: False)
+            reference = result.InteriorCheck(problem, disc)
+        assert reference._kernel is None
+        for v2 in (plan.v**2, 1.03 * plan.v**2):
+            for a, b in zip(compiled.peaks(v2), reference.peaks(v2), strict=True):
+                np.testing.assert_allclose(a, b, rtol=1e-12, atol=1e-15)
+    assert interpolated > 0  # the compiled loop was compared

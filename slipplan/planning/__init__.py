@@ -218,15 +218,15 @@ def plan(
             if err.s is not None or cls.diagnoses_infeasibility:
                 raise
             _locate(err, name, disc, vs * vs, ve * ve, periodic, problem)
-        interior = (math.nan, 0, 0.0)
+        interior, util = (math.nan, 0, 0.0), None
         if check_interior:
             status.step("checking the profile inside the stages")
-            solution, interior = _hold_inside_stages(
+            solution, interior, util = _hold_inside_stages(
                 problem, disc, solution, cls, options, vs, ve, periodic, warm_start
             )
         status.step("checking the profile")
         return build_plan(problem, disc, solution, backend=name, periodic=periodic,
-                          discretise_time=t_disc, interior=interior)
+                          discretise_time=t_disc, interior=interior, util=util)
 
 
 #: Excess over a bound inside the stages (relative) up to which :func:`_hold_inside_stages`
@@ -239,8 +239,10 @@ def _hold_inside_stages(problem, disc, solution, cls, options, vs, ve, periodic,
     """Solve again, with the stages that exceed a constraint inside tightened, until
     none does (:class:`~slipplan.planning.result.InteriorCheck`).
 
-    Returns the solution that holds and ``(peak utilisation, rounds, time in s)``. The
-    solves again start from ``warm_start`` where the backend can use one.
+    Returns the solution that holds, ``(peak utilisation, rounds, time in s)`` and the
+    solution's utilisations at the stages' ends (:func:`~slipplan.planning.result.
+    stage_utilisation`, which the check computed). The solves again start from
+    ``warm_start`` where the backend can use one.
 
     Where the profile may be scaled (at rest at both ends, or a periodic lap), an
     excess of at most :data:`SCALE_EXCESS`, or one left after the rounds, is removed by
@@ -265,7 +267,7 @@ def _hold_inside_stages(problem, disc, solution, cls, options, vs, ve, periodic,
         load, ratio, speed = check.peaks(solution.v2)
         peak = float(max(load.max(initial=0.0), speed.max(initial=0.0)))
         if peak <= 1.0 + 0.5 * INTERIOR_TOL:
-            return solution, (peak, rounds, time.perf_counter() - t0)
+            return solution, (peak, rounds, time.perf_counter() - t0), check.last[1]
         scalable = periodic or (vs == 0.0 and ve == 0.0)
         if scalable and (peak <= 1.0 + SCALE_EXCESS or rounds == INTERIOR_ROUNDS):
             f = (1.0 - 0.25 * INTERIOR_TOL) / max(load.max(initial=0.0),
@@ -277,7 +279,8 @@ def _hold_inside_stages(problem, disc, solution, cls, options, vs, ve, periodic,
             # (its samples and its parabolas are linear in the utilisations)
             peak = float(max(f * load.max(initial=0.0),
                              math.sqrt(f) * speed.max(initial=0.0)))
-            return solution, (peak, rounds, time.perf_counter() - t0)
+            util = tuple((c * f, r * f, sp * math.sqrt(f)) for c, r, sp in check.last[1])
+            return solution, (peak, rounds, time.perf_counter() - t0), util
         if rounds == INTERIOR_ROUNDS:
             break
         tight = check.tightened(tight, solution.v2, load, ratio, speed, periodic)

@@ -42,6 +42,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from slipplan.course import PROBE_POINTS as _COURSE_PROBE_POINTS
 from slipplan.course import Course, CoursePoints
 from slipplan.errors import ProblemError
 from slipplan.problem import PlanSettings, Problem
@@ -78,8 +79,9 @@ DEFAULT_GRID_TOLERANCE = 1e-3
 #: Stages between two consecutive knots, at least: a piece between two stops needs two
 #: so that the profile can rise between them.
 MIN_STAGES_PER_PIECE = 2
-#: Points of the probe sample that measures how fast the curvature changes.
-PROBE_POINTS = 8001
+#: Points of the probe sample that measures how fast the curvature changes
+#: (:meth:`slipplan.course.Course.probe`).
+PROBE_POINTS = _COURSE_PROBE_POINTS
 
 
 @dataclass(frozen=True)
@@ -257,7 +259,7 @@ def local_spacing(
     spacing : ndarray
         Wanted grid spacing at each probe point, m.
     """
-    probe = course.sample(PROBE_POINTS)
+    probe = course.probe()
     rate = np.maximum(np.abs(probe.kappa), np.sqrt(np.abs(probe.dkappa)))
     # Use both one-sided values at jumps, and look a little ahead and behind.
     window = max(3, int(0.01 * PROBE_POINTS) | 1)

@@ -619,10 +619,27 @@ class InteriorCheck:
         self._smooth = np.flatnonzero(smooth)
         self._exact = np.flatnonzero(~smooth)
         self.fractions = _fractions(float(span[self._smooth].max(initial=0.0)))
+        self._robot = problem.robot
+        self._kernel = None
         if self._smooth.size:
             window = np.clip(stage - 1, first, last - 3)[self._smooth]
-            self.inner = _interpolated(disc, self._smooth, window, self.fractions,
-                                       problem.robot)
+            if _compiled_kernel_loaded():
+                from slipplan.planning import interior_kernel
+
+                self._kernel = interior_kernel.interpolated_peaks
+                self._parabolas = interior_kernel.parabola_peaks
+                self._window = np.ascontiguousarray(window, dtype=np.int64)
+                self._stages = np.ascontiguousarray(self._smooth, dtype=np.int64)
+                self._coeffs = tuple(
+                    np.ascontiguousarray(a, dtype=float) for pc, pts in
+                    ((disc.start, disc.right), (disc.end, disc.left)) for a in
+                    (pc.cone_accel_coef, pc.cone_v2_coef, pc.row_accel_coef,
+                     pc.row_v2_coef, pts.kappa))
+                self._bounds = (np.ascontiguousarray(disc.start.cone_radius, dtype=float),
+                                np.ascontiguousarray(disc.start.row_bound, dtype=float))
+            else:
+                self.inner = _interpolated(disc, self._smooth, window, self.fractions,
+                                           problem.robot)
         if self._exact.size:
             self._sample_exact(problem, disc, course)
 
@@ -696,19 +713,39 @@ class InteriorCheck:
             That constraint's peak over its larger value at the stage's two ends (>= 1).
         speed : ndarray, shape (N,)
             The largest speed utilisation over each stage.
+
+        The profile's utilisations at the stages' ends (:func:`stage_utilisation`)
+        are kept in ``last``, with the squared speeds they are for, for
+        :func:`build_plan`.
         """
         disc = self.disc
         x = np.maximum(np.asarray(v2, dtype=float), 0.0)
         N = disc.n_stages
         u = np.diff(x) / (2.0 * disc.deltas)
-        (c0, r0, sp0), (c1, r1, sp1) = stage_utilisation(disc, u, x)
+        util = stage_utilisation(disc, u, x)
+        self.last = (x, util)
+        (c0, r0, sp0), (c1, r1, sp1) = util
         ends0 = np.concatenate([c0, r0], axis=1)  # (N, n): every cone and row
         ends1 = np.concatenate([c1, r1], axis=1)
         load = np.zeros(N)
         ratio = np.ones(N)
         speed = np.zeros(N)
         o = self._smooth
-        if o.size:
+        if o.size and self._kernel is not None:
+            F = len(self.fractions)
+            M = o.size
+            lo, ra, kin = np.empty(M), np.empty(M), np.empty(F * M)
+            self._kernel(disc.s, x, u, self._stages, self._window, self.fractions,
+                         *self._coeffs, *self._bounds, np.ascontiguousarray(ends0),
+                         np.ascontiguousarray(ends1), lo, ra, kin)
+            load[o], ratio[o] = lo, ra
+            xi = (x[o, None] + (x[o + 1] - x[o])[:, None] * self.fractions[None, :]).T.ravel()
+            sp = _speed_utilisation(xi, sm.speed_cap(kin, self._robot) ** 2)
+            spv = np.concatenate([sp0[o, None], sp.reshape(F, M).T, sp1[o, None]], axis=1)
+            self._parabolas(np.ascontiguousarray(spv),
+                            np.concatenate([[0.0], self.fractions, [1.0]]), lo)
+            speed[o] = lo
+        elif o.size:
             F = len(self.fractions)
             M = o.size
             xi = (x[o, None] + (x[o + 1] - x[o])[:, None] * self.fractions[None, :]).T.ravel()
@@ -899,6 +936,22 @@ def _segmented_peak(values: np.ndarray, f: np.ndarray, seg: np.ndarray,
     return np.maximum.reduceat(best, seg)
 
 
+def _compiled_kernel_loaded() -> bool:
+    """Whether this process runs the native backend's compiled kernel (numba is then
+    loaded, and the check's compiled loop costs no start-up)."""
+    import sys
+
+    return "slipplan.planning.native_kernel" in sys.modules
+
+
+def _speed_utilisation(x: np.ndarray, v2_upper: np.ndarray) -> np.ndarray:
+    """``sqrt(x / v2_upper)``, infinite above a zero bound (as
+    :meth:`slipplan.slipmodel.PathConstraints.utilisation`)."""
+    with np.errstate(divide="ignore", invalid="ignore"):
+        speed = np.sqrt(np.maximum(x, 0.0) / v2_upper)
+    return np.where(v2_upper > 0, speed, np.where(x > 0, np.inf, 0.0))
+
+
 def _ratio(peak: np.ndarray, ends: np.ndarray) -> np.ndarray:
     """A constraint's peak over its larger value at the stage's ends (>= 1; infinite
     where it is zero at both)."""
@@ -915,6 +968,7 @@ def build_plan(
     periodic: bool,
     discretise_time: float = 0.0,
     interior: tuple[float, int, float] = (0.0, 0, 0.0),
+    util=None,
 ) -> Plan:
     """Assemble a :class:`Plan` from a backend's solution (squared speeds on the grid).
 
@@ -922,7 +976,8 @@ def build_plan(
     ``u_i = (v2_{i+1} - v2_i) / (2 Delta_i)``, so that the plan is exactly consistent;
     the constraints are then checked on that profile. ``interior`` is what the interior
     check found (:class:`InteriorCheck`): the peak utilisation, the tightening rounds
-    and the time it took, s.
+    and the time it took, s; ``util`` the check's :func:`stage_utilisation` of this
+    very profile, when it has one.
 
     Raises
     ------
@@ -934,7 +989,8 @@ def build_plan(
     x = np.maximum(np.asarray(solution.v2, dtype=float), 0.0)
     s = disc.s
     u = np.diff(x) / (2.0 * np.diff(s))
-    util = stage_utilisation(disc, u, x)
+    if util is None:
+        util = stage_utilisation(disc, u, x)
     worst, where, what = max_violation(disc, u, x, util)
     if not np.all(np.isfinite(x)) or not np.all(np.isfinite(u)) or worst > 1 + FEASIBILITY_TOL:
         raise SolverError(
