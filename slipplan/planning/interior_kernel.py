@@ -30,6 +30,31 @@ from numba import njit
 __all__ = ["interpolated_peaks", "parabola_peaks"]
 
 
+@njit(cache=True, error_model="numpy", nogil=True, inline="always")
+def _row_peak(y, f):  # pragma: no cover - compiled
+    """The largest value over ``[f[0], f[-1]]`` of samples ``y`` at ``f``, with the
+    parabola through every three neighbours (:func:`~slipplan.planning.result.
+    _parabola_peak` for one row)."""
+    K = y.shape[0]
+    peak = y[0]
+    for k in range(1, K):
+        if y[k] > peak:
+            peak = y[k]
+    for k in range(1, K - 1):
+        f0 = f[k - 1]
+        f1 = f[k]
+        f2 = f[k + 1]
+        d01 = (y[k] - y[k - 1]) / (f1 - f0)
+        d12 = (y[k + 1] - y[k]) / (f2 - f1)
+        cc = (d12 - d01) / (f2 - f0)
+        if cc < 0.0:
+            t = min(max(0.5 * (f0 + f1) - d01 / (2.0 * cc), f0), f2)
+            v = y[k - 1] + d01 * (t - f0) + cc * (t - f0) * (t - f1)
+            if v > peak:
+                peak = v
+    return peak
+
+
 @njit(cache=True, error_model="numpy", nogil=True)
 def interpolated_peaks(s, x, u, stages, window, fractions, ca_r, cv_r, ra_r, rv_r, kap_r,
                        ca_l, cv_l, ra_l, rv_l, kap_l, radius, bound, ends0, ends1,
@@ -144,22 +169,7 @@ def interpolated_peaks(s, x, u, stages, window, fractions, ca_r, cv_r, ra_r, rv_
             if top > best:
                 best = top
                 jb = c
-        peak = best
-        for k in range(1, F + 1):
-            f0 = f[k - 1]
-            f1 = f[k]
-            f2 = f[k + 1]
-            y0 = vals[jb, k - 1]
-            y1 = vals[jb, k]
-            y2 = vals[jb, k + 1]
-            d01 = (y1 - y0) / (f1 - f0)
-            d12 = (y2 - y1) / (f2 - f1)
-            cc = (d12 - d01) / (f2 - f0)
-            if cc < 0.0:
-                t = min(max(0.5 * (f0 + f1) - d01 / (2.0 * cc), f0), f2)
-                v = y0 + d01 * (t - f0) + cc * (t - f0) * (t - f1)
-                if v > peak:
-                    peak = v
+        peak = _row_peak(vals[jb], f)
         load[m] = peak
         ends = max(vals[jb, 0], vals[jb, F + 1])
         ratio[m] = max(peak / ends, 1.0) if ends > 0.0 else math.inf
@@ -169,25 +179,5 @@ def interpolated_peaks(s, x, u, stages, window, fractions, ca_r, cv_r, ra_r, rv_
 def parabola_peaks(values, f, out):  # pragma: no cover - compiled
     """:func:`slipplan.planning.result._parabola_peak` of every row of ``values``
     (shape (M, K), samples at the positions ``f``) into ``out`` (shape (M,))."""
-    M, K = values.shape
-    for m in range(M):
-        peak = values[m, 0]
-        for k in range(1, K):
-            if values[m, k] > peak:
-                peak = values[m, k]
-        for k in range(1, K - 1):
-            f0 = f[k - 1]
-            f1 = f[k]
-            f2 = f[k + 1]
-            y0 = values[m, k - 1]
-            y1 = values[m, k]
-            y2 = values[m, k + 1]
-            d01 = (y1 - y0) / (f1 - f0)
-            d12 = (y2 - y1) / (f2 - f1)
-            cc = (d12 - d01) / (f2 - f0)
-            if cc < 0.0:
-                t = min(max(0.5 * (f0 + f1) - d01 / (2.0 * cc), f0), f2)
-                v = y0 + d01 * (t - f0) + cc * (t - f0) * (t - f1)
-                if v > peak:
-                    peak = v
-        out[m] = peak
+    for m in range(values.shape[0]):
+        out[m] = _row_peak(values[m], f)
