@@ -3,10 +3,13 @@
 The replanner's profiles against closed forms (a straight line, one object at the
 reference point: bang-bang at mu g under a speed cap; a start too fast to brake from;
 a window; the friction scale), its profile from rest against the tracked plan it
-replans, the checks of ``replan_period`` (API and command line), and two closed-loop
-runs on a short corner: a disturbance that holds the speed for a second, and a tray
-whose friction is 20 % lower than the file says. Everything here takes about 30-40 s
-on the shared 2-core machine, most of it the two tracked plans.
+replans, the checks of ``replan_period`` (API and command line), and closed-loop runs on
+a short corner: why a profile replanned below the plan stays below it (so that a
+disturbance that only slows the robot costs ``replan`` what it costs ``plan``, over a few
+holds), a hold that makes a cup creep without being taken for low friction, and trays
+whose friction is 20 % and 30 % lower than the file says (10 %: a strict xfail, the first
+creep is in the bend). Everything here takes about 40 s on the shared 2-core machine
+(``-n 0``), most of it the tracked plans (3.5 s each) and the runs (1-2 s each).
 """
 
 from __future__ import annotations
@@ -22,7 +25,7 @@ from slipplan.errors import ProblemError
 from slipplan.planning import plan
 from slipplan.problem import load_problem, parse_problem
 from slipplan.tracking import simulate, tracked_plans
-from slipplan.tracking.replan import LEARN_BACKOFF, ReplanCommand, Replanner
+from slipplan.tracking.replan import ReplanCommand, Replanner
 
 LINE = """
 name = "replan-line"
@@ -66,9 +69,10 @@ def line_replanner():
     return problem, nominal, Replanner(nominal.discretisation)
 
 
-@pytest.mark.parametrize("sigma, v0, scale", [(0.0, 0.0, 1.0), (0.3, 0.2, 1.0),
-                                              (0.7337, 0.45, 1.0), (0.5, 0.1, 0.5),
-                                              (1.2, 0.0, 0.8)])
+@pytest.mark.parametrize(
+    "sigma, v0, scale",
+    [(0.0, 0.0, 1.0), (0.3, 0.2, 1.0), (0.7337, 0.45, 1.0), (0.5, 0.1, 0.5), (1.2, 0.0, 0.8)],
+)
 def test_replanned_profile_is_the_closed_form_bang_bang(line_replanner, sigma, v0, scale):
     problem, _, rp = line_replanner
     a = scale * 0.05 * problem.g
@@ -128,11 +132,15 @@ def test_cli_refuses_a_replan_period_below_the_control_period(tmp_path, capsys):
 
 
 def test_a_closed_course_is_refused_before_planning():
-    loop = parse_problem(tomllib.loads(
-        '[course]\ntype = "waypoints"\nclosed = true\n'
-        'points = [[0.0, 0.0], [2.0, 0.0], [2.6, 1.0], [1.5, 2.0], [0.0, 1.5]]\n'
-        '[robot]\ntread = 0.3\nmax_wheel_speed = 1.0\n'
-        '[[objects]]\nname = "b"\nposition = [0.0, 0.0]\nmu_static = 0.1\n'), "loop")
+    loop = parse_problem(
+        tomllib.loads(
+            '[course]\ntype = "waypoints"\nclosed = true\n'
+            "points = [[0.0, 0.0], [2.0, 0.0], [2.6, 1.0], [1.5, 2.0], [0.0, 1.5]]\n"
+            "[robot]\ntread = 0.3\nmax_wheel_speed = 1.0\n"
+            '[[objects]]\nname = "b"\nposition = [0.0, 0.0]\nmu_static = 0.1\n'
+        ),
+        "loop",
+    )
     assert loop.course.closed
     with pytest.raises(ProblemError, match="open courses only"):
         simulate(loop, "replan")
@@ -144,27 +152,113 @@ def corner():
     return problem, tracked_plans(problem)
 
 
-def test_replanning_absorbs_a_disturbance_without_slip(corner):
+def test_a_profile_replanned_below_the_plan_stays_below_it(corner):
+    """Why replanning cannot beat ``plan`` after a disturbance that only slows the robot.
+
+    From any state below the tracked plan (``v <= v_plan(sigma)``) the fastest profile to
+    the end never rises above the plan: a time-optimal plan from rest is ``min(F, B)``,
+    the trajectory that accelerates at its limit from rest (F) and the one that brakes at
+    its limit into the end (B); a trajectory accelerating at the same limit from a lower
+    state cannot cross F (both solve ``dx/ds = 2 u_max(s, x)``) and the braking curve B is
+    the same for both. Checked here over random states below the plan, to 2e-4 relative:
+    the tracked plan, polished and certified by the native backend, stays up to 1e-4
+    inside the limits (0.79993 m/s under the 0.8 m/s cap) that the replanner's greedy
+    pass rides exactly.
+    """
+    _, plans = corner
+    first = plans.first
+    rp = Replanner(first.discretisation)
+    rng = np.random.default_rng(12)
+    for sigma, frac in zip(
+        rng.uniform(0.0, 0.95 * first.s[-1], 12), rng.uniform(0, 1, 12), strict=True
+    ):
+        v = frac * float(first.speed_at(sigma))
+        prof = rp(float(sigma), v)
+        assert prof is not None and not prof.clipped
+        assert np.all(prof.v <= first.speed_at(prof.s) * (1 + 2e-4) + 1e-9)
+
+
+@pytest.mark.parametrize("start, duration", [(0.3, 1.0), (0.5, 0.5), (0.8, 1.0)])
+def test_a_disturbance_that_slows_the_robot_costs_replan_what_it_costs_plan(
+    corner, start, duration
+):
+    """The speed held for a while on the straight or its approach to the bend.
+
+    The issue asks for ``replan`` to be faster than ``plan`` here. It cannot be against
+    this ``plan`` controller, and the test says so rather than a tuning accident: ``plan``
+    reads its plan where the robot is (not on the plan's clock) and catches up no faster
+    than the plan's constraints allow over each period, which is the forward pass from
+    the measured state capped by the plan; since that pass stays below the plan's own
+    (:func:`test_a_profile_replanned_below_the_plan_stays_below_it`), the cap never binds
+    before the braking curve both share, and replanning finds the same motion. A servo
+    that saturates for a while leaves the robot in the same kind of state (slower than the
+    plan, same constraints) and ties likewise. Checked: the robot really falls behind,
+    neither slips, and the two arrive within one control period.
+    """
     problem, plans = corner
     dt = problem.tracking.control_period
-    runs = {c: simulate(problem, c, plans=plans, disturbance_time=0.5) for c in ("plan", "replan")}
-    m = runs["replan"].metrics()
+    runs = {
+        c: simulate(
+            problem, c, plans=plans, disturbance_time=start, disturbance_duration=duration
+        ).metrics()
+        for c in ("plan", "replan")
+    }
+    m, mp = runs["replan"], runs["plan"]
     assert m["completed"] and m["load_intact"] and m["slip_events"] == 0
-    # held at 0.5 s for a second, the robot really falls behind ...
-    assert m["completion_time_s"] > plans.first.traversal_time + 0.2
-    # ... and replanning from where it is catches up as fast as the plan's constraints
-    # allow: no slower than the plan controller (whose catch-up is the same bound).
-    assert m["completion_time_s"] <= runs["plan"].metrics()["completion_time_s"] + dt + 1e-9
+    assert mp["completed"] and mp["slip_events"] == 0
+    assert m["completion_time_s"] > plans.first.traversal_time + 0.05  # fell behind
+    assert abs(m["completion_time_s"] - mp["completion_time_s"]) <= dt + 1e-9
     n = m["replan_calls"]
     assert abs(n - m["completion_time_s"] / problem.tracking.replan_period) <= 2
     assert 0 < m["replan_time_median_s"] <= m["replan_time_max_s"]
-    assert runs["plan"].metrics()["replan_calls"] == 0
+    assert mp["replan_calls"] == 0
 
 
-def test_friction_lower_than_the_file_is_learned_online(corner, monkeypatch):
+def test_a_creep_the_disturbance_caused_is_not_taken_for_low_friction(corner, monkeypatch):
+    """The speed held from 1.6 s, in the bend, while the plan accelerates out of it.
+
+    Through the exit clothoid cup2 rides its friction limit *with* the plan's
+    acceleration (the yaw acceleration of the falling curvature takes part of the
+    demand); when the robot reaches the held speed the hold removes that acceleration at
+    once and cup2 breaks away at 1.01 of the file's friction, under either controller
+    (the file's friction is the true one here). A break-away above what the controller
+    believes says nothing about the friction being lower, so ``replan`` keeps its
+    estimate and drives as ``plan`` does (it took this for low friction before, lowered
+    its estimate to 0.35 of the file's and arrived 0.73 s after ``plan``).
+    """
     problem, plans = corner
     dt = problem.tracking.control_period
-    true = 0.8
+    seen = _spy(monkeypatch)
+    runs = {
+        c: simulate(problem, c, plans=plans, disturbance_time=1.6).metrics()
+        for c in ("plan", "replan")
+    }
+    m, mp = runs["replan"], runs["plan"]
+    assert mp["slip_events"] >= 1 and m["slip_events"] == mp["slip_events"]
+    assert m["load_intact"] and mp["load_intact"]
+    assert seen[0].friction_estimate == 1.0 and seen[0].friction_history == []
+    assert abs(m["completion_time_s"] - mp["completion_time_s"]) <= dt + 1e-9
+
+
+@pytest.fixture(scope="module")
+def oracle(corner):
+    """The ``plan`` run with the margin 1 / true on a tray of friction ``true`` (cached)."""
+    problem, _ = corner
+    runs = {}
+
+    def run(true):
+        if true not in runs:
+            margin = problem.with_tracking(plan_friction_margin=1.0 / true)
+            runs[true] = simulate(
+                margin, "plan", plans=tracked_plans(margin), friction_scale=true
+            ).metrics()
+        return runs[true]
+
+    return run
+
+
+def _spy(monkeypatch):
+    """Collect every ReplanCommand built while the test runs."""
     seen = []
     init = ReplanCommand.__init__
 
@@ -173,23 +267,80 @@ def test_friction_lower_than_the_file_is_learned_online(corner, monkeypatch):
         seen.append(self)
 
     monkeypatch.setattr(ReplanCommand, "__init__", spy)
-    margin = problem.with_tracking(plan_friction_margin=1.25)
-    safe = simulate(margin, "plan", plans=tracked_plans(margin), friction_scale=true)
-    blind = simulate(problem, "plan", plans=plans, friction_scale=true)
+    return seen
+
+
+@pytest.mark.parametrize(
+    "true",
+    [
+        0.8,
+        0.7,
+        pytest.param(
+            0.9,
+            marks=pytest.mark.xfail(
+                strict=True,
+                reason=(
+                    "at 0.9 of the file's friction nothing creeps on the straight; the first creep "
+                    "is in the bend at speed, where the centripetal demand cannot be shed quickly, "
+                    "and cup1 slides 31 mm over 0.6 s before it sticks again"
+                ),
+            ),
+        ),
+    ],
+)
+def test_friction_lower_than_the_file_is_learned_online(corner, oracle, monkeypatch, true):
+    """A tray more slippery than the file says, learned from the first creep.
+
+    The margin on mu that plans for exactly the true friction (1 / true) is the oracle:
+    the fastest motion without any creep. The issue asks for ``replan`` to lose less
+    time than it; no controller that learns from creep can, since its estimate must stay
+    at or below the true friction (above it the load creeps on), and the oracle plans at
+    the true one. What is checked instead:
+
+    - *slip* means creep here: learning from creep means one creep happens (the estimate
+      cannot fall before the friction has shown that it is lower). It must be one creep
+      (one slip interval of cup1, no stick-slip chatter, cup2 never moves), at the start
+      (the straight from rest, where easing off stops it at once), ending within a
+      quarter of a second, and under half a millimetre: the load is intact by far (it is
+      lost at 30 mm);
+    - the estimate is at most the true friction and within 10 % of it;
+    - the time: a plan at friction scale f is slower than the oracle's by at most
+      sqrt(true / f) (a friction-limited stretch scales as 1 / sqrt(mu), the wheels' and
+      speed limits not at all), plus two control periods for the creep's recovery.
+    """
+    problem, plans = corner
+    dt = problem.tracking.control_period
+    seen = _spy(monkeypatch)
     learned = simulate(problem, "replan", plans=plans, friction_scale=true)
-    told = simulate(problem, "replan", plans=plans, friction_scale=true,
-                    replan_friction_scale=true, replan_learn=False)
+    ms, ml = oracle(true), learned.metrics()
+    assert ms["completed"] and ms["slip_events"] == 0
+    cup1, cup2 = learned.objects
+    assert len(cup1.slip_intervals) == 1 and cup2.slip_intervals == ()
+    ((begin, end),) = cup1.slip_intervals
+    assert begin < 0.05 and end - begin < 0.25
+    assert ml["completed"] and ml["load_intact"] and ml["slip_distance_m"] < 5e-4
+    estimate = seen[0].friction_estimate
+    assert 0.9 * true < estimate <= true
+    bound = ms["completion_time_s"] * math.sqrt(true / estimate) + 2 * dt
+    assert ml["completion_time_s"] <= bound + 1e-9
+
+
+def test_friction_told_at_the_start_is_the_margin_plan(corner, oracle):
+    """Told the true friction (and not learning), ``replan`` solves the margin's problem."""
+    problem, plans = corner
+    dt = problem.tracking.control_period
+    true = 0.8
+    blind = simulate(problem, "plan", plans=plans, friction_scale=true)
+    told = simulate(
+        problem,
+        "replan",
+        plans=plans,
+        friction_scale=true,
+        replan_friction_scale=true,
+        replan_learn=False,
+    )
     # the friction really is lower: the plan for the file's loses a cup
     assert not blind.metrics()["load_intact"]
-    ms, ml, mt = safe.metrics(), learned.metrics(), told.metrics()
-    assert ms["completed"] and ms["slip_events"] == 0
-    # learned from the first creep: the estimate is at most the true friction (the
-    # demand that held, less the back-off), the creep stays within millimetres, no cup
-    # is lost, and the time is within 3 % of the margin that happens to be exact
-    estimate = seen[0].friction_estimate
-    assert 0.6 < estimate <= true * (1 - LEARN_BACKOFF) + 1e-9
-    assert ml["completed"] and ml["load_intact"] and ml["slip_distance_m"] < 0.005
-    assert ml["completion_time_s"] <= 1.03 * ms["completion_time_s"]
-    # told the friction at the start: the same problem as the margin of 1 / 0.8
+    ms, mt = oracle(true), told.metrics()
     assert mt["completed"] and mt["slip_events"] == 0
     assert mt["completion_time_s"] == pytest.approx(ms["completion_time_s"], abs=2 * dt + 1e-9)

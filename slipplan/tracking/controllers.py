@@ -86,6 +86,11 @@ class ControlInput:
         which it stayed stuck, as a fraction of what the file's mu_s holds, ``|f*| /
         (mu_s m g)`` (dimensionless), what the robot computes from its own motion and
         the object's place: friction that held, a lower bound of the true one.
+    period_demand : tuple of float
+        Per object: the largest ``|f*| / (mu_s m g)`` over the last control period,
+        whether or not it held (dimensionless, the same computation). In the period in
+        which an object breaks away it is the demand the friction did not hold, an upper
+        bound of the true friction; 0 for a lost object.
     """
 
     t: float
@@ -96,6 +101,7 @@ class ControlInput:
     v_cap: float = math.inf
     creeping: tuple[bool, ...] = ()
     friction_demand: tuple[float, ...] = ()
+    period_demand: tuple[float, ...] = ()
 
 
 @dataclass(frozen=True)

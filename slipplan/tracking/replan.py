@@ -40,27 +40,38 @@ lowered from what the robot can see:
 - *creep*: an object is seen to move on the tray (a tray camera or tactile sensor; in
   the simulator an object that is not stuck, or broke away during the last control
   period);
-- *demand*: the friction each object needed over the last control period in which it
-  held, ``|f*| / (mu_s m g)`` with the file's mu_s, which the robot computes from its
-  own measured motion and the object's place
-  (:attr:`~slipplan.tracking.controllers.ControlInput.friction_demand`): friction that
-  held, so a lower bound of the true one.
+- *break-away demand*: the friction the object needed over the control period in which
+  it broke away, ``|f*| / (mu_s m g)`` with the file's mu_s, which the robot computes
+  from its own measured motion and the object's place
+  (:attr:`~slipplan.tracking.controllers.ControlInput.period_demand`): friction that
+  did not hold, so an upper bound ``d`` of the true one.
 
-At the onset of a creep ``f`` falls by :data:`LEARN_STEP` and to at most ``(1 -
-LEARN_BACKOFF)`` times the demand that last held (if the object held any: one that
-breaks away in the first moment of motion tells nothing), but by at most half; an
-object that creeps again within a replanning period of sticking continues its creep
-(it re-stuck under the kinetic-friction plan, and one stuck period's demand is no
-measure of the friction: counted as a new onset, it lowered the estimate a second time
-on notebook 06's corner, to 0.63 of the file's against a true 0.8, and cost 9 % in
-time). While
-any object creeps the plans use the kinetic friction, ``f * min(mu_k / mu_s)`` over the
-load, so that the creeping object is decelerated relative to the tray and sticks again,
-and ``f`` falls by :data:`LEARN_STEP` at each replanning until it does; once every
-object is stuck again the plans return to ``f``. Each change of the scale the plans use
-replans at once. Learning from creep means the first creep happens: the estimate
-cannot be lowered before the friction has shown that it is lower (a run that must not
-creep at all is given ``replan_friction_scale`` instead).
+At a break-away (a first creep, or a creep again after the object stuck) at a demand
+``d`` below ``f`` (the plans asked no more than ``f`` holds, so ``f`` is too high),
+``f`` falls by :data:`LEARN_STEP` and to at most ``(1 - LEARN_BACKOFF) d``. A break-away
+at a demand above ``f`` says nothing about the friction being lower than believed: the
+robot itself left its plan (a disturbance that holds the speed where a cup needs the
+robot to accelerate, or the jolt of another object's creep), and the creep is then
+not counted as evidence (no step, no kinetic plans). While an object that gave evidence
+creeps, the plans use the kinetic friction, ``f * min(mu_k / mu_s)`` over the load, so
+that the creeping object is decelerated relative to the tray and sticks again, and
+``f`` falls by :data:`LEARN_STEP` at each replanning until it does; an object that only
+stuck again once the kinetic plans came down to the true kinetic friction leaves ``f``
+at about the true friction, so ``f`` falls by ``LEARN_BACKOFF`` once more when it
+sticks. Once every object is stuck again the plans return to ``f``. Each change of the
+scale the plans use replans at once.
+
+The demand of a break-away period is its largest, which can exceed the true friction
+by the demand's rise within the sim step in which the object broke (from rest the
+inverted servo steps the acceleration up at once: on notebook 06's corner cup1 breaks
+away at 0.824 of the file's friction when the true one is 0.8 or 0.7, at 0.66 when it is
+0.6). The estimate is right after one break-away when the true friction is within
+``LEARN_BACKOFF`` of that demand; below, the creep goes on under the kinetic plans and
+``f`` falls at each replanning until the object sticks, and then once more.
+Learning from creep means the first creep happens: the estimate
+cannot be lowered before the friction has shown that it is lower, and a first creep
+inside a bend at speed slides on until the robot has shed the centripetal demand (a
+run that must not creep at all is given ``replan_friction_scale`` instead).
 The estimate is never raised. ``replan_learn = false`` keeps ``f`` at
 ``replan_friction_scale``.
 
@@ -90,13 +101,20 @@ from slipplan.tracking.controllers import (
 )
 
 __all__ = [
-    "LEARN_BACKOFF", "LEARN_STEP", "MIN_FRICTION_SCALE", "Profile", "Replanner", "ReplanCommand",
+    "LEARN_BACKOFF",
+    "LEARN_STEP",
+    "MIN_FRICTION_SCALE",
+    "Profile",
+    "Replanner",
+    "ReplanCommand",
 ]
 
-#: Relative back-off of the learned friction from the demand that last held before a creep.
-LEARN_BACKOFF = 0.02
-#: The friction estimate falls by this fraction at each creep's onset and at each
-#: replanning while an object still creeps.
+#: Relative back-off of the learned friction below the demand at which an object broke
+#: away (an upper bound of the true friction), and below the estimate at which a long
+#: creep stopped.
+LEARN_BACKOFF = 0.05
+#: The friction estimate falls by this fraction at each break-away below the estimate
+#: and at each replanning while such an object still creeps.
 LEARN_STEP = 0.05
 #: The learned friction estimate is never lowered below this fraction of the file's.
 MIN_FRICTION_SCALE = 0.05
@@ -205,14 +223,23 @@ class Replanner:
         st, en = disc.start, disc.end
         cut = slice(i, i + 2)
         return self.nk.stage_bands(
-            st.cone_accel_coef[cut], st.cone_v2_coef[cut], en.cone_accel_coef[cut],
-            en.cone_v2_coef[cut], st.cone_radius, st.row_accel_coef[cut],
-            st.row_v2_coef[cut], en.row_accel_coef[cut], en.row_v2_coef[cut], st.row_bound,
-            disc.v2_upper[cut], np.array([length]),
+            st.cone_accel_coef[cut],
+            st.cone_v2_coef[cut],
+            en.cone_accel_coef[cut],
+            en.cone_v2_coef[cut],
+            st.cone_radius,
+            st.row_accel_coef[cut],
+            st.row_v2_coef[cut],
+            en.row_accel_coef[cut],
+            en.row_v2_coef[cut],
+            st.row_bound,
+            disc.v2_upper[cut],
+            np.array([length]),
         )
 
-    def __call__(self, sigma: float, v: float, window: float | None = None,
-                 scale: float = 1.0) -> Profile | None:
+    def __call__(
+        self, sigma: float, v: float, window: float | None = None, scale: float = 1.0
+    ) -> Profile | None:
         """The fastest profile from ``(sigma, v)`` to rest at the end (or window's end).
 
         Parameters
@@ -251,8 +278,13 @@ class Replanner:
         nk = self.nk
         count = np.zeros(3, dtype=np.int64)
         K = np.empty((i1 - i0, 2))  # controllable sets at s[i0 + 1] ... s[i1]
-        if i1 > i0 + 1 and nk.backward_pass(bands[i0 + 1:i1], x_cap[i0 + 1:i1],
-                                            deltas[i0 + 1:i1], 0.0, 0.0, K, count) >= 0:
+        if (
+            i1 > i0 + 1
+            and nk.backward_pass(
+                bands[i0 + 1 : i1], x_cap[i0 + 1 : i1], deltas[i0 + 1 : i1], 0.0, 0.0, K, count
+            )
+            >= 0
+        ):
             return None
         if i1 == i0 + 1:
             K[0] = 0.0
@@ -265,8 +297,12 @@ class Replanner:
             clipped = x0 > K0[0, 1] * (1.0 + _CLIP_RTOL) or x0 < K0[0, 0] * (1.0 - _CLIP_RTOL)
             x0 = min(max(x0, float(K0[0, 0])), float(K0[0, 1]))
             x_head, u_head = np.empty(2), np.empty(1)
-            if nk.forward_pass(b0, np.array([head]), K0, x0, x_head, u_head,
-                               np.empty(1, dtype=np.bool_)) >= 0:
+            if (
+                nk.forward_pass(
+                    b0, np.array([head]), K0, x0, x_head, u_head, np.empty(1, dtype=np.bool_)
+                )
+                >= 0
+            ):
                 return None
             x1 = float(x_head[1])
         else:
@@ -277,15 +313,20 @@ class Replanner:
         n = i1 - i0 - 1
         x = np.empty(n + 1)
         u = np.empty(n)
-        if n and nk.forward_pass(bands[i0 + 1:i1], deltas[i0 + 1:i1], K, x1, x, u,
-                                 np.empty(n, dtype=np.bool_)) >= 0:
+        if (
+            n
+            and nk.forward_pass(
+                bands[i0 + 1 : i1], deltas[i0 + 1 : i1], K, x1, x, u, np.empty(n, dtype=np.bool_)
+            )
+            >= 0
+        ):
             return None
         x[0] = x1
         if first == i0:
-            grid = np.concatenate([[sigma], s[i0 + 1:i1 + 1]])
+            grid = np.concatenate([[sigma], s[i0 + 1 : i1 + 1]])
             x = np.concatenate([[x0], x])
         else:
-            grid = s[i0 + 1:i1 + 1]
+            grid = s[i0 + 1 : i1 + 1]
         d = np.diff(grid)
         vel = np.sqrt(np.maximum(x, 0.0))
         pair = vel[:-1] + vel[1:]
@@ -323,7 +364,8 @@ class ReplanCommand(PlanCommand):
         if problem.course.closed:
             raise ProblemError(
                 "the replan controller drives open courses only (use plan on a closed one)",
-                problem.source, "tracking.controller",
+                problem.source,
+                "tracking.controller",
             )
 
     def __init__(self, problem: Problem, settings: TrackingSettings, plans: TrackedPlans):
@@ -346,7 +388,8 @@ class ReplanCommand(PlanCommand):
         self._scale_used = self.friction_estimate
         self._next = self.replan_period
         self._seen = [False] * len(problem.objects)
-        self._stuck_at = [-math.inf] * len(problem.objects)
+        self._informative = [False] * len(problem.objects)
+        self._stepped_in_creep = False
         first = self._first_profile(plans.first, self._scale_used)
         self.profile = first
         self._constraints_by_scale: dict[float, SimpleNamespace] = {}
@@ -359,7 +402,8 @@ class ReplanCommand(PlanCommand):
         if profile is None:
             raise ProblemError(
                 f"no slip-free plan from rest at friction scale {scale!r}",
-                self.problem.source, "tracking.replan_friction_scale",
+                self.problem.source,
+                "tracking.replan_friction_scale",
             )
         return profile
 
@@ -381,24 +425,34 @@ class ReplanCommand(PlanCommand):
         creeping = inp.creeping
         if not self.learn or not creeping:
             return self.friction_estimate
-        f = self.friction_estimate
+        before = f = self.friction_estimate
+        stepped = False
         for k, c in enumerate(creeping):
-            if self._seen[k] and not c:
-                self._stuck_at[k] = inp.t
-        # an object that creeps again within a replanning period of sticking continues
-        # its creep: it re-stuck under the kinetic-friction plan, and its one stuck
-        # period's demand is no measure of the friction
-        onsets = [k for k, c in enumerate(creeping) if c and not self._seen[k]
-                  and inp.t - self._stuck_at[k] > self.replan_period + 1e-9]
-        if onsets or (any(creeping) and inp.t >= self._next - 1e-9):
-            f *= 1.0 - LEARN_STEP  # once per onset or replanning, however many creep
-        for k in onsets:
-            held = inp.friction_demand[k] if k < len(inp.friction_demand) else 0.0
-            if held > 0.0:
-                f = min(f, max((1.0 - LEARN_BACKOFF) * held, 0.5 * f))
+            if not c or self._seen[k]:
+                continue
+            # k broke away (also again soon after re-sticking) at the demand d of the
+            # last period: the true friction is below d. Below the estimate, the plans
+            # asked no more than f holds, so f is too high; above it (a disturbance, a
+            # jolt from another object's creep) the break says nothing about that
+            d = inp.period_demand[k] if k < len(inp.period_demand) else math.inf
+            self._informative[k] = d < before
+            if d < before:
+                f = min(f, (1.0 - LEARN_BACKOFF) * d)
+                if not stepped:
+                    f = min(f, before * (1.0 - LEARN_STEP))  # once, however many break
+                    stepped = True
+        told = any(c and self._informative[k] for k, c in enumerate(creeping))
+        if told and not stepped and inp.t >= self._next - 1e-9:
+            f *= 1.0 - LEARN_STEP  # still creeping at a replanning: lower it again
+            self._stepped_in_creep = True
+        if not told and self._stepped_in_creep:
+            # re-stuck only once the kinetic plans came down to the true kinetic
+            # friction: f is then about the true friction, not below it
+            f *= 1.0 - LEARN_BACKOFF
+            self._stepped_in_creep = False
         self._seen = list(creeping)
         self.friction_estimate = max(MIN_FRICTION_SCALE, f)
-        return self.friction_estimate * (self.kinetic_ratio if any(creeping) else 1.0)
+        return self.friction_estimate * (self.kinetic_ratio if told else 1.0)
 
     def desired_speed(self, inp: ControlInput) -> float:
         """V_0d, m/s: replan when due, then track as :class:`PlanCommand` does."""

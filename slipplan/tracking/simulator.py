@@ -16,7 +16,8 @@ One run, :func:`simulate`:
   negative speed command is sent as 0. With ``disturbance_time`` set, the command may
   not rise above the speed the robot had then for ``disturbance_duration``
   (:meth:`Simulation.disturb`). The speed command also sees which objects creep and the
-  friction each needed while it held (:meth:`Simulation._load_seen`,
+  friction each needed while it held and over the last period
+  (:meth:`Simulation._load_seen`,
   :class:`~slipplan.tracking.controllers.ControlInput`).
 - **Wheel servos**: each wheel follows its command through a first-order lag with time
   constant ``servo_time_constant`` (default 50 ms), saturated at ``servo_max_accel`` or,
@@ -353,15 +354,16 @@ class Simulation:
                            *self._load_seen())
         return min(self.command_source.desired_speed(inp), v_cap), v_cap
 
-    def _load_seen(self) -> tuple[tuple[bool, ...], tuple[float, ...]]:
-        """What the robot sees of its load: which objects creep, and their demand.
+    def _load_seen(self) -> tuple[tuple[bool, ...], tuple[float, ...], tuple[float, ...]]:
+        """What the robot sees of its load: which objects creep, and their demands.
 
         An object creeps when it is not stuck (and not lost) or broke away during the
         last period (its utilisation of the true friction exceeded 1). Its demand is
-        the largest ``|f*| / (mu_s m g)``, with the file's mu_s, over the last period
-        in which it held (stayed stuck): the true utilisation times the true friction's
-        scale, the same number the robot computes from its own motion. 0 until the
-        robot has moved.
+        the largest ``|f*| / (mu_s m g)``, with the file's mu_s, over a period: the
+        true utilisation times the true friction's scale, the same number the robot
+        computes from its own motion. Returned: the creep flags, the demand of the last
+        period in which it held (stayed stuck; 0 until the robot has moved) and the
+        demand of the last period, held or not.
         """
         util = self.state.util
         codes = self.bank.codes()
@@ -374,7 +376,7 @@ class Simulation:
         for k, (c, u) in enumerate(zip(creeping, util, strict=True)):
             if not c and codes[k] == STUCK:
                 held[k] = u * scale
-        return creeping, tuple(held)
+        return creeping, tuple(held), tuple(u * scale for u in util)
 
     def disturb(self, v_command: float) -> float:
         """The disturbance (``disturbance_time``): no rise above the speed it began at."""
