@@ -178,20 +178,21 @@ plt.show()
 # than the plan's own constraints allow, which is already the time-optimal recovery for a
 # robot that is *slower* than its plan (below a time-optimal profile the fastest motion
 # accelerates at the limit until it meets the profile), and that is what replanning finds
-# too. Held inside the bend, the robot drives a slightly different path from the one the
-# plans were made on, at the friction limit, and a cup creeps a little under both. Without
-# learning, `replan` then does exactly what `plan` does; learning takes the creep for low
-# friction, brakes in the bend (where braking adds to the cup's demand, so it slides a
-# little further) and drives the rest of the course slower: the price of learning from
-# creep.
+# too (the fastest profile from a state below a time-optimal plan never rises above it).
+# Held in the bend exit, where a cup rides its friction limit *with* the plan's
+# acceleration (the yaw acceleration of the falling curvature takes part of its demand),
+# the hold takes that acceleration away at once and the cup creeps a little under both.
+# That break-away comes at a demand above what `replan` believes the friction holds, so it
+# is not taken for low friction: with or without learning, `replan` then drives as `plan`
+# does.
 #
 # ## A tray 20 % more slippery than the file says
 #
 # The true friction is `friction_scale = 0.8` of the file's. The plan for the file's
 # friction loses a cup; a margin of 1.25 on mu plans for exactly the true friction (1/1.25
 # = 0.8), which a robot cannot know in advance; `replan` learns it from the first creep
-# (the friction that held just before, less 2 %), or is told it at the start of the leg
-# (`replan_friction_scale = 0.8`).
+# (from the demand at which the cup broke away, an upper bound of the friction, less 5 %),
+# or is told it at the start of the leg (`replan_friction_scale = 0.8`).
 
 # %%
 true = 0.8
@@ -223,11 +224,12 @@ print(f"notebook run time: {time.perf_counter() - wall:.1f} s")
 
 # %% [markdown]
 # **Finding.** Told the friction, `replan` is the margin's plan (the same problem). Learning
-# it costs a creep of a few millimetres at the start and a little time: the estimate is
-# lowered at the creep and again at each replanning while the cup still creeps (the plans
-# then use the kinetic friction, so that it sticks again), so it ends somewhat below the
-# true friction. No margin chosen in advance does better than the one that happens to be
-# exact; what learning buys is not needing to know it. Learning only works where a creep
-# can be stopped: on a straight, easing off the acceleration at once lowers the cup's
-# demand; inside a bend at speed the centripetal part cannot be shed quickly, and a cup
-# that starts to creep there slides on.
+# it costs one creep at the start, a fraction of a millimetre for a few control periods
+# (on the straight, easing off the acceleration stops it at once), and a little time: the
+# estimate is the demand at which the cup broke away less 5 %, somewhat below the true
+# friction. No margin chosen in advance does better than the one that happens to be
+# exact, and no learner can (its estimate must stay at or below the true friction); what
+# learning buys is not needing to know it. Learning only works this well where a creep can
+# be stopped: inside a bend at speed the centripetal part cannot be shed quickly, and a cup
+# that starts to creep there slides on (on this corner, a tray only 10 % more slippery
+# first creeps in the bend, some 30 mm).
