@@ -280,9 +280,11 @@ def _spy(monkeypatch):
             marks=pytest.mark.xfail(
                 strict=True,
                 reason=(
-                    "at 0.9 of the file's friction nothing creeps on the straight; the first creep "
-                    "is in the bend at speed, where the centripetal demand cannot be shed quickly, "
-                    "and cup1 slides 31 mm over 0.6 s before it sticks again"
+                    "at 0.9 of the file's friction the straight cannot show it (the wheels' "
+                    "acceleration cap holds cup1's demand there to 0.82 of the file's); the "
+                    "first demand above 0.9 comes in the bend at 0.69 m/s, where the "
+                    "centripetal demand cannot be shed quickly, and cup1 slides 31 mm over "
+                    "0.6 s before it sticks again: the limit of learning from creep"
                 ),
             ),
         ),

@@ -232,4 +232,5 @@ print(f"notebook run time: {time.perf_counter() - wall:.1f} s")
 # learning buys is not needing to know it. Learning only works this well where a creep can
 # be stopped: inside a bend at speed the centripetal part cannot be shed quickly, and a cup
 # that starts to creep there slides on (on this corner, a tray only 10 % more slippery
-# first creeps in the bend, some 30 mm).
+# first creeps in the bend, some 30 mm: the wheels' acceleration cap holds the cups'
+# demand on the straight below 0.9 of the file's friction, so the straight cannot show it).

@@ -62,12 +62,13 @@ sticks. Once every object is stuck again the plans return to ``f``. Each change 
 scale the plans use replans at once.
 
 The demand of a break-away period is its largest, which can exceed the true friction
-by the demand's rise within the sim step in which the object broke (from rest the
-inverted servo steps the acceleration up at once: on notebook 06's corner cup1 breaks
-away at 0.824 of the file's friction when the true one is 0.8 or 0.7, at 0.66 when it is
-0.6). The estimate is right after one break-away when the true friction is within
-``LEARN_BACKOFF`` of that demand; below, the creep goes on under the kinetic plans and
-``f`` falls at each replanning until the object sticks, and then once more.
+when the demand jumps within the step in which the object broke (from rest the inverted
+servo brings the acceleration up to the wheels' cap at once: on notebook 06's corner
+cup1's demand on the first straight is 0.824 of the file's friction from the first
+period on, and it breaks away at that demand when the true friction is 0.8 or 0.7, at
+0.66 when it is 0.6). The estimate is right after one break-away when the true friction
+is within ``LEARN_BACKOFF`` of that demand; below, the creep goes on under the kinetic
+plans and ``f`` falls at each replanning until the object sticks, and then once more.
 Learning from creep means the first creep happens: the estimate
 cannot be lowered before the friction has shown that it is lower, and a first creep
 inside a bend at speed slides on until the robot has shed the centripetal demand (a
