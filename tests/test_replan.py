@@ -5,11 +5,12 @@ reference point: bang-bang at mu g under a speed cap; a start too fast to brake 
 a window; the friction scale), its profile from rest against the tracked plan it
 replans, the checks of ``replan_period`` (API and command line), and closed-loop runs on
 a short corner: why a profile replanned below the plan stays below it (so that a
-disturbance that only slows the robot costs ``replan`` what it costs ``plan``, over a few
-holds), a hold that makes a cup creep without being taken for low friction, and trays
-whose friction is 20 % and 30 % lower than the file says (10 %: a strict xfail, the first
-creep is in the bend). Everything here takes about 40 s on the shared 2-core machine
-(``-n 0``), most of it the tracked plans (3.5 s each) and the runs (1-2 s each).
+disturbance that only slows the robot, a hold or a servo saturation, costs ``replan``
+what it costs ``plan``), a hold that makes a cup creep without being taken for low
+friction, and trays whose friction is 20 % and 30 % lower than the file says (10 %: a
+strict xfail, the first creep is in the bend). Everything here takes about 35 s on the
+shared 2-core machine (``-n 0``), most of it the tracked plans (3.5 s each) and the runs
+(1-2 s each).
 """
 
 from __future__ import annotations
@@ -26,6 +27,7 @@ from slipplan.planning import plan
 from slipplan.problem import load_problem, parse_problem
 from slipplan.tracking import simulate, tracked_plans
 from slipplan.tracking.replan import ReplanCommand, Replanner
+from slipplan.tracking.simulator import Simulation
 
 LINE = """
 name = "replan-line"
@@ -178,11 +180,43 @@ def test_a_profile_replanned_below_the_plan_stays_below_it(corner):
         assert np.all(prof.v <= first.speed_at(prof.s) * (1 + 2e-4) + 1e-9)
 
 
-@pytest.mark.parametrize("start, duration", [(0.3, 1.0), (0.5, 0.5), (0.8, 1.0)])
+#: A servo that saturates: wheel acceleration capped at this, m/s^2 (the file's: 1.0).
+SATURATED = 0.2
+
+
+def _saturate_servos(monkeypatch, start: float, duration: float) -> None:
+    """Make both wheel servos saturate at SATURATED from ``start`` for ``duration`` s.
+
+    The controller's inversion of the servo keeps the nominal saturation (it is not told);
+    only the servo itself (:func:`~slipplan.tracking.actuation.servo_step` in
+    ``Simulation.actuate``, which reads ``a_servo`` after the wheel commands) is capped.
+    """
+    wheel_commands = Simulation.wheel_commands
+
+    def saturating(self, dec):
+        self.a_servo = nominal = self.__dict__.setdefault("_nominal_servo", self.a_servo)
+        commands = wheel_commands(self, dec)
+        if start <= self.state.t < start + duration:
+            self.a_servo = min(nominal, SATURATED)
+        return commands
+
+    monkeypatch.setattr(Simulation, "wheel_commands", saturating)
+
+
+@pytest.mark.parametrize(
+    "kind, start, duration",
+    [
+        ("hold", 0.3, 1.0),
+        ("hold", 0.5, 0.5),
+        ("hold", 0.8, 1.0),
+        ("servo", 0.0, 1.0),
+        ("servo", 0.4, 0.5),
+    ],
+)
 def test_a_disturbance_that_slows_the_robot_costs_replan_what_it_costs_plan(
-    corner, start, duration
+    corner, monkeypatch, kind, start, duration
 ):
-    """The speed held for a while on the straight or its approach to the bend.
+    """The speed held, or the servos saturated at 0.2 m/s^2, for a while on the straight.
 
     The issue asks for ``replan`` to be faster than ``plan`` here. It cannot be against
     this ``plan`` controller, and the test says so rather than a tuning accident: ``plan``
@@ -190,19 +224,20 @@ def test_a_disturbance_that_slows_the_robot_costs_replan_what_it_costs_plan(
     than the plan's constraints allow over each period, which is the forward pass from
     the measured state capped by the plan; since that pass stays below the plan's own
     (:func:`test_a_profile_replanned_below_the_plan_stays_below_it`), the cap never binds
-    before the braking curve both share, and replanning finds the same motion. A servo
-    that saturates for a while leaves the robot in the same kind of state (slower than the
-    plan, same constraints) and ties likewise. Checked: the robot really falls behind,
-    neither slips, and the two arrive within one control period.
+    before the braking curve both share, and replanning finds the same motion. Either
+    disturbance leaves the robot slower than its plan under the same constraints. (A
+    saturation that lasts into the braking for the bend loses a cup under both: the robot
+    cannot brake, and neither controller is told why.) Checked: the robot really falls
+    behind, neither slips, and the two arrive within one control period.
     """
     problem, plans = corner
     dt = problem.tracking.control_period
-    runs = {
-        c: simulate(
-            problem, c, plans=plans, disturbance_time=start, disturbance_duration=duration
-        ).metrics()
-        for c in ("plan", "replan")
-    }
+    if kind == "hold":
+        timing = {"disturbance_time": start, "disturbance_duration": duration}
+    else:
+        _saturate_servos(monkeypatch, start, duration)
+        timing = {}
+    runs = {c: simulate(problem, c, plans=plans, **timing).metrics() for c in ("plan", "replan")}
     m, mp = runs["replan"], runs["plan"]
     assert m["completed"] and m["load_intact"] and m["slip_events"] == 0
     assert mp["completed"] and mp["slip_events"] == 0
