@@ -319,7 +319,7 @@ def _spy(monkeypatch):
                     "acceleration cap holds cup1's demand there to 0.82 of the file's); the "
                     "first demand above 0.9 comes in the bend at 0.69 m/s, where the "
                     "centripetal demand cannot be shed quickly, and cup1 slides 31 mm over "
-                    "0.6 s before it sticks again: the limit of learning from creep"
+                    "0.55 s before it sticks again: the limit of learning from creep"
                 ),
             ),
         ),

@@ -55,7 +55,12 @@ robot to accelerate, or the jolt of another object's creep), and the creep is th
 not counted as evidence (no step, no kinetic plans). While an object that gave evidence
 creeps, the plans use the kinetic friction, ``f * min(mu_k / mu_s)`` over the load, so
 that the creeping object is decelerated relative to the tray and sticks again, and
-``f`` falls by :data:`LEARN_STEP` at each replanning until it does; an object that only
+``f`` falls by :data:`LEARN_STEP` at each replanning until it does, unless the robot is
+above what the kinetic plans allow (the profile starts at their bound, ``clipped``, and
+the robot brakes at once: a lower estimate would only brake harder, which in a bend adds
+to the creeping object's demand, and leave the estimate lower than the creep showed;
+on notebook 06's corner, a tray 10 % more slippery than the file says, it did: an
+estimate of 0.51 of the file's instead of 0.78, 6 % more time); an object that only
 stuck again once the kinetic plans came down to the true kinetic friction leaves ``f``
 at about the true friction, so ``f`` falls by ``LEARN_BACKOFF`` once more when it
 sticks. Once every object is stuck again the plans return to ``f``. Each change of the
@@ -443,8 +448,12 @@ class ReplanCommand(PlanCommand):
                     f = min(f, before * (1.0 - LEARN_STEP))  # once, however many break
                     stepped = True
         told = any(c and self._informative[k] for k, c in enumerate(creeping))
-        if told and not stepped and inp.t >= self._next - 1e-9:
-            f *= 1.0 - LEARN_STEP  # still creeping at a replanning: lower it again
+        # still creeping at a replanning, within what the kinetic plans allow: lower it
+        # again (above it, the robot already brakes at once, and a lower estimate would
+        # only brake harder, which in a bend adds to the creeping object's demand)
+        above = getattr(self.profile, "clipped", False)
+        if told and not stepped and not above and inp.t >= self._next - 1e-9:
+            f *= 1.0 - LEARN_STEP
             self._stepped_in_creep = True
         if not told and self._stepped_in_creep:
             # re-stuck only once the kinetic plans came down to the true kinetic
