@@ -48,7 +48,9 @@ lowered from what the robot can see:
 
 At a break-away (a first creep, or a creep again after the object stuck) at a demand
 ``d`` below ``f`` (the plans asked no more than ``f`` holds, so ``f`` is too high),
-``f`` falls by :data:`LEARN_STEP` and to at most ``(1 - LEARN_BACKOFF) d``. A break-away
+``f`` falls by :data:`LEARN_STEP` and to at most ``(1 - LEARN_BACKOFF) d`` (``d`` is
+the translational demand: an object with a footprint that breaks away spinning at a lower
+one lowers ``f`` to that, on the safe side). A break-away
 at a demand above ``f`` says nothing about the friction being lower than believed: the
 robot itself left its plan (a disturbance that holds the speed where a cup needs the
 robot to accelerate, or the jolt of another object's creep), and the creep is then
