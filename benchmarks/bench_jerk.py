@@ -81,16 +81,19 @@ def main(argv=None) -> None:
     at_1000 = None
     problem = two_object_sine().with_robot(max_jerk=MAX_JERK)
     for n in STAGES:
-        text, w = row(f"benchmark, {n} stages", problem.with_plan(grid_points=n + 1), repeats,
-                      casadi_repeats)
+        text, w = row(
+            f"benchmark, {n} stages", problem.with_plan(grid_points=n + 1), repeats, casadi_repeats
+        )
         rows.append(text)
         if n == 1000:
             at_1000 = w
     tray = slipplan.load_problem(ROOT / "problems" / "waiter_tray.toml").with_robot(max_jerk=2.0)
     text, _ = row("waiter_tray, max_jerk 2", tray, max(1, repeats // 2), casadi_repeats)
     rows.append(text)
-    print(f"Jerk-limited planning, max_jerk = {MAX_JERK} m/s^3 (waiter_tray: 2); {machine()}; "
-          f"load average {os.getloadavg()[0]:.1f}; Python {platform.python_version()}")
+    print(
+        f"Jerk-limited planning, max_jerk = {MAX_JERK} m/s^3 (waiter_tray: 2); {machine()}; "
+        f"load average {os.getloadavg()[0]:.1f}; Python {platform.python_version()}"
+    )
     print()
     print("\n".join(rows))
     print()

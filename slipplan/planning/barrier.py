@@ -86,8 +86,17 @@ import numpy as np
 from slipplan.errors import SolverError
 from slipplan.planning.discretisation import Discretisation
 
-__all__ = ["solve_barrier", "solve_jerk_limited", "BarrierResult", "JerkResult", "feasible_start",
-           "point_times", "traversal", "T_GROWTH", "NEWTON_TOL"]
+__all__ = [
+    "solve_barrier",
+    "solve_jerk_limited",
+    "BarrierResult",
+    "JerkResult",
+    "feasible_start",
+    "point_times",
+    "traversal",
+    "T_GROWTH",
+    "NEWTON_TOL",
+]
 
 #: Factor by which the barrier parameter grows from one centring to the next.
 T_GROWTH = 20.0
@@ -174,8 +183,9 @@ class _Terms:
         self.m = (len(P) + 2 * len(p)) * n + 2 * int((~fixed).sum()) + 2 * len(self.ra) * (n + 1)
 
 
-def feasible_start(disc: Discretisation, v2_free: np.ndarray, rate_values: np.ndarray,
-                   margin: float = 0.9) -> np.ndarray:
+def feasible_start(
+    disc: Discretisation, v2_free: np.ndarray, rate_values: np.ndarray, margin: float = 0.9
+) -> np.ndarray:
     """The jerk-free optimum scaled to be strictly feasible (see the module docstring).
 
     Parameters
@@ -206,11 +216,19 @@ def point_times(disc: Discretisation, v2: np.ndarray) -> np.ndarray:
     return tau
 
 
-def solve_barrier(disc: Discretisation, v2_start: float, v2_end: float,
-                  v2_init: np.ndarray, gap: float = 1e-7, *, start_gap: float = 1.0,
-                  rho: float = 0.0, slack: np.ndarray | None = None,
-                  accept_gap: float = ACCEPT_GAP, trace: np.ndarray | None = None
-                  ) -> BarrierResult:
+def solve_barrier(
+    disc: Discretisation,
+    v2_start: float,
+    v2_end: float,
+    v2_init: np.ndarray,
+    gap: float = 1e-7,
+    *,
+    start_gap: float = 1.0,
+    rho: float = 0.0,
+    slack: np.ndarray | None = None,
+    accept_gap: float = ACCEPT_GAP,
+    trace: np.ndarray | None = None,
+) -> BarrierResult:
     """Minimise the traversal time from a strictly feasible start (module docstring).
 
     Parameters
@@ -256,11 +274,26 @@ def solve_barrier(disc: Discretisation, v2_start: float, v2_end: float,
     # the value forms (P + Q) x_a + Q (x_b - x_a): x_b - x_a is exact for neighbours
     # (Sterbenz), where P x_a + Q x_b with P ~ -Q ~ 1 / (2 Delta) loses 1e-14 to
     # cancellation, and an active cone's slack is then rounding
-    args = (terms.P, terms.Q, terms.P + terms.Q, terms.p, terms.q, terms.p + terms.q,
-            terms.ra, terms.rb, terms.ra + terms.rb, terms.D, free, terms.ub,
-            rest_start, rest_end)
-    args = tuple(np.ascontiguousarray(a, dtype=float) if isinstance(a, np.ndarray)
-                 and a.dtype != bool else a for a in args)
+    args = (
+        terms.P,
+        terms.Q,
+        terms.P + terms.Q,
+        terms.p,
+        terms.q,
+        terms.p + terms.q,
+        terms.ra,
+        terms.rb,
+        terms.ra + terms.rb,
+        terms.D,
+        free,
+        terms.ub,
+        rest_start,
+        rest_end,
+    )
+    args = tuple(
+        np.ascontiguousarray(a, dtype=float) if isinstance(a, np.ndarray) and a.dtype != bool else a
+        for a in args
+    )
     n_rates = len(terms.ra)
     if rho > 0.0:
         if slack is None:
@@ -271,23 +304,41 @@ def solve_barrier(disc: Discretisation, v2_start: float, v2_end: float,
         elastic = np.zeros((n_rates, len(x)))
         m = terms.m
     zero = np.zeros_like(x)
-    if not math.isfinite(jk.phi_change(x, zero, 0.0, 1.0, *args, rho, elastic,
-                                       np.zeros_like(elastic))):
+    if not math.isfinite(
+        jk.phi_change(x, zero, 0.0, 1.0, *args, rho, elastic, np.zeros_like(elastic))
+    ):
         raise SolverError("the barrier method's start point is not strictly feasible")
     T = traversal(disc, x)
     stats = np.zeros(7)
     x_done = x.copy()
-    status = jk.barrier_run(x, x_done, m / (start_gap * T), T_GROWTH, float(m), gap,
-                            NEWTON_TOL, MAX_NEWTON, MAX_STEPS, ARMIJO, TO_BOUNDARY, *args,
-                            rho, elastic, stats, np.zeros((0, 4)) if trace is None else trace)
+    status = jk.barrier_run(
+        x,
+        x_done,
+        m / (start_gap * T),
+        T_GROWTH,
+        float(m),
+        gap,
+        NEWTON_TOL,
+        MAX_NEWTON,
+        MAX_STEPS,
+        ARMIJO,
+        TO_BOUNDARY,
+        *args,
+        rho,
+        elastic,
+        stats,
+        np.zeros((0, 4)) if trace is None else trace,
+    )
     if slack is not None and elastic is not slack:
         slack[...] = elastic
     t_done = float(stats[6])
     if status != jk.OK:
         if not (t_done > 0 and m / t_done <= accept_gap * traversal(disc, x_done)):
-            what = {jk.NO_PROGRESS: "its line search made no progress",
-                    jk.NOT_FACTORISED: "its Newton system is singular",
-                    jk.MAX_STEPS_REACHED: f"it took more than {MAX_STEPS} Newton steps"}
+            what = {
+                jk.NO_PROGRESS: "its line search made no progress",
+                jk.NOT_FACTORISED: "its Newton system is singular",
+                jk.MAX_STEPS_REACHED: f"it took more than {MAX_STEPS} Newton steps",
+            }
             raise SolverError(
                 f"the jerk-limited barrier method did not converge: {what[status]} (after "
                 f"{int(stats[0])} Newton steps, last centred gap "
@@ -298,8 +349,9 @@ def solve_barrier(disc: Discretisation, v2_start: float, v2_end: float,
         x, t_final = x_done, t_done
     else:
         t_final = float(stats[1])
-    return BarrierResult(v2=x, newton_steps=int(stats[0]), gap=m / t_final,
-                         convex_steps=int(stats[2]))
+    return BarrierResult(
+        v2=x, newton_steps=int(stats[0]), gap=m / t_final, convex_steps=int(stats[2])
+    )
 
 
 def traversal(disc: Discretisation, v2: np.ndarray) -> float:
@@ -352,8 +404,9 @@ class JerkResult:
     scale: float
 
 
-def solve_jerk_limited(disc: Discretisation, v2_free: np.ndarray,
-                       gap: float = JERK_GAP) -> JerkResult:
+def solve_jerk_limited(
+    disc: Discretisation, v2_free: np.ndarray, gap: float = JERK_GAP
+) -> JerkResult:
     """The jerk-limited optimum of a rest-to-rest course from its jerk-free optimum.
 
     An elastic barrier solve (:func:`solve_barrier` with ``rho``): it starts at the
@@ -384,17 +437,18 @@ def solve_jerk_limited(disc: Discretisation, v2_free: np.ndarray,
     tau = point_times(disc, x0)
     util = np.abs(_rates(disc, x0)) / rates.bound
     slack = np.ascontiguousarray((tau[:, None] * (np.maximum(util - 1.0, 0.0) + SLACK_MARGIN)).T)
-    result = solve_barrier(disc, 0.0, 0.0, x0, gap, start_gap=START_GAP, rho=RHO,
-                           slack=slack)
+    result = solve_barrier(disc, 0.0, 0.0, x0, gap, start_gap=START_GAP, rho=RHO, slack=slack)
     x = result.v2
     worst = float(np.max(slack / point_times(disc, x)))
     if worst > SLACK_TOL:
-        raise SolverError(f"the jerk-limited barrier method left a rate {worst:.2g} of its "
-                          f"time above its bound")
+        raise SolverError(
+            f"the jerk-limited barrier method left a rate {worst:.2g} of its time above its bound"
+        )
     over = float(np.max(np.abs(_rates(disc, x)) / rates.bound))
     lam = min(1.0, over ** (-2.0 / 3.0) * (1.0 - 1e-12))
-    return JerkResult(v2=lam * x, newton_steps=result.newton_steps, gap=result.gap,
-                      slack=worst, scale=lam)
+    return JerkResult(
+        v2=lam * x, newton_steps=result.newton_steps, gap=result.gap, slack=worst, scale=lam
+    )
 
 
 def _rates(disc: Discretisation, v2: np.ndarray) -> np.ndarray:
@@ -402,5 +456,6 @@ def _rates(disc: Discretisation, v2: np.ndarray) -> np.ndarray:
     from slipplan import slipmodel as sm
 
     u = np.diff(v2) / (2.0 * disc.deltas)
-    return sm.rate_values(disc.rates, u, v2, disc.deltas, rest_start=True, rest_end=True,
-                          periodic=False)
+    return sm.rate_values(
+        disc.rates, u, v2, disc.deltas, rest_start=True, rest_end=True, periodic=False
+    )
