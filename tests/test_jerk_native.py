@@ -8,6 +8,7 @@ finite differences of the compiled barrier function.
 from __future__ import annotations
 
 import dataclasses
+import re
 
 import numpy as np
 import pytest
@@ -130,3 +131,73 @@ def test_compiled_barrier_derivatives_match_finite_differences():
     a = 1e-4 * min(1.0, jk.max_step(x, d, *args[:6], args[10], args[11], 0.99))
     second = (jk.phi_change(x, d, a, t, *args, rho, slack, dsn) + a * dec) / (a * a)
     assert second == pytest.approx(dec / 2, rel=2e-2)
+
+
+def _wheel_jerks(problem, plan) -> np.ndarray:
+    """Each wheel's discrete jerk at every sample, from the plan's s, v, a and the course."""
+    b = 0.5 * problem.robot.tread
+    mid = problem.course.evaluate(0.5 * (plan.s[:-1] + plan.s[1:]))
+    v2_mid = 0.5 * (plan.v[:-1] ** 2 + plan.v[1:] ** 2)
+    a = plan.a[:-1]
+    half = np.diff(plan.s) / (plan.v[:-1] + plan.v[1:])
+    out = []
+    for sign in (1.0, -1.0):
+        aw = a * (1 + sign * b * mid.kappa) + sign * b * mid.dkappa * v2_mid
+        jw = np.diff(aw) / (half[:-1] + half[1:])
+        out.append(np.concatenate([[aw[0] / half[0]], jw, [-aw[-1] / half[-1]]]))
+    return np.array(out)
+
+
+def test_a_wheel_jerk_spike_is_solved_by_the_barrier_with_its_price_ramp():
+    # paper_sec62's clothoid entry (curvature rate 0 -> 20 1/m^2) under a wheel-jerk
+    # limit forces the robot nearly to rest there; priced at RHO from the first
+    # centring, the elastic solve took its 300-step centring cap here (and 1000 steps
+    # on the file's own grid) and the plan fell back to IPOPT (200 s on that grid)
+    keys = {"max_jerk": 1.0, "max_wheel_jerk": 1.5}
+    p = slipplan.load_problem("problems/paper_sec62.toml").with_robot(**keys)
+    p = p.with_plan(grid_points=400)
+    disc = discretise(p)
+    free = slipplan.plan(p.with_robot(max_jerk=np.inf, max_wheel_jerk=np.inf), check_interior=False)
+    assert len(free.v) == len(disc.s)
+    with pytest.raises(SolverError, match="a centring took more than"):
+        barrier.solve_barrier(
+            disc,
+            0.0,
+            0.0,
+            barrier.START_SCALE * free.v**2,
+            barrier.JERK_GAP,
+            start_gap=barrier.START_GAP,
+            rho=barrier.RHO,
+            rho_start=barrier.RHO,
+            slack=_elastic_slack(disc, barrier.START_SCALE * free.v**2),
+        )
+    plan = slipplan.plan(p)
+    assert plan.solution.jerk_solver == "barrier"
+    assert plan.solution.newton_steps <= 2 * barrier.MAX_NEWTON
+    ref = slipplan.plan(p, "casadi")
+    assert plan.traversal_time <= ref.traversal_time * (1 + 1e-5)
+    assert plan.traversal_time == pytest.approx(ref.traversal_time, rel=1e-4)
+    assert np.max(np.abs(independent_jerk(plan))) <= keys["max_jerk"] * (1 + 1e-9)
+    assert np.max(np.abs(_wheel_jerks(p, plan))) <= keys["max_wheel_jerk"] * (1 + 1e-9)
+
+
+def _elastic_slack(disc, x0):
+    """The elastic start's slacks, as :func:`barrier.solve_jerk_limited` forms them."""
+    tau = barrier.point_times(disc, x0)
+    util = np.abs(barrier._rates(disc, x0)) / disc.rates.bound
+    return np.ascontiguousarray((tau[:, None] * (np.maximum(util - 1, 0) + barrier.SLACK_MARGIN)).T)
+
+
+def test_a_solve_that_does_not_converge_stops_within_one_centring_cap():
+    # waiter_tray at max_jerk 0.5 (jerk-free rates 1600 times the limit) on a coarse
+    # grid: the elastic solve does not converge; it used to run its 1000-step budget
+    # (seconds) before the fallback, and now stops when a centring reaches MAX_NEWTON
+    p = slipplan.load_problem("problems/waiter_tray.toml").with_robot(max_jerk=0.5)
+    disc = discretise(p.with_plan(grid_points=300))
+    free = slipplan.plan(
+        p.with_robot(max_jerk=np.inf).with_plan(grid_points=300), check_interior=False
+    )
+    with pytest.raises(SolverError, match="a centring took more than") as err:
+        barrier.solve_jerk_limited(disc, free.v**2)
+    steps = int(re.search(r"after (\d+) Newton steps", str(err.value)).group(1))
+    assert steps <= barrier.MAX_NEWTON < barrier.MAX_STEPS

@@ -42,16 +42,24 @@ cones, rows and bounds; its rates far outside), every rate constraint gains a sl
 ``|y_i| <= tau_i + s_i``, ``s_i > 0``, priced at :data:`RHO` seconds per second in the
 objective (an exact penalty: above the rates' multipliers the slacks vanish at the
 optimum), and the first t is ``m / (START_GAP T)``, large enough that the first
-centring stays near the start. Each slack couples only to its own three points, so it
+centring stays near the start. The price starts lower, at :data:`RHO_START`, and
+grows tenfold per centring at that first t up to RHO: priced at RHO at once, the
+first centring is a feasibility problem in which the slacks' price outweighs every
+barrier term, and its steps pin the iterates to nearly active cones (on paper_sec62
+with a wheel-jerk limit, whose curvature-rate spike forces the robot nearly to rest,
+that did not converge in 1000 Newton steps; raised from RHO_START it takes 126).
+Each slack couples only to its own three points, so it
 is eliminated from the Newton system by its Schur complement (a rank-one update of a
 3 x 3 block): the Hessian stays banded. The slacks left at the end (below
 :data:`SLACK_TOL` of their time, or the solve raises :class:`SolverError` and the
 backend falls back to CasADi) are removed by scaling the profile, which keeps every
 other constraint strict. Measured: IPOPT's optimum to 1e-7 (relative) on every
-bundled problem it converges on, including waiter_tray; a curvature spike that forces
-the robot almost to rest under a wheel-jerk limit (paper_sec62 and
-delivery_box_bottle with ``max_wheel_jerk``) is not reached from the jerk-free shape
-and falls back.
+bundled problem it converges on, including waiter_tray and the wheel-jerk limits of
+paper_sec62 and delivery_box_bottle; waiter_tray at max_jerk 0.5 (jerk-free rates
+1600 times the limit) does not converge and falls back. A solve that does not
+converge is stopped early: a centring that takes :data:`MAX_NEWTON` Newton steps ends
+it (the converging cases need at most 255 in one centring), and :data:`MAX_STEPS`
+bounds the total.
 
 **Numerics.** Every slack is formed without cancellation: a cone's ``P x_i + Q
 x_{i+1}`` (``P ~ -Q ~ 1/(2 Delta)``) as ``(P + Q) x_i + Q (x_{i+1} - x_i)``, where the
@@ -102,13 +110,15 @@ __all__ = [
 T_GROWTH = 20.0
 #: A centring stops when half the squared Newton decrement is below this.
 NEWTON_TOL = 1e-7
-#: Newton steps per centring, at most. A centring cut short leaves the next one off
-#: the central path: on waiter_tray (max_jerk 2) a cap of 80 cost 400 steps and a
-#: +0.0008 % optimum, 300 (never reached) 211 steps and IPOPT's optimum.
+#: Newton steps per centring, at most; a centring that needs more stops the solve
+#: (the caller falls back). A centring cut short leaves the next one off the central
+#: path: on waiter_tray (max_jerk 2) going on after a cap of 80 cost 400 steps and a
+#: +0.0008 % optimum. The converging bundled cases need at most 255 (measured with
+#: max_jerk 0.5-8 and max_wheel_jerk 1-3, :data:`RHO_START`).
 MAX_NEWTON = 300
 #: Armijo fraction of the line search.
 ARMIJO = 0.25
-#: Newton steps in all, at most (the bundled problems need 60-220): bounds the time a
+#: Newton steps in all, at most (the bundled problems need 85-440): bounds the time a
 #: solve that does not converge costs before the caller falls back.
 MAX_STEPS = 1000
 #: Fraction of the distance to the nearest cone, row or bound a step may go.
@@ -228,6 +238,8 @@ def solve_barrier(
     slack: np.ndarray | None = None,
     accept_gap: float = ACCEPT_GAP,
     trace: np.ndarray | None = None,
+    rho_start: float | None = None,
+    rho_growth: float = 10.0,
 ) -> BarrierResult:
     """Minimise the traversal time from a strictly feasible start (module docstring).
 
@@ -325,9 +337,11 @@ def solve_barrier(
         TO_BOUNDARY,
         *args,
         rho,
+        rho if rho_start is None else rho_start,
+        rho_growth,
         elastic,
         stats,
-        np.zeros((0, 4)) if trace is None else trace,
+        np.zeros((0, 5)) if trace is None else trace,
     )
     if slack is not None and elastic is not slack:
         slack[...] = elastic
@@ -338,6 +352,7 @@ def solve_barrier(
                 jk.NO_PROGRESS: "its line search made no progress",
                 jk.NOT_FACTORISED: "its Newton system is singular",
                 jk.MAX_STEPS_REACHED: f"it took more than {MAX_STEPS} Newton steps",
+                jk.CENTRING_STALLED: f"a centring took more than {MAX_NEWTON} Newton steps",
             }
             raise SolverError(
                 f"the jerk-limited barrier method did not converge: {what[status]} (after "
@@ -367,6 +382,16 @@ SLACK_MARGIN = 0.1
 #: Price of a second of rate slack, s/s: above the rates' multipliers (exact penalty),
 #: measured 1e2-1e4 all reach the same optimum on the bundled problems.
 RHO = 1e3
+#: The slacks' price of the first centring, s/s: it grows tenfold per centring, at the
+#: first barrier parameter, up to :data:`RHO` (then t grows). Priced at RHO at once the
+#: first centring is a feasibility problem in which ``t RHO`` (about 1e7 s/s) outweighs
+#: every barrier term, and its steps pin the iterates to cones at rounding level: on
+#: paper_sec62 with max_jerk 1 and max_wheel_jerk 1.5 (a curvature-rate spike the
+#: wheels' jerk forces the robot nearly to rest at) 1000 Newton steps did not
+#: converge; raised from 1 it reaches IPOPT's optimum in 126. Measured on the bundled
+#: problems: 1 costs 0-90 % more Newton steps than starting at RHO where that
+#: converged, and 0.1 more still.
+RHO_START = 1.0
 #: First barrier parameter of the jerk-limited solve, as ``m / (START_GAP T)``:
 #: measured on waiter_tray (max_jerk 2), 0.1 reaches IPOPT's optimum in 211 Newton
 #: steps; 0.03, 0.3 and 1 do not converge within MAX_STEPS (the iterates crawl along
@@ -437,7 +462,9 @@ def solve_jerk_limited(
     tau = point_times(disc, x0)
     util = np.abs(_rates(disc, x0)) / rates.bound
     slack = np.ascontiguousarray((tau[:, None] * (np.maximum(util - 1.0, 0.0) + SLACK_MARGIN)).T)
-    result = solve_barrier(disc, 0.0, 0.0, x0, gap, start_gap=START_GAP, rho=RHO, slack=slack)
+    result = solve_barrier(
+        disc, 0.0, 0.0, x0, gap, start_gap=START_GAP, rho=RHO, slack=slack, rho_start=RHO_START
+    )
     x = result.v2
     worst = float(np.max(slack / point_times(disc, x)))
     if worst > SLACK_TOL:

@@ -30,7 +30,14 @@ import math
 import numpy as np
 from numba import njit
 
-__all__ = ["barrier_run", "OK", "NO_PROGRESS", "NOT_FACTORISED", "MAX_STEPS_REACHED"]
+__all__ = [
+    "barrier_run",
+    "OK",
+    "NO_PROGRESS",
+    "NOT_FACTORISED",
+    "MAX_STEPS_REACHED",
+    "CENTRING_STALLED",
+]
 
 _JIT = {"cache": True, "error_model": "numpy", "nogil": True}
 
@@ -39,6 +46,7 @@ OK = 0
 NO_PROGRESS = 1
 NOT_FACTORISED = 2
 MAX_STEPS_REACHED = 3
+CENTRING_STALLED = 4
 
 
 @njit(inline="always", **_JIT)
@@ -196,8 +204,8 @@ def assemble(
     # complement (a rank-one update of the 3 x 3 block: the band stays)
     dt = np.empty(3)
     cy = np.empty(3)
-    dh = np.empty(3)
-    hz = np.empty(3)
+    dp = np.empty(3)
+    dm = np.empty(3)
     Ht = np.zeros((3, 3))
     i0, i1 = _rate_points(n, rest_start, rest_end)
     for r in range(ra.shape[0]):
@@ -222,33 +230,42 @@ def assemble(
                 Ht[o, o] += haa[i]
                 Ht[o, o + 1] += hab[i]
                 Ht[o + 1, o + 1] += hbb[i]
+            # the two sides h+ = tau + s - y, h- = tau + s + y and their gradients
             sl = slack[r, i] if rho > 0.0 else 0.0
-            hz[:] = 0.0
-            hss = 1.0 / (sl * sl) if rho > 0.0 else 0.0
-            gsl = t * rho - 1.0 / sl if rho > 0.0 else 0.0
-            for sgn in (1.0, -1.0):
-                h = tau + sl - sgn * y
-                for a in range(3):
-                    dh[a] = dt[a] - sgn * cy[a]
-                    g[b + a] -= dh[a] / h
-                h2 = h * h
-                for a in range(3):
-                    for c in range(a, 3):
-                        H[c - a, b + a] += dh[a] * dh[c] / h2
-                        C[c - a, b + a] -= Ht[a, c] / h
-                if rho > 0.0:
-                    gsl -= 1.0 / h
-                    hss += 1.0 / h2
-                    for a in range(3):
-                        hz[a] += dh[a] / h2
+            hp, hm = tau + sl - y, tau + sl + y
+            wp, wm = 1.0 / (hp * hp), 1.0 / (hm * hm)
+            for a in range(3):
+                dp[a] = dt[a] - cy[a]
+                dm[a] = dt[a] + cy[a]
             if rho > 0.0:
+                # the slack eliminated (Schur complement), in forms without cancellation:
+                # where a side is nearly active and the slack loose, w+ d+ d+' and
+                # hz hz' / hss (and the two gradient terms) nearly cancel, and their
+                # rounding could make the reduced Hessian indefinite (a safeguard: the
+                # bundled problems take the same Newton steps either way)
+                ws = 1.0 / (sl * sl)
+                hss = ws + wp + wm
+                cp = (t * rho + (tau - y) * ws - 2.0 * y * wm) / hss
+                cm = (t * rho + (tau + y) * ws + 2.0 * y * wp) / hss
                 for a in range(3):
-                    g[b + a] -= hz[a] * gsl / hss
-                    for c in range(a, 3):
-                        H[c - a, b + a] -= hz[a] * hz[c] / hss
-                    shz[r, i, a] = hz[a]
-                sgs[r, i] = gsl
+                    g[b + a] -= wp * cp * dp[a] + wm * cm * dm[a]
+                    shz[r, i, a] = wp * dp[a] + wm * dm[a]
+                sgs[r, i] = t * rho - 1.0 / sl - 1.0 / hp - 1.0 / hm
                 shs[r, i] = hss
+                # w+ d+ d+' + w- d- d-' - hz hz' / hss
+                #   = (ws (w+ d+ d+' + w- d- d-') + w+ w- (d+ - d-)(d+ - d-)') / hss
+                hp2, hm2, hc = ws * wp / hss, ws * wm / hss, 4.0 * wp * (wm / hss)
+            else:
+                for a in range(3):
+                    g[b + a] -= dp[a] / hp + dm[a] / hm
+                hp2, hm2, hc = wp, wm, 0.0
+            inv = 1.0 / hp + 1.0 / hm
+            for a in range(3):
+                for c in range(a, 3):
+                    H[c - a, b + a] += (
+                        hp2 * dp[a] * dp[c] + hm2 * dm[a] * dm[c] + hc * cy[a] * cy[c]
+                    )
+                    C[c - a, b + a] -= Ht[a, c] * inv
     # fixed points: identity rows, no coupling
     for k in range(n1):
         if not free[k]:
@@ -514,6 +531,8 @@ def barrier_run(
     rest_start,
     rest_end,
     rho,
+    rho_start,
+    rho_growth,
     slack,
     stats,
     trace,
@@ -525,11 +544,14 @@ def barrier_run(
     decrement is below ``newton_tol``, then multiplies t by ``t_growth``, until ``m / t``
     is below ``gap`` times the traversal time. With ``rho > 0`` every rate constraint
     has an elastic slack (``slack``, (n_rates, N+1), updated in place, strictly
-    positive) that the objective charges ``rho`` per second. ``x_done`` receives the
-    last centred point; ``stats`` (Newton steps, final t, steps not on the exact
-    Hessian, final T, last decrement, last direction kind, the t of ``x_done`` or 0);
-    ``trace`` (rows: t, decrement, step, direction kind) the first ``len(trace)``
-    Newton steps. Returns a status code.
+    positive) that the objective charges ``price`` per second: ``rho_start`` in the
+    first centring, times ``rho_growth`` per centring at the first t, up to ``rho``;
+    only then does t grow. A centring that takes ``max_newton`` steps ends the run
+    (:data:`CENTRING_STALLED`). ``x_done`` receives the last centred point at the full
+    price; ``stats`` (Newton steps, final t, steps not on the exact Hessian, final T,
+    last decrement, last direction kind, the t of ``x_done`` or 0); ``trace`` (rows: t,
+    decrement, step, direction kind, price) the first ``len(trace)`` Newton steps.
+    Returns a status code.
     """
     n1 = x.shape[0]
     n = n1 - 1
@@ -549,8 +571,10 @@ def barrier_run(
     convex_steps = 0
     T = 0.0
     stats[6] = 0.0
+    price = min(rho_start, rho)  # the slacks' price now, s/s
     while True:
         prev = math.inf  # the decrement before the last full step
+        centred = False
         for _ in range(max_newton):
             T = assemble(
                 x,
@@ -572,7 +596,7 @@ def barrier_run(
                 g,
                 H,
                 C,
-                rho,
+                price,
                 slack,
                 sgs,
                 shs,
@@ -605,8 +629,10 @@ def barrier_run(
                             amax = min(amax, slack[r, i] / -ds[r, i])
                 a = min(a, to_boundary * amax)
             if 0.5 * dec <= newton_tol:
+                centred = True
                 break
             if 0.5 * dec <= STALL_DECREMENT and dec > STALL_RATIO * prev:
+                centred = True
                 break  # rounding's floor: a full Newton step no longer lowers it
             accepted = False
             for _ls in range(60):
@@ -629,7 +655,7 @@ def barrier_run(
                     ub,
                     rest_start,
                     rest_end,
-                    rho,
+                    price,
                     slack,
                     ds,
                 )
@@ -639,7 +665,7 @@ def barrier_run(
                 a *= 0.5
             if steps < trace.shape[0]:
                 trace[steps, 0], trace[steps, 1], trace[steps, 2] = t, dec, a
-                trace[steps, 3] = kind
+                trace[steps, 3], trace[steps, 4] = kind, price
             steps += 1
             if not accepted:
                 stats[0], stats[1], stats[2], stats[3] = steps, t, convex_steps, T
@@ -655,6 +681,12 @@ def barrier_run(
             if steps >= max_steps:
                 stats[0], stats[1], stats[2], stats[3] = steps, t, convex_steps, T
                 return MAX_STEPS_REACHED
+        if not centred:  # max_newton steps did not centre it: the next would start off
+            stats[0], stats[1], stats[2], stats[3] = steps, t, convex_steps, T
+            return CENTRING_STALLED
+        if price < rho:  # raise the slacks' price first, at the same t
+            price = min(rho, price * rho_growth)
+            continue
         stats[6] = t  # the last t whose centring finished, and its point
         x_done[:] = x
         if m / t <= gap * T:
