@@ -75,33 +75,10 @@ def test_compiled_barrier_derivatives_match_finite_differences():
     x_free = slipplan.plan(p.with_robot(max_jerk=np.inf, max_wheel_jerk=np.inf)).v ** 2
     assert len(x_free) == len(disc.s) and free_disc.rates is None
     x = 0.9 * x_free
-    tau = barrier.point_times(disc, x)
-    util = np.abs(barrier._rates(disc, x)) / disc.rates.bound
-    slack = np.ascontiguousarray((tau[:, None] * (np.maximum(util - 1, 0) + 0.1)).T)
+    slack = barrier.elastic_slack(disc, x, 0.1)
     fixed = np.zeros(len(x), dtype=bool)
     fixed[[0, -1]] = True
-    te = barrier._Terms(disc, fixed)
-    args = (
-        te.P,
-        te.Q,
-        te.P + te.Q,
-        te.p,
-        te.q,
-        te.p + te.q,
-        te.ra,
-        te.rb,
-        te.ra + te.rb,
-        te.D,
-        ~fixed,
-        te.ub,
-        True,
-        True,
-    )
-    # the same C-contiguous float arrays solve_barrier passes (one numba specialisation)
-    args = tuple(
-        np.ascontiguousarray(v, dtype=float) if isinstance(v, np.ndarray) and v.dtype != bool else v
-        for v in args
-    )
+    args = barrier._Terms(disc, fixed).kernel_args(True, True)
     n1, nq = len(x), slack.shape[0]
     g, H, C = np.empty(n1), np.empty((3, n1)), np.empty((3, n1))
     sgs, shs, shz = np.zeros((nq, n1)), np.ones((nq, n1)), np.zeros((nq, n1, 3))
@@ -169,7 +146,7 @@ def test_a_wheel_jerk_spike_is_solved_by_the_barrier_with_its_price_ramp():
             start_gap=barrier.START_GAP,
             rho=barrier.RHO,
             rho_start=barrier.RHO,
-            slack=_elastic_slack(disc, barrier.START_SCALE * free.v**2),
+            slack=barrier.elastic_slack(disc, barrier.START_SCALE * free.v**2),
         )
     plan = slipplan.plan(p)
     assert plan.solution.jerk_solver == "barrier"
@@ -179,13 +156,6 @@ def test_a_wheel_jerk_spike_is_solved_by_the_barrier_with_its_price_ramp():
     assert plan.traversal_time == pytest.approx(ref.traversal_time, rel=1e-4)
     assert np.max(np.abs(independent_jerk(plan))) <= keys["max_jerk"] * (1 + 1e-9)
     assert np.max(np.abs(_wheel_jerks(p, plan))) <= keys["max_wheel_jerk"] * (1 + 1e-9)
-
-
-def _elastic_slack(disc, x0):
-    """The elastic start's slacks, as :func:`barrier.solve_jerk_limited` forms them."""
-    tau = barrier.point_times(disc, x0)
-    util = np.abs(barrier._rates(disc, x0)) / disc.rates.bound
-    return np.ascontiguousarray((tau[:, None] * (np.maximum(util - 1, 0) + barrier.SLACK_MARGIN)).T)
 
 
 def test_a_solve_that_does_not_converge_stops_within_one_centring_cap():

@@ -100,6 +100,7 @@ __all__ = [
     "BarrierResult",
     "JerkResult",
     "feasible_start",
+    "elastic_slack",
     "point_times",
     "traversal",
     "T_GROWTH",
@@ -192,6 +193,36 @@ class _Terms:
         # number of slacks (the barrier's duality-gap bound is m / t)
         self.m = (len(P) + 2 * len(p)) * n + 2 * int((~fixed).sum()) + 2 * len(self.ra) * (n + 1)
 
+    def kernel_args(self, rest_start: bool, rest_end: bool) -> tuple:
+        """The constraint data as :mod:`.jerk_kernel` takes it (its module docstring).
+
+        One tuple ``(P, Q, PS, p, q, ps, ra, rb, rs, D, free, ub, rest_start,
+        rest_end)`` of C-contiguous float arrays (one numba specialisation), with the
+        sums ``PS = P + Q`` (and ``ps``, ``rs``): the values are formed as ``(P + Q)
+        x_a + Q (x_b - x_a)``, where ``x_b - x_a`` is exact for neighbours (Sterbenz)
+        and ``P x_a + Q x_b`` with ``P ~ -Q ~ 1 / (2 Delta)`` would lose 1e-14 to
+        cancellation, which is an active cone's whole slack.
+        """
+        arrays = (
+            self.P,
+            self.Q,
+            self.P + self.Q,
+            self.p,
+            self.q,
+            self.p + self.q,
+            self.ra,
+            self.rb,
+            self.ra + self.rb,
+            self.D,
+        )
+        return (
+            *(np.ascontiguousarray(a, dtype=float) for a in arrays),
+            np.ascontiguousarray(~self.fixed),
+            np.ascontiguousarray(self.ub, dtype=float),
+            rest_start,
+            rest_end,
+        )
+
 
 def feasible_start(
     disc: Discretisation, v2_free: np.ndarray, rate_values: np.ndarray, margin: float = 0.9
@@ -282,30 +313,7 @@ def solve_barrier(
     x[0], x[-1] = v2_start, v2_end
     rest_start, rest_end = v2_start == 0.0, v2_end == 0.0
     terms = _Terms(disc, fixed)
-    free = np.ascontiguousarray(~fixed)
-    # the value forms (P + Q) x_a + Q (x_b - x_a): x_b - x_a is exact for neighbours
-    # (Sterbenz), where P x_a + Q x_b with P ~ -Q ~ 1 / (2 Delta) loses 1e-14 to
-    # cancellation, and an active cone's slack is then rounding
-    args = (
-        terms.P,
-        terms.Q,
-        terms.P + terms.Q,
-        terms.p,
-        terms.q,
-        terms.p + terms.q,
-        terms.ra,
-        terms.rb,
-        terms.ra + terms.rb,
-        terms.D,
-        free,
-        terms.ub,
-        rest_start,
-        rest_end,
-    )
-    args = tuple(
-        np.ascontiguousarray(a, dtype=float) if isinstance(a, np.ndarray) and a.dtype != bool else a
-        for a in args
-    )
+    args = terms.kernel_args(rest_start, rest_end)
     n_rates = len(terms.ra)
     if rho > 0.0:
         if slack is None:
@@ -335,7 +343,7 @@ def solve_barrier(
         MAX_STEPS,
         ARMIJO,
         TO_BOUNDARY,
-        *args,
+        args,
         rho,
         rho if rho_start is None else rho_start,
         rho_growth,
@@ -459,9 +467,7 @@ def solve_jerk_limited(
     """
     rates = disc.rates
     x0 = START_SCALE * np.asarray(v2_free, dtype=float)
-    tau = point_times(disc, x0)
-    util = np.abs(_rates(disc, x0)) / rates.bound
-    slack = np.ascontiguousarray((tau[:, None] * (np.maximum(util - 1.0, 0.0) + SLACK_MARGIN)).T)
+    slack = elastic_slack(disc, x0)
     result = solve_barrier(
         disc, 0.0, 0.0, x0, gap, start_gap=START_GAP, rho=RHO, slack=slack, rho_start=RHO_START
     )
@@ -476,6 +482,28 @@ def solve_jerk_limited(
     return JerkResult(
         v2=lam * x, newton_steps=result.newton_steps, gap=result.gap, slack=worst, scale=lam
     )
+
+
+def elastic_slack(disc: Discretisation, v2: np.ndarray, margin: float = SLACK_MARGIN) -> np.ndarray:
+    """The elastic start's slacks at a rest-to-rest profile: each rate's excess plus margin.
+
+    Parameters
+    ----------
+    disc : Discretisation
+        With rate constraints.
+    v2 : ndarray, shape (N+1,)
+        Squared speeds, (m/s)^2.
+    margin : float
+        Added to each excess, as a fraction of the rate constraint's time.
+
+    Returns
+    -------
+    ndarray, shape (n_rates, N+1)
+        ``tau_i (max(|y_i| / bound - 1, 0) + margin)``, s, C-contiguous.
+    """
+    tau = point_times(disc, v2)
+    util = np.abs(_rates(disc, v2)) / disc.rates.bound
+    return np.ascontiguousarray((tau[:, None] * (np.maximum(util - 1.0, 0.0) + margin)).T)
 
 
 def _rates(disc: Discretisation, v2: np.ndarray) -> np.ndarray:

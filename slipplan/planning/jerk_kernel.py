@@ -50,9 +50,51 @@ CENTRING_STALLED = 4
 
 
 @njit(inline="always", **_JIT)
-def _stage_q(rs, rb, r, k, x):
-    """Rate quantity r of stage k, ``rs x_k + rb (x_{k+1} - x_k)`` (no cancellation)."""
-    return rs[r, k] * x[k] + rb[r, k] * (x[k + 1] - x[k])
+def _pair(s, b, j, k, x):
+    """Row j's two-point form ``a x_k + b x_{k+1}`` of stage k, formed as
+    ``s x_k + b (x_{k+1} - x_k)`` with ``s = a + b`` (no cancellation): a row's value,
+    or a rate's stage quantity."""
+    return s[j, k] * x[k] + b[j, k] * (x[k + 1] - x[k])
+
+
+@njit(inline="always", **_JIT)
+def _pair_step(a, b, j, k, dx):
+    """The change of row j's two-point form of stage k along dx, ``a dx_k + b dx_{k+1}``."""
+    return a[j, k] * dx[k] + b[j, k] * dx[k + 1]
+
+
+@njit(inline="always", **_JIT)
+def _cone(PS, Q, j, k, x):
+    """Cone j's point ``e = P x_k + Q x_{k+1}`` of stage k, formed as :func:`_pair` does."""
+    d = x[k + 1] - x[k]
+    return PS[j, k, 0] * x[k] + Q[j, k, 0] * d, PS[j, k, 1] * x[k] + Q[j, k, 1] * d
+
+
+@njit(inline="always", **_JIT)
+def _cone_step(P, Q, j, k, dx):
+    """The change of cone j's point of stage k along dx, ``P dx_k + Q dx_{k+1}``."""
+    return (
+        P[j, k, 0] * dx[k] + Q[j, k, 0] * dx[k + 1],
+        P[j, k, 1] * dx[k] + Q[j, k, 1] * dx[k + 1],
+    )
+
+
+@njit(inline="always", **_JIT)
+def _around(values, i, n):
+    """The sum of a per-stage value over the stages on either side of point i."""
+    total = 0.0
+    if i >= 1:
+        total += values[i - 1]
+    if i <= n - 1:
+        total += values[i]
+    return total
+
+
+@njit(inline="always", **_JIT)
+def _stop(stats, status, steps, t, convex_steps, T):
+    """Record where :func:`barrier_run` stopped and return its status code."""
+    stats[0], stats[1], stats[2], stats[3] = steps, t, convex_steps, T
+    return status
 
 
 @njit(inline="always", **_JIT)
@@ -64,10 +106,10 @@ def _rate_at(r, i, n, x, ra, rb, rs):
     Its time is ``half_{i-1} + half_i`` inside, ``half_0`` and ``half_{N-1}`` at the ends.
     """
     if i == 0:
-        return 0, _stage_q(rs, rb, r, 0, x), ra[r, 0], rb[r, 0], 0.0
+        return 0, _pair(rs, rb, r, 0, x), ra[r, 0], rb[r, 0], 0.0
     if i == n:
-        return (n - 2, -_stage_q(rs, rb, r, n - 1, x), 0.0, -ra[r, n - 1], -rb[r, n - 1])
-    y = _stage_q(rs, rb, r, i, x) - _stage_q(rs, rb, r, i - 1, x)
+        return (n - 2, -_pair(rs, rb, r, n - 1, x), 0.0, -ra[r, n - 1], -rb[r, n - 1])
+    y = _pair(rs, rb, r, i, x) - _pair(rs, rb, r, i - 1, x)
     return i - 1, y, -ra[r, i - 1], ra[r, i] - rb[r, i - 1], rb[r, i]
 
 
@@ -167,8 +209,7 @@ def assemble(
     # cones: -log(1 - |e|^2), e = P x_a + Q x_b
     for j in range(P.shape[0]):
         for k in range(n):
-            e0 = PS[j, k, 0] * x[k] + Q[j, k, 0] * (x[k + 1] - x[k])
-            e1 = PS[j, k, 1] * x[k] + Q[j, k, 1] * (x[k + 1] - x[k])
+            e0, e1 = _cone(PS, Q, j, k, x)
             h = 1.0 - e0 * e0 - e1 * e1
             da = -2.0 * (P[j, k, 0] * e0 + P[j, k, 1] * e1)
             db = -2.0 * (Q[j, k, 0] * e0 + Q[j, k, 1] * e1)
@@ -184,7 +225,7 @@ def assemble(
     # rows: -log(1 - l) - log(1 + l)
     for j in range(p.shape[0]):
         for k in range(n):
-            lr = ps[j, k] * x[k] + q[j, k] * (x[k + 1] - x[k])
+            lr = _pair(ps, q, j, k, x)
             up, lo = 1.0 - lr, 1.0 + lr
             w1 = 1.0 / up - 1.0 / lo
             w2 = 1.0 / (up * up) + 1.0 / (lo * lo)
@@ -354,18 +395,16 @@ def max_step(x, dx, P, Q, PS, p, q, ps, free, ub, to_boundary):
                 alpha = min(alpha, (ub[k] - x[k]) / dx[k])
     for j in range(p.shape[0]):
         for k in range(n):
-            lr = ps[j, k] * x[k] + q[j, k] * (x[k + 1] - x[k])
-            dl = p[j, k] * dx[k] + q[j, k] * dx[k + 1]
+            lr = _pair(ps, q, j, k, x)
+            dl = _pair_step(p, q, j, k, dx)
             if dl > 0.0:
                 alpha = min(alpha, (1.0 - lr) / dl)
             elif dl < 0.0:
                 alpha = min(alpha, (1.0 + lr) / -dl)
     for j in range(P.shape[0]):
         for k in range(n):
-            e0 = PS[j, k, 0] * x[k] + Q[j, k, 0] * (x[k + 1] - x[k])
-            e1 = PS[j, k, 1] * x[k] + Q[j, k, 1] * (x[k + 1] - x[k])
-            f0 = P[j, k, 0] * dx[k] + Q[j, k, 0] * dx[k + 1]
-            f1 = P[j, k, 1] * dx[k] + Q[j, k, 1] * dx[k + 1]
+            e0, e1 = _cone(PS, Q, j, k, x)
+            f0, f1 = _cone_step(P, Q, j, k, dx)
             A = f0 * f0 + f1 * f1
             if A > 0.0:
                 B = e0 * f0 + e1 * f1
@@ -420,22 +459,20 @@ def phi_change(
             total -= math.log1p(a * dx[k] / x[k]) + math.log1p(-a * dx[k] / (ub[k] - x[k]))
     for j in range(P.shape[0]):
         for k in range(n):
-            e0 = PS[j, k, 0] * x[k] + Q[j, k, 0] * (x[k + 1] - x[k])
-            e1 = PS[j, k, 1] * x[k] + Q[j, k, 1] * (x[k + 1] - x[k])
-            f0 = a * (P[j, k, 0] * dx[k] + Q[j, k, 0] * dx[k + 1])
-            f1 = a * (P[j, k, 1] * dx[k] + Q[j, k, 1] * dx[k + 1])
+            e0, e1 = _cone(PS, Q, j, k, x)
+            f0, f1 = _cone_step(P, Q, j, k, dx)
+            f0, f1 = a * f0, a * f1
             h = 1.0 - e0 * e0 - e1 * e1
             dh = -(2.0 * (e0 * f0 + e1 * f1) + f0 * f0 + f1 * f1)
-            g0 = PS[j, k, 0] * xn_[k] + Q[j, k, 0] * (xn_[k + 1] - xn_[k])
-            g1 = PS[j, k, 1] * xn_[k] + Q[j, k, 1] * (xn_[k + 1] - xn_[k])
+            g0, g1 = _cone(PS, Q, j, k, xn_)
             if not (h + dh > 0.0 and 1.0 - g0 * g0 - g1 * g1 > 0.0):
                 return math.inf
             total -= math.log1p(dh / h)
     for j in range(p.shape[0]):
         for k in range(n):
-            lr = ps[j, k] * x[k] + q[j, k] * (x[k + 1] - x[k])
-            dl = a * (p[j, k] * dx[k] + q[j, k] * dx[k + 1])
-            ln = ps[j, k] * xn_[k] + q[j, k] * (xn_[k + 1] - xn_[k])
+            lr = _pair(ps, q, j, k, x)
+            dl = a * _pair_step(p, q, j, k, dx)
+            ln = _pair(ps, q, j, k, xn_)
             if not (1.0 - lr - dl > 0.0 and 1.0 + lr + dl > 0.0 and abs(ln) < 1.0):
                 return math.inf
             total -= math.log1p(-dl / (1.0 - lr)) + math.log1p(dl / (1.0 + lr))
@@ -445,14 +482,7 @@ def phi_change(
             b, y, c0, c1, c2 = _rate_at(r, i, n, x, ra, rb, rs)
             yn = _rate_at(r, i, n, xn_, ra, rb, rs)[1]
             dy = a * (c0 * dx[b] + c1 * dx[b + 1] + c2 * dx[b + 2])
-            tau = 0.0
-            dtau = 0.0
-            if i >= 1:
-                tau += half[i - 1]
-                dtau += dhalf[i - 1]
-            if i <= n - 1:
-                tau += half[i]
-                dtau += dhalf[i]
+            tau, dtau = _around(half, i, n), _around(dhalf, i, n)
             sl, dsl = 0.0, 0.0
             if rho > 0.0:
                 sl, dsl = slack[r, i], a * ds[r, i]
@@ -516,20 +546,7 @@ def barrier_run(
     max_steps,
     armijo,
     to_boundary,
-    P,
-    Q,
-    PS,
-    p,
-    q,
-    ps,
-    ra,
-    rb,
-    rs,
-    D,
-    free,
-    ub,
-    rest_start,
-    rest_end,
+    cons,
     rho,
     rho_start,
     rho_growth,
@@ -538,6 +555,10 @@ def barrier_run(
     trace,
 ):
     """Run the barrier method from a strictly feasible x (updated in place).
+
+    ``cons`` is the constraint data of the module docstring as one tuple, ``(P, Q, PS,
+    p, q, ps, ra, rb, rs, D, free, ub, rest_start, rest_end)``, in the order
+    :func:`assemble` and :func:`phi_change` take it.
 
     Centres ``Phi_t`` by damped Newton steps (exact Hessian where it is positive
     definite, else its convex part, :func:`assemble`) until half the squared Newton
@@ -553,6 +574,7 @@ def barrier_run(
     decrement, step, direction kind, price) the first ``len(trace)`` Newton steps.
     Returns a status code.
     """
+    P, Q, PS, p, q, ps, ra, rb, rs, D, free, ub, rest_start, rest_end = cons
     n1 = x.shape[0]
     n = n1 - 1
     nq = ra.shape[0]
@@ -579,20 +601,7 @@ def barrier_run(
             T = assemble(
                 x,
                 t,
-                P,
-                Q,
-                PS,
-                p,
-                q,
-                ps,
-                ra,
-                rb,
-                rs,
-                D,
-                free,
-                ub,
-                rest_start,
-                rest_end,
+                *cons,
                 g,
                 H,
                 C,
@@ -604,8 +613,7 @@ def barrier_run(
             )
             kind = _direction(H, C, S, g, rhs, dx)
             if kind < 0:
-                stats[0], stats[1], stats[2], stats[3] = steps, t, convex_steps, T
-                return NOT_FACTORISED
+                return _stop(stats, NOT_FACTORISED, steps, t, convex_steps, T)
             if kind > 0:
                 convex_steps += 1
             dec = 0.0
@@ -641,20 +649,7 @@ def barrier_run(
                     dx,
                     a,
                     t,
-                    P,
-                    Q,
-                    PS,
-                    p,
-                    q,
-                    ps,
-                    ra,
-                    rb,
-                    rs,
-                    D,
-                    free,
-                    ub,
-                    rest_start,
-                    rest_end,
+                    *cons,
                     price,
                     slack,
                     ds,
@@ -668,9 +663,8 @@ def barrier_run(
                 trace[steps, 3], trace[steps, 4] = kind, price
             steps += 1
             if not accepted:
-                stats[0], stats[1], stats[2], stats[3] = steps, t, convex_steps, T
                 stats[4], stats[5] = dec, kind
-                return NO_PROGRESS
+                return _stop(stats, NO_PROGRESS, steps, t, convex_steps, T)
             prev = dec if a == 1.0 else math.inf
             for k in range(n1):
                 x[k] += a * dx[k]
@@ -679,11 +673,9 @@ def barrier_run(
                     for i in range(i0, i1):
                         slack[r, i] += a * ds[r, i]
             if steps >= max_steps:
-                stats[0], stats[1], stats[2], stats[3] = steps, t, convex_steps, T
-                return MAX_STEPS_REACHED
+                return _stop(stats, MAX_STEPS_REACHED, steps, t, convex_steps, T)
         if not centred:  # max_newton steps did not centre it: the next would start off
-            stats[0], stats[1], stats[2], stats[3] = steps, t, convex_steps, T
-            return CENTRING_STALLED
+            return _stop(stats, CENTRING_STALLED, steps, t, convex_steps, T)
         if price < rho:  # raise the slacks' price first, at the same t
             price = min(rho, price * rho_growth)
             continue
@@ -692,5 +684,4 @@ def barrier_run(
         if m / t <= gap * T:
             break
         t *= t_growth
-    stats[0], stats[1], stats[2], stats[3] = steps, t, convex_steps, T
-    return OK
+    return _stop(stats, OK, steps, t, convex_steps, T)
