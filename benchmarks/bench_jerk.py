@@ -6,10 +6,14 @@ with the default backend (native: the jerk-free optimum by its passes, then the 
 barrier method of ``slipplan.planning.barrier``) and with CasADi (IPOPT from the same
 jerk-free optimum), the cross-check: the two traversal times and their difference. A
 second table runs both on ``waiter_tray`` (max_jerk 2, its own grid), the problem on
-which a plain barrier start found a worse local optimum. Prints markdown tables;
+which a plain barrier start found a worse local optimum. A third table (the sweep)
+plans every bundled problem with the jerk limits of :data:`SWEEP_LIMITS` on its own
+grid, once each with the default backend, and says which jerk path solved it, after how
+many Newton steps and how long the barrier method ran (to converge, or to give up and
+hand over to IPOPT) and how long IPOPT then took. Prints markdown tables;
 ``benchmarks/README.md`` holds the last run's.
 
-    python benchmarks/bench_jerk.py [--quick]
+    python benchmarks/bench_jerk.py [--quick] [--no-sweep]
 """
 
 from __future__ import annotations
@@ -34,6 +38,15 @@ MAX_JERK = 1.5
 STAGES = (1000, 4000)
 #: Target of issue 12 at 1000 stages, s.
 TARGET = 0.1
+#: The limits of the sweep over the bundled problems, m/s^3.
+SWEEP_LIMITS = (
+    {"max_jerk": 0.5},
+    {"max_jerk": 2.0},
+    {"max_jerk": 8.0},
+    {"max_jerk": 1.0, "max_wheel_jerk": 1.5},
+    {"max_wheel_jerk": 1.0},
+    {"max_wheel_jerk": 3.0},
+)
 
 
 def timed(problem, backend: str | None, repeats: int):
@@ -65,9 +78,40 @@ def row(label, problem, repeats: int, casadi_repeats: int) -> tuple[str, float]:
     )
 
 
+def sweep() -> list[str]:
+    """The sweep table: every bundled problem under every limit of SWEEP_LIMITS."""
+    rows = [
+        "| problem | limits [m/s^3] | stages | jerk path | Newton steps | barrier [ms] | "
+        "IPOPT [ms] | plan [ms] | traversal [s] |",
+        "| --- | --- | ---: | --- | ---: | ---: | ---: | ---: | ---: |",
+    ]
+    for path in sorted((ROOT / "problems").glob("*.toml")):
+        base = slipplan.load_problem(path)
+        for limits in SWEEP_LIMITS:
+            problem = base.with_robot(**limits)
+            t0 = time.perf_counter()
+            plan = slipplan.plan(problem)
+            wall = time.perf_counter() - t0
+            sol = plan.solution
+            ipopt = sol.timings.get("ipopt", 0.0)
+            # on a fallback the barrier's time is the solve time less IPOPT's
+            spent = sol.timings.get("barrier", sol.solve_time - ipopt)
+            steps = sol.newton_steps if sol.jerk_solver == "barrier" else "-"
+            why = f" ({sol.jerk_note.split(' (')[0]})" if sol.jerk_note else ""
+            text = ", ".join(f"{k} {v:g}" for k, v in limits.items())
+            rows.append(
+                f"| {path.stem} | {text} | {len(plan.s) - 1} | {sol.jerk_solver}{why} | "
+                f"{steps} | {1e3 * spent:.0f} | {1e3 * ipopt:.0f} | {1e3 * wall:.0f} | "
+                f"{plan.traversal_time:.6f} |"
+            )
+            print(rows[-1], file=sys.stderr, flush=True)
+    return rows
+
+
 def main(argv=None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="fewer repeats")
+    parser.add_argument("--no-sweep", action="store_true", help="skip the bundled problems")
     args = parser.parse_args(argv)
     repeats = 1 if args.quick else 5
     casadi_repeats = 1
@@ -99,6 +143,12 @@ def main(argv=None) -> None:
     print()
     met = "met" if at_1000 is not None and at_1000 < TARGET else "not met"
     print(f"Target: under {1e3 * TARGET:.0f} ms at 1000 stages: {met} ({1e3 * at_1000:.0f} ms).")
+    if not args.no_sweep:
+        rows = sweep()
+        print()
+        print(f"Sweep over the bundled problems; load average {os.getloadavg()[0]:.1f}")
+        print()
+        print("\n".join(rows))
 
 
 if __name__ == "__main__":

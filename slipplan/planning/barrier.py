@@ -48,18 +48,17 @@ first centring is a feasibility problem in which the slacks' price outweighs eve
 barrier term, and its steps pin the iterates to nearly active cones (on paper_sec62
 with a wheel-jerk limit, whose curvature-rate spike forces the robot nearly to rest,
 that did not converge in 1000 Newton steps; raised from RHO_START it takes 126).
-Each slack couples only to its own three points, so it
-is eliminated from the Newton system by its Schur complement (a rank-one update of a
-3 x 3 block): the Hessian stays banded. The slacks left at the end (below
-:data:`SLACK_TOL` of their time, or the solve raises :class:`SolverError` and the
-backend falls back to CasADi) are removed by scaling the profile, which keeps every
-other constraint strict. Measured: IPOPT's optimum to 1e-7 (relative) on every
-bundled problem it converges on, including waiter_tray and the wheel-jerk limits of
-paper_sec62 and delivery_box_bottle; waiter_tray at max_jerk 0.5 (jerk-free rates
-1600 times the limit) does not converge and falls back. A solve that does not
-converge is stopped early: a centring that takes :data:`MAX_NEWTON` Newton steps ends
-it (the converging cases need at most 255 in one centring), and :data:`MAX_STEPS`
-bounds the total.
+Each slack couples only to its own three points, so it is eliminated from the Newton
+system by its Schur complement (a rank-one update of a 3 x 3 block): the Hessian stays
+banded. The slacks left at the end (below :data:`SLACK_TOL` of their time, or the
+solve raises :class:`SolverError` and the backend falls back to CasADi) are removed by
+scaling the profile, which keeps every other constraint strict. Measured: IPOPT's
+optimum within 3e-7 (relative; at most 1.2e-7 slower) on every bundled problem it
+converges on, including waiter_tray and the wheel-jerk limits of paper_sec62 and
+delivery_box_bottle; waiter_tray at max_jerk 0.5 (jerk-free rates 1600 times the
+limit) does not converge and falls back. A solve that does not converge is stopped
+early: a centring that takes :data:`MAX_NEWTON` Newton steps ends it (the converging
+cases need at most 255 in one centring), and :data:`MAX_STEPS` bounds the total.
 
 **Numerics.** Every slack is formed without cancellation: a cone's ``P x_i + Q
 x_{i+1}`` (``P ~ -Q ~ 1/(2 Delta)``) as ``(P + Q) x_i + Q (x_{i+1} - x_i)``, where the
@@ -80,8 +79,8 @@ coupling is not banded); the caller falls back to a general solver otherwise.
 **Stopping.** t grows by :data:`T_GROWTH` per centring until ``m / t`` is below
 ``gap`` times the traversal time; each centring runs Newton steps with a backtracking
 line search on ``phi_t`` until the Newton decrement is below :data:`NEWTON_TOL`. The
-inner loops run compiled (numba, :mod:`.jerk_kernel`): 66 Newton steps at 1000 stages
-of the benchmark problem take about 65 ms at load 5 on 2 cores.
+inner loops run compiled (numba, :mod:`.jerk_kernel`): 87 Newton steps at 1000 stages
+of the benchmark problem take about 41 ms of CPU (84 ms wall at load 13 on 2 cores).
 """
 
 from __future__ import annotations
@@ -398,12 +397,17 @@ RHO = 1e3
 #: wheels' jerk forces the robot nearly to rest at) 1000 Newton steps did not
 #: converge; raised from 1 it reaches IPOPT's optimum in 126. Measured on the bundled
 #: problems: 1 costs 0-90 % more Newton steps than starting at RHO where that
-#: converged, and 0.1 more still.
+#: converged, and 0.1 more still; 10 loses paper_sec62's case again, and a growth of
+#: 100 or 1000 per centring (fewer centrings) loses waiter_tray with max_wheel_jerk 3.
 RHO_START = 1.0
 #: First barrier parameter of the jerk-limited solve, as ``m / (START_GAP T)``:
-#: measured on waiter_tray (max_jerk 2), 0.1 reaches IPOPT's optimum in 211 Newton
-#: steps; 0.03, 0.3 and 1 do not converge within MAX_STEPS (the iterates crawl along
-#: nearly active cones), and the backend falls back to CasADi.
+#: measured on waiter_tray (max_jerk 2), 0.1 reaches IPOPT's optimum (267 Newton steps
+#: priced at RHO from the start, 335 with RHO_START); 0.03, 0.3 and 1 do not converge
+#: (the iterates crawl along nearly active cones: full Newton steps that leave the
+#: decrement at 3 for hundreds of steps), and the backend falls back to CasADi. With
+#: RHO_START 0.3 and 1 converge in fewer steps on waiter_tray's wheel-jerk limits
+#: (151-245 against 342-438) but not on its path-jerk ones; 0.03 on neither. Still
+#: sensitive, hence the fallback: a primal-dual method is the fix at the root.
 START_GAP = 0.1
 #: Relative gap m / (t T) at which the jerk-limited solve stops.
 JERK_GAP = 1e-6
