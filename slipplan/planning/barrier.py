@@ -42,16 +42,23 @@ cones, rows and bounds; its rates far outside), every rate constraint gains a sl
 ``|y_i| <= tau_i + s_i``, ``s_i > 0``, priced at :data:`RHO` seconds per second in the
 objective (an exact penalty: above the rates' multipliers the slacks vanish at the
 optimum), and the first t is ``m / (START_GAP T)``, large enough that the first
-centring stays near the start. Each slack couples only to its own three points, so it
-is eliminated from the Newton system by its Schur complement (a rank-one update of a
-3 x 3 block): the Hessian stays banded. The slacks left at the end (below
-:data:`SLACK_TOL` of their time, or the solve raises :class:`SolverError` and the
-backend falls back to CasADi) are removed by scaling the profile, which keeps every
-other constraint strict. Measured: IPOPT's optimum to 1e-7 (relative) on every
-bundled problem it converges on, including waiter_tray; a curvature spike that forces
-the robot almost to rest under a wheel-jerk limit (paper_sec62 and
-delivery_box_bottle with ``max_wheel_jerk``) is not reached from the jerk-free shape
-and falls back.
+centring stays near the start. The price starts lower, at :data:`RHO_START`, and
+grows tenfold per centring at that first t up to RHO: priced at RHO at once, the
+first centring is a feasibility problem in which the slacks' price outweighs every
+barrier term, and its steps pin the iterates to nearly active cones (on paper_sec62
+with a wheel-jerk limit, whose curvature-rate spike forces the robot nearly to rest,
+that did not converge in 1000 Newton steps; raised from RHO_START it takes 126).
+Each slack couples only to its own three points, so it is eliminated from the Newton
+system by its Schur complement (a rank-one update of a 3 x 3 block): the Hessian stays
+banded. The slacks left at the end (below :data:`SLACK_TOL` of their time, or the
+solve raises :class:`SolverError` and the backend falls back to CasADi) are removed by
+scaling the profile, which keeps every other constraint strict. Measured: IPOPT's
+optimum within 3e-7 (relative; at most 1.2e-7 slower) on every bundled problem it
+converges on, including waiter_tray and the wheel-jerk limits of paper_sec62 and
+delivery_box_bottle; waiter_tray at max_jerk 0.5 (jerk-free rates 1600 times the
+limit) does not converge and falls back. A solve that does not converge is stopped
+early: a centring that takes :data:`MAX_NEWTON` Newton steps ends it (the converging
+cases need at most 255 in one centring), and :data:`MAX_STEPS` bounds the total.
 
 **Numerics.** Every slack is formed without cancellation: a cone's ``P x_i + Q
 x_{i+1}`` (``P ~ -Q ~ 1/(2 Delta)``) as ``(P + Q) x_i + Q (x_{i+1} - x_i)``, where the
@@ -72,8 +79,8 @@ coupling is not banded); the caller falls back to a general solver otherwise.
 **Stopping.** t grows by :data:`T_GROWTH` per centring until ``m / t`` is below
 ``gap`` times the traversal time; each centring runs Newton steps with a backtracking
 line search on ``phi_t`` until the Newton decrement is below :data:`NEWTON_TOL`. The
-inner loops run compiled (numba, :mod:`.jerk_kernel`): 66 Newton steps at 1000 stages
-of the benchmark problem take about 65 ms at load 5 on 2 cores.
+inner loops run compiled (numba, :mod:`.jerk_kernel`): 87 Newton steps at 1000 stages
+of the benchmark problem take about 41 ms of CPU (84 ms wall at load 13 on 2 cores).
 """
 
 from __future__ import annotations
@@ -86,20 +93,32 @@ import numpy as np
 from slipplan.errors import SolverError
 from slipplan.planning.discretisation import Discretisation
 
-__all__ = ["solve_barrier", "solve_jerk_limited", "BarrierResult", "JerkResult", "feasible_start",
-           "point_times", "traversal", "T_GROWTH", "NEWTON_TOL"]
+__all__ = [
+    "solve_barrier",
+    "solve_jerk_limited",
+    "BarrierResult",
+    "JerkResult",
+    "feasible_start",
+    "elastic_slack",
+    "point_times",
+    "traversal",
+    "T_GROWTH",
+    "NEWTON_TOL",
+]
 
 #: Factor by which the barrier parameter grows from one centring to the next.
 T_GROWTH = 20.0
 #: A centring stops when half the squared Newton decrement is below this.
 NEWTON_TOL = 1e-7
-#: Newton steps per centring, at most. A centring cut short leaves the next one off
-#: the central path: on waiter_tray (max_jerk 2) a cap of 80 cost 400 steps and a
-#: +0.0008 % optimum, 300 (never reached) 211 steps and IPOPT's optimum.
+#: Newton steps per centring, at most; a centring that needs more stops the solve
+#: (the caller falls back). A centring cut short leaves the next one off the central
+#: path: on waiter_tray (max_jerk 2) going on after a cap of 80 cost 400 steps and a
+#: +0.0008 % optimum. The converging bundled cases need at most 255 (measured with
+#: max_jerk 0.5-8 and max_wheel_jerk 1-3, :data:`RHO_START`).
 MAX_NEWTON = 300
 #: Armijo fraction of the line search.
 ARMIJO = 0.25
-#: Newton steps in all, at most (the bundled problems need 60-220): bounds the time a
+#: Newton steps in all, at most (the bundled problems need 85-440): bounds the time a
 #: solve that does not converge costs before the caller falls back.
 MAX_STEPS = 1000
 #: Fraction of the distance to the nearest cone, row or bound a step may go.
@@ -173,9 +192,40 @@ class _Terms:
         # number of slacks (the barrier's duality-gap bound is m / t)
         self.m = (len(P) + 2 * len(p)) * n + 2 * int((~fixed).sum()) + 2 * len(self.ra) * (n + 1)
 
+    def kernel_args(self, rest_start: bool, rest_end: bool) -> tuple:
+        """The constraint data as :mod:`.jerk_kernel` takes it (its module docstring).
 
-def feasible_start(disc: Discretisation, v2_free: np.ndarray, rate_values: np.ndarray,
-                   margin: float = 0.9) -> np.ndarray:
+        One tuple ``(P, Q, PS, p, q, ps, ra, rb, rs, D, free, ub, rest_start,
+        rest_end)`` of C-contiguous float arrays (one numba specialisation), with the
+        sums ``PS = P + Q`` (and ``ps``, ``rs``): the values are formed as ``(P + Q)
+        x_a + Q (x_b - x_a)``, where ``x_b - x_a`` is exact for neighbours (Sterbenz)
+        and ``P x_a + Q x_b`` with ``P ~ -Q ~ 1 / (2 Delta)`` would lose 1e-14 to
+        cancellation, which is an active cone's whole slack.
+        """
+        arrays = (
+            self.P,
+            self.Q,
+            self.P + self.Q,
+            self.p,
+            self.q,
+            self.p + self.q,
+            self.ra,
+            self.rb,
+            self.ra + self.rb,
+            self.D,
+        )
+        return (
+            *(np.ascontiguousarray(a, dtype=float) for a in arrays),
+            np.ascontiguousarray(~self.fixed),
+            np.ascontiguousarray(self.ub, dtype=float),
+            rest_start,
+            rest_end,
+        )
+
+
+def feasible_start(
+    disc: Discretisation, v2_free: np.ndarray, rate_values: np.ndarray, margin: float = 0.9
+) -> np.ndarray:
     """The jerk-free optimum scaled to be strictly feasible (see the module docstring).
 
     Parameters
@@ -206,11 +256,21 @@ def point_times(disc: Discretisation, v2: np.ndarray) -> np.ndarray:
     return tau
 
 
-def solve_barrier(disc: Discretisation, v2_start: float, v2_end: float,
-                  v2_init: np.ndarray, gap: float = 1e-7, *, start_gap: float = 1.0,
-                  rho: float = 0.0, slack: np.ndarray | None = None,
-                  accept_gap: float = ACCEPT_GAP, trace: np.ndarray | None = None
-                  ) -> BarrierResult:
+def solve_barrier(
+    disc: Discretisation,
+    v2_start: float,
+    v2_end: float,
+    v2_init: np.ndarray,
+    gap: float = 1e-7,
+    *,
+    start_gap: float = 1.0,
+    rho: float = 0.0,
+    slack: np.ndarray | None = None,
+    accept_gap: float = ACCEPT_GAP,
+    trace: np.ndarray | None = None,
+    rho_start: float | None = None,
+    rho_growth: float = 10.0,
+) -> BarrierResult:
     """Minimise the traversal time from a strictly feasible start (module docstring).
 
     Parameters
@@ -252,15 +312,7 @@ def solve_barrier(disc: Discretisation, v2_start: float, v2_end: float,
     x[0], x[-1] = v2_start, v2_end
     rest_start, rest_end = v2_start == 0.0, v2_end == 0.0
     terms = _Terms(disc, fixed)
-    free = np.ascontiguousarray(~fixed)
-    # the value forms (P + Q) x_a + Q (x_b - x_a): x_b - x_a is exact for neighbours
-    # (Sterbenz), where P x_a + Q x_b with P ~ -Q ~ 1 / (2 Delta) loses 1e-14 to
-    # cancellation, and an active cone's slack is then rounding
-    args = (terms.P, terms.Q, terms.P + terms.Q, terms.p, terms.q, terms.p + terms.q,
-            terms.ra, terms.rb, terms.ra + terms.rb, terms.D, free, terms.ub,
-            rest_start, rest_end)
-    args = tuple(np.ascontiguousarray(a, dtype=float) if isinstance(a, np.ndarray)
-                 and a.dtype != bool else a for a in args)
+    args = terms.kernel_args(rest_start, rest_end)
     n_rates = len(terms.ra)
     if rho > 0.0:
         if slack is None:
@@ -271,23 +323,44 @@ def solve_barrier(disc: Discretisation, v2_start: float, v2_end: float,
         elastic = np.zeros((n_rates, len(x)))
         m = terms.m
     zero = np.zeros_like(x)
-    if not math.isfinite(jk.phi_change(x, zero, 0.0, 1.0, *args, rho, elastic,
-                                       np.zeros_like(elastic))):
+    if not math.isfinite(
+        jk.phi_change(x, zero, 0.0, 1.0, *args, rho, elastic, np.zeros_like(elastic))
+    ):
         raise SolverError("the barrier method's start point is not strictly feasible")
     T = traversal(disc, x)
     stats = np.zeros(7)
     x_done = x.copy()
-    status = jk.barrier_run(x, x_done, m / (start_gap * T), T_GROWTH, float(m), gap,
-                            NEWTON_TOL, MAX_NEWTON, MAX_STEPS, ARMIJO, TO_BOUNDARY, *args,
-                            rho, elastic, stats, np.zeros((0, 4)) if trace is None else trace)
+    status = jk.barrier_run(
+        x,
+        x_done,
+        m / (start_gap * T),
+        T_GROWTH,
+        float(m),
+        gap,
+        NEWTON_TOL,
+        MAX_NEWTON,
+        MAX_STEPS,
+        ARMIJO,
+        TO_BOUNDARY,
+        args,
+        rho,
+        rho if rho_start is None else rho_start,
+        rho_growth,
+        elastic,
+        stats,
+        np.zeros((0, 5)) if trace is None else trace,
+    )
     if slack is not None and elastic is not slack:
         slack[...] = elastic
     t_done = float(stats[6])
     if status != jk.OK:
         if not (t_done > 0 and m / t_done <= accept_gap * traversal(disc, x_done)):
-            what = {jk.NO_PROGRESS: "its line search made no progress",
-                    jk.NOT_FACTORISED: "its Newton system is singular",
-                    jk.MAX_STEPS_REACHED: f"it took more than {MAX_STEPS} Newton steps"}
+            what = {
+                jk.NO_PROGRESS: "its line search made no progress",
+                jk.NOT_FACTORISED: "its Newton system is singular",
+                jk.MAX_STEPS_REACHED: f"it took more than {MAX_STEPS} Newton steps",
+                jk.CENTRING_STALLED: f"a centring took more than {MAX_NEWTON} Newton steps",
+            }
             raise SolverError(
                 f"the jerk-limited barrier method did not converge: {what[status]} (after "
                 f"{int(stats[0])} Newton steps, last centred gap "
@@ -298,8 +371,9 @@ def solve_barrier(disc: Discretisation, v2_start: float, v2_end: float,
         x, t_final = x_done, t_done
     else:
         t_final = float(stats[1])
-    return BarrierResult(v2=x, newton_steps=int(stats[0]), gap=m / t_final,
-                         convex_steps=int(stats[2]))
+    return BarrierResult(
+        v2=x, newton_steps=int(stats[0]), gap=m / t_final, convex_steps=int(stats[2])
+    )
 
 
 def traversal(disc: Discretisation, v2: np.ndarray) -> float:
@@ -315,10 +389,25 @@ SLACK_MARGIN = 0.1
 #: Price of a second of rate slack, s/s: above the rates' multipliers (exact penalty),
 #: measured 1e2-1e4 all reach the same optimum on the bundled problems.
 RHO = 1e3
+#: The slacks' price of the first centring, s/s: it grows tenfold per centring, at the
+#: first barrier parameter, up to :data:`RHO` (then t grows). Priced at RHO at once the
+#: first centring is a feasibility problem in which ``t RHO`` (about 1e7 s/s) outweighs
+#: every barrier term, and its steps pin the iterates to cones at rounding level: on
+#: paper_sec62 with max_jerk 1 and max_wheel_jerk 1.5 (a curvature-rate spike the
+#: wheels' jerk forces the robot nearly to rest at) 1000 Newton steps did not
+#: converge; raised from 1 it reaches IPOPT's optimum in 126. Measured on the bundled
+#: problems: 1 costs 0-90 % more Newton steps than starting at RHO where that
+#: converged, and 0.1 more still; 10 loses paper_sec62's case again, and a growth of
+#: 100 or 1000 per centring (fewer centrings) loses waiter_tray with max_wheel_jerk 3.
+RHO_START = 1.0
 #: First barrier parameter of the jerk-limited solve, as ``m / (START_GAP T)``:
-#: measured on waiter_tray (max_jerk 2), 0.1 reaches IPOPT's optimum in 211 Newton
-#: steps; 0.03, 0.3 and 1 do not converge within MAX_STEPS (the iterates crawl along
-#: nearly active cones), and the backend falls back to CasADi.
+#: measured on waiter_tray (max_jerk 2), 0.1 reaches IPOPT's optimum (267 Newton steps
+#: priced at RHO from the start, 335 with RHO_START); 0.03, 0.3 and 1 do not converge
+#: (the iterates crawl along nearly active cones: full Newton steps that leave the
+#: decrement at 3 for hundreds of steps), and the backend falls back to CasADi. With
+#: RHO_START 0.3 and 1 converge in fewer steps on waiter_tray's wheel-jerk limits
+#: (151-245 against 342-438) but not on its path-jerk ones; 0.03 on neither. Still
+#: sensitive, hence the fallback: a primal-dual method is the fix at the root.
 START_GAP = 0.1
 #: Relative gap m / (t T) at which the jerk-limited solve stops.
 JERK_GAP = 1e-6
@@ -352,8 +441,9 @@ class JerkResult:
     scale: float
 
 
-def solve_jerk_limited(disc: Discretisation, v2_free: np.ndarray,
-                       gap: float = JERK_GAP) -> JerkResult:
+def solve_jerk_limited(
+    disc: Discretisation, v2_free: np.ndarray, gap: float = JERK_GAP
+) -> JerkResult:
     """The jerk-limited optimum of a rest-to-rest course from its jerk-free optimum.
 
     An elastic barrier solve (:func:`solve_barrier` with ``rho``): it starts at the
@@ -381,20 +471,43 @@ def solve_jerk_limited(disc: Discretisation, v2_free: np.ndarray,
     """
     rates = disc.rates
     x0 = START_SCALE * np.asarray(v2_free, dtype=float)
-    tau = point_times(disc, x0)
-    util = np.abs(_rates(disc, x0)) / rates.bound
-    slack = np.ascontiguousarray((tau[:, None] * (np.maximum(util - 1.0, 0.0) + SLACK_MARGIN)).T)
-    result = solve_barrier(disc, 0.0, 0.0, x0, gap, start_gap=START_GAP, rho=RHO,
-                           slack=slack)
+    slack = elastic_slack(disc, x0)
+    result = solve_barrier(
+        disc, 0.0, 0.0, x0, gap, start_gap=START_GAP, rho=RHO, slack=slack, rho_start=RHO_START
+    )
     x = result.v2
     worst = float(np.max(slack / point_times(disc, x)))
     if worst > SLACK_TOL:
-        raise SolverError(f"the jerk-limited barrier method left a rate {worst:.2g} of its "
-                          f"time above its bound")
+        raise SolverError(
+            f"the jerk-limited barrier method left a rate {worst:.2g} of its time above its bound"
+        )
     over = float(np.max(np.abs(_rates(disc, x)) / rates.bound))
     lam = min(1.0, over ** (-2.0 / 3.0) * (1.0 - 1e-12))
-    return JerkResult(v2=lam * x, newton_steps=result.newton_steps, gap=result.gap,
-                      slack=worst, scale=lam)
+    return JerkResult(
+        v2=lam * x, newton_steps=result.newton_steps, gap=result.gap, slack=worst, scale=lam
+    )
+
+
+def elastic_slack(disc: Discretisation, v2: np.ndarray, margin: float = SLACK_MARGIN) -> np.ndarray:
+    """The elastic start's slacks at a rest-to-rest profile: each rate's excess plus margin.
+
+    Parameters
+    ----------
+    disc : Discretisation
+        With rate constraints.
+    v2 : ndarray, shape (N+1,)
+        Squared speeds, (m/s)^2.
+    margin : float
+        Added to each excess, as a fraction of the rate constraint's time.
+
+    Returns
+    -------
+    ndarray, shape (n_rates, N+1)
+        ``tau_i (max(|y_i| / bound - 1, 0) + margin)``, s, C-contiguous.
+    """
+    tau = point_times(disc, v2)
+    util = np.abs(_rates(disc, v2)) / disc.rates.bound
+    return np.ascontiguousarray((tau[:, None] * (np.maximum(util - 1.0, 0.0) + margin)).T)
 
 
 def _rates(disc: Discretisation, v2: np.ndarray) -> np.ndarray:
@@ -402,5 +515,6 @@ def _rates(disc: Discretisation, v2: np.ndarray) -> np.ndarray:
     from slipplan import slipmodel as sm
 
     u = np.diff(v2) / (2.0 * disc.deltas)
-    return sm.rate_values(disc.rates, u, v2, disc.deltas, rest_start=True, rest_end=True,
-                          periodic=False)
+    return sm.rate_values(
+        disc.rates, u, v2, disc.deltas, rest_start=True, rest_end=True, periodic=False
+    )

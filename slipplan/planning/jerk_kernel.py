@@ -30,7 +30,14 @@ import math
 import numpy as np
 from numba import njit
 
-__all__ = ["barrier_run", "OK", "NO_PROGRESS", "NOT_FACTORISED", "MAX_STEPS_REACHED"]
+__all__ = [
+    "barrier_run",
+    "OK",
+    "NO_PROGRESS",
+    "NOT_FACTORISED",
+    "MAX_STEPS_REACHED",
+    "CENTRING_STALLED",
+]
 
 _JIT = {"cache": True, "error_model": "numpy", "nogil": True}
 
@@ -39,12 +46,55 @@ OK = 0
 NO_PROGRESS = 1
 NOT_FACTORISED = 2
 MAX_STEPS_REACHED = 3
+CENTRING_STALLED = 4
 
 
 @njit(inline="always", **_JIT)
-def _stage_q(rs, rb, r, k, x):
-    """Rate quantity r of stage k, ``rs x_k + rb (x_{k+1} - x_k)`` (no cancellation)."""
-    return rs[r, k] * x[k] + rb[r, k] * (x[k + 1] - x[k])
+def _pair(s, b, j, k, x):
+    """Row j's two-point form ``a x_k + b x_{k+1}`` of stage k, formed as
+    ``s x_k + b (x_{k+1} - x_k)`` with ``s = a + b`` (no cancellation): a row's value,
+    or a rate's stage quantity."""
+    return s[j, k] * x[k] + b[j, k] * (x[k + 1] - x[k])
+
+
+@njit(inline="always", **_JIT)
+def _pair_step(a, b, j, k, dx):
+    """The change of row j's two-point form of stage k along dx, ``a dx_k + b dx_{k+1}``."""
+    return a[j, k] * dx[k] + b[j, k] * dx[k + 1]
+
+
+@njit(inline="always", **_JIT)
+def _cone(PS, Q, j, k, x):
+    """Cone j's point ``e = P x_k + Q x_{k+1}`` of stage k, formed as :func:`_pair` does."""
+    d = x[k + 1] - x[k]
+    return PS[j, k, 0] * x[k] + Q[j, k, 0] * d, PS[j, k, 1] * x[k] + Q[j, k, 1] * d
+
+
+@njit(inline="always", **_JIT)
+def _cone_step(P, Q, j, k, dx):
+    """The change of cone j's point of stage k along dx, ``P dx_k + Q dx_{k+1}``."""
+    return (
+        P[j, k, 0] * dx[k] + Q[j, k, 0] * dx[k + 1],
+        P[j, k, 1] * dx[k] + Q[j, k, 1] * dx[k + 1],
+    )
+
+
+@njit(inline="always", **_JIT)
+def _around(values, i, n):
+    """The sum of a per-stage value over the stages on either side of point i."""
+    total = 0.0
+    if i >= 1:
+        total += values[i - 1]
+    if i <= n - 1:
+        total += values[i]
+    return total
+
+
+@njit(inline="always", **_JIT)
+def _stop(stats, status, steps, t, convex_steps, T):
+    """Record where :func:`barrier_run` stopped and return its status code."""
+    stats[0], stats[1], stats[2], stats[3] = steps, t, convex_steps, T
+    return status
 
 
 @njit(inline="always", **_JIT)
@@ -56,10 +106,10 @@ def _rate_at(r, i, n, x, ra, rb, rs):
     Its time is ``half_{i-1} + half_i`` inside, ``half_0`` and ``half_{N-1}`` at the ends.
     """
     if i == 0:
-        return 0, _stage_q(rs, rb, r, 0, x), ra[r, 0], rb[r, 0], 0.0
+        return 0, _pair(rs, rb, r, 0, x), ra[r, 0], rb[r, 0], 0.0
     if i == n:
-        return (n - 2, -_stage_q(rs, rb, r, n - 1, x), 0.0, -ra[r, n - 1], -rb[r, n - 1])
-    y = _stage_q(rs, rb, r, i, x) - _stage_q(rs, rb, r, i - 1, x)
+        return (n - 2, -_pair(rs, rb, r, n - 1, x), 0.0, -ra[r, n - 1], -rb[r, n - 1])
+    y = _pair(rs, rb, r, i, x) - _pair(rs, rb, r, i - 1, x)
     return i - 1, y, -ra[r, i - 1], ra[r, i] - rb[r, i - 1], rb[r, i]
 
 
@@ -159,8 +209,7 @@ def assemble(
     # cones: -log(1 - |e|^2), e = P x_a + Q x_b
     for j in range(P.shape[0]):
         for k in range(n):
-            e0 = PS[j, k, 0] * x[k] + Q[j, k, 0] * (x[k + 1] - x[k])
-            e1 = PS[j, k, 1] * x[k] + Q[j, k, 1] * (x[k + 1] - x[k])
+            e0, e1 = _cone(PS, Q, j, k, x)
             h = 1.0 - e0 * e0 - e1 * e1
             da = -2.0 * (P[j, k, 0] * e0 + P[j, k, 1] * e1)
             db = -2.0 * (Q[j, k, 0] * e0 + Q[j, k, 1] * e1)
@@ -176,7 +225,7 @@ def assemble(
     # rows: -log(1 - l) - log(1 + l)
     for j in range(p.shape[0]):
         for k in range(n):
-            lr = ps[j, k] * x[k] + q[j, k] * (x[k + 1] - x[k])
+            lr = _pair(ps, q, j, k, x)
             up, lo = 1.0 - lr, 1.0 + lr
             w1 = 1.0 / up - 1.0 / lo
             w2 = 1.0 / (up * up) + 1.0 / (lo * lo)
@@ -196,8 +245,8 @@ def assemble(
     # complement (a rank-one update of the 3 x 3 block: the band stays)
     dt = np.empty(3)
     cy = np.empty(3)
-    dh = np.empty(3)
-    hz = np.empty(3)
+    dp = np.empty(3)
+    dm = np.empty(3)
     Ht = np.zeros((3, 3))
     i0, i1 = _rate_points(n, rest_start, rest_end)
     for r in range(ra.shape[0]):
@@ -222,33 +271,42 @@ def assemble(
                 Ht[o, o] += haa[i]
                 Ht[o, o + 1] += hab[i]
                 Ht[o + 1, o + 1] += hbb[i]
+            # the two sides h+ = tau + s - y, h- = tau + s + y and their gradients
             sl = slack[r, i] if rho > 0.0 else 0.0
-            hz[:] = 0.0
-            hss = 1.0 / (sl * sl) if rho > 0.0 else 0.0
-            gsl = t * rho - 1.0 / sl if rho > 0.0 else 0.0
-            for sgn in (1.0, -1.0):
-                h = tau + sl - sgn * y
-                for a in range(3):
-                    dh[a] = dt[a] - sgn * cy[a]
-                    g[b + a] -= dh[a] / h
-                h2 = h * h
-                for a in range(3):
-                    for c in range(a, 3):
-                        H[c - a, b + a] += dh[a] * dh[c] / h2
-                        C[c - a, b + a] -= Ht[a, c] / h
-                if rho > 0.0:
-                    gsl -= 1.0 / h
-                    hss += 1.0 / h2
-                    for a in range(3):
-                        hz[a] += dh[a] / h2
+            hp, hm = tau + sl - y, tau + sl + y
+            wp, wm = 1.0 / (hp * hp), 1.0 / (hm * hm)
+            for a in range(3):
+                dp[a] = dt[a] - cy[a]
+                dm[a] = dt[a] + cy[a]
             if rho > 0.0:
+                # the slack eliminated (Schur complement), in forms without cancellation:
+                # where a side is nearly active and the slack loose, w+ d+ d+' and
+                # hz hz' / hss (and the two gradient terms) nearly cancel, and their
+                # rounding could make the reduced Hessian indefinite (a safeguard: the
+                # bundled problems take the same Newton steps either way)
+                ws = 1.0 / (sl * sl)
+                hss = ws + wp + wm
+                cp = (t * rho + (tau - y) * ws - 2.0 * y * wm) / hss
+                cm = (t * rho + (tau + y) * ws + 2.0 * y * wp) / hss
                 for a in range(3):
-                    g[b + a] -= hz[a] * gsl / hss
-                    for c in range(a, 3):
-                        H[c - a, b + a] -= hz[a] * hz[c] / hss
-                    shz[r, i, a] = hz[a]
-                sgs[r, i] = gsl
+                    g[b + a] -= wp * cp * dp[a] + wm * cm * dm[a]
+                    shz[r, i, a] = wp * dp[a] + wm * dm[a]
+                sgs[r, i] = t * rho - 1.0 / sl - 1.0 / hp - 1.0 / hm
                 shs[r, i] = hss
+                # w+ d+ d+' + w- d- d-' - hz hz' / hss
+                #   = (ws (w+ d+ d+' + w- d- d-') + w+ w- (d+ - d-)(d+ - d-)') / hss
+                hp2, hm2, hc = ws * wp / hss, ws * wm / hss, 4.0 * wp * (wm / hss)
+            else:
+                for a in range(3):
+                    g[b + a] -= dp[a] / hp + dm[a] / hm
+                hp2, hm2, hc = wp, wm, 0.0
+            inv = 1.0 / hp + 1.0 / hm
+            for a in range(3):
+                for c in range(a, 3):
+                    H[c - a, b + a] += (
+                        hp2 * dp[a] * dp[c] + hm2 * dm[a] * dm[c] + hc * cy[a] * cy[c]
+                    )
+                    C[c - a, b + a] -= Ht[a, c] * inv
     # fixed points: identity rows, no coupling
     for k in range(n1):
         if not free[k]:
@@ -337,18 +395,16 @@ def max_step(x, dx, P, Q, PS, p, q, ps, free, ub, to_boundary):
                 alpha = min(alpha, (ub[k] - x[k]) / dx[k])
     for j in range(p.shape[0]):
         for k in range(n):
-            lr = ps[j, k] * x[k] + q[j, k] * (x[k + 1] - x[k])
-            dl = p[j, k] * dx[k] + q[j, k] * dx[k + 1]
+            lr = _pair(ps, q, j, k, x)
+            dl = _pair_step(p, q, j, k, dx)
             if dl > 0.0:
                 alpha = min(alpha, (1.0 - lr) / dl)
             elif dl < 0.0:
                 alpha = min(alpha, (1.0 + lr) / -dl)
     for j in range(P.shape[0]):
         for k in range(n):
-            e0 = PS[j, k, 0] * x[k] + Q[j, k, 0] * (x[k + 1] - x[k])
-            e1 = PS[j, k, 1] * x[k] + Q[j, k, 1] * (x[k + 1] - x[k])
-            f0 = P[j, k, 0] * dx[k] + Q[j, k, 0] * dx[k + 1]
-            f1 = P[j, k, 1] * dx[k] + Q[j, k, 1] * dx[k + 1]
+            e0, e1 = _cone(PS, Q, j, k, x)
+            f0, f1 = _cone_step(P, Q, j, k, dx)
             A = f0 * f0 + f1 * f1
             if A > 0.0:
                 B = e0 * f0 + e1 * f1
@@ -403,22 +459,20 @@ def phi_change(
             total -= math.log1p(a * dx[k] / x[k]) + math.log1p(-a * dx[k] / (ub[k] - x[k]))
     for j in range(P.shape[0]):
         for k in range(n):
-            e0 = PS[j, k, 0] * x[k] + Q[j, k, 0] * (x[k + 1] - x[k])
-            e1 = PS[j, k, 1] * x[k] + Q[j, k, 1] * (x[k + 1] - x[k])
-            f0 = a * (P[j, k, 0] * dx[k] + Q[j, k, 0] * dx[k + 1])
-            f1 = a * (P[j, k, 1] * dx[k] + Q[j, k, 1] * dx[k + 1])
+            e0, e1 = _cone(PS, Q, j, k, x)
+            f0, f1 = _cone_step(P, Q, j, k, dx)
+            f0, f1 = a * f0, a * f1
             h = 1.0 - e0 * e0 - e1 * e1
             dh = -(2.0 * (e0 * f0 + e1 * f1) + f0 * f0 + f1 * f1)
-            g0 = PS[j, k, 0] * xn_[k] + Q[j, k, 0] * (xn_[k + 1] - xn_[k])
-            g1 = PS[j, k, 1] * xn_[k] + Q[j, k, 1] * (xn_[k + 1] - xn_[k])
+            g0, g1 = _cone(PS, Q, j, k, xn_)
             if not (h + dh > 0.0 and 1.0 - g0 * g0 - g1 * g1 > 0.0):
                 return math.inf
             total -= math.log1p(dh / h)
     for j in range(p.shape[0]):
         for k in range(n):
-            lr = ps[j, k] * x[k] + q[j, k] * (x[k + 1] - x[k])
-            dl = a * (p[j, k] * dx[k] + q[j, k] * dx[k + 1])
-            ln = ps[j, k] * xn_[k] + q[j, k] * (xn_[k + 1] - xn_[k])
+            lr = _pair(ps, q, j, k, x)
+            dl = a * _pair_step(p, q, j, k, dx)
+            ln = _pair(ps, q, j, k, xn_)
             if not (1.0 - lr - dl > 0.0 and 1.0 + lr + dl > 0.0 and abs(ln) < 1.0):
                 return math.inf
             total -= math.log1p(-dl / (1.0 - lr)) + math.log1p(dl / (1.0 + lr))
@@ -428,14 +482,7 @@ def phi_change(
             b, y, c0, c1, c2 = _rate_at(r, i, n, x, ra, rb, rs)
             yn = _rate_at(r, i, n, xn_, ra, rb, rs)[1]
             dy = a * (c0 * dx[b] + c1 * dx[b + 1] + c2 * dx[b + 2])
-            tau = 0.0
-            dtau = 0.0
-            if i >= 1:
-                tau += half[i - 1]
-                dtau += dhalf[i - 1]
-            if i <= n - 1:
-                tau += half[i]
-                dtau += dhalf[i]
+            tau, dtau = _around(half, i, n), _around(dhalf, i, n)
             sl, dsl = 0.0, 0.0
             if rho > 0.0:
                 sl, dsl = slack[r, i], a * ds[r, i]
@@ -499,38 +546,35 @@ def barrier_run(
     max_steps,
     armijo,
     to_boundary,
-    P,
-    Q,
-    PS,
-    p,
-    q,
-    ps,
-    ra,
-    rb,
-    rs,
-    D,
-    free,
-    ub,
-    rest_start,
-    rest_end,
+    cons,
     rho,
+    rho_start,
+    rho_growth,
     slack,
     stats,
     trace,
 ):
     """Run the barrier method from a strictly feasible x (updated in place).
 
+    ``cons`` is the constraint data of the module docstring as one tuple, ``(P, Q, PS,
+    p, q, ps, ra, rb, rs, D, free, ub, rest_start, rest_end)``, in the order
+    :func:`assemble` and :func:`phi_change` take it.
+
     Centres ``Phi_t`` by damped Newton steps (exact Hessian where it is positive
     definite, else its convex part, :func:`assemble`) until half the squared Newton
     decrement is below ``newton_tol``, then multiplies t by ``t_growth``, until ``m / t``
     is below ``gap`` times the traversal time. With ``rho > 0`` every rate constraint
     has an elastic slack (``slack``, (n_rates, N+1), updated in place, strictly
-    positive) that the objective charges ``rho`` per second. ``x_done`` receives the
-    last centred point; ``stats`` (Newton steps, final t, steps not on the exact
-    Hessian, final T, last decrement, last direction kind, the t of ``x_done`` or 0);
-    ``trace`` (rows: t, decrement, step, direction kind) the first ``len(trace)``
-    Newton steps. Returns a status code.
+    positive) that the objective charges ``price`` per second: ``rho_start`` in the
+    first centring, times ``rho_growth`` per centring at the first t, up to ``rho``;
+    only then does t grow. A centring that takes ``max_newton`` steps ends the run
+    (:data:`CENTRING_STALLED`). ``x_done`` receives the last centred point at the full
+    price; ``stats`` (Newton steps, final t, steps not on the exact Hessian, final T,
+    last decrement, last direction kind, the t of ``x_done`` or 0); ``trace`` (rows: t,
+    decrement, step, direction kind, price) the first ``len(trace)`` Newton steps.
+    Returns a status code.
     """
+    P, Q, PS, p, q, ps, ra, rb, rs, D, free, ub, rest_start, rest_end = cons
     n1 = x.shape[0]
     n = n1 - 1
     nq = ra.shape[0]
@@ -549,30 +593,19 @@ def barrier_run(
     convex_steps = 0
     T = 0.0
     stats[6] = 0.0
+    price = min(rho_start, rho)  # the slacks' price now, s/s
     while True:
         prev = math.inf  # the decrement before the last full step
+        centred = False
         for _ in range(max_newton):
             T = assemble(
                 x,
                 t,
-                P,
-                Q,
-                PS,
-                p,
-                q,
-                ps,
-                ra,
-                rb,
-                rs,
-                D,
-                free,
-                ub,
-                rest_start,
-                rest_end,
+                *cons,
                 g,
                 H,
                 C,
-                rho,
+                price,
                 slack,
                 sgs,
                 shs,
@@ -580,8 +613,7 @@ def barrier_run(
             )
             kind = _direction(H, C, S, g, rhs, dx)
             if kind < 0:
-                stats[0], stats[1], stats[2], stats[3] = steps, t, convex_steps, T
-                return NOT_FACTORISED
+                return _stop(stats, NOT_FACTORISED, steps, t, convex_steps, T)
             if kind > 0:
                 convex_steps += 1
             dec = 0.0
@@ -605,8 +637,10 @@ def barrier_run(
                             amax = min(amax, slack[r, i] / -ds[r, i])
                 a = min(a, to_boundary * amax)
             if 0.5 * dec <= newton_tol:
+                centred = True
                 break
             if 0.5 * dec <= STALL_DECREMENT and dec > STALL_RATIO * prev:
+                centred = True
                 break  # rounding's floor: a full Newton step no longer lowers it
             accepted = False
             for _ls in range(60):
@@ -615,21 +649,8 @@ def barrier_run(
                     dx,
                     a,
                     t,
-                    P,
-                    Q,
-                    PS,
-                    p,
-                    q,
-                    ps,
-                    ra,
-                    rb,
-                    rs,
-                    D,
-                    free,
-                    ub,
-                    rest_start,
-                    rest_end,
-                    rho,
+                    *cons,
+                    price,
                     slack,
                     ds,
                 )
@@ -639,12 +660,11 @@ def barrier_run(
                 a *= 0.5
             if steps < trace.shape[0]:
                 trace[steps, 0], trace[steps, 1], trace[steps, 2] = t, dec, a
-                trace[steps, 3] = kind
+                trace[steps, 3], trace[steps, 4] = kind, price
             steps += 1
             if not accepted:
-                stats[0], stats[1], stats[2], stats[3] = steps, t, convex_steps, T
                 stats[4], stats[5] = dec, kind
-                return NO_PROGRESS
+                return _stop(stats, NO_PROGRESS, steps, t, convex_steps, T)
             prev = dec if a == 1.0 else math.inf
             for k in range(n1):
                 x[k] += a * dx[k]
@@ -653,12 +673,15 @@ def barrier_run(
                     for i in range(i0, i1):
                         slack[r, i] += a * ds[r, i]
             if steps >= max_steps:
-                stats[0], stats[1], stats[2], stats[3] = steps, t, convex_steps, T
-                return MAX_STEPS_REACHED
+                return _stop(stats, MAX_STEPS_REACHED, steps, t, convex_steps, T)
+        if not centred:  # max_newton steps did not centre it: the next would start off
+            return _stop(stats, CENTRING_STALLED, steps, t, convex_steps, T)
+        if price < rho:  # raise the slacks' price first, at the same t
+            price = min(rho, price * rho_growth)
+            continue
         stats[6] = t  # the last t whose centring finished, and its point
         x_done[:] = x
         if m / t <= gap * T:
             break
         t *= t_growth
-    stats[0], stats[1], stats[2], stats[3] = steps, t, convex_steps, T
-    return OK
+    return _stop(stats, OK, steps, t, convex_steps, T)
