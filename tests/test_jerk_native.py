@@ -52,6 +52,7 @@ def test_a_periodic_lap_and_a_moving_start_are_handed_to_casadi():
     moving = slipplan.plan(line_problem(2.0), grid_points=101, v_start=0.3)
     assert moving.solution.jerk_solver == "casadi" and "end speed" in moving.solution.jerk_note
     assert moving.v[0] == pytest.approx(0.3)
+    assert "barrier" not in lap.timings and "barrier" not in moving.timings  # never ran
 
 
 def test_a_barrier_solve_that_does_not_converge_falls_back_to_casadi(monkeypatch):
@@ -62,6 +63,8 @@ def test_a_barrier_solve_that_does_not_converge_falls_back_to_casadi(monkeypatch
     plan = slipplan.plan(line_problem(2.0), grid_points=101)
     assert plan.solution.jerk_solver == "casadi"
     assert "did not converge" in plan.solution.jerk_note
+    # the time lost before the hand-over is reported, as IPOPT's is
+    assert {"barrier", "ipopt"} <= set(plan.timings)
     assert np.max(np.abs(independent_jerk(plan))) <= 2.0 * (1 + 1e-4)
 
 

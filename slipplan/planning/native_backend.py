@@ -531,15 +531,17 @@ class NativeBackend(Backend):
         elif v2_start != 0.0 or v2_end != 0.0:
             note = "an end speed above 0"
         result = None
-        if not note:
+        ran = not note  # the barrier runs (and may not converge)
+        if ran:
             try:
                 result = barrier.solve_jerk_limited(disc, x_free)
             except SolverError as err:
                 note = f"the barrier method did not converge ({err})"
         t2 = time.perf_counter()
         timings = {"jerk_free_start": t1 - t0}
-        if result is not None:
+        if ran:
             timings["barrier"] = t2 - t1
+        if result is not None:
             return NativeSolution(
                 v2=result.v2, build_time=t1 - t0, solve_time=t2 - t1, timings=timings,
                 iterations=result.newton_steps, kernel="compiled",
