@@ -395,6 +395,14 @@ class Course(abc.ABC):
         a near-cusp of a waypoint spline (a curvature of 100 1/m over a few mm) is then
         seen, where any fixed sampling would step over it. Computed once per course.
 
+        The rate returned also takes the higher derivatives of the curvature,
+        ``|d^n kappa / ds^n|^(1 / (n + 1))`` for n = 2 to 4, from divided differences of
+        ``dkappa/ds`` on the probe (each within one piece between the course's joints):
+        what a cubic through grid points misses grows with the fourth, and on a sine of
+        wavenumber k the curvature's derivatives grow faster than ``|kappa|`` and
+        ``sqrt|dkappa/ds|`` say (about 3 times the rate on a sine of amplitude 0.16 m
+        and k = 2.7 rad/m).
+
         Returns
         -------
         s : ndarray
@@ -413,30 +421,53 @@ class Course(abc.ABC):
             return cached
         pts = self.probe()
         s = np.asarray(pts.s)
-        rate = np.maximum(np.abs(pts.kappa), np.sqrt(np.abs(pts.dkappa)))
-        for _ in range(PROBE_DEPTH + 1):
-            wide = np.flatnonzero(np.diff(s) * np.maximum(rate[:-1], rate[1:]) > PROBE_SPAN)
+        dk = np.asarray(pts.dkappa)
+        rate = np.maximum(np.abs(pts.kappa), np.sqrt(np.abs(dk)))
+        for depth in range(PROBE_DEPTH + 1):
+            h = np.diff(s)
+            wide = np.flatnonzero(h * np.maximum(rate[:-1], rate[1:]) > PROBE_SPAN)
             if not wide.size:
                 break
-            if _ == PROBE_DEPTH or s[1] - s[0] < 1e-12 * self._length:
+            if depth == PROBE_DEPTH or h[wide].min() < 1e-12 * self._length:
                 i = int(wide[np.argmax(rate[wide])])
                 raise CourseError(
                     f"the curvature changes faster than slipplan resolves near s = "
                     f"{s[i]:.6g} m (|kappa| or sqrt|dkappa/ds| reaches {rate[i]:.4g} 1/m "
-                    f"over {s[i + 1] - s[i]:.3g} m: a cusp); smooth the course there",
+                    f"over {h[i]:.3g} m: a cusp); smooth the course there",
                     key="course",
                 )
-            h = (s[wide + 1] - s[wide]) / PROBE_SPLIT
-            new = (s[wide, None] + h[:, None] * np.arange(1, PROBE_SPLIT)).ravel()
+            new = (s[wide, None] + (h[wide] / PROBE_SPLIT)[:, None]
+                   * np.arange(1, PROBE_SPLIT)).ravel()
             p_new = self.evaluate(new)
             r_new = np.maximum(np.abs(p_new.kappa), np.sqrt(np.abs(p_new.dkappa)))
             order = np.argsort(np.concatenate([s, new]), kind="stable")
             s = np.concatenate([s, new])[order]
             rate = np.concatenate([rate, r_new])[order]
+            dk = np.concatenate([dk, p_new.dkappa])[order]
+        rate = np.maximum(rate, self._higher_rates(s, dk))
         s.flags.writeable = False
         rate.flags.writeable = False
         self.__dict__["_rate_profile"] = (s, rate)
         return s, rate
+
+    def _higher_rates(self, s: np.ndarray, dk: np.ndarray) -> np.ndarray:
+        """``max_n |d^n kappa / ds^n|^(1 / (n + 1))``, n = 2, 3, 4, at the probe points
+        ``s`` (1/m), from divided differences of ``dk = dkappa/ds`` there (``n - 1``-th
+        ones times ``(n - 1)!``) whose points lie in one piece between joints, each
+        spread over its points."""
+        piece = np.searchsorted(self._breakpoints[1:-1], s, side="right")
+        out = np.zeros(s.size)
+        dd = dk
+        for m in range(1, 4):  # m-th divided difference: kappa^(m+1) / m! ... times m!
+            with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+                dd = (dd[1:] - dd[:-1]) / (s[m:] - s[:-m])
+            same = piece[m:] == piece[:-m]
+            with np.errstate(over="ignore", invalid="ignore"):
+                v = np.abs(dd * math.factorial(m)) ** (1.0 / (m + 2))
+            v = np.where(same & np.isfinite(v), v, 0.0)
+            for k in range(m + 1):  # every point of the difference's support
+                np.maximum(out[k:k + v.size], v, out=out[k:k + v.size])
+        return out
 
     # ---------------------------------------------------------------- evaluation
 

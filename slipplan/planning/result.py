@@ -74,8 +74,12 @@ INTERIOR_POINTS = 1
 INTERIOR_SPAN = 0.01
 #: Stages that span at most this much of ``ell`` (with their neighbours) take the
 #: constraints inside interpolated from the grid points' (:class:`InteriorCheck`); the
-#: others are evaluated on the course.
-INTERPOLATE_SPAN = 0.025
+#: others are evaluated on the course. The cubic through four grid points misses about
+#: ``0.023 (Delta / ell)^4`` of a coefficient's scale (the probe's ``ell`` includes
+#: the curvature's derivatives up to the fourth), 6e-8 here; the parabolas through
+#: samples ``INTERIOR_SPAN ell`` apart about ``0.064 INTERIOR_SPAN^3``, 6e-8 too:
+#: together well inside ``INTERIOR_TOL``.
+INTERPOLATE_SPAN = 0.04
 #: Most points at which the check evaluates the course inside the stages; a grid that
 #: needs more (stages far longer than the course's local length) is refused.
 INTERIOR_MAX_SAMPLES = 400_000
@@ -535,9 +539,11 @@ def stage_rates(course, disc: Discretisation) -> np.ndarray:
 
 
 def _fractions(span: float) -> np.ndarray:
-    """:data:`INTERIOR_POINTS` equally spaced fractions of a stage, and one more pair per
-    :data:`INTERIOR_SPAN` of the local length beyond the first that it ``span`` s."""
-    n = INTERIOR_POINTS + 2 * math.ceil(max(span / INTERIOR_SPAN - 1.0, 0.0))
+    """Equally spaced fractions of a stage that ``span`` s of the local length, at most
+    :data:`INTERIOR_SPAN` of it apart (ends included), at least :data:`INTERIOR_POINTS`
+    and an odd number (the middle is one)."""
+    n = max(INTERIOR_POINTS, math.ceil(span / INTERIOR_SPAN - 1e-9) - 1)
+    n += 1 - n % 2
     return np.arange(1, n + 1) / (n + 1.0)
 
 
