@@ -27,13 +27,16 @@ bound on ``u`` (below) keeps the barrier's curvature.
 variable bounds by 1e-8), so the NLP is written in characteristic units: squared speeds
 over ``X`` (:func:`characteristic_v2`, the largest squared speed of the start profile),
 ``u`` over ``X`` too (1/m), ``c`` over ``sqrt(X)``, every circle and row divided by its
-bound and the objective by ``L / sqrt(X)``; and the start profile's accelerations are
-held below what every constraint allows (:func:`accel_scale`), so that ``X`` is of the
-optimum's order. Every number IPOPT sees is then of order one whatever the problem's
-units: a wheel-speed limit of 1 mm/s, a friction budget of 0.01 m/s^2 or an object
-14 m from the axle converge in 20 to 40 iterations like the bundled problems (unscaled,
-they ended 0.2 % over a bound, in IPOPT's restoration phase, or ran for minutes;
-``tests/test_casadi_backend.py``).
+bound and the objective by ``L / (sqrt(N) sqrt(X))`` (over the whole course's time
+``L / sqrt(X)``, the barrier's duality gap, about the number of constraints times its
+final mu, left the optimum 4e-6 high at N = 16000; over a stage's time, ``sqrt(N)``
+smaller, IPOPT took 108 iterations on paper_round against 39); and the start
+profile's accelerations are held below what every constraint allows
+(:func:`accel_scale`), so that ``X`` is of the optimum's order. Every number IPOPT
+sees is then of order one whatever the problem's units: a wheel-speed limit of 1 mm/s,
+a friction budget of 0.01 m/s^2 or an object 14 m from the axle converge in 15 to 50
+iterations like the bundled problems (unscaled, they ended 0.2 % over a bound, in
+IPOPT's restoration phase, or ran for minutes; ``tests/test_casadi_backend.py``).
 
 The coefficients are NLP *parameters*, so the IPOPT solver built for one problem
 structure (N, number of circles and rows, periodic or not) is cached and reused: a
@@ -99,7 +102,7 @@ def _build_solver(
     """The IPOPT solver of one problem structure (see the module docstring).
 
     The variables are the scaled ``x / X``, ``u / X`` (1/m) and ``c / sqrt(X)``; the
-    parameters carry the scale (:func:`_parameters`): ``tw = 2 Delta / L``,
+    parameters carry the scale (:func:`_parameters`): ``tw = 2 Delta sqrt(N) / L``,
     ``d = 1 / (2 Delta)`` (1/m; the stage equation is ``d (x_{i+1} - x_i) = u``, in
     units of ``u``), the circles' and rows' coefficients divided by their bounds and
     multiplied by ``X``, and ``sqrt(X)``.
@@ -115,7 +118,7 @@ def _build_solver(
 
     x = ca.SX.sym("x", N + 1)  # squared speeds / X
     c = ca.SX.sym("c", N + 1)  # c_i <= sqrt(x_i): keeps the problem convex
-    tw = ca.SX.sym("tw", N)  # 2 Delta_i / L
+    tw = ca.SX.sym("tw", N)  # 2 Delta_i sqrt(N) / L
     d = ca.SX.sym("d", N)  # 1 / (2 Delta_i), 1/m
     root = ca.SX.sym("root")  # sqrt(X), m/s
     cone = ca.SX.sym("cone", N, 8 * n_cones)
@@ -158,7 +161,7 @@ def _build_solver(
             dq, tau = ca.vertcat(*diffs), ca.vertcat(*taus)
             g += [dq - tau, -dq - tau]
             n_rate_g += 2 * dq.shape[0]
-    f = ca.sum1(tw / (c[:-1] + c[1:]))  # traversal time / (L / sqrt(X))
+    f = ca.sum1(tw / (c[:-1] + c[1:]))  # traversal time / (L / sqrt(N X))
     nlp = {
         "x": ca.vertcat(x, u, c),
         "p": ca.vertcat(tw, d, root, ca.vec(cone), ca.vec(row), ca.vec(rate)),
@@ -243,7 +246,7 @@ def _parameters(disc: Discretisation, scale: float) -> np.ndarray:
     # casadi's vec() stacks columns (column-major)
     return np.concatenate(
         [
-            2.0 * deltas / disc.s[-1],
+            2.0 * deltas * math.sqrt(N) / disc.s[-1],
             0.5 / deltas,
             [math.sqrt(scale)],
             cone.ravel(order="F"),
