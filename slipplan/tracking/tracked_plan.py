@@ -42,9 +42,10 @@ import math
 
 import numpy as np
 
+from slipplan import limits as lim
 from slipplan import slipmodel as sm
 from slipplan.course import Course
-from slipplan.errors import InfeasibleError, SolverError
+from slipplan.errors import InfeasibleError, ProblemError, SolverError
 from slipplan.planning.discretisation import ServoBudget
 from slipplan.problem import Problem, TrackingSettings
 from slipplan.tracking.controllers import TrackedPlans
@@ -143,6 +144,11 @@ def actuated_problem(problem: Problem, settings: TrackingSettings) -> Problem:
       servo's peak, r times the mean, must stay within the wheel limit, so the mean may
       be ``max_wheel_accel / r`` (at most ``a_sat``).
 
+    The limit is not clamped: a servo that leaves the plan less than the least wheel
+    acceleration a problem may state (:data:`slipplan.limits.ACCEL_MIN`, 1e-3 m/s^2) is
+    refused, naming the key that sets the limit (raising the mean over what the servo
+    delivers with its headroom would bring back the saturation described above).
+
     Parameters
     ----------
     problem : Problem
@@ -152,19 +158,77 @@ def actuated_problem(problem: Problem, settings: TrackingSettings) -> Problem:
     -------
     Problem
         ``problem`` itself when nothing changes.
+
+    Raises
+    ------
+    ProblemError
+        If the limit is under :data:`slipplan.limits.ACCEL_MIN`; the message names the
+        key (``robot.max_wheel_accel`` or ``tracking.servo_max_accel``), its value, the
+        limit it leaves and, when one exists, the least value of that key that works.
     """
     robot = problem.robot
     a_sat = settings.servo_max_accel
-    if not math.isfinite(a_sat):
+    from_servo = math.isfinite(a_sat)
+    if not from_servo:
         a_sat = robot.max_wheel_accel
     if not math.isfinite(a_sat):
         return problem
     r, _ = sm.servo_ripple(settings.control_period, settings.servo_time_constant)
-    if a_sat <= robot.max_wheel_accel:
-        limit = a_sat * (1.0 - WHEEL_HEADROOM) / (r if settings.plan_servo_ripple else 1.0)
-    else:
-        limit = min(a_sat * (1.0 - WHEEL_HEADROOM), robot.max_wheel_accel / r)
+    limit = _wheel_accel_limit(a_sat, robot.max_wheel_accel, r, settings.plan_servo_ripple)
+    if limit < lim.ACCEL_MIN:
+        raise _wheel_accel_error(problem, settings, a_sat, from_servo, r, limit)
     return problem.with_robot(max_wheel_accel=limit)
+
+
+def _wheel_accel_limit(a_sat: float, max_wheel_accel: float, r: float, budget: bool) -> float:
+    """The plan's mean wheel-acceleration limit, m/s^2 (:func:`actuated_problem`), of a
+    servo saturating at ``a_sat`` with ripple ``r`` (budgeted or not) on wheels limited
+    to ``max_wheel_accel``."""
+    if a_sat <= max_wheel_accel:
+        return a_sat * (1.0 - WHEEL_HEADROOM) / (r if budget else 1.0)
+    return min(a_sat * (1.0 - WHEEL_HEADROOM), max_wheel_accel / r)
+
+
+def _wheel_accel_error(
+    problem: Problem,
+    settings: TrackingSettings,
+    a_sat: float,
+    from_servo: bool,
+    r: float,
+    limit: float,
+) -> ProblemError:
+    """The refusal of :func:`actuated_problem`: a limit under ``ACCEL_MIN``, naming the
+    key that binds it and, when changing that key alone can, the least value that works."""
+    mwa, budget = problem.robot.max_wheel_accel, settings.plan_servo_ripple
+    head = 1.0 - WHEEL_HEADROOM
+    if a_sat <= mwa:  # the saturation binds, with the headroom (and the ripple if budgeted)
+        key = "tracking.servo_max_accel" if from_servo else "robot.max_wheel_accel"
+        least = lim.ACCEL_MIN * (r if budget else 1.0) / head
+        how = f"a {WHEEL_HEADROOM:.0%} headroom" + (" and the servo ripple" if budget else "")
+    elif a_sat * head <= mwa / r:  # a faster servo's own saturation binds
+        key, least = "tracking.servo_max_accel", lim.ACCEL_MIN / head
+        how = f"a {WHEEL_HEADROOM:.0%} headroom"
+    else:  # the servo's peak, r times the mean, binds at the wheel limit
+        key, least, how = "robot.max_wheel_accel", lim.ACCEL_MIN * r, "the servo ripple"
+    value = a_sat if key == "tracking.servo_max_accel" else mwa
+    least *= 1.0 + 1e-9
+    if key == "tracking.servo_max_accel":
+        works = _wheel_accel_limit(least, mwa, r, budget) >= lim.ACCEL_MIN
+    else:
+        a_new = a_sat if from_servo else least  # unset, the saturation follows the wheels
+        works = _wheel_accel_limit(a_new, least, r, budget) >= lim.ACCEL_MIN
+    if "ripple" in how:
+        how += (
+            f" {r:.4g} of tracking.control_period = {settings.control_period:g} s and "
+            f"servo_time_constant = {settings.servo_time_constant:g} s"
+        )
+    hint = f"; the plan controller needs {key} >= {least:.4g} m/s^2" if works else ""
+    message = (
+        f"{value:g} m/s^2 leaves the plan that the plan controller tracks a mean wheel "
+        f"acceleration of {limit:.4g} m/s^2 after {how}, under the least a plan may use "
+        f"({lim.ACCEL_MIN:g} m/s^2){hint}"
+    )
+    return ProblemError(message, problem.source, key)
 
 
 def _on_path(problem: Problem, path: Course | None) -> Problem:
@@ -556,10 +620,10 @@ def tracked_plans(
     )
     from slipplan.planning import BACKENDS
 
+    robot_problem = actuated_problem(problem, settings)  # refuses before any planning
     nominal_first, nominal_periodic = nominal_plans(problem, backend)
     backend = nominal_first.backend
     predictor = PREDICTION_BACKEND if nominal_first.discretisation.rates is None else backend
-    robot_problem = actuated_problem(problem, settings)
     h = settings.control_period
     reference = (nominal_first, nominal_periodic)
     course_backend = backend if settings.plan_path == "course" else predictor
