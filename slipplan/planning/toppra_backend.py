@@ -15,6 +15,18 @@ Seidel LP solver:
   become pairs of linear rows;
 - the wheel-speed and speed limits, and the stops, are toppra's ``xbound``.
 
+toppra's Seidel solver and its passes judge feasibility with absolute tolerances (a row
+holds if it is exceeded by less than 1e-10, the squared speed of each step of the
+forward pass is trimmed by ``min(1e-8, 1e-4 x)``), which in SI units are not small on
+every problem a file may state: at a wheel acceleration of 1e-3 m/s^2 on 2 mm stages the
+forward pass's trim alone changes a stage's acceleration by 3e-6 m/s^2, 0.3 % of the
+limit. So toppra is handed the problem in scaled units (:func:`v2_scale`): squared speeds
+and accelerations divided by ``X``, the largest finite squared-speed bound of the grid
+(so ``x`` lies in [0, 1]), and every constraint row divided by its own bound (so each
+row reads ``... <= 1``, and the solver's tolerances are relative to it). The forward pass
+is slipplan's own (:func:`_forward_pass`): toppra's stage LPs, each step's squared speed
+clamped into the next controllable set instead of trimmed.
+
 toppra imports matplotlib when it is imported, so it is imported here lazily, when a
 plan is computed, never by ``import slipplan``.
 """
@@ -34,12 +46,26 @@ from slipplan.planning.discretisation import Discretisation
 from slipplan.progress import current_activity
 from slipplan.settings import Settings, setting
 
-__all__ = ["ToppraBackend", "ToppraOptions", "solve_toppra", "polygon_faces", "max_end_speed"]
+__all__ = [
+    "ToppraBackend",
+    "ToppraOptions",
+    "solve_toppra",
+    "polygon_faces",
+    "max_end_speed",
+    "v2_scale",
+]
 
 #: Relative tolerance of the bisection for the periodic lap speed.
 PERIODIC_RTOL = 1e-7
 #: Relative reductions of the periodic seam speed tried in turn (see solve_toppra).
 PERIODIC_BACKOFF = (1e-6, 1e-5, 1e-4, 1e-3, 1e-2)
+#: Relative slack with which a given start speed (in x) counts as inside the controllable
+#: set (the native backend's ``START_RTOL``); a start that close is moved onto the set.
+START_RTOL = 1e-9
+#: Relative reductions of a grid point's squared speed tried in turn when the forward
+#: pass's stage LP finds none of its accelerations feasible (rounding at the edge of a
+#: controllable set; see _forward_pass).
+FORWARD_BACKOFF = (1e-12, 1e-10, 1e-8, 1e-6)
 
 
 def polygon_faces(sides: int) -> np.ndarray:
@@ -117,8 +143,27 @@ class _Interval:
         return self._length
 
 
-def build_constraints(disc: Discretisation, polygon_sides: int) -> list:
-    """The toppra constraint objects of a discretised problem (vectorised over stages)."""
+def v2_scale(disc: Discretisation) -> float:
+    """``X``, (m/s)^2: the unit of squared speed (and of acceleration) toppra is given.
+
+    The largest finite squared-speed bound on the grid (1 if none is finite and
+    positive), so that every squared speed toppra sees lies in [0, 1] and every
+    acceleration in ``[-1, 1] / (2 Delta)``: far inside the solver's variable bounds
+    (1e8), and with its absolute tolerances relative to the problem's own speeds.
+    """
+    up = np.asarray(disc.v2_upper, dtype=float)
+    up = up[np.isfinite(up) & (up > 0)]
+    return float(up.max()) if up.size else 1.0
+
+
+def build_constraints(disc: Discretisation, polygon_sides: int, scale: float = 1.0) -> list:
+    """The toppra constraint objects of a discretised problem (vectorised over stages).
+
+    In the scaled units of :func:`v2_scale`: toppra's ``x`` and ``u`` are the squared
+    speed and the acceleration divided by ``scale``, (m/s)^2 and m/s^2, and every row is
+    divided by its bound (the friction radius, the row's limit), so that it reads
+    ``F (a u + b x) <= h`` with ``h`` the polygon's ``cos(pi/M)`` or 1.
+    """
     Stage = _classes()
     N = disc.n_stages
     deltas = disc.deltas
@@ -143,8 +188,9 @@ def build_constraints(disc: Discretisation, polygon_sides: int) -> list:
         a[:-1, 2:] = a1[1:] + 2.0 * deltas[:, None] * b1[1:]
         b[:-1, 2:] = b1[1:]
         a[-1, 2:], b[-1, 2:] = a0[-1], b0[-1]
-        h = np.full(2 * nf, st.cone_radius[j] * cos_half)
-        out.append(Stage(a, b, F, h))
+        unit = scale / float(st.cone_radius[j])  # the circle's radius becomes 1
+        h = np.full(2 * nf, cos_half)
+        out.append(Stage(a * unit, b * unit, F, h))
     n_rows = len(st.row_bound)
     if n_rows:
         a = np.empty((N + 1, 2 * n_rows))
@@ -153,11 +199,12 @@ def build_constraints(disc: Discretisation, polygon_sides: int) -> list:
         a[:-1, n_rows:] = en.row_accel_coef[1:] + 2.0 * deltas[:, None] * en.row_v2_coef[1:]
         b[:-1, n_rows:] = en.row_v2_coef[1:]
         a[-1, n_rows:], b[-1, n_rows:] = st.row_accel_coef[-1], st.row_v2_coef[-1]
+        unit = np.tile(scale / np.asarray(st.row_bound, dtype=float), 2)  # bounds become 1
         eye = np.eye(2 * n_rows)
         Fr = np.vstack([eye, -eye])
-        hr = np.tile(st.row_bound, 4)
-        out.append(Stage(a, b, Fr, hr))
-    xbound = np.stack([np.zeros(N + 1), disc.v2_upper], axis=1)
+        hr = np.ones(4 * n_rows)
+        out.append(Stage(a * unit, b * unit, Fr, hr))
+    xbound = np.stack([np.zeros(N + 1), np.asarray(disc.v2_upper, dtype=float) / scale], axis=1)
     out.append(Stage(None, None, None, None, xbound))
     return out
 
@@ -237,47 +284,98 @@ def solve_toppra(
     """
     _quiet_toppra()
     t0 = time.perf_counter()
-    constraints = build_constraints(disc, polygon_sides)
+    X = v2_scale(disc)
+    constraints = build_constraints(disc, polygon_sides, X)
     t_c = time.perf_counter()
     inst = _instance(disc, constraints)
     status = current_activity()
     if getattr(status, "shown", False):
         # two LPs per stage for the controllable sets, one for the forward pass; a
         # periodic lap repeats the backward pass while it bisects on the seam speed
-        status.step(f"toppra, {disc.n_stages} stages: stage LPs",
-                    None if periodic else 3 * disc.n_stages)
+        status.step(
+            f"toppra, {disc.n_stages} stages: stage LPs", None if periodic else 3 * disc.n_stages
+        )
         inst.solver_wrapper = _CountingSolver(inst.solver_wrapper, status)
     t1 = time.perf_counter()
     info: dict = {}
     if periodic:
-        x_star = _periodic_speed(inst, disc)
+        x_star = _periodic_speed(inst, disc, X)
         # At x* itself the lap only just closes (the reachable set at s = L touches x*),
-        # and toppra's forward pass, which trims each step by 1e-8, may miss a single
-        # point it reaches tangentially: back off by a tiny relative amount until it
-        # lands (1e-6 in x costs 5e-7 of the seam speed).
+        # and the forward pass may miss a point it reaches tangentially by a rounding:
+        # back off by a tiny relative amount until it lands (1e-6 in x costs 5e-7 of the
+        # seam speed).
         for backoff in PERIODIC_BACKOFF:
             v2_start = v2_end = x_star * (1.0 - backoff)
-            sdd, sd, _, K = inst.compute_parameterization(
-                math.sqrt(v2_start), math.sqrt(v2_end), return_data=True
-            )
-            if sd is not None and not np.isnan(sd).any():
+            x, K = _profile(inst, v2_start / X, v2_end / X)
+            if x is not None:
                 break
         info["v2_periodic"] = v2_start
         info["periodic_backoff"] = backoff
     else:
-        sdd, sd, _, K = inst.compute_parameterization(
-            math.sqrt(v2_start), math.sqrt(v2_end), return_data=True
-        )
+        x, K = _profile(inst, v2_start / X, v2_end / X)
     t2 = time.perf_counter()
-    if sd is None or sdd is None or np.isnan(sd).any():
-        _raise_infeasible(inst, disc, K, v2_start, v2_end)
-    x = np.asarray(sd, dtype=float) ** 2
-    u = np.asarray(sdd, dtype=float)
+    if x is None:
+        _raise_infeasible(inst, disc, K, v2_start, v2_end, X)
+    x = x * X
+    u = np.diff(x) / (2.0 * disc.deltas)
     info["build_time"] = t1 - t0
     info["solve_time"] = t2 - t1
     info["timings"] = {"constraints": t_c - t0, "toppra_setup": t1 - t_c, "toppra_solve": t2 - t1}
-    info["controllable_sets"] = K
+    info["controllable_sets"] = K * X
+    info["v2_scale"] = X
     return x, u, info
+
+
+def _profile(inst, x_start: float, x_end: float) -> tuple[np.ndarray | None, np.ndarray]:
+    """The time-optimal profile from ``x_start`` to ``x_end`` (scaled units, see
+    :func:`v2_scale`): toppra's controllable sets, then :func:`_forward_pass`.
+
+    Returns ``(x, K)``; ``x`` is None if there is none (``K``, shape (N+1, 2), then says
+    why: NaN where a controllable set is empty, or ``x_start`` outside ``K[0]``).
+    """
+    K = inst.compute_controllable_sets(math.sqrt(x_end), math.sqrt(x_end))
+    if np.isnan(K).any():
+        return None, K
+    lo, hi = float(K[0, 0]), float(K[0, 1])
+    slack = START_RTOL * max(hi, x_start)
+    if not (lo - slack <= x_start <= hi + slack):
+        return None, K
+    return _forward_pass(inst, K, min(max(x_start, lo), hi)), K
+
+
+def _forward_pass(inst, K: np.ndarray, x_start: float) -> np.ndarray | None:
+    """The greedy forward pass of TOPP-RA through the controllable sets ``K``.
+
+    At each grid point the largest acceleration whose next squared speed lies in the
+    next controllable set (toppra's stage LP); the next squared speed is clamped into
+    that set, which the LP meets up to its tolerance. toppra's own pass also trims it by
+    ``min(1e-8, 1e-4 x)``, an absolute amount that is a large part of a stage's change of
+    ``x`` on slow problems (module docstring). Where the stage LP finds nothing (a
+    squared speed a rounding outside the set), it is lowered by
+    :data:`FORWARD_BACKOFF` in turn.
+
+    Returns the squared speeds, shape (N+1,), in ``K``'s units, or None if a stage still
+    fails.
+    """
+    sw = inst.solver_wrapper
+    deltas = np.asarray(sw.get_deltas(), dtype=float)
+    n = len(deltas)
+    xs = np.empty(n + 1)
+    xs[0] = x_start
+    g = np.array([0.0, -1.0])  # minimise -(x + 2 delta u) at fixed x: the fastest step
+    for i in range(n):
+        g[0] = -2.0 * deltas[i]
+        x = xs[i]
+        for backoff in (0.0, *FORWARD_BACKOFF):
+            xi = x * (1.0 - backoff)
+            res = sw.solve_stagewise_optim(i, None, g, xi, xi, K[i + 1, 0], K[i + 1, 1])
+            if not math.isnan(res[0]):
+                break
+        else:
+            return None
+        xs[i] = xi
+        xs[i + 1] = min(K[i + 1, 1], max(K[i + 1, 0], xi + 2.0 * deltas[i] * float(res[0])))
+    return xs
 
 
 @dataclass(frozen=True)
@@ -286,7 +384,11 @@ class ToppraOptions(Settings):
 
     TABLE = "plan.toppra"
     polygon_sides: int = setting(
-        64, unit="sides", ge=8, le=4096, applies_to="toppra",
+        64,
+        unit="sides",
+        ge=8,
+        le=4096,
+        applies_to="toppra",
         doc="sides of the polygon inscribed in each friction circle (gives away cos(pi/M))",
     )
 
@@ -303,12 +405,18 @@ class ToppraBackend(Backend):
     def solve(self, disc, *, v2_start, v2_end, periodic, options, warm_start=None) -> Solution:
         """See :meth:`slipplan.planning.backend.Backend.solve`."""
         x, _, info = solve_toppra(
-            disc, v2_start=v2_start, v2_end=v2_end, periodic=periodic,
+            disc,
+            v2_start=v2_start,
+            v2_end=v2_end,
+            periodic=periodic,
             polygon_sides=options.polygon_sides,
         )
         return Solution(
-            v2=x, build_time=info["build_time"], solve_time=info["solve_time"],
-            timings=info["timings"], periodic_v2=info.get("v2_periodic"),
+            v2=x,
+            build_time=info["build_time"],
+            solve_time=info["solve_time"],
+            timings=info["timings"],
+            periodic_v2=info.get("v2_periodic"),
         )
 
 
@@ -319,49 +427,59 @@ def max_end_speed(disc: Discretisation, v_start: float, polygon_sides: int = 64)
     cannot be driven from ``v_start`` at all).
     """
     _quiet_toppra()
-    inst = _instance(disc, build_constraints(disc, polygon_sides))
-    L = inst.compute_reachable_sets(v_start, v_start)
-    top = float(L[-1, 1])
+    X = v2_scale(disc)
+    inst = _instance(disc, build_constraints(disc, polygon_sides, X))
+    sd = v_start / math.sqrt(X)
+    L = inst.compute_reachable_sets(sd, sd)
+    top = float(L[-1, 1]) * X
     return math.sqrt(top) if math.isfinite(top) and top > 0 else 0.0
 
 
-def _controllable_upper(inst, v2_target: float) -> tuple[float, float]:
-    K = inst.compute_controllable_sets(math.sqrt(v2_target), math.sqrt(v2_target))
+def _controllable_upper(inst, x_target: float) -> tuple[float, float]:
+    K = inst.compute_controllable_sets(math.sqrt(x_target), math.sqrt(x_target))
     if np.isnan(K[0]).any():
         return -1.0, -1.0
     return float(K[0, 0]), float(K[0, 1])
 
 
-def _periodic_speed(inst, disc: Discretisation) -> float:
-    """Largest x0 with a feasible profile from x0 at s = 0 back to x0 at s = L.
+def _periodic_speed(inst, disc: Discretisation, scale: float) -> float:
+    """Largest x0 with a feasible profile from x0 at s = 0 back to x0 at s = L, (m/s)^2.
 
     The pointwise maximum of two feasible profiles is feasible, so the time-optimal
     periodic profile starts from the largest such x0. Feasibility of x0 is
     ``x0 in K_0(x0)`` (the controllable set at s = 0 for the target x_N = x0); it holds
-    on an interval [0, x*] found by bisection.
+    on an interval [0, x*] found by bisection, in toppra's scaled units (``scale``, see
+    :func:`v2_scale`), where every squared speed lies in [0, 1].
     """
-    hi = float(min(disc.v2_upper[0], disc.v2_upper[-1]))
+    eps = 1e-12  # of the scaled squared speed, whose bound is 1
+    hi = float(min(disc.v2_upper[0], disc.v2_upper[-1])) / scale
     lo_k, hi_k = _controllable_upper(inst, hi)
-    if lo_k - 1e-12 <= hi <= hi_k + 1e-12:
-        return hi
+    if lo_k - eps <= hi <= hi_k + eps:
+        return hi * scale
     lo = 0.0
     lo_k, hi_k = _controllable_upper(inst, lo)
-    if not (lo_k <= 1e-12):
+    if not (lo_k <= eps):
         from slipplan.planning.diagnose import no_periodic_lap_error
 
         raise no_periodic_lap_error()
-    while hi - lo > PERIODIC_RTOL * max(hi, 1e-12):
+    while hi - lo > PERIODIC_RTOL * max(hi, eps):
         mid = 0.5 * (lo + hi)
         k_lo, k_hi = _controllable_upper(inst, mid)
-        if k_lo - 1e-12 <= mid <= k_hi + 1e-12:
+        if k_lo - eps <= mid <= k_hi + eps:
             lo = mid
         else:
             hi = mid
-    return lo
+    return lo * scale
 
 
-def _raise_infeasible(inst, disc: Discretisation, K, v2_start: float, v2_end: float) -> None:
-    """Locate why TOPP-RA found no profile and raise InfeasibleError."""
+def _raise_infeasible(
+    inst, disc: Discretisation, K, v2_start: float, v2_end: float, scale: float
+) -> None:
+    """Locate why TOPP-RA found no profile and raise InfeasibleError.
+
+    ``K`` is toppra's controllable sets in its scaled units (``scale``, see
+    :func:`v2_scale`); the squared speeds are in (m/s)^2.
+    """
     from slipplan.planning import diagnose
 
     if K is not None and np.isnan(K).any():
@@ -369,29 +487,31 @@ def _raise_infeasible(inst, disc: Discretisation, K, v2_start: float, v2_end: fl
         bad = np.flatnonzero(np.isnan(K).any(axis=1))
         raise diagnose.empty_set_error(disc, int(bad.max()), v2_end)
     if K is not None:
-        lo, hi = float(K[0, 0]), float(K[0, 1])
-        if v2_start > hi:
-            braking = _first_unbrakeable(inst, disc, v2_start)
+        lo, hi = float(K[0, 0]) * scale, float(K[0, 1]) * scale
+        if v2_start > hi * (1.0 + START_RTOL):
+            braking = _first_unbrakeable(inst, disc, v2_start, scale)
             raise diagnose.start_too_fast_error(v2_start, v2_end, hi, braking)
-        if v2_start < lo:
+        if v2_start < lo * (1.0 - START_RTOL):
             raise diagnose.start_too_slow_error(disc, v2_start, v2_end, lo)
     raise SolverError("TOPP-RA failed in its forward pass on a controllable problem")
 
 
-def _first_unbrakeable(inst, disc: Discretisation, v2_start: float) -> tuple[str, float, str]:
+def _first_unbrakeable(
+    inst, disc: Discretisation, v2_start: float, scale: float
+) -> tuple[str, float, str]:
     """Brake as hard as allowed from v2_start: where does it fail, and what limits it?"""
     from slipplan.planning.diagnose import explain_braking
 
     sw = inst.solver_wrapper
     sw.setup_solver()
-    x = v2_start
+    x = v2_start / scale
     deltas = disc.deltas
     g = np.array([1.0, 0.0])  # minimise u
     xs = [x]
     for i in range(disc.n_stages):
         res = sw.solve_stagewise_optim(i, None, g, x, x, np.nan, np.nan)
         if np.isnan(res[0]):
-            return explain_braking(disc, np.asarray(xs), i)
+            return explain_braking(disc, np.asarray(xs) * scale, i)
         x = max(x + 2.0 * deltas[i] * float(res[0]), 0.0)
         xs.append(x)
-    return explain_braking(disc, np.asarray(xs), None)
+    return explain_braking(disc, np.asarray(xs) * scale, None)
