@@ -71,6 +71,10 @@ CASES = [
         {"robot.max_wheel_accel": 1e-3, "robot.max_wheel_speed": 1e-3, "plan.v_start": 5e-4},
     ),
     ("paper_sine", {"g": 100.0, "mu": 10.0, "robot.max_wheel_speed": 100.0}),  # the fastest
+    # a wheel-speed bound 1e4 times every speed reached (slick, narrow robot): toppra's
+    # units must follow the speeds reached, not the bound (a forward-pass failure when
+    # they followed the largest bound)
+    ("paper_sine", {"robot.tread": 1e-4, "robot.max_wheel_speed": 100.0, "g": 0.1}),
 ]
 IDS = [f"{n}-" + "-".join(f"{k}={v:g}" for k, v in c.items()) for n, c in CASES]
 

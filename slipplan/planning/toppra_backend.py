@@ -21,9 +21,10 @@ forward pass is trimmed by ``min(1e-8, 1e-4 x)``), which in SI units are not sma
 every problem a file may state: at a wheel acceleration of 1e-3 m/s^2 on 2 mm stages the
 forward pass's trim alone changes a stage's acceleration by 3e-6 m/s^2, 0.3 % of the
 limit. So toppra is handed the problem in scaled units (:func:`v2_scale`): squared speeds
-and accelerations divided by ``X``, the largest finite squared-speed bound of the grid
-(so ``x`` lies in [0, 1]), and every constraint row divided by its own bound (so each
-row reads ``... <= 1``, and the solver's tolerances are relative to it). The forward pass
+and accelerations divided by ``X``, the median over the grid of the largest squared speed
+each point allows (so the squared speeds a plan reaches are of order 1), and every
+constraint row divided by its own bound (so each row reads ``... <= 1``, and the solver's
+tolerances are relative to it). The forward pass
 is slipplan's own (:func:`_forward_pass`): toppra's stage LPs, each step's squared speed
 clamped into the next controllable set instead of trimmed.
 
@@ -146,14 +147,22 @@ class _Interval:
 def v2_scale(disc: Discretisation) -> float:
     """``X``, (m/s)^2: the unit of squared speed (and of acceleration) toppra is given.
 
-    The largest finite squared-speed bound on the grid (1 if none is finite and
-    positive), so that every squared speed toppra sees lies in [0, 1] and every
-    acceleration in ``[-1, 1] / (2 Delta)``: far inside the solver's variable bounds
-    (1e8), and with its absolute tolerances relative to the problem's own speeds.
+    The median over the grid of the largest squared speed any acceleration allows at
+    each point (every constraint's :meth:`~slipplan.slipmodel.PathConstraints.v2_limits`
+    and the speed bounds, both sides of each point; 1 if none is finite and positive):
+    the squared speeds a plan reaches are then of order 1 in toppra's units, so that its
+    absolute tolerances are relative to the problem's own speeds. (The largest bound
+    would not do: a speed limit that binds nowhere, 100 m/s at an inflection of a slick
+    sine, made the reached squared speeds 1e-7 of it, and the solver's 1e-10 a large
+    part of them.)
     """
-    up = np.asarray(disc.v2_upper, dtype=float)
-    up = up[np.isfinite(up) & (up > 0)]
-    return float(up.max()) if up.size else 1.0
+    limits = []
+    for side in (disc.start, disc.end):
+        fam = side.v2_limits()
+        limits.append(np.minimum.reduce([np.asarray(v, dtype=float) for v in fam.values()]))
+    mvc = np.minimum(*limits)
+    mvc = mvc[np.isfinite(mvc) & (mvc > 0)]
+    return float(np.median(mvc)) if mvc.size else 1.0
 
 
 def build_constraints(disc: Discretisation, polygon_sides: int, scale: float = 1.0) -> list:
@@ -449,9 +458,9 @@ def _periodic_speed(inst, disc: Discretisation, scale: float) -> float:
     periodic profile starts from the largest such x0. Feasibility of x0 is
     ``x0 in K_0(x0)`` (the controllable set at s = 0 for the target x_N = x0); it holds
     on an interval [0, x*] found by bisection, in toppra's scaled units (``scale``, see
-    :func:`v2_scale`), where every squared speed lies in [0, 1].
+    :func:`v2_scale`), where the squared speeds a lap reaches are of order 1.
     """
-    eps = 1e-12  # of the scaled squared speed, whose bound is 1
+    eps = 1e-12  # of the scaled squared speed, of order 1
     hi = float(min(disc.v2_upper[0], disc.v2_upper[-1])) / scale
     lo_k, hi_k = _controllable_upper(inst, hi)
     if lo_k - eps <= hi <= hi_k + eps:
