@@ -117,3 +117,22 @@ def test_the_command_line_plans_the_slowest_wheels_with_toppra(tmp_path, capsys)
     t_end = float(rows[-1].split(",")[0])
     assert t_end == pytest.approx(native.traversal_time, rel=POLYGON_RTOL)
     assert math.isfinite(t_end)
+
+
+@pytest.mark.parametrize("factor", [1e4, 1e6])
+def test_a_unit_far_above_the_speeds_reached_is_corrected(monkeypatch, factor):
+    """Given a unit of squared speed 1e4 or 1e6 times too large (a speed bound far above
+    every speed an acceleration-limited plan reaches), the backend scales again to its
+    controllable sets' own and finds the same profile. (A unit too small cannot come
+    from v2_scale: every reachable squared speed is at most 1e3 of it.)"""
+    import slipplan.planning.toppra_backend as tb
+
+    p = load_problem(ROOT / "problems" / "paper_sine.toml")
+    disc = discretise(p, p.plan)
+    x_ref, _, info = solve_toppra(disc, v2_start=0.0, v2_end=0.0, periodic=False)
+    good = tb.v2_scale(disc)
+    assert info["v2_scale"] == good
+    monkeypatch.setattr(tb, "v2_scale", lambda d: good * factor)
+    x, _, info = solve_toppra(disc, v2_start=0.0, v2_end=0.0, periodic=False)
+    assert tb.SCALE_RANGE[0] <= x.max() / info["v2_scale"] <= tb.SCALE_RANGE[1]
+    np.testing.assert_allclose(x, x_ref, rtol=1e-9, atol=1e-12 * x_ref.max())

@@ -147,14 +147,16 @@ class _Interval:
 def v2_scale(disc: Discretisation) -> float:
     """``X``, (m/s)^2: the unit of squared speed (and of acceleration) toppra is given.
 
-    The median over the grid of the largest squared speed any acceleration allows at
-    each point (every constraint's :meth:`~slipplan.slipmodel.PathConstraints.v2_limits`
-    and the speed bounds, both sides of each point; 1 if none is finite and positive):
-    the squared speeds a plan reaches are then of order 1 in toppra's units, so that its
-    absolute tolerances are relative to the problem's own speeds. (The largest bound
-    would not do: a speed limit that binds nowhere, 100 m/s at an inflection of a slick
-    sine, made the reached squared speeds 1e-7 of it, and the solver's 1e-10 a large
-    part of them.)
+    From the largest squared speed any acceleration allows at each grid point (every
+    constraint's :meth:`~slipplan.slipmodel.PathConstraints.v2_limits` and the speed
+    bounds, both sides of each point): their median, or a thousandth of their largest
+    if that is more (1 if none is finite and positive). The squared speeds a plan
+    reaches are then near order 1 in toppra's units and at most 1e3, so that its
+    absolute tolerances are relative to the problem's own speeds. Neither alone does:
+    a speed bound that binds nowhere (100 m/s at the inflections of a slick sine) puts
+    the reached speeds at 1e-7 of the largest, and a course that is mostly a sharp
+    clothoid puts its straight's at 1e7 of the median. :func:`solve_toppra` scales again
+    if the controllable sets end far from order 1 (:data:`SCALE_RANGE`).
     """
     limits = []
     for side in (disc.start, disc.end):
@@ -162,7 +164,7 @@ def v2_scale(disc: Discretisation) -> float:
         limits.append(np.minimum.reduce([np.asarray(v, dtype=float) for v in fam.values()]))
     mvc = np.minimum(*limits)
     mvc = mvc[np.isfinite(mvc) & (mvc > 0)]
-    return float(np.median(mvc)) if mvc.size else 1.0
+    return max(float(np.median(mvc)), 1e-3 * float(mvc.max())) if mvc.size else 1.0
 
 
 def build_constraints(disc: Discretisation, polygon_sides: int, scale: float = 1.0) -> list:
@@ -298,7 +300,8 @@ def solve_toppra(
     t_c = time.perf_counter()
     inst = _instance(disc, constraints)
     status = current_activity()
-    if getattr(status, "shown", False):
+    shown = getattr(status, "shown", False)
+    if shown:
         # two LPs per stage for the controllable sets, one for the forward pass; a
         # periodic lap repeats the backward pass while it bisects on the seam speed
         status.step(
@@ -306,6 +309,17 @@ def solve_toppra(
         )
         inst.solver_wrapper = _CountingSolver(inst.solver_wrapper, status)
     t1 = time.perf_counter()
+    # The controllable sets say which squared speeds a plan can have (towards v_end, or
+    # towards rest for a lap): if they are far from order 1 in these units, the problem
+    # is handed over again in theirs.
+    sd_end = 0.0 if periodic else math.sqrt(v2_end / X)
+    K = inst.compute_controllable_sets(sd_end, sd_end)
+    X_new = _rescaled(K, X)
+    if X_new is not None:
+        X, K = X_new, None
+        inst = _instance(disc, build_constraints(disc, polygon_sides, X))
+        if shown:
+            inst.solver_wrapper = _CountingSolver(inst.solver_wrapper, status)
     info: dict = {}
     if periodic:
         x_star = _periodic_speed(inst, disc, X)
@@ -315,13 +329,14 @@ def solve_toppra(
         # seam speed).
         for backoff in PERIODIC_BACKOFF:
             v2_start = v2_end = x_star * (1.0 - backoff)
-            x, K = _profile(inst, v2_start / X, v2_end / X)
+            x, K_lap = _profile(inst, v2_start / X, v2_end / X)
             if x is not None:
                 break
         info["v2_periodic"] = v2_start
         info["periodic_backoff"] = backoff
+        K = K_lap
     else:
-        x, K = _profile(inst, v2_start / X, v2_end / X)
+        x, K = _profile(inst, v2_start / X, v2_end / X, K)
     t2 = time.perf_counter()
     if x is None:
         _raise_infeasible(inst, disc, K, v2_start, v2_end, X)
@@ -335,14 +350,39 @@ def solve_toppra(
     return x, u, info
 
 
-def _profile(inst, x_start: float, x_end: float) -> tuple[np.ndarray | None, np.ndarray]:
+#: The controllable sets' largest squared speed, in toppra's units, outside which the
+#: problem is scaled again to its own units (see _rescaled).
+SCALE_RANGE = (1e-3, 1e3)
+
+
+def _rescaled(K: np.ndarray, scale: float) -> float | None:
+    """A better unit of squared speed than ``scale``, or None if it will do.
+
+    ``K`` is a pass of controllable (or reachable) sets in units of ``scale``: its
+    largest finite upper end is the largest squared speed a plan can have. Outside
+    :data:`SCALE_RANGE` (an acceleration-limited straight far below its speed bound)
+    toppra's tolerances become a large part of the profile, so that squared speed
+    becomes the unit.
+    """
+    top = K[:, 1][np.isfinite(K[:, 1])]
+    top = float(top.max()) if top.size else 0.0
+    if top <= 0.0 or SCALE_RANGE[0] <= top <= SCALE_RANGE[1]:
+        return None
+    return top * scale
+
+
+def _profile(
+    inst, x_start: float, x_end: float, K: np.ndarray | None = None
+) -> tuple[np.ndarray | None, np.ndarray]:
     """The time-optimal profile from ``x_start`` to ``x_end`` (scaled units, see
-    :func:`v2_scale`): toppra's controllable sets, then :func:`_forward_pass`.
+    :func:`v2_scale`): toppra's controllable sets (``K`` if given), then
+    :func:`_forward_pass`.
 
     Returns ``(x, K)``; ``x`` is None if there is none (``K``, shape (N+1, 2), then says
     why: NaN where a controllable set is empty, or ``x_start`` outside ``K[0]``).
     """
-    K = inst.compute_controllable_sets(math.sqrt(x_end), math.sqrt(x_end))
+    if K is None:
+        K = inst.compute_controllable_sets(math.sqrt(x_end), math.sqrt(x_end))
     if np.isnan(K).any():
         return None, K
     lo, hi = float(K[0, 0]), float(K[0, 1])
@@ -438,8 +478,12 @@ def max_end_speed(disc: Discretisation, v_start: float, polygon_sides: int = 64)
     _quiet_toppra()
     X = v2_scale(disc)
     inst = _instance(disc, build_constraints(disc, polygon_sides, X))
-    sd = v_start / math.sqrt(X)
-    L = inst.compute_reachable_sets(sd, sd)
+    L = inst.compute_reachable_sets(v_start / math.sqrt(X), v_start / math.sqrt(X))
+    X_new = _rescaled(L, X)  # see solve_toppra
+    if X_new is not None:
+        X = X_new
+        inst = _instance(disc, build_constraints(disc, polygon_sides, X))
+        L = inst.compute_reachable_sets(v_start / math.sqrt(X), v_start / math.sqrt(X))
     top = float(L[-1, 1]) * X
     return math.sqrt(top) if math.isfinite(top) and top > 0 else 0.0
 
