@@ -322,6 +322,50 @@ def check_contract(code, stderr: str, out: Path, seconds: float, what: str, inva
         assert code == 2, tag
 
 
+#: Plans that load the compiled native kernel (numba) in a fresh interpreter: an open and
+#: a periodic plan, and an infeasible start (the diagnosis), on coarse grids.
+_WARM_KERNEL = """
+import slipplan
+from slipplan.errors import InfeasibleError
+for name in ("paper_sine", "paper_round"):
+    p = slipplan.load_problem(f"{root}/problems/{name}.toml")
+    slipplan.plan(p, kernel="compiled", grid_points=60)
+try:
+    slipplan.plan(p.with_plan(v_start=100.0), kernel="compiled", grid_points=60)
+except InfeasibleError:
+    pass
+"""
+
+
+def _kernel_cache_is_warm() -> bool:
+    """Whether numba's disk cache of the native kernel is at least as new as its source."""
+    import importlib.util
+
+    source = Path(importlib.util.find_spec("slipplan.planning.native_kernel").origin)
+    index = list((source.parent / "__pycache__").glob(f"{source.stem}.*.nbi"))
+    return bool(index) and min(f.stat().st_mtime for f in index) >= source.stat().st_mtime
+
+
+@pytest.fixture(scope="module")
+def warm_kernel():
+    """numba's disk cache of the native kernel, filled before the timed runs.
+
+    The ``auto`` kernel switches to the compiled one once a process has spent
+    numba's start-up in the interpreted one, which the long in-process loops below
+    reach; in a fresh checkout that first use compiles the kernel (25 s of CPU, 80-95 s
+    wall on two busy cores), which a user pays once per installation and is not the
+    run's. With a warm cache this costs nothing; otherwise a subprocess fills it.
+    """
+    if os.environ.get("NUMBA_CACHE_DIR") or not _kernel_cache_is_warm():
+        code = _WARM_KERNEL.replace("{root}", str(ROOT).replace("\\", "/"))
+        subprocess.run(
+            [sys.executable, "-c", code],
+            check=True,
+            timeout=900,
+            env={**os.environ, "SLIPPLAN_PROGRESS": "0"},
+        )
+
+
 def _cases(n: int, seed: int):
     """``n`` seeded cases: (name, bytes, what, invalid)."""
     rng = random.Random(seed)
@@ -347,7 +391,7 @@ def _cases(n: int, seed: int):
         yield name, dumps(doc).encode(), f"#{i} {name} " + "; ".join(whats), invalid
 
 
-def test_mutated_bundled_problems_keep_the_contract(tmp_path):
+def test_mutated_bundled_problems_keep_the_contract(tmp_path, warm_kernel):
     exits: dict[int | None, int] = {}
     slowest = 0.0
     for i, (name, raw, what, invalid) in enumerate(_cases(CASES, SEED)):
@@ -560,7 +604,7 @@ def boundary_cases():
 BOUNDARY_CASES = int(os.environ.get("SLIPPLAN_FUZZ_CASES", DEFAULT_CASES)) // 5
 
 
-def test_numbers_at_the_ends_of_their_ranges_plan_or_are_infeasible(tmp_path):
+def test_numbers_at_the_ends_of_their_ranges_plan_or_are_infeasible(tmp_path, warm_kernel):
     """Every number of every bundled file set to each end of its declared range (a
     seeded sample of them by default): accepted, so it plans or is infeasible; exit 2
     only from a rule between keys (mu_kinetic <= mu_static, a closed chain that no
