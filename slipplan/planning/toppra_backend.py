@@ -283,10 +283,13 @@ def solve_toppra(
     Returns
     -------
     x : ndarray, shape (N+1,)
+        Squared speeds, (m/s)^2.
     u : ndarray, shape (N,)
+        Stage accelerations ``(x_{i+1} - x_i) / (2 Delta_i)``, m/s^2.
     info : dict
         ``build_time`` (constraint objects and toppra set-up, s), ``solve_time``
-        (toppra's own passes, s), ``v2_periodic`` for periodic plans.
+        (the passes, s), ``v2_scale`` (toppra's unit of squared speed, (m/s)^2, see
+        :func:`v2_scale`), ``v2_periodic`` for periodic plans.
 
     Raises
     ------
