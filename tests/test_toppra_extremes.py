@@ -5,7 +5,8 @@ toppra's solver and passes judge feasibility with absolute tolerances; its forwa
 trimmed every step's squared speed by ``min(1e-8, 1e-4 x)`` (m/s)^2, which at a wheel
 acceleration of 1e-3 m/s^2 on 2 mm stages is a 0.3 % change of a stage's acceleration:
 the profile then broke the wheel-acceleration rows by up to 0.6 % and was refused (exit
-4), and a friction circle by 0.05 % on a slow, slick one. These are the cases found by
+4), and a friction circle by 0.05 % on a slow, slick one; a rounding at a stop emptied a
+controllable set (exit 3, "infeasible"). These are the cases found by
 setting two to four keys of the bundled problems to ends of their ranges
 (slipplan/limits.py). Each is planned on one discretisation by both backends
 (``check_interior=False``), and once as ``slipplan plan`` plans it.
@@ -75,6 +76,9 @@ CASES = [
     # units must follow the speeds reached, not the bound (a forward-pass failure when
     # they followed the largest bound)
     ("paper_sine", {"robot.tread": 1e-4, "robot.max_wheel_speed": 100.0, "g": 0.1}),
+    # at the stop before the first arc the backward pass's set came out as
+    # [7e-18, 0]: a false "infeasible" (exit 3) without the rounding allowance
+    ("delivery_box_bottle", {"mu": 1e-3, "robot.max_speed": 100.0, "g": 100.0}),
 ]
 IDS = [f"{n}-" + "-".join(f"{k}={v:g}" for k, v in c.items()) for n, c in CASES]
 

@@ -26,7 +26,9 @@ each point allows (so the squared speeds a plan reaches are of order 1), and eve
 constraint row divided by its own bound (so each row reads ``... <= 1``, and the solver's
 tolerances are relative to it). The forward pass
 is slipplan's own (:func:`_forward_pass`): toppra's stage LPs, each step's squared speed
-clamped into the next controllable set instead of trimmed.
+clamped into the next controllable set instead of trimmed; so is the backward pass
+(:func:`_controllable_sets`), which takes a set whose ends cross by a rounding (at a
+stop) for a point instead of an empty set.
 
 toppra imports matplotlib when it is imported, so it is imported here lazily, when a
 plan is computed, never by ``import slipplan``.
@@ -315,8 +317,7 @@ def solve_toppra(
     # The controllable sets say which squared speeds a plan can have (towards v_end, or
     # towards rest for a lap): if they are far from order 1 in these units, the problem
     # is handed over again in theirs.
-    sd_end = 0.0 if periodic else math.sqrt(v2_end / X)
-    K = inst.compute_controllable_sets(sd_end, sd_end)
+    K = _controllable_sets(inst, 0.0 if periodic else v2_end / X)
     X_new = _rescaled(K, X)
     if X_new is not None:
         X, K = X_new, None
@@ -385,7 +386,7 @@ def _profile(
     why: NaN where a controllable set is empty, or ``x_start`` outside ``K[0]``).
     """
     if K is None:
-        K = inst.compute_controllable_sets(math.sqrt(x_end), math.sqrt(x_end))
+        K = _controllable_sets(inst, x_end)
     if np.isnan(K).any():
         return None, K
     lo, hi = float(K[0, 0]), float(K[0, 1])
@@ -393,6 +394,49 @@ def _profile(
     if not (lo - slack <= x_start <= hi + slack):
         return None, K
     return _forward_pass(inst, K, min(max(x_start, lo), hi)), K
+
+
+#: Largest excess of a controllable set's lower end over its upper end taken for a
+#: rounding (and the set for the point where they meet), in toppra's units (of order 1).
+EMPTY_TOL = 1e-12
+
+
+def _controllable_sets(inst, x_end: float) -> np.ndarray:
+    """toppra's backward pass: the controllable sets towards ``x_end`` at s = L.
+
+    As ``compute_controllable_sets`` of toppra's algorithm (the two stage LPs of every
+    grid point, from the end), except that a set whose ends cross by at most
+    :data:`EMPTY_TOL` is taken as the single point where they meet: at a stop, where
+    the next set is ``[0, 0]``, the LP's lower end came out as 7e-18 over its upper
+    end, and the set before it empty (a false "infeasible").
+
+    Returns
+    -------
+    ndarray, shape (N+1, 2)
+        ``K[i] = (lowest, highest)`` squared speed at grid point i (toppra's units); NaN
+        at the first grid point (counting backward) whose LPs find nothing, zeros
+        before it.
+    """
+    sw = inst.solver_wrapper
+    n = sw.get_no_stages()
+    K = np.zeros((n + 1, 2))
+    K[n] = (x_end, x_end)
+    g_upper = np.array([1e-9, -1.0])  # toppra's: the highest x (a hair towards low u)
+    g_lower = -g_upper
+    sw.setup_solver()
+    for i in range(n - 1, -1, -1):
+        lo_next, hi_next = K[i + 1]
+        hi = sw.solve_stagewise_optim(i, None, g_upper, np.nan, np.nan, lo_next, hi_next)[1]
+        lo = sw.solve_stagewise_optim(i, None, g_lower, np.nan, np.nan, lo_next, hi_next)[1]
+        lo = max(lo, 0.0)
+        if lo > hi and lo - hi <= EMPTY_TOL * max(1.0, hi):
+            lo = hi = max(hi, 0.0)
+        if math.isnan(lo) or math.isnan(hi):
+            K[i] = np.nan
+            break
+        K[i] = (lo, hi)  # crossed by more: empty, which the next stage's LPs find
+    sw.close_solver()
+    return K
 
 
 def _forward_pass(inst, K: np.ndarray, x_start: float) -> np.ndarray | None:
@@ -492,7 +536,7 @@ def max_end_speed(disc: Discretisation, v_start: float, polygon_sides: int = 64)
 
 
 def _controllable_upper(inst, x_target: float) -> tuple[float, float]:
-    K = inst.compute_controllable_sets(math.sqrt(x_target), math.sqrt(x_target))
+    K = _controllable_sets(inst, x_target)
     if np.isnan(K[0]).any():
         return -1.0, -1.0
     return float(K[0, 0]), float(K[0, 1])
