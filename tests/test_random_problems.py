@@ -44,8 +44,13 @@ def test_random_problem_holds_everywhere(seed):
         return
     peak, where = plan_peak(problem, result)
     assert peak <= 1 + INTERIOR_TOL, (kind, peak, where)
-    # the planner's own interior estimate agrees with the independent one
+    # the planner's own interior estimate agrees with the independent one (sampled
+    # finer where twelve points per stage step over a stage's peak: random case 1892,
+    # 0.99985 at 12 points, 0.9999994 at 96, against the planner's 0.99999975)
     assert result.interior_utilisation <= 1 + INTERIOR_TOL
+    if abs(result.interior_utilisation - peak) > 1e-4:
+        peak, where = plan_peak(problem, result, per_stage=96)
+        assert peak <= 1 + INTERIOR_TOL, (kind, peak, where)
     assert abs(result.interior_utilisation - peak) <= 1e-4, (result.interior_utilisation, peak)
     # every joint of the course (segment joints, spline knots) is a grid point
     for joint in problem.course.breakpoints:
