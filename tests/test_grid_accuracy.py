@@ -188,3 +188,16 @@ def test_a_course_finer_than_its_probe_is_refused(monkeypatch):
     p = _cusp_problem()
     with pytest.raises(ProblemError, match=r"course: the curvature changes faster .* near s = "):
         slipplan.plan(p, grid_points=72)
+
+
+def test_a_grid_too_coarse_to_check_is_refused_naming_the_place(monkeypatch):
+    from slipplan.errors import ProblemError
+    from slipplan.planning import result
+
+    p = _cusp_problem()
+    held = slipplan.plan(p, grid_points=72)  # the spike's stages are sampled densely
+    assert held.interior_utilisation <= 1 + INTERIOR_TOL
+    monkeypatch.setattr(result, "INTERIOR_MAX_SAMPLES", 200)
+    with pytest.raises(ProblemError, match=r"plan.grid_points: the course changes too fast .*"
+                       r"most in the stage at s = 11\.\d+ m"):
+        slipplan.plan(p, grid_points=72)

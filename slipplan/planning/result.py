@@ -669,10 +669,13 @@ class InteriorCheck:
         total = np.interp(s[ex + 1], nodes, G) - g0
         n = np.maximum(np.ceil(total - 1e-9).astype(int) - 1, INTERIOR_POINTS)
         if int(n.sum()) > INTERIOR_MAX_SAMPLES:
+            worst = int(ex[np.argmax(n)])
             raise ProblemError(
-                f"the grid's stages are too long for the course to be checked between "
-                f"grid points ({int(n.sum())} points needed, at most "
-                f"{INTERIOR_MAX_SAMPLES}); plan on a finer grid",
+                f"the course changes too fast for its grid to be checked between grid "
+                f"points ({int(n.sum())} points needed, at most {INTERIOR_MAX_SAMPLES}; "
+                f"most in the stage at s = {s[worst]:.6g} m, where the curvature changes "
+                f"over {disc.deltas[worst] / (total.max() * INTERIOR_SPAN):.3g} m): plan "
+                "on a finer grid, or make the course smoother there",
                 problem.source, "plan.grid_points",
             )
         owner = np.repeat(np.arange(ex.size), n)  # exact-stage index of every point
