@@ -232,7 +232,11 @@ def _check_run(problem, run) -> dict:
         assert sum(m["lap_times_s"]) == pytest.approx(m["completion_time_s"], rel=1e-8)
         assert max(m["lap_time_ratios"]) <= TIME_RATIO
     else:
-        assert m["time_ratio"] <= TIME_RATIO
+        # completion is detected at control instants: one period of it on top (on a 4 s
+        # arc a tracked plan at 1.0303 of the nominal completes at 1.0288 or 1.0313 as
+        # its last period ends before or after the detection instant)
+        period = problem.tracking.control_period
+        assert m["completion_time_s"] <= TIME_RATIO * m["reference_time_s"] + period, m
         assert m["end_distance_m"] <= 0.25
     assert abs(m["completion_time_s"] / m["tracked_time_s"] - 1) <= TRACKED_TOLERANCE
     return m

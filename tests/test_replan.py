@@ -162,13 +162,22 @@ def test_a_profile_replanned_below_the_plan_stays_below_it(corner):
     the trajectory that accelerates at its limit from rest (F) and the one that brakes at
     its limit into the end (B); a trajectory accelerating at the same limit from a lower
     state cannot cross F (both solve ``dx/ds = 2 u_max(s, x)``) and the braking curve B is
-    the same for both. Checked here over random states below the plan, to 2e-4 relative:
-    the tracked plan, polished and certified by the native backend, stays up to 1e-4
-    inside the limits (0.79993 m/s under the 0.8 m/s cap) that the replanner's greedy
-    pass rides exactly.
+    the same for both. Checked here over random states below the plan, to the plan's own
+    slack at its grid points: the tracked plan, polished and certified by the native
+    backend, stays up to 1e-4 inside the limits (0.79993 m/s under the 0.8 m/s cap), and
+    its interior check may have scaled it further inside (``v^2 -> f v^2`` for an excess
+    between grid points), while the replanner's greedy pass rides the grid's limits
+    exactly: by homogeneity a profile at the grid's limits is at most
+    ``1 / sqrt(peak)`` faster than one whose peak grid utilisation is ``peak``.
     """
+    from slipplan.planning.result import max_violation
+
     _, plans = corner
     first = plans.first
+    x = first.v**2
+    peak = max_violation(first.discretisation, np.diff(x) / (2 * np.diff(first.s)), x)[0]
+    slack = 1.0 / math.sqrt(min(peak, 1.0)) - 1.0 + 1e-4
+    assert slack < 2e-3  # the plan is at its limits to within a hair
     rp = Replanner(first.discretisation)
     rng = np.random.default_rng(12)
     for sigma, frac in zip(
@@ -177,7 +186,7 @@ def test_a_profile_replanned_below_the_plan_stays_below_it(corner):
         v = frac * float(first.speed_at(sigma))
         prof = rp(float(sigma), v)
         assert prof is not None and not prof.clipped
-        assert np.all(prof.v <= first.speed_at(prof.s) * (1 + 2e-4) + 1e-9)
+        assert np.all(prof.v <= first.speed_at(prof.s) * (1 + slack) + 1e-9)
 
 
 #: A servo that saturates: wheel acceleration capped at this, m/s^2 (the file's: 1.0).

@@ -42,8 +42,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from slipplan.course import PROBE_POINTS as _COURSE_PROBE_POINTS
-from slipplan.course import Course, CoursePoints
+from slipplan.course import PROBE_POINTS, Course, CoursePoints
 from slipplan.errors import ProblemError
 from slipplan.problem import PlanSettings, Problem
 from slipplan.slipmodel import (
@@ -79,9 +78,8 @@ DEFAULT_GRID_TOLERANCE = 1e-3
 #: Stages between two consecutive knots, at least: a piece between two stops needs two
 #: so that the profile can rise between them.
 MIN_STAGES_PER_PIECE = 2
-#: Points of the probe sample that measures how fast the curvature changes
-#: (:meth:`slipplan.course.Course.probe`).
-PROBE_POINTS = _COURSE_PROBE_POINTS
+#: PROBE_POINTS (imported from :mod:`slipplan.course`): points of the probe sample that
+#: measures how fast the curvature changes (:meth:`slipplan.course.Course.probe`).
 
 
 @dataclass(frozen=True)
