@@ -27,6 +27,7 @@ from slipplan.robot import CarriedObject, Robot
 
 __all__ = [
     "rigid_acceleration",
+    "speed_utilisation",
     "sliding_acceleration",
     "breakaway_acceleration",
     "sliding_yaw_acceleration",
@@ -567,6 +568,15 @@ def slip_free_accel_bounds(
 # ---------------------------------------------------------------------------
 # All constraints in the TOPP plane, for the planners
 # ---------------------------------------------------------------------------
+def speed_utilisation(v2, v2_upper) -> np.ndarray:
+    """``sqrt(v2 / v2_upper)``, the speed as a fraction of its limit: 0 at rest, infinite
+    above a zero bound (a stop). ``v2`` and ``v2_upper`` in (m/s)^2."""
+    x = np.asarray(v2, dtype=float)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        speed = np.sqrt(np.maximum(x, 0.0) / v2_upper)
+    return np.where(v2_upper > 0, speed, np.where(x > 0, np.inf, 0.0))
+
+
 @dataclass(frozen=True)
 class PathConstraints:
     """Every constraint of a problem on a set of course points, in the TOPP plane.
@@ -666,10 +676,7 @@ class PathConstraints:
         cones /= self.cone_radius
         rows = np.abs(self.row_accel_coef * u[:, None] + self.row_v2_coef * x[:, None])
         rows = rows / self.row_bound
-        with np.errstate(divide="ignore", invalid="ignore"):
-            speed = np.sqrt(np.maximum(x, 0.0) / self.v2_upper)
-        speed = np.where(self.v2_upper > 0, speed, np.where(x > 0, np.inf, 0.0))
-        return cones, rows, speed
+        return cones, rows, speed_utilisation(x, self.v2_upper)
 
     def accel_bounds(self, v2) -> tuple[np.ndarray, np.ndarray]:
         """The interval of path acceleration u that meets every constraint at ``v2``.

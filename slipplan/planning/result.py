@@ -519,6 +519,13 @@ def max_violation(
     return worst, where, what
 
 
+def _probe_intervals(course) -> tuple[np.ndarray, np.ndarray]:
+    """The course's probe points (m) and the larger rate at the ends of each interval
+    between them (1/m; :meth:`slipplan.course.Course.rate_profile`)."""
+    ps, pr = course.rate_profile()
+    return ps, np.maximum(pr[:-1], pr[1:])
+
+
 def stage_rates(course, disc: Discretisation) -> np.ndarray:
     """The largest rate ``max(|kappa|, sqrt|kappa'|)`` (1/m) over each stage of ``disc``.
 
@@ -526,8 +533,7 @@ def stage_rates(course, disc: Discretisation) -> np.ndarray:
     resolves features narrower than any stage) and from the stage's two ends (both
     one-sided limits; a grid finer than the probe). Shape (N,).
     """
-    ps, pr = course.rate_profile()
-    r_int = np.maximum(pr[:-1], pr[1:])  # the larger end of each probe interval
+    ps, r_int = _probe_intervals(course)
     a = np.clip(np.searchsorted(ps, disc.s, side="right") - 1, 0, r_int.size - 1)
     # the probe intervals a_i .. a_{i+1} touch stage i
     inner = np.maximum(np.maximum.reduceat(r_int, a[:-1]), r_int[a[1:]])
@@ -659,8 +665,7 @@ class InteriorCheck:
         """
         s = disc.s
         ex = self._exact
-        ps, pr = course.rate_profile()
-        r_int = np.maximum(pr[:-1], pr[1:])
+        ps, r_int = _probe_intervals(course)
         phi = np.concatenate([[0.0], np.cumsum(r_int * np.diff(ps))]) / INTERIOR_SPAN
         nodes = np.union1d(ps, s)
         G = np.interp(nodes, ps, phi) + (INTERIOR_POINTS + 1) * np.interp(
@@ -749,7 +754,7 @@ class InteriorCheck:
                          np.ascontiguousarray(ends1), lo, ra, kin)
             load[o], ratio[o] = lo, ra
             xi = (x[o, None] + (x[o + 1] - x[o])[:, None] * self.fractions[None, :]).T.ravel()
-            sp = _speed_utilisation(xi, sm.speed_cap(kin, self._robot) ** 2)
+            sp = sm.speed_utilisation(xi, sm.speed_cap(kin, self._robot) ** 2)
             spv = np.concatenate([sp0[o, None], sp.reshape(F, M).T, sp1[o, None]], axis=1)
             self._parabolas(np.ascontiguousarray(spv),
                             np.concatenate([[0.0], self.fractions, [1.0]]), lo)
@@ -951,14 +956,6 @@ def _compiled_kernel_loaded() -> bool:
     import sys
 
     return "slipplan.planning.native_kernel" in sys.modules
-
-
-def _speed_utilisation(x: np.ndarray, v2_upper: np.ndarray) -> np.ndarray:
-    """``sqrt(x / v2_upper)``, infinite above a zero bound (as
-    :meth:`slipplan.slipmodel.PathConstraints.utilisation`)."""
-    with np.errstate(divide="ignore", invalid="ignore"):
-        speed = np.sqrt(np.maximum(x, 0.0) / v2_upper)
-    return np.where(v2_upper > 0, speed, np.where(x > 0, np.inf, 0.0))
 
 
 def _ratio(peak: np.ndarray, ends: np.ndarray) -> np.ndarray:
