@@ -287,10 +287,22 @@ def rate_and_steady_coefficients(kappa, dkappa, px, py):
     """
     kappa = np.asarray(kappa, dtype=float)
     dkappa = np.asarray(dkappa, dtype=float)
-    a_u = rigid_acceleration(1.0, 0.0, 0.0, kappa, px, py)
-    a_rate = rigid_acceleration(0.0, 0.0, 0.0, dkappa, px, py)
-    a_steady = rigid_acceleration(0.0, 1.0, kappa, 0.0, px, py)
-    return a_u, a_rate, a_steady
+    # Eq. 10 once, at the three unit states stacked on a leading axis: (dv/dt, v, omega,
+    # d omega/dt) = (1, 0, 0, kappa), (0, 0, 0, kappa') and (0, 1, kappa, 0).
+    shape = np.broadcast_shapes(kappa.shape, dkappa.shape)
+    omega = np.zeros((3, *shape))
+    omega[2] = kappa
+    domega = np.zeros((3, *shape))
+    domega[0] = kappa
+    domega[1] = dkappa
+    unit = (3,) + (1,) * len(shape)
+    a = rigid_acceleration(_UNIT_DVDT.reshape(unit), _UNIT_V.reshape(unit), omega, domega,
+                           px, py)
+    return a[0], a[1], a[2]
+
+
+_UNIT_DVDT = np.array([1.0, 0.0, 0.0])
+_UNIT_V = np.array([0.0, 0.0, 1.0])
 
 
 def servo_ripple(control_period: float, time_constant: float) -> tuple[float, float]:
@@ -572,9 +584,13 @@ def speed_utilisation(v2, v2_upper) -> np.ndarray:
     """``sqrt(v2 / v2_upper)``, the speed as a fraction of its limit: 0 at rest, infinite
     above a zero bound (a stop). ``v2`` and ``v2_upper`` in (m/s)^2."""
     x = np.asarray(v2, dtype=float)
+    upper = np.asarray(v2_upper, dtype=float)
     with np.errstate(divide="ignore", invalid="ignore"):
-        speed = np.sqrt(np.maximum(x, 0.0) / v2_upper)
-    return np.where(v2_upper > 0, speed, np.where(x > 0, np.inf, 0.0))
+        speed = np.sqrt(np.maximum(x, 0.0) / upper)
+    stop = upper <= 0.0
+    if stop.any():
+        speed = np.where(stop, np.where(x > 0, np.inf, 0.0), speed)
+    return speed
 
 
 @dataclass(frozen=True)
@@ -670,9 +686,10 @@ class PathConstraints:
         """
         u = np.asarray(u, dtype=float)
         x = np.asarray(v2, dtype=float)
-        au, ax = self.cone_accel_coef, self.cone_v2_coef
-        ux, xx = u[:, None], x[:, None]
-        cones = np.hypot(au[..., 0] * ux + ax[..., 0] * xx, au[..., 1] * ux + ax[..., 1] * xx)
+        a = self.cone_accel_coef * u[:, None, None]
+        a += self.cone_v2_coef * x[:, None, None]
+        a *= a  # |a|^2 without hypot's overflow guard (accelerations, not near 1e154)
+        cones = np.sqrt(a[..., 0] + a[..., 1])
         cones /= self.cone_radius
         rows = np.abs(self.row_accel_coef * u[:, None] + self.row_v2_coef * x[:, None])
         rows = rows / self.row_bound
@@ -839,14 +856,15 @@ def path_constraints(
     if not factors or not all(math.isfinite(r) and r > 0 for r in factors):
         raise ValueError(f"servo_ripple must be positive factors, got {servo_ripple!r}")
     own_points = steady_points is None
-    if own_points:
-        steady_points = [(kappa, dkappa, np.zeros(P))] * len(factors)
-    if len(steady_points) != len(factors):
+    if own_points:  # the steady terms at the point itself, delta = 0 (not read below)
+        steady_points = [None] * len(factors)
+    elif len(steady_points) != len(factors):
         raise ValueError("steady_points needs one (kappa, dkappa, delta) per servo_ripple factor")
-    steady_points = [
-        tuple(np.broadcast_to(np.asarray(a, dtype=float), (P,)) for a in sp)
-        for sp in steady_points
-    ]
+    else:
+        steady_points = [
+            tuple(np.broadcast_to(np.asarray(a, dtype=float), (P,)) for a in sp)
+            for sp in steady_points
+        ]
     rho_max = max(factors)
     for obj in objects:
         mu = obj.mu_static / friction_margin
@@ -856,11 +874,12 @@ def path_constraints(
         )
         # The (u, x) coefficients of each ripple factor, with its own steady point.
         terms = []
-        for rho, (k_s, dk_s, delta) in zip(factors, steady_points, strict=True):
+        for rho, point in zip(factors, steady_points, strict=True):
             if own_points:  # the steady terms at the point itself, delta = 0
                 terms.append((rho * A_u if rho != 1.0 else A_u,
                               rho * A_rate + A_here if rho != 1.0 else A_rate + A_here))
                 continue
+            k_s, dk_s, delta = point
             _, _, A_steady = rate_and_steady_coefficients(
                 k_s[:, None], dk_s[:, None], pts[:, 0], pts[:, 1]
             )

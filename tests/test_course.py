@@ -191,6 +191,19 @@ def test_open_course_range(course):
     np.testing.assert_array_equal(p.s, [0.0, L])
 
 
+def test_open_ends_are_one_sided(course):
+    """Only one side of an open course's end exists: both ``side`` values evaluate it.
+
+    The discretisation relies on it (it evaluates left limits at interior joints only).
+    """
+    if course.closed:
+        return
+    ends = [0.0, course.length]
+    right, left = course.evaluate(ends, side=1), course.evaluate(ends, side=-1)
+    for name in ("x", "y", "theta", "kappa", "dkappa"):
+        np.testing.assert_array_equal(getattr(left, name), getattr(right, name), err_msg=name)
+
+
 # --------------------------------------------------------------------------------------------
 # Projection
 # --------------------------------------------------------------------------------------------

@@ -190,6 +190,9 @@ def grid_knots(course: Course) -> np.ndarray:
     curvature or its derivative jumps; a stage that straddled one would see only the
     values at its ends.
     """
+    cached = course.__dict__.get("_grid_knots")  # a course is immutable: once per course
+    if cached is not None:
+        return cached
     L = course.length
     knots = [0.0, L] + [j.s for j in course.curvature_jumps]
     knots += list(np.asarray(course.breakpoints, dtype=float))
@@ -197,6 +200,8 @@ def grid_knots(course: Course) -> np.ndarray:
     keep = np.concatenate([[True], np.diff(knots) > 1e-9 * L])
     knots = knots[keep]
     knots[-1] = L
+    knots.flags.writeable = False
+    course.__dict__["_grid_knots"] = knots
     return knots
 
 
@@ -378,11 +383,13 @@ def discretise(
     start = _constraints(problem, right, friction_margin, servo, side=1)
     left, end = right, start
     near = _near_joints(course, s)
-    left_near = course.evaluate(s[near], side=-1)
-    differ = np.flatnonzero(
-        (left_near.kappa != right.kappa[near]) | (left_near.dkappa != right.dkappa[near])
-        | (left_near.theta != right.theta[near])
-    )
+    differ = near[:0]
+    if near.size:
+        left_near = course.evaluate(s[near], side=-1)
+        differ = np.flatnonzero(
+            (left_near.kappa != right.kappa[near]) | (left_near.dkappa != right.dkappa[near])
+            | (left_near.theta != right.theta[near])
+        )
     if differ.size:
         near = near[differ]
         left_near = CoursePoints(**{
@@ -439,12 +446,15 @@ def _near_joints(course: Course, s: np.ndarray) -> np.ndarray:
     Elsewhere the course is smooth and its left and right limits are the same. The two
     grid points around every joint are taken, so that a joint that is not exactly a grid
     point (one closer than ``1e-9 L`` to another, merged by :func:`grid_knots`) is covered.
+    The ends of an open course are no joints: only one side of each exists, and both
+    ``side`` values evaluate it (``tests/test_course.py`` checks that on every course
+    type); the seam of a closed course is one.
     """
-    joints = np.concatenate([
-        np.asarray(course.breakpoints, dtype=float),
-        np.array([j.s for j in course.curvature_jumps], dtype=float),
-        [0.0, course.length],
-    ])
+    joints = grid_knots(course)
+    if not course.closed:
+        joints = joints[1:-1]
+    if not joints.size:
+        return np.empty(0, dtype=np.intp)
     i = np.searchsorted(s, joints)
     return np.unique(np.clip(np.concatenate([i - 1, i]), 0, len(s) - 1))
 
