@@ -525,7 +525,7 @@ class Course(abc.ABC):
                         f"s must lie in [0, {L:.12g}] m on this open course, "
                         f"got values in [{lo:.12g}, {hi:.12g}]"
                     )
-            s_out = np.clip(flat, 0.0, L)
+            s_out = np.minimum(np.maximum(flat, 0.0), L)
             x, y, th, k, dk = self._eval(s_out, side)
         return CoursePoints(
             s=s_out.reshape(shape),
@@ -923,7 +923,7 @@ class _ArcLengthMap:
         ``side`` = +1 takes the cell starting at a knot, -1 the cell ending there.
         """
         j = np.searchsorted(self.s, s, side="right" if side > 0 else "left") - 1
-        np.clip(j, 0, self.m - 1, out=j)
+        np.minimum(np.maximum(j, 0, out=j), self.m - 1, out=j)  # np.clip costs twice this
         s0 = self._s0[j]
         du = self._du[j]
         t = (s - s0) * self._inv_hs[j]
@@ -933,7 +933,7 @@ class _ArcLengthMap:
         # One Newton step on s(u_j + w) = s; 3-point Gauss-Legendre suffices on part of a cell.
         integral = w * (_GL3_B @ self.speed(_GL3_A[:, None] * w, j))
         w = w - (s0 + integral - s) / self.speed(w, j)
-        np.clip(w, 0.0, du, out=w)
+        np.minimum(np.maximum(w, 0.0, out=w), du, out=w)
         return self._u0[j] + w, j, w
 
 

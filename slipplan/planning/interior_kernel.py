@@ -104,6 +104,7 @@ def interpolated_peaks(s, x, u, stages, window, fractions, ca_r, cv_r, ra_r, rv_
     f[F + 1] = 1.0
     for q in range(F):
         f[q + 1] = fractions[q]
+    den = np.empty(4)
     for m in range(M if n else 0):
         i = stages[m]
         w0 = window[m]
@@ -112,16 +113,20 @@ def interpolated_peaks(s, x, u, stages, window, fractions, ca_r, cv_r, ra_r, rv_
         for c in range(n):
             vals[c, 0] = ends0[i, c]
             vals[c, F + 1] = ends1[i, c]
+        for k in range(4):  # the Lagrange denominators: the stage's, not the fraction's
+            dk = 1.0
+            for ll in range(4):
+                if ll != k:
+                    dk *= s[w0 + k] - s[w0 + ll]
+            den[k] = 1.0 / dk
         for q in range(F):
             at = s[i] + d * fractions[q]
             for k in range(4):
                 num = 1.0
-                den = 1.0
                 for ll in range(4):
                     if ll != k:
                         num *= at - s[w0 + ll]
-                        den *= s[w0 + k] - s[w0 + ll]
-                w[k] = num / den
+                w[k] = num * den[k]
             xi = x[i] + (x[i + 1] - x[i]) * fractions[q]
             kap = 0.0
             for k in range(4):
@@ -135,28 +140,25 @@ def interpolated_peaks(s, x, u, stages, window, fractions, ca_r, cv_r, ra_r, rv_
                 b1 = 0.0
                 for k in range(4):
                     p = w0 + k
-                    if p <= i:
-                        a0 += w[k] * ca_r[p, j, 0]
-                        a1 += w[k] * ca_r[p, j, 1]
-                        b0 += w[k] * cv_r[p, j, 0]
-                        b1 += w[k] * cv_r[p, j, 1]
-                    else:
-                        a0 += w[k] * ca_l[p, j, 0]
-                        a1 += w[k] * ca_l[p, j, 1]
-                        b0 += w[k] * cv_l[p, j, 0]
-                        b1 += w[k] * cv_l[p, j, 1]
-                vals[j, q + 1] = math.hypot(a0 * ui + b0 * xi, a1 * ui + b1 * xi) / radius[j]
+                    ca = ca_r if p <= i else ca_l  # the stage leaving p, or arriving
+                    cv = cv_r if p <= i else cv_l
+                    wk = w[k]
+                    a0 += wk * ca[p, j, 0]
+                    a1 += wk * ca[p, j, 1]
+                    b0 += wk * cv[p, j, 0]
+                    b1 += wk * cv[p, j, 1]
+                e0 = a0 * ui + b0 * xi
+                e1 = a1 * ui + b1 * xi
+                vals[j, q + 1] = math.sqrt(e0 * e0 + e1 * e1) / radius[j]
             for j in range(R):
                 a = 0.0
                 b = 0.0
                 for k in range(4):
                     p = w0 + k
-                    if p <= i:
-                        a += w[k] * ra_r[p, j]
-                        b += w[k] * rv_r[p, j]
-                    else:
-                        a += w[k] * ra_l[p, j]
-                        b += w[k] * rv_l[p, j]
+                    ra = ra_r if p <= i else ra_l
+                    rv = rv_r if p <= i else rv_l
+                    a += w[k] * ra[p, j]
+                    b += w[k] * rv[p, j]
                 vals[C + j, q + 1] = abs(a * ui + b * xi) / bound[j]
         # the stage's most utilised constraint (the first of equals, as numpy's argmax)
         best = -math.inf

@@ -384,7 +384,7 @@ def _solve(
                 polished = True
             timings["polish"] = time.perf_counter() - t4
         t3 = time.perf_counter()
-    T_x = native_polish.traversal_time(x, deltas)
+    T_x = native_polish.traversal_time(x, deltas) if polished else T_greedy
     info.update(
         build_time=t1 - t0,
         solve_time=t3 - t1,

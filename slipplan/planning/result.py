@@ -522,8 +522,13 @@ def max_violation(
 def _probe_intervals(course) -> tuple[np.ndarray, np.ndarray]:
     """The course's probe points (m) and the larger rate at the ends of each interval
     between them (1/m; :meth:`slipplan.course.Course.rate_profile`)."""
-    ps, pr = course.rate_profile()
-    return ps, np.maximum(pr[:-1], pr[1:])
+    cached = course.__dict__.get("_probe_intervals")  # once per course, as the profile
+    if cached is None:
+        ps, pr = course.rate_profile()
+        r_int = np.maximum(pr[:-1], pr[1:])
+        r_int.flags.writeable = False
+        cached = course.__dict__["_probe_intervals"] = (ps, r_int)
+    return cached
 
 
 def stage_rates(course, disc: Discretisation) -> np.ndarray:
