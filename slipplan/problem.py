@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import copy
 import math
+import numbers
 import tomllib
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field, replace
@@ -212,9 +213,11 @@ class TrackingSettings(Settings):
         m/s^2. ``None``: the lowest ``mu_static g`` of the load, capped at the robot's
         ``max_wheel_accel``: the friction budget a user of a navigation stack who knows
         the load would enter for each axis.
-    friction_scale : float
+    friction_scale : float or dict of str to float
         The true friction of the simulated contacts as a fraction of the file's
-        ``mu_static`` and ``mu_kinetic`` (> 0). Only the objects' physics in the
+        ``mu_static`` and ``mu_kinetic`` (> 0): one number for every object, or a table
+        by object name (``{cup1 = 0.8}``: a wet glass; the objects it does not name keep
+        1; a name that is not an object's is refused). Only the objects' physics in the
         simulator uses it; the plans, the limiter and the baseline still believe the
         file's values, as a robot would that does not know today's tray. Dimensionless.
     replan_period : float
@@ -312,8 +315,9 @@ class TrackingSettings(Settings):
     curvature_decel: float | None = setting(
         None, "float", unit="m/s^2", ge=lim.ACCEL_MIN, le=lim.ACCEL_MAX, applies_to="curvature",
         doc="curvature baseline: deceleration limit (default min mu g)")
-    friction_scale: float = setting(1.0, unit="-", ge=1e-3, le=1e6,
-                                    doc="the simulated contacts' true friction / the file's")
+    friction_scale: float | dict[str, float] = setting(
+        1.0, "scales", unit="-", ge=1e-3, le=1e6,
+        doc="the simulated contacts' true friction / the file's (or a table by object)")
     max_slip_distance: float = setting(
         0.03, unit="m", ge=1e-6, le=100.0, allow_inf=True,
         doc="without a [tray] outline: an object further than this from its place is lost")
@@ -459,6 +463,8 @@ class Problem:
         if self.plan.periodic and not closed:
             raise ProblemError("a periodic plan needs a closed course", self.source,
                                "plan.periodic")
+        if isinstance(tracking.friction_scale, Mapping):
+            self.friction_scales(tracking.friction_scale, "tracking.friction_scale")
         self._check_grid(self.plan)
 
     def check_plan_settings(self, settings: PlanSettings) -> None:
@@ -559,25 +565,69 @@ class Problem:
         objects = self.objects[:index] + (changed,) + self.objects[index + 1:]
         return self.replace(objects=objects)
 
-    def with_friction_scale(self, scale: float) -> Problem:
-        """A copy with every object's ``mu_static`` and ``mu_kinetic`` multiplied by ``scale``.
+    def friction_scales(
+        self, scale: float | Mapping[str, float], key: str = "friction_scale"
+    ) -> tuple[float, ...]:
+        """Each object's friction scale (in the order of :attr:`objects`), dimensionless.
 
-        The simulator uses it for ``[tracking] friction_scale`` (the contacts it
-        simulates, up to 1e6 for a dry run in which nothing slips); studies use it for a
-        load more or less slippery than the file says. The scaled coefficients are not
-        a file's values: the range of ``mu_static`` (:mod:`slipplan.limits`) does not
-        apply to them, only that they are finite and > 0.
+        ``scale`` is one number for every object or a mapping from object names to
+        numbers (the objects it does not name: 1). Each must be finite and > 0.
+
+        Raises
+        ------
+        ProblemError
+            Naming ``key`` (and the object) for a name that is not an object's or a
+            value that is not a finite number > 0.
         """
-        if scale == 1.0:
+        names = [o.name for o in self.objects]
+        if isinstance(scale, Mapping):
+            for name, value in scale.items():
+                if name not in names:
+                    raise ProblemError(
+                        f"no object named {name!r} (the objects are {', '.join(names)}), "
+                        f"got {name} = {value!r}",
+                        self.source,
+                        f"{key}.{name}",
+                    )
+            items = [(f"{key}.{n}", scale.get(n, 1.0)) for n in names]
+        else:
+            items = [(key, scale)] * len(names)
+        out = []
+        for where, value in items:
+            if (
+                isinstance(value, bool)
+                or not isinstance(value, numbers.Real)
+                or not (math.isfinite(value) and value > 0)
+            ):
+                raise ProblemError(
+                    f"must be a finite number > 0, got {value!r}", self.source, where
+                )
+            out.append(float(value))
+        return tuple(out)
+
+    def with_friction_scale(self, scale: float | Mapping[str, float]) -> Problem:
+        """A copy with each object's ``mu_static`` and ``mu_kinetic`` multiplied by its scale.
+
+        ``scale`` is one number for every object, or a mapping from object names to
+        numbers (the objects it does not name keep their friction; see
+        :meth:`friction_scales`). The simulator uses it for ``[tracking]
+        friction_scale`` (the contacts it simulates, up to 1e6 for a dry run in which
+        nothing slips); studies use it for a load more or less slippery than the file
+        says. The scaled coefficients are not a file's values: the range of
+        ``mu_static`` (:mod:`slipplan.limits`) does not apply to them, only that they
+        are finite and > 0.
+        """
+        scales = self.friction_scales(scale)
+        if all(k == 1.0 for k in scales):
             return self
-        if not (math.isfinite(scale) and scale > 0):
-            raise ProblemError(f"must be a finite number > 0, got {scale!r}", self.source,
-                               "friction_scale")
         objects = []
-        for o in self.objects:
+        for o, k in zip(self.objects, scales, strict=True):
+            if k == 1.0:
+                objects.append(o)
+                continue
             scaled = copy.copy(o)  # a frozen dataclass: set its two fields on the copy
-            object.__setattr__(scaled, "mu_static", o.mu_static * scale)
-            object.__setattr__(scaled, "mu_kinetic", o.mu_kinetic * scale)
+            object.__setattr__(scaled, "mu_static", o.mu_static * k)
+            object.__setattr__(scaled, "mu_kinetic", o.mu_kinetic * k)
             objects.append(scaled)
         return self.replace(objects=tuple(objects))
 

@@ -49,7 +49,7 @@ __all__ = [
 S = TypeVar("S", bound="Settings")
 
 #: The kinds of value a setting can hold.
-KINDS = ("float", "int", "bool", "str", "point", "points", "tables")
+KINDS = ("float", "int", "bool", "str", "point", "points", "tables", "scales")
 
 
 def closest(name: str, known: Iterable[str]) -> str | None:
@@ -73,7 +73,8 @@ class Spec:
     Attributes
     ----------
     kind : str
-        One of :data:`KINDS`.
+        One of :data:`KINDS` (``"scales"``: a number, or a table of numbers by name,
+        each within the bounds; the names are checked where they are known).
     unit : str
         SI unit of the value (``"m"``, ``"m/s^2"``, ``"s"``, ...), ``"-"`` when
         dimensionless, ``""`` for strings and booleans.
@@ -166,6 +167,8 @@ class Spec:
             return self._number(value, key, integer=False)
         if kind == "int":
             return self._number(value, key, integer=True)
+        if kind == "scales":
+            return self._scales(value, key)
         if kind == "bool":
             if not isinstance(value, bool):
                 raise ProblemError(f"expected true or false, got {value!r}", key=key)
@@ -205,6 +208,22 @@ class Spec:
             )
         self._count(len(pts), key, "points")
         return pts
+
+    def _scales(self, value: Any, key: str) -> float | dict[str, float]:
+        if isinstance(value, Mapping):
+            out = {}
+            for name, number in value.items():
+                if not isinstance(name, str):
+                    raise ProblemError(f"expected names as keys, got {name!r}", key=key)
+                out[name] = self._number(number, f"{key}.{name}", integer=False)
+            return out
+        if isinstance(value, bool) or not _is_number(value):
+            raise ProblemError(
+                f"expected a number or a table of numbers by name{self._unit_suffix()}, "
+                f"got {value!r}",
+                key=key,
+            )
+        return self._number(value, key, integer=False)
 
     def _count(self, n: int, key: str, what: str) -> None:
         if self.max_items is not None and n > self.max_items:

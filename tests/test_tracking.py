@@ -477,6 +477,47 @@ def test_tracking_keys_in_a_file(write_problem):
     assert TrackingSettings().control_period == 0.01
 
 
+def test_friction_scale_by_object(write_problem):
+    """``[tracking] friction_scale`` as a table by object name: a wet glass among dry
+    cups. The glass's contacts are scaled and the cup's are not (the greedy ramp's
+    0.03 m/s^2 is above the glass's 0.2 * 0.01 * g = 0.020 m/s^2 and below the cup's 2.9
+    m/s^2; scaled both, the cup's 0.029 m/s^2 is under it too); naming every object
+    with one number is that number; a name that is not an object's, or a bad value, is
+    refused naming the key and the value."""
+    from conftest import BASE
+
+    two = BASE + '[[objects]]\nname = "glass"\nposition = [0.0, -0.05]\nmu_static = 0.2\n'
+    p = load_problem(write_problem(two + "[tracking]\nfriction_scale = {glass = 0.01}\n"))
+    assert p.tracking.friction_scale == {"glass": 0.01}
+    cup, glass = p.objects
+    wet = p.with_friction_scale(p.tracking.friction_scale).objects
+    assert wet[0] is cup
+    assert (wet[1].mu_static, wet[1].mu_kinetic) == (0.01 * 0.2, 0.01 * glass.mu_kinetic)
+    run = simulate(p, "greedy", time_limit=2.0)
+    assert run.objects[0].slip_intervals == () and run.objects[1].slip_intervals
+    both = {"friction_scale": 0.01, "time_limit": 2.0}
+    every = simulate(p, "greedy", **both)
+    named = simulate(p, "greedy", **{**both, "friction_scale": {"cup": 0.01, "glass": 0.01}})
+    assert every.objects[0].slip_intervals  # the cup slides too, scaled both
+    np.testing.assert_array_equal(every.v, named.v)
+    drop = ("wall_time_s",)
+    assert {k: v for k, v in every.metrics().items() if k not in drop} == {
+        k: v for k, v in named.metrics().items() if k not in drop
+    }
+    for text, pattern in [
+        ("{wine = 0.5}", r"tracking\.friction_scale\.wine: no object named 'wine'.*wine = 0\.5"),
+        ("{glass = -0.5}", r"tracking\.friction_scale\.glass: must be >= 0\.001.*-0\.5"),
+        ("{glass = nan}", r"tracking\.friction_scale\.glass: must be a finite number.*nan"),
+        ("{glass = true}", r"tracking\.friction_scale\.glass: expected a number.*True"),
+        ('"wet"', r"tracking\.friction_scale: expected a number or a table.*'wet'"),
+    ]:
+        with pytest.raises(ProblemError, match=pattern) as err:
+            load_problem(write_problem(two + f"[tracking]\nfriction_scale = {text}\n"))
+        assert "\n" not in str(err.value)
+    with pytest.raises(ProblemError, match=r"tracking\.friction_scale\.wine: no object"):
+        simulate(p, "greedy", friction_scale={"wine": 0.5})
+
+
 def test_compare_runs_three_controllers_on_equal_terms(paper_sine):
     runs = compare(paper_sine)
     assert [r.controller for r in runs] == ["plan", "greedy", "curvature"]

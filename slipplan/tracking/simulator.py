@@ -247,6 +247,8 @@ class Simulation:
             rate_ripple=sm.servo_ripple(self.dt_c, self.tau)[0] if self.inverts else 1.0,
         )
         self.bank = ObjectBank(problem.with_friction_scale(st.friction_scale))
+        #: Each object's true friction as a fraction of the file's.
+        self.true_scales = problem.friction_scales(st.friction_scale, "tracking.friction_scale")
         self.rng = np.random.default_rng(st.seed)
         self.noisy = st.pose_noise > 0 or st.heading_noise > 0
         end = course.evaluate(self.length)
@@ -360,14 +362,14 @@ class Simulation:
         An object creeps when it is not stuck (and not lost) or broke away during the
         last period (its utilisation of the true friction exceeded 1). Its demand is
         the largest ``|f*| / (mu_s m g)``, with the file's mu_s, over a period: the
-        true utilisation times the true friction's scale, the same number the robot
+        true utilisation times the object's true friction scale, the same number the robot
         computes from its own motion. Returned: the creep flags, the demand of the last
         period in which it held (stayed stuck; 0 until the robot has moved) and the
         demand of the last period, held or not.
         """
         util = self.state.util
         codes = self.bank.codes()
-        scale = self.settings.friction_scale
+        scales = self.true_scales
         creeping = tuple(
             code in (SLIDING, SPINNING, SLIDING_SPINNING) or (code == STUCK and u > 1.0)
             for code, u in zip(codes, util, strict=True)
@@ -375,8 +377,8 @@ class Simulation:
         held = self._held_demand
         for k, (c, u) in enumerate(zip(creeping, util, strict=True)):
             if not c and codes[k] == STUCK:
-                held[k] = u * scale
-        return creeping, tuple(held), tuple(u * scale for u in util)
+                held[k] = u * scales[k]
+        return creeping, tuple(held), tuple(u * k for u, k in zip(util, scales, strict=True))
 
     def disturb(self, v_command: float) -> float:
         """The disturbance (``disturbance_time``): no rise above the speed it began at."""
