@@ -233,6 +233,12 @@ class TrackingSettings(Settings):
     replan_learn : bool
         ``replan``: lower the friction estimate when an object is seen to creep
         (:mod:`slipplan.tracking.replan`). Default true.
+    replan_learn_scope : str
+        ``replan``: what a creep says. ``"load"`` (default): the tray is more slippery
+        than the file says, and one estimate for the whole load falls (the others are
+        planned at it too, before they creep); ``"object"``: that object is (a wet
+        glass), and only its own estimate falls (the others keep their friction, and a
+        tray that is slippery for all shows at each object's first creep).
     disturbance_time : float or None
         A disturbance for every controller: from this time (s) for
         ``disturbance_duration`` the speed command sent to the wheels may not rise above
@@ -333,6 +339,9 @@ class TrackingSettings(Settings):
         doc="replan: the friction it believes at the start, as a fraction of the file's")
     replan_learn: bool = setting(True, applies_to="replan",
                                  doc="replan: lower its friction estimate when an object creeps")
+    replan_learn_scope: str = setting(
+        "load", choices=("load", "object"), applies_to="replan",
+        doc="replan: a creep lowers every object's friction estimate, or its own only")
     disturbance_time: float | None = setting(
         None, "float", unit="s", ge=0, le=lim.TIME_MAX, cli=True,
         doc="from this time the speed command may not rise above the speed then")

@@ -8,9 +8,11 @@ a short corner: why a profile replanned below the plan stays below it (so that a
 disturbance that only slows the robot, a hold or a servo saturation, costs ``replan``
 what it costs ``plan``), a hold that makes a cup creep without being taken for low
 friction, and trays whose friction is 20 % and 30 % lower than the file says (10 %: a
-strict xfail, the first creep is in the bend). Everything here takes about 35 s on the
-shared 2-core machine (``-n 0``), most of it the tracked plans (3.5 s each) and the runs
-(1-2 s each).
+strict xfail, the first creep is in the bend); one cup 20 % more slippery (a wet glass),
+learned per object (``replan_learn_scope = "object"``) against a blanket margin of 1.25,
+on the corner and on an S-bend, and the price of learning per object on a tray wet for
+both. Everything here takes about 30 s on the shared 2-core machine (``-n 0``), most of
+it the tracked plans (1.5-3.5 s each) and the runs (1-2 s each).
 """
 
 from __future__ import annotations
@@ -120,6 +122,11 @@ def test_a_bad_replan_period_is_refused_naming_the_key(period):
     assert "replan_period" in str(err.value)
     problem.with_tracking(controller="replan", replan_period=0.01)  # one period is fine
     problem.with_tracking(controller="greedy", control_period=0.2)  # not replan's concern
+
+
+def test_a_bad_learn_scope_is_refused_naming_the_key():
+    with pytest.raises(ProblemError, match=r"tracking\.replan_learn_scope.*'load', 'object'"):
+        _line().with_tracking(controller="replan", replan_learn_scope="glass")
 
 
 def test_cli_refuses_a_replan_period_below_the_control_period(tmp_path, capsys):
@@ -390,3 +397,197 @@ def test_friction_told_at_the_start_is_the_margin_plan(corner, oracle):
     ms, mt = oracle(true), told.metrics()
     assert mt["completed"] and mt["slip_events"] == 0
     assert mt["completion_time_s"] == pytest.approx(ms["completion_time_s"], abs=2 * dt + 1e-9)
+
+
+#: An S-bend (the corner's bend to the left, then the same bend to the right) with two
+#: cups of the same friction, one each side of the robot's centre: both show a slippery
+#: tray on the first straight (the same demand there, 0.82 of the file's friction under
+#: the wheels' acceleration cap), and each binds alone in one bend (the outer one).
+S_BEND = """
+name = "replan-s-bend"
+[course]
+type = "segments"
+segments = [
+    {type = "line", length = 0.8},
+    {type = "clothoid", length = 0.3, curvature_end = 2.5},
+    {type = "arc", radius = 0.4, angle = 0.8707963267948966},
+    {type = "clothoid", length = 0.3, curvature_end = 0.0},
+    {type = "clothoid", length = 0.3, curvature_end = -2.5},
+    {type = "arc", radius = -0.4, angle = 0.8707963267948966},
+    {type = "clothoid", length = 0.3, curvature_end = 0.0},
+    {type = "line", length = 0.8},
+]
+[robot]
+tread = 0.35
+max_wheel_speed = 1.0
+max_speed = 0.8
+max_wheel_accel = 1.0
+[[objects]]
+name = "left"
+position = [0.0, 0.1]
+mu_static = 0.12
+mu_kinetic = 0.096
+[[objects]]
+name = "right"
+position = [0.0, -0.1]
+mu_static = 0.12
+mu_kinetic = 0.096
+"""
+
+#: The blanket margin a robot would plan with for a tray up to 20 % more slippery.
+MARGIN = 1.25
+
+
+@pytest.fixture(scope="module")
+def courses(corner):
+    """``name -> (problem, tracked plans, problem with MARGIN, its tracked plans)``."""
+    out = {}
+
+    def get(name):
+        if name not in out:
+            if name == "corner":
+                problem, plans = corner
+            else:
+                problem = parse_problem(tomllib.loads(S_BEND), "s-bend")
+                plans = tracked_plans(problem)
+            margin = problem.with_tracking(plan_friction_margin=MARGIN)
+            out[name] = (problem, plans, margin, tracked_plans(margin))
+        return out[name]
+
+    return get
+
+
+@pytest.mark.parametrize(
+    "course, slippery, true",
+    [
+        ("corner", "cup1", 0.8),
+        ("s_bend", "left", 0.8),
+        ("s_bend", "right", 0.8),
+        pytest.param(
+            "corner",
+            "cup2",
+            0.8,
+            marks=pytest.mark.xfail(
+                strict=True,
+                reason=(
+                    "cup2 does not bind on the corner's first straight (its demand there "
+                    "is 0.66 of its file's friction): its first demand above 0.8 comes in "
+                    "the bend, where it slides 31 mm, lost (the limit of learning from "
+                    "creep, as for a tray 10 % more slippery)"
+                ),
+            ),
+        ),
+    ],
+)
+def test_one_slippery_object_is_learned_alone_and_beats_a_blanket_margin(
+    courses, monkeypatch, course, slippery, true
+):
+    """One item of the load more slippery than the file says (a wet glass), learned per
+    object (``replan_learn_scope = "object"``), against a plan with a blanket margin of
+    1.25 on every object's mu.
+
+    The margin slows the robot wherever any object binds; the learner lowers only the
+    creeping object's friction, and keeps the others' full friction where they bind
+    alone (cup2 in the corner's bend; on the S-bend the outer cup of each bend, so that
+    either may be the wet one). Checked: the margin plan does not slip; ``replan`` keeps
+    the load with one short creep of the slippery object only, at the start (the same
+    bounds as :func:`test_friction_lower_than_the_file_is_learned_online`); its estimate
+    is at most the true friction and within 10 % of it, and every other object's stays
+    1; it arrives more than three control periods before the margin plan, and no earlier
+    than the plan for the file's friction (which no learner can beat, less one period
+    for the detection of completion).
+    """
+    problem, plans, margin, margin_plans = courses(course)
+    dt = problem.tracking.control_period
+    scale = {slippery: true}
+    seen = _spy(monkeypatch)
+    blanket = simulate(margin, "plan", plans=margin_plans, friction_scale=scale).metrics()
+    learned = simulate(
+        problem, "replan", plans=plans, friction_scale=scale, replan_learn_scope="object"
+    )
+    ml = learned.metrics()
+    assert blanket["completed"] and blanket["slip_events"] == 0
+    assert ml["completed"] and ml["load_intact"] and ml["slip_distance_m"] < 5e-4
+    for obj in learned.objects:
+        if obj.name == slippery:
+            ((begin, end),) = obj.slip_intervals
+            assert begin < 0.05 and end - begin < 0.25
+        else:
+            assert obj.slip_intervals == ()
+    estimates = seen[0].friction_estimates
+    assert 0.9 * true < estimates.pop(slippery) <= true
+    assert set(estimates.values()) == {1.0}
+    assert seen[0].friction_estimate == min(seen[0].friction_estimates.values())
+    assert ml["completion_time_s"] < blanket["completion_time_s"] - 3 * dt
+    assert ml["completion_time_s"] >= plans.first.traversal_time - dt
+
+
+def test_a_creep_in_object_scope_says_nothing_about_the_others(corner, monkeypatch):
+    """Why ``replan_learn_scope`` defaults to ``"load"``: a tray 20 % more slippery for
+    every cup. Per object, cup1's creep on the straight lowers cup1's estimate only, and
+    cup2, planned at the file's friction, first creeps in the bend at speed (where the
+    centripetal demand cannot be shed quickly) and slides on for most of a second; for
+    the load (:func:`test_friction_lower_than_the_file_is_learned_online`) cup1's creep
+    lowers cup2's estimate too and cup2 never moves."""
+    problem, plans = corner
+    seen = _spy(monkeypatch)
+    run = simulate(problem, "replan", plans=plans, friction_scale=0.8, replan_learn_scope="object")
+    cup1, cup2 = run.objects
+    assert cup1.slip_intervals[0][0] < 0.05  # the straight from rest
+    assert cup2.slip_intervals and cup2.slip_intervals[0][0] > 1.0  # in the bend
+    assert sum(b - a for a, b in cup2.slip_intervals) > 0.5
+    estimates = seen[0].friction_estimates
+    assert estimates["cup2"] < estimates["cup1"] < 0.8  # cup2 learned from its own slide
+
+
+def test_a_scale_by_object_scales_that_object_only(line_replanner):
+    """The replanner's scale by name is the uniform one for a single object, and the
+    discretisation it plans with scales the named object's friction cones and
+    rotational-slip limits only; a name that is not an object's is refused."""
+    from slipplan.planning.discretisation import discretise
+
+    problem, _, rp = line_replanner
+    a, b = rp(0.3, 0.2, scale=0.6), rp(0.3, 0.2, scale={"block": 0.6})
+    np.testing.assert_array_equal(a.v, b.v)
+    with pytest.raises(ProblemError, match="no object named 'glass'"):
+        rp(0.3, 0.2, scale={"glass": 0.6})
+    two = problem.replace(
+        objects=(
+            problem.objects[0].replace(name="glass", footprint_radius=0.03),
+            problem.objects[0].replace(position=(0.1, 0.1), footprint_radius=0.03),
+        )
+    )
+    disc = discretise(two.with_plan(grid_points=201))
+    scaled = Replanner(disc).arrays({"glass": 0.7})[0]
+    for side in ("start", "end"):
+        pc, out = getattr(disc, side), getattr(scaled, side)
+        for labels, before, after in (
+            (pc.cone_label, pc.cone_radius, out.cone_radius),
+            (pc.row_label, pc.row_bound, out.row_bound),
+        ):
+            want = [0.7 if lab in ("friction:glass", "rotation:glass") else 1.0 for lab in labels]
+            assert "rotation:glass" in pc.row_label and 0.7 in want
+            np.testing.assert_allclose(after, before * np.array(want), rtol=1e-15)
+
+
+def test_an_object_more_slippery_than_the_margin_is_kept_by_learning(courses, monkeypatch):
+    """cup1 30 % more slippery than the file says, past what the margin of 1.25 covers:
+    the margin plan loses cup1 in the bend, ``replan`` learning per object keeps the load
+    after one creep at the start (longer than at 20 %: cup1 breaks away at 0.82 of its
+    file's friction and sticks again only under the kinetic plans, the estimate falling
+    at each replanning) and cup2 never moves."""
+    problem, plans, margin, margin_plans = courses("corner")
+    scale = {"cup1": 0.7}
+    seen = _spy(monkeypatch)
+    blanket = simulate(margin, "plan", plans=margin_plans, friction_scale=scale).metrics()
+    learned = simulate(
+        problem, "replan", plans=plans, friction_scale=scale, replan_learn_scope="object"
+    )
+    assert not blanket["load_intact"]
+    ml = learned.metrics()
+    assert ml["completed"] and ml["load_intact"] and ml["slip_distance_m"] < 5e-4
+    cup1, cup2 = learned.objects
+    ((begin, end),) = cup1.slip_intervals
+    assert begin < 0.05 and end - begin < 0.25 and cup2.slip_intervals == ()
+    estimates = seen[0].friction_estimates
+    assert 0.9 * 0.7 < estimates["cup1"] <= 0.7 and estimates["cup2"] == 1.0

@@ -31,11 +31,36 @@ tracks is the fastest one that is still feasible from where the robot should be.
 profile ends at rest at the course's end (or the window's).
 
 **Friction learned online.** The controller keeps an estimate ``f`` of the true friction
-as a fraction of the file's; the plans it makes scale every friction cone and every
-rotational-slip limit by ``f`` (both are proportional to mu, Eq. 17-18). It starts at
-``replan_friction_scale`` (1.0: the file is right; the user may pass what today's tray
-is known to be, at the start of each leg). With ``replan_learn`` (default) it is
-lowered from what the robot can see:
+as a fraction of the file's; the plans it makes scale the friction cones and the
+rotational-slip limits by it (both are proportional to mu, Eq. 17-18), each object's by
+its own estimate (the discretisation's labels ``friction:<name>`` and
+``rotation:<name>`` name the object). ``replan_learn_scope`` says whose estimate a creep
+lowers:
+
+- ``"load"`` (default): one estimate for the whole load, the tray more slippery than
+  the file says (a wet tray); a creep of any object lowers it, and every object is
+  planned at it from then on, before it has crept itself;
+- ``"object"``: one estimate per object, that item more slippery than the file says (a
+  wet glass); a creep lowers the creeping object's estimate only, and the others keep
+  their friction where they bind. A plan with a blanket margin on mu slows the robot
+  for every object wherever any binds: on notebook 06's corner with cup1 20 % more
+  slippery, ``replan`` arrives 0.05 s before the plan with a margin of 1.25, and 0.09 s
+  on an S-bend where each cup binds alone in one bend
+  (``tests/test_replan.py``). The price is that each object must show its own low
+  friction, and one whose first demand above it comes in a bend slides there: on that
+  corner a wet cup2 alone (its demand on the straight is 0.66 of its friction) slides
+  31 mm in the bend, lost; with *both* cups 20 % more slippery, cup2 is still planned
+  at the file's friction after cup1's creep on the straight, first creeps in the bend
+  at speed and slides for 0.8 s (with ``"load"`` it never moves).
+
+  :attr:`ReplanCommand.friction_estimates` gives each object's estimate,
+  :attr:`ReplanCommand.friction_estimate` the lowest, and
+  :attr:`ReplanCommand.friction_history` each change of the scales the plans use.
+
+The estimates start at ``replan_friction_scale`` (1.0: the file is right; the user may
+pass what today's tray is known to be, at the start of each leg), and with
+``replan_learn`` (default) they are lowered from what the robot can see (below, ``f`` is
+the estimate of the creeping object, the load's with ``"load"``):
 
 - *creep*: an object is seen to move on the tray (a tray camera or tactile sensor; in
   the simulator an object that is not stuck, or broke away during the last control
@@ -55,8 +80,9 @@ at a demand above ``f`` says nothing about the friction being lower than believe
 robot itself left its plan (a disturbance that holds the speed where a cup needs the
 robot to accelerate, or the jolt of another object's creep), and the creep is then
 not counted as evidence (no step, no kinetic plans). While an object that gave evidence
-creeps, the plans use the kinetic friction, ``f * min(mu_k / mu_s)`` over the load, so
-that the creeping object is decelerated relative to the tray and sticks again, and
+creeps, the plans use the kinetic friction, ``f * min(mu_k / mu_s)`` over the objects
+that share ``f`` (the load, or the object itself), so that the creeping object is
+decelerated relative to the tray and sticks again, and
 ``f`` falls by :data:`LEARN_STEP` at each replanning until it does, unless the robot is
 above what the kinetic plans allow (the profile starts at their bound, ``clipped``, and
 the robot brakes at once: a lower estimate would only brake harder, which in a bend adds
@@ -66,7 +92,8 @@ estimate of 0.51 of the file's instead of 0.78, 6 % more time); an object that o
 stuck again once the kinetic plans came down to the true kinetic friction leaves ``f``
 at about the true friction, so ``f`` falls by ``LEARN_BACKOFF`` once more when it
 sticks. Once every object is stuck again the plans return to ``f``. Each change of the
-scale the plans use replans at once.
+scales the plans use replans at once; the kernel's bands are cached per distinct vector
+of scales (:meth:`Replanner.arrays`).
 
 The demand of a break-away period is its largest, which can exceed the true friction
 when the demand jumps within the step in which the object broke (from rest the inverted
@@ -94,6 +121,7 @@ from __future__ import annotations
 import dataclasses
 import math
 import time
+from collections.abc import Mapping
 from types import SimpleNamespace
 
 import numpy as np
@@ -115,6 +143,7 @@ __all__ = [
     "Profile",
     "Replanner",
     "ReplanCommand",
+    "object_names",
 ]
 
 #: Relative back-off of the learned friction below the demand at which an object broke
@@ -126,6 +155,12 @@ LEARN_BACKOFF = 0.05
 LEARN_STEP = 0.05
 #: The learned friction estimate is never lowered below this fraction of the file's.
 MIN_FRICTION_SCALE = 0.05
+#: The constraint kinds whose bounds are proportional to an object's mu (labels
+#: ``"friction:<name>"``, Eq. 17, and ``"rotation:<name>"``, Eq. 18).
+_SCALED_KINDS = ("friction", "rotation")
+
+#: A friction scale: one fraction for every object, or one per object by name.
+FrictionScale = float | Mapping[str, float]
 
 
 @dataclasses.dataclass(frozen=True)
@@ -168,17 +203,39 @@ class Profile:
         return np.sqrt(np.maximum(self.v[i] ** 2 + 2.0 * self.a[i] * (s - self.s[i]), 0.0))
 
 
-def _scaled(disc: Discretisation, scale: float) -> Discretisation:
-    """``disc`` with every friction cone and rotational-slip limit scaled by ``scale``."""
-    if scale == 1.0:
+def object_names(disc: Discretisation) -> tuple[str, ...]:
+    """The objects named by ``disc``'s friction and rotational-slip labels, in order."""
+    names: dict[str, None] = {}
+    for lab in (*disc.start.cone_label, *disc.start.row_label):
+        kind, _, name = lab.partition(":")
+        if kind in _SCALED_KINDS:
+            names[name] = None
+    return tuple(names)
+
+
+def _scaled(disc: Discretisation, scales: Mapping[str, float]) -> Discretisation:
+    """``disc`` with each object's friction cones and rotational-slip limits scaled.
+
+    ``scales`` maps an object's name to the fraction of its friction the plans use
+    (both the friction circle, Eq. 17, and the rotational limit, Eq. 18, are
+    proportional to mu); an object it does not name keeps 1.
+    """
+    if all(v == 1.0 for v in scales.values()):
         return disc
+
+    def factors(labels, kind):
+        out = np.ones(len(labels))
+        for j, lab in enumerate(labels):
+            k, _, name = lab.partition(":")
+            if k == kind:
+                out[j] = scales.get(name, 1.0)
+        return out
+
     out = {}
     for side in ("start", "end"):
         pc = getattr(disc, side)
-        radius = pc.cone_radius.copy()
-        radius[[lab.startswith("friction:") for lab in pc.cone_label]] *= scale
-        bound = pc.row_bound.copy()
-        bound[[lab.startswith("rotation:") for lab in pc.row_label]] *= scale
+        radius = pc.cone_radius * factors(pc.cone_label, "friction")
+        bound = pc.row_bound * factors(pc.row_label, "rotation")
         out[side] = dataclasses.replace(pc, cone_radius=radius, row_bound=bound)
     return dataclasses.replace(disc, **out)
 
@@ -204,22 +261,41 @@ class Replanner:
         )
 
         self.base = disc
+        #: The objects whose friction a scale can change, in the order of its keys.
+        self.objects = object_names(disc)
         n_bands = 2 * (len(disc.start.cone_radius) + len(disc.start.row_bound))
         work = INTERPRETED_COST * disc.n_stages * (n_bands + 1) * EVALUATIONS_OPEN * calls
         self.nk = kernel_module(disc.n_stages, n_bands, False, kernel, work)
         self._kernel_arrays = kernel_arrays
-        self._arrays: dict[float, tuple] = {}
+        self._arrays: dict[tuple[float, ...], tuple] = {}
         # The kernel's first calls (a compile, or loading its disk cache), here rather
         # than in the first timed replanning: one from rest, one from inside a stage.
         self(float(disc.s[0]), 0.0)
         self(0.5 * float(disc.s[0] + disc.s[1]), 0.0)
 
-    def arrays(self, scale: float) -> tuple:
-        """``(disc, bands, x_cap, deltas)`` at a friction scale (cached)."""
-        out = self._arrays.get(scale)
+    def scales(self, scale: FrictionScale) -> tuple[float, ...]:
+        """Each object's friction scale, in the order of :attr:`objects`.
+
+        ``scale`` is one fraction for every object, or a mapping from object names to
+        fractions (an object it does not name keeps 1).
+        """
+        if not isinstance(scale, Mapping):
+            return (float(scale),) * len(self.objects)
+        unknown = [name for name in scale if name not in self.objects]
+        if unknown:
+            raise ProblemError(
+                f"no object named {unknown[0]!r}; the objects are {', '.join(self.objects)}",
+                key="scale",
+            )
+        return tuple(float(scale.get(name, 1.0)) for name in self.objects)
+
+    def arrays(self, scale: FrictionScale) -> tuple:
+        """``(disc, bands, x_cap, deltas)`` at a friction scale (cached per scale vector)."""
+        key = self.scales(scale)
+        out = self._arrays.get(key)
         if out is None:
-            disc = _scaled(self.base, scale)
-            out = self._arrays[scale] = (disc, *self._kernel_arrays(disc, self.nk))
+            disc = _scaled(self.base, dict(zip(self.objects, key, strict=True)))
+            out = self._arrays[key] = (disc, *self._kernel_arrays(disc, self.nk))
         return out
 
     def _first_stage(self, disc: Discretisation, i: int, length: float):
@@ -246,7 +322,11 @@ class Replanner:
         )
 
     def __call__(
-        self, sigma: float, v: float, window: float | None = None, scale: float = 1.0
+        self,
+        sigma: float,
+        v: float,
+        window: float | None = None,
+        scale: FrictionScale = 1.0,
     ) -> Profile | None:
         """The fastest profile from ``(sigma, v)`` to rest at the end (or window's end).
 
@@ -260,8 +340,9 @@ class Replanner:
         window : float, optional
             Plan this far ahead, m (to rest at the window's end, on a grid point);
             default the rest of the path.
-        scale : float
-            Friction estimate as a fraction of the discretisation's.
+        scale : float or mapping of str to float
+            Friction estimate as a fraction of the discretisation's: one for every
+            object, or per object name (others 1), dimensionless.
 
         Returns
         -------
@@ -384,32 +465,73 @@ class ReplanCommand(PlanCommand):
         self.replan_period = settings.replan_period
         self.window = settings.replan_window
         self.learn = settings.replan_learn
-        self.friction_estimate = settings.replan_friction_scale
+        #: The objects' names, in the order of the load.
+        self.names = tuple(o.name for o in problem.objects)
+        n = len(self.names)
+        #: ``replan_learn_scope``: ``"load"``, one estimate for every object (a creep
+        #: lowers them all), or ``"object"``, one per object (a creep lowers its own).
+        self.scope = settings.replan_learn_scope
+        # The objects that share an estimate (by index), and each group's estimate, a
+        # fraction of the file's mu (see the module docstring); all start at
+        # replan_friction_scale.
+        self._groups = [list(range(n))] if self.scope == "load" else [[k] for k in range(n)]
+        self._group_estimates = [settings.replan_friction_scale] * len(self._groups)
+        self._group_of = [0] * n
+        for g, members in enumerate(self._groups):
+            for k in members:
+                self._group_of[k] = g
         ratios = [(o.mu_kinetic or o.mu_static) / o.mu_static for o in problem.objects]
-        self.kinetic_ratio = min(ratios) if ratios else 1.0
+        # While a group creeps its plans use the kinetic friction, the lowest mu_k / mu_s
+        # of its objects.
+        self._kinetic_ratios = [min(ratios[k] for k in members) for members in self._groups]
         #: Wall time of each replanning, s.
         self.replan_times: list[float] = []
-        #: ``(t, friction scale used)`` at each change of the scale the plans use.
-        self.friction_history: list[tuple[float, float]] = []
+        #: ``(t, {name: friction scale used})`` at each change of the scales the plans use.
+        self.friction_history: list[tuple[float, dict[str, float]]] = []
         #: Times at which a profile started from the controllable set's bound, s.
         self.clipped_times: list[float] = []
-        self._scale_used = self.friction_estimate
+        self._scale_used = self._scales([False] * len(self._groups))
         self._next = self.replan_period
-        self._seen = [False] * len(problem.objects)
-        self._informative = [False] * len(problem.objects)
-        self._stepped_in_creep = False
+        self._seen = [False] * n
+        self._informative = [False] * n
+        self._stepped_in_creep = [False] * len(self._groups)
         first = self._first_profile(plans.first, self._scale_used)
         self.profile = first
-        self._constraints_by_scale: dict[float, SimpleNamespace] = {}
+        self._constraints_by_scale: dict[tuple[float, ...], SimpleNamespace] = {}
 
-    def _first_profile(self, plan, scale: float):
-        """The tracked plan itself (scale 1), else a plan from rest at the scale."""
-        if scale == 1.0:
+    @property
+    def friction_estimates(self) -> dict[str, float]:
+        """Each object's friction estimate by name, a fraction of its file's mu."""
+        return {
+            name: self._group_estimates[g]
+            for name, g in zip(self.names, self._group_of, strict=True)
+        }
+
+    @property
+    def friction_estimate(self) -> float:
+        """The lowest friction estimate of the load, a fraction of the file's mu (with
+        ``replan_learn_scope = "load"`` every object's)."""
+        return min(self._group_estimates)
+
+    def _scales(self, told) -> tuple[float, ...]:
+        """Each object's friction scale for the plans: its group's estimate, times the
+        group's kinetic ratio while the group creeps (``told[g]``)."""
+        return tuple(
+            self._group_estimates[g] * (self._kinetic_ratios[g] if told[g] else 1.0)
+            for g in self._group_of
+        )
+
+    def _by_name(self, scales: tuple[float, ...]) -> dict[str, float]:
+        return dict(zip(self.names, scales, strict=True))
+
+    def _first_profile(self, plan, scales: tuple[float, ...]):
+        """The tracked plan itself (scale 1), else a plan from rest at the scales."""
+        if all(s == 1.0 for s in scales):
             return plan
-        profile = self.replanner(0.0, 0.0, self.window, scale)
+        profile = self.replanner(0.0, 0.0, self.window, self._by_name(scales))
         if profile is None:
             raise ProblemError(
-                f"no slip-free plan from rest at friction scale {scale!r}",
+                f"no slip-free plan from rest at friction scale {scales[0]!r}",
                 self.problem.source,
                 "tracking.replan_friction_scale",
             )
@@ -420,65 +542,69 @@ class ReplanCommand(PlanCommand):
         return self.profile, self.plans.first_map(inp.progress)
 
     def admissible(self, plan):
-        """The constraints of the latest profile (at the friction scale it used)."""
-        scale = self._scale_used
-        holder = self._constraints_by_scale.get(scale)
+        """The constraints of the latest profile (at the friction scales it used)."""
+        scales = self._scale_used
+        holder = self._constraints_by_scale.get(scales)
         if holder is None:
-            disc = self.replanner.arrays(scale)[0]
-            holder = self._constraints_by_scale[scale] = SimpleNamespace(discretisation=disc)
+            disc = self.replanner.arrays(self._by_name(scales))[0]
+            holder = self._constraints_by_scale[scales] = SimpleNamespace(discretisation=disc)
         return super().admissible(holder)
 
-    def _learn(self, inp: ControlInput) -> float:
-        """Update the friction estimate from the objects; the scale the plans use now."""
+    def _learn(self, inp: ControlInput) -> tuple[float, ...]:
+        """Update the friction estimates from the objects; the scales the plans use now."""
         creeping = inp.creeping
+        told = [False] * len(self._groups)
         if not self.learn or not creeping:
-            return self.friction_estimate
-        before = f = self.friction_estimate
-        stepped = False
-        for k, c in enumerate(creeping):
-            if not c or self._seen[k]:
-                continue
-            # k broke away (also again soon after re-sticking) at the demand d of the
-            # last period: the true friction is below d. Below the estimate, the plans
-            # asked no more than f holds, so f is too high; above it (a disturbance, a
-            # jolt from another object's creep) the break says nothing about that
-            d = inp.period_demand[k] if k < len(inp.period_demand) else math.inf
-            self._informative[k] = d < before
-            if d < before:
-                f = min(f, (1.0 - LEARN_BACKOFF) * d)
-                if not stepped:
-                    f = min(f, before * (1.0 - LEARN_STEP))  # once, however many break
-                    stepped = True
-        told = any(c and self._informative[k] for k, c in enumerate(creeping))
+            return self._scales(told)
         # still creeping at a replanning, within what the kinetic plans allow: lower it
         # again (above it, the robot already brakes at once, and a lower estimate would
         # only brake harder, which in a bend adds to the creeping object's demand)
         above = getattr(self.profile, "clipped", False)
-        if told and not stepped and not above and inp.t >= self._next - 1e-9:
-            f *= 1.0 - LEARN_STEP
-            self._stepped_in_creep = True
-        if not told and self._stepped_in_creep:
-            # re-stuck only once the kinetic plans came down to the true kinetic
-            # friction: f is then about the true friction, not below it
-            f *= 1.0 - LEARN_BACKOFF
-            self._stepped_in_creep = False
+        due = inp.t >= self._next - 1e-9
+        for g, members in enumerate(self._groups):
+            before = f = self._group_estimates[g]
+            stepped = False
+            for k in members:
+                if not creeping[k] or self._seen[k]:
+                    continue
+                # k broke away (also again soon after re-sticking) at the demand d of
+                # the last period: the true friction is below d. Below the estimate,
+                # the plans asked no more than f holds, so f is too high; above it (a
+                # disturbance, a jolt from another object's creep) the break says
+                # nothing about that
+                d = inp.period_demand[k] if k < len(inp.period_demand) else math.inf
+                self._informative[k] = d < before
+                if d < before:
+                    f = min(f, (1.0 - LEARN_BACKOFF) * d)
+                    if not stepped:
+                        f = min(f, before * (1.0 - LEARN_STEP))  # once, however many break
+                        stepped = True
+            told[g] = any(creeping[k] and self._informative[k] for k in members)
+            if told[g] and not stepped and not above and due:
+                f *= 1.0 - LEARN_STEP
+                self._stepped_in_creep[g] = True
+            if not told[g] and self._stepped_in_creep[g]:
+                # re-stuck only once the kinetic plans came down to the true kinetic
+                # friction: f is then about the true friction, not below it
+                f *= 1.0 - LEARN_BACKOFF
+                self._stepped_in_creep[g] = False
+            self._group_estimates[g] = max(MIN_FRICTION_SCALE, f)
         self._seen = list(creeping)
-        self.friction_estimate = max(MIN_FRICTION_SCALE, f)
-        return self.friction_estimate * (self.kinetic_ratio if told else 1.0)
+        return self._scales(told)
 
     def desired_speed(self, inp: ControlInput) -> float:
         """V_0d, m/s: replan when due, then track as :class:`PlanCommand` does."""
-        scale = self._learn(inp)
-        if inp.t >= self._next - 1e-9 or scale != self._scale_used:
+        scales = self._learn(inp)
+        if inp.t >= self._next - 1e-9 or scales != self._scale_used:
             sigma = self.plans.first_map(inp.progress)
             t0 = time.perf_counter()
-            profile = self.replanner(sigma, inp.v, self.window, scale)
+            profile = self.replanner(sigma, inp.v, self.window, self._by_name(scales))
             self.replan_times.append(time.perf_counter() - t0)
             if profile is not None:
-                if scale != self._scale_used:
-                    self.friction_history.append((inp.t, scale))
+                if scales != self._scale_used:
+                    self.friction_history.append((inp.t, self._by_name(scales)))
                 self.profile = profile
-                self._scale_used = scale
+                self._scale_used = scales
                 if profile.clipped and inp.v * inp.v > profile.v[0] ** 2:
                     self.clipped_times.append(inp.t)
             while self._next <= inp.t + 1e-9:
