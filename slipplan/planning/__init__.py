@@ -79,13 +79,15 @@ def _split_overrides(
                 unknown_key_message(name, list(plan_keys) + list(option_keys)),
                 problem.source, f"plan.{name}",
             )
-    try:
-        settings = problem.plan.replace(
-            backend=backend, **{k: v for k, v in overrides.items() if k in plan_keys}
-        )
-        options = problem.options_for(backend).replace(
-            **{k: v for k, v in overrides.items() if k in option_keys}
-        )
+    plan_over = {k: v for k, v in overrides.items() if k in plan_keys}
+    option_over = {k: v for k, v in overrides.items() if k in option_keys}
+    try:  # settings are immutable and checked: replace (and check) only what changes
+        settings = problem.plan
+        if plan_over or settings.backend != backend:
+            settings = settings.replace(backend=backend, **plan_over)
+        options = problem.options_for(backend)
+        if option_over:
+            options = options.replace(**option_over)
     except ProblemError as err:
         raise ProblemError(err.detail, problem.source, err.key) from None
     problem.check_plan_settings(settings)
