@@ -233,6 +233,11 @@ class TrackingSettings(Settings):
     replan_learn : bool
         ``replan``: lower the friction estimate when an object is seen to creep
         (:mod:`slipplan.tracking.replan`). Default true.
+    replan_servo_learn : bool
+        ``replan``: estimate the wheel servos' saturation from the wheels' measured
+        response to their commands, and brake as a servo saturated there can
+        (:mod:`slipplan.tracking.replan`). Default true (a servo that behaves as its
+        model leaves the runs as they were).
     replan_learn_scope : str
         ``replan``: what a creep says. ``"load"`` (default): the tray is more slippery
         than the file says, and one estimate for the whole load falls (the others are
@@ -339,6 +344,9 @@ class TrackingSettings(Settings):
         doc="replan: the friction it believes at the start, as a fraction of the file's")
     replan_learn: bool = setting(True, applies_to="replan",
                                  doc="replan: lower its friction estimate when an object creeps")
+    replan_servo_learn: bool = setting(
+        True, applies_to="replan",
+        doc="replan: estimate the servos' saturation online and brake within it")
     replan_learn_scope: str = setting(
         "load", choices=("load", "object"), applies_to="replan",
         doc="replan: a creep lowers every object's friction estimate, or its own only")

@@ -5,14 +5,18 @@ reference point: bang-bang at mu g under a speed cap; a start too fast to brake 
 a window; the friction scale), its profile from rest against the tracked plan it
 replans, the checks of ``replan_period`` (API and command line), and closed-loop runs on
 a short corner: why a profile replanned below the plan stays below it (so that a
-disturbance that only slows the robot, a hold or a servo saturation, costs ``replan``
-what it costs ``plan``), a hold that makes a cup creep without being taken for low
-friction, and trays whose friction is 20 % and 30 % lower than the file says (10 %: a
-strict xfail, the first creep is in the bend); one cup 20 % more slippery (a wet glass),
-learned per object (``replan_learn_scope = "object"``) against a blanket margin of 1.25,
-on the corner and on an S-bend, and the price of learning per object on a tray wet for
-both. Everything here takes about 30 s on the shared 2-core machine (``-n 0``), most of
-it the tracked plans (1.5-3.5 s each) and the runs (1-2 s each).
+disturbance that only slows the robot, a hold or a servo saturation that ends before the
+braking, costs ``replan`` what it costs ``plan``), a servo saturation that lasts into the
+braking for the bend, measured online by ``replan`` (which keeps the load where ``plan``
+loses a cup, over a few saturation levels and start times; the servo evidence against
+its closed form; a profile braking within a lower wheel limit; an undisturbed run
+unchanged), a hold that makes a cup creep without being taken for low friction, and
+trays whose friction is 20 % and 30 % lower than the file says (10 %: a strict xfail, the
+first creep is in the bend); one cup 20 % more slippery (a wet glass), learned per object
+(``replan_learn_scope = "object"``) against a blanket margin of 1.25, on the corner and
+on an S-bend, and the price of learning per object on a tray wet for both. Everything
+here takes about 55 s on the shared 2-core machine (``-n 0``; the servo tests about 15 s
+of it), most of it the tracked plans (1.5-3.5 s each) and the runs (1-2 s each).
 """
 
 from __future__ import annotations
@@ -114,6 +118,64 @@ def test_replanning_from_rest_is_the_plan(line_replanner):
     np.testing.assert_allclose(prof.v, nominal.v, atol=1e-9)
 
 
+def test_a_profile_with_a_lower_wheel_limit_brakes_within_it_only(line_replanner):
+    """On a straight with the wheels' limit binding (0.3 m/s^2, under mu g = 0.49), a
+    wheel scale of 0.5 brakes at 0.15 m/s^2 and still speeds up at 0.3 (the closed form:
+    up at a1, down at a2, under the speed cap); at scale 1 the plain bang-bang."""
+    problem, _, _ = line_replanner
+    wheels = problem.with_robot(max_wheel_accel=0.3)
+    rp = Replanner(plan(wheels, "native", grid_points=2001).discretisation)
+    assert rp.has_wheel_limit
+
+    def up_down_time(d, v0, a1, a2, vmax):
+        peak = math.sqrt((2 * a1 * a2 * d + a2 * v0 * v0) / (a1 + a2))
+        if peak <= vmax:
+            return (peak - v0) / a1 + peak / a2
+        cruise = d - (vmax**2 - v0**2) / (2 * a1) - vmax**2 / (2 * a2)
+        return (vmax - v0) / a1 + cruise / vmax + vmax / a2
+
+    for sigma, v0 in ((0.0, 0.0), (0.4, 0.2), (1.5, 0.3)):
+        for wheel in (1.0, 0.5):
+            prof = rp(sigma, v0, wheel=wheel)
+            assert prof.wheel_scale == wheel and not prof.clipped
+            assert np.max(prof.a) == pytest.approx(0.3, rel=1e-9)
+            assert np.min(prof.a) == pytest.approx(-0.3 * wheel, rel=1e-9)
+            want = up_down_time(2.0 - sigma, v0, 0.3, 0.3 * wheel, 0.5)
+            assert prof.traversal_time == pytest.approx(want, rel=2e-3)
+
+
+def test_the_servo_evidence_finds_the_saturation_that_explains_a_response():
+    """A wheel's response to a held command, simulated by 1 ms steps of a servo that
+    saturates at a_true (the simulator's), read against the model (tau = 50 ms, a =
+    1.0 m/s^2): a servo saturated below the model's within the period (throughout or for
+    part of it) gives back a_true; a response the model predicts (a command it meets,
+    or a servo saturated above the command's peak) is no saturation, and its peak
+    acceleration ``min(|c - v0| / tau, a)`` a lower bound."""
+    from slipplan.tracking.actuation import servo_evidence, servo_step
+
+    tau, h, model = 0.05, 0.01, 1.0
+    rng = np.random.default_rng(3)
+    for _ in range(200):
+        v0 = rng.uniform(0.0, 0.8)
+        cmd = v0 + rng.choice([-1, 1]) * rng.uniform(0.0005, 0.1)
+        a_true = rng.uniform(0.05, 1.0)
+        v1 = v0
+        for _ in range(10):
+            v1 = servo_step(v1, cmd, h / 10, tau, a_true, math.exp(-h / 10 / tau))
+        peak = min(abs(cmd - v0) / tau, model)
+        saturated, a = servo_evidence(v0, cmd, v1, h, tau, model)
+        model_v1 = servo_step(v0, cmd, h, tau, model, math.exp(-h / tau))
+        if abs(v1 - model_v1) <= 0.01 * abs(model_v1 - v0):
+            assert not saturated and a == pytest.approx(peak, rel=1e-12)
+        else:
+            assert saturated and a < peak and a == pytest.approx(a_true, rel=1e-9)
+
+
+def test_a_bad_servo_learn_value_is_refused_naming_the_key():
+    with pytest.raises(ProblemError, match=r"tracking\.replan_servo_learn"):
+        _line().with_tracking(controller="replan", replan_servo_learn="maybe")
+
+
 @pytest.mark.parametrize("period", [0.005, 0.0, -0.1, float("nan")])
 def test_a_bad_replan_period_is_refused_naming_the_key(period):
     problem = _line()
@@ -200,8 +262,8 @@ def test_a_profile_replanned_below_the_plan_stays_below_it(corner):
 SATURATED = 0.2
 
 
-def _saturate_servos(monkeypatch, start: float, duration: float) -> None:
-    """Make both wheel servos saturate at SATURATED from ``start`` for ``duration`` s.
+def _saturate_servos(monkeypatch, start: float, duration: float, level=SATURATED) -> None:
+    """Make both wheel servos saturate at ``level`` (m/s^2) from ``start`` for ``duration``.
 
     The controller's inversion of the servo keeps the nominal saturation (it is not told);
     only the servo itself (:func:`~slipplan.tracking.actuation.servo_step` in
@@ -213,7 +275,7 @@ def _saturate_servos(monkeypatch, start: float, duration: float) -> None:
         self.a_servo = nominal = self.__dict__.setdefault("_nominal_servo", self.a_servo)
         commands = wheel_commands(self, dec)
         if start <= self.state.t < start + duration:
-            self.a_servo = min(nominal, SATURATED)
+            self.a_servo = min(nominal, level)
         return commands
 
     monkeypatch.setattr(Simulation, "wheel_commands", saturating)
@@ -242,12 +304,18 @@ def test_a_disturbance_that_slows_the_robot_costs_replan_what_it_costs_plan(
     (:func:`test_a_profile_replanned_below_the_plan_stays_below_it`), the cap never binds
     before the braking curve both share, and replanning finds the same motion. Either
     disturbance leaves the robot slower than its plan under the same constraints. (A
-    saturation that lasts into the braking for the bend loses a cup under both: the robot
-    cannot brake, and neither controller is told why.) Checked: the robot really falls
-    behind, neither slips, and the two arrive within one control period.
+    saturation that lasts into the braking for the bend is where replanning wins: the
+    robot cannot brake at the plan's rate, and ``replan``, which measures the servo's
+    saturation, plans its braking within it,
+    :func:`test_a_saturation_into_the_braking_is_measured_and_braked_for`.) Checked: the
+    robot really falls behind, neither slips, and the two arrive within one control
+    period; the servo estimate is not fooled by the hold (the commands it clips are
+    the ones the wheels were sent, and they are met: no change recorded), and it finds
+    the saturation within 0.1 % and is back at the model's once the servo recovers.
     """
     problem, plans = corner
     dt = problem.tracking.control_period
+    seen = _spy(monkeypatch)
     if kind == "hold":
         timing = {"disturbance_time": start, "disturbance_duration": duration}
     else:
@@ -263,6 +331,14 @@ def test_a_disturbance_that_slows_the_robot_costs_replan_what_it_costs_plan(
     assert abs(n - m["completion_time_s"] / problem.tracking.replan_period) <= 2
     assert 0 < m["replan_time_median_s"] <= m["replan_time_max_s"]
     assert mp["replan_calls"] == 0
+    (command,) = seen
+    if kind == "hold":
+        assert command.servo_history == [] and command.servo_estimate == 1.0
+    else:
+        t_seen, first = command.servo_history[0]
+        assert start <= t_seen <= start + 2 * dt
+        assert first == pytest.approx(SATURATED, rel=1e-3)
+        assert command.servo_estimate == 1.0  # recovered
 
 
 def test_a_creep_the_disturbance_caused_is_not_taken_for_low_friction(corner, monkeypatch):
@@ -289,6 +365,112 @@ def test_a_creep_the_disturbance_caused_is_not_taken_for_low_friction(corner, mo
     assert m["load_intact"] and mp["load_intact"]
     assert seen[0].friction_estimate == 1.0 and seen[0].friction_history == []
     assert abs(m["completion_time_s"] - mp["completion_time_s"]) <= dt + 1e-9
+
+
+def _check_servo_estimate(command, level, start, duration, dt):
+    """The servo estimate of a ``replan`` run whose servos saturated at ``level`` from
+    ``start`` for ``duration``: measured within 0.1 % in the first saturated period, never
+    below it by more, any estimate above what the wheels can have shown undone in the
+    next period (a probe), and back at the model's (1.0 m/s^2) by the end of the run.
+
+    What the wheels can show: a peak ``k level`` asked of the servo is seen as a
+    saturation only once the period's speed change falls short of the model's by
+    ``SATURATION_RTOL``, which this servo reaches at ``k = 1.068`` (found here by
+    bisection on the servo's response); the plans ask peaks of ``(1 - WHEEL_HEADROOM)``
+    of the estimate, so an estimate up to ``k level / (1 - WHEEL_HEADROOM)`` may stand."""
+    from slipplan.tracking.actuation import servo_evidence, servo_step
+    from slipplan.tracking.replan import SERVO_DEADBAND
+    from slipplan.tracking.tracked_plan import WHEEL_HEADROOM
+
+    tau = 0.05
+    lo, hi = 1.0, 2.0
+    for _ in range(40):
+        k = 0.5 * (lo + hi)
+        v1 = servo_step(0.0, k * level * tau, dt, tau, level, math.exp(-dt / tau))
+        lo, hi = (lo, k) if servo_evidence(0.0, k * level * tau, v1, dt, tau, 1.0)[0] else (k, hi)
+    assert 1.05 < hi < 1.1
+    history = command.servo_history
+    t_first, first = history[0]
+    assert start <= t_first <= start + 2 * dt
+    assert first == pytest.approx(level, rel=1e-3)
+    during = [(t, e) for t, e in history if t <= start + duration + dt]
+    assert min(e for _, e in during) >= level * (1 - 1e-3)
+    shown = hi * level / (1.0 - WHEEL_HEADROOM) * (1.0 + SERVO_DEADBAND)
+    for (t, e), (t_next, e_next) in zip(during, during[1:], strict=False):
+        if e > shown:
+            assert t_next == pytest.approx(t + dt) and e_next <= shown
+    assert command.servo_estimate == 1.0
+
+
+def test_a_saturation_into_the_braking_is_measured_and_braked_for(corner, monkeypatch):
+    """The servos saturated at 0.2 m/s^2 from 0.3 s for 3 s: the first straight, the
+    braking for the bend and the bend itself.
+
+    ``plan`` asks its plan's braking (a mean of 0.89 m/s^2 per wheel), gets 0.2, enters
+    the bend too fast and loses a cup; so does ``replan`` with ``replan_servo_learn =
+    false`` (neither is told why the robot does not brake). ``replan`` measures the
+    saturation from the first saturated period on (the wheels fell short of the servo
+    model's response to the commands they were sent) and plans its braking, and its
+    speeding up where the path turns, within it: it completes in 5.83 s without a slip,
+    1.56 s after the undisturbed run (4.27 s). The estimate: as
+    :func:`_check_servo_estimate` says.
+    """
+    problem, plans = corner
+    dt = problem.tracking.control_period
+    start, duration = 0.3, 3.0
+    _saturate_servos(monkeypatch, start, duration)
+    seen = _spy(monkeypatch)
+    mp = simulate(problem, "plan", plans=plans).metrics()
+    blind = simulate(problem, "replan", plans=plans, replan_servo_learn=False).metrics()
+    m = simulate(problem, "replan", plans=plans).metrics()
+    for lost in (mp, blind):
+        assert not lost["load_intact"] and lost["slip_events"] >= 1
+    assert m["completed"] and m["load_intact"] and m["slip_events"] == 0
+    assert seen[0].servo_history == [] and seen[0].servo_estimate == 1.0  # blind
+    _check_servo_estimate(seen[1], SATURATED, start, duration, dt)
+    assert m["completion_time_s"] > plans.first.traversal_time + 1.0
+
+
+#: Saturation levels (m/s^2) and start times (s) on the first straight, while the plan
+#: still speeds up (drawn once with a seeded generator, uniform in [0.15, 0.6] and
+#: [0.1, 0.5]; later, the plan already brakes for the bend at the wheels' limit, and a
+#: saturation first seen there comes too late for any controller).
+_rng = np.random.default_rng(12)
+_SATURATIONS = [
+    (round(float(a), 3), round(float(b), 3))
+    for a, b in zip(_rng.uniform(0.15, 0.6, 3), _rng.uniform(0.1, 0.5, 3), strict=True)
+]
+
+
+@pytest.mark.parametrize("level, start", _SATURATIONS)
+def test_a_measured_saturation_keeps_the_load_where_plan_loses_it(
+    corner, monkeypatch, level, start
+):
+    """Over saturations of 0.15 to 0.6 m/s^2 that start on the straight and last 3 s,
+    into and through the bend: ``plan`` slips, ``replan`` completes without a slip and
+    its estimate behaves as :func:`_check_servo_estimate` says."""
+    problem, plans = corner
+    dt = problem.tracking.control_period
+    _saturate_servos(monkeypatch, float(start), 3.0, float(level))
+    seen = _spy(monkeypatch)
+    mp = simulate(problem, "plan", plans=plans).metrics()
+    m = simulate(problem, "replan", plans=plans).metrics()
+    assert mp["slip_events"] >= 1
+    assert m["completed"] and m["load_intact"] and m["slip_events"] == 0
+    _check_servo_estimate(seen[0], float(level), float(start), 3.0, dt)
+
+
+def test_an_undisturbed_run_is_what_it_was(corner, monkeypatch):
+    """Undisturbed, the servos respond as their model says: the estimate never changes,
+    and the run is the one without servo learning (the same completion time, 4.27 s)."""
+    problem, plans = corner
+    seen = _spy(monkeypatch)
+    m = simulate(problem, "replan", plans=plans).metrics()
+    off = simulate(problem, "replan", plans=plans, replan_servo_learn=False).metrics()
+    assert seen[0].servo_learn and seen[0].servo_history == []
+    assert seen[0].servo_estimate == seen[0].servo_model == 1.0
+    assert m["completion_time_s"] == off["completion_time_s"]
+    assert m["completion_time_s"] == pytest.approx(4.27, abs=problem.tracking.control_period)
 
 
 @pytest.fixture(scope="module")

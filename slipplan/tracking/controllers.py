@@ -91,6 +91,13 @@ class ControlInput:
         whether or not it held (dimensionless, the same computation). In the period in
         which an object breaks away it is the demand the friction did not hold, an upper
         bound of the true friction; 0 for a lost object.
+    wheel_speeds : tuple of float
+        ``(left, right)`` wheel speeds now, m/s (wheel odometry, exact in the
+        simulator); empty when not measured.
+    wheel_commands : tuple of float
+        ``(left, right)`` commands the wheel servos held over the last period, m/s (what
+        the robot sent, after the speed cap, the limiter and the servo inversion); empty
+        before the first period.
     """
 
     t: float
@@ -102,6 +109,8 @@ class ControlInput:
     creeping: tuple[bool, ...] = ()
     friction_demand: tuple[float, ...] = ()
     period_demand: tuple[float, ...] = ()
+    wheel_speeds: tuple[float, ...] = ()
+    wheel_commands: tuple[float, ...] = ()
 
 
 @dataclass(frozen=True)

@@ -7,7 +7,8 @@ every ``[tracking] replan_period`` (default 0.1 s, at least one control period) 
 replaces that plan by a new speed profile from the measured place and speed to rest at
 the end of the course (or at the end of a receding window of ``replan_window`` m).
 
-**What is replanned.** Only the speed profile. The path, its grid and every
+**What is replanned.** Only the speed profile (with the friction and the servos'
+saturation as measured, below). The path, its grid and every
 constraint on it are those of the tracked plan of :func:`~slipplan.tracking.
 tracked_plan.tracked_plans` (planned on the path the guidance drives, with the servo's
 ripple budgeted, :mod:`slipplan.tracking.tracked_plan`), made once before departure;
@@ -110,6 +111,69 @@ run that must not creep at all is given ``replan_friction_scale`` instead).
 The estimate is never raised. ``replan_learn = false`` keeps ``f`` at
 ``replan_friction_scale``.
 
+**The servos' saturation measured online** (``replan_servo_learn``, default true). The
+``plan`` controller inverts a servo model (:mod:`slipplan.tracking.actuation`: a
+first-order lag saturating at ``servo_max_accel``, else the robot's
+``max_wheel_accel``); a servo that saturates lower (a weak battery, a hot motor, a
+wheel on a ramp) delivers less than it is asked for, and a robot that does not know it
+brakes for the next bend as its plan says, gets less and enters it too fast. Each
+control period the controller reads each wheel's measured speed (wheel odometry,
+:attr:`~slipplan.tracking.controllers.ControlInput.wheel_speeds`) against the model's
+response to the command the wheel held over the last period
+(:attr:`~slipplan.tracking.controllers.ControlInput.wheel_commands`: what the robot
+sent, after the speed cap, the limiter and a disturbance, so that a command they clipped
+is not taken for a weak servo), with :func:`~slipplan.tracking.actuation.servo_evidence`:
+
+- a wheel that fell short of the model's response (by more than
+  :data:`~slipplan.tracking.actuation.SATURATION_RTOL` of the period's change) shows a
+  saturation: the estimate becomes the saturation that explains its response (exact for
+  a first-order servo, whether it saturated for the whole period or part of it; the
+  lower of the two wheels when both fell short);
+- a period the model predicts shows the servo delivering its peak acceleration: the
+  estimate rises to that peak over ``1 - WHEEL_HEADROOM`` if that is higher (the plans
+  ask peaks of at most that fraction of the estimate, so none above what was delivered);
+  and when that peak was the estimate's full one (the plans ran at the estimate and got
+  it) the estimate is *probed* :data:`SERVO_PROBE` (25 %) higher, at most once per
+  ``replan_period``: the probe stands while the next period asks for it and gets it, is
+  undone when the next period does not ask for it (a probe is never left untested for a
+  later braking to find wrong), and a period that falls short sets the estimate to the
+  saturation measured. A command below the cap shows nothing more than it delivered.
+
+The estimate (:attr:`ReplanCommand.servo_estimate`, m/s^2; its changes in
+:attr:`ReplanCommand.servo_history`) moves only by more than :data:`SERVO_DEADBAND` (1 %)
+and replans at once when it does; it is the model's saturation at most, and it snaps
+back to it within the dead band. The plans give a servo saturating at the estimate the
+wheel-acceleration limit :func:`~slipplan.tracking.tracked_plan.actuated_problem` gives
+one (its headroom and ripple budget): the ``"wheel_accel"`` rows are scaled by
+:meth:`ReplanCommand.wheel_scale`. A saturated servo is assumed saturated both ways: a
+saturation measured while speeding up lowers the braking the plans count on. It lowers:
+
+- the controllable sets (the backward pass): every profile brakes for the bends and the
+  end as a servo saturating at the estimate can, so braking starts early enough;
+- the speeding up only where the path turns (:func:`_scaled_where_turning`: where the
+  two wheels' rows differ by more than :data:`STRAIGHT_RTOL`). On a straight the
+  profile asks the full limit: a servo that saturates lower delivers what it can to
+  both wheels alike (what ``plan`` gets, so a saturation that ends before the braking
+  costs ``replan`` what it costs ``plan``), and one that has recovered shows it at once.
+  In a turn a wheel asked for more than its servo delivers bends the path (the outer
+  wheel saturates, the other does not, the yaw lags the bend) and a cup that binds
+  there slides (measured on notebook 06's corner: a version that sped up at the full
+  limit in the bend too lost cup2 there under a saturation of 0.6 m/s^2).
+
+On notebook 06's corner with both servos saturated at 0.2 m/s^2 from 0.3 s for 3 s (the
+straight, the braking for the bend and the bend), ``plan`` enters the bend too fast and
+loses a cup; ``replan`` measures 0.2 in the first saturated period, completes in 5.83 s
+without a slip (4.27 s undisturbed) and is back at the model's 1.0 m/s^2 after the servo
+recovers (``tests/test_replan.py``, also for saturations of 0.15 to 0.6 m/s^2 from 0.1
+to 0.5 s). What it cannot do: a saturation that first shows in the braking for a bend
+(the robot already brakes at the wheels' limit when it finds out) comes too late for
+any controller; a servo that recovers while the plans do not ask for the estimate's
+full acceleration (cruising, or braking where friction binds first) is found only when
+they next do. Without a finite servo model (no ``servo_max_accel`` nor
+``max_wheel_accel``: no wheel rows to lower) the estimate is off. A servo that behaves
+as its model leaves every period as the model predicts: the estimate never moves and
+the run is the one without it.
+
 Open courses only (a closed course's rest of the course is endless, and a window over
 the seam would need the periodic lap's grid tiled); the run's metrics report
 ``replan_calls``, ``replan_time_median_s`` and ``replan_time_max_s``
@@ -126,20 +190,28 @@ from types import SimpleNamespace
 
 import numpy as np
 
+from slipplan import limits as lim
+from slipplan import slipmodel as sm
 from slipplan.errors import ProblemError
 from slipplan.planning.discretisation import Discretisation
 from slipplan.problem import Problem, TrackingSettings
+from slipplan.tracking.actuation import servo_evidence
 from slipplan.tracking.controllers import (
     SPEED_COMMANDS,
     ControlInput,
     PlanCommand,
     TrackedPlans,
 )
+from slipplan.tracking.tracked_plan import WHEEL_HEADROOM, actuated_problem
 
 __all__ = [
     "LEARN_BACKOFF",
     "LEARN_STEP",
     "MIN_FRICTION_SCALE",
+    "MIN_SERVO_FRACTION",
+    "SERVO_DEADBAND",
+    "SERVO_PROBE",
+    "STRAIGHT_RTOL",
     "Profile",
     "Replanner",
     "ReplanCommand",
@@ -155,9 +227,27 @@ LEARN_BACKOFF = 0.05
 LEARN_STEP = 0.05
 #: The learned friction estimate is never lowered below this fraction of the file's.
 MIN_FRICTION_SCALE = 0.05
+#: The servo estimate changes (and the robot replans) only when the evidence moves it
+#: by more than this fraction (below WHEEL_HEADROOM, so that the plans' braking stays
+#: within a saturation a hair below the estimate).
+SERVO_DEADBAND = 0.01
+#: A grid point is on a straight, where a replanned profile speeds up at the full wheel
+#: limit whatever the servo estimate, when its two wheels' accelerations differ by at
+#: most this fraction (:func:`_scaled_where_turning`).
+STRAIGHT_RTOL = 0.01
+#: A period whose wheels delivered the full acceleration the estimate lets the plans
+#: ask raises the estimate by this fraction (at most once per replan_period), so that
+#: the plans probe whether the servo has recovered.
+SERVO_PROBE = 0.25
+#: The servo estimate is never lowered below this fraction of the model's saturation.
+MIN_SERVO_FRACTION = 0.01
 #: The constraint kinds whose bounds are proportional to an object's mu (labels
 #: ``"friction:<name>"``, Eq. 17, and ``"rotation:<name>"``, Eq. 18).
 _SCALED_KINDS = ("friction", "rotation")
+
+#: The label of the wheel-acceleration rows (both wheels), which the servo estimate
+#: scales.
+_WHEEL_KIND = "wheel_accel"
 
 #: A friction scale: one fraction for every object, or one per object by name.
 FrictionScale = float | Mapping[str, float]
@@ -182,6 +272,10 @@ class Profile:
     clipped : bool
         Whether the measured start speed was outside the controllable set and the
         profile starts from its nearest end instead.
+    wheel_scale : float
+        The fraction of ``discretisation``'s wheel-acceleration limit the profile's
+        controllable sets (where it must brake) were planned with; it speeds up at the
+        full limit (:meth:`Replanner.__call__`).
     """
 
     s: np.ndarray
@@ -190,6 +284,7 @@ class Profile:
     t: np.ndarray
     discretisation: Discretisation
     clipped: bool = False
+    wheel_scale: float = 1.0
 
     @property
     def traversal_time(self) -> float:
@@ -213,14 +308,17 @@ def object_names(disc: Discretisation) -> tuple[str, ...]:
     return tuple(names)
 
 
-def _scaled(disc: Discretisation, scales: Mapping[str, float]) -> Discretisation:
+def _scaled(
+    disc: Discretisation, scales: Mapping[str, float], wheel: float = 1.0
+) -> Discretisation:
     """``disc`` with each object's friction cones and rotational-slip limits scaled.
 
     ``scales`` maps an object's name to the fraction of its friction the plans use
     (both the friction circle, Eq. 17, and the rotational limit, Eq. 18, are
-    proportional to mu); an object it does not name keeps 1.
+    proportional to mu); an object it does not name keeps 1. ``wheel`` scales the
+    wheel-acceleration rows (label ``"wheel_accel"``, both wheels).
     """
-    if all(v == 1.0 for v in scales.values()):
+    if all(v == 1.0 for v in scales.values()) and wheel == 1.0:
         return disc
 
     def factors(labels, kind):
@@ -229,6 +327,8 @@ def _scaled(disc: Discretisation, scales: Mapping[str, float]) -> Discretisation
             k, _, name = lab.partition(":")
             if k == kind:
                 out[j] = scales.get(name, 1.0)
+            elif k == _WHEEL_KIND:
+                out[j] = wheel
         return out
 
     out = {}
@@ -237,6 +337,35 @@ def _scaled(disc: Discretisation, scales: Mapping[str, float]) -> Discretisation
         radius = pc.cone_radius * factors(pc.cone_label, "friction")
         bound = pc.row_bound * factors(pc.row_label, "rotation")
         out[side] = dataclasses.replace(pc, cone_radius=radius, row_bound=bound)
+    return dataclasses.replace(disc, **out)
+
+
+def _scaled_where_turning(disc: Discretisation, wheel: float) -> Discretisation:
+    """``disc`` with its wheel-acceleration rows scaled by ``wheel`` where the path turns.
+
+    A grid point is on a straight when the two wheels' rows agree to within
+    :data:`STRAIGHT_RTOL`: their coefficients of u differ by ``T |kappa|`` and those of
+    ``v^2`` by ``T |kappa'|``, the latter weighed at the point's top speed against the
+    wheels' limit. There the rows keep their bound; elsewhere both rows' coefficients
+    are divided by ``wheel`` (``|alpha u + beta x| <= wheel b``), per grid point.
+    """
+    if wheel == 1.0:
+        return disc
+    out = {}
+    for side in ("start", "end"):
+        pc = getattr(disc, side)
+        cols = [j for j, lab in enumerate(pc.row_label) if lab == _WHEEL_KIND]
+        if not cols:
+            return disc
+        acc, v2 = pc.row_accel_coef.copy(), pc.row_v2_coef.copy()
+        bound = float(np.min(pc.row_bound[cols]))
+        turns = (np.ptp(acc[:, cols], axis=1) > 2.0 * STRAIGHT_RTOL) | (
+            np.ptp(v2[:, cols], axis=1) * pc.v2_upper > 2.0 * STRAIGHT_RTOL * bound
+        )
+        factor = np.where(turns, 1.0 / wheel, 1.0)[:, None]
+        acc[:, cols] *= factor
+        v2[:, cols] *= factor
+        out[side] = dataclasses.replace(pc, row_accel_coef=acc, row_v2_coef=v2)
     return dataclasses.replace(disc, **out)
 
 
@@ -289,12 +418,26 @@ class Replanner:
             )
         return tuple(float(scale.get(name, 1.0)) for name in self.objects)
 
-    def arrays(self, scale: FrictionScale) -> tuple:
-        """``(disc, bands, x_cap, deltas)`` at a friction scale (cached per scale vector)."""
-        key = self.scales(scale)
+    @property
+    def has_wheel_limit(self) -> bool:
+        """Whether the discretisation has wheel-acceleration rows (a wheel scale acts)."""
+        return _WHEEL_KIND in self.base.start.row_label
+
+    def arrays(self, scale: FrictionScale, wheel: float = 1.0, turning: bool = False) -> tuple:
+        """``(disc, bands, x_cap, deltas)`` at a friction scale and a scale of the
+        wheel-acceleration limit: everywhere, or with ``turning`` only where the path
+        turns (:func:`_scaled_where_turning`); cached per vector of scales."""
+        if wheel == 1.0:
+            turning = False
+        scales = self.scales(scale)
+        key = (*scales, float(wheel), turning)
         out = self._arrays.get(key)
         if out is None:
-            disc = _scaled(self.base, dict(zip(self.objects, key, strict=True)))
+            by_name = dict(zip(self.objects, scales, strict=True))
+            if turning:
+                disc = _scaled_where_turning(self.arrays(by_name)[0], wheel)
+            else:
+                disc = _scaled(self.base, by_name, wheel)
             out = self._arrays[key] = (disc, *self._kernel_arrays(disc, self.nk))
         return out
 
@@ -327,8 +470,18 @@ class Replanner:
         v: float,
         window: float | None = None,
         scale: FrictionScale = 1.0,
+        wheel: float = 1.0,
     ) -> Profile | None:
         """The fastest profile from ``(sigma, v)`` to rest at the end (or window's end).
+
+        With ``wheel < 1`` the controllable sets (the backward pass: from where the robot
+        can still brake to rest, and slow enough for every bend) are those of the
+        wheel-acceleration limit scaled by ``wheel``, and the greedy forward pass speeds
+        up within the full limit, staying inside those sets: the profile brakes as a
+        servo that saturates at the lower limit can, and asks the full limit where it
+        speeds up (a servo that saturates lower delivers what it can, which costs no
+        more than the ``plan`` controller's asking, and a servo that has recovered shows
+        it).
 
         Parameters
         ----------
@@ -343,6 +496,9 @@ class Replanner:
         scale : float or mapping of str to float
             Friction estimate as a fraction of the discretisation's: one for every
             object, or per object name (others 1), dimensionless.
+        wheel : float
+            Scale of the wheel-acceleration limit where the profile must brake, in
+            (0, 1], dimensionless.
 
         Returns
         -------
@@ -350,7 +506,10 @@ class Replanner:
             None when no profile exists from there (empty controllable sets), or the
             robot is at the path's end.
         """
-        disc, bands, x_cap, deltas = self.arrays(scale)
+        # the forward pass's constraints: the wheel limit scaled where the path turns;
+        # the backward pass's: scaled everywhere (all three the same arrays at 1)
+        disc, bands, _, deltas = self.arrays(scale, wheel, turning=True)
+        brake_disc, brake_bands, x_cap, _ = self.arrays(scale, wheel)
         s = disc.s
         N = disc.n_stages
         if sigma >= s[-1] - _SNAP:
@@ -370,7 +529,13 @@ class Replanner:
         if (
             i1 > i0 + 1
             and nk.backward_pass(
-                bands[i0 + 1 : i1], x_cap[i0 + 1 : i1], deltas[i0 + 1 : i1], 0.0, 0.0, K, count
+                brake_bands[i0 + 1 : i1],
+                x_cap[i0 + 1 : i1],
+                deltas[i0 + 1 : i1],
+                0.0,
+                0.0,
+                K,
+                count,
             )
             >= 0
         ):
@@ -378,9 +543,13 @@ class Replanner:
         if i1 == i0 + 1:
             K[0] = 0.0
         if first == i0:
-            b0, c0 = self._first_stage(disc, i0, head)
+            b0, c0 = self._first_stage(brake_disc, i0, head)
+            if brake_disc is not disc:
+                b0_brake, (b0, _) = b0, self._first_stage(disc, i0, head)
+            else:
+                b0_brake = b0
             K0 = np.empty((2, 2))
-            if nk.backward_pass(b0, c0, np.array([head]), K[0, 0], K[0, 1], K0, count) >= 0:
+            if nk.backward_pass(b0_brake, c0, np.array([head]), K[0, 0], K[0, 1], K0, count) >= 0:
                 return None
             x0 = v * v
             clipped = x0 > K0[0, 1] * (1.0 + _CLIP_RTOL) or x0 < K0[0, 0] * (1.0 - _CLIP_RTOL)
@@ -422,7 +591,7 @@ class Replanner:
         with np.errstate(divide="ignore", invalid="ignore"):
             dt = np.where(pair > 0, 2.0 * d / pair, 0.0)
         t = np.concatenate([[0.0], np.cumsum(dt)])
-        return Profile(grid, vel, np.diff(x) / (2.0 * d), t, disc, clipped)
+        return Profile(grid, vel, np.diff(x) / (2.0 * d), t, disc, clipped, float(wheel))
 
 
 #: A robot within this distance of a grid point (m) starts its profile there.
@@ -438,7 +607,7 @@ class ReplanCommand(PlanCommand):
     See the module docstring. The tracking itself is :class:`PlanCommand`'s, on the
     latest profile; the first profile is the tracked plan itself (planned from rest
     before departure), the first replanning comes one ``replan_period`` later, and any
-    change of the friction estimate replans at once.
+    change of the friction estimate or of the servo estimate replans at once.
     """
 
     name = "replan"
@@ -498,6 +667,34 @@ class ReplanCommand(PlanCommand):
         first = self._first_profile(plans.first, self._scale_used)
         self.profile = first
         self._constraints_by_scale: dict[tuple[float, ...], SimpleNamespace] = {}
+        # The servo model the simulator inverts (its saturation: servo_max_accel, else
+        # the robot's max_wheel_accel) and the servo estimate (see the module docstring)
+        self._tau = settings.servo_time_constant
+        self.servo_model = (
+            settings.servo_max_accel
+            if math.isfinite(settings.servo_max_accel)
+            else problem.robot.max_wheel_accel
+        )
+        self.servo_learn = (
+            settings.replan_servo_learn
+            and math.isfinite(self.servo_model)
+            and self.replanner.has_wheel_limit
+        )
+        # the lowest estimate: MIN_SERVO_FRACTION of the model's, and enough for the
+        # plans' wheel limit to stay above the least a problem may state
+        self._servo_floor = max(
+            MIN_SERVO_FRACTION * self.servo_model,
+            2.0 * lim.ACCEL_MIN * sm.servo_ripple(settings.control_period, self._tau)[0],
+        )
+        #: The estimate of the wheel servos' saturation, m/s^2 (the model's until a
+        #: wheel falls short of its command).
+        self.servo_estimate = self.servo_model
+        #: ``(t, servo_estimate)`` at each change of the estimate, s and m/s^2.
+        self.servo_history: list[tuple[float, float]] = []
+        self._wheel_used = self._wheel = 1.0
+        self._wheels_before: tuple[float, ...] = ()
+        self._probe_at = 0.0
+        self._probe_from: float | None = None
 
     @property
     def friction_estimates(self) -> dict[str, float]:
@@ -592,19 +789,72 @@ class ReplanCommand(PlanCommand):
         self._seen = list(creeping)
         return self._scales(told)
 
+    def wheel_scale(self, estimate: float) -> float:
+        """The fraction of the tracked plan's wheel-acceleration limit a servo that
+        saturates at ``estimate`` (m/s^2) leaves the plans, dimensionless: the limit
+        :func:`~slipplan.tracking.tracked_plan.actuated_problem` gives that servo (its
+        headroom and ripple budget) over the limit it gives the model's."""
+        if estimate >= self.servo_model:
+            return 1.0
+
+        def limit(a):
+            servo = self.problem.with_tracking(servo_max_accel=a)
+            return actuated_problem(servo, servo.tracking).robot.max_wheel_accel
+
+        return limit(estimate) / limit(self.servo_model)
+
+    def _learn_servo(self, inp: ControlInput) -> float:
+        """Update the servo estimate from the wheels' last period; the wheel scale the
+        plans use now (see the module docstring)."""
+        before, self._wheels_before = self._wheels_before, inp.wheel_speeds
+        if not self.servo_learn or not before or len(inp.wheel_commands) != len(before):
+            return self._wheel
+        model, est = self.servo_model, self.servo_estimate
+        seen = [
+            servo_evidence(v0, c, v1, self.period, self._tau, model)
+            for v0, c, v1 in zip(before, inp.wheel_commands, inp.wheel_speeds, strict=True)
+        ]
+        short = [a for saturated, a in seen if saturated]
+        pending, self._probe_from = self._probe_from, None
+        if short:
+            new = max(min(short), self._servo_floor)
+        else:
+            # delivered as commanded: the saturation is at least the peak it delivered,
+            # and the plans ask peaks of at most (1 - WHEEL_HEADROOM) of the estimate
+            peak = max(a for _, a in seen)
+            new = max(est, min(model, peak / (1.0 - WHEEL_HEADROOM)))
+            asked_all = peak >= (1.0 - WHEEL_HEADROOM) * est * (1.0 - SERVO_DEADBAND)
+            if pending is not None and not asked_all:
+                # a probe the plans did not put to the test: back to what was shown
+                new = max(pending, min(model, peak / (1.0 - WHEEL_HEADROOM)))
+            elif asked_all and new < model and inp.t >= self._probe_at - 1e-9:
+                # the plans asked the estimate's full acceleration and got it: probe
+                self._probe_from = new
+                new = min(model, new * (1.0 + SERVO_PROBE))
+                self._probe_at = inp.t + self.replan_period
+        if abs(new - est) > SERVO_DEADBAND * est:
+            if new >= model * (1.0 - SERVO_DEADBAND):
+                new = model
+            self.servo_estimate = new
+            self.servo_history.append((inp.t, new))
+            self._wheel = self.wheel_scale(new)
+        return self._wheel
+
     def desired_speed(self, inp: ControlInput) -> float:
         """V_0d, m/s: replan when due, then track as :class:`PlanCommand` does."""
+        wheel = self._learn_servo(inp)
         scales = self._learn(inp)
-        if inp.t >= self._next - 1e-9 or scales != self._scale_used:
+        if inp.t >= self._next - 1e-9 or scales != self._scale_used or wheel != self._wheel_used:
             sigma = self.plans.first_map(inp.progress)
             t0 = time.perf_counter()
-            profile = self.replanner(sigma, inp.v, self.window, self._by_name(scales))
+            profile = self.replanner(sigma, inp.v, self.window, self._by_name(scales), wheel)
             self.replan_times.append(time.perf_counter() - t0)
             if profile is not None:
                 if scales != self._scale_used:
                     self.friction_history.append((inp.t, self._by_name(scales)))
                 self.profile = profile
                 self._scale_used = scales
+                self._wheel_used = wheel
                 if profile.clipped and inp.v * inp.v > profile.v[0] ** 2:
                     self.clipped_times.append(inp.t)
             while self._next <= inp.t + 1e-9:

@@ -18,7 +18,8 @@ One run, :func:`simulate`:
   (:meth:`Simulation.disturb`). The speed command also sees which objects creep and the
   friction each needed while it held and over the last period
   (:meth:`Simulation._load_seen`,
-  :class:`~slipplan.tracking.controllers.ControlInput`).
+  :class:`~slipplan.tracking.controllers.ControlInput`), the wheel speeds (odometry) and
+  the wheel commands the servos held over the last period.
 - **Wheel servos**: each wheel follows its command through a first-order lag with time
   constant ``servo_time_constant`` (default 50 ms), saturated at ``servo_max_accel`` or,
   when that is unset, at the robot's ``max_wheel_accel`` (no saturation if neither is
@@ -278,6 +279,8 @@ class Simulation:
         self._buffers = np.empty((4, self.n_sub))
         self._held: float | None = None
         self._held_demand = [0.0] * len(self.bank)
+        #: The wheel commands held over the last period, m/s (none before the first).
+        self._sent: tuple[float, ...] = ()
 
     # ------------------------------------------------------------------ steps
     def _advance_progress(self, prev_s: float, prev_p: float, s: float) -> float:
@@ -353,7 +356,7 @@ class Simulation:
         v_cap = float(sm.speed_cap(gd.kappa_c, self.problem.robot))
         remaining = math.inf if self.closed else self.length - st.progress_meas
         inp = ControlInput(st.t, st.progress_meas, remaining, st.v, gd.kappa_c, v_cap,
-                           *self._load_seen())
+                           *self._load_seen(), (st.v_left, st.v_right), self._sent)
         return min(self.command_source.desired_speed(inp), v_cap), v_cap
 
     def _load_seen(self) -> tuple[tuple[bool, ...], tuple[float, ...], tuple[float, ...]]:
@@ -453,6 +456,7 @@ class Simulation:
         st = self.state
         tread = self.problem.robot.tread
         cmd_l, cmd_r = self.wheel_commands(dec)
+        self._sent = (cmd_l, cmd_r)
         dvdt, vel, omega, domega = self._buffers
         dt = self.dt_s
         vl, vr, x, y, th = st.v_left, st.v_right, st.x, st.y, st.theta
