@@ -15,7 +15,7 @@ trays whose friction is 20 % and 30 % lower than the file says (10 %: a strict x
 first creep is in the bend); one cup 20 % more slippery (a wet glass), learned per object
 (``replan_learn_scope = "object"``) against a blanket margin of 1.25, on the corner and
 on an S-bend, and the price of learning per object on a tray wet for both. Everything
-here takes about 55 s on the shared 2-core machine (``-n 0``; the servo tests about 15 s
+here takes about 65 s on the shared 2-core machine (``-n 0``; the servo tests about 20 s
 of it), most of it the tracked plans (1.5-3.5 s each) and the runs (1-2 s each).
 """
 
@@ -256,6 +256,33 @@ def test_a_profile_replanned_below_the_plan_stays_below_it(corner):
         prof = rp(float(sigma), v)
         assert prof is not None and not prof.clipped
         assert np.all(prof.v <= first.speed_at(prof.s) * (1 + slack) + 1e-9)
+
+
+def test_a_lower_wheel_limit_is_kept_in_speeding_up_only_where_the_path_turns(corner):
+    """The forward pass's wheel rows (``_scaled_where_turning``) on the corner's tracked
+    plan: unchanged where the driven path is straight (the two wheels' accelerations
+    within 1 % of each other: ``T |kappa| <= 0.02`` and ``T |kappa'| v^2`` within 2 % of
+    the limit, from the path's own curvature), divided by the scale in the bend; the
+    other rows untouched."""
+    from slipplan.tracking.replan import _scaled_where_turning
+
+    _, plans = corner
+    disc = plans.first.discretisation
+    out = _scaled_where_turning(disc, 0.5)
+    tread = 0.35
+    for side, pts in (("start", disc.right), ("end", disc.left)):
+        pc, sc = getattr(disc, side), getattr(out, side)
+        wheel = [j for j, lab in enumerate(pc.row_label) if lab == "wheel_accel"]
+        other = [j for j in range(len(pc.row_label)) if j not in wheel]
+        bound = pc.row_bound[wheel[0]]
+        straight = (tread * np.abs(pts.kappa) <= 0.02) & (
+            tread * np.abs(pts.dkappa) * pc.v2_upper <= 0.02 * bound
+        )
+        assert straight.any() and (~straight).any()
+        ratio = sc.row_accel_coef[:, wheel] / pc.row_accel_coef[:, wheel]
+        np.testing.assert_allclose(ratio, np.where(straight, 1.0, 2.0)[:, None] * [1, 1])
+        np.testing.assert_array_equal(sc.row_accel_coef[:, other], pc.row_accel_coef[:, other])
+        np.testing.assert_array_equal(sc.row_bound, pc.row_bound)
 
 
 #: A servo that saturates: wheel acceleration capped at this, m/s^2 (the file's: 1.0).

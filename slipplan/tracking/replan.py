@@ -268,14 +268,17 @@ class Profile:
     t : ndarray, shape (n+1,)
         Time from the profile's start, s.
     discretisation : Discretisation
-        The constraints it was planned with (the friction estimate applied).
+        The constraints it was planned with (the friction estimate applied; with
+        ``wheel_scale < 1`` the wheel-acceleration limit scaled where the path turns),
+        which it satisfies everywhere.
     clipped : bool
         Whether the measured start speed was outside the controllable set and the
         profile starts from its nearest end instead.
     wheel_scale : float
-        The fraction of ``discretisation``'s wheel-acceleration limit the profile's
-        controllable sets (where it must brake) were planned with; it speeds up at the
-        full limit (:meth:`Replanner.__call__`).
+        The fraction of the tracked plan's wheel-acceleration limit the profile's
+        controllable sets (where it must brake) were planned with, and its speeding up
+        where the path turns; on a straight it speeds up at the full limit
+        (:meth:`Replanner.__call__`).
     """
 
     s: np.ndarray
@@ -476,12 +479,13 @@ class Replanner:
 
         With ``wheel < 1`` the controllable sets (the backward pass: from where the robot
         can still brake to rest, and slow enough for every bend) are those of the
-        wheel-acceleration limit scaled by ``wheel``, and the greedy forward pass speeds
-        up within the full limit, staying inside those sets: the profile brakes as a
-        servo that saturates at the lower limit can, and asks the full limit where it
-        speeds up (a servo that saturates lower delivers what it can, which costs no
-        more than the ``plan`` controller's asking, and a servo that has recovered shows
-        it).
+        wheel-acceleration limit scaled by ``wheel``, and the greedy forward pass stays
+        inside them with the limit scaled only where the path turns
+        (:func:`_scaled_where_turning`): the profile brakes as a servo that saturates at
+        the lower limit can, and on a straight asks the full limit where it speeds up (a
+        servo that saturates lower delivers what it can to both wheels alike, which costs
+        no more than the ``plan`` controller's asking, and a servo that has recovered
+        shows it).
 
         Parameters
         ----------
