@@ -14,7 +14,8 @@ built with one signature, ``Command(problem, settings, plans)``:
   servos inverted over each control period (:class:`PlanCommand`).
 - ``"replan"`` -- the ``plan`` command's tracking, of a speed profile planned again
   every ``replan_period`` from the measured place and speed, with a friction estimate
-  learned online (:class:`~slipplan.tracking.replan.ReplanCommand`).
+  learned online (per object or for the whole load) and the wheel servos' saturation
+  measured from wheel odometry (:class:`~slipplan.tracking.replan.ReplanCommand`).
 - ``"curvature"`` -- the rule of standard pure-pursuit navigation stacks:
   ``v <= sqrt(a_lat_max / |kappa_c|)`` with fixed acceleration and deceleration limits
   (:class:`CurvatureCommand`).
