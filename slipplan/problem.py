@@ -251,6 +251,15 @@ class TrackingSettings(Settings):
         falls behind its plan. ``None`` (default): none.
     disturbance_duration : float
         How long the disturbance lasts, s (default 1).
+    disturbance_kind : str
+        ``"hold"`` (default): the speed held, as above. ``"servo"``: instead, both wheel
+        servos saturate at ``disturbance_servo_accel`` over that time (a motor
+        overheating, a battery sagging, a wheel on a slope) while the controllers still
+        invert the servo they were given (they are not told; ``replan`` measures it from
+        the wheel odometry, ``replan_servo_learn``).
+    disturbance_servo_accel : float
+        The servo disturbance's saturation, m/s^2 (default 0.2; no effect above the
+        servos' own, ``servo_max_accel`` or the robot's ``max_wheel_accel``).
     max_slip_distance : float
         On a problem without a ``[tray]`` outline, an object whose centre of mass moves
         further than this from where it stood counts as lost (``objects_lost``,
@@ -353,8 +362,14 @@ class TrackingSettings(Settings):
     disturbance_time: float | None = setting(
         None, "float", unit="s", ge=0, le=lim.TIME_MAX, cli=True,
         doc="from this time the speed command may not rise above the speed then")
-    disturbance_duration: float = setting(1.0, unit="s", gt=0, le=lim.TIME_MAX,
-                                          doc="how long the disturbance holds the speed")
+    disturbance_duration: float = setting(1.0, unit="s", gt=0, le=lim.TIME_MAX, cli=True,
+                                          doc="how long the disturbance lasts")
+    disturbance_kind: str = setting(
+        "hold", choices=("hold", "servo"), cli=True,
+        doc="the disturbance: the speed held, or both wheel servos saturated")
+    disturbance_servo_accel: float = setting(
+        0.2, unit="m/s^2", ge=lim.ACCEL_MIN, le=lim.ACCEL_MAX, cli=True,
+        doc="servo disturbance: the acceleration both wheel servos saturate at")
 
     def check(self) -> None:
         """``sim_step`` divides ``control_period`` into a whole number of steps; the

@@ -33,7 +33,6 @@ from slipplan.planning import plan
 from slipplan.problem import load_problem, parse_problem
 from slipplan.tracking import simulate, tracked_plans
 from slipplan.tracking.replan import ReplanCommand, Replanner
-from slipplan.tracking.simulator import Simulation
 
 LINE = """
 name = "replan-line"
@@ -289,23 +288,31 @@ def test_a_lower_wheel_limit_is_kept_in_speeding_up_only_where_the_path_turns(co
 SATURATED = 0.2
 
 
-def _saturate_servos(monkeypatch, start: float, duration: float, level=SATURATED) -> None:
-    """Make both wheel servos saturate at ``level`` (m/s^2) from ``start`` for ``duration``.
+def _servo_fault(start: float, duration: float, level: float = SATURATED) -> dict:
+    """The simulator's servo disturbance: both wheel servos saturate at ``level`` (m/s^2)
+    from ``start`` for ``duration`` (s), while the controllers still invert the nominal
+    servo (they are not told): ``disturbance_kind = "servo"``."""
+    return {"disturbance_time": start, "disturbance_duration": duration,
+            "disturbance_kind": "servo", "disturbance_servo_accel": level}
 
-    The controller's inversion of the servo keeps the nominal saturation (it is not told);
-    only the servo itself (:func:`~slipplan.tracking.actuation.servo_step` in
-    ``Simulation.actuate``, which reads ``a_servo`` after the wheel commands) is capped.
-    """
-    wheel_commands = Simulation.wheel_commands
 
-    def saturating(self, dec):
-        self.a_servo = nominal = self.__dict__.setdefault("_nominal_servo", self.a_servo)
-        commands = wheel_commands(self, dec)
-        if start <= self.state.t < start + duration:
-            self.a_servo = min(nominal, level)
-        return commands
-
-    monkeypatch.setattr(Simulation, "wheel_commands", saturating)
+def test_the_servo_disturbance_caps_the_servos_only_while_it_lasts(corner, monkeypatch):
+    """Independently of the simulator's servo: every period's wheel response inside the
+    disturbance reaches at most ``level`` (with the servo's own rate, within a step), and
+    outside it the run is the undisturbed one until the disturbance starts."""
+    problem, plans = corner
+    level, start, duration = 0.3, 0.2, 0.5
+    run = simulate(problem, "plan", plans=plans, **_servo_fault(start, duration, level))
+    free = simulate(problem, "plan", plans=plans)
+    t = np.asarray(run.t)
+    dt = problem.tracking.control_period
+    acc = np.diff(np.asarray(run.v)) / np.diff(t)
+    inside = (t[:-1] >= start - 1e-9) & (t[1:] <= start + duration + 1e-9)
+    assert inside.sum() >= int(duration / dt) - 1
+    assert np.max(np.abs(acc[inside])) <= level * (1 + 1e-9)
+    assert np.max(np.abs(np.diff(np.asarray(free.v)) / np.diff(np.asarray(free.t)))) > 2 * level
+    before = int(np.count_nonzero(t <= start + 1e-9))
+    np.testing.assert_array_equal(np.asarray(run.v)[:before], np.asarray(free.v)[:before])
 
 
 @pytest.mark.parametrize(
@@ -346,8 +353,7 @@ def test_a_disturbance_that_slows_the_robot_costs_replan_what_it_costs_plan(
     if kind == "hold":
         timing = {"disturbance_time": start, "disturbance_duration": duration}
     else:
-        _saturate_servos(monkeypatch, start, duration)
-        timing = {}
+        timing = _servo_fault(start, duration)
     runs = {c: simulate(problem, c, plans=plans, **timing).metrics() for c in ("plan", "replan")}
     m, mp = runs["replan"], runs["plan"]
     assert m["completed"] and m["load_intact"] and m["slip_events"] == 0
@@ -445,11 +451,12 @@ def test_a_saturation_into_the_braking_is_measured_and_braked_for(corner, monkey
     problem, plans = corner
     dt = problem.tracking.control_period
     start, duration = 0.3, 3.0
-    _saturate_servos(monkeypatch, start, duration)
+    fault = _servo_fault(start, duration)
     seen = _spy(monkeypatch)
-    mp = simulate(problem, "plan", plans=plans).metrics()
-    blind = simulate(problem, "replan", plans=plans, replan_servo_learn=False).metrics()
-    m = simulate(problem, "replan", plans=plans).metrics()
+    mp = simulate(problem, "plan", plans=plans, **fault).metrics()
+    blind = simulate(problem, "replan", plans=plans, replan_servo_learn=False,
+                     **fault).metrics()
+    m = simulate(problem, "replan", plans=plans, **fault).metrics()
     for lost in (mp, blind):
         assert not lost["load_intact"] and lost["slip_events"] >= 1
     assert m["completed"] and m["load_intact"] and m["slip_events"] == 0
@@ -478,10 +485,10 @@ def test_a_measured_saturation_keeps_the_load_where_plan_loses_it(
     its estimate behaves as :func:`_check_servo_estimate` says."""
     problem, plans = corner
     dt = problem.tracking.control_period
-    _saturate_servos(monkeypatch, float(start), 3.0, float(level))
+    fault = _servo_fault(float(start), 3.0, float(level))
     seen = _spy(monkeypatch)
-    mp = simulate(problem, "plan", plans=plans).metrics()
-    m = simulate(problem, "replan", plans=plans).metrics()
+    mp = simulate(problem, "plan", plans=plans, **fault).metrics()
+    m = simulate(problem, "replan", plans=plans, **fault).metrics()
     assert mp["slip_events"] >= 1
     assert m["completed"] and m["load_intact"] and m["slip_events"] == 0
     _check_servo_estimate(seen[0], float(level), float(start), 3.0, dt)

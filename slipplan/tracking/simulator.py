@@ -15,7 +15,9 @@ One run, :func:`simulate`:
   Eq. 22's wheel speed exactly at the end of the period. The robot never reverses: a
   negative speed command is sent as 0. With ``disturbance_time`` set, the command may
   not rise above the speed the robot had then for ``disturbance_duration``
-  (:meth:`Simulation.disturb`). The speed command also sees which objects creep and the
+  (:meth:`Simulation.disturb`), or with ``disturbance_kind = "servo"`` both servos
+  saturate at ``disturbance_servo_accel`` over that time (:meth:`Simulation.servo_cap`;
+  the controllers are not told). The speed command also sees which objects creep and the
   friction each needed while it held and over the last period
   (:meth:`Simulation._load_seen`,
   :class:`~slipplan.tracking.controllers.ControlInput`), the wheel speeds (odometry) and
@@ -383,12 +385,23 @@ class Simulation:
                 held[k] = u * scales[k]
         return creeping, tuple(held), tuple(u * k for u, k in zip(util, scales, strict=True))
 
+    def _disturbed(self, kind: str) -> bool:
+        """Whether a disturbance of ``kind`` acts in this control period."""
+        st = self.settings
+        start = st.disturbance_time
+        return (st.disturbance_kind == kind and start is not None
+                and start - 1e-12 <= self.state.t < start + st.disturbance_duration - 1e-12)
+
+    def servo_cap(self) -> float:
+        """The servos' saturation in this period, m/s^2: their own, or the servo
+        disturbance's (``disturbance_kind = "servo"``) while it lasts."""
+        if self._disturbed("servo"):
+            return min(self.a_servo, self.settings.disturbance_servo_accel)
+        return self.a_servo
+
     def disturb(self, v_command: float) -> float:
-        """The disturbance (``disturbance_time``): no rise above the speed it began at."""
-        start = self.settings.disturbance_time
-        if start is None or self.state.t < start - 1e-12:
-            return v_command
-        if self.state.t >= start + self.settings.disturbance_duration - 1e-12:
+        """The hold disturbance (``disturbance_time``): no rise above the speed it began at."""
+        if not self._disturbed("hold"):
             return v_command
         if self._held is None:
             self._held = self.state.v
@@ -459,10 +472,11 @@ class Simulation:
         self._sent = (cmd_l, cmd_r)
         dvdt, vel, omega, domega = self._buffers
         dt = self.dt_s
+        cap = self.servo_cap()  # the controller inverted the nominal servo (not told)
         vl, vr, x, y, th = st.v_left, st.v_right, st.x, st.y, st.theta
         for i in range(self.n_sub):
-            vl1 = servo_step(vl, cmd_l, dt, self.tau, self.a_servo, self.decay)
-            vr1 = servo_step(vr, cmd_r, dt, self.tau, self.a_servo, self.decay)
+            vl1 = servo_step(vl, cmd_l, dt, self.tau, cap, self.decay)
+            vr1 = servo_step(vr, cmd_r, dt, self.tau, cap, self.decay)
             acc_l = (vl1 - vl) / dt
             acc_r = (vr1 - vr) / dt
             v_mid = 0.25 * (vl + vl1 + vr + vr1)  # Eq. 1, step means
