@@ -11,12 +11,14 @@
 #   native backend (the default);
 # - **the `replan` controller**: every `[tracking] replan_period` (0.1 s) it plans the rest
 #   of the course again from the measured place and speed (native kernel, a fraction of
-#   a millisecond here), tracks that plan as the `plan` controller tracks its own, and
-#   lowers its friction estimate when a cup is seen to creep.
+#   a millisecond here), tracks that plan as the `plan` controller tracks its own,
+#   lowers its friction estimate when a cup is seen to creep, and measures the wheel
+#   servos' saturation from the wheel odometry.
 #
 # Shown: speed and acceleration against time for the plans and for the closed-loop runs
-# (the servo's acceleration), the time each disturbance costs, and a tray whose friction
-# is 20 % lower than the file says.
+# (the servo's acceleration), the time each disturbance costs (the speed held; both
+# servos saturated), a tray whose friction is 20 % lower than the file says, and one wet
+# cup among dry ones.
 
 # %%
 import time
@@ -186,6 +188,51 @@ plt.show()
 # is not taken for low friction: with or without learning, `replan` then drives as `plan`
 # does.
 #
+# ## Disturbances: a servo that saturates
+#
+# With `disturbance_kind = "servo"` both wheel servos saturate at
+# `disturbance_servo_accel` (0.2 m/s^2, a fifth of the file's 1 m/s^2) from
+# `disturbance_time` for `disturbance_duration` (3 s here: into the braking for the bend),
+# and the controllers are not told. `plan` keeps inverting the servo it was given and
+# starts braking where its plan does; `replan` compares each period's wheel speeds
+# (odometry) with what its commands should have produced and plans with the saturation it
+# measures (`replan_servo_learn`, on by default).
+
+# %%
+fault = {"disturbance_time": 0.3, "disturbance_duration": 3.0, "disturbance_kind": "servo",
+         "disturbance_servo_accel": 0.2}
+saturated = {c: simulate(problem, c, plans=plans, **fault) for c in ("plan", "replan")}
+rows = []
+for name, run in saturated.items():
+    m = run.metrics()
+    rows.append([name, ss.fmt(m["completion_time_s"]), m["slip_events"],
+                 f"{1e3 * m['slip_distance_m']:.1f}", "yes" if m["load_intact"] else "NO"])
+ss.show_markdown(ss.markdown_table(
+    ["run", "time [s]", "slips", "slid [mm]", "load intact"], rows, "lrrrr"))
+assert not saturated["plan"].metrics()["load_intact"]
+assert ss.slip_free(saturated["replan"].metrics())
+
+fig, (ax_v, ax_a) = plt.subplots(2, 1, figsize=(10, 6), sharex=True, layout="constrained")
+for (name, run), color in zip(saturated.items(), ("tab:blue", "tab:green"), strict=True):
+    ax_v.plot(run.t, run.v, color=color, label=name)
+    ax_a.plot(run.t[1:], servo_accel(run), color=color, lw=1.0, label=name)
+for ax in (ax_v, ax_a):
+    ax.axvspan(0.3, 3.3, color="0.9", zorder=0)
+ss.label_axes(ax_v, "Both servos saturated at 0.2 m/s^2 from 0.3 s to 3.3 s (shaded)", "",
+              "speed [m/s]")
+ss.label_axes(ax_a, "", "time [s]", "servo acceleration [m/s^2]")
+plt.show()
+
+# %% [markdown]
+# **Finding.** A saturation that ends before the braking only slows the robot, and the two
+# controllers tie as for the hold above. One that lasts into the braking for the bend is
+# a different matter: `plan` brakes where its plan does, cannot brake at the rate that plan
+# counted on, and enters the bend too fast, where the cups slide off. `replan` measures the
+# saturation in the first saturated period (the wheels fall short of what its commands
+# should have produced), plans its braking within it and arrives with the load, later than
+# undisturbed: its braking starts earlier and is gentler. It raises its estimate again when
+# its plans ask for the full estimated acceleration and get it.
+#
 # ## A tray 20 % more slippery than the file says
 #
 # The true friction is `friction_scale = 0.8` of the file's. The plan for the file's
@@ -220,7 +267,6 @@ for name, run in slippery.items():
     ax.plot(run.t, run.v, label=name)
 ss.label_axes(ax, "Friction 20 % lower than the file says", "time [s]", "speed [m/s]")
 plt.show()
-print(f"notebook run time: {time.perf_counter() - wall:.1f} s")
 
 # %% [markdown]
 # **Finding.** Told the friction, `replan` is the margin's plan (the same problem). Learning
@@ -234,3 +280,39 @@ print(f"notebook run time: {time.perf_counter() - wall:.1f} s")
 # that starts to creep there slides on (on this corner, a tray only 10 % more slippery
 # first creeps in the bend, some 30 mm: the wheels' acceleration cap holds the cups'
 # demand on the straight below 0.9 of the file's friction, so the straight cannot show it).
+
+# %% [markdown]
+# ## One wet glass: learning per object
+#
+# Often only one item is more slippery than the file says (a wet glass among dry cups):
+# `friction_scale` then takes a table by object name. A blanket margin of 1.25 slows the
+# robot wherever *any* cup binds; `replan_learn_scope = "object"` lowers only the creeping
+# cup's estimate, and the other keeps its friction where it binds. (The default, `"load"`,
+# takes a creep for a wet tray and lowers every estimate: safer when all are wet, since
+# under `"object"` a cup that first creeps in a bend at speed slides on.)
+
+# %%
+wet = {"cup1": 0.8}
+one_wet = {
+    "plan, margin 1.25": simulate(margin, "plan", plans=tracked_plans(margin),
+                                  friction_scale=wet),
+    "replan, per load": simulate(problem, "replan", plans=plans, friction_scale=wet),
+    "replan, per object": simulate(problem, "replan", plans=plans, friction_scale=wet,
+                                   replan_learn_scope="object"),
+}
+rows = []
+for name, run in one_wet.items():
+    m = run.metrics()
+    rows.append([name, ss.fmt(m["completion_time_s"]), m["slip_events"],
+                 f"{1e3 * m['slip_distance_m']:.2f}", "yes" if m["load_intact"] else "NO"])
+ss.show_markdown(ss.markdown_table(
+    ["run", "time [s]", "slips", "slid [mm]", "load intact"], rows, "lrrrr"))
+times = {name: run.metrics()["completion_time_s"] for name, run in one_wet.items()}
+assert all(run.metrics()["load_intact"] for run in one_wet.values())
+assert times["replan, per object"] < times["plan, margin 1.25"]
+print(f"notebook run time: {time.perf_counter() - wall:.1f} s")
+
+# %% [markdown]
+# **Finding.** Per object, `replan` learns cup1's friction from its first creep (a few
+# hundredths of a millimetre on the straight) and drives cup2's own limit elsewhere: it
+# arrives before the blanket margin's plan, which plans cup2 at 0.8 of its friction too.
