@@ -296,6 +296,32 @@ def _servo_fault(start: float, duration: float, level: float = SATURATED) -> dic
             "disturbance_kind": "servo", "disturbance_servo_accel": level}
 
 
+def test_a_disturbance_in_the_file_does_not_shape_the_tracked_plans(corner):
+    """The tracked plans' dry run (the driven-path prediction) drives undisturbed: a
+    disturbance set in the file is the run's, which no plan can know of (the CLI plans
+    with the file's settings; it predicted a held, or saturated, path before)."""
+    problem, plans = corner
+    held = tracked_plans(problem.with_tracking(**_servo_fault(0.3, 3.0)))
+    # the same up to the kernel's rounding (interpreted or compiled, chosen by the work)
+    assert held.first.traversal_time == pytest.approx(plans.first.traversal_time, rel=1e-9)
+    np.testing.assert_allclose(held.first.v, plans.first.v, rtol=1e-9, atol=1e-12)
+
+
+@pytest.mark.parametrize("start", [0.5, 0.6])
+def test_a_saturation_that_ends_in_the_braking_costs_replan_time_not_the_load(corner, start):
+    """0.2 m/s^2 for 1 s, ending while the plan brakes for the bend: ``replan`` brakes
+    within the saturation it measured, earlier than it turns out to need, and arrives
+    after ``plan`` (which does not know of it and gets its servos back in time); neither
+    slips. The price of assuming that a saturation lasts (README, "replan")."""
+    problem, plans = corner
+    fault = _servo_fault(start, 1.0)
+    mp = simulate(problem, "plan", plans=plans, **fault).metrics()
+    m = simulate(problem, "replan", plans=plans, **fault).metrics()
+    for run in (mp, m):
+        assert run["completed"] and run["load_intact"] and run["slip_events"] == 0
+    assert m["completion_time_s"] > mp["completion_time_s"] + problem.tracking.control_period
+
+
 def test_the_servo_disturbance_caps_the_servos_only_while_it_lasts(corner, monkeypatch):
     """Independently of the simulator's servo: every period's wheel response inside the
     disturbance reaches at most ``level`` (with the servo's own rate, within a step), and

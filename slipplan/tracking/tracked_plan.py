@@ -482,7 +482,8 @@ def predict_driven_paths(problem: Problem, settings: TrackingSettings, plans: Tr
     """Drive the loop once with ``plans`` and return the path it drove.
 
     The run is :func:`~slipplan.tracking.simulator.simulate` with the ``plan``
-    controller, the limiter off and no measurement noise; on a closed course two laps,
+    controller, the limiter off, no measurement noise and no disturbance (the plan
+    cannot know of one); on a closed course two laps,
     the first giving the standing-start path, the second the periodic one.
 
     Returns
@@ -497,7 +498,8 @@ def predict_driven_paths(problem: Problem, settings: TrackingSettings, plans: Tr
     closed = problem.course.closed
     L = problem.course.length
     # The load does not move the robot, so the dry run's objects are made to stick (no
-    # stick-slip integration to pay for).
+    # stick-slip integration to pay for). A disturbance of the run is not the plan's to
+    # know: the dry run drives undisturbed.
     dry = problem.replace(tracking=settings)
     run = simulate(
         dry,
@@ -506,6 +508,7 @@ def predict_driven_paths(problem: Problem, settings: TrackingSettings, plans: Tr
         limiter=False,
         pose_noise=0.0,
         heading_noise=0.0,
+        disturbance_time=None,
         friction_scale=_DRY_FRICTION,
         time_limit=None,
         **({"laps": 2} if closed else {}),
