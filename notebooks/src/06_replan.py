@@ -231,7 +231,10 @@ plt.show()
 # saturation in the first saturated period (the wheels fall short of what its commands
 # should have produced), plans its braking within it and arrives with the load, later than
 # undisturbed: its braking starts earlier and is gentler. It raises its estimate again when
-# its plans ask for the full estimated acceleration and get it.
+# its plans ask for the full estimated acceleration and get it. Assuming that a
+# saturation lasts has a price: one that ends *during* the braking (1 s from 0.5 s) finds
+# `replan` braking within it, earlier than it turns out to need, and `plan`, which gets
+# its servos back in time, arrives 0.15 s earlier (README, "replan").
 #
 # ## A tray 20 % more slippery than the file says
 #
