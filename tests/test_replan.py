@@ -322,6 +322,18 @@ def test_a_saturation_that_ends_in_the_braking_costs_replan_time_not_the_load(co
     assert m["completion_time_s"] > mp["completion_time_s"] + problem.tracking.control_period
 
 
+def test_a_one_second_saturation_into_the_braking_loses_plan_the_load_not_replan(corner):
+    """Issue 12's case as worded, a servo saturated for a second: 0.2 m/s^2 from 0.7 s,
+    into the braking for the bend. ``plan`` brakes too late and loses the cups; ``replan``
+    measures the saturation and completes without a slip."""
+    problem, plans = corner
+    fault = _servo_fault(0.7, 1.0)
+    mp = simulate(problem, "plan", plans=plans, **fault).metrics()
+    m = simulate(problem, "replan", plans=plans, **fault).metrics()
+    assert not mp["load_intact"] and mp["slip_events"] >= 1
+    assert m["completed"] and m["load_intact"] and m["slip_events"] == 0
+
+
 def test_the_servo_disturbance_caps_the_servos_only_while_it_lasts(corner, monkeypatch):
     """Independently of the simulator's servo: every period's wheel response inside the
     disturbance reaches at most ``level`` (with the servo's own rate, within a step), and
