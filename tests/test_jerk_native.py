@@ -86,7 +86,8 @@ def test_compiled_barrier_derivatives_match_finite_differences():
     g, H, C = np.empty(n1), np.empty((3, n1)), np.empty((3, n1))
     sgs, shs, shz = np.zeros((nq, n1)), np.ones((nq, n1)), np.zeros((nq, n1, 3))
     t, rho = 30.0, 100.0
-    jk.assemble(x, t, *args, g, H, C, rho, slack, sgs, shs, shz)
+    # no cone multipliers: the primal barrier's Hessian, the exact one of Phi_t
+    jk.assemble(x, t, *args, g, H, C, rho, slack, sgs, shs, shz, np.zeros((0, n1 - 1)))
     # the full gradient in x: undo the slacks' Schur complement on g
     gx = g.copy()
     for i in range(n1):
@@ -128,29 +129,23 @@ def _wheel_jerks(problem, plan) -> np.ndarray:
     return np.array(out)
 
 
-def test_a_wheel_jerk_spike_is_solved_by_the_barrier_with_its_price_ramp():
+def test_a_wheel_jerk_spike_is_solved_by_the_barrier_with_its_cone_multipliers(monkeypatch):
     # paper_sec62's clothoid entry (curvature rate 0 -> 20 1/m^2) under a wheel-jerk
-    # limit forces the robot nearly to rest there; priced at RHO from the first
-    # centring, the elastic solve took its 300-step centring cap here (and 1000 steps
-    # on the file's own grid) and the plan fell back to IPOPT (200 s on that grid)
+    # limit forces the robot nearly to rest there; with the primal barrier's cone
+    # weights (KAPPA = 0), steps to 0.99 of the boundary and the slacks priced at RHO
+    # from the first centring, the elastic solve takes its centring cap here (the
+    # plan would fall back to IPOPT: 200 s on the file's grid)
     keys = {"max_jerk": 1.0, "max_wheel_jerk": 1.5}
     p = slipplan.load_problem("problems/paper_sec62.toml").with_robot(**keys)
     p = p.with_plan(grid_points=400)
     disc = discretise(p)
     free = slipplan.plan(p.with_robot(max_jerk=np.inf, max_wheel_jerk=np.inf), check_interior=False)
     assert len(free.v) == len(disc.s)
-    with pytest.raises(SolverError, match="a centring took more than"):
-        barrier.solve_barrier(
-            disc,
-            0.0,
-            0.0,
-            barrier.START_SCALE * free.v**2,
-            barrier.JERK_GAP,
-            start_gap=barrier.START_GAP,
-            rho=barrier.RHO,
-            rho_start=barrier.RHO,
-            slack=barrier.elastic_slack(disc, barrier.START_SCALE * free.v**2),
-        )
+    with monkeypatch.context() as m:
+        m.setattr(barrier, "KAPPA", 0.0)
+        m.setattr(barrier, "TO_BOUNDARY", 0.99)
+        with pytest.raises(SolverError, match="a centring took more than"):
+            barrier.solve_jerk_limited(disc, free.v**2)
     plan = slipplan.plan(p)
     assert plan.solution.jerk_solver == "barrier"
     assert plan.solution.newton_steps <= 2 * barrier.MAX_NEWTON
@@ -161,16 +156,38 @@ def test_a_wheel_jerk_spike_is_solved_by_the_barrier_with_its_price_ramp():
     assert np.max(np.abs(_wheel_jerks(p, plan))) <= keys["max_wheel_jerk"] * (1 + 1e-9)
 
 
-def test_a_solve_that_does_not_converge_stops_within_one_centring_cap():
-    # waiter_tray at max_jerk 0.5 (jerk-free rates 1600 times the limit) on a coarse
-    # grid: the elastic solve does not converge; it used to run its 1000-step budget
-    # (seconds) before the fallback, and now stops when a centring reaches MAX_NEWTON
+def test_a_solve_that_does_not_converge_stops_within_one_centring_cap(monkeypatch):
+    # a centring cap below what the first centring needs: the solve stops at the cap
+    # (it used to run its 1000-step budget, seconds, before the fallback)
     p = slipplan.load_problem("problems/waiter_tray.toml").with_robot(max_jerk=0.5)
     disc = discretise(p.with_plan(grid_points=300))
     free = slipplan.plan(
         p.with_robot(max_jerk=np.inf).with_plan(grid_points=300), check_interior=False
     )
-    with pytest.raises(SolverError, match="a centring took more than") as err:
+    monkeypatch.setattr(barrier, "MAX_NEWTON", 20)
+    with pytest.raises(SolverError, match="a centring took more than 20") as err:
         barrier.solve_jerk_limited(disc, free.v**2)
     steps = int(re.search(r"after (\d+) Newton steps", str(err.value)).group(1))
-    assert steps <= barrier.MAX_NEWTON < barrier.MAX_STEPS
+    assert steps == 20 < barrier.MAX_STEPS
+
+
+def test_waiter_tray_at_max_jerk_half_is_solved_natively():
+    # jerk-free rates 1600 times the limit: the primal barrier's first centring crawled
+    # along nearly active cones, and the plan fell back to IPOPT (33-41 s on the
+    # file's grid); now the barrier solves it, on the file's grid and on coarse ones
+    base = slipplan.load_problem("problems/waiter_tray.toml")
+    plan = slipplan.plan(base.with_robot(max_jerk=0.5))
+    assert plan.solution.jerk_solver == "barrier" and not plan.solution.jerk_note
+    assert "barrier" in plan.timings and "ipopt" not in plan.timings
+    assert np.max(np.abs(independent_jerk(plan))) <= 0.5 * (1 + 1e-9)
+    # IPOPT on a coarse grid (6 s there): the same optimum within 1e-5
+    coarse = base.with_robot(max_jerk=0.5).with_plan(grid_points=150)
+    nat, ref = slipplan.plan(coarse), slipplan.plan(coarse, "casadi")
+    assert nat.solution.jerk_solver == "barrier"
+    assert nat.traversal_time == pytest.approx(ref.traversal_time, rel=1e-5)
+    # the traversal time falls as the limit rises, towards the jerk-free optimum
+    times = [nat.traversal_time] + [
+        slipplan.plan(base.with_robot(max_jerk=j).with_plan(grid_points=150)).traversal_time
+        for j in (0.6, 0.8, 1.2, 2.0, np.inf)
+    ]
+    assert np.all(np.diff(times) < 0), times

@@ -41,24 +41,47 @@ starts at the jerk-free optimum scaled by :data:`START_SCALE` (strictly inside i
 cones, rows and bounds; its rates far outside), every rate constraint gains a slack
 ``|y_i| <= tau_i + s_i``, ``s_i > 0``, priced at :data:`RHO` seconds per second in the
 objective (an exact penalty: above the rates' multipliers the slacks vanish at the
-optimum), and the first t is ``m / (START_GAP T)``, large enough that the first
-centring stays near the start. The price starts lower, at :data:`RHO_START`, and
-grows tenfold per centring at that first t up to RHO: priced at RHO at once, the
-first centring is a feasibility problem in which the slacks' price outweighs every
-barrier term, and its steps pin the iterates to nearly active cones (on paper_sec62
-with a wheel-jerk limit, whose curvature-rate spike forces the robot nearly to rest,
-that did not converge in 1000 Newton steps; raised from RHO_START it takes 126).
+optimum) from the first centring, and the first t is ``m / (START_GAP T)`` (the
+barrier's gap ``m / t`` equal to the start's traversal time).
 Each slack couples only to its own three points, so it is eliminated from the Newton
 system by its Schur complement (a rank-one update of a 3 x 3 block): the Hessian stays
 banded. The slacks left at the end (below :data:`SLACK_TOL` of their time, or the
 solve raises :class:`SolverError` and the backend falls back to CasADi) are removed by
 scaling the profile, which keeps every other constraint strict. Measured: IPOPT's
-optimum within 3e-7 (relative; at most 1.2e-7 slower) on every bundled problem it
-converges on, including waiter_tray and the wheel-jerk limits of paper_sec62 and
-delivery_box_bottle; waiter_tray at max_jerk 0.5 (jerk-free rates 1600 times the
-limit) does not converge and falls back. A solve that does not converge is stopped
-early: a centring that takes :data:`MAX_NEWTON` Newton steps ends it (the converging
-cases need at most 255 in one centring), and :data:`MAX_STEPS` bounds the total.
+optimum within 1e-7 (relative) on every case of ``benchmarks/bench_jerk.py``'s sweep
+(every bundled problem that is not a periodic lap, path- and wheel-jerk limits,
+waiter_tray at max_jerk 0.5 with jerk-free rates 1600 times the limit included). A
+solve that does not converge is stopped early: a centring that takes
+:data:`MAX_NEWTON` Newton steps ends it, and :data:`MAX_STEPS` bounds the total.
+
+**Why the first centring stalled, and the step rule.** The first centring starts far
+from the central path (the start's rate slacks are up to 1600 times their time, the
+Newton decrement 1e9-1e13). Its damped steps are cut at the nearest cone, and steps
+that went 0.99 of the way there left friction circles' slacks ``h = 1 - |e|^2`` at
+1e-10 to 1e-14 within a few dozen steps. A primal barrier then weights such a cone's
+Hessian with ``1 / h^2`` and ``1 / h`` (its curvature ``2 P'P / h`` in every
+direction), as if its multiplier were ``1 / h``: the Newton step can only slide along
+the circle by ``sqrt(2 h)`` (the circle's curvature takes back in ``h`` what the
+step's linear part gives), each full step lowers ``Phi_t`` by the same few units, and
+the centring needs thousands of steps (measured on waiter_tray at max_jerk 0.5: the
+decrement at 6 for 170 full steps, then the 300-step cap and the fallback; the same
+crawl made the first barrier parameter and the slacks' price sensitive choices). Two
+changes remove it. A step goes at most :data:`TO_BOUNDARY` = 0.6 of the way to a cone,
+row or bound, so that no slack collapses in a few steps; and the cones carry
+multipliers ``z`` of their own, stepped by Newton's method on ``z h = 1`` with their
+own step length and kept within a factor :data:`KAPPA` of ``1 / h``
+(:func:`.jerk_kernel.cone_duals`, IPOPT's rules: Wachter and Biegler 2006), whose
+Hessian terms use ``z / h`` and ``z``: the primal-dual Hessian, positive definite as
+the primal one is, on the same band. The gradient, the line search on ``Phi_t`` and
+the decrement stay the primal barrier's (``Phi_t`` is the merit function, the
+direction a descent one). Rows, bounds and rates are linear or not convex and keep the
+primal weights. Measured on bench_jerk's sweep (30 cases) and on waiter_tray at
+max_jerk 0.5 on grids of 80-1500 points: everything converges with the fraction 0.5-0.7
+(the sweep alone also with 0.9 and 0.99; 0.3 loses a sweep case, 0.9 and above lose
+the grids of 80-140 points), START_GAP 0.3-3, KAPPA 1e6-1e10, and with the slacks'
+price raised to RHO from 1 s/s per centring or (the default) at RHO from the start.
+With the primal weights (KAPPA = 0) the grids converge but the sweep loses
+waiter_tray at max_jerk 2, and at fractions 0.3 or 0.7 two cases.
 
 **Numerics.** Every slack is formed without cancellation: a cone's ``P x_i + Q
 x_{i+1}`` (``P ~ -Q ~ 1/(2 Delta)``) as ``(P + Q) x_i + Q (x_{i+1} - x_i)``, where the
@@ -79,8 +102,8 @@ coupling is not banded); the caller falls back to a general solver otherwise.
 **Stopping.** t grows by :data:`T_GROWTH` per centring until ``m / t`` is below
 ``gap`` times the traversal time; each centring runs Newton steps with a backtracking
 line search on ``phi_t`` until the Newton decrement is below :data:`NEWTON_TOL`. The
-inner loops run compiled (numba, :mod:`.jerk_kernel`): 87 Newton steps at 1000 stages
-of the benchmark problem take about 41 ms of CPU (84 ms wall at load 13 on 2 cores).
+inner loops run compiled (numba, :mod:`.jerk_kernel`): the plan at 1000 stages of the
+benchmark problem takes 75 Newton steps and about 37 ms of CPU.
 """
 
 from __future__ import annotations
@@ -113,16 +136,23 @@ NEWTON_TOL = 1e-7
 #: Newton steps per centring, at most; a centring that needs more stops the solve
 #: (the caller falls back). A centring cut short leaves the next one off the central
 #: path: on waiter_tray (max_jerk 2) going on after a cap of 80 cost 400 steps and a
-#: +0.0008 % optimum. The converging bundled cases need at most 255 (measured with
-#: max_jerk 0.5-8 and max_wheel_jerk 1-3, :data:`RHO_START`).
+#: +0.0008 % optimum (measured with the primal barrier). Every case of bench_jerk's
+#: sweep (max_jerk 0.5-8, max_wheel_jerk 1-3) needs at most 161 in one centring.
 MAX_NEWTON = 300
 #: Armijo fraction of the line search.
 ARMIJO = 0.25
-#: Newton steps in all, at most (the bundled problems need 85-440): bounds the time a
+#: Newton steps in all, at most (the sweep's cases need 65-201): bounds the time a
 #: solve that does not converge costs before the caller falls back.
 MAX_STEPS = 1000
-#: Fraction of the distance to the nearest cone, row or bound a step may go.
-TO_BOUNDARY = 0.99
+#: Fraction of the distance to the nearest cone, row or bound a step may go: at most
+#: 0.6, so that the far-off first centring cannot drive a slack to rounding level in a
+#: few steps (module docstring; 0.5-0.7 measured equally robust, 0.99 lost the coarse
+#: grids, 0.3 a sweep case).
+TO_BOUNDARY = 0.6
+#: The cones' multipliers stay within this factor of ``1 / h`` (IPOPT's kappa_Sigma;
+#: 0 gives the primal barrier's weights, which lose waiter_tray at max_jerk 2). 1e6
+#: takes the same steps on the sweep.
+KAPPA = 1e10
 #: Relative gap ``m / (t T)`` within which a point where rounding stopped the method
 #: is still returned.
 ACCEPT_GAP = 1e-5
@@ -296,6 +326,13 @@ def solve_barrier(
         When rounding stops the method (no progress in a line search, or a Newton
         system that does not factorise), the last centred point is returned if its
         ``m / t`` is within this fraction of its traversal time.
+    trace : ndarray, shape (n, 5), optional
+        Receives (t, decrement, step length, direction kind, price) of the first n
+        Newton steps, for diagnosis.
+    rho_start, rho_growth : float, optional
+        Raise the slacks' price from ``rho_start`` by ``rho_growth`` per centring at the
+        first barrier parameter, up to ``rho``, before t grows (default: ``rho`` from
+        the first centring, as :func:`solve_jerk_limited` prices them).
 
     Raises
     ------
@@ -349,6 +386,7 @@ def solve_barrier(
         elastic,
         stats,
         np.zeros((0, 5)) if trace is None else trace,
+        KAPPA,
     )
     if slack is not None and elastic is not slack:
         slack[...] = elastic
@@ -389,26 +427,12 @@ SLACK_MARGIN = 0.1
 #: Price of a second of rate slack, s/s: above the rates' multipliers (exact penalty),
 #: measured 1e2-1e4 all reach the same optimum on the bundled problems.
 RHO = 1e3
-#: The slacks' price of the first centring, s/s: it grows tenfold per centring, at the
-#: first barrier parameter, up to :data:`RHO` (then t grows). Priced at RHO at once the
-#: first centring is a feasibility problem in which ``t RHO`` (about 1e7 s/s) outweighs
-#: every barrier term, and its steps pin the iterates to cones at rounding level: on
-#: paper_sec62 with max_jerk 1 and max_wheel_jerk 1.5 (a curvature-rate spike the
-#: wheels' jerk forces the robot nearly to rest at) 1000 Newton steps did not
-#: converge; raised from 1 it reaches IPOPT's optimum in 126. Measured on the bundled
-#: problems: 1 costs 0-90 % more Newton steps than starting at RHO where that
-#: converged, and 0.1 more still; 10 loses paper_sec62's case again, and a growth of
-#: 100 or 1000 per centring (fewer centrings) loses waiter_tray with max_wheel_jerk 3.
-RHO_START = 1.0
-#: First barrier parameter of the jerk-limited solve, as ``m / (START_GAP T)``:
-#: measured on waiter_tray (max_jerk 2), 0.1 reaches IPOPT's optimum (267 Newton steps
-#: priced at RHO from the start, 335 with RHO_START); 0.03, 0.3 and 1 do not converge
-#: (the iterates crawl along nearly active cones: full Newton steps that leave the
-#: decrement at 3 for hundreds of steps), and the backend falls back to CasADi. With
-#: RHO_START 0.3 and 1 converge in fewer steps on waiter_tray's wheel-jerk limits
-#: (151-245 against 342-438) but not on its path-jerk ones; 0.03 on neither. Still
-#: sensitive, hence the fallback: a primal-dual method is the fix at the root.
-START_GAP = 0.1
+#: First barrier parameter of the jerk-limited solve, as ``m / (START_GAP T)``: 1 makes
+#: the first gap bound ``m / t`` the start's traversal time. Measured on bench_jerk's
+#: sweep and the grids of the module docstring: 0.3 and 3 converge as 1 does (9 % more
+#: and 2 % fewer Newton steps on the sweep). The primal barrier needed 0.1 (its crawl
+#: along nearly active cones lost 0.03 and 0.3-1 on waiter_tray) and a price ramp.
+START_GAP = 1.0
 #: Relative gap m / (t T) at which the jerk-limited solve stops.
 JERK_GAP = 1e-6
 #: Largest slack, as a fraction of its time, for which the elastic solution counts as
@@ -472,9 +496,7 @@ def solve_jerk_limited(
     rates = disc.rates
     x0 = START_SCALE * np.asarray(v2_free, dtype=float)
     slack = elastic_slack(disc, x0)
-    result = solve_barrier(
-        disc, 0.0, 0.0, x0, gap, start_gap=START_GAP, rho=RHO, slack=slack, rho_start=RHO_START
-    )
+    result = solve_barrier(disc, 0.0, 0.0, x0, gap, start_gap=START_GAP, rho=RHO, slack=slack)
     x = result.v2
     worst = float(np.max(slack / point_times(disc, x)))
     if worst > SLACK_TOL:

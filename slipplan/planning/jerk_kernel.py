@@ -16,6 +16,8 @@ q, ps`` (nr, N) likewise for ``|p x_i + q x_{i+1}| <= 1``; ``ra, rb, rs`` (nq, N
 the stage quantity ``ra x_i + rb x_{i+1}``; ``D`` (N,) stage lengths, m; ``free``
 (N+1,) the points that vary; ``ub`` (N+1,) caps on x, (m/s)^2. In the elastic mode
 (``rho > 0``) ``slack`` (nq, N+1) holds each rate constraint's slack, s, at its point.
+``zc`` (nb, N) holds each cone's multiplier: its Hessian terms are the primal-dual ones
+(:mod:`.barrier`'s docstring), the gradient and ``Phi_t`` the primal barrier's.
 
 The line search compares ``Phi_t(x + a dx) - Phi_t(x)`` computed as a sum of exactly
 formed differences (``sqrt``-sum differences through ``(x' - x) / (v' + v)``, slack
@@ -177,6 +179,7 @@ def assemble(
     sgs,
     shs,
     shz,
+    zc,
 ):
     """Gradient ``g`` and banded Hessian of ``Phi_t`` at x, in place; returns T(x), s.
 
@@ -190,6 +193,9 @@ def assemble(
     so that ``H + C`` is the exact Hessian and ``H`` alone a positive definite
     approximation (the Hessian of the barrier with every ``tau`` replaced by its
     tangent at x, the convex-concave procedure's model).
+
+    ``zc`` (nb, N) holds the cones' multipliers for the primal-dual weights of their
+    Hessian terms (:func:`cone_duals`); an empty array gives the primal barrier's.
     """
     n1 = x.shape[0]
     n = n1 - 1
@@ -207,6 +213,7 @@ def assemble(
         H[0, k + 1] += t * 2.0 * hbb[k]
         H[1, k] += t * 2.0 * hab[k]
     # cones: -log(1 - |e|^2), e = P x_a + Q x_b
+    pd = zc.shape[0] > 0
     for j in range(P.shape[0]):
         for k in range(n):
             e0, e1 = _cone(PS, Q, j, k, x)
@@ -218,10 +225,13 @@ def assemble(
             qq = Q[j, k, 0] * Q[j, k, 0] + Q[j, k, 1] * Q[j, k, 1]
             g[k] -= da / h
             g[k + 1] -= db / h
-            h2 = h * h
-            H[0, k] += da * da / h2 + 2.0 * pp / h
-            H[0, k + 1] += db * db / h2 + 2.0 * qq / h
-            H[1, k] += da * db / h2 + 2.0 * pq / h
+            # the primal barrier's weights are 1 / h^2 and 1 / h; the primal-dual
+            # ones z / h and z, with z the cone's multiplier (module docstring)
+            z = zc[j, k] if pd else 1.0 / h
+            w = z / h
+            H[0, k] += w * da * da + 2.0 * z * pp
+            H[0, k + 1] += w * db * db + 2.0 * z * qq
+            H[1, k] += w * da * db + 2.0 * z * pq
     # rows: -log(1 - l) - log(1 + l)
     for j in range(p.shape[0]):
         for k in range(n):
@@ -499,6 +509,44 @@ def phi_change(
 
 
 @njit(**_JIT)
+def cone_duals(x, dx, a, P, Q, PS, zc, dz, kappa, to_boundary):
+    """Initialise (``a = 0``) or step (``a > 0``) the cones' multipliers, in place.
+
+    Centring asks ``z h = 1`` for each cone's slack ``h = 1 - |e|^2``; its Newton step
+    along the primal step dx is ``dz = 1 / h - z - (z / h) dh`` with ``dh`` the
+    linear change of h along dx. The multipliers take their own step length, the
+    longest (at most 1) that keeps every one above ``1 - to_boundary`` of its value,
+    and are then kept within a factor ``kappa`` of ``1 / h`` at the new primal point
+    x + a dx (Wachter and Biegler 2006, eqs. 15-16). ``a = 0`` sets ``z = 1 / h``.
+    """
+    n = x.shape[0] - 1
+    az = 1.0
+    for j in range(P.shape[0]):
+        for k in range(n):
+            e0, e1 = _cone(PS, Q, j, k, x)
+            h = 1.0 - e0 * e0 - e1 * e1
+            if a == 0.0:
+                zc[j, k] = 1.0 / h
+                continue
+            f0, f1 = _cone_step(P, Q, j, k, dx)
+            z = zc[j, k]
+            d = 1.0 / h - z + z * 2.0 * (e0 * f0 + e1 * f1) / h
+            dz[j, k] = d
+            if d < 0.0:
+                az = min(az, to_boundary * z / -d)
+    if a == 0.0:
+        return
+    for j in range(P.shape[0]):
+        for k in range(n):
+            e0, e1 = _cone(PS, Q, j, k, x)
+            f0, f1 = _cone_step(P, Q, j, k, dx)
+            f0, f1 = a * f0, a * f1
+            hn = 1.0 - e0 * e0 - e1 * e1 - (2.0 * (e0 * f0 + e1 * f1) + f0 * f0 + f1 * f1)
+            zn = zc[j, k] + az * dz[j, k]
+            zc[j, k] = min(max(zn, 1.0 / (kappa * hn)), kappa / hn)
+
+
+@njit(**_JIT)
 def _direction(H, C, S, g, rhs, dx):
     """The Newton direction: 0 exact Hessian, 1 its convex part, 2 with huge pivots.
 
@@ -553,6 +601,7 @@ def barrier_run(
     slack,
     stats,
     trace,
+    kappa,
 ):
     """Run the barrier method from a strictly feasible x (updated in place).
 
@@ -561,18 +610,20 @@ def barrier_run(
     :func:`assemble` and :func:`phi_change` take it.
 
     Centres ``Phi_t`` by damped Newton steps (exact Hessian where it is positive
-    definite, else its convex part, :func:`assemble`) until half the squared Newton
-    decrement is below ``newton_tol``, then multiplies t by ``t_growth``, until ``m / t``
-    is below ``gap`` times the traversal time. With ``rho > 0`` every rate constraint
-    has an elastic slack (``slack``, (n_rates, N+1), updated in place, strictly
-    positive) that the objective charges ``price`` per second: ``rho_start`` in the
-    first centring, times ``rho_growth`` per centring at the first t, up to ``rho``;
-    only then does t grow. A centring that takes ``max_newton`` steps ends the run
-    (:data:`CENTRING_STALLED`). ``x_done`` receives the last centred point at the full
-    price; ``stats`` (Newton steps, final t, steps not on the exact Hessian, final T,
-    last decrement, last direction kind, the t of ``x_done`` or 0); ``trace`` (rows: t,
-    decrement, step, direction kind, price) the first ``len(trace)`` Newton steps.
-    Returns a status code.
+    definite, else its convex part, :func:`assemble`; the cones' terms primal-dual)
+    until half the squared Newton decrement is below ``newton_tol``, then multiplies t
+    by ``t_growth``, until ``m / t`` is below ``gap`` times the traversal time. With
+    ``rho > 0`` every rate constraint has an elastic slack (``slack``, (n_rates, N+1),
+    updated in place, strictly positive) that the objective charges ``price`` per
+    second: ``rho_start`` in the first centring, times ``rho_growth`` per centring at
+    the first t, up to ``rho``; only then does t grow. A centring that takes
+    ``max_newton`` steps ends the run (:data:`CENTRING_STALLED`). ``x_done`` receives
+    the last centred point at the full price; ``stats`` (Newton steps, final t, steps
+    not on the exact Hessian, final T, last decrement, last direction kind, the t of
+    ``x_done`` or 0); ``trace`` (rows: t, decrement, step, direction kind, price) the
+    first ``len(trace)`` Newton steps. With ``kappa > 0`` the cones carry multipliers
+    (:func:`cone_duals`, kept within a factor ``kappa`` of ``1 / h``) that weight their
+    Hessian terms; 0 gives the primal barrier's weights. Returns a status code.
     """
     P, Q, PS, p, q, ps, ra, rb, rs, D, free, ub, rest_start, rest_end = cons
     n1 = x.shape[0]
@@ -588,6 +639,12 @@ def barrier_run(
     shs = np.ones((nq, n1))
     shz = np.zeros((nq, n1, 3))
     ds = np.zeros((nq, n1))
+    zc = np.empty((P.shape[0], n))  # the cones' multipliers (primal-dual weights)
+    dzc = np.empty((P.shape[0], n))
+    if kappa > 0.0:
+        cone_duals(x, dx, 0.0, P, Q, PS, zc, dzc, kappa, to_boundary)
+    else:
+        zc = np.empty((0, n))
     i0, i1 = _rate_points(n, rest_start, rest_end)
     steps = 0
     convex_steps = 0
@@ -610,6 +667,7 @@ def barrier_run(
                 sgs,
                 shs,
                 shz,
+                zc,
             )
             kind = _direction(H, C, S, g, rhs, dx)
             if kind < 0:
@@ -666,6 +724,8 @@ def barrier_run(
                 stats[4], stats[5] = dec, kind
                 return _stop(stats, NO_PROGRESS, steps, t, convex_steps, T)
             prev = dec if a == 1.0 else math.inf
+            if zc.shape[0] > 0:
+                cone_duals(x, dx, a, P, Q, PS, zc, dzc, kappa, to_boundary)
             for k in range(n1):
                 x[k] += a * dx[k]
             if rho > 0.0:
