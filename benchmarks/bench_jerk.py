@@ -32,6 +32,7 @@ sys.path.insert(0, str(ROOT / "benchmarks"))
 from bench_plan import machine, two_object_sine  # noqa: E402
 
 import slipplan  # noqa: E402
+from slipplan.errors import SolverError  # noqa: E402
 
 #: The jerk limit, m/s^3: it binds on the benchmark course.
 MAX_JERK = 1.5
@@ -64,15 +65,25 @@ def timed(problem, backend: str | None, repeats: int):
 def row(label, problem, repeats: int, casadi_repeats: int) -> tuple[str, float]:
     """One markdown row: native against CasADi on ``problem``."""
     w, c, plan = timed(problem, None, repeats)
-    wc, cc, ref = timed(problem, "casadi", casadi_repeats)
+    try:
+        wc, cc, ref = timed(problem, "casadi", casadi_repeats)
+    except SolverError as err:  # the plan's own check refused IPOPT's profile
+        print(f"{label}: CasADi refused: {err}", file=sys.stderr)
+        wc, ref = float("nan"), None
     free = slipplan.plan(problem.with_robot(max_jerk=float("inf")))
     sol = plan.solution
     start = sol.timings.get("jerk_free_start", float("nan"))
+    if ref is None:
+        casadi = "refused | - | - | -"
+    else:
+        casadi = (
+            f"{1e3 * wc:.0f} | {ref.solution.iterations} | {ref.traversal_time:.6f} | "
+            f"{100 * (plan.traversal_time / ref.traversal_time - 1):+.5f} %"
+        )
     return (
         f"| {label} | {1e3 * w:.0f} | {1e3 * c:.0f} | {sol.jerk_solver} | {sol.newton_steps} | "
-        f"{1e3 * start:.1f} | {1e3 * wc:.0f} | {ref.solution.iterations} | "
-        f"{plan.traversal_time:.6f} | {ref.traversal_time:.6f} | "
-        f"{100 * (plan.traversal_time / ref.traversal_time - 1):+.5f} % | "
+        f"{1e3 * start:.1f} | {casadi.split(' | ', 2)[0]} | {casadi.split(' | ', 2)[1]} | "
+        f"{plan.traversal_time:.6f} | {casadi.split(' | ', 2)[2]} | "
         f"{100 * (plan.traversal_time / free.traversal_time - 1):+.1f} % |",
         w,
     )
