@@ -47,10 +47,12 @@ Each slack couples only to its own three points, so it is eliminated from the Ne
 system by its Schur complement (a rank-one update of a 3 x 3 block): the Hessian stays
 banded. The slacks left at the end (below :data:`SLACK_TOL` of their time, or the
 solve raises :class:`SolverError` and the backend falls back to CasADi) are removed by
-scaling the profile, which keeps every other constraint strict. Measured: IPOPT's
-optimum within 1e-7 (relative) on every case of ``benchmarks/bench_jerk.py``'s sweep
-(every bundled problem that is not a periodic lap, path- and wheel-jerk limits,
-waiter_tray at max_jerk 0.5 with jerk-free rates 1600 times the limit included). A
+scaling the profile, which keeps every other constraint strict. Measured on every
+case of ``benchmarks/bench_jerk.py``'s sweep (every bundled problem that is not a
+periodic lap, path-jerk limits 0.5-8, wheel-jerk limits 1-3): IPOPT's optimum within
+2e-7 (relative; native at most 6e-8 slower) wherever the plan's check accepts IPOPT's
+profile; on waiter_tray at max_jerk 0.5 (jerk-free rates 1600 times the limit) and 2
+it refuses it (jerk 0.012-0.016 % over the limit). A
 solve that does not converge is stopped early: a centring that takes
 :data:`MAX_NEWTON` Newton steps ends it, and :data:`MAX_STEPS` bounds the total.
 
@@ -78,10 +80,10 @@ direction a descent one). Rows, bounds and rates are linear or not convex and ke
 primal weights. Measured on bench_jerk's sweep (30 cases) and on waiter_tray at
 max_jerk 0.5 on grids of 80-1500 points: everything converges with the fraction 0.5-0.7
 (the sweep alone also with 0.9 and 0.99; 0.3 loses a sweep case, 0.9 and above lose
-the grids of 80-140 points), START_GAP 0.3-3, KAPPA 1e6-1e10, and with the slacks'
-price raised to RHO from 1 s/s per centring or (the default) at RHO from the start.
-With the primal weights (KAPPA = 0) the grids converge but the sweep loses
-waiter_tray at max_jerk 2, and at fractions 0.3 or 0.7 two cases.
+the grids of 80-120 points), START_GAP 0.3-3 and KAPPA 1e6-1e10, at 0.5 also with the
+slacks' price raised to RHO from 1 s/s per centring (the default prices them at RHO
+from the start). With the primal weights (KAPPA = 0) the grids converge but the sweep
+loses waiter_tray at max_jerk 2, and at fractions 0.3 or 0.7 two cases.
 
 **Numerics.** Every slack is formed without cancellation: a cone's ``P x_i + Q
 x_{i+1}`` (``P ~ -Q ~ 1/(2 Delta)``) as ``(P + Q) x_i + Q (x_{i+1} - x_i)``, where the
