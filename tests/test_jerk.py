@@ -240,3 +240,36 @@ def test_jerk_limit_lowers_the_servo_acceleration_overshoot_of_plan_and_tracked_
     # 1.96 m/s^2) within one period; jerk-limited by at most J h plus the ripple
     assert free[0] > 1.0 and free[1] > 1.0
     assert limited[0] < 0.5 * free[0] and limited[1] < 0.5 * free[1]
+
+
+@pytest.mark.parametrize("excess", [5e-5, 5e-4, 5e-3])
+def test_a_jerk_a_solver_tolerance_over_the_limit_is_scaled_within_it(excess):
+    """A profile whose jerk exceeds its limit by a solver's tolerance (IPOPT on
+    waiter_tray at max_jerk 2 came back 1.2e-4 over) is scaled, ``v^2 -> f v^2``, until
+    the jerk, re-evaluated here from v and a, is within the limit, at the cost of ``1 -
+    sqrt f`` of the time; beyond SCALE_EXCESS (1e-3) it is left to the check."""
+    import dataclasses
+
+    from slipplan.planning import SCALE_EXCESS, _hold_rates
+    from slipplan.planning.result import build_plan
+
+    J = 1.0
+    problem = line_problem(J, v_max=5.0)
+    plan = slipplan.plan(problem, grid_points=200)
+    peak = np.max(np.abs(independent_jerk(plan))) / J
+    g = ((1.0 + excess) / peak) ** (2.0 / 3.0)  # the jerk scales as (v^2)^1.5
+    over = dataclasses.replace(plan.solution, v2=plan.solution.v2 * g)
+    disc = plan.discretisation
+    sol, interior, _ = _hold_rates(disc, over, 0.0, 0.0, False, (1.0, 0, 0.0), None)
+    if excess > SCALE_EXCESS:
+        assert sol is over  # left as it was: the plan's check refuses it
+        return
+    held = build_plan(problem, disc, sol, backend="native", periodic=False)
+    jerk = np.max(np.abs(independent_jerk(held))) / J
+    assert 1.0 - 1e-6 <= jerk <= 1.0
+    f = sol.v2[1:-1] / over.v2[1:-1]  # at rest at both ends
+    np.testing.assert_allclose(f, f[0], rtol=1e-12)
+    v = np.sqrt(over.v2)
+    T_over = np.sum(2 * np.diff(plan.s) / (v[:-1] + v[1:]))
+    assert held.traversal_time == pytest.approx(T_over / math.sqrt(f[0]), rel=1e-9)
+    assert interior[0] == pytest.approx(math.sqrt(f[0]))

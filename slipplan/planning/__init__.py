@@ -34,6 +34,7 @@ from slipplan.planning.result import (
 from slipplan.problem import PlanSettings, Problem
 from slipplan.progress import activity
 from slipplan.settings import specs, unknown_key_message
+from slipplan.slipmodel import rate_values
 
 __all__ = ["plan", "BACKENDS", "Backend", "Plan", "ServoBudget", "Solution"]
 
@@ -226,6 +227,8 @@ def plan(
             solution, interior, util = _hold_inside_stages(
                 problem, disc, solution, cls, options, vs, ve, periodic, warm_start
             )
+        solution, interior, util = _hold_rates(disc, solution, vs, ve, periodic, interior,
+                                               util)
         status.step("checking the profile")
         return build_plan(problem, disc, solution, backend=name, periodic=periodic,
                           discretise_time=t_disc, interior=interior, util=util)
@@ -234,6 +237,42 @@ def plan(
 #: Excess over a bound inside the stages (relative) up to which :func:`_hold_inside_stages`
 #: scales the profile rather than tightening the stages and solving again.
 SCALE_EXCESS = 1e-3
+
+
+def _hold_rates(disc: Discretisation, solution: Solution, vs: float, ve: float,
+                periodic: bool, interior: tuple, util):
+    """Scale a profile whose rates (jerk) exceed their limits by a solver's tolerance.
+
+    An interior-point solver (IPOPT) meets the constraints between stages to its
+    tolerance in its own units, and the check recomputes the jerk from differences of
+    the stage accelerations over the time between stage middles, which amplifies that:
+    waiter_tray at max_jerk 2 came back 1.2e-4 over, above the check's
+    ``FEASIBILITY_TOL``. Where the profile may be scaled (at rest at both ends, or a
+    periodic lap), an excess of at most :data:`SCALE_EXCESS` is removed by ``v^2 -> f
+    v^2``: the path jerk and each wheel's scale by ``f^1.5`` (u by f, the times by
+    ``f^-0.5``), every load utilisation by f and the speed's by ``sqrt f`` (so the
+    interior peak reported is scaled by ``sqrt f``, an upper bound); it costs ``1 - sqrt
+    f`` of the time (4e-5 for that case). A larger excess is left to the check, which
+    refuses it.
+    """
+    rates = disc.rates
+    if rates is None or not (periodic or (vs == 0.0 and ve == 0.0)):
+        return solution, interior, util
+    x = np.maximum(np.asarray(solution.v2, dtype=float), 0.0)
+    u = np.diff(x) / (2.0 * disc.deltas)
+    values = rate_values(rates, u, x, disc.deltas, rest_start=not periodic and x[0] == 0.0,
+                         rest_end=not periodic and x[-1] == 0.0, periodic=periodic)
+    peak = float(np.max(np.abs(values) / rates.bound, initial=0.0))
+    if not 1.0 + 0.5 * INTERIOR_TOL < peak <= 1.0 + SCALE_EXCESS:
+        return solution, interior, util
+    f = ((1.0 - 0.25 * INTERIOR_TOL) / peak) ** (2.0 / 3.0)
+    solution = dataclasses.replace(
+        solution, v2=solution.v2 * f,
+        periodic_v2=None if solution.periodic_v2 is None else solution.periodic_v2 * f)
+    interior = (interior[0] * math.sqrt(f), *interior[1:])
+    if util is not None:
+        util = tuple((c * f, r * f, sp * math.sqrt(f)) for c, r, sp in util)
+    return solution, interior, util
 
 
 def _hold_inside_stages(problem, disc, solution, cls, options, vs, ve, periodic,
