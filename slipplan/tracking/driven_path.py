@@ -30,7 +30,7 @@ import numpy as np
 
 from slipplan.course import Course
 
-__all__ = ["DrivenPath", "PathMap", "SpeedSchedule", "resample_curvature"]
+__all__ = ["DrivenPath", "PathMap", "SpeedSchedule", "resample_curvature", "thin_samples"]
 
 #: Subdivisions of each sample interval when integrating the position.
 _POSITION_SUBSTEPS = 4
@@ -87,9 +87,7 @@ class DrivenPath(Course):
             kappa[-1] = kappa[0]
             lap = float(sigma[-1])
             wrap = min(_WRAP_SAMPLES, sigma.size - 2)
-            ext_s = np.concatenate(
-                [sigma[-1 - wrap : -1] - lap, sigma, sigma[1 : 1 + wrap] + lap]
-            )
+            ext_s = np.concatenate([sigma[-1 - wrap : -1] - lap, sigma, sigma[1 : 1 + wrap] + lap])
             ext_k = np.concatenate([kappa[-1 - wrap : -1], kappa, kappa[1 : 1 + wrap]])
             self._spline = Akima1DInterpolator(ext_s, ext_k)
         else:
@@ -261,3 +259,52 @@ def resample_curvature(sigma, kappa, step: float) -> tuple[np.ndarray, np.ndarra
     n = max(5, math.ceil(length / step) + 1)
     grid = np.linspace(0.0, length, n)
     return grid, np.interp(grid, sigma, kappa)
+
+
+def thin_samples(sigma, kappa, spacing: float) -> tuple[np.ndarray, np.ndarray]:
+    """The curvature samples themselves, thinned where they crowd closer than ``spacing``.
+
+    The dry run samples the driven curvature once per control period, at the control
+    instants; the curvature rate the objects feel over a period is the chord slope
+    between two such samples (the servo's mean yaw acceleration,
+    :func:`slipplan.slipmodel.servo_ripple`). An interpolant through the samples
+    themselves keeps that chord slope wherever the guidance's curvature rate bends
+    sharply (a course joint fed forward, the projection racing round the inside of a
+    bend at a large cross-track error); a resampling onto a grid coarser than the
+    samples rounds such a bend off, and the plan then budgets less yaw acceleration than
+    the robot makes (measured: 2.7 % less at a look-ahead of 0.4 m on the round course).
+    Only where the robot drives slowly (at the start, at stops) do the samples crowd,
+    and there one is kept at least every ``spacing``.
+
+    Parameters
+    ----------
+    sigma : array_like
+        Non-decreasing arc lengths, m, starting at 0.
+    kappa : array_like
+        Curvature at them, 1/m.
+    spacing : float
+        Least distance between two kept samples, m (the last sample is always kept).
+
+    Returns
+    -------
+    sigma, kappa : ndarray
+        The kept samples (at least 5: a piece shorter than ``5 spacing`` is resampled
+        uniformly, :func:`resample_curvature`).
+    """
+    sigma = np.asarray(sigma, dtype=float)
+    kappa = np.asarray(kappa, dtype=float)
+    length = float(sigma[-1])
+    if length < 5.0 * spacing:
+        return resample_curvature(sigma, kappa, length / 4.0)
+    keep = np.zeros(sigma.size, dtype=bool)
+    last = -math.inf
+    for i, s in enumerate(sigma):
+        if s - last >= spacing:
+            keep[i] = True
+            last = s
+    # The end sample replaces a kept one closer to it than the spacing.
+    tail = np.flatnonzero(keep)[-1]
+    if length - sigma[tail] < spacing and tail > 0:
+        keep[tail] = False
+    keep[-1] = True
+    return sigma[keep], kappa[keep]

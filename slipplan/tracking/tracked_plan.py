@@ -53,13 +53,13 @@ from slipplan.tracking.driven_path import (
     DrivenPath,
     PathMap,
     SpeedSchedule,
-    resample_curvature,
+    thin_samples,
 )
 
 __all__ = [
     "PATH_ITERATIONS",
     "PATH_TOLERANCE",
-    "PATH_STEP",
+    "PATH_SPACING",
     "SCHEDULE_UPDATES",
     "WHEEL_HEADROOM",
     "SCHEDULE_WINDOW",
@@ -95,9 +95,11 @@ SCHEDULE_UPDATES = 2
 PATH_TOLERANCE = 1e-3
 #: Points of the progress grid on which two predictions are compared.
 _CHANGE_POINTS = 2000
-#: Spacing of the driven path's curvature samples, m (at most; also at most a twentieth
-#: of the look-ahead, which sets the length over which the guidance bends the path).
-PATH_STEP = 0.005
+#: Least spacing of the driven path's curvature samples, m. The path is interpolated
+#: through the dry run's own samples, one per control period (thin_samples), so that its
+#: curvature rate is the one the robot drives between two control instants; only where
+#: the robot is slow do the samples crowd, and there one is kept every PATH_SPACING.
+PATH_SPACING = 1e-4
 #: A speed-scheduled look-ahead is scheduled on the planned speed averaged over this
 #: many look-aheads L0 of progress (see lookahead_schedule).
 SCHEDULE_WINDOW = 1.0
@@ -440,13 +442,15 @@ def _plans_on(
     return first, None
 
 
-def _piece(run, p0: float, p1: float, step: float):
+def _piece(run, p0: float, p1: float, spacing: float):
     """Driven-path samples over progress ``[p0, p1]`` of a dry run.
 
     Returns
     -------
     sigma, kappa : ndarray
-        A uniform grid of arc length from 0 (m) and the curvature on it (1/m).
+        The arc length from 0 (m) of the run's samples, one per control instant, thinned
+        where they crowd closer than ``spacing`` (:func:`thin_samples`), and the
+        curvature at them (1/m).
     path_map : PathMap
         Progress from ``p0`` -> arc length from the piece's start.
     pose : tuple
@@ -473,7 +477,7 @@ def _piece(run, p0: float, p1: float, step: float):
         [[np.interp(p0, progress, kappa)], kappa[inside], [np.interp(p1, progress, kappa)]]
     )
     map_p = np.concatenate([[p0], progress[inside], [p1]]) - p0
-    grid, kap = resample_curvature(sig_piece, kap_piece, step)
+    grid, kap = thin_samples(sig_piece, kap_piece, spacing)
     pose = tuple(float(np.interp(p0, progress, c)) for c in (x, y, th))
     return grid, kap, PathMap(map_p, sig_piece), pose
 
@@ -512,7 +516,7 @@ def predict_driven_paths(problem: Problem, settings: TrackingSettings, plans: Tr
     )
     if not run.completed:
         return None
-    step = min(PATH_STEP, settings.lookahead / 20.0)
+    step = PATH_SPACING
     if not closed:
         grid, kap, first_map, pose = _piece(run, 0.0, float(np.max(run.s)), step)
         return DrivenPath(grid, kap, pose), first_map, None, None
@@ -539,22 +543,36 @@ def lookahead_schedule(
     average), the driven path has no such kinks, and it depends on the plan only as
     much as a constant look-ahead's does.
 
+    On a closed course the average runs on across every seam: over the first lap into
+    the periodic lap after it, and over a periodic lap into the next (the average
+    wraps round the periodic lap), so that L has no jump at a seam. (An average that
+    stopped at the end of the second lap, as it once did, left L a few millimetres off
+    there: the driven periodic lap did not close, the seam of its curvature then had a
+    step that the plan budgeted as a spike of curvature rate, and a run of more laps
+    met a jump of L, and of curvature, at every seam.)
+
     Returns
     -------
     SpeedSchedule
-        Over one course length (open course), or the first lap and one periodic lap
-        after it (closed course).
+        Over one course length (open course), or (closed course) the first lap, the
+        lap after it and a periodic lap, which repeats.
     """
     from scipy.ndimage import uniform_filter1d
 
     L = problem.course.length
     closed = problem.course.closed
-    span = 2.0 * L if closed else L
-    n = max(_SCHEDULE_MIN_POINTS, math.ceil(span / _SCHEDULE_STEP) + 1)
-    grid = np.linspace(0.0, span, n)
+    per_lap = max(_SCHEDULE_MIN_POINTS, math.ceil(L / _SCHEDULE_STEP))
+    laps = 3 if closed else 1
+    grid = np.linspace(0.0, laps * L, laps * per_lap + 1)
     speed = np.array([plans.speed_at_progress(float(p), L) for p in grid])
     width = max(1, round(SCHEDULE_WINDOW * settings.lookahead / (grid[1] - grid[0])))
     smooth = uniform_filter1d(speed, size=width, mode="nearest")
+    if closed:
+        # The third lap: the periodic lap's average wrapped round it, which is the
+        # second lap's average near the seam between them, and repeats.
+        lap = speed[2 * per_lap : 3 * per_lap]
+        smooth[2 * per_lap : 3 * per_lap] = uniform_filter1d(lap, size=width, mode="wrap")
+        smooth[-1] = smooth[2 * per_lap]
     return SpeedSchedule(grid, smooth, L if closed else None)
 
 
