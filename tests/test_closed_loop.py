@@ -422,3 +422,94 @@ def test_admissible_interval_is_checked_at_the_middle_of_the_coming_period(perio
             assert worst == pytest.approx(1.0, rel=1e-7)
         checked += 1
     assert checked >= 20
+
+
+# ---------------------------------------------------------------------------
+# A tight closed loop with a speed-scheduled look-ahead, over three laps: every seam.
+
+
+def _budgeted_utilisation(plan, name: str, margin: float) -> np.ndarray:
+    """The friction utilisation the plan budgets for one object at its grid points, as
+    its own constraints (with the servo ripple) state it against the nominal mu."""
+    from slipplan.planning.result import stage_utilisation
+
+    disc = plan.discretisation
+    u = np.diff(plan.v**2) / (2.0 * np.diff(plan.s))
+    (c0, _, _), (c1, _, _) = stage_utilisation(disc, u, plan.v**2)
+    cols = [j for j, lab in enumerate(disc.start.cone_label) if lab == f"friction:{name}"]
+    util = np.zeros(len(plan.s))
+    util[:-1] = c0[:, cols].max(axis=1)
+    util[1:] = np.maximum(util[1:], c1[:, cols].max(axis=1))
+    return util / margin
+
+
+def test_plan_keeps_its_budget_across_the_seams_of_a_tight_loop():
+    # A 3.9 m rounded rectangle (0.3 m corners), the paper's block and look-ahead
+    # L = 0.07 + 1.9 V^2, three laps (about 14 s to plan and run). The look-ahead is
+    # scheduled on the planned speed averaged over L0; that average used to stop at the
+    # end of the second lap, so L jumped by 1.9 mm at every seam after it: the block
+    # slipped in the third lap (peak utilisation 1.18), and the driven periodic lap did
+    # not close.
+    corner = [
+        {"type": "clothoid", "length": 0.15, "curvature_end": 1.0 / 0.3},
+        {"type": "arc", "radius": 0.3, "angle": math.pi / 2 - 0.5},
+        {"type": "clothoid", "length": 0.15, "curvature_end": 0.0},
+    ]
+    sides = [{"type": "line", "length": a} for a in (0.2, 0.1, 0.2, 0.1)]
+    doc = {
+        "course": {
+            "type": "segments",
+            "closed": True,
+            "segments": [seg for side in sides for seg in (side, *corner)],
+        },
+        "robot": {"tread": 0.3, "max_wheel_speed": 1.0},
+        "objects": [
+            {
+                "name": "block",
+                "position": [-0.05, 0.1],
+                "mu_static": 0.025,
+                "mu_kinetic": 0.02,
+                "mass": 0.5,
+            }
+        ],
+        "tracking": {"lookahead": 0.07, "lookahead_gain": 1.9, "laps": 3},
+    }
+    problem = parse_problem(doc)
+    plans = tracked_plans(problem)
+    L = problem.course.length
+    # The schedule has no step at any seam.
+    for k in (1, 2, 3):
+        assert plans.lookahead_speed(k * L + 1e-9) == pytest.approx(
+            plans.lookahead_speed(k * L - 1e-9), abs=1e-6
+        )
+    run = simulate(problem, "plan", plans=plans, limiter=False)
+    m = run.metrics()
+    assert m["completed"] and m["slip_events"] == 0
+    assert m["max_friction_utilisation"] <= 1.0
+    # What the block feels in each control period against what the tracked plan budgets
+    # over the same stretch of its path, where the plan uses half the budget or more:
+    # within 0.5 % (the run's control instants do not fall where the prediction's did).
+    util = {
+        id(p): _budgeted_utilisation(p, "block", plans.friction_margin)
+        for p in (plans.first, plans.periodic)
+    }
+    trace = run.objects[0]
+    worst, counted = 0.0, 0
+    for k in range(1, len(run.t)):
+        plan, a = plans.plan_at(run.s[k - 1], L)
+        plan2, b = plans.plan_at(run.s[k], L)
+        if plan2 is not plan:
+            b = float(plan.s[-1])
+        lo, hi = sorted((a, b))
+        inside = (plan.s >= lo) & (plan.s <= hi)
+        u = util[id(plan)]
+        expected = max(
+            np.interp(lo, plan.s, u),
+            np.interp(hi, plan.s, u),
+            u[inside].max() if inside.any() else 0.0,
+        )
+        if expected >= 0.5:
+            counted += 1
+            worst = max(worst, trace.utilisation[k] / expected)
+    assert counted > 500
+    assert worst <= 1.005

@@ -28,7 +28,20 @@ where it acts, instead of a blanket factor on mu:
    look-ahead), so the prediction is repeated until the path's curvature changes by
    less than :data:`PATH_TOLERANCE` of its largest value (at most
    :data:`PATH_ITERATIONS` predictions). A speed-scheduled look-ahead is scheduled on
-   the planned speed the path was predicted with (:func:`lookahead_schedule`).
+   the planned speed the path was predicted with (:func:`lookahead_schedule`). The
+   path is interpolated through the dry run's own samples, one per control period
+   (:func:`~slipplan.tracking.driven_path.thin_samples`).
+
+   Not modelled: where the run's control instants fall. The run's speed differs from
+   the prediction's by the last prediction's change, which moves its control instants
+   along the path by up to a whole period, so a period that straddles a sharp bend of
+   the guidance's curvature rate (a course joint fed forward by the ``"course"``
+   guidance; the projection racing round the inside of a bend at a large cross-track)
+   feels a mean curvature rate between the two sides', not the prediction's. Measured:
+   1 slip event at a look-ahead of 0.4 m on paper_round (cross-track 240 mm), and with
+   the ``"course"`` guidance at the default 10 ms period on a line into a clothoid. A
+   budget for it would impose each constraint at both ends of the band of curvature
+   rates a period can see there, which the planner does not offer.
 
 A tracking margin on mu (``[tracking].plan_friction_margin``) is still available for
 what a model cannot know (friction that varies, pose noise), and is reported as the
