@@ -334,17 +334,15 @@ def test_speed_scheduled_lookahead_follows_l0_plus_c_v2(paper_sine, scheduled_pl
     assert np.median(np.abs(scheduled - run.v)) <= 0.05 * np.max(run.v)
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="known weakness (benchmarks/README, robustness): with a speed-scheduled "
-    "look-ahead on paper_sine the driven-path prediction has not converged when it "
-    "stops (more predictions move the plan from 10.44 s to 10.12 s), and with an exact "
-    "backend (native, CasADi) the block creeps in the final braking, peak utilisation "
-    "1.004; TOPP-RA's inscribed polygons (0.12 %) hid it",
-)
 def test_speed_scheduled_lookahead_plan_does_not_slip(scheduled_plan_run):
+    # With the native backend the block used to creep in the final braking (peak
+    # utilisation 1.004) while the driven path was resampled onto a 5 mm grid; on the
+    # dry run's own samples it holds (0.998). The prediction still stops before it has
+    # converged (more predictions move the plan from 10.44 s to 10.12 s).
     _, run = scheduled_plan_run
-    assert run.metrics()["slip_events"] == 0
+    m = run.metrics()
+    assert m["slip_events"] == 0
+    assert m["max_friction_utilisation"] <= 1.0
 
 
 # ---------------------------------------------------------------------------
