@@ -37,8 +37,11 @@ PLAN_TRACKED_TOLERANCE = 0.01
 
 def block_problem(px=0.0, py=0.0, mu=0.3, mu_k=None, course=None, tray=None, **obj_kw):
     obj = CarriedObject(
-        name="block", position=(px, py), mu_static=mu,
-        mu_kinetic=0.8 * mu if mu_k is None else mu_k, **obj_kw
+        name="block",
+        position=(px, py),
+        mu_static=mu,
+        mu_kinetic=0.8 * mu if mu_k is None else mu_k,
+        **obj_kw,
     )
     return Problem(
         course=course or Line(3.0),
@@ -71,8 +74,9 @@ def test_object_stays_put_below_static_friction():
 def test_breakaway_slides_at_the_closed_form_rate_and_sticks_again():
     mu_s, mu_k = 0.3, 0.2
     # never lost: the closed form is checked over a longer slide than max_slip_distance
-    bank = ObjectBank(block_problem(0.1, 0.05, mu_s, mu_k).with_tracking(
-        max_slip_distance=math.inf))
+    bank = ObjectBank(
+        block_problem(0.1, 0.05, mu_s, mu_k).with_tracking(max_slip_distance=math.inf)
+    )
     n1, n2 = 500, 2000
     a = 1.2 * mu_s * G
     rel = (1.2 * mu_s - mu_k) * G  # relative acceleration of the sliding object, m/s^2
@@ -258,15 +262,14 @@ def test_runs_are_compared_with_the_nominal_plan_and_report_the_tracking_margin(
     # With the robot's actuation and path ignored, a tracking margin m scales every
     # acceleration of the tracked plan by 1/m, so its time by sqrt(m).
     margin = 1.2
-    run = simulate(paper_sine, "plan", plan_friction_margin=margin, plan_path="course",
-                   plan_servo_ripple=False)
+    run = simulate(
+        paper_sine, "plan", plan_friction_margin=margin, plan_path="course", plan_servo_ripple=False
+    )
     m = run.metrics()
     assert m["tracking_margin"] == margin and run.plan_friction_margin == margin
     assert m["reference_time_s"] == pytest.approx(plain.traversal_time, rel=1e-8)
-    assert m["tracked_time_s"] == pytest.approx(plain.traversal_time * math.sqrt(margin),
-                                                rel=2e-3)
-    assert m["time_ratio"] == pytest.approx(m["completion_time_s"] / plain.traversal_time,
-                                            rel=1e-5)
+    assert m["tracked_time_s"] == pytest.approx(plain.traversal_time * math.sqrt(margin), rel=2e-3)
+    assert m["time_ratio"] == pytest.approx(m["completion_time_s"] / plain.traversal_time, rel=1e-5)
 
 
 # ---------------------------------------------------------------------------
@@ -357,8 +360,10 @@ def test_limiter_bounds_are_eq25_intersected_over_objects():
     lim = Limiter(two, epsilon=0.0, d_negative="paper", horizon=0.05)
     k, dk, v = 2.0, 1.5, 0.3
     b = lim.bounds(k, dk, v)
-    each = [sm.slip_free_accel_bounds(k, dk, v, o.position[0], o.position[1], o.mu_static, G)
-            for o in two.objects]
+    each = [
+        sm.slip_free_accel_bounds(k, dk, v, o.position[0], o.position[1], o.mu_static, G)
+        for o in two.objects
+    ]
     assert b.feasible
     assert b.dvdt_max == pytest.approx(min(float(e.dvdt_max) for e in each))
     assert b.dvdt_min == pytest.approx(max(float(e.dvdt_min) for e in each))
@@ -467,8 +472,12 @@ def test_bad_settings_name_the_key(paper_sine):
 def test_tracking_keys_in_a_file(write_problem):
     from conftest import BASE
 
-    p = load_problem(write_problem(BASE + "[tracking]\nplan_friction_margin = 1.3\n"
-                                   "curvature_accel = 0.5\nplan_epsilon = 0.0\n"))
+    p = load_problem(
+        write_problem(
+            BASE + "[tracking]\nplan_friction_margin = 1.3\n"
+            "curvature_accel = 0.5\nplan_epsilon = 0.0\n"
+        )
+    )
     assert p.tracking.plan_friction_margin == 1.3 and p.tracking.curvature_accel == 0.5
     with pytest.raises(ProblemError, match=r"tracking\.plan_friction_margin.*>= 1"):
         load_problem(write_problem(BASE + "[tracking]\nplan_friction_margin = 0.9\n"))
@@ -531,11 +540,24 @@ def test_compare_runs_three_controllers_on_equal_terms(paper_sine):
 # ---------------------------------------------------------------------------
 def test_cli_simulate_writes_csv_plot_and_json(tmp_path, capsys):
     out = {k: tmp_path / f"run.{k}" for k in ("csv", "png", "json")}
-    code = main([
-        "simulate", str(PAPER_SINE), "--controller", "greedy", "--limiter", "off",
-        "--stop-time", "8.0", "--csv", str(out["csv"]), "--plot", str(out["png"]),
-        "--json", str(out["json"]),
-    ])
+    code = main(
+        [
+            "simulate",
+            str(PAPER_SINE),
+            "--controller",
+            "greedy",
+            "--limiter",
+            "off",
+            "--stop-time",
+            "8.0",
+            "--csv",
+            str(out["csv"]),
+            "--plot",
+            str(out["png"]),
+            "--json",
+            str(out["json"]),
+        ]
+    )
     assert code == 0
     printed = capsys.readouterr().out
     assert "greedy (limiter off)" in printed and "slip event" in printed
@@ -568,8 +590,10 @@ def test_cli_compare_prints_a_table_and_writes_a_list(tmp_path, capsys):
     [
         (["--lookahead", "abc"], "--lookahead: expected a number (m), got 'abc'"),
         (["--lookahead", "-0.1"], "--lookahead: must be >= 0.0001 and <= 100 (m), got -0.1"),
-        (["--lookahead", "nan"],
-         "--lookahead: must be a finite number >= 0.0001 and <= 100 (m), got nan"),
+        (
+            ["--lookahead", "nan"],
+            "--lookahead: must be a finite number >= 0.0001 and <= 100 (m), got nan",
+        ),
         (["--lookahead", "0"], "--lookahead: must be >= 0.0001 and <= 100 (m), got 0.0"),
         (["--laps", "0"], "--laps: must be >= 1 and <= 1000 (laps), got 0"),
         (["--laps", "2"], "tracking.laps: laps only apply to a closed course"),
@@ -629,8 +653,9 @@ def test_speed_ramp_requests_the_greedy_acceleration():
     dt, tau, a = problem.tracking.control_period, problem.tracking.servo_time_constant, 0.2
     expected = {"time": a, "speed": a * tau * (1 - math.exp(-dt / tau)) / dt}
     for ramp, accel in expected.items():
-        run = simulate(problem, "greedy", limiter=False, greedy_ramp=ramp, greedy_accel=a,
-                       stop_distance=4.0)
+        run = simulate(
+            problem, "greedy", limiter=False, greedy_ramp=ramp, greedy_accel=a, stop_distance=4.0
+        )
         window = (run.t > 1.0) & (run.t < 4.0)
         slope = np.polyfit(run.t[window], run.v[window], 1)[0]
         assert slope == pytest.approx(accel, rel=5e-3), ramp
