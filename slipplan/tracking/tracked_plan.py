@@ -127,6 +127,10 @@ REFINE_ROUNDS_DEFAULT = REFINE_ROUNDS
 #: Relative back-off from the fastest reachable end speed of a first lap (toppra's
 #: forward pass trims each step by a hair and may miss the exact top of its set).
 _END_BACKOFF = 1e-4
+#: Progress past the seam over which a closed course's first-lap path is sampled, m.
+_SEAM_OVERLAP = 0.05
+#: Halvings of the bisection for the first lap's end speed when the reach fails.
+_END_BISECTIONS = 6
 #: Friction scale of the dry run's objects: enough that nothing slips.
 _DRY_FRICTION = 1e6
 #: Speed under which the driven curvature is taken from the guidance command rather
@@ -329,9 +333,34 @@ def _standing_start(problem: Problem, backend: str | None, seam: float, **option
         disc = discretise(problem, settings, servo=options.get("servo"), grid=options.get("grid"))
         reach = max_end_speed(disc, 0.0, problem.options_for("toppra").polygon_sides)
         v_end = min(seam, reach) * (1.0 - _END_BACKOFF)
-        return _plan_holding_between(
-            problem, backend, v_start=0.0, v_end=v_end, periodic=False, **options
-        )
+        try:
+            return _plan_holding_between(
+                problem, backend, v_start=0.0, v_end=v_end, periodic=False, **options
+            )
+        except (InfeasibleError, SolverError):
+            # The reach is that of the grid points; the planner's check inside the
+            # stages can tighten the last stages below it (a sharp bend of the driven
+            # path's curvature rate there): bisect for the fastest end it holds.
+            return _fastest_end(problem, backend, v_end, options)
+
+
+def _fastest_end(problem: Problem, backend: str | None, high: float, options: dict):
+    """The first lap ending at the fastest speed under ``high`` (m/s) that the planner
+    holds, to within :data:`_END_BISECTIONS` halvings (ending at rest always holds)."""
+    best = _plan_holding_between(
+        problem, backend, v_start=0.0, v_end=0.0, periodic=False, **options
+    )
+    low = 0.0
+    for _ in range(_END_BISECTIONS):
+        mid = 0.5 * (low + high)
+        try:
+            best = _plan_holding_between(
+                problem, backend, v_start=0.0, v_end=mid, periodic=False, **options
+            )
+            low = mid
+        except (InfeasibleError, SolverError):
+            high = mid
+    return best
 
 
 def midpoint_utilisation(plan) -> np.ndarray:
@@ -535,9 +564,12 @@ def predict_driven_paths(problem: Problem, settings: TrackingSettings, plans: Tr
         return DrivenPath(grid, kap, pose), first_map, None, None
     # The first plan covers the first lap; the periodic lap is the second, which the dry
     # run drives with the periodic plan.
-    g1, k1, first_map, pose1 = _piece(run, 0.0, L, step)
+    # The first lap's path runs on a little into the second lap, so that its curvature
+    # rate at the seam is the one the robot drives across it (a path cut at the seam
+    # would have its end extrapolated from the last samples alone).
+    g1, k1, first_map, pose1 = _piece(run, 0.0, L + _SEAM_OVERLAP, step)
     g2, k2, m2, pose2 = _piece(run, L, 2.0 * L, step)
-    first = DrivenPath(g1, k1, pose1)
+    first = DrivenPath(g1, k1, pose1, length=min(first_map(L), float(g1[-1])))
     lap = DrivenPath(g2, k2, pose2, closed=True)
     return first, first_map, lap, m2
 
