@@ -28,7 +28,20 @@ where it acts, instead of a blanket factor on mu:
    look-ahead), so the prediction is repeated until the path's curvature changes by
    less than :data:`PATH_TOLERANCE` of its largest value (at most
    :data:`PATH_ITERATIONS` predictions). A speed-scheduled look-ahead is scheduled on
-   the planned speed the path was predicted with (:func:`lookahead_schedule`).
+   the planned speed the path was predicted with (:func:`lookahead_schedule`). The
+   path is interpolated through the dry run's own samples, one per control period
+   (:func:`~slipplan.tracking.driven_path.thin_samples`).
+
+   Not modelled: where the run's control instants fall. The run's speed differs from
+   the prediction's by the last prediction's change, which moves its control instants
+   along the path by up to a whole period, so a period that straddles a sharp bend of
+   the guidance's curvature rate (a course joint fed forward by the ``"course"``
+   guidance; the projection racing round the inside of a bend at a large cross-track)
+   feels a mean curvature rate between the two sides', not the prediction's. Measured:
+   1 slip event at a look-ahead of 0.4 m on paper_round (cross-track 240 mm), and with
+   the ``"course"`` guidance at the default 10 ms period on a line into a clothoid. A
+   budget for it would impose each constraint at both ends of the band of curvature
+   rates a period can see there, which the planner does not offer.
 
 A tracking margin on mu (``[tracking].plan_friction_margin``) is still available for
 what a model cannot know (friction that varies, pose noise), and is reported as the
@@ -53,13 +66,13 @@ from slipplan.tracking.driven_path import (
     DrivenPath,
     PathMap,
     SpeedSchedule,
-    resample_curvature,
+    thin_samples,
 )
 
 __all__ = [
     "PATH_ITERATIONS",
     "PATH_TOLERANCE",
-    "PATH_STEP",
+    "PATH_SPACING",
     "SCHEDULE_UPDATES",
     "WHEEL_HEADROOM",
     "SCHEDULE_WINDOW",
@@ -95,9 +108,11 @@ SCHEDULE_UPDATES = 2
 PATH_TOLERANCE = 1e-3
 #: Points of the progress grid on which two predictions are compared.
 _CHANGE_POINTS = 2000
-#: Spacing of the driven path's curvature samples, m (at most; also at most a twentieth
-#: of the look-ahead, which sets the length over which the guidance bends the path).
-PATH_STEP = 0.005
+#: Least spacing of the driven path's curvature samples, m. The path is interpolated
+#: through the dry run's own samples, one per control period (thin_samples), so that its
+#: curvature rate is the one the robot drives between two control instants; only where
+#: the robot is slow do the samples crowd, and there one is kept every PATH_SPACING.
+PATH_SPACING = 1e-4
 #: A speed-scheduled look-ahead is scheduled on the planned speed averaged over this
 #: many look-aheads L0 of progress (see lookahead_schedule).
 SCHEDULE_WINDOW = 1.0
@@ -112,6 +127,10 @@ REFINE_ROUNDS_DEFAULT = REFINE_ROUNDS
 #: Relative back-off from the fastest reachable end speed of a first lap (toppra's
 #: forward pass trims each step by a hair and may miss the exact top of its set).
 _END_BACKOFF = 1e-4
+#: Progress past the seam over which a closed course's first-lap path is sampled, m.
+_SEAM_OVERLAP = 0.05
+#: Halvings of the bisection for the first lap's end speed when the reach fails.
+_END_BISECTIONS = 6
 #: Friction scale of the dry run's objects: enough that nothing slips.
 _DRY_FRICTION = 1e6
 #: Speed under which the driven curvature is taken from the guidance command rather
@@ -314,9 +333,34 @@ def _standing_start(problem: Problem, backend: str | None, seam: float, **option
         disc = discretise(problem, settings, servo=options.get("servo"), grid=options.get("grid"))
         reach = max_end_speed(disc, 0.0, problem.options_for("toppra").polygon_sides)
         v_end = min(seam, reach) * (1.0 - _END_BACKOFF)
-        return _plan_holding_between(
-            problem, backend, v_start=0.0, v_end=v_end, periodic=False, **options
-        )
+        try:
+            return _plan_holding_between(
+                problem, backend, v_start=0.0, v_end=v_end, periodic=False, **options
+            )
+        except (InfeasibleError, SolverError):
+            # The reach is that of the grid points; the planner's check inside the
+            # stages can tighten the last stages below it (a sharp bend of the driven
+            # path's curvature rate there): bisect for the fastest end it holds.
+            return _fastest_end(problem, backend, v_end, options)
+
+
+def _fastest_end(problem: Problem, backend: str | None, high: float, options: dict):
+    """The first lap ending at the fastest speed under ``high`` (m/s) that the planner
+    holds, to within :data:`_END_BISECTIONS` halvings (ending at rest always holds)."""
+    best = _plan_holding_between(
+        problem, backend, v_start=0.0, v_end=0.0, periodic=False, **options
+    )
+    low = 0.0
+    for _ in range(_END_BISECTIONS):
+        mid = 0.5 * (low + high)
+        try:
+            best = _plan_holding_between(
+                problem, backend, v_start=0.0, v_end=mid, periodic=False, **options
+            )
+            low = mid
+        except (InfeasibleError, SolverError):
+            high = mid
+    return best
 
 
 def midpoint_utilisation(plan) -> np.ndarray:
@@ -440,13 +484,15 @@ def _plans_on(
     return first, None
 
 
-def _piece(run, p0: float, p1: float, step: float):
+def _piece(run, p0: float, p1: float, spacing: float):
     """Driven-path samples over progress ``[p0, p1]`` of a dry run.
 
     Returns
     -------
     sigma, kappa : ndarray
-        A uniform grid of arc length from 0 (m) and the curvature on it (1/m).
+        The arc length from 0 (m) of the run's samples, one per control instant, thinned
+        where they crowd closer than ``spacing`` (:func:`thin_samples`), and the
+        curvature at them (1/m).
     path_map : PathMap
         Progress from ``p0`` -> arc length from the piece's start.
     pose : tuple
@@ -473,7 +519,7 @@ def _piece(run, p0: float, p1: float, step: float):
         [[np.interp(p0, progress, kappa)], kappa[inside], [np.interp(p1, progress, kappa)]]
     )
     map_p = np.concatenate([[p0], progress[inside], [p1]]) - p0
-    grid, kap = resample_curvature(sig_piece, kap_piece, step)
+    grid, kap = thin_samples(sig_piece, kap_piece, spacing)
     pose = tuple(float(np.interp(p0, progress, c)) for c in (x, y, th))
     return grid, kap, PathMap(map_p, sig_piece), pose
 
@@ -515,15 +561,18 @@ def predict_driven_paths(problem: Problem, settings: TrackingSettings, plans: Tr
     )
     if not run.completed:
         return None
-    step = min(PATH_STEP, settings.lookahead / 20.0)
+    step = PATH_SPACING
     if not closed:
         grid, kap, first_map, pose = _piece(run, 0.0, float(np.max(run.s)), step)
         return DrivenPath(grid, kap, pose), first_map, None, None
     # The first plan covers the first lap; the periodic lap is the second, which the dry
     # run drives with the periodic plan.
-    g1, k1, first_map, pose1 = _piece(run, 0.0, L, step)
+    # The first lap's path runs on a little into the second lap, so that its curvature
+    # rate at the seam is the one the robot drives across it (a path cut at the seam
+    # would have its end extrapolated from the last samples alone).
+    g1, k1, first_map, pose1 = _piece(run, 0.0, L + _SEAM_OVERLAP, step)
     g2, k2, m2, pose2 = _piece(run, L, 2.0 * L, step)
-    first = DrivenPath(g1, k1, pose1)
+    first = DrivenPath(g1, k1, pose1, length=min(first_map(L), float(g1[-1])))
     lap = DrivenPath(g2, k2, pose2, closed=True)
     return first, first_map, lap, m2
 
@@ -542,22 +591,36 @@ def lookahead_schedule(
     average), the driven path has no such kinks, and it depends on the plan only as
     much as a constant look-ahead's does.
 
+    On a closed course the average runs on across every seam: over the first lap into
+    the periodic lap after it, and over a periodic lap into the next (the average
+    wraps round the periodic lap), so that L has no jump at a seam. (An average that
+    stopped at the end of the second lap, as it once did, left L a few millimetres off
+    there: the driven periodic lap did not close, the seam of its curvature then had a
+    step that the plan budgeted as a spike of curvature rate, and a run of more laps
+    met a jump of L, and of curvature, at every seam.)
+
     Returns
     -------
     SpeedSchedule
-        Over one course length (open course), or the first lap and one periodic lap
-        after it (closed course).
+        Over one course length (open course), or (closed course) the first lap, the
+        lap after it and a periodic lap, which repeats.
     """
     from scipy.ndimage import uniform_filter1d
 
     L = problem.course.length
     closed = problem.course.closed
-    span = 2.0 * L if closed else L
-    n = max(_SCHEDULE_MIN_POINTS, math.ceil(span / _SCHEDULE_STEP) + 1)
-    grid = np.linspace(0.0, span, n)
+    per_lap = max(_SCHEDULE_MIN_POINTS, math.ceil(L / _SCHEDULE_STEP))
+    laps = 3 if closed else 1
+    grid = np.linspace(0.0, laps * L, laps * per_lap + 1)
     speed = np.array([plans.speed_at_progress(float(p), L) for p in grid])
     width = max(1, round(SCHEDULE_WINDOW * settings.lookahead / (grid[1] - grid[0])))
     smooth = uniform_filter1d(speed, size=width, mode="nearest")
+    if closed:
+        # The third lap: the periodic lap's average wrapped round it, which is the
+        # second lap's average near the seam between them, and repeats.
+        lap = speed[2 * per_lap : 3 * per_lap]
+        smooth[2 * per_lap : 3 * per_lap] = uniform_filter1d(lap, size=width, mode="wrap")
+        smooth[-1] = smooth[2 * per_lap]
     return SpeedSchedule(grid, smooth, L if closed else None)
 
 
