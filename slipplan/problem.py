@@ -227,9 +227,12 @@ class TrackingSettings(Settings):
     replan_window : float or None
         ``replan``: how far ahead each replanning plans, m, to rest at the window's end
         (a receding horizon); ``None`` (default): to the end of the course.
-    replan_friction_scale : float
+    replan_friction_scale : float or dict of str to float
         ``replan``: the friction the controller believes at the start of the leg, as a
-        fraction of the file's (the user's estimate of today's tray), dimensionless.
+        fraction of the file's (the user's estimate of today's tray), dimensionless; or a
+        table by object name, as ``friction_scale`` (``{cup1 = 0.8}``: the user knows
+        that glass is wet), which plans each object at its own value and, when they
+        differ and ``replan_learn`` is on, needs ``replan_learn_scope = "object"``.
     replan_learn : bool
         ``replan``: lower the friction estimate when an object is seen to creep
         (:mod:`slipplan.tracking.replan`). Default true.
@@ -348,9 +351,9 @@ class TrackingSettings(Settings):
     replan_window: float | None = setting(
         None, "float", unit="m", ge=1e-3, le=lim.COURSE_LENGTH_MAX, applies_to="replan",
         doc="replan: plan this far ahead, to rest at its end (default: the rest of the course)")
-    replan_friction_scale: float = setting(
-        1.0, unit="-", ge=1e-3, le=1e3, applies_to="replan",
-        doc="replan: the friction it believes at the start, as a fraction of the file's")
+    replan_friction_scale: float | dict[str, float] = setting(
+        1.0, "scales", unit="-", ge=1e-3, le=1e3, applies_to="replan",
+        doc="replan: the friction it believes at the start / the file's (or a table by object)")
     replan_learn: bool = setting(True, applies_to="replan",
                                  doc="replan: lower its friction estimate when an object creeps")
     replan_servo_learn: bool = setting(
@@ -495,8 +498,9 @@ class Problem:
         if self.plan.periodic and not closed:
             raise ProblemError("a periodic plan needs a closed course", self.source,
                                "plan.periodic")
-        if isinstance(tracking.friction_scale, Mapping):
-            self.friction_scales(tracking.friction_scale, "tracking.friction_scale")
+        for key in ("friction_scale", "replan_friction_scale"):
+            if isinstance(getattr(tracking, key), Mapping):
+                self.friction_scales(getattr(tracking, key), f"tracking.{key}")
         self._check_grid(self.plan)
 
     def check_plan_settings(self, settings: PlanSettings) -> None:

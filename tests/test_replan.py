@@ -632,6 +632,38 @@ def test_friction_lower_than_the_file_is_learned_online(corner, oracle, monkeypa
     assert ml["completion_time_s"] <= bound + 1e-9
 
 
+@pytest.mark.parametrize("wet", ["cup1", "cup2"])
+def test_one_wet_object_told_at_the_start_beats_the_blanket_margin_without_a_slip(
+    corner, wet
+):
+    """Issue 12's (b) with the user's word at the start of the leg: one cup 20 % more
+    slippery than the file says, and ``replan_friction_scale = {cup: 0.8}``. The blanket
+    margin of 1.25 (exactly that cup's true friction) also plans the other cup at 0.8 of
+    its friction; told per object, ``replan`` plans each at its own and arrives earlier,
+    without a creep."""
+    problem, plans = corner
+    dt = problem.tracking.control_period
+    true = {wet: 0.8}
+    margin = problem.with_tracking(plan_friction_margin=1.25)
+    mm = simulate(margin, "plan", plans=tracked_plans(margin), friction_scale=true).metrics()
+    told = simulate(problem, "replan", plans=plans, friction_scale=true,
+                    replan_friction_scale=true, replan_learn=False).metrics()
+    assert mm["completed"] and mm["slip_events"] == 0
+    assert told["completed"] and told["load_intact"] and told["slip_events"] == 0
+    assert told["completion_time_s"] < mm["completion_time_s"] - 3 * dt
+
+
+def test_start_values_by_object_are_checked_naming_the_key(corner):
+    problem, plans = corner
+    with pytest.raises(ProblemError, match=r"replan_friction_scale\.glass.*no object"):
+        simulate(problem, "replan", plans=plans, replan_friction_scale={"glass": 0.8})
+    with pytest.raises(ProblemError, match=r"replan_friction_scale: .*replan_learn_scope"):
+        simulate(problem, "replan", plans=plans, replan_friction_scale={"cup1": 0.8})
+    with pytest.raises(ProblemError, match=r"replan_friction_scale\.cup1"):
+        simulate(problem, "replan", plans=plans, replan_friction_scale={"cup1": -1.0},
+                 replan_learn=False)
+
+
 def test_friction_told_at_the_start_is_the_margin_plan(corner, oracle):
     """Told the true friction (and not learning), ``replan`` solves the margin's problem."""
     problem, plans = corner

@@ -59,7 +59,8 @@ lowers:
   :attr:`ReplanCommand.friction_history` each change of the scales the plans use.
 
 The estimates start at ``replan_friction_scale`` (1.0: the file is right; the user may
-pass what today's tray is known to be, at the start of each leg), and with
+pass what today's tray is known to be, at the start of each leg: one number, or a table
+by object name whose differing values need the ``"object"`` scope to learn), and with
 ``replan_learn`` (default) they are lowered from what the robot can see (below, ``f`` is
 the estimate of the creeping object, the load's with ``"load"``):
 
@@ -644,11 +645,22 @@ class ReplanCommand(PlanCommand):
         #: ``replan_learn_scope``: ``"load"``, one estimate for every object (a creep
         #: lowers them all), or ``"object"``, one per object (a creep lowers its own).
         self.scope = settings.replan_learn_scope
+        key = "tracking.replan_friction_scale"
+        starts = problem.friction_scales(settings.replan_friction_scale, key)
         # The objects that share an estimate (by index), and each group's estimate, a
-        # fraction of the file's mu (see the module docstring); all start at
-        # replan_friction_scale.
-        self._groups = [list(range(n))] if self.scope == "load" else [[k] for k in range(n)]
-        self._group_estimates = [settings.replan_friction_scale] * len(self._groups)
+        # fraction of the file's mu (see the module docstring); each starts at its
+        # objects' replan_friction_scale. Start values that differ by object are one
+        # estimate each (with learning, only where a creep lowers its own object's).
+        by_object = self.scope == "object" or len(set(starts)) > 1
+        if by_object and self.scope == "load" and self.learn:
+            raise ProblemError(
+                "start values that differ by object need replan_learn_scope = 'object' "
+                "(or replan_learn = false): one estimate for the load cannot start at "
+                f"several, got {settings.replan_friction_scale!r}",
+                problem.source, key,
+            )
+        self._groups = [[k] for k in range(n)] if by_object else [list(range(n))]
+        self._group_estimates = [starts[members[0]] for members in self._groups]
         self._group_of = [0] * n
         for g, members in enumerate(self._groups):
             for k in members:
