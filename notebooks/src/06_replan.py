@@ -202,13 +202,20 @@ plt.show()
 fault = {"disturbance_time": 0.3, "disturbance_duration": 3.0, "disturbance_kind": "servo",
          "disturbance_servo_accel": 0.2}
 saturated = {c: simulate(problem, c, plans=plans, **fault) for c in ("plan", "replan")}
-rows = []
-for name, run in saturated.items():
-    m = run.metrics()
-    rows.append([name, ss.fmt(m["completion_time_s"]), m["slip_events"],
-                 f"{1e3 * m['slip_distance_m']:.1f}", "yes" if m["load_intact"] else "NO"])
-ss.show_markdown(ss.markdown_table(
-    ["run", "time [s]", "slips", "slid [mm]", "load intact"], rows, "lrrrr"))
+
+
+def load_table(runs: dict, mm: str = ".1f") -> None:
+    """Show each run's time, slips, distance slid and whether the load arrived."""
+    rows = []
+    for name, run in runs.items():
+        m = run.metrics()
+        rows.append([name, ss.fmt(m["completion_time_s"]), m["slip_events"],
+                     f"{1e3 * m['slip_distance_m']:{mm}}", "yes" if m["load_intact"] else "NO"])
+    ss.show_markdown(ss.markdown_table(
+        ["run", "time [s]", "slips", "slid [mm]", "load intact"], rows, "lrrrr"))
+
+
+load_table(saturated)
 assert not saturated["plan"].metrics()["load_intact"]
 assert ss.slip_free(saturated["replan"].metrics())
 
@@ -255,13 +262,7 @@ slippery = {
     "replan, told 0.8": simulate(problem, "replan", plans=plans, friction_scale=true,
                                  replan_friction_scale=true, replan_learn=False),
 }
-rows = []
-for name, run in slippery.items():
-    m = run.metrics()
-    rows.append([name, ss.fmt(m["completion_time_s"]), m["slip_events"],
-                 f"{1e3 * m['slip_distance_m']:.1f}", "yes" if m["load_intact"] else "NO"])
-ss.show_markdown(ss.markdown_table(
-    ["run", "time [s]", "slips", "slid [mm]", "load intact"], rows, "lrrrr"))
+load_table(slippery)
 assert not slippery["plan, file's friction"].metrics()["load_intact"]
 assert slippery["replan, learned"].metrics()["load_intact"]
 
@@ -303,13 +304,7 @@ one_wet = {
     "replan, per object": simulate(problem, "replan", plans=plans, friction_scale=wet,
                                    replan_learn_scope="object"),
 }
-rows = []
-for name, run in one_wet.items():
-    m = run.metrics()
-    rows.append([name, ss.fmt(m["completion_time_s"]), m["slip_events"],
-                 f"{1e3 * m['slip_distance_m']:.2f}", "yes" if m["load_intact"] else "NO"])
-ss.show_markdown(ss.markdown_table(
-    ["run", "time [s]", "slips", "slid [mm]", "load intact"], rows, "lrrrr"))
+load_table(one_wet, ".2f")
 times = {name: run.metrics()["completion_time_s"] for name, run in one_wet.items()}
 assert all(run.metrics()["load_intact"] for run in one_wet.values())
 assert times["replan, per object"] < times["plan, margin 1.25"]
