@@ -266,13 +266,21 @@ def _hold_rates(disc: Discretisation, solution: Solution, vs: float, ve: float,
     if not 1.0 + 0.5 * INTERIOR_TOL < peak <= 1.0 + SCALE_EXCESS:
         return solution, interior, util
     f = ((1.0 - 0.25 * INTERIOR_TOL) / peak) ** (2.0 / 3.0)
+    solution, util = _scaled(solution, util, f)
+    return solution, (interior[0] * math.sqrt(f), *interior[1:]), util
+
+
+def _scaled(solution: Solution, util, f: float):
+    """``solution`` with its squared speeds times ``f``, and its stage-end utilisations
+    ``util`` (:func:`~slipplan.planning.result.stage_utilisation`, or None) as they become:
+    every constraint is homogeneous in ``(u, v^2)``, so cones and rows scale by ``f``,
+    the speed utilisation by ``sqrt f``."""
     solution = dataclasses.replace(
         solution, v2=solution.v2 * f,
         periodic_v2=None if solution.periodic_v2 is None else solution.periodic_v2 * f)
-    interior = (interior[0] * math.sqrt(f), *interior[1:])
     if util is not None:
         util = tuple((c * f, r * f, sp * math.sqrt(f)) for c, r, sp in util)
-    return solution, interior, util
+    return solution, util
 
 
 def _hold_inside_stages(problem, disc, solution, cls, options, vs, ve, periodic,
@@ -313,14 +321,11 @@ def _hold_inside_stages(problem, disc, solution, cls, options, vs, ve, periodic,
         if scalable and (peak <= 1.0 + SCALE_EXCESS or rounds == INTERIOR_ROUNDS):
             f = (1.0 - 0.25 * INTERIOR_TOL) / max(load.max(initial=0.0),
                                                   speed.max(initial=0.0) ** 2, 1.0)
-            solution = dataclasses.replace(
-                solution, v2=solution.v2 * f,
-                periodic_v2=None if solution.periodic_v2 is None else solution.periodic_v2 * f)
+            solution, util = _scaled(solution, check.last[1], f)
             # the peaks of the scaled profile, exactly: the check is homogeneous too
             # (its samples and its parabolas are linear in the utilisations)
             peak = float(max(f * load.max(initial=0.0),
                              math.sqrt(f) * speed.max(initial=0.0)))
-            util = tuple((c * f, r * f, sp * math.sqrt(f)) for c, r, sp in check.last[1])
             return solution, (peak, rounds, time.perf_counter() - t0), util
         if rounds == INTERIOR_ROUNDS:
             break
