@@ -52,6 +52,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from bench_plan import machine  # noqa: E402
 
 import slipplan  # noqa: E402
+from slipplan.planning.result import friction_budget_used  # noqa: E402
 from slipplan.tracking import simulate, tracked_plans  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -84,20 +85,6 @@ def _plan_time_at(plan, s: float) -> float:
     from slipplan.tracking.controllers import _plan_time_at as at
 
     return at(plan, s)
-
-
-def _plan_utilisation(plan, obj_name: str, margin: float):
-    """``s -> utilisation`` the plan budgets for one object (its own constraints, nominal mu)."""
-    from slipplan.planning.result import stage_utilisation
-
-    disc = plan.discretisation
-    u = np.diff(plan.v**2) / (2.0 * np.diff(plan.s))
-    (c0, _, _), (c1, _, _) = stage_utilisation(disc, u, plan.v**2)
-    cols = [j for j, lab in enumerate(disc.start.cone_label) if lab == f"friction:{obj_name}"]
-    util = np.zeros(len(plan.s))
-    util[:-1] = c0[:, cols].max(axis=1)
-    util[1:] = np.maximum(util[1:], c1[:, cols].max(axis=1))
-    return util / margin
 
 
 def analyse(problem, name: str, overrides: dict) -> dict:
@@ -179,7 +166,7 @@ def _peak_ratio(problem, plans, run, L: float) -> float:
             plan, sigma = plans.plan_at(run.s[k - 1], L)
             key = (id(plan), obj.name)
             if key not in cache:
-                cache[key] = _plan_utilisation(plan, obj.name, margin)
+                cache[key] = friction_budget_used(plan, obj.name, margin)
             plan2, sigma2 = plans.plan_at(run.s[k], L)
             util = cache[key]
             lo, hi = sorted((sigma, sigma2 if plan2 is plan else float(plan.s[-1])))

@@ -23,6 +23,7 @@ import slipplan
 from slipplan import slipmodel as sm
 from slipplan.course import Sine
 from slipplan.planning import ServoBudget
+from slipplan.planning.result import friction_budget_used
 from slipplan.problem import load_problem, parse_problem
 from slipplan.robot import CarriedObject, Robot
 from slipplan.tracking import simulate, tracked_plans
@@ -428,21 +429,6 @@ def test_admissible_interval_is_checked_at_the_middle_of_the_coming_period(perio
 # A tight closed loop with a speed-scheduled look-ahead, over three laps: every seam.
 
 
-def _budgeted_utilisation(plan, name: str, margin: float) -> np.ndarray:
-    """The friction utilisation the plan budgets for one object at its grid points, as
-    its own constraints (with the servo ripple) state it against the nominal mu."""
-    from slipplan.planning.result import stage_utilisation
-
-    disc = plan.discretisation
-    u = np.diff(plan.v**2) / (2.0 * np.diff(plan.s))
-    (c0, _, _), (c1, _, _) = stage_utilisation(disc, u, plan.v**2)
-    cols = [j for j, lab in enumerate(disc.start.cone_label) if lab == f"friction:{name}"]
-    util = np.zeros(len(plan.s))
-    util[:-1] = c0[:, cols].max(axis=1)
-    util[1:] = np.maximum(util[1:], c1[:, cols].max(axis=1))
-    return util / margin
-
-
 def test_plan_keeps_its_budget_across_the_seams_of_a_tight_loop():
     # A 3.9 m rounded rectangle (0.3 m corners), the paper's block and look-ahead
     # L = 0.07 + 1.9 V^2, three laps (about 14 s to plan and run). The look-ahead is
@@ -490,7 +476,7 @@ def test_plan_keeps_its_budget_across_the_seams_of_a_tight_loop():
     # over the same stretch of its path, where the plan uses half the budget or more:
     # within 0.5 % (the run's control instants do not fall where the prediction's did).
     util = {
-        id(p): _budgeted_utilisation(p, "block", plans.friction_margin)
+        id(p): friction_budget_used(p, "block", plans.friction_margin)
         for p in (plans.first, plans.periodic)
     }
     trace = run.objects[0]

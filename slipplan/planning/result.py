@@ -30,6 +30,7 @@ __all__ = [
     "build_plan",
     "binding_labels",
     "stage_utilisation",
+    "friction_budget_used",
     "max_violation",
     "CSV_BASE_COLUMNS",
     "BINDING_THRESHOLD",
@@ -490,6 +491,26 @@ def stage_utilisation(disc: Discretisation, u: np.ndarray, v2: np.ndarray):
     start = disc.start.take(slice(0, N)).utilisation(u, v2[:-1])
     end = disc.end.take(slice(1, N + 1)).utilisation(u, v2[1:])
     return start, end
+
+
+def friction_budget_used(plan: Plan, name: str, margin: float = 1.0) -> np.ndarray:
+    """The friction utilisation a plan budgets for one object at its grid points.
+
+    What the plan's own friction cones of ``name`` (with their servo ripple budget) state
+    at both ends of every stage, the larger of the stage arriving and the stage leaving
+    each point, divided by ``margin`` (the plan's friction margin, to read it against the
+    nominal mu). Dimensionless, shape (N+1,). For comparing with what a simulated object
+    feels.
+    """
+    disc = plan.discretisation
+    x = plan.v**2
+    u = np.diff(x) / (2.0 * np.diff(plan.s))
+    (c0, _, _), (c1, _, _) = stage_utilisation(disc, u, x)
+    cols = [j for j, lab in enumerate(disc.start.cone_label) if lab == f"friction:{name}"]
+    util = np.zeros(len(plan.s))
+    util[:-1] = c0[:, cols].max(axis=1)
+    util[1:] = np.maximum(util[1:], c1[:, cols].max(axis=1))
+    return util / margin
 
 
 def max_violation(
