@@ -10,6 +10,7 @@ and the value.
 from __future__ import annotations
 
 import copy
+import functools
 import math
 import numbers
 import tomllib
@@ -413,6 +414,12 @@ DEFAULT_LAPS = 2
 STEP_RATIO_TOL = 1e-9
 
 
+@functools.cache
+def _default_options(options: type[Settings]) -> Settings:
+    """A backend's default options, made once (settings are immutable)."""
+    return options()
+
+
 @dataclass(frozen=True)
 class Problem:
     """A complete planning problem.
@@ -672,7 +679,7 @@ class Problem:
         from slipplan.planning.backend import BACKENDS
 
         cls = BACKENDS.get_checked(backend, "plan.backend")
-        return self.backend_options.get(backend) or cls.Options()
+        return self.backend_options.get(backend) or _default_options(cls.Options)
 
     @property
     def label(self) -> str:

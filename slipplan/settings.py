@@ -22,6 +22,7 @@ is written in one place.
 from __future__ import annotations
 
 import argparse
+import copy
 import dataclasses
 import difflib
 import functools
@@ -423,8 +424,13 @@ class Settings:
     ERROR: ClassVar[type[ProblemError]] = ProblemError
 
     def __post_init__(self) -> None:
+        self._validate(_specs_of(type(self)))
+
+    def _validate(self, fields: tuple[tuple[str, Spec], ...]) -> None:
+        """Check and normalise ``fields`` (name, spec pairs), then the rules between
+        fields (``EXCLUSIVE``, :meth:`check`)."""
         try:
-            for name, spec in specs(self).items():
+            for name, spec in fields:
                 value = spec.check(getattr(self, name), _key(self, name))
                 object.__setattr__(self, name, value)
             for a, b in self.EXCLUSIVE:
@@ -492,7 +498,14 @@ class Settings:
             for one, other in ((a, b), (b, a)):
                 if values.get(one) is not None and other not in overrides:
                     values[other] = None
-        return dataclasses.replace(self, **values)
+        # The other fields were checked when this instance was made and are immutable:
+        # check only the changed ones, and the rules between fields (plan() replaces
+        # settings on every call with overrides, online).
+        new = copy.copy(self)
+        for name, value in values.items():
+            object.__setattr__(new, name, value)
+        new._validate(tuple((name, known[name]) for name in values))
+        return new
 
     def changed(self) -> dict[str, Any]:
         """The fields that differ from their defaults (for reports)."""

@@ -791,6 +791,23 @@ class PathConstraints:
         return out
 
 
+#: The names of the squared-speed bounds, ``PathConstraints.v2_upper_label``'s values.
+_UPPER_LABELS = np.array(["wheel_speed", "max_speed", "yaw_rate"])
+
+
+def _points_first(coef: np.ndarray, cols: list[tuple[int, int]]) -> np.ndarray:
+    """The columns ``cols`` (factor, placement) of ``coef`` (shape (factor, placement,
+    P, 2)) as a C-contiguous array of shape (P, len(cols), 2)."""
+    nf, n, P, _ = coef.shape
+    flat = coef.reshape(nf * n, P, 2)
+    index = [t * n + j for t, j in cols]
+    if index != list(range(nf * n)):
+        flat = flat[index]
+    # the transpose as one of complex pairs: numpy copies 16-byte items twice as fast
+    pairs = np.ascontiguousarray(flat).view(np.complex128)[..., 0]
+    return np.ascontiguousarray(pairs.T).view(float).reshape(P, len(index), 2)
+
+
 def path_constraints(
     kappa: np.ndarray,
     dkappa: np.ndarray,
@@ -849,7 +866,7 @@ def path_constraints(
     kappa = np.asarray(kappa, dtype=float)
     dkappa = np.asarray(dkappa, dtype=float)
     P = kappa.shape[0]
-    au_list, ax_list, radius, cone_label = [], [], [], []
+    radius, cone_label = [], []
     alpha_list, beta_list, bound, row_label = [], [], [], []
 
     factors = tuple(float(r) for r in servo_ripple)
@@ -866,30 +883,40 @@ def path_constraints(
             for sp in steady_points
         ]
     rho_max = max(factors)
-    for obj in objects:
-        mu = obj.mu_static / friction_margin
-        pts = obj.points
-        A_u, A_rate, A_here = rate_and_steady_coefficients(
-            kappa[:, None], dkappa[:, None], pts[:, 0], pts[:, 1]
-        )
-        # The (u, x) coefficients of each ripple factor, with its own steady point.
-        terms = []
-        for rho, point in zip(factors, steady_points, strict=True):
+    nf = len(factors)
+    # Eq. 10 once for every placement of every object (in object order), the points
+    # along the last axis (numpy is fast on long inner loops): shape (placement, P, 2).
+    counts = [len(obj.points) for obj in objects]
+    first = np.concatenate([[0], np.cumsum(counts)]).astype(int)
+    pts_all = (np.concatenate([obj.points for obj in objects]) if objects
+               else np.zeros((0, 2)))
+    px, py = pts_all[:, 0, None], pts_all[:, 1, None]
+    A_u, A_rate, A_here = rate_and_steady_coefficients(kappa[None], dkappa[None], px, py)
+    # The (u, x) coefficients of each ripple factor, with its own steady point: arrays
+    # of shape (factor, placement, P, 2).
+    if own_points and factors == (1.0,):  # the plan's own accelerations, delta = 0
+        coef_u = A_u[None]
+        coef_x = (A_rate + A_here)[None]
+    else:
+        coef_u = np.empty((nf,) + A_u.shape)
+        coef_x = np.empty_like(coef_u)
+        for t, (rho, point) in enumerate(zip(factors, steady_points, strict=True)):
             if own_points:  # the steady terms at the point itself, delta = 0
-                terms.append((rho * A_u if rho != 1.0 else A_u,
-                              rho * A_rate + A_here if rho != 1.0 else A_rate + A_here))
+                coef_u[t] = rho * A_u
+                coef_x[t] = rho * A_rate + A_here
                 continue
             k_s, dk_s, delta = point
-            _, _, A_steady = rate_and_steady_coefficients(
-                k_s[:, None], dk_s[:, None], pts[:, 0], pts[:, 1]
-            )
-            shift = 2.0 * delta[:, None, None]
-            terms.append((rho * A_u + shift * A_steady, rho * A_rate + A_steady))
+            _, _, A_steady = rate_and_steady_coefficients(k_s[None], dk_s[None], px, py)
+            coef_u[t] = rho * A_u + 2.0 * delta[None, :, None] * A_steady
+            coef_x[t] = rho * A_rate + A_steady
+    cone_cols = []  # (factor, placement) of every cone, in order
+    for o, obj in enumerate(objects):
+        mu = obj.mu_static / friction_margin
+        placements = range(first[o], first[o + 1])
         # Eq. 23: one friction circle per placement vertex (and ripple factor).
-        for j in range(len(pts)):
-            for cu, cx in terms:
-                au_list.append(cu[:, j])
-                ax_list.append(cx[:, j])
+        for j in placements:
+            for t in range(nf):
+                cone_cols.append((t, j))
                 radius.append(mu * g)
                 cone_label.append(f"friction:{obj.name}")
         if obj.has_footprint:
@@ -901,20 +928,21 @@ def path_constraints(
         if obj.can_tip:
             h = obj.height
             if obj.footprint_radius is not None:
-                for j in range(len(pts)):
-                    for cu, cx in terms:
-                        au_list.append(cu[:, j])
-                        ax_list.append(cx[:, j])
+                for j in placements:
+                    for t in range(nf):
+                        cone_cols.append((t, j))
                         radius.append(g * obj.footprint_radius / h)
                         cone_label.append(f"tipping:{obj.name}")
             else:
-                for j in range(len(pts)):
+                for j in placements:
                     for axis, half in enumerate(obj.footprint):
-                        for cu, cx in terms:
-                            alpha_list.append(cu[:, j, axis])
-                            beta_list.append(cx[:, j, axis])
+                        for t in range(nf):
+                            alpha_list.append(coef_u[t, j, :, axis])
+                            beta_list.append(coef_x[t, j, :, axis])
                             bound.append(g * half / h)
                             row_label.append(f"tipping:{obj.name}")
+    cone_u = _points_first(coef_u, cone_cols)
+    cone_x = _points_first(coef_x, cone_cols)
 
     if math.isfinite(robot.max_wheel_accel):
         half = 0.5 * robot.tread
@@ -935,16 +963,18 @@ def path_constraints(
     x_wheel = wheel_speed_cap(kappa, robot) ** 2
     x_speed = np.full(P, robot.max_speed**2)
     x_yaw = yaw_rate_cap(kappa, robot) ** 2  # omega = kappa v <= max_yaw_rate
-    v2_upper = np.minimum(np.minimum(x_wheel, x_speed), x_yaw)
-    x_label = np.where(x_wheel <= x_speed, "wheel_speed", "max_speed")
-    x_label = np.where(x_yaw < np.minimum(x_wheel, x_speed), "yaw_rate", x_label)
+    x_lin = np.minimum(x_wheel, x_speed)
+    v2_upper = np.minimum(x_lin, x_yaw)
+    code = (x_wheel > x_speed).astype(np.intp)  # an index into _UPPER_LABELS
+    code[x_yaw < x_lin] = 2
+    x_label = _UPPER_LABELS[code]
 
     def stack(items, shape):
         return np.stack(items, axis=1) if items else np.zeros(shape)
 
     return PathConstraints(
-        cone_accel_coef=stack(au_list, (P, 0, 2)),
-        cone_v2_coef=stack(ax_list, (P, 0, 2)),
+        cone_accel_coef=cone_u,
+        cone_v2_coef=cone_x,
         cone_radius=np.asarray(radius, dtype=float),
         cone_label=tuple(cone_label),
         row_accel_coef=stack(alpha_list, (P, 0)),

@@ -94,8 +94,9 @@ def test_vectorised_bands_on_random_coefficients_with_flat_constraints():
 
 @pytest.mark.parametrize("path", PROBLEMS, ids=lambda p: p.stem)
 def test_compiled_interior_check_equals_the_numpy_one(path, monkeypatch):
-    # InteriorCheck takes its interpolated stages through a compiled loop when the
-    # compiled kernel is loaded (this module imports it) and through numpy otherwise:
+    # InteriorCheck takes the stages' ends and its interpolated stages through a compiled
+    # loop when the compiled kernel is loaded (this module imports it) and through numpy
+    # otherwise:
     # the same peaks up to rounding, on a fine grid and a coarse one, on the plan's
     # profile and on one 3 % above it (peaks over 1, the case the check exists for).
     from slipplan.planning import result
@@ -106,7 +107,7 @@ def test_compiled_interior_check_equals_the_numpy_one(path, monkeypatch):
         plan = slipplan.plan(problem, grid_points=n, check_interior=False)
         disc = plan.discretisation
         compiled = result.InteriorCheck(problem, disc)
-        assert (compiled._kernel is not None) == bool(compiled._smooth.size)
+        assert compiled._kernel is not None
         interpolated += compiled._smooth.size
         with monkeypatch.context() as m:
             m.setattr(result, "_compiled_kernel_loaded", lambda: False)
@@ -115,4 +116,9 @@ def test_compiled_interior_check_equals_the_numpy_one(path, monkeypatch):
         for v2 in (plan.v**2, 1.03 * plan.v**2):
             for a, b in zip(compiled.peaks(v2), reference.peaks(v2), strict=True):
                 np.testing.assert_allclose(a, b, rtol=1e-12, atol=1e-15)
+            # the utilisations at the stages' ends, which the compiled loop takes too
+            # and build_plan reuses
+            for a, b in zip(compiled.last[1], reference.last[1], strict=True):
+                for x, y in zip(a, b, strict=True):
+                    np.testing.assert_allclose(x, y, rtol=1e-14, atol=1e-15)
     assert interpolated > 0  # the compiled loop was compared

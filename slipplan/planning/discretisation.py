@@ -36,6 +36,7 @@ two stages per piece.
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -177,9 +178,9 @@ class Discretisation:
         """N, the number of stages."""
         return len(self.s) - 1
 
-    @property
+    @functools.cached_property
     def deltas(self) -> np.ndarray:
-        """Stage lengths, m, shape (N,)."""
+        """Stage lengths, m, shape (N,) (computed once: the grid is fixed)."""
         return np.diff(self.s)
 
 

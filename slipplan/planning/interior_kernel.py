@@ -6,15 +6,20 @@ through the coefficients of four grid points around it, evaluate its utilisation
 the stage's state ``(u_i, x_i + f (x_{i+1} - x_i))``, and keep the parabola peak of the
 stage's most utilised constraint. In numpy that is a dozen array passes with their
 temporaries (about 2 ms at 1000 stages, more than the whole plan); compiled, one loop
-over the stages. The numbers are those of the numpy path up to rounding (the Lagrange
-weights and sums are formed in another order; tests/test_native_tiers.py compares the
-two).
+over the stages. The same loop first takes every constraint at both ends of every
+stage (:func:`~slipplan.planning.result.stage_utilisation`, which the check's samples
+include and :func:`~slipplan.planning.result.build_plan` reuses), so that one pass over
+the coefficients serves both. The numbers are those of the numpy path up to rounding
+(the Lagrange weights and sums are formed in another order; tests/test_native_tiers.py
+compares the two).
 
 The constraint form is the discretisation's (a cone ``|a u + b x| <= r``, a row
 ``|alpha u + beta x| <= gamma``, :mod:`slipplan.slipmodel`); the physics that gives the
-coefficients is not repeated here. The speed bound, a function of the curvature
-(:func:`slipplan.slipmodel.speed_cap`), stays in numpy: this loop returns the
-interpolated curvature for it.
+coefficients is not repeated here. The speed bound inside a stage, a function of the
+curvature (:func:`slipplan.slipmodel.speed_cap`), stays in numpy: this loop returns the
+interpolated curvature for it, once per check, and :func:`speed_peaks` takes the speed's
+utilisation against it (:func:`slipplan.slipmodel.speed_utilisation`, ``sqrt(v^2 /
+v2_upper)``).
 
 This module imports numba, so it is imported only by a process that already runs the
 compiled native kernel (:mod:`.native_backend`, "Why numba").
@@ -27,7 +32,7 @@ import math
 import numpy as np
 from numba import njit
 
-__all__ = ["interpolated_peaks", "parabola_peaks"]
+__all__ = ["interpolated_peaks", "speed_peaks"]
 
 
 @njit(cache=True, error_model="numpy", nogil=True, inline="always")
@@ -55,11 +60,22 @@ def _row_peak(y, f):  # pragma: no cover - compiled
     return peak
 
 
+@njit(cache=True, error_model="numpy", nogil=True, inline="always")
+def _speed_util(x, upper):  # pragma: no cover - compiled
+    """:func:`slipplan.slipmodel.speed_utilisation` of one point: ``sqrt(x / upper)``,
+    0 at rest, infinite above a zero bound (a stop)."""
+    if upper <= 0.0:
+        return math.inf if x > 0.0 else 0.0
+    return math.sqrt(max(x, 0.0) / upper)
+
+
 @njit(cache=True, error_model="numpy", nogil=True)
 def interpolated_peaks(s, x, u, stages, window, fractions, ca_r, cv_r, ra_r, rv_r, kap_r,
-                       ca_l, cv_l, ra_l, rv_l, kap_l, radius, bound, ends0, ends1,
-                       load, ratio, kappa_in):  # pragma: no cover - compiled
-    """Peak utilisation of the cones and rows inside every interpolated stage.
+                       ca_l, cv_l, ra_l, rv_l, kap_l, radius, bound, up_r, up_l,
+                       c0, r0, sp0, c1, r1, sp1, load, ratio,
+                       kappa_in):  # pragma: no cover - compiled
+    """Every constraint's utilisation at both ends of every stage, and the peak
+    utilisation of the cones and rows inside every interpolated stage.
 
     Parameters
     ----------
@@ -80,8 +96,13 @@ def interpolated_peaks(s, x, u, stages, window, fractions, ca_r, cv_r, ra_r, rv_
         Curvature at the right and left limits, 1/m.
     radius : (C,), bound : (R,) float
         Cone radii and row bounds.
-    ends0, ends1 : (N, C+R) float
-        Every cone's and row's utilisation at the stage's start and end.
+    up_r, up_l : (N+1,) float
+        Squared-speed bounds at the right and left limits, (m/s)^2.
+    c0, r0, sp0 : (N, C), (N, R), (N,) float, out
+        The cones', rows' and speed's utilisation at each stage's start ``(u_i, x_i)``
+        (right limits), :func:`~slipplan.planning.result.stage_utilisation`'s ``start``.
+    c1, r1, sp1 : float, out
+        Likewise at each stage's end ``(u_i, x_{i+1})`` (left limits).
     load, ratio : (M,) float, out
         The parabola peak of each stage's most utilised constraint (samples, ends
         included) and its ratio to that constraint's larger end value (infinite when
@@ -89,11 +110,28 @@ def interpolated_peaks(s, x, u, stages, window, fractions, ca_r, cv_r, ra_r, rv_
     kappa_in : (F M,) float, out
         The interpolated curvature, fraction-major.
     """
+    N = u.shape[0]
     M = stages.shape[0]
     F = fractions.shape[0]
     C = radius.shape[0]
     R = bound.shape[0]
     n = C + R
+    for i in range(N):  # the stages' ends
+        ui = u[i]
+        xa = x[i]
+        xb = x[i + 1]
+        for j in range(C):
+            e0 = ca_r[i, j, 0] * ui + cv_r[i, j, 0] * xa
+            e1 = ca_r[i, j, 1] * ui + cv_r[i, j, 1] * xa
+            c0[i, j] = math.sqrt(e0 * e0 + e1 * e1) / radius[j]
+            e0 = ca_l[i + 1, j, 0] * ui + cv_l[i + 1, j, 0] * xb
+            e1 = ca_l[i + 1, j, 1] * ui + cv_l[i + 1, j, 1] * xb
+            c1[i, j] = math.sqrt(e0 * e0 + e1 * e1) / radius[j]
+        for j in range(R):
+            r0[i, j] = abs(ra_r[i, j] * ui + rv_r[i, j] * xa) / bound[j]
+            r1[i, j] = abs(ra_l[i + 1, j] * ui + rv_l[i + 1, j] * xb) / bound[j]
+        sp0[i] = _speed_util(xa, up_r[i])
+        sp1[i] = _speed_util(xb, up_l[i + 1])
     if n == 0:
         load[:] = 0.0
         ratio[:] = 1.0
@@ -105,14 +143,44 @@ def interpolated_peaks(s, x, u, stages, window, fractions, ca_r, cv_r, ra_r, rv_
     for q in range(F):
         f[q + 1] = fractions[q]
     den = np.empty(4)
-    for m in range(M if n else 0):
+    # each stage's four grid points' coefficients, the stage leaving a point up to the
+    # stage's start (right limits), the stage arriving at one from its end (left limits)
+    gc = np.empty((4, C, 4))
+    gr = np.empty((4, R, 2))
+    gk = np.empty(4)
+    for m in range(M):
         i = stages[m]
         w0 = window[m]
         d = s[i + 1] - s[i]
         ui = u[i]
-        for c in range(n):
-            vals[c, 0] = ends0[i, c]
-            vals[c, F + 1] = ends1[i, c]
+        for c in range(C):
+            vals[c, 0] = c0[i, c]
+            vals[c, F + 1] = c1[i, c]
+        for c in range(R):
+            vals[C + c, 0] = r0[i, c]
+            vals[C + c, F + 1] = r1[i, c]
+        for k in range(4):
+            p = w0 + k
+            if p <= i:
+                gk[k] = kap_r[p]
+                for j in range(C):
+                    gc[k, j, 0] = ca_r[p, j, 0] * ui
+                    gc[k, j, 1] = ca_r[p, j, 1] * ui
+                    gc[k, j, 2] = cv_r[p, j, 0]
+                    gc[k, j, 3] = cv_r[p, j, 1]
+                for j in range(R):
+                    gr[k, j, 0] = ra_r[p, j] * ui
+                    gr[k, j, 1] = rv_r[p, j]
+            else:
+                gk[k] = kap_l[p]
+                for j in range(C):
+                    gc[k, j, 0] = ca_l[p, j, 0] * ui
+                    gc[k, j, 1] = ca_l[p, j, 1] * ui
+                    gc[k, j, 2] = cv_l[p, j, 0]
+                    gc[k, j, 3] = cv_l[p, j, 1]
+                for j in range(R):
+                    gr[k, j, 0] = ra_l[p, j] * ui
+                    gr[k, j, 1] = rv_l[p, j]
         for k in range(4):  # the Lagrange denominators: the stage's, not the fraction's
             dk = 1.0
             for ll in range(4):
@@ -128,38 +196,22 @@ def interpolated_peaks(s, x, u, stages, window, fractions, ca_r, cv_r, ra_r, rv_
                         num *= at - s[w0 + ll]
                 w[k] = num * den[k]
             xi = x[i] + (x[i + 1] - x[i]) * fractions[q]
-            kap = 0.0
-            for k in range(4):
-                p = w0 + k
-                kap += w[k] * (kap_r[p] if p <= i else kap_l[p])
-            kappa_in[q * M + m] = kap
+            kappa_in[q * M + m] = w[0] * gk[0] + w[1] * gk[1] + w[2] * gk[2] + w[3] * gk[3]
             for j in range(C):
-                a0 = 0.0
-                a1 = 0.0
-                b0 = 0.0
-                b1 = 0.0
+                e0 = 0.0
+                e1 = 0.0
                 for k in range(4):
-                    p = w0 + k
-                    ca = ca_r if p <= i else ca_l  # the stage leaving p, or arriving
-                    cv = cv_r if p <= i else cv_l
                     wk = w[k]
-                    a0 += wk * ca[p, j, 0]
-                    a1 += wk * ca[p, j, 1]
-                    b0 += wk * cv[p, j, 0]
-                    b1 += wk * cv[p, j, 1]
-                e0 = a0 * ui + b0 * xi
-                e1 = a1 * ui + b1 * xi
+                    e0 += wk * (gc[k, j, 0] + gc[k, j, 2] * xi)
+                    e1 += wk * (gc[k, j, 1] + gc[k, j, 3] * xi)
                 vals[j, q + 1] = math.sqrt(e0 * e0 + e1 * e1) / radius[j]
             for j in range(R):
                 a = 0.0
-                b = 0.0
                 for k in range(4):
-                    p = w0 + k
-                    ra = ra_r if p <= i else ra_l
-                    rv = rv_r if p <= i else rv_l
-                    a += w[k] * ra[p, j]
-                    b += w[k] * rv[p, j]
-                vals[C + j, q + 1] = abs(a * ui + b * xi) / bound[j]
+                    a += w[k] * (gr[k, j, 0] + gr[k, j, 1] * xi)
+                vals[C + j, q + 1] = abs(a) / bound[j]
+        if n == 0:
+            continue
         # the stage's most utilised constraint (the first of equals, as numpy's argmax)
         best = -math.inf
         jb = 0
@@ -178,8 +230,26 @@ def interpolated_peaks(s, x, u, stages, window, fractions, ca_r, cv_r, ra_r, rv_
 
 
 @njit(cache=True, error_model="numpy", nogil=True)
-def parabola_peaks(values, f, out):  # pragma: no cover - compiled
-    """:func:`slipplan.planning.result._parabola_peak` of every row of ``values``
-    (shape (M, K), samples at the positions ``f``) into ``out`` (shape (M,))."""
-    for m in range(values.shape[0]):
-        out[m] = _row_peak(values[m], f)
+def speed_peaks(x, stages, fractions, cap2_in, sp0, sp1, out):  # pragma: no cover
+    """The parabola peak of the speed utilisation inside every interpolated stage.
+
+    ``x`` (N+1,) squared speeds, ``stages`` (M,), ``fractions`` (F,), ``cap2_in`` (F M,)
+    the squared-speed bound at the interpolated points (fraction-major, (m/s)^2),
+    ``sp0, sp1`` (N,) the speed utilisation at the stages' ends; ``out`` (M,).
+    """
+    M = stages.shape[0]
+    F = fractions.shape[0]
+    y = np.empty(F + 2)
+    f = np.empty(F + 2)
+    f[0] = 0.0
+    f[F + 1] = 1.0
+    for q in range(F):
+        f[q + 1] = fractions[q]
+    for m in range(M):
+        i = stages[m]
+        y[0] = sp0[i]
+        y[F + 1] = sp1[i]
+        for q in range(F):
+            xi = x[i] + (x[i + 1] - x[i]) * fractions[q]
+            y[q + 1] = _speed_util(xi, cap2_in[q * M + m])
+        out[m] = _row_peak(y, f)

@@ -659,25 +659,26 @@ class InteriorCheck:
         self.fractions = _fractions(float(span[self._smooth].max(initial=0.0)))
         self._robot = problem.robot
         self._kernel = None
-        if self._smooth.size:
-            window = np.clip(stage - 1, first, last - 3)[self._smooth]
-            if _compiled_kernel_loaded():
-                from slipplan.planning import interior_kernel
+        window = np.clip(stage - 1, first, last - 3)[self._smooth]
+        if _compiled_kernel_loaded():
+            from slipplan.planning import interior_kernel
 
-                self._kernel = interior_kernel.interpolated_peaks
-                self._parabolas = interior_kernel.parabola_peaks
-                self._window = np.ascontiguousarray(window, dtype=np.int64)
-                self._stages = np.ascontiguousarray(self._smooth, dtype=np.int64)
-                self._coeffs = tuple(
-                    np.ascontiguousarray(a, dtype=float) for pc, pts in
-                    ((disc.start, disc.right), (disc.end, disc.left)) for a in
-                    (pc.cone_accel_coef, pc.cone_v2_coef, pc.row_accel_coef,
-                     pc.row_v2_coef, pts.kappa))
-                self._bounds = (np.ascontiguousarray(disc.start.cone_radius, dtype=float),
-                                np.ascontiguousarray(disc.start.row_bound, dtype=float))
-            else:
-                self.inner = _interpolated(disc, self._smooth, window, self.fractions,
-                                           problem.robot)
+            self._kernel = interior_kernel.interpolated_peaks
+            self._speed_kernel = interior_kernel.speed_peaks
+            self._window = np.ascontiguousarray(window, dtype=np.int64)
+            self._stages = np.ascontiguousarray(self._smooth, dtype=np.int64)
+            self._coeffs = tuple(
+                np.ascontiguousarray(a, dtype=float) for pc, pts in
+                ((disc.start, disc.right), (disc.end, disc.left)) for a in
+                (pc.cone_accel_coef, pc.cone_v2_coef, pc.row_accel_coef,
+                 pc.row_v2_coef, pts.kappa))
+            self._bounds = tuple(np.ascontiguousarray(a, dtype=float) for a in (
+                disc.start.cone_radius, disc.start.row_bound, disc.start.v2_upper,
+                disc.end.v2_upper))
+            self._cap2_in = None  # the speed bounds inside, at the first profile
+        elif self._smooth.size:
+            self.inner = _interpolated(disc, self._smooth, window, self.fractions,
+                                       problem.robot)
         if self._exact.size:
             self._sample_exact(problem, disc, course)
 
@@ -762,30 +763,37 @@ class InteriorCheck:
         x = np.maximum(np.asarray(v2, dtype=float), 0.0)
         N = disc.n_stages
         u = np.diff(x) / (2.0 * disc.deltas)
-        util = stage_utilisation(disc, u, x)
-        self.last = (x, util)
-        (c0, r0, sp0), (c1, r1, sp1) = util
-        ends0 = np.concatenate([c0, r0], axis=1)  # (N, n): every cone and row
-        ends1 = np.concatenate([c1, r1], axis=1)
         load = np.zeros(N)
         ratio = np.ones(N)
         speed = np.zeros(N)
         o = self._smooth
-        if o.size and self._kernel is not None:
+        if self._kernel is not None:
+            # the stages' ends and the interpolated stages' insides in one compiled loop
             F = len(self.fractions)
             M = o.size
+            C, R = disc.start.cone_radius.size, disc.start.row_bound.size
+            c0, c1, r0, r1 = np.empty((N, C)), np.empty((N, C)), np.empty((N, R)), np.empty((N, R))
+            sp0, sp1 = np.empty(N), np.empty(N)
             lo, ra, kin = np.empty(M), np.empty(M), np.empty(F * M)
             self._kernel(disc.s, x, u, self._stages, self._window, self.fractions,
-                         *self._coeffs, *self._bounds, np.ascontiguousarray(ends0),
-                         np.ascontiguousarray(ends1), lo, ra, kin)
-            load[o], ratio[o] = lo, ra
-            xi = (x[o, None] + (x[o + 1] - x[o])[:, None] * self.fractions[None, :]).T.ravel()
-            sp = sm.speed_utilisation(xi, sm.speed_cap(kin, self._robot) ** 2)
-            spv = np.concatenate([sp0[o, None], sp.reshape(F, M).T, sp1[o, None]], axis=1)
-            self._parabolas(np.ascontiguousarray(spv),
-                            np.concatenate([[0.0], self.fractions, [1.0]]), lo)
-            speed[o] = lo
-        elif o.size:
+                         *self._coeffs, *self._bounds, c0, r0, sp0, c1, r1, sp1, lo, ra, kin)
+            util = ((c0, r0, sp0), (c1, r1, sp1))
+            if M:
+                load[o], ratio[o] = lo, ra
+                if self._cap2_in is None:
+                    self._cap2_in = sm.speed_cap(kin, self._robot) ** 2
+                self._speed_kernel(x, self._stages, self.fractions, self._cap2_in, sp0, sp1,
+                                   lo)
+                speed[o] = lo
+        else:
+            util = stage_utilisation(disc, u, x)
+        self.last = (x, util)
+        (c0, r0, sp0), (c1, r1, sp1) = util
+        e = self._exact
+        if e.size or (o.size and self._kernel is None):
+            ends0 = np.concatenate([c0, r0], axis=1)  # (N, n): every cone and row
+            ends1 = np.concatenate([c1, r1], axis=1)
+        if o.size and self._kernel is None:
             F = len(self.fractions)
             M = o.size
             xi = (x[o, None] + (x[o + 1] - x[o])[:, None] * self.fractions[None, :]).T.ravel()
@@ -802,7 +810,6 @@ class InteriorCheck:
                 ratio[o] = _ratio(load[o], np.maximum(pick[:, 0], pick[:, -1]))
             spv = np.concatenate([sp0[o, None], sp.reshape(F, M).T, sp1[o, None]], axis=1)
             speed[o] = _parabola_peak(spv, f)
-        e = self._exact
         if e.size:
             i = e[self._ex_owner]
             xi = x[i] + (x[i + 1] - x[i]) * self._ex_pos
