@@ -931,8 +931,13 @@ class _ArcLengthMap:
         t3 = t2 * t
         w = du * (3.0 * t2 - 2.0 * t3) + self._m0[j] * (t3 - 2.0 * t2 + t) + self._m1[j] * (t3 - t2)
         # One Newton step on s(u_j + w) = s; 3-point Gauss-Legendre suffices on part of a cell.
-        integral = w * (_GL3_B @ self.speed(_GL3_A[:, None] * w, j))
-        w = w - (s0 + integral - s) / self.speed(w, j)
+        # The speed at the three nodes and at w itself in one call.
+        at = np.empty((4,) + w.shape)
+        np.multiply(_GL3_A[:, None], w, out=at[:3])
+        at[3] = w
+        speed = self.speed(at, j)
+        integral = w * (_GL3_B @ speed[:3])
+        w = w - (s0 + integral - s) / speed[3]
         np.minimum(np.maximum(w, 0.0, out=w), du, out=w)
         return self._u0[j] + w, j, w
 

@@ -401,6 +401,8 @@ def yaw_rate_cap(kappa, robot: Robot) -> np.ndarray:
     """The speed at which the yaw rate ``|kappa| v`` reaches ``max_yaw_rate``, m/s (inf on a
     straight or without the limit)."""
     k = np.abs(np.asarray(kappa, dtype=float))
+    if robot.max_yaw_rate == math.inf:  # no limit (the default): skip the division
+        return np.full(k.shape, math.inf)
     with np.errstate(divide="ignore"):
         return np.where(k > 0, robot.max_yaw_rate / k, np.inf)
 

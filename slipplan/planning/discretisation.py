@@ -303,7 +303,8 @@ def _build_grid(
         pieces = []
         for a, b in zip(knots[:-1], knots[1:], strict=True):
             n = max(MIN_STAGES_PER_PIECE, math.ceil((b - a) / step - 1e-9))
-            pieces.append(np.linspace(a, b, n + 1)[:-1])
+            # np.linspace(a, b, n + 1)[:-1] (the same operations), without its overhead
+            pieces.append(np.arange(n, dtype=float) * ((b - a) / n) + a)
         pieces.append(np.array([L]))
         return np.concatenate(pieces)
     s_probe, spacing = local_spacing(course, tolerance, ramp)

@@ -560,7 +560,8 @@ def stage_rates(course, disc: Discretisation) -> np.ndarray:
     one-sided limits; a grid finer than the probe). Shape (N,).
     """
     ps, r_int = _probe_intervals(course)
-    a = np.clip(np.searchsorted(ps, disc.s, side="right") - 1, 0, r_int.size - 1)
+    a = np.searchsorted(ps, disc.s, side="right") - 1
+    np.minimum(np.maximum(a, 0, out=a), r_int.size - 1, out=a)  # np.clip costs twice this
     # the probe intervals a_i .. a_{i+1} touch stage i
     inner = np.maximum(np.maximum.reduceat(r_int, a[:-1]), r_int[a[1:]])
     ends = np.maximum(
@@ -644,22 +645,22 @@ class InteriorCheck:
         near[:-1] = np.maximum(near[:-1], span[1:])
         # the four grid points of one smooth piece (between the course's joints) around
         # each stage: as centred as the piece allows
-        knot = np.zeros(N + 1, dtype=bool)
-        knot[[0, N]] = True
         knots = grid_knots(course)
-        idx = np.clip(np.searchsorted(s, knots), 0, N)
-        knot[idx[np.abs(s[idx] - knots) <= 1e-9 * max(s[-1], 1.0)]] = True
-        where = np.flatnonzero(knot)
-        stage = np.arange(N)
-        first = where[np.searchsorted(where, stage, side="right") - 1]
-        last = where[np.searchsorted(where, stage + 1, side="left")]
+        idx = np.minimum(np.searchsorted(s, knots), N)
+        hit = idx[np.abs(s[idx] - knots) <= 1e-9 * max(s[-1], 1.0)]
+        where = np.unique(np.concatenate([[0, N], hit]))  # the joints' grid indices
+        # stage i lies between the joints first[i] <= i < last[i]
+        gaps = np.diff(where)
+        first = np.repeat(where[:-1], gaps)
+        last = np.repeat(where[1:], gaps)
         smooth = (last - first >= 3) & (near <= INTERPOLATE_SPAN)
         self._smooth = np.flatnonzero(smooth)
         self._exact = np.flatnonzero(~smooth)
         self.fractions = _fractions(float(span[self._smooth].max(initial=0.0)))
         self._robot = problem.robot
         self._kernel = None
-        window = np.clip(stage - 1, first, last - 3)[self._smooth]
+        o = self._smooth
+        window = np.minimum(np.maximum(o - 1, first[o]), last[o] - 3)
         if _compiled_kernel_loaded():
             from slipplan.planning import interior_kernel
 
@@ -762,7 +763,7 @@ class InteriorCheck:
         disc = self.disc
         x = np.maximum(np.asarray(v2, dtype=float), 0.0)
         N = disc.n_stages
-        u = np.diff(x) / (2.0 * disc.deltas)
+        u = (x[1:] - x[:-1]) / (2.0 * disc.deltas)
         load = np.zeros(N)
         ratio = np.ones(N)
         speed = np.zeros(N)
@@ -1027,17 +1028,17 @@ def build_plan(
     t0 = time.perf_counter()
     x = np.maximum(np.asarray(solution.v2, dtype=float), 0.0)
     s = disc.s
-    u = np.diff(x) / (2.0 * np.diff(s))
+    deltas = disc.deltas
+    u = (x[1:] - x[:-1]) / (2.0 * deltas)
     if util is None:
         util = stage_utilisation(disc, u, x)
     worst, where, what = max_violation(disc, u, x, util)
-    if not np.all(np.isfinite(x)) or not np.all(np.isfinite(u)) or worst > 1 + FEASIBILITY_TOL:
+    if not np.isfinite(x).all() or not np.isfinite(u).all() or worst > 1 + FEASIBILITY_TOL:
         raise SolverError(
             f"{backend} returned a profile that violates {what} by "
             f"{100 * (worst - 1):.3g} % at s = {s[where]:.4g} m; refusing it"
         )
     v = np.sqrt(x)
-    deltas = np.diff(s)
     vsum = v[:-1] + v[1:]
     with np.errstate(divide="ignore", invalid="ignore"):
         dt = np.where(vsum > 0, 2.0 * deltas / vsum, np.inf)
