@@ -899,6 +899,9 @@ class _ArcLengthMap:
         self._du = h
         self._m0 = np.diff(s) / v[:-1]
         self._m1 = np.diff(s) / v[1:]
+        # the same per cell as one table's columns, gathered by one take (u_of_s)
+        self._cells = np.stack([self._s0, self._inv_hs, self._du, self._m0, self._m1,
+                                self._u0])
 
     @property
     def length(self) -> float:
@@ -924,12 +927,11 @@ class _ArcLengthMap:
         """
         j = np.searchsorted(self.s, s, side="right" if side > 0 else "left") - 1
         np.minimum(np.maximum(j, 0, out=j), self.m - 1, out=j)  # np.clip costs twice this
-        s0 = self._s0[j]
-        du = self._du[j]
-        t = (s - s0) * self._inv_hs[j]
+        s0, inv_hs, du, m0, m1, u0 = self._cells.take(j, axis=1)
+        t = (s - s0) * inv_hs
         t2 = t * t
         t3 = t2 * t
-        w = du * (3.0 * t2 - 2.0 * t3) + self._m0[j] * (t3 - 2.0 * t2 + t) + self._m1[j] * (t3 - t2)
+        w = du * (3.0 * t2 - 2.0 * t3) + m0 * (t3 - 2.0 * t2 + t) + m1 * (t3 - t2)
         # One Newton step on s(u_j + w) = s; 3-point Gauss-Legendre suffices on part of a cell.
         # The speed at the three nodes and at w itself in one call.
         at = np.empty((4,) + w.shape)
@@ -939,7 +941,7 @@ class _ArcLengthMap:
         integral = w * (_GL3_B @ speed[:3])
         w = w - (s0 + integral - s) / speed[3]
         np.minimum(np.maximum(w, 0.0, out=w), du, out=w)
-        return self._u0[j] + w, j, w
+        return u0 + w, j, w
 
 
 # --------------------------------------------------------------------------------------------

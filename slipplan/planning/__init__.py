@@ -13,7 +13,7 @@ every constraint before it is returned as a :class:`Plan`.
 
 from __future__ import annotations
 
-import dataclasses
+import copy
 import math
 import time
 from typing import Any
@@ -275,9 +275,12 @@ def _scaled(solution: Solution, util, f: float):
     ``util`` (:func:`~slipplan.planning.result.stage_utilisation`, or None) as they become:
     every constraint is homogeneous in ``(u, v^2)``, so cones and rows scale by ``f``,
     the speed utilisation by ``sqrt f``."""
-    solution = dataclasses.replace(
-        solution, v2=solution.v2 * f,
-        periodic_v2=None if solution.periodic_v2 is None else solution.periodic_v2 * f)
+    # a copy with two fields changed: dataclasses.replace would run __init__ over every
+    # field of the backend's solution (30 us of a 2 ms plan); Solution has no checks
+    solution = copy.copy(solution)
+    object.__setattr__(solution, "v2", solution.v2 * f)
+    if solution.periodic_v2 is not None:
+        object.__setattr__(solution, "periodic_v2", solution.periodic_v2 * f)
     if util is not None:
         util = tuple((c * f, r * f, sp * math.sqrt(f)) for c, r, sp in util)
     return solution, util

@@ -36,10 +36,10 @@ __all__ = ["interpolated_peaks", "speed_peaks"]
 
 
 @njit(cache=True, error_model="numpy", nogil=True, inline="always")
-def _row_peak(y, f):  # pragma: no cover - compiled
+def _row_peak(y, f, inv):  # pragma: no cover - compiled
     """The largest value over ``[f[0], f[-1]]`` of samples ``y`` at ``f``, with the
     parabola through every three neighbours (:func:`~slipplan.planning.result.
-    _parabola_peak` for one row)."""
+    _parabola_peak` for one row); ``inv`` from :func:`_spacings` for ``f``."""
     K = y.shape[0]
     peak = y[0]
     for k in range(1, K):
@@ -48,16 +48,28 @@ def _row_peak(y, f):  # pragma: no cover - compiled
     for k in range(1, K - 1):
         f0 = f[k - 1]
         f1 = f[k]
-        f2 = f[k + 1]
-        d01 = (y[k] - y[k - 1]) / (f1 - f0)
-        d12 = (y[k + 1] - y[k]) / (f2 - f1)
-        cc = (d12 - d01) / (f2 - f0)
+        d01 = (y[k] - y[k - 1]) * inv[0, k - 1]
+        d12 = (y[k + 1] - y[k]) * inv[0, k]
+        cc = (d12 - d01) * inv[1, k - 1]
         if cc < 0.0:
-            t = min(max(0.5 * (f0 + f1) - d01 / (2.0 * cc), f0), f2)
+            t = min(max(0.5 * (f0 + f1) - d01 / (2.0 * cc), f0), f[k + 1])
             v = y[k - 1] + d01 * (t - f0) + cc * (t - f0) * (t - f1)
             if v > peak:
                 peak = v
     return peak
+
+
+@njit(cache=True, error_model="numpy", nogil=True)
+def _spacings(f):  # pragma: no cover - compiled
+    """``1 / (f[k+1] - f[k])`` and ``1 / (f[k+2] - f[k])`` as the rows of one array (the
+    same for every stage: :func:`_row_peak` multiplies instead of dividing)."""
+    K = f.shape[0]
+    inv = np.zeros((2, K))
+    for k in range(K - 1):
+        inv[0, k] = 1.0 / (f[k + 1] - f[k])
+    for k in range(K - 2):
+        inv[1, k] = 1.0 / (f[k + 2] - f[k])
+    return inv
 
 
 @njit(cache=True, error_model="numpy", nogil=True, inline="always")
@@ -142,6 +154,7 @@ def interpolated_peaks(s, x, u, stages, window, fractions, ca_r, cv_r, ra_r, rv_
     f[F + 1] = 1.0
     for q in range(F):
         f[q + 1] = fractions[q]
+    inv = _spacings(f)
     den = np.empty(4)
     # each stage's four grid points' coefficients, the stage leaving a point up to the
     # stage's start (right limits), the stage arriving at one from its end (left limits)
@@ -223,7 +236,7 @@ def interpolated_peaks(s, x, u, stages, window, fractions, ca_r, cv_r, ra_r, rv_
             if top > best:
                 best = top
                 jb = c
-        peak = _row_peak(vals[jb], f)
+        peak = _row_peak(vals[jb], f, inv)
         load[m] = peak
         ends = max(vals[jb, 0], vals[jb, F + 1])
         ratio[m] = max(peak / ends, 1.0) if ends > 0.0 else math.inf
@@ -245,6 +258,7 @@ def speed_peaks(x, stages, fractions, cap2_in, sp0, sp1, out):  # pragma: no cov
     f[F + 1] = 1.0
     for q in range(F):
         f[q + 1] = fractions[q]
+    inv = _spacings(f)
     for m in range(M):
         i = stages[m]
         y[0] = sp0[i]
@@ -252,4 +266,4 @@ def speed_peaks(x, stages, fractions, cap2_in, sp0, sp1, out):  # pragma: no cov
         for q in range(F):
             xi = x[i] + (x[i + 1] - x[i]) * fractions[q]
             y[q + 1] = _speed_util(xi, cap2_in[q * M + m])
-        out[m] = _row_peak(y, f)
+        out[m] = _row_peak(y, f, inv)

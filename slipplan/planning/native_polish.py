@@ -147,9 +147,9 @@ def traversal_time(x: np.ndarray, deltas: np.ndarray) -> float:
     """``sum 2 Delta_i / (sqrt x_i + sqrt x_{i+1})``, s (inf if a stage is at rest)."""
     v = np.sqrt(np.maximum(x, 0.0))
     vs = v[:-1] + v[1:]
-    if np.any(vs <= 0.0):
+    if (vs <= 0.0).any():
         return math.inf
-    return float(np.sum(2.0 * deltas / vs))
+    return float((2.0 * deltas / vs).sum())
 
 
 class PolishResult:

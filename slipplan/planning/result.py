@@ -532,9 +532,14 @@ def max_violation(
             i, j = np.unravel_index(int(np.argmax(arr)), arr.shape)
             if arr[i, j] > worst:
                 worst, where, what = float(arr[i, j]), int(i) + offset, labels[j]
-    with np.errstate(divide="ignore", invalid="ignore"):
-        speed = np.where(disc.v2_upper > 0, v2 / disc.v2_upper, np.where(v2 > 0, np.inf, 0.0))
-    i = int(np.argmax(speed))
+    upper = disc.v2_upper
+    stop = upper <= 0.0
+    if stop.any():
+        with np.errstate(divide="ignore", invalid="ignore"):
+            speed = np.where(stop, np.where(v2 > 0, np.inf, 0.0), v2 / upper)
+    else:
+        speed = v2 / upper
+    i = int(speed.argmax())
     if speed[i] > worst:
         worst, where, what = float(speed[i]), i, "speed"
     return worst, where, what
