@@ -120,6 +120,26 @@ def timed(fn, repeats: int):
     return statistics.median(times), result
 
 
+def target_times(calls: int) -> dict[str, tuple[float, float, float]]:
+    """The issue's measure on the benchmark problem at N = 1000: ``calls`` consecutive
+    ``plan()`` calls after ten warm-up ones, with and without the check inside the
+    stages. Per variant the median and the 25 % and 75 % quantiles, s (the tables'
+    medians of a few calls between other solvers' runs scatter by 10-15 %)."""
+    problem = sine_problem(2)
+    out = {}
+    for key, check in (("optimum", False), ("checked", True)):
+        for _ in range(10):
+            slipplan.plan(problem, "native", grid_points=1001, check_interior=check)
+        times = []
+        for _ in range(calls):
+            t0 = time.perf_counter()
+            slipplan.plan(problem, "native", grid_points=1001, check_interior=check)
+            times.append(time.perf_counter() - t0)
+        q1, med, q3 = np.quantile(times, [0.25, 0.5, 0.75])
+        out[key] = (float(med), float(q1), float(q3))
+    return out
+
+
 def traversal_time(v2: np.ndarray, s: np.ndarray) -> float:
     """``sum 2 Delta / (v_i + v_{i+1})`` of squared speeds on a grid, s."""
     v = np.sqrt(np.maximum(v2, 0.0))
@@ -316,6 +336,7 @@ def main() -> int:
     info = machine()
     load_before = load()
     print(info, "| load", load_before)
+    target = target_times(61 if args.quick else 301)
     problem_rows = bench_problems(repeats)
     stage_rows, by_n = comparison_table(
         "stages N", GRID_SIZES, lambda n: (sine_problem(2), n), repeats)
@@ -330,12 +351,17 @@ def main() -> int:
     p_plan = growth_exponent(big, [by_n[n]["native"]["plan"] for n in big])
     per_object = np.polyfit(OBJECT_COUNTS, [by_k[k]["native"]["solver"] for k in OBJECT_COUNTS],
                             1)
+    def quartiles(key: str) -> str:
+        med, q1, q3 = target[key]
+        return f"{1e3 * med:.2f} ms (quartiles {1e3 * q1:.2f}-{1e3 * q3:.2f})"
+
     targets = [
-        ("native, 1000 stages, sine with two objects, plan() end to end (median), the "
-         "discretised optimum (`check_interior=False`)", "< 2 ms",
-         f"{1e3 * b1000['native']['plan']:.2f} ms", b1000["native"]["plan"] < 0.002),
-        ("the same with the default check inside every stage (issue 14)", "< 2 ms",
-         f"{1e3 * b1000['native']['checked']:.2f} ms", b1000["native"]["checked"] < 0.002),
+        ("native, 1000 stages, sine with two objects, plan() end to end (median of "
+         f"{61 if args.quick else 301} calls after ten), the default, with the check inside "
+         "every stage (issue 14)", "< 2 ms", quartiles("checked"),
+         target["checked"][0] < 0.002),
+        ("the same, the discretised optimum (`check_interior=False`)", "< 2 ms",
+         quartiles("optimum"), target["optimum"][0] < 0.002),
         ("its traversal time against CasADi's optimum", "within 0.02 %",
          f"{100 * agree:.5f} %", agree <= 2e-4),
         # fixed costs per call make the fitted p fall below 1; linear growth is p <= 1

@@ -342,7 +342,10 @@ def _solve(
             f"(v = {math.sqrt(max(x[bad], 0.0)):.4g} m/s)"
         )
     n_conflicts = int(np.count_nonzero(conflicts))
-    T_greedy = native_polish.traversal_time(x, deltas)
+    # the profile's time: compiled where the kernel is (numpy's seven passes cost more)
+    profile_time = (nk.profile_time if nk.__name__ == _COMPILED_NAME
+                    else native_polish.traversal_time)
+    T_greedy = profile_time(x, deltas)
     lower, steps, polished = T_greedy, 0, False
     if (periodic or n_conflicts) and math.isfinite(gap_rtol):
         # The greedy profile is not proven optimal: bound the optimum from below by the
@@ -356,7 +359,7 @@ def _solve(
             box = K
         z = np.empty(N + 1)
         nk.envelope_pass(bands, deltas, box, float(v2_start), z, count)
-        lower = min(native_polish.traversal_time(z, deltas), T_greedy)
+        lower = min(profile_time(z, deltas), T_greedy)
         t4 = time.perf_counter()
         timings["envelope"] = t4 - t3
         if T_greedy - lower > gap_rtol * lower:
@@ -384,7 +387,7 @@ def _solve(
                 polished = True
             timings["polish"] = time.perf_counter() - t4
         t3 = time.perf_counter()
-    T_x = native_polish.traversal_time(x, deltas) if polished else T_greedy
+    T_x = profile_time(x, deltas) if polished else T_greedy
     info.update(
         build_time=t1 - t0,
         solve_time=t3 - t1,
