@@ -82,6 +82,21 @@ def _speed_util(x, upper):  # pragma: no cover - compiled
 
 
 @njit(cache=True, error_model="numpy", nogil=True)
+def _gather(k, p, ui, kap, ca, cv, ra, rv, gk, gc, gr):  # pragma: no cover - compiled
+    """Grid point p's curvature and coefficients (those of one side, the stage's u
+    applied to the u terms) as the k-th of a stage's four points."""
+    gk[k] = kap[p]
+    for j in range(gc.shape[1]):
+        gc[k, j, 0] = ca[p, j, 0] * ui
+        gc[k, j, 1] = ca[p, j, 1] * ui
+        gc[k, j, 2] = cv[p, j, 0]
+        gc[k, j, 3] = cv[p, j, 1]
+    for j in range(gr.shape[1]):
+        gr[k, j, 0] = ra[p, j] * ui
+        gr[k, j, 1] = rv[p, j]
+
+
+@njit(cache=True, error_model="numpy", nogil=True)
 def interpolated_peaks(s, x, u, stages, window, fractions, ca_r, cv_r, ra_r, rv_r, kap_r,
                        ca_l, cv_l, ra_l, rv_l, kap_l, radius, bound, up_r, up_l,
                        c0, r0, sp0, c1, r1, sp1, load, ratio,
@@ -175,25 +190,9 @@ def interpolated_peaks(s, x, u, stages, window, fractions, ca_r, cv_r, ra_r, rv_
         for k in range(4):
             p = w0 + k
             if p <= i:
-                gk[k] = kap_r[p]
-                for j in range(C):
-                    gc[k, j, 0] = ca_r[p, j, 0] * ui
-                    gc[k, j, 1] = ca_r[p, j, 1] * ui
-                    gc[k, j, 2] = cv_r[p, j, 0]
-                    gc[k, j, 3] = cv_r[p, j, 1]
-                for j in range(R):
-                    gr[k, j, 0] = ra_r[p, j] * ui
-                    gr[k, j, 1] = rv_r[p, j]
+                _gather(k, p, ui, kap_r, ca_r, cv_r, ra_r, rv_r, gk, gc, gr)
             else:
-                gk[k] = kap_l[p]
-                for j in range(C):
-                    gc[k, j, 0] = ca_l[p, j, 0] * ui
-                    gc[k, j, 1] = ca_l[p, j, 1] * ui
-                    gc[k, j, 2] = cv_l[p, j, 0]
-                    gc[k, j, 3] = cv_l[p, j, 1]
-                for j in range(R):
-                    gr[k, j, 0] = ra_l[p, j] * ui
-                    gr[k, j, 1] = rv_l[p, j]
+                _gather(k, p, ui, kap_l, ca_l, cv_l, ra_l, rv_l, gk, gc, gr)
         for k in range(4):  # the Lagrange denominators: the stage's, not the fraction's
             dk = 1.0
             for ll in range(4):
