@@ -39,7 +39,7 @@ __all__ = ["interpolated_peaks", "speed_peaks"]
 def _row_peak(y, f, inv):  # pragma: no cover - compiled
     """The largest value over ``[f[0], f[-1]]`` of samples ``y`` at ``f``, with the
     parabola through every three neighbours (:func:`~slipplan.planning.result.
-    _parabola_peak` for one row); ``inv`` from :func:`_spacings` for ``f``."""
+    _parabola_peak` for one row); ``inv`` from :func:`_samples` for ``f``."""
     K = y.shape[0]
     peak = y[0]
     for k in range(1, K):
@@ -60,16 +60,23 @@ def _row_peak(y, f, inv):  # pragma: no cover - compiled
 
 
 @njit(cache=True, error_model="numpy", nogil=True)
-def _spacings(f):  # pragma: no cover - compiled
-    """``1 / (f[k+1] - f[k])`` and ``1 / (f[k+2] - f[k])`` as the rows of one array (the
-    same for every stage: :func:`_row_peak` multiplies instead of dividing)."""
-    K = f.shape[0]
+def _samples(fractions):  # pragma: no cover - compiled
+    """A stage's sample positions ``f`` (0, the fractions, 1), and ``1 / (f[k+1] -
+    f[k])`` and ``1 / (f[k+2] - f[k])`` as the rows of ``inv`` (the same for every
+    stage: :func:`_row_peak` multiplies instead of dividing)."""
+    F = fractions.shape[0]
+    f = np.empty(F + 2)
+    f[0] = 0.0
+    f[F + 1] = 1.0
+    for q in range(F):
+        f[q + 1] = fractions[q]
+    K = F + 2
     inv = np.zeros((2, K))
     for k in range(K - 1):
         inv[0, k] = 1.0 / (f[k + 1] - f[k])
     for k in range(K - 2):
         inv[1, k] = 1.0 / (f[k + 2] - f[k])
-    return inv
+    return f, inv
 
 
 @njit(cache=True, error_model="numpy", nogil=True, inline="always")
@@ -164,12 +171,7 @@ def interpolated_peaks(s, x, u, stages, window, fractions, ca_r, cv_r, ra_r, rv_
         ratio[:] = 1.0
     vals = np.empty((n, F + 2))
     w = np.empty(4)
-    f = np.empty(F + 2)
-    f[0] = 0.0
-    f[F + 1] = 1.0
-    for q in range(F):
-        f[q + 1] = fractions[q]
-    inv = _spacings(f)
+    f, inv = _samples(fractions)
     den = np.empty(4)
     # each stage's four grid points' coefficients, the stage leaving a point up to the
     # stage's start (right limits), the stage arriving at one from its end (left limits)
@@ -252,12 +254,7 @@ def speed_peaks(x, stages, fractions, cap2_in, sp0, sp1, out):  # pragma: no cov
     M = stages.shape[0]
     F = fractions.shape[0]
     y = np.empty(F + 2)
-    f = np.empty(F + 2)
-    f[0] = 0.0
-    f[F + 1] = 1.0
-    for q in range(F):
-        f[q + 1] = fractions[q]
-    inv = _spacings(f)
+    f, inv = _samples(fractions)
     for m in range(M):
         i = stages[m]
         y[0] = sp0[i]
