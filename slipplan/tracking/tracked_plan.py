@@ -97,8 +97,10 @@ WHEEL_HEADROOM = 0.02
 #: period), so its tracked plans keep the same 0.12 %.
 EXACT_CIRCLE_MARGIN = 1.0 / math.cos(math.pi / 64)
 #: The backend of the plans made while predicting the driven path (when the problem has
-#: no constraints between stages, which only some backends impose).
-PREDICTION_BACKEND = "toppra"
+#: no constraints between stages, which only some backends impose): the native one, the
+#: fastest (and exact; TOPP-RA's polygons and its import of scipy and matplotlib cost
+#: about a second of every ``slipplan simulate`` before).
+PREDICTION_BACKEND = "native"
 #: Largest number of driven-path predictions.
 PATH_ITERATIONS = 5
 #: Predictions over which a speed-scheduled look-ahead's schedule follows the plans.
@@ -654,10 +656,13 @@ def tracked_plans(
 
     See the module docstring for what is budgeted. ``backend`` is the planner backend
     of the nominal and of the tracked plans (default ``[plan] backend``); the
-    driven-path predictions in between plan with :data:`PREDICTION_BACKEND`, which is
-    fast (the path depends on the plan's speed only through the distance of a control
-    period), unless the problem has constraints between stages (jerk limits), which
-    only some backends impose. Pass the result to :func:`simulate` as ``plans=``.
+    driven-path predictions in between plan with :data:`PREDICTION_BACKEND` (the
+    native backend, the fastest; the path depends on the plan's speed only through the
+    distance of a control period), unless the problem has constraints between stages
+    (jerk limits), when they plan with ``backend``. On a driven path an exact backend's
+    plans budget :data:`EXACT_CIRCLE_MARGIN` more; where ``backend`` is not the
+    predictor, the final plans are solved with it on the last prediction's paths and
+    grids. Pass the result to :func:`simulate` as ``plans=``.
 
     Parameters
     ----------
@@ -684,7 +689,6 @@ def tracked_plans(
         if settings.plan_servo_ripple
         else (1.0,)
     )
-    from slipplan.planning import BACKENDS
 
     robot_problem = actuated_problem(problem, settings)  # refuses before any planning
     nominal_first, nominal_periodic = nominal_plans(problem, backend)
@@ -692,10 +696,14 @@ def tracked_plans(
     predictor = PREDICTION_BACKEND if nominal_first.discretisation.rates is None else backend
     h = settings.control_period
     reference = (nominal_first, nominal_periodic)
-    course_backend = backend if settings.plan_path == "course" else predictor
-    first, periodic = _plans_on(robot_problem, course_backend, margin, ripple, h, reference)
+    if settings.plan_path == "course":
+        course_backend, course_margin = backend, margin
+    else:  # the predictor's plans are the final ones when it is the backend asked for
+        course_backend, course_margin = predictor, _exact_margin(margin, predictor)
+    first, periodic = _plans_on(robot_problem, course_backend, course_margin, ripple, h,
+                                reference)
     common = {
-        "friction_margin": margin,
+        "friction_margin": course_margin,
         "nominal_first": nominal_first,
         "nominal_periodic": nominal_periodic,
         "servo_ripple": tuple(ripple),
@@ -721,7 +729,7 @@ def tracked_plans(
         first, periodic = _plans_on(
             robot_problem,
             predictor,
-            margin,
+            course_margin,
             ripple,
             h,
             reference,
@@ -746,7 +754,7 @@ def tracked_plans(
     if backend != predictor and plans.path == "driven":
         # The final plans with the wanted backend, on the predicted paths and on the
         # grids the predictor's plans there were refined to (one solve each).
-        exact = margin * (EXACT_CIRCLE_MARGIN if BACKENDS[backend].exact else 1.0)
+        exact = _exact_margin(margin, backend)
         first, periodic = _plans_on(
             robot_problem,
             backend,
@@ -761,6 +769,14 @@ def tracked_plans(
         )
         plans = dataclasses.replace(plans, first=first, periodic=periodic, friction_margin=exact)
     return plans
+
+
+def _exact_margin(margin: float, backend: str) -> float:
+    """The friction margin of a backend's tracked plans on a driven path: ``margin``,
+    times :data:`EXACT_CIRCLE_MARGIN` for a backend with exact friction circles."""
+    from slipplan.planning import BACKENDS
+
+    return margin * (EXACT_CIRCLE_MARGIN if BACKENDS[backend].exact else 1.0)
 
 
 def tracked_plan_csv(plans: TrackedPlans) -> str:
