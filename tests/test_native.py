@@ -102,6 +102,36 @@ def test_straight_line_is_exact_bang_bang(v_max):
         assert result.traversal_time >= expected * (1 - 1e-12)
 
 
+@pytest.mark.parametrize("v0,v_max,a_wheel", [(0.0, math.inf, math.inf), (0.3, math.inf, 1.5),
+                                               (0.0, 1.1, math.inf)])
+def test_max_end_speed_on_a_line_is_the_closed_form(v0, v_max, a_wheel):
+    # On a straight line the object feels u alone: from v0 the fastest end speed is
+    # sqrt(v0^2 + 2 a L), a = min(mu g, the wheels' limit), capped by the speed limit.
+    from slipplan.planning.native_backend import max_end_speed
+
+    L, mu = 2.5, 0.3
+    robot = Robot(tread=0.3, max_wheel_speed=50.0, max_speed=v_max, max_wheel_accel=a_wheel)
+    disc = discretise(make(Line(L), [obj(0.12, -0.04, mu)], robot, grid_points=201))
+    expected = min(math.sqrt(v0**2 + 2 * min(mu * G, a_wheel) * L), v_max)
+    assert max_end_speed(disc, v0) == pytest.approx(expected, rel=1e-9)
+
+
+@pytest.mark.parametrize("path", PROBLEMS, ids=[p.stem for p in PROBLEMS])
+def test_max_end_speed_is_toppras_without_its_polygons(path):
+    # TOPP-RA's reachable set with inscribed 64-gons can only be smaller: its top lies
+    # below the exact one by at most what the polygon gives away (cos(pi/64) of the
+    # friction budget, about 0.06 % in speed)
+    from slipplan.planning import native_backend, toppra_backend
+
+    problem = load_problem(path)
+    disc = discretise(problem, problem.plan.replace(grid_points=200))
+    exact = native_backend.max_end_speed(disc, 0.0)
+    polygons = toppra_backend.max_end_speed(disc, 0.0)
+    assert exact > 0.0
+    assert polygons <= exact * (1 + 1e-9)
+    assert polygons >= exact * (1 - 1.5e-3)
+
+
 @pytest.mark.parametrize("radius,px,py", [(1.0, 0.1, 0.05), (-0.8, 0.0, 0.1), (1.5, -0.1, -0.1)])
 def test_circle_steady_speed_is_closed_form(radius, px, py):
     mu = 0.3

@@ -75,6 +75,7 @@ __all__ = [
     "NativeOptions",
     "NativeSolution",
     "solve_native",
+    "max_end_speed",
     "kernel_module",
     "requested_kernel",
     "START_RTOL",
@@ -292,6 +293,38 @@ def solve_native(
                 _interpreted_seconds += time.perf_counter() - t0
     info["kernel"] = "interpreted" if interpreted else "compiled"
     return x, u, info
+
+
+def max_end_speed(disc: Discretisation, v_start: float, kernel: str | None = None) -> float:
+    """The fastest speed at the end of the course reachable from ``v_start``, m/s.
+
+    The upper end of the exact reachable set at the last grid point
+    (:func:`.native_kernel.reachable_end`) inside the controllable sets of a free end
+    (``K_N = [0, v2_upper_N]``): exact friction circles, where TOPP-RA's
+    (:func:`.toppra_backend.max_end_speed`) are inscribed polygons. 0 if the course
+    cannot be driven from ``v_start`` at all.
+
+    Parameters
+    ----------
+    disc : Discretisation
+    v_start : float
+        Speed at the first grid point, m/s.
+    kernel : str, optional
+        ``"auto"``, ``"compiled"`` or ``"interpreted"`` (:func:`kernel_module`).
+    """
+    n_bands = 2 * (len(disc.start.cone_radius) + len(disc.start.row_bound))
+    nk = kernel_module(disc.n_stages, n_bands, False, requested_kernel(kernel))
+    with np.errstate(all="ignore"):  # the interpreted kernel divides like numba's
+        bands, x_cap, deltas = kernel_arrays(disc, nk)
+        K = np.empty((disc.n_stages + 1, 2))
+        count = np.zeros(3, dtype=np.int64)
+        x0 = float(v_start) ** 2
+        bad = nk.backward_pass(bands, x_cap, deltas, 0.0, float(disc.v2_upper[-1]), K, count)
+        slack = START_RTOL * max(K[0, 1], x0) + nk.XTOL_ABS
+        if bad >= 0 or not K[0, 0] - slack <= x0 <= K[0, 1] + slack:
+            return 0.0
+        _, top = nk.reachable_end(bands, deltas, K, min(max(x0, K[0, 0]), K[0, 1]), count)
+    return math.sqrt(top) if math.isfinite(top) and top > 0.0 else 0.0
 
 
 def _solve(

@@ -230,6 +230,7 @@ __all__ = [
     "periodic_seam",
     "envelope_pass",
     "reach_interval",
+    "reachable_end",
     "solve_tridiagonal",
     "solve_cyclic",
     "profile_time",
@@ -910,8 +911,9 @@ def _reach_end(bands, i, p, q, lo_next, hi_next, inv2d, upper, count):
 
 
 @njit(**_JIT)
-def _reach_value(bands, deltas, K_free, t, count):
-    """min(r_hi_N(t) - t, t - r_lo_N(t)) with R_0 = {t}: the exact reachable sets."""
+def reachable_end(bands, deltas, K_free, t, count):
+    """``[r_lo_N, r_hi_N]``: the set reachable at the last grid point from ``R_0 = {t}``
+    inside the sets ``K_free`` (exact reachable sets, :func:`_reach_end`), (m/s)^2."""
     count[2] += 1
     N = deltas.shape[0]
     p = t
@@ -924,6 +926,13 @@ def _reach_value(bands, deltas, K_free, t, count):
         p_next, _ = _reach_end(bands, i, p, q, lo_n, hi_n, inv2d, False, count)
         q = min(max(q_next, lo_n), hi_n)
         p = min(max(p_next, lo_n), q)
+    return p, q
+
+
+@njit(**_JIT)
+def _reach_value(bands, deltas, K_free, t, count):
+    """min(r_hi_N(t) - t, t - r_lo_N(t)) with R_0 = {t}: the exact reachable sets."""
+    p, q = reachable_end(bands, deltas, K_free, t, count)
     return min(q - t, t - p)
 
 

@@ -126,8 +126,8 @@ MIDPOINT_TOLERANCE = 1e-5
 #: ... at most this many times over.
 REFINE_ROUNDS = 3
 REFINE_ROUNDS_DEFAULT = REFINE_ROUNDS
-#: Relative back-off from the fastest reachable end speed of a first lap (toppra's
-#: forward pass trims each step by a hair and may miss the exact top of its set).
+#: Relative back-off from the fastest reachable end speed of a first lap (the reachable
+#: set's top is that of the grid points, and a backend's own passes may trim it by a hair).
 _END_BACKOFF = 1e-4
 #: Progress past the seam over which a closed course's first-lap path is sampled, m.
 _SEAM_OVERLAP = 0.05
@@ -322,7 +322,7 @@ def _standing_start(problem: Problem, backend: str | None, seam: float, **option
     the plan's own limits.
     """
     from slipplan.planning.discretisation import discretise
-    from slipplan.planning.toppra_backend import max_end_speed
+    from slipplan.planning.native_backend import max_end_speed
 
     try:
         return _plan_holding_between(
@@ -333,7 +333,7 @@ def _standing_start(problem: Problem, backend: str | None, seam: float, **option
             friction_margin=options.get("friction_margin", problem.plan.friction_margin)
         )
         disc = discretise(problem, settings, servo=options.get("servo"), grid=options.get("grid"))
-        reach = max_end_speed(disc, 0.0, problem.options_for("toppra").polygon_sides)
+        reach = max_end_speed(disc, 0.0)
         v_end = min(seam, reach) * (1.0 - _END_BACKOFF)
         try:
             return _plan_holding_between(
