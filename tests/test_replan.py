@@ -545,6 +545,81 @@ def test_an_undisturbed_run_is_what_it_was(corner, monkeypatch):
     assert m["completion_time_s"] == pytest.approx(4.27, abs=problem.tracking.control_period)
 
 
+#: A made-up chicane (waypoints) with a mug of mu_s 0.15 and a box; the wheels'
+#: acceleration limit (1.5 m/s^2) binds in its bends' braking.
+CHICANE = """
+name = "made-up chicane"
+[course]
+type = "waypoints"
+closed = false
+points = [[0, 0], [1.0, 0.1], [1.6, 0.6], [2.0, 0.2], [2.7, -0.4], [3.5, 0.0], [4.2, 0.5]]
+[robot]
+tread = 0.32
+max_wheel_speed = 1.2
+max_wheel_accel = 1.5
+[[objects]]
+name = "mug"
+position = [0.09, -0.06]
+mu_static = 0.15
+mu_kinetic = 0.12
+[[objects]]
+name = "box"
+region = [[-0.05, -0.04], [0.05, -0.04], [0.05, 0.04], [-0.05, 0.04]]
+mu_static = 0.3
+height = 0.12
+footprint = [0.04, 0.03]
+"""
+
+
+@pytest.fixture(scope="module")
+def chicane():
+    problem = parse_problem(tomllib.loads(CHICANE), "chicane")
+    return problem, tracked_plans(problem)
+
+
+@pytest.mark.parametrize("probe", [0.25, 0.3])
+def test_a_profile_clipped_after_the_servo_recovered_brakes_within_the_load(
+    chicane, monkeypatch, probe
+):
+    """The chicane, both servos at 0.3 m/s^2 for 2 s from 0.5 s: once they recover the
+    estimate climbs back in probes; a probe the next period does not put to the test
+    (friction, not the wheels, bounds the braking in the bend) is undone, and the robot,
+    which the probed profile sped up to the bound of its larger controllable set, is
+    above the set of the estimate undone to (3.09 s): the profile replanned there
+    starts clipped, below the robot. Returning onto it within one period, as ``plan``
+    returns onto its plan (braking not held back), asked 1.33 m/s^2 of the robot where
+    its constraints admit 0.79, and the mug broke away (with a probe of 25 % or 30 %;
+    of 10 %, 20 %, 40 % or 50 % the estimate happened to land elsewhere). Braking for a
+    clipped profile at most at what the constraints admit, the mug stays put; the
+    estimate ends at the model's. Checked here: the case (a clipped period after the
+    recovery whose return onto the profile asks more braking than the constraints
+    admit), and the run (no slip, peak utilisation below 1, completed)."""
+    import slipplan.tracking.replan as rp
+
+    monkeypatch.setattr(rp, "SERVO_PROBE", probe)
+    problem, plans = chicane
+    seen = _spy(monkeypatch)
+    asked = []
+    bounded = ReplanCommand.bounded
+
+    def spy(self, accel, lo, hi):
+        asked.append((getattr(self.profile, "clipped", False), accel, lo, hi))
+        return bounded(self, accel, lo, hi)
+
+    monkeypatch.setattr(ReplanCommand, "bounded", spy)
+    start, duration = 0.5, 2.0
+    m = simulate(problem, "replan", plans=plans, **_servo_fault(start, duration, 0.3)).metrics()
+    dt = problem.tracking.control_period
+    command = seen[0]
+    # the case: a profile clipped after the recovery, braking harder than admitted
+    assert any(start + duration < t < start + duration + 1.0 for t in command.clipped_times)
+    assert any(clipped and accel < lo <= hi for clipped, accel, lo, hi in asked)
+    assert command.servo_estimate == command.servo_model == 1.5
+    assert m["completed"] and m["load_intact"] and m["slip_events"] == 0
+    assert m["max_friction_utilisation"] < 1.0
+    assert m["completion_time_s"] < 7.5 + dt
+
+
 @pytest.fixture(scope="module")
 def oracle(corner):
     """The ``plan`` run with the margin 1 / true on a tray of friction ``true`` (cached)."""

@@ -877,5 +877,19 @@ class ReplanCommand(PlanCommand):
                 self._next += self.replan_period
         return super().desired_speed(inp)
 
+    def bounded(self, accel: float, lo: float, hi: float) -> float:
+        """The path acceleration to command, m/s^2 (see :meth:`PlanCommand.bounded`).
+
+        As ``plan``'s (catching up held to ``hi``, braking back onto the profile not
+        held back), except that a profile that starts above its controllable set
+        (``clipped``) is braked for no harder than the constraints admit, ``lo``: its
+        start is that set's bound, not the robot's speed, and returning onto it within
+        one period asks the load for the whole gap at once (see the module docstring).
+        """
+        accel = min(accel, hi)
+        if getattr(self.profile, "clipped", False) and lo <= hi:
+            accel = max(accel, lo)
+        return accel
+
 
 SPEED_COMMANDS.register(ReplanCommand)
