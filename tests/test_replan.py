@@ -292,8 +292,12 @@ def _servo_fault(start: float, duration: float, level: float = SATURATED) -> dic
     """The simulator's servo disturbance: both wheel servos saturate at ``level`` (m/s^2)
     from ``start`` for ``duration`` (s), while the controllers still invert the nominal
     servo (they are not told): ``disturbance_kind = "servo"``."""
-    return {"disturbance_time": start, "disturbance_duration": duration,
-            "disturbance_kind": "servo", "disturbance_servo_accel": level}
+    return {
+        "disturbance_time": start,
+        "disturbance_duration": duration,
+        "disturbance_kind": "servo",
+        "disturbance_servo_accel": level,
+    }
 
 
 def test_a_disturbance_in_the_file_does_not_shape_the_tracked_plans(corner):
@@ -492,8 +496,7 @@ def test_a_saturation_into_the_braking_is_measured_and_braked_for(corner, monkey
     fault = _servo_fault(start, duration)
     seen = _spy(monkeypatch)
     mp = simulate(problem, "plan", plans=plans, **fault).metrics()
-    blind = simulate(problem, "replan", plans=plans, replan_servo_learn=False,
-                     **fault).metrics()
+    blind = simulate(problem, "replan", plans=plans, replan_servo_learn=False, **fault).metrics()
     m = simulate(problem, "replan", plans=plans, **fault).metrics()
     for lost in (mp, blind):
         assert not lost["load_intact"] and lost["slip_events"] >= 1
@@ -708,9 +711,7 @@ def test_friction_lower_than_the_file_is_learned_online(corner, oracle, monkeypa
 
 
 @pytest.mark.parametrize("wet", ["cup1", "cup2"])
-def test_one_wet_object_told_at_the_start_beats_the_blanket_margin_without_a_slip(
-    corner, wet
-):
+def test_one_wet_object_told_at_the_start_beats_the_blanket_margin_without_a_slip(corner, wet):
     """Issue 12's (b) with the user's word at the start of the leg: one cup 20 % more
     slippery than the file says, and ``replan_friction_scale = {cup: 0.8}``. The blanket
     margin of 1.25 (exactly that cup's true friction) also plans the other cup at 0.8 of
@@ -721,8 +722,14 @@ def test_one_wet_object_told_at_the_start_beats_the_blanket_margin_without_a_sli
     true = {wet: 0.8}
     margin = problem.with_tracking(plan_friction_margin=1.25)
     mm = simulate(margin, "plan", plans=tracked_plans(margin), friction_scale=true).metrics()
-    told = simulate(problem, "replan", plans=plans, friction_scale=true,
-                    replan_friction_scale=true, replan_learn=False).metrics()
+    told = simulate(
+        problem,
+        "replan",
+        plans=plans,
+        friction_scale=true,
+        replan_friction_scale=true,
+        replan_learn=False,
+    ).metrics()
     assert mm["completed"] and mm["slip_events"] == 0
     assert told["completed"] and told["load_intact"] and told["slip_events"] == 0
     assert told["completion_time_s"] < mm["completion_time_s"] - 3 * dt
@@ -735,8 +742,9 @@ def test_start_values_by_object_are_checked_naming_the_key(corner):
     with pytest.raises(ProblemError, match=r"replan_friction_scale: .*replan_learn_scope"):
         simulate(problem, "replan", plans=plans, replan_friction_scale={"cup1": 0.8})
     with pytest.raises(ProblemError, match=r"replan_friction_scale\.cup1"):
-        simulate(problem, "replan", plans=plans, replan_friction_scale={"cup1": -1.0},
-                 replan_learn=False)
+        simulate(
+            problem, "replan", plans=plans, replan_friction_scale={"cup1": -1.0}, replan_learn=False
+        )
 
 
 def test_friction_told_at_the_start_is_the_margin_plan(corner, oracle):

@@ -657,7 +657,8 @@ class ReplanCommand(PlanCommand):
                 "start values that differ by object need replan_learn_scope = 'object' "
                 "(or replan_learn = false): one estimate for the load cannot start at "
                 f"several, got {settings.replan_friction_scale!r}",
-                problem.source, key,
+                problem.source,
+                key,
             )
         self._groups = [[k] for k in range(n)] if by_object else [list(range(n))]
         self._group_estimates = [starts[members[0]] for members in self._groups]
