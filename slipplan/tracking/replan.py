@@ -25,11 +25,19 @@ plan's path) and the measured speed, with the part of the robot's stage that lie
 of it as the first, shorter stage (its constraints are the stage's own, at its two grid
 points). When the measured speed is outside the controllable set there, the profile
 starts from the nearest end of the set: from its upper bound when the robot is faster
-than it can still brake from (for example after the friction estimate was lowered;
-``Profile.clipped`` says so); the command then brakes at once, as the ``plan`` command
-does when it finds itself above its plan (braking is never held back), so the profile it
-tracks is the fastest one that is still feasible from where the robot should be. The
-profile ends at rest at the course's end (or the window's).
+than it can still brake from (for example after the friction estimate or the servo
+estimate was lowered; ``Profile.clipped`` says so), the fastest one that is still
+feasible from where the robot should be. The command then brakes at once, but, unlike
+the ``plan`` command above its plan (which returns onto it within the period, braking
+never held back), no harder than the profile's constraints admit at the robot's state
+(:meth:`ReplanCommand.bounded`; unless they admit nothing there): the clipped start is
+below the robot by the whole gap, and returning onto it within one 10 ms period asks
+the load for all of it at once. On a made-up chicane (a mug of mu_s 0.15, both servos
+at 0.3 m/s^2 for 2 s from 0.5 s) a servo probe undone after the recovery left the robot,
+in a bend, 1 % faster than the bound of the set of the estimate undone to, and the
+return asked 1.33 m/s^2 where the constraints admitted 0.79: the mug broke away at 1.06
+of its friction (``tests/test_replan.py``). The profile ends at rest at the course's end
+(or the window's).
 
 **Friction learned online.** The controller keeps an estimate ``f`` of the true friction
 as a fraction of the file's; the plans it makes scale the friction cones and the
@@ -87,9 +95,10 @@ that share ``f`` (the load, or the object itself), so that the creeping object i
 decelerated relative to the tray and sticks again, and
 ``f`` falls by :data:`LEARN_STEP` at each replanning until it does, unless the robot is
 above what the kinetic plans allow (the profile starts at their bound, ``clipped``, and
-the robot brakes at once: a lower estimate would only brake harder, which in a bend adds
-to the creeping object's demand, and leave the estimate lower than the creep showed;
-on notebook 06's corner, a tray 10 % more slippery than the file says, it did: an
+the robot brakes at once, as hard as the kinetic plans' constraints admit where they
+admit anything: a lower estimate would only brake harder, which in a bend adds to the
+creeping object's demand, and leave the estimate lower than the creep showed; on
+notebook 06's corner, a tray 10 % more slippery than the file says, it did: an
 estimate of 0.51 of the file's instead of 0.78, 6 % more time); an object that only
 stuck again once the kinetic plans came down to the true kinetic friction leaves ``f``
 at about the true friction, so ``f`` falls by ``LEARN_BACKOFF`` once more when it
