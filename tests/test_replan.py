@@ -595,7 +595,8 @@ def test_a_profile_clipped_after_the_servo_recovered_brakes_within_the_load(
     returns onto its plan (braking not held back), asked 1.33 m/s^2 of the robot where
     its constraints admit 0.79, and the mug broke away (with a probe of 25 % or 30 %;
     of 10 %, 20 %, 40 % or 50 % the estimate happened to land elsewhere). Braking for a
-    clipped profile at most at what the constraints admit, the mug stays put; the
+    clipped profile at most at what the constraints admit (the servo estimate, 1.43
+    m/s^2, could deliver more), the mug stays put; the
     estimate ends at the model's. Checked here: the case (a clipped period after the
     recovery whose return onto the profile asks more braking than the constraints
     admit), and the run (no slip, peak utilisation below 1, completed)."""

@@ -30,14 +30,22 @@ estimate was lowered; ``Profile.clipped`` says so), the fastest one that is stil
 feasible from where the robot should be. The command then brakes at once, but, unlike
 the ``plan`` command above its plan (which returns onto it within the period, braking
 never held back), no harder than the profile's constraints admit at the robot's state
-(:meth:`ReplanCommand.bounded`; unless they admit nothing there): the clipped start is
-below the robot by the whole gap, and returning onto it within one 10 ms period asks
-the load for all of it at once. On a made-up chicane (a mug of mu_s 0.15, both servos
-at 0.3 m/s^2 for 2 s from 0.5 s) a servo probe undone after the recovery left the robot,
-in a bend, 1 % faster than the bound of the set of the estimate undone to, and the
-return asked 1.33 m/s^2 where the constraints admitted 0.79: the mug broke away at 1.06
-of its friction (``tests/test_replan.py``). The profile ends at rest at the course's end
-(or the window's).
+(:meth:`ReplanCommand.bounded`) when the servo estimate could deliver more than that:
+the clipped start is below the robot by the whole gap, and returning onto it within
+one 10 ms period asks the load for all of it at once. On a made-up chicane (a mug of
+mu_s 0.15, both servos at 0.3 m/s^2 for 2 s from 0.5 s) a servo probe undone after the
+recovery left the robot, in a bend, 1 % faster than the bound of the set of the
+estimate undone to, and the return asked 1.33 m/s^2 where the constraints admitted
+0.79: the mug broke away at 1.06 of its friction (``tests/test_replan.py``). Where the
+constraints admit nothing at the robot's state, or the servo is believed saturated
+below what they admit, the command is ``plan``'s: a saturated servo gives what it can,
+and asked for far more, both wheels saturate braking, where a request within its
+saturation leaves the turn the guidance asks for to take it (one wheel speeding up, the
+other braking: the robot does not slow; on the chicane with 0.2 m/s^2 from 0.9 s the
+mug then slid out in the saturation). The price: a servo that recovers while
+the robot is above its set delivers that request for the one period before the
+estimate sees it (on the chicane, with a probe of 15 %, a slip of 11 ms). The profile
+ends at rest at the course's end (or the window's).
 
 **Friction learned online.** The controller keeps an estimate ``f`` of the true friction
 as a fraction of the file's; the plans it makes scale the friction cones and the
@@ -95,8 +103,8 @@ that share ``f`` (the load, or the object itself), so that the creeping object i
 decelerated relative to the tray and sticks again, and
 ``f`` falls by :data:`LEARN_STEP` at each replanning until it does, unless the robot is
 above what the kinetic plans allow (the profile starts at their bound, ``clipped``, and
-the robot brakes at once, as hard as the kinetic plans' constraints admit where they
-admit anything: a lower estimate would only brake harder, which in a bend adds to the
+the robot brakes at once, as hard as the kinetic plans' constraints admit (see "Where
+the profile starts"): a lower estimate would only brake harder, which in a bend adds to the
 creeping object's demand, and leave the estimate lower than the creep showed; on
 notebook 06's corner, a tray 10 % more slippery than the file says, it did: an
 estimate of 0.51 of the file's instead of 0.78, 6 % more time); an object that only
@@ -892,12 +900,16 @@ class ReplanCommand(PlanCommand):
 
         As ``plan``'s (catching up held to ``hi``, braking back onto the profile not
         held back), except that a profile that starts above its controllable set
-        (``clipped``) is braked for no harder than the constraints admit, ``lo``: its
-        start is that set's bound, not the robot's speed, and returning onto it within
-        one period asks the load for the whole gap at once (see the module docstring).
+        (``clipped``) is braked for no harder than the constraints admit, ``lo``, when
+        the servo as estimated could deliver more (``servo_estimate > -lo``): the
+        profile's start is that set's bound, not the robot's speed, and returning onto
+        it within one period asks the load for the whole gap at once. A servo believed
+        weaker than that is asked as before: it delivers what it can, and a request
+        beyond its saturation spends it on braking (both wheels saturate braking)
+        rather than on the turn the guidance asks for (see the module docstring).
         """
         accel = min(accel, hi)
-        if getattr(self.profile, "clipped", False) and lo <= hi:
+        if getattr(self.profile, "clipped", False) and -self.servo_estimate < lo <= hi:
             accel = max(accel, lo)
         return accel
 
