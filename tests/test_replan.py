@@ -10,13 +10,15 @@ braking, costs ``replan`` what it costs ``plan``), a servo saturation that lasts
 braking for the bend, measured online by ``replan`` (which keeps the load where ``plan``
 loses a cup, over a few saturation levels and start times; the servo evidence against
 its closed form; a profile braking within a lower wheel limit; an undisturbed run
-unchanged), a hold that makes a cup creep without being taken for low friction, and
+unchanged; on a made-up chicane, a profile clipped after the servo recovered braked for
+within what the load holds), a hold that makes a cup creep without being taken for low friction, and
 trays whose friction is 20 % and 30 % lower than the file says (10 %: a strict xfail, the
 first creep is in the bend); one cup 20 % more slippery (a wet glass), learned per object
 (``replan_learn_scope = "object"``) against a blanket margin of 1.25, on the corner and
 on an S-bend, and the price of learning per object on a tray wet for both. Everything
-here takes about 65 s on the shared 2-core machine (``-n 0``; the servo tests about 20 s
-of it), most of it the tracked plans (1.5-3.5 s each) and the runs (1-2 s each).
+here takes about 75 s on the shared 2-core machine (``-n 0``; the servo tests about 30 s
+of it, the chicane's about 10 s), most of it the tracked plans (1.5-3.5 s each) and the
+runs (1-2 s each).
 """
 
 from __future__ import annotations
@@ -292,8 +294,12 @@ def _servo_fault(start: float, duration: float, level: float = SATURATED) -> dic
     """The simulator's servo disturbance: both wheel servos saturate at ``level`` (m/s^2)
     from ``start`` for ``duration`` (s), while the controllers still invert the nominal
     servo (they are not told): ``disturbance_kind = "servo"``."""
-    return {"disturbance_time": start, "disturbance_duration": duration,
-            "disturbance_kind": "servo", "disturbance_servo_accel": level}
+    return {
+        "disturbance_time": start,
+        "disturbance_duration": duration,
+        "disturbance_kind": "servo",
+        "disturbance_servo_accel": level,
+    }
 
 
 def test_a_disturbance_in_the_file_does_not_shape_the_tracked_plans(corner):
@@ -492,8 +498,7 @@ def test_a_saturation_into_the_braking_is_measured_and_braked_for(corner, monkey
     fault = _servo_fault(start, duration)
     seen = _spy(monkeypatch)
     mp = simulate(problem, "plan", plans=plans, **fault).metrics()
-    blind = simulate(problem, "replan", plans=plans, replan_servo_learn=False,
-                     **fault).metrics()
+    blind = simulate(problem, "replan", plans=plans, replan_servo_learn=False, **fault).metrics()
     m = simulate(problem, "replan", plans=plans, **fault).metrics()
     for lost in (mp, blind):
         assert not lost["load_intact"] and lost["slip_events"] >= 1
@@ -543,6 +548,82 @@ def test_an_undisturbed_run_is_what_it_was(corner, monkeypatch):
     assert seen[0].servo_estimate == seen[0].servo_model == 1.0
     assert m["completion_time_s"] == off["completion_time_s"]
     assert m["completion_time_s"] == pytest.approx(4.27, abs=problem.tracking.control_period)
+
+
+#: A made-up chicane (waypoints) with a mug of mu_s 0.15 and a box; the wheels'
+#: acceleration limit (1.5 m/s^2) binds in its bends' braking.
+CHICANE = """
+name = "made-up chicane"
+[course]
+type = "waypoints"
+closed = false
+points = [[0, 0], [1.0, 0.1], [1.6, 0.6], [2.0, 0.2], [2.7, -0.4], [3.5, 0.0], [4.2, 0.5]]
+[robot]
+tread = 0.32
+max_wheel_speed = 1.2
+max_wheel_accel = 1.5
+[[objects]]
+name = "mug"
+position = [0.09, -0.06]
+mu_static = 0.15
+mu_kinetic = 0.12
+[[objects]]
+name = "box"
+region = [[-0.05, -0.04], [0.05, -0.04], [0.05, 0.04], [-0.05, 0.04]]
+mu_static = 0.3
+height = 0.12
+footprint = [0.04, 0.03]
+"""
+
+
+@pytest.fixture(scope="module")
+def chicane():
+    problem = parse_problem(tomllib.loads(CHICANE), "chicane")
+    return problem, tracked_plans(problem)
+
+
+@pytest.mark.parametrize("probe", [0.25, 0.3])
+def test_a_profile_clipped_after_the_servo_recovered_brakes_within_the_load(
+    chicane, monkeypatch, probe
+):
+    """The chicane, both servos at 0.3 m/s^2 for 2 s from 0.5 s: once they recover the
+    estimate climbs back in probes; a probe the next period does not put to the test
+    (friction, not the wheels, bounds the braking in the bend) is undone, and the robot,
+    which the probed profile sped up to the bound of its larger controllable set, is
+    above the set of the estimate undone to (3.09 s): the profile replanned there
+    starts clipped, below the robot. Returning onto it within one period, as ``plan``
+    returns onto its plan (braking not held back), asked 1.33 m/s^2 of the robot where
+    its constraints admit 0.79, and the mug broke away (with a probe of 25 % or 30 %;
+    of 10 %, 20 %, 40 % or 50 % the estimate happened to land elsewhere). Braking for a
+    clipped profile at most at what the constraints admit (the servo estimate, 1.43
+    m/s^2, could deliver more), the mug stays put; the
+    estimate ends at the model's. Checked here: the case (a clipped period after the
+    recovery whose return onto the profile asks more braking than the constraints
+    admit), and the run (no slip, peak utilisation below 1, completed)."""
+    import slipplan.tracking.replan as rp
+
+    monkeypatch.setattr(rp, "SERVO_PROBE", probe)
+    problem, plans = chicane
+    seen = _spy(monkeypatch)
+    asked = []
+    bounded = ReplanCommand.bounded
+
+    def spy(self, accel, lo, hi):
+        asked.append((getattr(self.profile, "clipped", False), accel, lo, hi))
+        return bounded(self, accel, lo, hi)
+
+    monkeypatch.setattr(ReplanCommand, "bounded", spy)
+    start, duration = 0.5, 2.0
+    m = simulate(problem, "replan", plans=plans, **_servo_fault(start, duration, 0.3)).metrics()
+    dt = problem.tracking.control_period
+    command = seen[0]
+    # the case: a profile clipped after the recovery, braking harder than admitted
+    assert any(start + duration < t < start + duration + 1.0 for t in command.clipped_times)
+    assert any(clipped and accel < lo <= hi for clipped, accel, lo, hi in asked)
+    assert command.servo_estimate == command.servo_model == 1.5
+    assert m["completed"] and m["load_intact"] and m["slip_events"] == 0
+    assert m["max_friction_utilisation"] < 1.0
+    assert m["completion_time_s"] < 7.5 + dt
 
 
 @pytest.fixture(scope="module")
@@ -633,9 +714,7 @@ def test_friction_lower_than_the_file_is_learned_online(corner, oracle, monkeypa
 
 
 @pytest.mark.parametrize("wet", ["cup1", "cup2"])
-def test_one_wet_object_told_at_the_start_beats_the_blanket_margin_without_a_slip(
-    corner, wet
-):
+def test_one_wet_object_told_at_the_start_beats_the_blanket_margin_without_a_slip(corner, wet):
     """Issue 12's (b) with the user's word at the start of the leg: one cup 20 % more
     slippery than the file says, and ``replan_friction_scale = {cup: 0.8}``. The blanket
     margin of 1.25 (exactly that cup's true friction) also plans the other cup at 0.8 of
@@ -646,8 +725,14 @@ def test_one_wet_object_told_at_the_start_beats_the_blanket_margin_without_a_sli
     true = {wet: 0.8}
     margin = problem.with_tracking(plan_friction_margin=1.25)
     mm = simulate(margin, "plan", plans=tracked_plans(margin), friction_scale=true).metrics()
-    told = simulate(problem, "replan", plans=plans, friction_scale=true,
-                    replan_friction_scale=true, replan_learn=False).metrics()
+    told = simulate(
+        problem,
+        "replan",
+        plans=plans,
+        friction_scale=true,
+        replan_friction_scale=true,
+        replan_learn=False,
+    ).metrics()
     assert mm["completed"] and mm["slip_events"] == 0
     assert told["completed"] and told["load_intact"] and told["slip_events"] == 0
     assert told["completion_time_s"] < mm["completion_time_s"] - 3 * dt
@@ -660,8 +745,9 @@ def test_start_values_by_object_are_checked_naming_the_key(corner):
     with pytest.raises(ProblemError, match=r"replan_friction_scale: .*replan_learn_scope"):
         simulate(problem, "replan", plans=plans, replan_friction_scale={"cup1": 0.8})
     with pytest.raises(ProblemError, match=r"replan_friction_scale\.cup1"):
-        simulate(problem, "replan", plans=plans, replan_friction_scale={"cup1": -1.0},
-                 replan_learn=False)
+        simulate(
+            problem, "replan", plans=plans, replan_friction_scale={"cup1": -1.0}, replan_learn=False
+        )
 
 
 def test_friction_told_at_the_start_is_the_margin_plan(corner, oracle):
