@@ -599,10 +599,17 @@ def test_a_profile_clipped_after_the_servo_recovered_brakes_within_the_load(
     m/s^2, could deliver more), the mug stays put; the
     estimate ends at the model's. Checked here: the case (a clipped period after the
     recovery whose return onto the profile asks more braking than the constraints
-    admit), and the run (no slip, peak utilisation below 1, completed)."""
+    admit), and the run (no slip, peak utilisation below 1, completed).
+
+    The wheel targets' turn-first rule (:meth:`ReplanCommand.wheel_targets`, tested on
+    the waiter tray below) is off here: with it the robot keeps its path in the
+    saturation, the probes land elsewhere and the case does not arise (the run keeps
+    the mug too, 7.39 s, peak utilisation 0.998)."""
     import slipplan.tracking.replan as rp
+    from slipplan.tracking.controllers import SpeedCommand
 
     monkeypatch.setattr(rp, "SERVO_PROBE", probe)
+    monkeypatch.setattr(ReplanCommand, "wheel_targets", SpeedCommand.wheel_targets)
     problem, plans = chicane
     seen = _spy(monkeypatch)
     asked = []
@@ -624,6 +631,63 @@ def test_a_profile_clipped_after_the_servo_recovered_brakes_within_the_load(
     assert m["completed"] and m["load_intact"] and m["slip_events"] == 0
     assert m["max_friction_utilisation"] < 1.0
     assert m["completion_time_s"] < 7.5 + dt
+
+
+WAITER = ROOT / "problems" / "waiter_tray.toml"
+
+
+def test_a_braking_request_beyond_the_saturation_does_not_freeze_the_turn(monkeypatch):
+    """The waiter tray, both servos at 0.3 m/s^2 for 2 s from 1.0 s (``plan`` cruises
+    through it and keeps the load). ``replan`` measures the saturation at 1.78 s, in a
+    bend; its profile, braking within 0.3 m/s^2 for the end of the course, starts below
+    the robot (clipped) and asks it to brake far beyond the saturation. Sent as Eq. 29
+    gives them, both wheels then saturate braking alike, their difference of speeds (the
+    yaw rate) stays at 1.31 rad/s for 0.25 s while the path's curvature changes, the
+    robot leaves the path by 30 mm, and once the servos recover the guidance's catch-up
+    at the wheels' full acceleration slid both glasses off the tray. With the turn
+    first (:meth:`ReplanCommand.wheel_targets`) it keeps the path, the load and
+    completes without a slip. Checked: the old targets lose the load (so the test fails
+    without the rule); the rule's targets against their closed form (a braking request
+    far beyond the reach ``a h`` of both wheels: the turn the guidance circle asks for
+    at the robot's speed, clipped to the reach, and what is left of it for the
+    braking); an undisturbed run is the same run with the rule or without it (the
+    estimate never moves). About 12 s (the tracked plans about 2 s, four runs)."""
+    from slipplan.tracking.controllers import SpeedCommand
+
+    problem = load_problem(WAITER)
+    plans = tracked_plans(problem)
+    fault = _servo_fault(1.0, 2.0, 0.3)
+    seen = _spy(monkeypatch)
+    m = simulate(problem, "replan", plans=plans, **fault).metrics()
+    assert m["completed"] and m["load_intact"] and m["slip_events"] == 0
+    assert m["max_friction_utilisation"] < 1.0
+    command = seen[-1]
+    assert command.servo_history[0][1] == pytest.approx(0.3, rel=1e-3)
+    # the rule's targets, in closed form: wheels (0.9, 1.4) m/s, asked to brake to
+    # (0.5, 0.7792) (a circle a hair tighter than the robot's); the reach 0.003 m/s.
+    # Each wheel clipped to its reach would brake both by 0.003 and not turn at all
+    command.servo_estimate, h = 0.3, command.period
+    reach = 0.3 * h
+    wheels, targets = (0.9, 1.4), (0.5, 0.7792)
+    v_now, v_c = 1.15, 0.5 * (0.5 + 0.7792)
+    half = 0.5 * ((0.7792 - 0.5) * v_now / v_c - 0.5)  # the turn, at the robot's speed
+    assert 0.0 < half < reach
+    mean = -(reach - half)  # braking with the rest of the reach
+    left, right = command.wheel_targets(wheels, targets)
+    assert (left, right) == pytest.approx((0.9 + mean - half, 1.4 + mean + half), abs=1e-15)
+    assert right - left - 0.5 == pytest.approx(2.0 * half, abs=1e-15)
+    assert abs(left - 0.9) <= reach + 1e-15 and abs(right - 1.4) <= reach + 1e-15
+    command.servo_estimate = command.servo_model  # believed sound: sent as they are
+    assert command.wheel_targets(wheels, targets) == targets
+    plain = {}
+    for rule in (True, False):
+        if not rule:
+            monkeypatch.setattr(ReplanCommand, "wheel_targets", SpeedCommand.wheel_targets)
+        plain[rule] = simulate(problem, "replan", plans=plans)
+    assert np.array_equal(plain[True].v, plain[False].v)
+    assert np.array_equal(plain[True].omega, plain[False].omega)
+    old = simulate(problem, "replan", plans=plans, **fault).metrics()
+    assert not old["load_intact"]
 
 
 @pytest.fixture(scope="module")

@@ -256,6 +256,18 @@ class SpeedCommand:
         """V_0d, m/s."""
         raise NotImplementedError
 
+    def wheel_targets(
+        self, wheels: tuple[float, float], targets: tuple[float, float]
+    ) -> tuple[float, float]:
+        """The wheel speeds to reach at the end of this period, m/s (a command that
+        inverts the servo only).
+
+        ``wheels`` are the wheels' speeds now and ``targets`` Eq. 29's wheel speeds for
+        the period's command on the guidance circle, both ``(left, right)``, m/s.
+        Default: ``targets`` unchanged.
+        """
+        return targets
+
 
 #: Controller name -> speed-command class, in the order :func:`compare` runs them.
 SPEED_COMMANDS: Registry[type[SpeedCommand]] = Registry("controller", "tracking.controller")

@@ -259,6 +259,11 @@ STRAIGHT_RTOL = 0.01
 SERVO_PROBE = 0.25
 #: The servo estimate is never lowered below this fraction of the model's saturation.
 MIN_SERVO_FRACTION = 0.01
+#: While the servo is believed saturated, the wheel targets are left to the servo's
+#: own clipping when that turns the robot to within this (m/s, half the change of the
+#: wheels' speed difference) of the turn the reach allows
+#: (:meth:`ReplanCommand.wheel_targets`).
+_TURN_ATOL = 1e-9
 #: The constraint kinds whose bounds are proportional to an object's mu (labels
 #: ``"friction:<name>"``, Eq. 17, and ``"rotation:<name>"``, Eq. 18).
 _SCALED_KINDS = ("friction", "rotation")
@@ -894,6 +899,51 @@ class ReplanCommand(PlanCommand):
             while self._next <= inp.t + 1e-9:
                 self._next += self.replan_period
         return super().desired_speed(inp)
+
+    def wheel_targets(
+        self, wheels: tuple[float, float], targets: tuple[float, float]
+    ) -> tuple[float, float]:
+        """The wheel speeds to reach at the end of this period, m/s: while the servo is
+        believed saturated, the guidance circle's first, then the speed.
+
+        ``targets`` are Eq. 29's wheel speeds ``v_c (1 -/+ kappa_c T/2)`` for the period's
+        command ``v_c`` on the guidance circle, ``wheels`` the wheels' speeds now. With the
+        servo estimate ``a`` at the model's saturation they are sent as they are. Below
+        it, a wheel changes by at most ``a h`` in the period (a servo saturated for the
+        whole of it), and a target beyond that is clipped wheel by wheel by the servo
+        itself: a braking request beyond the saturation saturates both wheels alike,
+        the difference of their speeds (the yaw rate) stays what it was, and the robot
+        leaves the path wherever its curvature changes. So the targets become those of
+        the same circle at the speed nearest ``v_c`` both wheels reach within ``a h``;
+        when no speed on the circle is within reach, the wheels move ``a h`` each
+        towards its difference of speeds (one speeding up, the other braking). On the
+        waiter tray, both servos at 0.3 m/s^2 for 2 s from 1.0 s: the saturation,
+        measured at 1.78 s, put the robot above its controllable set, the braking
+        request froze the yaw rate at 1.31 rad/s for 0.25 s in a bend, the robot left
+        the path by up to 35 mm and, the servos recovered, the guidance's catch-up at
+        the wheels' full acceleration slid both glasses off (``tests/test_replan.py``).
+        """
+        if self.servo_estimate >= self.servo_model:
+            return targets
+        (l0, r0), (l1, r1) = wheels, targets
+        reach = self.servo_estimate * self.period
+        if abs(l1 - l0) <= reach and abs(r1 - r0) <= reach:
+            return targets
+        # half the change of the wheels' speed difference the guidance circle asks for
+        # at the robot's speed now (its difference there, kappa_c T v), what the servo's
+        # own clipping of each wheel to its reach would give, and the most the reach
+        # allows
+        v_c, v_now = 0.5 * (l1 + r1), 0.5 * (l0 + r0)
+        ratio = v_now / v_c if v_c > 0.0 else 1.0
+        wanted = 0.5 * ((r1 - l1) * ratio - (r0 - l0))
+        clipped = 0.5 * (min(max(r1 - r0, -reach), reach) - min(max(l1 - l0, -reach), reach))
+        half = min(max(wanted, -reach), reach)
+        if abs(clipped - wanted) <= abs(half - wanted) + _TURN_ATOL:
+            return targets  # the saturated servo turns as well as it can by itself
+        # the turn first, then the speed with what is left of the reach
+        spare = reach - abs(half)
+        mean = min(max(v_c - v_now, -spare), spare)
+        return l0 + mean - half, r0 + mean + half
 
     def bounded(self, accel: float, lo: float, hi: float) -> float:
         """The path acceleration to command, m/s^2 (see :meth:`PlanCommand.bounded`).

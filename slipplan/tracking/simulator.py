@@ -460,6 +460,8 @@ class Simulation:
         cmd_l, cmd_r = (float(w) for w in sm.wheel_speeds(
             dec.guidance.kappa_c, dec.v_command, self.problem.robot.tread))  # Eq. 29
         if self.inverts:
+            cmd_l, cmd_r = self.command_source.wheel_targets(
+                (st.v_left, st.v_right), (cmd_l, cmd_r))
             cmd_l = servo_command(st.v_left, cmd_l, self.dt_c, self.tau, self.a_servo)
             cmd_r = servo_command(st.v_right, cmd_r, self.dt_c, self.tau, self.a_servo)
         return cmd_l, cmd_r
