@@ -38,14 +38,17 @@ recovery left the robot, in a bend, 1 % faster than the bound of the set of the
 estimate undone to, and the return asked 1.33 m/s^2 where the constraints admitted
 0.79: the mug broke away at 1.06 of its friction (``tests/test_replan.py``). Where the
 constraints admit nothing at the robot's state, or the servo is believed saturated
-below what they admit, the command is ``plan``'s: a saturated servo gives what it can,
-and asked for far more, both wheels saturate braking, where a request within its
-saturation leaves the turn the guidance asks for to take it (one wheel speeding up, the
-other braking: the robot does not slow; on the chicane with 0.2 m/s^2 from 0.9 s the
-mug then slid out in the saturation). The price: a servo that recovers while
-the robot is above its set delivers that request for the one period before the
-estimate sees it (on the chicane, with a probe of 15 %, a slip of 11 ms). The profile
-ends at rest at the course's end (or the window's).
+below what they admit, the command is ``plan``'s: a saturated servo gives what it can.
+How the two wheels share it is :meth:`ReplanCommand.wheel_targets`'s: while the servo is
+believed saturated, the turn the guidance circle asks for first, braking with what is
+left of the reach. (Sent as Eq. 29 gives them, a request beyond the saturation saturates
+both wheels braking alike and freezes the yaw rate: on the waiter tray, both servos at
+0.3 m/s^2 for 2 s from 1.0 s, at 1.31 rad/s for 0.25 s in a bend; the robot left the
+path by 30 mm, and the guidance's catch-up at the wheels' full acceleration once they
+recovered slid both glasses off.) The price of ``plan``'s request: a servo that
+recovers while the robot is above its set delivers it for the one period before the
+estimate sees it (on the chicane without the wheel-target rule, with a probe of 15 %, a
+slip of 11 ms). The profile ends at rest at the course's end (or the window's).
 
 **Friction learned online.** The controller keeps an estimate ``f`` of the true friction
 as a fraction of the file's; the plans it makes scale the friction cones and the
@@ -904,24 +907,26 @@ class ReplanCommand(PlanCommand):
         self, wheels: tuple[float, float], targets: tuple[float, float]
     ) -> tuple[float, float]:
         """The wheel speeds to reach at the end of this period, m/s: while the servo is
-        believed saturated, the guidance circle's first, then the speed.
+        believed saturated, the turn first, then the speed.
 
         ``targets`` are Eq. 29's wheel speeds ``v_c (1 -/+ kappa_c T/2)`` for the period's
-        command ``v_c`` on the guidance circle, ``wheels`` the wheels' speeds now. With the
-        servo estimate ``a`` at the model's saturation they are sent as they are. Below
-        it, a wheel changes by at most ``a h`` in the period (a servo saturated for the
-        whole of it), and a target beyond that is clipped wheel by wheel by the servo
-        itself: a braking request beyond the saturation saturates both wheels alike,
-        the difference of their speeds (the yaw rate) stays what it was, and the robot
-        leaves the path wherever its curvature changes. So the targets become those of
-        the same circle at the speed nearest ``v_c`` both wheels reach within ``a h``;
-        when no speed on the circle is within reach, the wheels move ``a h`` each
-        towards its difference of speeds (one speeding up, the other braking). On the
-        waiter tray, both servos at 0.3 m/s^2 for 2 s from 1.0 s: the saturation,
-        measured at 1.78 s, put the robot above its controllable set, the braking
-        request froze the yaw rate at 1.31 rad/s for 0.25 s in a bend, the robot left
-        the path by up to 35 mm and, the servos recovered, the guidance's catch-up at
-        the wheels' full acceleration slid both glasses off (``tests/test_replan.py``).
+        command ``v_c`` on the guidance circle, ``wheels`` the wheels' speeds now, both
+        ``(left, right)``. With the servo estimate ``a`` (m/s^2) at the model's saturation
+        they are sent as they are (an undisturbed run is unchanged). Below it, a wheel
+        changes by at most ``a h`` in the period (a servo saturated for the whole of it),
+        and the servo clips a target beyond that wheel by wheel: a braking request beyond
+        the saturation saturates both wheels alike, the difference of their speeds (the
+        yaw rate) stays what it was, and the robot leaves the path wherever its curvature
+        changes. When that clipping turns the robot less than the reach allows, the
+        targets become: half the change of the wheels' speed difference the circle asks
+        for at the robot's speed now (``kappa_c T v``), clipped to ``a h``, one wheel up
+        and the other down, and the change of speed towards ``v_c`` with what is left of
+        ``a h``. On the waiter tray, both servos at 0.3 m/s^2 for 2 s from 1.0 s: the
+        saturation, measured at 1.78 s, put the robot above its controllable set, the
+        braking request froze the yaw rate at 1.31 rad/s for 0.25 s in a bend, the robot
+        left the path by up to 30 mm and, the servos recovered, the guidance's catch-up
+        at the wheels' full acceleration slid both glasses off; with this rule it keeps
+        the path and the load (``tests/test_replan.py``).
         """
         if self.servo_estimate >= self.servo_model:
             return targets
@@ -954,9 +959,9 @@ class ReplanCommand(PlanCommand):
         the servo as estimated could deliver more (``servo_estimate > -lo``): the
         profile's start is that set's bound, not the robot's speed, and returning onto
         it within one period asks the load for the whole gap at once. A servo believed
-        weaker than that is asked as before: it delivers what it can, and a request
-        beyond its saturation spends it on braking (both wheels saturate braking)
-        rather than on the turn the guidance asks for (see the module docstring).
+        weaker than that is asked as before: it delivers what it can, and
+        :meth:`wheel_targets` shares its reach between the turn and the braking (see
+        the module docstring).
         """
         accel = min(accel, hi)
         if getattr(self.profile, "clipped", False) and -self.servo_estimate < lo <= hi:
