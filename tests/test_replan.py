@@ -1,25 +1,25 @@
 """Replanning in the loop (issue 12, item 2): the ``replan`` controller.
 
 The replanner's profiles against closed forms (a straight line, one object at the
-reference point: bang-bang at mu g under a speed cap; a start too fast to brake from;
-a window; the friction scale), its profile from rest against the tracked plan it
-replans, the checks of ``replan_period`` (API and command line), and closed-loop runs on
-a short corner: why a profile replanned below the plan stays below it (so that a
-disturbance that only slows the robot, a hold or a servo saturation that ends before the
-braking, costs ``replan`` what it costs ``plan``), a servo saturation that lasts into the
-braking for the bend, measured online by ``replan`` (which keeps the load where ``plan``
-loses a cup, over a few saturation levels and start times; the servo evidence against
-its closed form; a profile braking within a lower wheel limit; an undisturbed run
-unchanged; on a made-up chicane, a profile clipped after the servo recovered braked for
-within what the load holds; on the waiter tray, a braking request beyond a
-saturation that no longer freezes the turn), a hold that makes a cup creep without being taken for low friction, and
-trays whose friction is 20 % and 30 % lower than the file says (10 %: a strict xfail, the
-first creep is in the bend); one cup 20 % more slippery (a wet glass), learned per object
-(``replan_learn_scope = "object"``) against a blanket margin of 1.25, on the corner and
-on an S-bend, and the price of learning per object on a tray wet for both. Everything
-here takes about 80 s on the shared 2-core machine (``-n 0``; the servo tests about 30 s
-of it, the chicane's about 10 s, the waiter tray's about 7 s), most of it the tracked plans (1.5-3.5 s each) and the
-runs (1-2 s each).
+reference point: bang-bang at mu g under a speed cap; a start too fast to brake from; a
+window; the friction scale), its profile from rest against the tracked plan it replans,
+the checks of ``replan_period`` (API and command line), and closed-loop runs on a short
+corner: why a profile replanned below the plan stays below it (so that a disturbance
+that only slows the robot, a hold or a servo saturation that ends before the braking,
+costs ``replan`` what it costs ``plan``), a servo saturation that lasts into the braking
+for the bend, measured online by ``replan`` (which keeps the load where ``plan`` loses a
+cup, over a few saturation levels and start times; the servo evidence against its closed
+form; a profile braking within a lower wheel limit; an undisturbed run unchanged; on a
+made-up chicane, a profile clipped after the servo recovered braked for within what the
+load holds; on the waiter tray, a braking request beyond a saturation that no longer
+freezes the turn), a hold that makes a cup creep without being taken for low friction,
+and trays whose friction is 20 % and 30 % lower than the file says (10 %: a strict
+xfail, the first creep is in the bend); one cup 20 % more slippery (a wet glass),
+learned per object (``replan_learn_scope = "object"``) against a blanket margin of 1.25,
+on the corner and on an S-bend, and the price of learning per object on a tray wet for
+both. Everything here takes about 80 s on the shared 2-core machine (``-n 0``; the servo
+tests about 30 s of it, the chicane's about 10 s, the waiter tray's about 7 s), most of
+it the tracked plans (1.5-3.5 s each) and the runs (1-2 s each).
 """
 
 from __future__ import annotations
