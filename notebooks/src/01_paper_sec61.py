@@ -335,86 +335,84 @@ else:
 #
 # The paper reports both: the unrestricted run slips at about 7.7 s, and the restricted
 # one drives on without slipping until its stop command at 15.5 s. With the file's
-# numbers the second does not hold here (above). The scan below varies the two numbers
-# that decide where the ramp's speed meets each bend's steady limit: the block's
-# friction (mu_static and mu_kinetic scaled together) and the course's amplitude
-# (its curvature, amplitude x wavenumber^2, at the same wavenumber and length), and for
-# each set-up runs both of the paper's runs: unrestricted with the stop command at 8.0 s,
-# restricted with the stop command at 15.5 s. (Quick mode: the file's amplitude at two
-# frictions.)
+# numbers the second does not hold here (above). The paper gives neither the course's
+# numbers, nor the block's place, nor its friction, so all five are ours to choose:
+# `benchmarks/fig7b_search.py` searches amplitude, wavenumber, x_end, the block's
+# position and its friction together (600 random geometries, seeded; for each, the
+# friction interval in which run (a) slips inside 7.4-8.0 s is computed exactly from one
+# run with a block that cannot slip, and run (b) is simulated at the top and the middle of
+# that interval). Its result file is read here; the cell after the figure reruns the
+# latest-slipping sample to show that the file is what the simulator gives.
 
 # %%
+import json  # noqa: E402
+
 from slipplan.course import Sine  # noqa: E402
-from slipplan.sweep import run_metrics, sweep  # noqa: E402
 
-scan_mu = ss.pick(np.array([0.7, 0.8, 0.9, 1.0, 1.1, 1.25, 1.5]), np.array([1.0, 1.25]))
-scan_amplitude = ss.pick(np.array([0.1, 0.15, 0.2, 0.3]), np.array([0.2]))  # m
-course = problem.course
+search = json.loads((ss.ROOT / "benchmarks" / "fig7b_search.json").read_text())
+t_lo, t_hi = search["window_s"]
+rows = []  # (a)'s first slip, (b)'s first slip or None, whether (b) moved at all
+for rec in search["samples"]:
+    for b in rec.get("b", []):
+        t_a = b["a_first_slip_s"]
+        if t_a is not None and t_lo <= t_a <= t_hi:
+            moved = b["b_progress_at_stop_m"] > b["a_slip_progress_m"]
+            rows.append((t_a, b["b_first_slip_s"], moved, rec, b))
+n_geo = len(search["samples"])
+n_like = sum(1 for _, t_b, moved, _, b in rows
+             if t_b is None and moved and b["b_course_left_at_stop_m"] > 0)
+print(f"{n_geo} geometries; {len(rows)} runs (a) slip in [{t_lo}, {t_hi}] s; of their "
+      f"runs (b): {sum(t_b is not None for _, t_b, *_ in rows)} slip, "
+      f"{sum(t_b is None and not m for _, t_b, m, *_ in rows)} never pass the place "
+      f"where (a) slipped (the limiter's clamp leaves no room to start), "
+      f"{n_like} drive on without slipping")
+t_b_all = np.array([t_b for _, t_b, *_ in rows if t_b is not None])
+print(f"(b)'s first slip: median {np.median(t_b_all):.2f} s, latest {t_b_all.max():.2f} s")
 
-
-def variant(mu_factor, amplitude):
-    """The paper's problem with the block's mu scaled and the sine's amplitude changed."""
-    sine = Sine(float(amplitude), course.wavenumber, course.x_end)
-    return problem.with_friction_scale(float(mu_factor)).replace(course=sine)
-
-
-# the file's set-up is the two runs above: (a) unrestricted and (b) stop at 15.5 s
-file_pair = (unrestricted.metrics(), continued["stop at 15.5 s"].metrics())
-grid = [(f, amp) for f in scan_mu for amp in scan_amplitude]
-new = [g for g in grid if not (g[0] == 1.0 and g[1] == course.amplitude)]
-cases = []
-for f, amp in new:
-    cases.append((variant(f, amp), "greedy", {"limiter": False, "stop_time": STOP_COMMAND_S}))
-    cases.append((variant(f, amp), "greedy", {"limiter": True, "stop_time": STOP_PAPER_B_S}))
-records = iter(sweep(run_metrics, cases))
-pairs = {g: (next(records), next(records)) for g in new}
-scan = np.empty((len(scan_mu), len(scan_amplitude), 2), dtype=object)
-for k, g in enumerate(grid):
-    scan[k // len(scan_amplitude), k % len(scan_amplitude)] = pairs.get(g, file_pair)
-slip_a = np.array([[ss.fmt(r[0]["first_slip_time_s"], ".1f") for r in row] for row in scan])
-slip_b = np.array([[ss.fmt(r[1]["first_slip_time_s"], ".1f") for r in row] for row in scan])
-rows = [[f"{f:g}", f"{f * block.mu_static:.4f}"]
-        + [f"{a} / {b}" for a, b in zip(slip_a[i], slip_b[i], strict=True)]
-        for i, f in enumerate(scan_mu)]
-ss.show_markdown(ss.markdown_table(
-    ["mu factor", "mu_static"] + [f"A = {a:g} m" for a in scan_amplitude], rows,
-    "rr" + "r" * len(scan_amplitude)))
-print("first slip [s], unrestricted (stop at 8.0 s) / restricted (stop at 15.5 s); "
-      "'-': no slip")
+fig, ax = plt.subplots(figsize=(9, 4.2), layout="constrained")
+y_top = 23.0  # s: room above the paper's band for the legend
+slipped = [(t_a, t_b) for t_a, t_b, *_ in rows if t_b is not None]
+stuck = [t_a for t_a, t_b, moved, *_ in rows if t_b is None and not moved]
+ax.scatter(*zip(*slipped, strict=True), s=14, color="tab:red", alpha=0.6,
+           label="(b) slips")
+ax.scatter(stuck, [1.0] * len(stuck), s=30, marker="x", color="0.3",
+           label="(b) never slips, but never passes where (a) slipped (drawn at 1 s)")
+ax.axhspan(search["stops_s"][1], y_top, color="tab:green", alpha=0.12, lw=0)
+ax.plot([], [], color="tab:green", alpha=0.3, lw=6,
+        label="the paper's Fig. 7(b): no slip to the stop at 15.5 s (empty)")
+ax.axvspan(t_lo, t_hi, color="0.9", lw=0, zorder=-1)
+ax.set_xlim(t_lo - 0.2, t_hi + 0.2)
+ax.set_ylim(0, y_top)
+ss.label_axes(ax, "Fig. 7 over 600 set-ups: wherever (a) slips like the paper's, (b) slips too",
+              "(a) unrestricted, stop at 8 s: first slip [s]",
+              "(b) restricted, stop at 15.5 s: first slip [s]")
+plt.show()
 
 # %%
-def paper_like(pair):
-    """Both of the paper's results: (a) slips at 7.4-8.0 s, (b) never slips."""
-    t_a, t_b = pair[0]["first_slip_time_s"], pair[1]["first_slip_time_s"]
-    return t_a is not None and 7.4 <= t_a <= 8.0 and t_b is None
-
-
-both = [(f, a) for i, f in enumerate(scan_mu) for j, a in enumerate(scan_amplitude)
-        if paper_like(scan[i, j])]
-i_file = int(np.argmin(np.abs(scan_mu - 1.0)))
-j_file = int(np.argmin(np.abs(scan_amplitude - course.amplitude)))
-assert not paper_like(scan[i_file, j_file])  # the file's set-up: (b) slips (above)
-print("set-ups of the grid in which both of the paper's runs hold: "
-      + (", ".join(f"mu x {f:g}, A = {a:g} m" for f, a in both) or "none"))
-b_clean = [(f, a) for i, f in enumerate(scan_mu) for j, a in enumerate(scan_amplitude)
-           if scan[i, j, 1]["first_slip_time_s"] is None]
-print("set-ups in which the restricted run never slips: "
-      + (", ".join(f"mu x {f:g}, A = {a:g} m" for f, a in b_clean) or "none"))
+# Rerun the sample whose run (b) slipped latest: the file is what the simulator gives.
+t_a, t_b, _, rec, b = max((r for r in rows if r[1] is not None), key=lambda r: r[1])
+sample = problem.replace(course=Sine(rec["amplitude"], rec["wavenumber"], rec["x_end"]))
+sample = sample.with_object("block", position=(rec["px"], rec["py"]),
+                            mu_static=b["mu_static"], mu_kinetic=0.8 * b["mu_static"])
+again_a = slipplan.simulate(sample, "greedy", limiter=False, stop_time=search["stops_s"][0])
+again_b = slipplan.simulate(sample, "greedy", limiter=True, stop_time=search["stops_s"][1])
+assert again_a.first_slip_time == t_a and again_b.first_slip_time == t_b
+print(f"latest (b) slip: A = {rec['amplitude']:.3f} m, wavenumber {rec['wavenumber']:.2f} "
+      f"rad/m, x_end {rec['x_end']:.2f} m, block at ({rec['px']:.3f}, {rec['py']:.3f}) m, "
+      f"mu_s {b['mu_static']:.4f}: (a) slips at {t_a:.2f} s, (b) at {t_b:.2f} s")
 
 # %% [markdown]
-# **Finding.** In the full grid (mu x 0.7 to 1.5, amplitude 0.1 to 0.3 m) no set-up gives
-# both of the paper's results (printout; the table gives every first slip). Wherever the
-# unrestricted run slips before its stop command, near 7.7 s at the file's amplitude and
-# mu at most the file's, the restricted run slips too, at a later bend (10.6 to 12.9 s;
-# 8.0 s at 0.3 m); where friction is higher or the course gentler, it slips later (up to
-# 16 s, in the braking after the stop command at 15.5 s), never not at all. At the
-# file's amplitude the restricted run's first slip hardly moves with mu (10.9 s from
-# mu x 0.7 to 1.0): the limiter holds the block at the first crest in every case, and
-# what fails is the no-preview limiter at a later bend, which the ramp in time enters
-# faster each time (previous section). So in this model (time ramp, arc guidance with
-# L = 0.1 m, first-order servos, Eq. 25-29 limiter) neither the block's friction nor the
-# course's amplitude reconciles the two runs; the paper's set-up must have differed in
-# something the scan does not vary: how the command behaves after the limiter acted (for
-# example the ramp read as an acceleration request, notebook 03, which does not catch up
-# with V_0d = (dV_0d/dt) t after a bend), or a speed that the robot's own limits capped
-# below the later bends' steady limits. Neither is tested here.
+# **Finding.** No set-up gives both of the paper's results (the green band is empty);
+# wherever the unrestricted run slips in the paper's window, the restricted run slips
+# too, most often at the same bend or the next one (median and latest first slip
+# printed above: 8.0 s and 14.9 s), or it cannot start. The physics: the limiter of Eq. 25 sees the course only
+# through the guidance circle. At the edge of the friction circle in a tightening bend,
+# all the friction goes to the lateral and yaw terms and none is left to brake, so a
+# limiter without preview can keep the block only where the robot reaches each bend's
+# tightest point below that bend's steady speed limit. Run (a) slipping at 7.7 s says
+# that the ramp's speed has just reached the steady limit of the bend it is in; the time
+# ramp V_0d = 0.03 t keeps growing, Eq. 26 catches up with it after every restriction, and
+# a sine repeats its bends with the same curvature, so the robot enters a later bend of
+# the same kind faster than the first one's limit and the block slips there. The paper's
+# set-up must have differed in something this model does not vary (for example the
+# command's behaviour after the limiter acted, or a speed cap below the bends' limits).
