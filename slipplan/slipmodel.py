@@ -44,6 +44,7 @@ __all__ = [
     "friction_utilisation",
     "rotational_utilisation",
     "tipping_utilisation",
+    "tipping_ratio",
     "slip_free_accel_bounds",
     "AccelBounds",
     "wheel_speed_cap",
@@ -480,13 +481,38 @@ def tipping_utilisation(obj: CarriedObject, kappa, dkappa, v, a, g: float) -> np
     if not obj.can_tip:
         return np.zeros(np.broadcast(kappa, dkappa, v, a).shape)
     acc = _placement_accelerations(obj, kappa, dkappa, v, a)
+    return tipping_ratio(obj, acc, g).max(axis=-1)
+
+
+def tipping_ratio(obj: CarriedObject, load, g: float) -> np.ndarray:
+    """Tipping utilisation of a horizontal contact load (physics.md, not in the paper).
+
+    The object stays upright while the resultant of its weight and the horizontal force
+    the tray exerts on it, ``m * load``, passes through its footprint: rectangle
+    ``max(|l_x| h / (g b_x), |l_y| h / (g b_y))``, disc ``|l| h / (g R)``. For an object
+    that sticks, ``load`` is its rigid acceleration (Eq. 10); for one that slides, its
+    kinetic friction per unit mass.
+
+    Parameters
+    ----------
+    obj : CarriedObject
+        Must be able to tip (``height`` and a footprint).
+    load : array_like, shape (..., 2)
+        Horizontal contact force per unit mass, robot frame, m/s^2.
+    g : float
+        Gravity, m/s^2.
+
+    Returns
+    -------
+    ndarray, shape (...)
+        Dimensionless: the object starts to tip above 1.
+    """
+    load = np.asarray(load, dtype=float)
     h = obj.height
     if obj.footprint_radius is not None:
-        util = np.linalg.norm(acc, axis=-1) * h / (g * obj.footprint_radius)
-    else:
-        bx, by = obj.footprint
-        util = np.maximum(np.abs(acc[..., 0]) * h / (g * bx), np.abs(acc[..., 1]) * h / (g * by))
-    return util.max(axis=-1)
+        return np.linalg.norm(load, axis=-1) * h / (g * obj.footprint_radius)
+    bx, by = obj.footprint
+    return np.maximum(np.abs(load[..., 0]) * h / (g * bx), np.abs(load[..., 1]) * h / (g * by))
 
 
 # ---------------------------------------------------------------------------

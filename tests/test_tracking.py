@@ -163,7 +163,7 @@ def test_object_falls_off_the_tray_in_a_closed_loop_run(paper_sine):
     assert np.all(run.objects[0].displacement[gone] == run.objects[0].displacement[-1])
 
 
-def test_region_objects_are_simulated_at_their_centroid():
+def test_region_objects_are_simulated_at_their_centroid_and_vertices():
     region = ((0.0, 0.0), (0.2, 0.0), (0.2, 0.1), (0.05, 0.1))  # a trapezoid
     glass = CarriedObject(name="glass", region=region, mu_static=0.3)
     problem = block_problem(0.1, 0.0).replace(objects=(glass, block_problem().objects[0]))
@@ -174,6 +174,8 @@ def test_region_objects_are_simulated_at_their_centroid():
     cx = (rect[0] * rect[1][0] + tri[0] * tri[1][0]) / (rect[0] + tri[0])
     cy = (rect[0] * rect[1][1] + tri[0] * tri[1][1]) / (rect[0] + tri[0])
     assert rec["start"] == pytest.approx((cx, cy), abs=1e-12) and rec["at_centroid"]
+    starts = [p["start"] for p in rec["placements"]]
+    assert starts == [rec["start"], *(tuple(v) for v in glass.points)]
     assert not bank.record("block")["at_centroid"]
     run = simulate(problem, "plan")
     assert run.metrics()["objects"][0]["simulated_at_region_centroid"] is True

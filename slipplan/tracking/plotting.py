@@ -145,7 +145,8 @@ def run_figure(run: Run):
     for o in run.objects:
         (line,) = ax_d.plot(t, 1e3 * o.displacement, lw=1.5, label=o.name)
         if o.lost:
-            why = "falls off" if o.lost_reason == "fell_off" else "is lost (slid too far)"
+            why = {"fell_off": "falls off", "tipped": "tips over"}.get(
+                o.lost_reason, "is lost (slid too far)")
             ax_d.axvline(o.lost_time, color=line.get_color(), ls=":", lw=1.2)
             ax_d.plot([], [], color=line.get_color(), ls=":", label=f"{o.name} {why}")
     if problem.tray is None and np.isfinite(run.settings.max_slip_distance):

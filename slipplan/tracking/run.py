@@ -16,6 +16,9 @@
   tray);
 - ``max_friction_utilisation``: the largest ``|f*| / (mu_s m g)`` of an object over
   the run, at sim-step resolution (above 1 at a break-away);
+  ``max_tipping_utilisation``: the same for tipping
+  (:func:`~slipplan.slipmodel.tipping_ratio`, above 1 where an object tipped; null when
+  no object has a ``height``);
 - ``d_negative_events``: the number of contiguous intervals in which the limiter had
   no slip-free acceleration (D < 0 of Eq. 25, or objects' intervals that do not
   intersect), recorded whether or not the limiter is on; ``d_negative_intervals_s``
@@ -87,6 +90,7 @@ METRIC_KEYS = (
     "first_slip_time_s",
     "slip_distance_m",
     "max_friction_utilisation",
+    "max_tipping_utilisation",
     "d_negative_events",
 )
 
@@ -150,7 +154,8 @@ class ObjectTrace:
     start : tuple of float
         Where it stood at the start, robot frame, m.
     at_centroid : bool
-        True for a region object, simulated at its region's centroid.
+        True when the numbers are those of a region object's centroid (a region object
+        is simulated at its centroid and every hull vertex; the worst is reported).
     state : ndarray of int8
         State code at each control instant (:data:`~slipplan.tracking.objects.STATE_NAMES`).
     displacement_x, displacement_y : ndarray
@@ -170,12 +175,19 @@ class ObjectTrace:
         When it was lost (over the outline's edge, or further than
         ``max_slip_distance`` from its place without an outline), s.
     lost_reason : str or None
-        ``"fell_off"`` or ``"slid_too_far"``
+        ``"fell_off"``, ``"slid_too_far"`` or ``"tipped"``
         (:data:`~slipplan.tracking.objects.LOSS_REASONS`).
     max_utilisation : float
         Peak friction utilisation at sim-step resolution.
     max_rotational_utilisation : float or None
         Peak ``|d omega/dt| / rotational limit`` (objects with a footprint).
+    max_tipping_utilisation : float or None
+        Peak tipping utilisation (objects with a ``height``).
+    placement : str
+        Which placement the numbers are of: ``"position"``, or for a region object
+        ``"centroid"`` or ``"vertex_k"`` (:func:`~slipplan.tracking.objects.object_placements`).
+    placements : tuple of dict
+        Every placement's summary (label, start, slide, loss, peak utilisations).
     """
 
     name: str
@@ -193,6 +205,9 @@ class ObjectTrace:
     max_rotational_utilisation: float | None
     lost_time: float | None = None
     lost_reason: str | None = None
+    max_tipping_utilisation: float | None = None
+    placement: str = "position"
+    placements: tuple[dict, ...] = ()
 
     @property
     def lost(self) -> bool:
@@ -227,6 +242,25 @@ class ObjectTrace:
             "lost_reason": self.lost_reason,
             "max_friction_utilisation": _num(self.max_utilisation, 6),
             "max_rotational_utilisation": _num(self.max_rotational_utilisation, 6),
+            "max_tipping_utilisation": _num(self.max_tipping_utilisation, 6),
+            "placement": self.placement,
+            "placements": [
+                {
+                    "placement": p["placement"],
+                    "start_position_m": [_num(c) for c in p["start"]],
+                    "slip_distance_m": _num(p["distance"]),
+                    "slip_rotation_rad": _num(p["rotation"]),
+                    "first_slip_time_s": _num(p["intervals"][0][0] if p["intervals"] else None),
+                    "lost_time_s": _num(p["lost_time"]),
+                    "lost_reason": p["lost_reason"],
+                    "max_friction_utilisation": _num(p["util_max"], 6),
+                    "max_tipping_utilisation": (
+                        _num(p["tip_util_max"], 6)
+                        if self.max_tipping_utilisation is not None else None
+                    ),
+                }
+                for p in self.placements
+            ],
         }
 
 
@@ -483,6 +517,8 @@ class Run:
             else None
         )
         lost = [o.name for o in self.objects if o.lost]
+        tips = [o.max_tipping_utilisation for o in self.objects
+                if o.max_tipping_utilisation is not None]
         out = {
             "controller": self.controller,
             "load_intact": not lost,
@@ -495,6 +531,7 @@ class Run:
             "first_slip_time_s": _num(first),
             "slip_distance_m": _num(max(o.slip_distance for o in self.objects)),
             "max_friction_utilisation": _num(max(o.max_utilisation for o in self.objects), 6),
+            "max_tipping_utilisation": _num(max(tips), 6) if tips else None,
             "d_negative_events": len(self.d_negative_intervals),
         }
         course = self.problem.course
@@ -595,7 +632,8 @@ class Run:
         if not lost:
             return "load intact"
         why = {"fell_off": "fell off the tray", "slid_too_far": "slid more than "
-               f"{1e3 * self.settings.max_slip_distance:.0f} mm from its place"}
+               f"{1e3 * self.settings.max_slip_distance:.0f} mm from its place",
+               "tipped": "tipped"}
         return "LOAD LOST: " + ", ".join(
             f"{o.name} ({why.get(o.lost_reason, o.lost_reason)} at {o.lost_time:.2f} s)"
             for o in lost
@@ -620,6 +658,8 @@ class Run:
             if m["slip_events"]
             else "no slip"
         )
+        tip = ("" if m["max_tipping_utilisation"] is None
+               else f", tipping {m['max_tipping_utilisation']:.3f}")
         laps = ""
         if self.lap_times:
             laps = ", laps " + " / ".join(f"{x:.3f}" for x in self.lap_times) + " s"
@@ -628,7 +668,7 @@ class Run:
             f"{self.controller} (limiter {'on' if self.limiter else 'off'}): {done}{laps}; "
             f"cross-track rms {1e3 * m['rms_cross_track_m']:.1f} mm, max "
             f"{1e3 * m['max_cross_track_m']:.1f} mm; {slip}; peak friction utilisation "
-            f"{m['max_friction_utilisation']:.3f}; {m['d_negative_events']} D<0 event(s)"
+            f"{m['max_friction_utilisation']:.3f}{tip}; {m['d_negative_events']} D<0 event(s)"
         )
 
 

@@ -548,6 +548,9 @@ class Simulation:
                 max_rotational_utilisation=(
                     info["rot_util_max"] if info["has_footprint"] else None
                 ),
+                max_tipping_utilisation=info["tip_util_max"] if info["can_tip"] else None,
+                placement=info["placement"],
+                placements=tuple(info["placements"]),
             ))
         arrays: dict[str, Any] = {k: np.asarray(v, dtype=float) for k, v in self.series.items()}
         for key in ("limiter_active", "d_negative"):
