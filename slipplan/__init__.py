@@ -41,6 +41,8 @@ from slipplan.robot import CarriedObject, Robot, Tray
 # CLI's `plan` in a fresh process, does not pay for it.
 _LAZY = {"Run": "slipplan.tracking", "compare": "slipplan.tracking",
          "simulate": "slipplan.tracking"}
+# The MuJoCo replay (slipplan.physics) likewise; mujoco itself only when a replay runs.
+_LAZY["verify"] = "slipplan.physics"
 
 
 def __getattr__(name: str):
@@ -69,4 +71,5 @@ __all__ = [
     "PlanSettings", "Problem", "TrackingSettings", "load_problem", "parse_problem",
     "CarriedObject", "Robot", "Tray",
     "Run", "compare", "simulate",
+    "verify",
 ]
