@@ -236,6 +236,31 @@ def _cmd_compare(args: argparse.Namespace) -> int:
     return _emit(_outputs(args, runs), runs.table())
 
 
+#: ``--time-scale``: a positive, finite factor.
+_time_scale = _checked_number(float, "a number", lambda v: math.isfinite(v) and v > 0,
+                              "must be a positive number")
+
+
+def _cmd_verify(args: argparse.Namespace) -> int:
+    from slipplan.physics.verify import require_mujoco
+
+    _check_outputs(args, ("--json", "--plot"))
+    require_mujoco()  # before any work: says how to install it
+    from slipplan.physics import read_csv, verify
+    from slipplan.problem import load_problem
+
+    problem = load_problem(args.problem)
+    if args.plan_csv or args.run_csv:
+        kind, path = ("plan", args.plan_csv) if args.plan_csv else ("run", args.run_csv)
+        motion = read_csv(path, kind, problem, args.time_scale)
+        result = verify(motion, problem)
+    else:
+        from slipplan.planning import plan
+
+        result = verify(plan(problem), time_scale=args.time_scale)
+    return _emit(_outputs(args, result), result.summary())
+
+
 #: Exit code of a batch for each problem's status; the batch exits with the first one
 #: of this order that occurred (bad input before solver failures before infeasible).
 BATCH_EXIT = (("bad_input", EXIT_BAD_INPUT), ("solver_failed", EXIT_SOLVER),
@@ -346,6 +371,22 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--json", metavar="OUT.json",
                    help="write a list of the runs' metrics ('-': standard output)")
     p.set_defaults(func=_cmd_compare)
+
+    p = sub.add_parser("verify", help="replay a plan or a run in MuJoCo (slipplan[physics])")
+    p.add_argument("problem", help="problem file (TOML): the course and the objects")
+    source = p.add_mutually_exclusive_group()
+    source.add_argument("--plan-csv", metavar="FILE",
+                        help="the plan to replay (slipplan plan --csv); default: plan the "
+                             "file as slipplan plan does")
+    source.add_argument("--run-csv", metavar="FILE",
+                        help="a simulated run to replay (slipplan simulate --csv)")
+    p.add_argument("--time-scale", type=_time_scale, default=1.0, metavar="K",
+                   help="drive the same path K times faster (accelerations K^2; default 1)")
+    p.add_argument("--json", metavar="OUT.json",
+                   help="write the result per object and placement as JSON ('-': standard "
+                        "output)")
+    p.add_argument("--plot", metavar="OUT.png", help="draw slide and tilt against time as PNG")
+    p.set_defaults(func=_cmd_verify)
     return parser
 
 

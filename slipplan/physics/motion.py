@@ -10,8 +10,9 @@ the reference point, the yaw rate and the yaw acceleration: the four inputs of
   curvature and its derivative from the course at the arc length reached, so that
   ``omega = kappa v`` and ``d omega/dt = kappa' v^2 + kappa a``.
 - **A run** (a :class:`~slipplan.tracking.run.Run`, or its CSV) is read from its speed
-  and yaw rate at the control instants, linear in between: each control period's mean
-  acceleration (the wheel servo's ripple within the period is averaged out).
+  and yaw rate at the control instants; within each control period each wheel follows
+  the simulator's servo (first-order lag, saturated) from one recorded speed to the
+  next, so the acceleration peaks at the start of a period as it did in the run.
 
 ``time_scale = K`` drives the same path K times faster: speeds and the yaw rate times
 K, accelerations times K^2, durations over K.
@@ -38,6 +39,7 @@ __all__ = [
     "from_plan_table",
     "from_run_table",
     "read_csv",
+    "servo_settings",
 ]
 
 #: Columns a plan CSV must have (``slipplan plan --csv``, with or without ``--dt``).
@@ -165,9 +167,54 @@ def from_plan_table(course: Course, t, s, v, a, time_scale: float = 1.0,
     return _course_motion(course, arc, vel, a[i], k, dt, "plan")
 
 
-def from_run_table(t, v, omega, time_scale: float = 1.0, dt: float | None = None) -> TrayMotion:
-    """The motion of a run given by its speed and yaw rate at control instants, linear in
-    between.
+#: Substeps per control period at which a run's wheel servos are reconstructed.
+SERVO_SUBSTEPS = 20
+
+
+def _servo_series(t, v, omega, tread: float, tau: float, a_max: float):
+    """Wheel speeds within each control period, exact for the simulator's servo.
+
+    Each wheel followed a held command through a first-order lag (time constant tau,
+    saturated at a_max, :func:`~slipplan.tracking.actuation.servo_step`); the command
+    that takes it from one recorded speed to the next
+    (:func:`~slipplan.tracking.actuation.servo_command`) gives its speed within the
+    period. Returns fine times (s), speed (m/s) and yaw rate (rad/s).
+    """
+    from slipplan.tracking.actuation import servo_command, servo_step
+
+    wheels = (v - 0.5 * tread * omega, v + 0.5 * tread * omega)
+    n = t.size - 1
+    times = np.empty(n * SERVO_SUBSTEPS + 1)
+    speeds = np.empty((2, times.size))
+    for w, series in enumerate(wheels):
+        out = speeds[w]
+        for j in range(n):
+            h = float(t[j + 1] - t[j])
+            d = h / SERVO_SUBSTEPS
+            decay = math.exp(-d / tau)
+            x = float(series[j])
+            cmd = servo_command(x, float(series[j + 1]), h, tau, a_max)
+            k0 = j * SERVO_SUBSTEPS
+            out[k0] = x
+            times[k0] = t[j]
+            for k in range(1, SERVO_SUBSTEPS):
+                x = servo_step(x, cmd, d, tau, a_max, decay)
+                out[k0 + k] = x
+                times[k0 + k] = t[j] + k * d
+        out[-1] = series[-1]
+    times[-1] = t[-1]
+    left, right = speeds
+    return times, 0.5 * (left + right), (right - left) / tread
+
+
+def from_run_table(t, v, omega, time_scale: float = 1.0, dt: float | None = None, *,
+                   tread: float | None = None, servo_time_constant: float = 0.0,
+                   servo_max_accel: float = math.inf) -> TrayMotion:
+    """The motion of a run given by its speed and yaw rate at control instants.
+
+    With ``tread`` and a ``servo_time_constant``, the speeds within each control period
+    are those of the simulator's wheel servos (:func:`_servo_series`; the servo's
+    acceleration peaks at the start of a period); otherwise linear in between.
 
     Parameters
     ----------
@@ -175,30 +222,49 @@ def from_run_table(t, v, omega, time_scale: float = 1.0, dt: float | None = None
         Control instants (s, increasing), speed (m/s), yaw rate (rad/s).
     time_scale, dt : float
         As in :func:`from_plan`.
+    tread : float, optional
+        m.
+    servo_time_constant, servo_max_accel : float
+        The servos' lag (s) and saturation (m/s^2).
     """
     k = _check_scale(time_scale)
     dt = _step(dt)
     t, v, omega = (np.asarray(x, dtype=float) for x in (t, v, omega))
-    times = _mid_times(float(t[-1] - t[0]), dt, k) + t[0]
-    i = np.clip(np.searchsorted(t, times, side="right") - 1, 0, t.size - 2)
-    h = t[i + 1] - t[i]
-    frac = (times - t[i]) / h
-    dv = (v[i + 1] - v[i]) / h
-    dw = (omega[i + 1] - omega[i]) / h
+    if tread is not None and servo_time_constant > 0.0:
+        t, v, omega = _servo_series(t, v, omega, float(tread), float(servo_time_constant),
+                                    float(servo_max_accel))
+    n = _mid_times(float(t[-1] - t[0]), dt, k).size
+    edges = np.minimum(t[0] + k * dt * np.arange(n + 1), t[-1])
+    v_e = np.interp(edges, t, v)
+    w_e = np.interp(edges, t, omega)
+    span = k * dt
     return TrayMotion(
         dt=dt,
-        dvdt=k * k * dv,
-        v=k * (v[i] + frac * (v[i + 1] - v[i])),
-        omega=k * (omega[i] + frac * (omega[i + 1] - omega[i])),
-        domega=k * k * dw,
+        dvdt=k * k * np.diff(v_e) / span,
+        v=k * 0.5 * (v_e[1:] + v_e[:-1]),
+        omega=k * 0.5 * (w_e[1:] + w_e[:-1]),
+        domega=k * k * np.diff(w_e) / span,
         source="run",
         time_scale=k,
     )
 
 
+def servo_settings(problem, settings=None) -> dict:
+    """The keyword arguments of :func:`from_run_table` for a problem's robot and servos
+    (``settings``: the run's :class:`~slipplan.problem.TrackingSettings`, default the
+    file's)."""
+    st = problem.tracking if settings is None else settings
+    cap = st.servo_max_accel if math.isfinite(st.servo_max_accel) else (
+        problem.robot.max_wheel_accel)
+    return {"tread": problem.robot.tread, "servo_time_constant": st.servo_time_constant,
+            "servo_max_accel": cap}
+
+
 def from_run(run, time_scale: float = 1.0, dt: float | None = None) -> TrayMotion:
-    """The motion of a simulated run (:class:`~slipplan.tracking.run.Run`)."""
-    return from_run_table(run.t, run.v, run.omega, time_scale, dt)
+    """The motion of a simulated run (:class:`~slipplan.tracking.run.Run`), with its
+    servos (:func:`from_run_table`)."""
+    return from_run_table(run.t, run.v, run.omega, time_scale, dt,
+                          **servo_settings(run.problem, run.settings))
 
 
 def _read_table(path: str | Path, required: tuple[str, ...], what: str) -> dict[str, np.ndarray]:
@@ -246,15 +312,17 @@ def _read_table(path: str | Path, required: tuple[str, ...], what: str) -> dict[
     return out
 
 
-def read_csv(path: str | Path, kind: str, course: Course, time_scale: float = 1.0,
+def read_csv(path: str | Path, kind: str, problem, time_scale: float = 1.0,
              dt: float | None = None) -> TrayMotion:
-    """The motion of a plan CSV (``kind = "plan"``) or a run CSV (``kind = "run"``).
+    """The motion of a plan CSV (``kind = "plan"``) or a run CSV (``kind = "run"``, with
+    the problem file's servo settings: a run CSV does not record overrides).
 
     Raises
     ------
     ProblemError
         Naming the file, the column and the row, when the file is not such a CSV.
     """
+    course = problem.course
     if kind == "plan":
         cols = _read_table(path, PLAN_COLUMNS, "a plan CSV (slipplan plan --csv)")
         s = cols["s_m"]
@@ -268,5 +336,6 @@ def read_csv(path: str | Path, kind: str, course: Course, time_scale: float = 1.
                                time_scale, dt)
     if kind == "run":
         cols = _read_table(path, RUN_COLUMNS, "a run CSV (slipplan simulate --csv)")
-        return from_run_table(cols["t_s"], cols["v_mps"], cols["omega_radps"], time_scale, dt)
+        return from_run_table(cols["t_s"], cols["v_mps"], cols["omega_radps"], time_scale, dt,
+                              **servo_settings(problem))
     raise ProblemError(f"must be 'plan' or 'run', got {kind!r}", key="kind")

@@ -30,6 +30,7 @@ __all__ = [
     "IMPRATIO",
     "CONTACT_SOLREF",
     "CONDIM",
+    "SLIDE_SPEED",
     "DEFAULT_MASS",
     "DEFAULT_FOOTPRINT_RADIUS",
     "SETTLE_TIME",
@@ -52,6 +53,10 @@ CONTACT_SOLREF = (0.001, 1.0)
 #: its spin so loosely that a bottle turns under its tiny yaw torque and, near its
 #: tipping limit, falls over.
 CONDIM = 4
+#: A body whose centre of mass moves faster than this over the tray slides, m/s: its
+#: friction is then ``mu_kinetic`` (a held body creeps on MuJoCo's soft contact at
+#: hundredths of a millimetre per second).
+SLIDE_SPEED = 2e-4
 #: Mass of an object whose file gives none, kg (it cancels from every condition).
 DEFAULT_MASS = 0.5
 #: Footprint radius of an object whose file gives no footprint, m.
@@ -78,10 +83,12 @@ class Body:
     mass : float
         kg.
     mu : float
-        Friction coefficient (``mu_static``: MuJoCo has one).
+        Static friction coefficient.
     contact_radius : float
         Mean distance of the footprint from its centre, m: the lever of its torsional
         friction (Eq. 14, uniform pressure).
+    mu_kinetic : float, optional
+        Sliding friction coefficient (default ``mu``).
     """
 
     name: str
@@ -91,6 +98,12 @@ class Body:
     mass: float
     mu: float
     contact_radius: float
+    mu_kinetic: float | None = None
+
+    @property
+    def kinetic(self) -> float:
+        """Sliding friction coefficient (``mu`` when not given)."""
+        return self.mu if self.mu_kinetic is None else self.mu_kinetic
 
     @property
     def height(self) -> float:
@@ -127,7 +140,7 @@ def body_for(obj: CarriedObject, position: tuple[float, float], name: str) -> Bo
     mass = float(obj.mass) if obj.mass is not None else DEFAULT_MASS
     lever = obj.mean_contact_radius() if obj.has_footprint else 2.0 * widths[0] / 3.0
     return Body(name, (float(position[0]), float(position[1])), shape, (*widths, h), mass,
-                float(obj.mu_static), float(lever))
+                float(obj.mu_static), float(lever), float(obj.mu_kinetic))
 
 
 def _xml(bodies: list[Body], g: float) -> str:
@@ -198,6 +211,14 @@ class Rig:
         self._qpos = self.data.qpos.reshape(n, 7)
         self._qvel = self.data.qvel.reshape(n, 6)  # free joint: world linear velocity first
         self._force = self.data.xfrc_applied[1:]
+        # MuJoCo has one friction coefficient: each body's geom takes mu_static while it
+        # sticks and mu_kinetic while it slides (geom k + 1: geom 0 is the tray)
+        self._mu = np.array([[b.mu, b.kinetic] for b in self.bodies])
+        self._switch = bool((self._mu[:, 1] != self._mu[:, 0]).any())
+        self._sliding = np.zeros(n, dtype=bool)
+        self._friction = self.model.geom_friction[1:]
+        self._lever = np.array([b.contact_radius for b in self.bodies])
+        self._hold2 = (self._mu[:, 0] * self._mass * self.g) ** 2  # (mu_s m g)^2, N^2
 
     # ------------------------------------------------------------------ state
     def pose(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -263,7 +284,22 @@ class Rig:
         f[:, 0] = (a0x + axx * x + ayx * y - w2 * vel[:, 1]) * -m
         f[:, 1] = (a0y + axy * x + ayy * y + w2 * vel[:, 0]) * -m
         f[:, 5] = self._izz * -dw  # the frame's yaw acceleration on the body's own spin
+        if self._switch:
+            self._kinetic_switch(vel, f)
         self._mj.mj_step(self.model, self.data)
+
+    def _kinetic_switch(self, vel: np.ndarray, f: np.ndarray) -> None:
+        """Give each body mu_kinetic while it slides: from the step in which its inertial
+        force exceeds static friction ``mu_s m g`` (Coulomb's break-away) for as long as
+        its centre of mass moves faster than :data:`SLIDE_SPEED`; mu_static otherwise."""
+        sliding = (vel[:, 0] ** 2 + vel[:, 1] ** 2 > SLIDE_SPEED**2) | (
+            f[:, 0] ** 2 + f[:, 1] ** 2 > self._hold2)
+        changed = sliding != self._sliding
+        if changed.any():
+            self._sliding = sliding
+            mu = np.where(sliding, self._mu[:, 1], self._mu[:, 0])
+            self._friction[:, 0] = mu
+            self._friction[:, 1] = mu * self._lever
 
     def rest(self, steps: int = 1) -> None:
         """``steps`` of :data:`TIMESTEP` with the robot at rest (no inertial forces)."""

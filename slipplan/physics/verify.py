@@ -57,7 +57,7 @@ __all__ = [
 #: A body has slid once its base moved this far from where it settled, m.
 SLIP_DISTANCE = 5e-4
 #: Its slide started at the last instant before that with a base speed under this, m/s.
-CREEP_SPEED = 5e-4
+CREEP_SPEED = 2e-4
 #: A body has tipped once its axis tilted this far, deg (a held body tilts by
 #: hundredths of a degree on its soft contact; one past the onset rises steadily).
 TIPPED_TILT_DEG = 1.0
@@ -204,10 +204,9 @@ class Verification:
 
     def plot(self):
         """Slide and tilt of every body against time (matplotlib figure)."""
-        import matplotlib
+        from slipplan.plotting import pyplot
 
-        matplotlib.use("Agg", force=False)
-        import matplotlib.pyplot as plt
+        plt = pyplot()
 
         fig, (ax_s, ax_t) = plt.subplots(2, 1, sharex=True, figsize=(8, 5.5))
         for k, o in enumerate(self.objects):
