@@ -292,8 +292,8 @@ class Rig:
         """Give each body mu_kinetic while it slides: from the step in which its inertial
         force exceeds static friction ``mu_s m g`` (Coulomb's break-away) for as long as
         its centre of mass moves faster than :data:`SLIDE_SPEED`; mu_static otherwise."""
-        sliding = (vel[:, 0] ** 2 + vel[:, 1] ** 2 > SLIDE_SPEED**2) | (
-            f[:, 0] ** 2 + f[:, 1] ** 2 > self._hold2)
+        sliding = (f[:, 0] ** 2 + f[:, 1] ** 2 > self._hold2) | (
+            self._sliding & (vel[:, 0] ** 2 + vel[:, 1] ** 2 > SLIDE_SPEED**2))
         changed = sliding != self._sliding
         if changed.any():
             self._sliding = sliding

@@ -11,9 +11,11 @@ object_placements`), on a tray driven by the motion's inertial forces
   is not counted as sliding);
 - ``max_yaw_deg``: the largest yaw relative to the tray;
 - ``max_tilt_deg``: the largest tilt of its vertical axis;
-- ``tipped``: its tilt passed :data:`TIPPED_TILT_DEG`, i.e. it rose onto an edge: the
-  resultant of weight and inertial force left its footprint, the condition the planner
-  and the simulator call tipping (whether it then falls over or rocks back);
+- ``tipped``: it fell over: its tilt passed the angle at which its centre of mass
+  stands over the nearest edge of its footprint, ``atan(b / h)``
+  (:attr:`~slipplan.physics.rig.Body.topple_angle`), from where gravity alone brings it
+  down. A held body tilts by hundredths of a degree on MuJoCo's soft contact; one that
+  lifts an edge and rocks back shows in ``max_tilt_deg`` only;
 - ``first_slip_time_s``: when it started to slide, s of the replay: the last instant
   before its base first passed :data:`SLIP_DISTANCE` at which the base moved slower than
   :data:`CREEP_SPEED` (contacts in MuJoCo are soft: a held object creeps by hundredths
@@ -43,7 +45,6 @@ from slipplan.provenance import provenance
 __all__ = [
     "SLIP_DISTANCE",
     "CREEP_SPEED",
-    "TIPPED_TILT_DEG",
     "TAIL_TIME",
     "RECORD_PERIOD",
     "INSTALL_HINT",
@@ -57,10 +58,7 @@ __all__ = [
 #: A body has slid once its base moved this far from where it settled, m.
 SLIP_DISTANCE = 5e-4
 #: Its slide started at the last instant before that with a base speed under this, m/s.
-CREEP_SPEED = 2e-4
-#: A body has tipped once its axis tilted this far, deg (a held body tilts by
-#: hundredths of a degree on its soft contact; one past the onset rises steadily).
-TIPPED_TILT_DEG = 1.0
+CREEP_SPEED = 5e-5
 #: The robot rests this long after the motion, s.
 TAIL_TIME = 0.5
 #: The bodies are measured every this many rig steps (the base speed is over that span).
@@ -162,7 +160,7 @@ class Verification:
                 "cone": "elliptic",
                 "friction": "mu_static",
                 "slip_distance_m": SLIP_DISTANCE,
-                "tipped_tilt_deg": TIPPED_TILT_DEG,
+                "tipped": "tilt > atan(b / h)",
                 "tail_time_s": TAIL_TIME,
             },
             "wall_time_s": float(f"{self.wall_time:.4g}"),
@@ -213,7 +211,6 @@ class Verification:
             ax_s.plot(self.t, 1e3 * self.slide[k], label=o.name)
             ax_t.plot(self.t, self.tilt[k], label=o.name)
         ax_s.axhline(1e3 * SLIP_DISTANCE, color="0.5", ls=":", lw=1)
-        ax_t.axhline(TIPPED_TILT_DEG, color="0.5", ls=":", lw=1)
         ax_t.axvline(self.duration, color="0.7", ls="--", lw=1)
         ax_s.axvline(self.duration, color="0.7", ls="--", lw=1)
         ax_s.set_ylabel("slide of the base [mm]")
@@ -263,7 +260,7 @@ def verify_motion(problem: Problem, motion: TrayMotion) -> Verification:
     n_motion = motion.dvdt.size
     n_total = n_motion + int(round(TAIL_TIME / dt))
     every = max(MEASURE_EVERY, int(round(RECORD_PERIOD / dt)))
-    tipped_at = math.radians(TIPPED_TILT_DEG)
+    tipped_at = np.array([b.topple_angle for b in bodies])
 
     max_slide = np.zeros(n)
     max_tilt = np.zeros(n)
