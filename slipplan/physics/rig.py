@@ -8,11 +8,12 @@ the moving frame): ``-m (a_rigid(r) + 2 omega z x rho)`` at its centre of mass, 
 ``a_rigid`` of :func:`slipplan.slipmodel.rigid_acceleration` (the reference point's
 acceleration, the yaw-acceleration term and the centripetal term) and the Coriolis
 term of its velocity relative to the tray, and the yaw torque ``-I_z d omega/dt`` on its
-own spin. Contact, friction, sliding and tipping are MuJoCo's. ``docs/verify.md`` says
-why the tray is fixed rather than driven.
+own spin. Contact, friction, sliding and tipping are MuJoCo's; the rig only switches
+each body's friction coefficient between ``mu_static`` and ``mu_kinetic`` (MuJoCo has
+one). ``docs/verify.md`` says why the tray is fixed rather than driven, and how the
+settings below were chosen.
 
-``import slipplan.physics.rig`` needs ``mujoco``; :mod:`slipplan.physics` imports it
-only when a rig is built.
+``mujoco`` is imported when a :class:`Rig` is built, not with this module.
 """
 
 from __future__ import annotations
@@ -31,6 +32,7 @@ __all__ = [
     "CONTACT_SOLREF",
     "CONDIM",
     "SLIDE_SPEED",
+    "BREAKAWAY_TOLERANCE",
     "DEFAULT_MASS",
     "DEFAULT_FOOTPRINT_RADIUS",
     "SETTLE_TIME",
@@ -57,6 +59,10 @@ CONDIM = 4
 #: friction is then ``mu_kinetic`` (a held body creeps on MuJoCo's soft contact at
 #: hundredths of a millimetre per second).
 SLIDE_SPEED = 2e-4
+#: The rig's break-away needs the inertial force over static friction by more than this
+#: fraction: a plan held at utilisation 1 (to its rounding, 1e-6) is left to MuJoCo's
+#: own friction there, which creeps rather than breaks away.
+BREAKAWAY_TOLERANCE = 1e-3
 #: Mass of an object whose file gives none, kg (it cancels from every condition).
 DEFAULT_MASS = 0.5
 #: Footprint radius of an object whose file gives no footprint, m.
@@ -218,7 +224,8 @@ class Rig:
         self._sliding = np.zeros(n, dtype=bool)
         self._friction = self.model.geom_friction[1:]
         self._lever = np.array([b.contact_radius for b in self.bodies])
-        self._hold2 = (self._mu[:, 0] * self._mass * self.g) ** 2  # (mu_s m g)^2, N^2
+        hold = (1.0 + BREAKAWAY_TOLERANCE) * self._mu[:, 0] * self._mass * self.g
+        self._hold2 = hold**2  # N^2
 
     # ------------------------------------------------------------------ state
     def pose(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

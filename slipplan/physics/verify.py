@@ -22,9 +22,10 @@ object_placements`), on a tray driven by the motion's inertial forces
   of a millimetre per second); null when it never slid that far.
 
 After the motion the robot rests for :data:`TAIL_TIME` (a sliding object comes to rest,
-a lifted one falls or settles back). MuJoCo has one friction coefficient: the bodies
-get ``mu_static``, so onsets are right and slides past the onset are understated where
-``mu_kinetic < mu_static``.
+a lifted one falls or settles back). MuJoCo has one friction coefficient; the rig gives
+each body ``mu_static`` while it sticks and ``mu_kinetic`` from Coulomb's break-away
+while it slides (:meth:`~slipplan.physics.rig.Rig.step`). The slide past the onset is
+MuJoCo's soft friction, up to a few per cent longer than Coulomb's (``docs/verify.md``).
 """
 
 from __future__ import annotations
