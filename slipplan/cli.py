@@ -253,6 +253,8 @@ def _cmd_verify(args: argparse.Namespace) -> int:
     if args.plan_csv or args.run_csv:
         kind, path = ("plan", args.plan_csv) if args.plan_csv else ("run", args.run_csv)
         motion = read_csv(path, kind, problem, args.time_scale)
+        if kind == "run":  # the friction the run simulated ([tracking] friction_scale)
+            problem = problem.with_friction_scale(problem.tracking.friction_scale)
         result = verify(motion, problem)
     else:
         from slipplan.planning import plan

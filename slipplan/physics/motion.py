@@ -5,10 +5,11 @@ the reference point, the yaw rate and the yaw acceleration: the four inputs of
 :func:`slipplan.slipmodel.rigid_acceleration` (Eq. 10), as the simulator's
 :class:`~slipplan.tracking.objects.ObjectBank` takes them.
 
-- **A plan** (a :class:`~slipplan.planning.result.Plan`, or its CSV: the per-stage one
-  or the ``--dt`` one) is read exactly: speed and acceleration from its stages, the
-  curvature and its derivative from the course at the arc length reached, so that
-  ``omega = kappa v`` and ``d omega/dt = kappa' v^2 + kappa a``.
+- **A plan** (a :class:`~slipplan.planning.result.Plan`, or its CSV) is read exactly
+  (the ``--dt`` CSV to within a row: a stage may end between two rows): speed and
+  acceleration from its stages, the curvature and its derivative from the course at the
+  arc length reached, so that ``omega = kappa v`` and
+  ``d omega/dt = kappa' v^2 + kappa a``.
 - **A run** (a :class:`~slipplan.tracking.run.Run`, or its CSV) is read from its speed
   and yaw rate at the control instants; within each control period each wheel follows
   the simulator's servo (first-order lag, saturated) from one recorded speed to the

@@ -48,7 +48,8 @@
   (:mod:`slipplan.provenance`), and ``objects``: one record per object (start position,
   whether a region object was simulated at its centroid, slip intervals, distance and
   rotation slid, final displacement, fall-off time, whether, when and why it was lost,
-  peak utilisations).
+  peak friction, rotational and tipping utilisations; for a region object those of its
+  worst placement, ``placement`` naming it and ``placements`` summarising each).
 """
 
 from __future__ import annotations
