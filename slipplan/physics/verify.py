@@ -7,8 +7,8 @@ object_placements`), on a tray driven by the motion's inertial forces
 (:mod:`slipplan.physics.rig`). Per body it reports:
 
 - ``max_slide_m``: the largest horizontal displacement of the centre of its base from
-  where it settled, while it stood (after it tipped, its base moves as it falls: that
-  is not counted as sliding);
+  where it settled, measured while it stands flat (tilt under :data:`FLAT_TILT_DEG`: on
+  an edge its base moves by pivoting, and after it fell as it rolls);
 - ``max_yaw_deg``: the largest yaw relative to the tray;
 - ``max_tilt_deg``: the largest tilt of its vertical axis;
 - ``tipped``: it fell over: its tilt passed the angle at which its centre of mass
@@ -46,6 +46,7 @@ from slipplan.provenance import provenance
 __all__ = [
     "SLIP_DISTANCE",
     "CREEP_SPEED",
+    "FLAT_TILT_DEG",
     "TAIL_TIME",
     "RECORD_PERIOD",
     "INSTALL_HINT",
@@ -60,6 +61,9 @@ __all__ = [
 SLIP_DISTANCE = 5e-4
 #: Its slide started at the last instant before that with a base speed under this, m/s.
 CREEP_SPEED = 5e-5
+#: Slide and yaw are measured while a body tilts less than this, deg (on an edge its
+#: base moves by pivoting: at 2 deg a bottle's by 0.02 mm).
+FLAT_TILT_DEG = 2.0
 #: The robot rests this long after the motion, s.
 TAIL_TIME = 0.5
 #: The bodies are measured every this many rig steps (the base speed is over that span).
@@ -262,6 +266,7 @@ def verify_motion(problem: Problem, motion: TrayMotion) -> Verification:
     n_total = n_motion + int(round(TAIL_TIME / dt))
     every = max(MEASURE_EVERY, int(round(RECORD_PERIOD / dt)))
     tipped_at = np.array([b.topple_angle for b in bodies])
+    lifted = math.radians(FLAT_TILT_DEG)
 
     max_slide = np.zeros(n)
     max_tilt = np.zeros(n)
@@ -286,9 +291,11 @@ def verify_motion(problem: Problem, motion: TrayMotion) -> Verification:
         speed = np.sqrt(step[:, 0] ** 2 + step[:, 1] ** 2) / (MEASURE_EVERY * dt)
         prev_base = base
         tipped |= tilt > tipped_at
-        # once tipped, its base moves as it falls and it turns as it rolls: not counted
-        slide = np.where(tipped, frozen[0], slide)
-        yaw = np.where(tipped, frozen[1], yaw)
+        # A body on an edge moves its base by pivoting (R (1 - cos tilt)), and one that
+        # fell turns as it rolls: slide and yaw count only while it stands flat.
+        flat = (tilt < lifted) & ~tipped
+        slide = np.where(flat, slide, frozen[0])
+        yaw = np.where(flat, yaw, frozen[1])
         frozen = (slide, yaw)
         np.maximum(max_slide, slide, out=max_slide)
         np.maximum(max_tilt, tilt, out=max_tilt)
