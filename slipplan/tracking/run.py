@@ -688,7 +688,7 @@ def comparison_table(runs) -> str:
     runs = list(runs)
     head = (
         "load", "controller", "limiter", "completed", "time [s]", "vs plan", "rms xt [mm]",
-        "max xt [mm]", "slips", "1st slip [s]", "slid [mm]", "peak util", "D<0",
+        "max xt [mm]", "slips", "1st slip [s]", "slid [mm]", "peak util", "peak tip", "D<0",
     )
     rows = []
     for r in runs:
@@ -708,6 +708,8 @@ def comparison_table(runs) -> str:
                 "-" if m["first_slip_time_s"] is None else f"{m['first_slip_time_s']:.3f}",
                 f"{1e3 * m['slip_distance_m']:.1f}",
                 f"{m['max_friction_utilisation']:.3f}",
+                "-" if m["max_tipping_utilisation"] is None
+                else f"{m['max_tipping_utilisation']:.3f}",
                 str(m["d_negative_events"]),
             )
         )
