@@ -262,8 +262,9 @@ def greedy_case(problem: slipplan.Problem, accel: float, plans=None) -> tuple:
 
 
 def slip_free(record: dict) -> bool:
-    """A completed run in which nothing slipped or fell off."""
-    return bool(record["completed"]) and record["slip_events"] == 0 and not record["fell_off"]
+    """A completed run in which nothing slipped, fell off or tipped over (load intact)."""
+    return (bool(record["completed"]) and record["slip_events"] == 0
+            and not record["fell_off"] and bool(record.get("load_intact", True)))
 
 
 def fastest_slip_free(records: Sequence[dict]) -> dict | None:
