@@ -78,8 +78,9 @@ def require_mujoco() -> None:
     """Raise a :class:`ProblemError` that says how to install MuJoCo when it is missing."""
     try:
         import mujoco  # noqa: F401
-    except ImportError:
-        raise ProblemError(INSTALL_HINT) from None
+    except (ImportError, OSError) as err:  # not installed, or its library does not load
+        detail = "" if isinstance(err, ImportError) else f" (it failed to load: {err})"
+        raise ProblemError(INSTALL_HINT + detail) from None
 
 
 @dataclass(frozen=True)
