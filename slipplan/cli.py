@@ -42,9 +42,14 @@ class _Parser(argparse.ArgumentParser):
 
 def _cmd_check(args: argparse.Namespace) -> int:
     from slipplan.problem import load_problem
+    from slipplan.validation import validate
 
     problem = load_problem(args.problem)
-    print(f"ok: {problem.summary()}")
+    # the one validation (slipplan.validation): what `plan` refuses, check refuses too,
+    # with the same message and exit code
+    result = validate(problem)
+    print(f"ok: {problem.summary()}; plans in {result.traversal_time:.4f} s "
+          f"({result.backend})")
     return EXIT_OK
 
 
@@ -292,7 +297,8 @@ def build_parser() -> argparse.ArgumentParser:
     )
     parser.add_argument("--version", action="version", version=f"slipplan {VERSION}")
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
-    p = sub.add_parser("check", help="validate a problem file")
+    p = sub.add_parser("check", help="validate a problem file: refuses what plan refuses "
+                       "(it plans the file, writing nothing)")
     p.add_argument("problem", help="problem file (TOML)")
     p.set_defaults(func=_cmd_check)
 

@@ -32,10 +32,13 @@ One run, :func:`simulate`:
 - **Objects**, every ``sim_step``: stick-slip dynamics (:mod:`.objects`) along the
   robot's motion (step-mean acceleration, speed, yaw rate and yaw acceleration).
 
-**Completion.** A run starts from rest at the course's start pose. On an open course
-it is complete at the first control instant at which the robot is at rest
+**Completion.** A run starts at the course's start pose, at ``[plan] v_start``
+(default 0: from rest; :mod:`slipplan.validation`). On an open course that ends at rest
+(``v_end`` unset or 0) it is complete at the first control instant at which the robot is at rest
 (``V <= REST_SPEED``) within ``COMPLETION_RADIUS`` of the end point, having driven at
-least the course length less that radius. On a closed course it is complete when the
+least the course length less that radius; one that ends at ``v_end > 0`` is complete
+when its projected progress reaches the course length (interpolated between control
+instants), without stopping. On a closed course it is complete when the
 robot's projected progress reaches ``laps`` course lengths (the crossing time is
 interpolated between control instants; lap times likewise); the robot does not stop.
 A run that stops elsewhere (the speed command is 0 and the robot is at rest) or
@@ -77,7 +80,7 @@ import numpy as np
 
 from slipplan import slipmodel as sm
 from slipplan.course import Course
-from slipplan.errors import InfeasibleError, ProblemError
+from slipplan.errors import ProblemError
 from slipplan.problem import Problem, TrackingSettings
 from slipplan.progress import progress
 from slipplan.settings import specs
@@ -93,6 +96,7 @@ from slipplan.tracking.limiter import Limiter, LimiterBounds
 from slipplan.tracking.objects import SLIDING, SLIDING_SPINNING, SPINNING, STUCK, ObjectBank
 from slipplan.tracking.run import ObjectTrace, Run, RunList
 from slipplan.tracking.tracked_plan import reference_plans, tracked_plans
+from slipplan.validation import end_speed, start_speed
 
 __all__ = [
     "COMPLETION_RADIUS",
@@ -271,7 +275,14 @@ class Simulation:
             x, y, th = (float(c) for c in start_pose)
             s0 = start_projection(course, x, y, th)
         p0 = s0 - self.length if self.closed and s0 > 0.5 * self.length else s0
-        self.state = LoopState(t=0.0, x=x, y=y, theta=th, s_true=s0, progress_true=p0,
+        # The run starts at [plan] v_start (default rest), each wheel on the course's
+        # curvature there (Eq. 29), and on an open course ends at v_end.
+        v0 = start_speed(problem)
+        self.v_end = 0.0 if self.closed else end_speed(problem)
+        wl0, wr0 = (float(w) for w in sm.wheel_speeds(
+            float(course.evaluate(s0).kappa), v0, problem.robot.tread))
+        self.state = LoopState(t=0.0, x=x, y=y, theta=th, v_left=wl0, v_right=wr0,
+                               s_true=s0, progress_true=p0,
                                s_meas=s0, progress_meas=p0, prev_progress=p0,
                                util=[0.0] * len(self.bank))
         self.series: dict[str, list] = {k: [] for k in _SERIES}
@@ -319,6 +330,12 @@ class Simulation:
                 frac = (target - st.prev_progress) / moved if moved > 0 else 1.0
                 st.crossings.append(st.prev_t + frac * (st.t - st.prev_t))
             done = len(st.crossings) >= self.n_laps
+        elif self.v_end > 0.0:  # a run that ends moving is complete at the end
+            if st.progress_true >= self.length and not st.crossings:
+                moved = st.progress_true - st.prev_progress
+                frac = (self.length - st.prev_progress) / moved if moved > 0 else 1.0
+                st.crossings.append(st.prev_t + frac * (st.t - st.prev_t))
+            done = bool(st.crossings)
         else:
             done = (
                 st.v <= REST_SPEED
@@ -509,7 +526,8 @@ class Simulation:
             st.t = j * self.dt_c
             cross, done = self.observe()
             if done:
-                completion = (st.crossings[self.n_laps - 1] if self.closed else st.t)
+                completion = (st.crossings[self.n_laps - 1] if self.closed
+                              else st.crossings[0] if st.crossings else st.t)
             pose = self.measure()
             gd, rate = self.guide(pose)
             v_desired, v_cap = self.command(gd)
@@ -724,7 +742,10 @@ def simulate(
     ProblemError
         For a bad option.
     InfeasibleError
-        If the controller needs the plan and the problem has none.
+        If the file's plan (:func:`slipplan.validation.validate`) does not exist, for
+        every controller: a run refuses what ``slipplan plan`` refuses.
+    SolverError
+        If a solver fails on the file's plan.
     """
     name = problem.tracking.controller if controller is None else controller
     cls = SPEED_COMMANDS.get_checked(name, "controller")
@@ -732,13 +753,8 @@ def simulate(
     _check_applies(name, overrides, problem.source)
     pose = _start_pose(start_pose)
     problem = problem.with_tracking(**overrides, controller=name)
-    if plans is None:
-        try:
-            plans = tracked_plans(problem) if cls.needs_plans else reference_plans(problem)
-        except InfeasibleError:
-            if cls.needs_plans:
-                raise
-            plans = None
+    if plans is None:  # both make the file's plan first: refused as `plan` refuses it
+        plans = tracked_plans(problem) if cls.needs_plans else reference_plans(problem)
     command = cls(problem, problem.tracking, plans)
     use_limiter = overrides["limiter"] if overrides.get("limiter") is not None else (
         command.default_limiter()
@@ -784,13 +800,8 @@ def compare(
         SPEED_COMMANDS.get_checked(c, "controller").check_problem(problem)
     checked = problem.with_tracking(**overrides)  # every override checked once, up front
     tracking = any(SPEED_COMMANDS[c].needs_plans for c in names)
-    if plans is None:
-        try:
-            plans = tracked_plans(checked) if tracking else reference_plans(checked)
-        except InfeasibleError:
-            if tracking:
-                raise
-            plans = None
+    if plans is None:  # both make the file's plan first: refused as `plan` refuses it
+        plans = tracked_plans(checked) if tracking else reference_plans(checked)
     declared = specs(TrackingSettings)
     runs = []
     for c in progress(names, desc=f"compare {problem.label}", unit="run"):

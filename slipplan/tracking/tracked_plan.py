@@ -271,9 +271,11 @@ def _on_path(problem: Problem, path: Course | None) -> Problem:
 def nominal_plans(problem: Problem, backend: str | None = None):
     """The plans a run is compared with: the course, ``[plan]``'s margin, no actuation.
 
-    Open course: rest to rest (a run starts and ends at rest). Closed course: the
-    periodic lap (what ``slipplan plan`` prints) and the standing-start lap from rest
-    into its seam speed.
+    Open course: what ``slipplan plan`` prints, from ``[plan] v_start`` to ``v_end``
+    (default rest to rest; a run starts and ends at those speeds). Closed course: the
+    periodic lap and the standing-start lap from ``v_start`` (default rest) into its
+    seam speed. Either way the file's own plan (:func:`slipplan.validation.validate`)
+    is made first, so that a run refuses what ``slipplan plan`` refuses.
 
     Parameters
     ----------
@@ -286,12 +288,16 @@ def nominal_plans(problem: Problem, backend: str | None = None):
     first, periodic : Plan, Plan or None
     """
     from slipplan.planning import plan
+    from slipplan.validation import start_speed, validate
 
+    own = validate(problem, backend)
     if problem.course.closed:
-        periodic = plan(problem, backend, periodic=True, v_start=None, v_end=None)
-        first = _standing_start(problem, backend, float(periodic.v[0]))
+        periodic = own if own.periodic else plan(problem, backend, periodic=True,
+                                                  v_start=None, v_end=None)
+        first = _standing_start(problem, backend, float(periodic.v[0]),
+                                v_start=start_speed(problem))
         return first, periodic
-    return plan(problem, backend, v_start=0.0, v_end=0.0, periodic=False), None
+    return own, None
 
 
 def reference_plans(problem: Problem, backend: str | None = None) -> TrackedPlans:
@@ -312,8 +318,10 @@ def reference_plans(problem: Problem, backend: str | None = None) -> TrackedPlan
     )
 
 
-def _standing_start(problem: Problem, backend: str | None, seam: float, **options):
-    """The first lap(s) from rest into the periodic lap's seam speed, or as close as allowed.
+def _standing_start(problem: Problem, backend: str | None, seam: float,
+                    v_start: float = 0.0, **options):
+    """The first lap(s) from ``v_start`` (m/s, default rest) into the periodic lap's seam
+    speed, or as close as allowed.
 
     When the seam speed cannot be reached at the end (a driven path's first plan ends
     on the second lap, whose end differs from the periodic lap's seam in its last
@@ -326,38 +334,39 @@ def _standing_start(problem: Problem, backend: str | None, seam: float, **option
 
     try:
         return _plan_holding_between(
-            problem, backend, v_start=0.0, v_end=seam, periodic=False, **options
+            problem, backend, v_start=v_start, v_end=seam, periodic=False, **options
         )
     except (InfeasibleError, SolverError):
         settings = problem.plan.replace(
             friction_margin=options.get("friction_margin", problem.plan.friction_margin)
         )
         disc = discretise(problem, settings, servo=options.get("servo"), grid=options.get("grid"))
-        reach = max_end_speed(disc, 0.0)
+        reach = max_end_speed(disc, v_start)
         v_end = min(seam, reach) * (1.0 - _END_BACKOFF)
         try:
             return _plan_holding_between(
-                problem, backend, v_start=0.0, v_end=v_end, periodic=False, **options
+                problem, backend, v_start=v_start, v_end=v_end, periodic=False, **options
             )
         except (InfeasibleError, SolverError):
             # The reach is that of the grid points; the planner's check inside the
             # stages can tighten the last stages below it (a sharp bend of the driven
             # path's curvature rate there): bisect for the fastest end it holds.
-            return _fastest_end(problem, backend, v_end, options)
+            return _fastest_end(problem, backend, v_end, options, v_start)
 
 
-def _fastest_end(problem: Problem, backend: str | None, high: float, options: dict):
+def _fastest_end(problem: Problem, backend: str | None, high: float, options: dict,
+                 v_start: float = 0.0):
     """The first lap ending at the fastest speed under ``high`` (m/s) that the planner
     holds, to within :data:`_END_BISECTIONS` halvings (ending at rest always holds)."""
     best = _plan_holding_between(
-        problem, backend, v_start=0.0, v_end=0.0, periodic=False, **options
+        problem, backend, v_start=v_start, v_end=0.0, periodic=False, **options
     )
     low = 0.0
     for _ in range(_END_BISECTIONS):
         mid = 0.5 * (low + high)
         try:
             best = _plan_holding_between(
-                problem, backend, v_start=0.0, v_end=mid, periodic=False, **options
+                problem, backend, v_start=v_start, v_end=mid, periodic=False, **options
             )
             low = mid
         except (InfeasibleError, SolverError):
@@ -463,6 +472,8 @@ def _plans_on(
     period.
     """
 
+    from slipplan.validation import end_speed, start_speed
+
     def servo(speed) -> ServoBudget:
         if len(ripple) == 2:
             return ServoBudget(ripple, (-0.5 * period, 0.5 * period), speed)
@@ -477,11 +488,13 @@ def _plans_on(
             lap, backend, periodic=True, v_start=None, v_end=None, **lap_options
         )
         start = _on_path(problem, first_path)
-        first = _standing_start(start, backend, float(periodic.v[0]), **first_options)
+        first = _standing_start(start, backend, float(periodic.v[0]),
+                                v_start=start_speed(problem), **first_options)
         return first, periodic
     start = _on_path(problem, first_path)
     first = _plan_holding_between(
-        start, backend, v_start=0.0, v_end=0.0, periodic=False, **first_options
+        start, backend, v_start=start_speed(problem), v_end=end_speed(problem),
+        periodic=False, **first_options
     )
     return first, None
 
@@ -690,8 +703,9 @@ def tracked_plans(
         else (1.0,)
     )
 
-    robot_problem = actuated_problem(problem, settings)  # refuses before any planning
+    # the file's plan first (slipplan.validation): refused as `slipplan plan` refuses it
     nominal_first, nominal_periodic = nominal_plans(problem, backend)
+    robot_problem = actuated_problem(problem, settings)
     backend = nominal_first.backend
     predictor = PREDICTION_BACKEND if nominal_first.discretisation.rates is None else backend
     h = settings.control_period
