@@ -28,6 +28,7 @@ from typing import Any
 
 from slipplan.errors import InfeasibleError, ProblemError, SolverError
 from slipplan.outputs import text_writer, write_all
+from slipplan.overrides import OVERRIDE
 from slipplan.provenance import VERSION, sha256_of
 
 __all__ = [
@@ -53,6 +54,10 @@ SUMMARY_COLUMNS = (
     "traversal_time_s",
     "peak_friction_utilisation",   # nominal mu, largest over objects and grid
     "margin_achieved",             # 1 / peak_friction_utilisation
+    "rotation_margin_achieved",    # 1 / peak rotational-slip utilisation (empty: unchecked)
+    "tipping_margin_achieved",     # 1 / peak tipping utilisation (empty: unchecked)
+    "friction_margin",             # planned with: the file's, or the override's ...
+    "friction_margin_source",      # ... "command line"/"override", "file" or "default"
     "load_limited_share",          # share of the traversal time a load constraint binds
     "most_binding",                # the constraint that binds longest ...
     "most_binding_share",          # ... and its share of the traversal time
@@ -155,6 +160,10 @@ def plan_bytes(case: tuple[str, bytes | None, str | None, str | None, dict, floa
         "traversal_time_s": result.traversal_time,
         "peak_friction_utilisation": result.max_friction_utilisation,
         "margin_achieved": result.margin_achieved,
+        "rotation_margin_achieved": result.margins_achieved["rotation"],
+        "tipping_margin_achieved": result.margins_achieved["tipping"],
+        "friction_margin": result.friction_margin,
+        "friction_margin_source": result.setting_sources.get("friction_margin"),
         "load_limited_share": result.load_limited_share,
         "most_binding": most,
         "most_binding_share": shares.get(most, 0.0),
@@ -260,6 +269,7 @@ def batch(
     n_jobs: int | None = None,
     dask: Any = None,
     dt: float | None = None,
+    override_label: str = OVERRIDE,
     **overrides: Any,
 ) -> BatchResult:
     """Plan many problem files and write one profile each plus a summary CSV.
@@ -280,9 +290,15 @@ def batch(
         Plan on this Dask cluster (scheduler address or client) instead of locally.
     dt : float, optional
         Write the profiles sampled every ``dt`` seconds (as ``slipplan plan --dt``).
+    override_label : str
+        How the summary names the source of an override (``friction_margin_source``):
+        ``"override"``, or ``"command line"`` from the CLI.
     **overrides
         ``[plan]`` keys (or backend options) applied to every problem, as for
-        :func:`slipplan.plan`.
+        :func:`slipplan.plan`: each replaces the file's value (a ``friction_margin``
+        of 1.2 plans a file of 1.25 with 1.2), the rule of every command
+        (:mod:`slipplan.overrides`); the summary says which value each used and where
+        it came from.
 
     Returns
     -------
@@ -316,6 +332,9 @@ def batch(
             items = sweep(plan_bytes, cases, desc="batch")
     else:
         items = sweep(plan_bytes, cases, n_jobs=n_jobs, desc="batch")
+    for it in items:
+        if it.record and it.record.get("friction_margin_source") == OVERRIDE:
+            it.record["friction_margin_source"] = override_label
     profiles = {it.problem: names[it.problem] for it in items if it.status == "planned"}
     result = BatchResult(items=tuple(items), out_dir=out, profiles=profiles)
     outputs = [(out / profiles[it.problem], text_writer(it.profile_text or "")) for it in items

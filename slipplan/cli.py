@@ -1,8 +1,9 @@
 """The ``slipplan`` command line.
 
-Exit codes: 0 ok, 1 internal error, 2 bad input, 3 infeasible problem, 4 solver failure.
-Every error is one line on stderr, without a traceback, and no output file is written
-unless the whole command succeeded.
+Exit codes: 0 ok, 1 internal error, 2 bad input, 3 infeasible problem, 4 solver failure,
+5 load lost (``simulate`` or ``compare``: a run lost an object; its outputs are written
+and its summary says which and why). Every error is one line on stderr, without a
+traceback, and no output file is written unless the whole command succeeded.
 """
 
 from __future__ import annotations
@@ -21,6 +22,7 @@ from slipplan.errors import (
     printable,
 )
 from slipplan.outputs import text_writer, write_all
+from slipplan.overrides import COMMAND_LINE
 from slipplan.provenance import VERSION
 from slipplan.settings import add_arguments, overrides_from_args, specs
 
@@ -29,6 +31,15 @@ EXIT_INTERNAL = 1
 EXIT_BAD_INPUT = 2
 EXIT_INFEASIBLE = 3
 EXIT_SOLVER = 4
+#: An outcome, not an error: a simulated run lost load (an object fell off the tray or
+#: slid further than [tracking] max_slip_distance). Given after every output is written.
+EXIT_LOAD_LOST = 5
+
+
+def _outcome(runs) -> int:
+    """:data:`EXIT_LOAD_LOST` if any of ``runs`` lost an object, else :data:`EXIT_OK`."""
+    lost = any(o.lost for run in runs for o in run.objects)
+    return EXIT_LOAD_LOST if lost else EXIT_OK
 
 
 class _UsageError(Exception):
@@ -159,11 +170,13 @@ def _cmd_plan(args: argparse.Namespace) -> int:
     if args.dt is not None and args.csv:
         outputs[0] = (args.csv, result.sample_uniform(args.dt).csv_text())
     if args.json:
-        # the command line's [plan] options too, so that the JSON says how it was planned
-        record = {**result.record(), "options": given}
+        # the command line's [plan] options too, so that the JSON says how it was planned,
+        # and every effective setting with its source (slipplan.overrides)
+        record = {**result.record(), "options": given,
+                  "settings": result.settings_record(COMMAND_LINE)}
         outputs = [(p, json.dumps(record, indent=2, allow_nan=False) + "\n")
                    if p == args.json else (p, x) for p, x in outputs]
-    return _emit(outputs, result.summary())
+    return _emit(outputs, result.summary(COMMAND_LINE))
 
 
 def _outputs(args: argparse.Namespace, result) -> list:
@@ -228,7 +241,8 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     outputs = _outputs(args, run)
     if args.plan_csv:
         outputs.insert(1 if args.csv else 0, (args.plan_csv, tracked_plan_csv(plans)))
-    return _emit(outputs, run.summary())
+    _emit(outputs, run.summary())
+    return _outcome([run])
 
 
 def _cmd_compare(args: argparse.Namespace) -> int:
@@ -238,7 +252,8 @@ def _cmd_compare(args: argparse.Namespace) -> int:
     _check_outputs(args, ("--json",))
     problem = load_problem(args.problem)
     runs = compare(problem, **overrides_from_args(args, TrackingSettings, _TRACKING))
-    return _emit(_outputs(args, runs), runs.table())
+    _emit(_outputs(args, runs), runs.table())
+    return _outcome(runs)
 
 
 #: Exit code of a batch for each problem's status; the batch exits with the first one
@@ -257,12 +272,13 @@ def _cmd_batch(args: argparse.Namespace) -> int:
     overrides = overrides_from_args(args, PlanSettings, _PLAN)
     backend = overrides.pop("backend", None)
     result = batch(args.problems, args.out, backend, n_jobs=args.jobs, dask=args.dask,
-                   dt=args.dt, **overrides)
+                   dt=args.dt, override_label=COMMAND_LINE, **overrides)
     for item in result.items:
         if item.status == "planned":
             rec = item.record
             print(f"planned {item.problem}: {rec['traversal_time_s']:.4f} s, peak friction "
-                  f"utilisation {rec['peak_friction_utilisation']:.4f}, "
+                  f"utilisation {rec['peak_friction_utilisation']:.4f}, friction margin "
+                  f"{rec['friction_margin']:g} ({rec['friction_margin_source']}), "
                   f"{result.profiles[item.problem]}")
         else:
             print(f"{_BATCH_PREFIX[item.status]}: {item.error}", file=sys.stderr)

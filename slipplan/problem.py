@@ -445,6 +445,10 @@ class Problem:
     source_sha256 : str or None
         SHA-256 (hex) of the file's bytes as read, for the provenance of outputs
         (:mod:`slipplan.provenance`); None for a problem built in Python.
+    file_keys : frozenset of str
+        The dotted keys of the ``[plan]``, ``[tracking]`` and ``[robot]`` tables the file
+        set (``"plan.friction_margin"``): where an effective setting came from
+        (:mod:`slipplan.overrides`).
     """
 
     course: Course
@@ -459,6 +463,7 @@ class Problem:
     source: str | None = None
     backend_options: Mapping[str, Settings] = field(default_factory=dict)
     source_sha256: str | None = None
+    file_keys: frozenset[str] = frozenset()
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "objects", tuple(self.objects))
@@ -865,6 +870,10 @@ def parse_problem(data: Mapping[str, Any], source: str | None = None) -> Problem
         tray=tray,
         source=source,
         backend_options=options,
+        file_keys=frozenset(
+            f"{table}.{k}" for table in ("plan", "tracking", "robot")
+            for k in (root.get(table) or {})
+        ),
     )
     problem.check_plan_settings(problem.plan)
     return problem

@@ -159,10 +159,12 @@ def on_dask(address: str | Any) -> Iterator[Any]:
             client.close()
 
 
-def traversal_time(problem, backend: str = "toppra") -> float:
+def traversal_time(problem, backend: str | None = None) -> float:
     """Traversal time of the plan of ``problem``, s; ``nan`` when it is infeasible.
 
-    A ready-made sweep function: ``sweep(traversal_time, problems)``.
+    A ready-made sweep function: ``sweep(traversal_time, problems)``. ``backend``:
+    default the problem's ``[plan] backend``, else the registry's default (native), as
+    :func:`slipplan.plan` and ``slipplan plan``.
     """
     from slipplan.errors import InfeasibleError
     from slipplan.planning import plan

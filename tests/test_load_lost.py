@@ -83,7 +83,8 @@ def test_metrics_summary_and_table_say_first_that_the_load_was_lost(capsys, bund
     assert plan_run.summary().startswith("load intact; plan (limiter on): completed")
     rows = runs.table().splitlines()[2:]
     assert [r.split()[:2] for r in rows] == [["intact", "plan"], ["LOST", "1/1"]]
-    assert main(["simulate", str(PAPER_ROUND), "--controller", "curvature"]) == 0
+    # a lost load is its own exit code (cli.EXIT_LOAD_LOST), after the summary
+    assert main(["simulate", str(PAPER_ROUND), "--controller", "curvature"]) == 5
     assert capsys.readouterr().out.startswith("LOAD LOST: block")
 
 

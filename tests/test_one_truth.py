@@ -136,3 +136,21 @@ def test_simulate_starts_at_v_start_and_compares_with_the_plan_plan_prints(tmp_p
     assert float(first["v_mps"]) == pytest.approx(0.5, abs=1e-12)
     # a standing start would be slower than the plan from 0.5 m/s by far more than 1 %
     assert run["completion_time_s"] == pytest.approx(planned, rel=0.03)
+
+
+def test_a_lost_load_exits_5_after_writing_its_outputs(tmp_path, capsys):
+    """The paper's greedy run (Sec. 6.1) loses the block: exit 5 (cli.EXIT_LOAD_LOST),
+    its JSON and CSV written; the planned run keeps it: exit 0."""
+    from slipplan.cli import EXIT_LOAD_LOST
+
+    sine = ROOT / "problems" / "paper_sine.toml"
+    out = {k: tmp_path / f"g.{k}" for k in ("json", "csv")}
+    code = main(["simulate", str(sine), "--controller", "greedy", "--json", str(out["json"]),
+                 "--csv", str(out["csv"])])
+    printed = capsys.readouterr().out
+    assert EXIT_LOAD_LOST == 5 and code == EXIT_LOAD_LOST
+    rec = json.loads(out["json"].read_text())
+    assert rec["objects_lost"] == ["block"] and not rec["load_intact"]
+    assert out["csv"].read_text().count("\n") > 100
+    assert printed.startswith("LOAD LOST: block")
+    assert main(["simulate", str(sine), "--controller", "plan"]) == 0

@@ -129,7 +129,7 @@ def test_plan_json_is_the_plans_summary_with_provenance(tmp_path):
 def test_every_json_output_carries_version_path_and_digest(tmp_path):
     sim, cmp_ = tmp_path / "sim.json", tmp_path / "cmp.json"
     assert main(["simulate", str(PAPER_SEC62), "--json", str(sim)]) == 0
-    assert main(["compare", str(PAPER_SEC62), "--json", str(cmp_)]) == 0
+    assert main(["compare", str(PAPER_SEC62), "--json", str(cmp_)]) == 5  # greedy loses it
     records = [json.loads(sim.read_text()), *json.loads(cmp_.read_text())]
     assert len(records) == 4
     for rec in records:

@@ -6,6 +6,7 @@ import math
 
 import pytest
 
+import slipplan
 from slipplan.course import Line
 from slipplan.problem import PlanSettings, Problem
 from slipplan.robot import CarriedObject, Robot
@@ -25,10 +26,17 @@ def test_parallel_sweep_matches_serial_and_closed_form():
     parallel = sweep(traversal_time, problems, n_jobs=2)
     serial = sweep(traversal_time, problems, n_jobs=1)
     assert parallel == serial
-    # bang-bang on a line with the inscribed 64-gon: T = 2 sqrt(L / (mu g cos(pi/64)))
+    # bang-bang on a line with the exact friction circle of the default (native)
+    # backend: T = 2 sqrt(L / (mu g)); TOPP-RA's inscribed 64-gon would be 0.06 % slower
     for mu, t in zip(mus, parallel, strict=True):
-        assert t == pytest.approx(2 * math.sqrt(2.0 / (mu * G * math.cos(math.pi / 64))),
-                                  rel=5e-3)
+        assert t == pytest.approx(2 * math.sqrt(2.0 / (mu * G)), rel=2e-4)
+
+
+def test_traversal_time_plans_with_the_default_backend():
+    p = _problem(0.3)
+    assert traversal_time(p) == slipplan.plan(p).traversal_time
+    assert slipplan.plan(p).backend == "native"
+    assert traversal_time(p, "toppra") == slipplan.plan(p, "toppra").traversal_time
 
 
 def test_infeasible_case_gives_nan():

@@ -572,7 +572,7 @@ def test_cli_simulate_writes_csv_plot_and_json(tmp_path, capsys):
 
 def test_cli_compare_prints_a_table_and_writes_a_list(tmp_path, capsys):
     out = tmp_path / "cmp.json"
-    assert main(["compare", str(PAPER_SINE), "--json", str(out)]) == 0
+    code = main(["compare", str(PAPER_SINE), "--json", str(out)])
     lines = capsys.readouterr().out.splitlines()
     assert lines[1].split()[:2] == ["load", "controller"]  # whether the load is intact first
     cells = [re.split(r"\s{2,}", ln) for ln in lines[2:5]]  # columns are 2+ spaces apart
@@ -583,6 +583,8 @@ def test_cli_compare_prints_a_table_and_writes_a_list(tmp_path, capsys):
         assert set(METRIC_KEYS) <= set(d)
         assert ln.split()[0] == ("intact" if d["load_intact"] else "LOST")
         assert d["load_intact"] or ln.startswith(f"LOST {len(d['objects_lost'])}/")
+    # the paper's greedy run loses the block: compare exits 5 (load lost), table written
+    assert not data[1]["load_intact"] and code == 5
 
 
 @pytest.mark.parametrize(

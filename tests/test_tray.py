@@ -188,7 +188,7 @@ def test_friction_margin_plans_with_reduced_mu_and_reports_achieved_margin(capsy
     assert careful.margin_achieved >= 1.25 * (1 - 1e-6)
     assert main(["plan", "problems/waiter_tray.toml"]) == 0
     out = capsys.readouterr().out
-    achieved = float(out.split("margin achieved ")[1].split(" ")[0])
+    achieved = float(out.split("margin achieved friction ")[1].split(" ")[0])
     assert achieved >= 1.25 * (1 - 1e-3)
 
 

@@ -21,6 +21,7 @@ from typing import Any
 import numpy as np
 
 from slipplan.errors import InfeasibleError, ProblemError, SolverError
+from slipplan.overrides import setting_sources
 from slipplan.planning.backend import BACKENDS, Backend, Solution
 from slipplan.planning.diagnose import max_speeds_at
 from slipplan.planning.discretisation import Discretisation, ServoBudget, discretise
@@ -191,6 +192,7 @@ def plan(
     SolverError
         If the backend fails or returns a profile that violates a constraint.
     """
+    given = tuple(overrides) + (("backend",) if backend is not None else ())
     name = _choose_backend(problem, backend or overrides.pop("backend", None))
     settings, options = _split_overrides(problem, name, overrides)
     closed = problem.course.closed
@@ -230,8 +232,12 @@ def plan(
         solution, interior, util = _hold_rates(disc, solution, vs, ve, periodic, interior,
                                                util)
         status.step("checking the profile")
+        sources = setting_sources(settings, problem.file_keys, given)
+        if sources["backend"] == "problem" and problem.plan.backend is None:
+            sources["backend"] = "default"  # chosen by the registry's order
         return build_plan(problem, disc, solution, backend=name, periodic=periodic,
-                          discretise_time=t_disc, interior=interior, util=util)
+                          discretise_time=t_disc, interior=interior, util=util,
+                          settings=settings, setting_sources=sources)
 
 
 #: Excess over a bound inside the stages (relative) up to which :func:`_hold_inside_stages`

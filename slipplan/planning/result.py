@@ -23,7 +23,7 @@ from slipplan.planning.sampling import (
     stage_index,
     uniform_times,
 )
-from slipplan.problem import Problem
+from slipplan.problem import PlanSettings, Problem
 
 __all__ = [
     "Plan",
@@ -152,6 +152,12 @@ class Plan:
         problem solved again (0: the first solution held everywhere).
     interior_time : float
         Wall time of the interior check and of those solves, s.
+    settings : PlanSettings or None
+        The effective ``[plan]`` settings, the file's with the overrides applied (None
+        for a plan assembled outside :func:`slipplan.plan`).
+    setting_sources : dict of str to str
+        Where each effective ``[plan]`` setting came from: ``"override"``, ``"file"``,
+        ``"problem"`` or ``"default"`` (:mod:`slipplan.overrides`).
     """
 
     problem: Problem = field(repr=False)
@@ -182,6 +188,8 @@ class Plan:
     interior_utilisation: float = 0.0
     interior_rounds: int = 0
     interior_time: float = 0.0
+    settings: PlanSettings | None = field(repr=False, default=None)
+    setting_sources: dict = field(repr=False, default_factory=dict)
 
     # The per-sample utilisations and labels are derived on first use: planning online
     # (replanning in the loop, sweeps) needs the profile and its check, not these.
@@ -229,6 +237,29 @@ class Plan:
         """``1 / max_friction_utilisation``: the factor by which mu could drop, nominal."""
         peak = self.max_friction_utilisation
         return math.inf if peak <= 0 else 1.0 / peak
+
+    @property
+    def peak_utilisations(self) -> dict[str, float | None]:
+        """The largest utilisation of each load constraint, over objects and samples.
+
+        ``friction`` (translation, Eq. 23), ``rotation`` (rotational slip, Eq. 14/18) and
+        ``tipping``, each against the nominal limits (no margin); None for a constraint no
+        object has (no footprint, no height). 1 = at the limit.
+        """
+        def peak(util: dict) -> float | None:
+            return max((float(np.max(u)) for u in util.values()), default=None)
+
+        return {"friction": self.max_friction_utilisation, "rotation": peak(self.rot_util),
+                "tipping": peak(self.tip_util)}
+
+    @property
+    def margins_achieved(self) -> dict[str, float | None]:
+        """``1 / peak`` of each load constraint (:attr:`peak_utilisations`): the factor by
+        which the nominal friction (``friction``, ``rotation``) or the footprint's
+        half-width over the height (``tipping``) could shrink before it binds; ``inf``
+        where the plan does not load it, None where no object has it."""
+        return {k: None if u is None else (math.inf if u <= 0 else 1.0 / u)
+                for k, u in self.peak_utilisations.items()}
 
     @property
     def status(self) -> str:
@@ -401,7 +432,10 @@ class Plan:
         Keys: the provenance (``slipplan_version``, ``input_path``, ``input_sha256``),
         ``problem``, ``backend``, ``status``, ``periodic``, ``traversal_time_s``,
         ``length_m``, ``peak_speed_mps``, ``max_friction_utilisation`` (nominal mu),
-        ``friction_margin`` (planned with), ``margin_achieved`` (null if unlimited),
+        ``friction_margin`` (planned with), ``margin_achieved`` (friction's; null if
+        unlimited), ``peak_utilisations`` and ``margins_achieved`` (``friction``,
+        ``rotation``, ``tipping``: :attr:`margins_achieved`, null where unlimited or not
+        checked), ``settings`` (:meth:`settings_record`),
         ``peak_utilisation`` (per object: ``friction``, ``tipping``, ``rotation``, null
         where not checked), ``binding_share`` (:meth:`binding_share`),
         ``load_limited_share``, ``stops_m``, ``grid`` (``points``, ``min_step_m``,
@@ -437,6 +471,9 @@ class Plan:
             "max_friction_utilisation": num(self.max_friction_utilisation),
             "friction_margin": num(self.friction_margin),
             "margin_achieved": num(self.margin_achieved),
+            "peak_utilisations": {k: num(v) for k, v in self.peak_utilisations.items()},
+            "margins_achieved": {k: num(v) for k, v in self.margins_achieved.items()},
+            "settings": self.settings_record(),
             "peak_utilisation": peaks,
             "binding_share": self.binding_share(),
             "load_limited_share": self.load_limited_share,
@@ -453,20 +490,45 @@ class Plan:
             "iterations": self.solution.iterations,
         }
 
+    def settings_record(self, override_label: str | None = None) -> dict:
+        """Every effective ``[plan]`` setting with its source: ``{key: {"value": v,
+        "source": s}}`` (:mod:`slipplan.overrides`; ``override_label`` renames the
+        ``"override"`` source, as the CLI's ``"command line"``)."""
+        if self.settings is None:
+            return {}
+        out = {}
+        for name, source in self.setting_sources.items():
+            value = getattr(self.settings, name)
+            if isinstance(value, float) and not math.isfinite(value):
+                value = None
+            if override_label is not None and source == "override":
+                source = override_label
+            out[name] = {"value": value, "source": source}
+        return out
+
     def json_text(self) -> str:
         """:meth:`record` as a JSON document."""
         import json
 
         return json.dumps(self.record(), indent=2, allow_nan=False) + "\n"
 
-    def summary(self) -> str:
-        """One line: traversal time, peak speed, peak utilisation, backend, timing."""
+    def summary(self, override_label: str | None = None) -> str:
+        """One line: traversal time, peak speed, the peak utilisation and the margin
+        achieved of each load constraint (:attr:`margins_achieved`), the friction margin
+        planned with and its source (:meth:`settings_record`; ``override_label`` names an
+        override's), backend, timing."""
+        peaks, margins = self.peak_utilisations, self.margins_achieved
+        kinds = [k for k in ("friction", "rotation", "tipping") if peaks[k] is not None]
+        util = ", ".join(f"{k} {peaks[k]:.4f}" for k in kinds)
+        achieved = ", ".join(f"{k} {margins[k]:#.3g} x" for k in kinds)
+        source = self.settings_record(override_label).get("friction_margin", {}).get("source")
+        planned = f"friction margin {self.friction_margin:g}" + (
+            f" ({source})" if source else "")
         txt = (
             f"{self.backend}: traversal time {self.traversal_time:.4f} s over "
-            f"{self.s[-1]:.4g} m, peak speed {np.max(self.v):.4g} m/s, peak friction "
-            f"utilisation {self.max_friction_utilisation:.4f} (margin achieved "
-            f"{self.margin_achieved:.3g} x nominal mu), {self.n_points} points, "
-            f"planned in {1e3 * self.total_time:.1f} ms"
+            f"{self.s[-1]:.4g} m, peak speed {np.max(self.v):.4g} m/s, peak utilisation "
+            f"{util} (margin achieved {achieved} nominal), planned with {planned}, "
+            f"{self.n_points} points, planned in {1e3 * self.total_time:.1f} ms"
         )
         if self.periodic:
             txt += ", periodic lap"
@@ -1014,6 +1076,8 @@ def build_plan(
     discretise_time: float = 0.0,
     interior: tuple[float, int, float] = (0.0, 0, 0.0),
     util=None,
+    settings: PlanSettings | None = None,
+    setting_sources: dict | None = None,
 ) -> Plan:
     """Assemble a :class:`Plan` from a backend's solution (squared speeds on the grid).
 
@@ -1085,6 +1149,8 @@ def build_plan(
         interior_utilisation=float(interior[0]),
         interior_rounds=int(interior[1]),
         interior_time=float(interior[2]),
+        settings=settings,
+        setting_sources=dict(setting_sources or {}),
     )
 
 
