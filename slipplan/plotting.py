@@ -30,6 +30,9 @@ __all__ = [
     "shade_intervals",
 ]
 
+#: A limit curve above this speed everywhere is named as no limit, m/s (the range of
+#: every speed of a problem file, :data:`slipplan.limits.SPEED_MAX`).
+SPEED_MAX = 100.0
 #: Rotational-slip utilisations are drawn only when they reach this level somewhere.
 ROTATION_PLOT_THRESHOLD = 0.2
 
@@ -83,8 +86,10 @@ def limit_curves(plan: Plan) -> dict[str, np.ndarray]:
 #: Colours of the binding constraints of the robot (a load's constraints get theirs from
 #: :data:`LOAD_PALETTES`, one shade per object).
 ROBOT_LIMIT_COLORS = {
+    # the robot's speed caps told apart by hue, not by shades of grey (a dark grey
+    # max_speed beside a black stop and a mid-grey wheel speed read as one colour)
     "wheel_speed": "tab:gray",
-    "max_speed": "0.25",
+    "max_speed": "#e6ab02",
     "yaw_rate": "tab:green",
     "wheel_accel": "tab:cyan",
     "yaw_accel": "tab:olive",
@@ -178,7 +183,12 @@ def speed_panel(ax, plan: Plan, strip=None) -> float:
         above = ~(vals <= v_top)  # inf and NaN count as above
         if above.all():
             finite = vals[np.isfinite(vals)]
-            low = f"lowest {finite.min():.3g} m/s" if finite.size else "unlimited"
+            # a limit above any robot's speed (a row that barely depends on v) is no
+            # limit: say so rather than print its 1e150 m/s
+            if finite.size and finite.min() <= SPEED_MAX:
+                low = f"lowest {finite.min():.3g} m/s"
+            else:
+                low = f"nowhere under {SPEED_MAX:g} m/s"
             handles.append(Line2D([], [], color=color, ls="none", marker="^",
                                   label=f"{label}: above the plot ({low})"))
             continue
@@ -231,16 +241,17 @@ def speed_panel(ax, plan: Plan, strip=None) -> float:
 def utilisation_panel(ax, plan: Plan) -> None:
     """Utilisation of every object's constraints along the course, drawn over their
     reference lines (1 = about to slip or tip; 1 / margin when planned with one)."""
-    # The reference lines are thin and dashed and drawn over the (thicker) data, so that a
-    # utilisation that rides a reference, as a time-optimal plan's does, shows both.
-    ax.axhline(1.0, color="k", lw=0.9, ls=(0, (5, 4)), zorder=4,
+    # The reference lines are thin, dashed and grey, under the (thicker, translucent)
+    # data: a utilisation that rides a reference, as a time-optimal plan's does, shows
+    # in its own colour, with the reference showing through.
+    ax.axhline(1.0, color="0.35", lw=0.9, ls=(0, (5, 4)), zorder=2,
                label="1: about to slip / tip")
     if plan.friction_margin > 1:
-        ax.axhline(1 / plan.friction_margin, color="k", lw=0.9, ls=(0, (1, 3)), zorder=4,
+        ax.axhline(1 / plan.friction_margin, color="0.35", lw=0.9, ls=(0, (1, 3)), zorder=2,
                    label=f"1 / margin {plan.friction_margin:g} (the plan's bound)")
     peak = 1.0
     for name, util in plan.slip_util.items():
-        ax.plot(plan.s, util, lw=2.2, alpha=0.85, label=f"slip {name}", zorder=3)
+        ax.plot(plan.s, util, lw=2.2, alpha=0.8, label=f"slip {name}", zorder=3)
         peak = max(peak, float(np.max(util)))
     for name, util in plan.tip_util.items():
         ax.plot(plan.s, util, lw=1.2, ls="-.", label=f"tipping {name}", zorder=3)
@@ -351,10 +362,11 @@ def plan_figure(plan: Plan):
     ax_ta = fig.add_axes((0.06, 0.045, 0.34, 0.15))
     ax_xy = fig.add_axes((0.58, 0.08, 0.33, 0.33))
     extra = ", periodic lap" if plan.periodic else ""
+    margins = ", ".join(f"{k} {m:#.3g} x" for k, m in plan.margins_achieved.items()
+                        if m is not None)
     fig.suptitle(
         f"{plan.problem.label}: fastest slip-free profile ({plan.backend}), traversal time "
-        f"{plan.traversal_time:.3f} s{extra}; margin achieved {plan.margin_achieved:.3g} x "
-        "nominal mu"
+        f"{plan.traversal_time:.3f} s{extra}; margin achieved {margins} nominal"
     )
     speed_panel(ax_v, plan, strip)
     utilisation_panel(ax_u, plan)

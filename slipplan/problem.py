@@ -87,10 +87,16 @@ class PlanSettings(Settings):
         Wanted relative accuracy of the traversal time, which sets the automatic
         (non-uniform) grid; see :mod:`slipplan.planning.discretisation`.
     curvature_jump : str
-        ``"stop"``: the plan comes to rest at a curvature jump wherever the jump makes
-        an infinite yaw acceleration matter (objects off the reference point,
-        footprints, wheel-acceleration limits); ``"error"``: refuse such a course and
-        ask for a clothoid.
+        What to do at a curvature jump wherever it makes an infinite yaw acceleration
+        matter (objects off the reference point, footprints, wheel-acceleration or
+        yaw-acceleration limits): ``"blend"`` (default): plan on the course with each
+        jump replaced by a clothoid transition (:mod:`slipplan.planning.blend`; the plan
+        reports the largest deviation from the drawn course); ``"stop"``: the plan
+        comes to rest at the jump; ``"error"``: refuse such a course and ask for a
+        clothoid.
+    blend_length : float or None
+        Length of each ``"blend"`` transition, m; ``None``: derived from the robot's and
+        the load's limits (:func:`slipplan.planning.blend.default_length`).
     """
 
     TABLE = "plan"
@@ -116,8 +122,13 @@ class PlanSettings(Settings):
                                       doc="a uniform grid of this many points")
     grid_tolerance: float = setting(1e-3, unit="-", ge=1e-6, le=0.1, cli=True,
                                     doc="relative accuracy of the traversal time (auto grid)")
-    curvature_jump: str = setting("stop", choices=("stop", "error"),
-                                  doc="where the curvature jumps: stop there, or refuse")
+    curvature_jump: str = setting("blend", choices=("blend", "stop", "error"),
+                                  doc="where the curvature jumps: a clothoid transition "
+                                  "(blend), stop there, or refuse")
+    blend_length: float | None = setting(None, "float", unit="m", ge=lim.LENGTH_MIN,
+                                         le=lim.COURSE_LENGTH_MAX,
+                                         doc="length of each blend transition (default: "
+                                         "from the robot's and the load's limits)")
 
 
 @dataclass(frozen=True)

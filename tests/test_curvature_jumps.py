@@ -23,6 +23,8 @@ def line_then_arc(radius=0.5):
 
 
 def problem(position, robot=None, **plan_kw):
+    # these tests are of "stop" (and "error"); "blend", the default, is test_blend.py's
+    plan_kw.setdefault("curvature_jump", "stop")
     obj = CarriedObject(name="cup", position=position, mu_static=0.3)
     return Problem(course=line_then_arc(), robot=robot or Robot(0.3, 5.0),
                    objects=(obj,), plan=PlanSettings(**plan_kw))

@@ -63,14 +63,17 @@ def test_limits_above_the_plot_are_said_so(waiter):
     assert markers and all(np.all(np.asarray(ln.get_ydata()) == top) for ln in markers)
 
 
-def test_references_are_drawn_over_the_data_and_legends_beside_it(waiter):
+def test_data_are_drawn_over_their_references_and_legends_beside_it(waiter):
     p, fig = waiter
     ax = axes_by_title(fig)["Utilisation per object (nominal mu)"]
     refs = [ln for ln in ax.lines if ln.get_label().startswith(("1:", "1 / margin"))]
     data = [ln for ln in ax.lines if ln.get_label().startswith("slip ")]
     assert len(refs) == 2 and data
-    assert min(r.get_zorder() for r in refs) > max(d.get_zorder() for d in data)
+    # the data over their (thinner, dashed) references: a utilisation that rides at 1
+    # shows in its own colour (issue 24), the reference through its translucency
+    assert max(r.get_zorder() for r in refs) < min(d.get_zorder() for d in data)
     assert max(r.get_linewidth() for r in refs) < min(d.get_linewidth() for d in data)
+    assert all(d.get_alpha() is not None and d.get_alpha() < 1 for d in data)
     fig.canvas.draw()
     renderer = fig.canvas.get_renderer()
     for a in fig.axes:
@@ -96,7 +99,7 @@ def test_waypoints_and_curvature_jump_stops_are_marked():
     (marks,) = [ln for ln in course_ax.lines if ln.get_label() == "waypoints"]
     np.testing.assert_allclose(marks.get_xydata(), wp.problem.course.points)
     plt.close(fig)
-    box = plan(problem("delivery_box_bottle"))
+    box = plan(problem("delivery_box_bottle"), curvature_jump="stop")
     assert box.stops
     fig = box.plot()
     course_ax = axes_by_title(fig)["Course, coloured by planned speed"]

@@ -23,8 +23,14 @@ import numpy as np
 from slipplan.errors import InfeasibleError, ProblemError, SolverError
 from slipplan.overrides import setting_sources
 from slipplan.planning.backend import BACKENDS, Backend, Solution
+from slipplan.planning.blend import blended
 from slipplan.planning.diagnose import max_speeds_at
-from slipplan.planning.discretisation import Discretisation, ServoBudget, discretise
+from slipplan.planning.discretisation import (
+    Discretisation,
+    ServoBudget,
+    discretise,
+    jump_matters,
+)
 from slipplan.planning.result import (
     INTERIOR_ROUNDS,
     INTERIOR_TOL,
@@ -204,6 +210,14 @@ def plan(
                            "plan.periodic")
     vs = settings.v_start or 0.0
     ve = settings.v_end or 0.0
+    # curvature_jump = "blend": plan on the course with its jumps replaced by clothoids
+    # (slipplan.planning.blend); the plan's problem is that course's, with the report
+    blend = None
+    if (settings.curvature_jump == "blend" and problem.course.curvature_jumps
+            and jump_matters(problem)):
+        blend = blended(problem, settings)
+        if blend.course is not problem.course:
+            problem = problem.replace(course=blend.course)
 
     # A status line (on a terminal or in Jupyter, after a couple of seconds) says which
     # step a long plan is in: a fine grid takes minutes.
@@ -237,7 +251,7 @@ def plan(
             sources["backend"] = "default"  # chosen by the registry's order
         return build_plan(problem, disc, solution, backend=name, periodic=periodic,
                           discretise_time=t_disc, interior=interior, util=util,
-                          settings=settings, setting_sources=sources)
+                          settings=settings, setting_sources=sources, blend=blend)
 
 
 #: Excess over a bound inside the stages (relative) up to which :func:`_hold_inside_stages`

@@ -57,6 +57,7 @@ __all__ = [
     "Discretisation",
     "ServoBudget",
     "discretise",
+    "jump_matters",
     "constraints_at",
     "auto_grid_step",
     "local_spacing",
@@ -328,6 +329,12 @@ def _build_grid(
         pieces.append(pts)
     pieces.append(np.array([L]))
     return np.concatenate(pieces)
+
+
+def jump_matters(problem: Problem) -> bool:
+    """Whether an infinite yaw acceleration at a curvature jump violates a constraint
+    (objects off the reference point, footprints, wheel- or yaw-acceleration limits)."""
+    return _jump_matters(problem)
 
 
 def _jump_matters(problem: Problem) -> bool:

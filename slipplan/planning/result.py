@@ -15,6 +15,7 @@ from slipplan import slipmodel as sm
 from slipplan.errors import ProblemError, SolverError
 from slipplan.outputs import write_text
 from slipplan.planning.backend import Solution
+from slipplan.planning.blend import Blend
 from slipplan.planning.discretisation import Discretisation, constraints_at, grid_knots
 from slipplan.planning.sampling import (
     PlanSamples,
@@ -158,6 +159,11 @@ class Plan:
     setting_sources : dict of str to str
         Where each effective ``[plan]`` setting came from: ``"override"``, ``"file"``,
         ``"problem"`` or ``"default"`` (:mod:`slipplan.overrides`).
+    blend : Blend or None
+        With ``curvature_jump = "blend"`` on a course with curvature jumps that matter:
+        the clothoid transitions planned on and the largest deviation from the drawn
+        course (:mod:`slipplan.planning.blend`); :attr:`problem` then holds the blended
+        course.
     """
 
     problem: Problem = field(repr=False)
@@ -190,6 +196,7 @@ class Plan:
     interior_time: float = 0.0
     settings: PlanSettings | None = field(repr=False, default=None)
     setting_sources: dict = field(repr=False, default_factory=dict)
+    blend: Blend | None = field(repr=False, default=None)
 
     # The per-sample utilisations and labels are derived on first use: planning online
     # (replanning in the loop, sweeps) needs the profile and its check, not these.
@@ -474,6 +481,7 @@ class Plan:
             "peak_utilisations": {k: num(v) for k, v in self.peak_utilisations.items()},
             "margins_achieved": {k: num(v) for k, v in self.margins_achieved.items()},
             "settings": self.settings_record(),
+            "curvature_blend": self.blend.record() if self.blend is not None else None,
             "peak_utilisation": peaks,
             "binding_share": self.binding_share(),
             "load_limited_share": self.load_limited_share,
@@ -532,6 +540,13 @@ class Plan:
         )
         if self.periodic:
             txt += ", periodic lap"
+        if self.blend is not None and self.blend.transitions:
+            lengths = ", ".join(f"{ln:.3g}" for _, ln in self.blend.transitions)
+            txt += (f", {len(self.blend.transitions)} curvature jump(s) blended by "
+                    f"clothoids of {lengths} m (largest deviation from the drawn course "
+                    f"{1e3 * self.blend.deviation:.1f} mm)")
+        if self.blend is not None and self.blend.note:
+            txt += f" ({self.blend.note})"
         if self.stops:
             txt += f", stops at curvature jumps s = {', '.join(f'{s:.4g}' for s in self.stops)} m"
         return txt
@@ -1078,6 +1093,7 @@ def build_plan(
     util=None,
     settings: PlanSettings | None = None,
     setting_sources: dict | None = None,
+    blend: Blend | None = None,
 ) -> Plan:
     """Assemble a :class:`Plan` from a backend's solution (squared speeds on the grid).
 
@@ -1151,6 +1167,7 @@ def build_plan(
         interior_time=float(interior[2]),
         settings=settings,
         setting_sources=dict(setting_sources or {}),
+        blend=blend,
     )
 
 

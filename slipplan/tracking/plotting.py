@@ -71,7 +71,12 @@ def accel_panel(ax, run: Run, limit: float = ACCEL_AXIS_LIMIT, legend: bool = Tr
         spans = run.intervals(kind)  # a ProblemError for an unknown kind
         color, label, alpha = INTERVAL_SHADES[kind]
         shade_intervals(ax, spans, float(t[-1]), color, label, alpha=alpha)
-    ax.set_ylim(-1.05 * top, 1.05 * top)
+    # the axis from the data drawn (clipped at the clip level), not the clip level itself
+    drawn = [np.clip(x, -top, top) for x in (run.accel_max, run.accel_min, run.accel_command)]
+    peak = max((float(np.max(np.abs(x[np.isfinite(x)]), initial=0.0)) for x in drawn),
+               default=0.0)
+    axis = min(1.05 * top, 1.08 * peak) if peak > 0 else 1.05 * top
+    ax.set_ylim(-axis, axis)
     ax.set_xlabel("t [s]")
     ax.set_ylabel("acceleration [m/s^2]")
     ax.grid(alpha=0.3)
@@ -102,8 +107,12 @@ def run_figure(run: Run):
         if run.completed
         else f"not completed ({run.end_reason} at {run.simulated_time:.1f} s)"
     )
+    # the run's own time first; the plans by their names: the nominal plan (what
+    # `slipplan plan` prints) and, for a controller that tracks one, the tracked plan
     if run.reference_time:
-        status += f"; tracked plan {run.reference_time:.2f} s"
+        status += f"; nominal plan {run.reference_time:.2f} s"
+    if run.tracked_time is not None and run.tracking_margin is not None:
+        status += f", tracked plan {run.tracked_time:.2f} s"
     fig.suptitle(
         f"{run.load_status()}\n{name}: {run.controller} speed command, limiter "
         f"{'on' if run.limiter else 'off'}, {status}",
@@ -139,7 +148,8 @@ def run_figure(run: Run):
 
     # Commanded acceleration against the limiter's bounds (the paper's Fig. 9, 13b, 18).
     top = accel_panel(ax_a, run)
-    ax_a.set_title(f"Acceleration and the limiter's bounds (clipped at +-{top:.2g} m/s^2)")
+    ax_a.set_title(f"Acceleration and the limiter's bounds (bounds clipped at +-{top:.2g} "
+                   "m/s^2)")
 
     # Object displacement on the tray (the paper's Fig. 11).
     for o in run.objects:
