@@ -134,6 +134,8 @@ def plan_bytes(case: tuple[str, bytes | None, str | None, str | None, dict, floa
     """
     from slipplan.planning import plan
     from slipplan.problem import problem_from_bytes
+    from slipplan.robot import Robot
+    from slipplan.settings import specs
 
     path, raw, read_error, backend, overrides, dt = case
     if raw is None:
@@ -141,7 +143,11 @@ def plan_bytes(case: tuple[str, bytes | None, str | None, str | None, dict, floa
     digest = sha256_of(raw)
     try:
         problem = problem_from_bytes(raw, path)
-        result = plan(problem, backend, **overrides)
+        robot = {k: v for k, v in overrides.items() if k in specs(Robot)}
+        if robot:  # [robot] keys (max_jerk, ...) replace the file's, as in `plan`
+            problem = problem.with_robot(**robot)
+        result = plan(problem, backend,
+                      **{k: v for k, v in overrides.items() if k not in robot})
         profile = (result.csv_text() if dt is None else
                    result.sample_uniform(dt).csv_text())
     except ProblemError as err:
@@ -295,7 +301,8 @@ def batch(
         ``"override"``, or ``"command line"`` from the CLI.
     **overrides
         ``[plan]`` keys (or backend options) applied to every problem, as for
-        :func:`slipplan.plan`: each replaces the file's value (a ``friction_margin``
+        :func:`slipplan.plan`, and ``[robot]`` keys (``max_jerk``, ``max_wheel_jerk``,
+        ...): each replaces the file's value (a ``friction_margin``
         of 1.2 plans a file of 1.25 with 1.2), the rule of every command
         (:mod:`slipplan.overrides`); the summary says which value each used and where
         it came from.

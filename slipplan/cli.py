@@ -251,9 +251,31 @@ def _cmd_compare(args: argparse.Namespace) -> int:
 
     _check_outputs(args, ("--json",))
     problem = load_problem(args.problem)
-    runs = compare(problem, **overrides_from_args(args, TrackingSettings, _TRACKING))
+    runs = compare(problem, controllers=args.controllers,
+                   **overrides_from_args(args, TrackingSettings, _TRACKING))
     _emit(_outputs(args, runs), runs.table())
     return _outcome(runs)
+
+
+def _compared_by_default() -> list[str]:
+    from slipplan.tracking.controllers import SPEED_COMMANDS
+
+    return [c for c in SPEED_COMMANDS if SPEED_COMMANDS[c].compared_by_default]
+
+
+def _controller_list(text: str) -> tuple[str, ...]:
+    """``compare --controllers``: names of the registry, comma-separated, none twice."""
+    from slipplan.tracking.controllers import SPEED_COMMANDS
+
+    names = tuple(n.strip() for n in text.split(","))
+    known = list(SPEED_COMMANDS)
+    for n in names:
+        if n not in known:
+            raise argparse.ArgumentTypeError(
+                f"unknown controller {n!r} (known: {', '.join(known)}), got {text!r}")
+    if len(set(names)) != len(names):
+        raise argparse.ArgumentTypeError(f"a controller is named twice, got {text!r}")
+    return names
 
 
 #: Exit code of a batch for each problem's status; the batch exits with the first one
@@ -268,8 +290,10 @@ _BATCH_PREFIX = {"bad_input": "error", "solver_failed": "solver failed",
 def _cmd_batch(args: argparse.Namespace) -> int:
     from slipplan.batch import batch
     from slipplan.problem import PlanSettings
+    from slipplan.robot import Robot
 
     overrides = overrides_from_args(args, PlanSettings, _PLAN)
+    overrides.update(overrides_from_args(args, Robot, _ROBOT))  # --max-jerk, as in plan
     backend = overrides.pop("backend", None)
     result = batch(args.problems, args.out, backend, n_jobs=args.jobs, dask=args.dask,
                    dt=args.dt, override_label=COMMAND_LINE, **overrides)
@@ -346,6 +370,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--dt", type=_time_step, metavar="DT",
                    help="write each profile sampled every DT seconds (s)")
     add_arguments(p, PlanSettings, dest_prefix=_PLAN)
+    add_arguments(p, Robot, dest_prefix=_ROBOT)
     p.set_defaults(func=_cmd_batch)
 
     p = sub.add_parser("simulate", help="drive the course in closed loop and simulate the load")
@@ -365,6 +390,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("problem", help="problem file (TOML)")
     shared = [n for n, s in specs(TrackingSettings).items() if s.cli and n != "controller"]
     add_arguments(p, TrackingSettings, shared, dest_prefix=_TRACKING)
+    p.add_argument("--controllers", type=_controller_list, metavar="C1,C2,...",
+                   help="the speed commands to compare, comma-separated (default: "
+                   + ",".join(_compared_by_default()) + "; replan only when named); an "
+                   "option of one controller needs that controller here")
     p.add_argument("--json", metavar="OUT.json",
                    help="write a list of the runs' metrics ('-': standard output)")
     p.set_defaults(func=_cmd_compare)

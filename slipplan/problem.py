@@ -104,12 +104,16 @@ class PlanSettings(Settings):
 
     backend: str | None = setting(
         None, "str", choices=_backend_names, cli=True,
-        doc="the planner backend (default: native, the first one that imposes every "
-        "constraint of the problem)")
+        doc="the planner backend; unset: native, the first one that imposes every "
+        "constraint of the problem")
     v_start: float | None = setting(None, "float", unit="m/s", ge=0, le=lim.SPEED_MAX, cli=True,
-                                    doc="speed at the start (default 0; see periodic)")
+                                    doc="speed at the start, of the plan and of a run; unset: "
+                                    "0, or on a closed course with no end speed the "
+                                    "periodic lap (plan.periodic)")
     v_end: float | None = setting(None, "float", unit="m/s", ge=0, le=lim.SPEED_MAX, cli=True,
-                                  doc="speed at the end (default 0; see periodic)")
+                                  doc="speed at the end of an open course; unset: 0, or on "
+                                  "a closed course with no end speed the periodic lap "
+                                  "(plan.periodic)")
     periodic: bool | None = setting(
         None, "bool", doc="closed course: the periodic lap (default: when no end speed is set)")
     friction_margin: float = setting(1.0, unit="-", ge=1, le=lim.MARGIN_MAX, cli=True,

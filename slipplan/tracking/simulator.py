@@ -688,6 +688,32 @@ def _check_applies(controller: str, overrides: dict[str, Any], source: str | Non
             )
 
 
+#: The disturbance's own settings: each needs a disturbance (``disturbance_time``), and
+#: ``disturbance_servo_accel`` one of kind ``"servo"``.
+_DISTURBANCE_KEYS = ("disturbance_duration", "disturbance_kind", "disturbance_servo_accel")
+
+
+def _check_disturbance(problem: Problem, overrides: dict[str, Any]) -> None:
+    """Refuse a disturbance option given for a run it does nothing in, as an unused
+    ``stop_time`` is refused (the file's values are the file's)."""
+    st = problem.tracking
+    for name in _DISTURBANCE_KEYS:
+        if name not in overrides or overrides[name] is None:
+            continue
+        if st.disturbance_time is None:
+            raise ProblemError(
+                f"only applies to a disturbance, and this run has none: give "
+                f"disturbance_time too (got {overrides[name]!r})",
+                problem.source, f"tracking.{name}",
+            )
+        if name == "disturbance_servo_accel" and st.disturbance_kind != "servo":
+            raise ProblemError(
+                f"only applies to disturbance_kind = 'servo', this run's is "
+                f"{st.disturbance_kind!r} (got {overrides[name]!r})",
+                problem.source, f"tracking.{name}",
+            )
+
+
 def _start_pose(start_pose) -> tuple[float, float, float] | None:
     if start_pose is None:
         return None
@@ -753,6 +779,7 @@ def simulate(
     _check_applies(name, overrides, problem.source)
     pose = _start_pose(start_pose)
     problem = problem.with_tracking(**overrides, controller=name)
+    _check_disturbance(problem, overrides)
     if plans is None:  # both make the file's plan first: refused as `plan` refuses it
         plans = tracked_plans(problem) if cls.needs_plans else reference_plans(problem)
     command = cls(problem, problem.tracking, plans)
@@ -799,6 +826,18 @@ def compare(
     for c in names:
         SPEED_COMMANDS.get_checked(c, "controller").check_problem(problem)
     checked = problem.with_tracking(**overrides)  # every override checked once, up front
+    _check_disturbance(checked, overrides)
+    declared = specs(TrackingSettings)
+    for key, value in overrides.items():  # an option of a controller not compared
+        owner = declared[key].applies_to if key in declared else None
+        if owner is not None and value is not None and not any(
+                owner in _uses(c) for c in names):
+            raise ProblemError(
+                f"only the {owner} controller uses it, and it is not compared here "
+                f"(compared: {', '.join(names)}; add it with --controllers) "
+                f"(got {value!r})",
+                problem.source, f"tracking.{key}",
+            )
     tracking = any(SPEED_COMMANDS[c].needs_plans for c in names)
     if plans is None:  # both make the file's plan first: refused as `plan` refuses it
         plans = tracked_plans(checked) if tracking else reference_plans(checked)
