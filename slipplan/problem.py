@@ -335,7 +335,7 @@ class TrackingSettings(Settings):
     time_limit: float | None = setting(None, "float", unit="s", gt=0, le=lim.TIME_MAX,
                                        doc="end an incomplete run here (default from the plan)")
     laps: int | None = setting(None, "int", unit="laps", ge=1, le=1000, cli=True,
-                               doc="laps on a closed course (default 2)")
+                               doc="laps on a closed course; unset: 2")
     plan_friction_margin: float = setting(1.0, unit="-", ge=1, le=lim.MARGIN_MAX,
                                           applies_to="plan",
                                           doc="tracking margin on mu of the tracked plan")
