@@ -158,7 +158,8 @@ def test_jerk_limited_start_and_stop_at_a_curvature_jump():
     course = Segments([LineSegment(1.0), ArcSegment(0.8, 1.2), LineSegment(1.0)])
     robot = Robot(tread=0.3, max_wheel_speed=2.0, max_jerk=1.0)
     obj = CarriedObject(name="cup", mu_static=0.3, position=(0.1, 0.05))
-    plan = slipplan.plan(Problem(course=course, robot=robot, objects=(obj,)), grid_points=400)
+    plan = slipplan.plan(Problem(course=course, robot=robot, objects=(obj,)), grid_points=400,
+                         curvature_jump="stop")
     assert len(plan.stops) == 2
     j = independent_jerk(plan)
     assert np.max(np.abs(j)) <= 1.0 * (1 + 1e-4)

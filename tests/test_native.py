@@ -144,7 +144,8 @@ def test_circle_steady_speed_is_closed_form(radius, px, py):
 
 def test_stops_exactly_at_a_curvature_jump():
     course = Segments([LineSegment(1.0), ArcSegment(0.8, 1.2), LineSegment(0.7)])
-    result = plan(make(course, [obj(0.1, 0.05, 0.4)]), "native", grid_points=200)
+    result = plan(make(course, [obj(0.1, 0.05, 0.4)]), "native", grid_points=200,
+                  curvature_jump="stop")
     assert result.stops == pytest.approx((1.0, 1.0 + 0.8 * 1.2))  # line-arc, arc-line
     idx = [int(np.argmin(np.abs(result.s - s))) for s in result.stops]
     assert np.all(result.v[idx] == 0.0)
@@ -483,7 +484,7 @@ def test_v_end_unreachable_after_a_stop_gives_an_empty_set():
     # The robot must stop at the curvature jump 0.2 m before the end and cannot reach
     # v_end = 1.5 m/s from there: the controllable sets become empty at the stop.
     course = Segments([LineSegment(1.0), ArcSegment(1.0, 0.2)])
-    p = make(course, [obj(0.1, 0.05, 0.3)], v_start=0.0, v_end=1.5)
+    p = make(course, [obj(0.1, 0.05, 0.3)], v_start=0.0, v_end=1.5, curvature_jump="stop")
     disc = discretise(p.with_plan(grid_points=120))
     assert 1.5 < max_speed_at(disc, disc.n_stages)[0]
     native, toppra = _both(p, grid_points=120)

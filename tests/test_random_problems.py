@@ -42,6 +42,9 @@ def test_random_problem_holds_everywhere(seed):
         # a refusal says where and why
         assert err.constraint and err.s is not None
         return
+    # checked against the course the plan drives: the file's, or with curvature_jump =
+    # "blend" (the default) the one with its jumps replaced by clothoids
+    problem = result.problem
     peak, where = plan_peak(problem, result)
     assert peak <= 1 + INTERIOR_TOL, (kind, peak, where)
     # the planner's own interior estimate agrees with the independent one (sampled

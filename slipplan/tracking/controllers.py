@@ -121,8 +121,9 @@ class TrackedPlans:
     Attributes
     ----------
     first : Plan
-        Open course: the plan from rest to rest. Closed course: the standing-start lap,
-        from rest into the periodic lap's seam speed.
+        Open course: the plan from ``[plan] v_start`` to ``v_end`` (default rest to
+        rest). Closed course: the standing-start lap, from ``v_start`` (default rest)
+        into the periodic lap's seam speed.
     periodic : Plan or None
         Closed course: the periodic lap, driven from the second lap on.
     friction_margin : float
