@@ -50,7 +50,9 @@ def test_barrier_reaches_the_ipopt_optimum_and_keeps_every_limit(name, robot_key
         )
     else:
         p = slipplan.load_problem(f"problems/{name}.toml").with_robot(**robot_keys)
-    p = p.with_plan(grid_points=n)
+    # one discretisation for both solvers: the drawn course ("stop" at delivery_box's
+    # jump, as discretise() itself treats it; "blend" would plan another course)
+    p = p.with_plan(grid_points=n, curvature_jump="stop")
     disc, result, T = _solve(p)
     ref = slipplan.plan(p, "casadi", check_interior=False)
     assert T == pytest.approx(ref.traversal_time, rel=2e-6)

@@ -367,6 +367,11 @@ def discretise(
         The grid itself, m (the course's ends, jumps and joints are added); overrides
         the grid settings.
 
+    The course discretised is ``problem.course`` itself: a jump of it that matters
+    is a stop unless ``curvature_jump`` is ``"error"``. ``"blend"`` is applied before,
+    by :func:`slipplan.plan`, which discretises the course with its jumps replaced
+    (:mod:`slipplan.planning.blend`).
+
     Raises
     ------
     ProblemError

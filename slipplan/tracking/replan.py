@@ -764,13 +764,17 @@ class ReplanCommand(PlanCommand):
         return dict(zip(self.names, scales, strict=True))
 
     def _first_profile(self, plan, scales: tuple[float, ...]):
-        """The tracked plan itself (scale 1), else a plan from rest at the scales."""
+        """The tracked plan itself (scale 1), else a plan from the run's start speed
+        (``[plan] v_start``, default rest) at the scales."""
+        from slipplan.validation import start_speed
+
         if all(s == 1.0 for s in scales):
             return plan
-        profile = self.replanner(0.0, 0.0, self.window, self._by_name(scales))
+        v0 = start_speed(self.problem)
+        profile = self.replanner(0.0, v0, self.window, self._by_name(scales))
         if profile is None:
             raise ProblemError(
-                f"no slip-free plan from rest at friction scale {scales[0]!r}",
+                f"no slip-free plan from {v0:g} m/s at friction scale {scales[0]!r}",
                 self.problem.source,
                 "tracking.replan_friction_scale",
             )
