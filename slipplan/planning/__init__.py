@@ -212,12 +212,13 @@ def plan(
     ve = settings.v_end or 0.0
     # curvature_jump = "blend": plan on the course with its jumps replaced by clothoids
     # (slipplan.planning.blend); the plan's problem is that course's, with the report
-    blend = None
+    blend, t_blend = None, time.perf_counter()
     if (settings.curvature_jump == "blend" and problem.course.curvature_jumps
             and jump_matters(problem)):
         blend = blended(problem, settings)
         if blend.course is not problem.course:
             problem = problem.replace(course=blend.course)
+    t_blend = time.perf_counter() - t_blend  # counted with the grid's time
 
     # A status line (on a terminal or in Jupyter, after a couple of seconds) says which
     # step a long plan is in: a fine grid takes minutes.
@@ -225,7 +226,7 @@ def plan(
         status.step("grid and constraints")
         t0 = time.perf_counter()
         disc = discretise(problem, settings, servo=servo, grid=grid)
-        t_disc = time.perf_counter() - t0
+        t_disc = time.perf_counter() - t0 + t_blend
         if not periodic:
             _check_end_speeds(disc, vs, ve)
         cls = BACKENDS[name]

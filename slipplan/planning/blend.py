@@ -57,9 +57,12 @@ MAX_SHARE = 0.45
 MIN_LENGTH = 1e-3
 #: Spacing of the points at which the driven course is compared with the drawn one, m
 #: (at least :data:`_MIN_SAMPLES` points, at most :data:`_MAX_SAMPLES`).
-_SAMPLE_STEP = 0.005
-_MIN_SAMPLES = 200
-_MAX_SAMPLES = 4000
+_SAMPLE_STEP = 0.002
+_MIN_SAMPLES = 500
+_MAX_SAMPLES = 50_000
+#: Newton steps of the projection onto the drawn course (quadratic convergence from a
+#: start within millimetres).
+_NEWTON_STEPS = 4
 
 
 @dataclass(frozen=True)
@@ -223,13 +226,19 @@ def blended(problem: Problem, settings: PlanSettings) -> Blend:
 
 def _deviation(drawn: Course, driven: Course) -> float:
     """Largest distance of ``driven`` from ``drawn``, m: each of its sample points
-    projected onto ``drawn`` near the same arc length."""
+    projected onto ``drawn`` by Newton steps from the same arc length (the transitions
+    keep the length, and move a point along the course by far less than a piece)."""
     n = int(min(max(driven.length / _SAMPLE_STEP, _MIN_SAMPLES), _MAX_SAMPLES))
     pts = driven.sample(n)
-    worst = 0.0
-    for s, x, y in zip(np.asarray(pts.s).tolist(), np.asarray(pts.x).tolist(),
-                       np.asarray(pts.y).tolist(), strict=True):
-        s_near, _ = drawn.project(x, y, s, 0.5)
-        p = drawn.evaluate(s_near)
-        worst = max(worst, math.hypot(x - float(p.x), y - float(p.y)))
-    return worst
+    x, y = np.asarray(pts.x, dtype=float), np.asarray(pts.y, dtype=float)
+    s = np.asarray(pts.s, dtype=float).copy()
+    for _ in range(_NEWTON_STEPS):
+        at = drawn.evaluate(s)
+        theta = np.asarray(at.theta, dtype=float)
+        dx, dy = x - np.asarray(at.x), y - np.asarray(at.y)
+        along = dx * np.cos(theta) + dy * np.sin(theta)
+        kappa = np.asarray(at.kappa, dtype=float)
+        across = -dx * np.sin(theta) + dy * np.cos(theta)
+        s = np.clip(s + along / np.maximum(1.0 - kappa * across, 0.5), 0.0, drawn.length)
+    at = drawn.evaluate(s)
+    return float(np.max(np.hypot(x - np.asarray(at.x), y - np.asarray(at.y))))
