@@ -95,3 +95,33 @@ def test_the_plan_controller_keeps_the_load_within_3_percent_of_the_blended_plan
     assert m["slip_events"] == 0 and m["load_intact"]
     assert run.reference_time == pytest.approx(slipplan.plan(box).traversal_time, rel=1e-9)
     assert abs(m["time_ratio"] - 1.0) < 0.03
+
+
+def test_random_chains_of_lines_and_arcs_blend_every_joint(box):
+    """Seeded chains of lines and arcs (a jump at every joint): the blended course is
+    curvature-continuous, as long as the drawn one, ends with its heading, lies within
+    the sum of the transitions' shifts of it, and the plan never stops inside."""
+    rng = np.random.default_rng(20261224)
+    for _ in range(12):
+        pieces = []
+        for i in range(int(rng.integers(2, 6))):
+            if i % 2 == 0:
+                pieces.append(LineSegment(float(rng.uniform(0.3, 2.0))))
+            else:
+                radius = float(rng.choice([-1, 1]) * rng.uniform(0.4, 3.0))
+                pieces.append(ArcSegment(radius, float(rng.uniform(0.3, 2.0))))
+        drawn = Segments(pieces)
+        problem = box.replace(course=drawn)
+        plan = slipplan.plan(problem, grid_points=300)
+        blend = plan.blend
+        assert len(blend.transitions) == len(drawn.curvature_jumps)
+        assert blend.course.curvature_jumps == () and not plan.stops
+        assert blend.course.length == pytest.approx(drawn.length, rel=1e-12)
+        assert float(blend.course.evaluate(blend.course.length).theta) == pytest.approx(
+            float(drawn.evaluate(drawn.length).theta), abs=1e-9)
+        shifts = sum(abs(j.kappa_after - j.kappa_before) * ln**2 / 24
+                     for j, (_, ln) in zip(drawn.curvature_jumps, blend.transitions,
+                                           strict=True))
+        assert 0 < blend.deviation <= shifts * (1 + 1e-3) + 1e-9
+        inside = (plan.s > 0.05 * drawn.length) & (plan.s < 0.95 * drawn.length)
+        assert float(np.min(plan.v[inside])) > 0.05
