@@ -1,8 +1,9 @@
 """The ``slipplan`` command line.
 
-Exit codes: 0 ok, 1 internal error, 2 bad input, 3 infeasible problem, 4 solver failure.
-Every error is one line on stderr, without a traceback, and no output file is written
-unless the whole command succeeded.
+Exit codes: 0 ok, 1 internal error, 2 bad input, 3 infeasible problem, 4 solver failure,
+5 load lost (``simulate`` or ``compare``: a run lost an object; its outputs are written
+and its summary says which and why). Every error is one line on stderr, without a
+traceback, and no output file is written unless the whole command succeeded.
 """
 
 from __future__ import annotations
@@ -21,6 +22,7 @@ from slipplan.errors import (
     printable,
 )
 from slipplan.outputs import text_writer, write_all
+from slipplan.overrides import COMMAND_LINE
 from slipplan.provenance import VERSION
 from slipplan.settings import add_arguments, overrides_from_args, specs
 
@@ -29,6 +31,15 @@ EXIT_INTERNAL = 1
 EXIT_BAD_INPUT = 2
 EXIT_INFEASIBLE = 3
 EXIT_SOLVER = 4
+#: An outcome, not an error: a simulated run lost load (an object fell off the tray or
+#: slid further than [tracking] max_slip_distance). Given after every output is written.
+EXIT_LOAD_LOST = 5
+
+
+def _outcome(runs) -> int:
+    """:data:`EXIT_LOAD_LOST` if any of ``runs`` lost an object, else :data:`EXIT_OK`."""
+    lost = any(o.lost for run in runs for o in run.objects)
+    return EXIT_LOAD_LOST if lost else EXIT_OK
 
 
 class _UsageError(Exception):
@@ -42,9 +53,14 @@ class _Parser(argparse.ArgumentParser):
 
 def _cmd_check(args: argparse.Namespace) -> int:
     from slipplan.problem import load_problem
+    from slipplan.validation import validate
 
     problem = load_problem(args.problem)
-    print(f"ok: {problem.summary()}")
+    # the one validation (slipplan.validation): what `plan` refuses, check refuses too,
+    # with the same message and exit code
+    result = validate(problem)
+    print(f"ok: {problem.summary()}; plans in {result.traversal_time:.4f} s "
+          f"({result.backend})")
     return EXIT_OK
 
 
@@ -154,11 +170,13 @@ def _cmd_plan(args: argparse.Namespace) -> int:
     if args.dt is not None and args.csv:
         outputs[0] = (args.csv, result.sample_uniform(args.dt).csv_text())
     if args.json:
-        # the command line's [plan] options too, so that the JSON says how it was planned
-        record = {**result.record(), "options": given}
+        # the command line's [plan] options too, so that the JSON says how it was planned,
+        # and every effective setting with its source (slipplan.overrides)
+        record = {**result.record(), "options": given,
+                  "settings": result.settings_record(COMMAND_LINE)}
         outputs = [(p, json.dumps(record, indent=2, allow_nan=False) + "\n")
                    if p == args.json else (p, x) for p, x in outputs]
-    return _emit(outputs, result.summary())
+    return _emit(outputs, result.summary(COMMAND_LINE))
 
 
 def _outputs(args: argparse.Namespace, result) -> list:
@@ -223,7 +241,8 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     outputs = _outputs(args, run)
     if args.plan_csv:
         outputs.insert(1 if args.csv else 0, (args.plan_csv, tracked_plan_csv(plans)))
-    return _emit(outputs, run.summary())
+    _emit(outputs, run.summary())
+    return _outcome([run])
 
 
 def _cmd_compare(args: argparse.Namespace) -> int:
@@ -232,8 +251,31 @@ def _cmd_compare(args: argparse.Namespace) -> int:
 
     _check_outputs(args, ("--json",))
     problem = load_problem(args.problem)
-    runs = compare(problem, **overrides_from_args(args, TrackingSettings, _TRACKING))
-    return _emit(_outputs(args, runs), runs.table())
+    runs = compare(problem, controllers=args.controllers,
+                   **overrides_from_args(args, TrackingSettings, _TRACKING))
+    _emit(_outputs(args, runs), runs.table())
+    return _outcome(runs)
+
+
+def _compared_by_default() -> list[str]:
+    from slipplan.tracking.controllers import SPEED_COMMANDS
+
+    return [c for c in SPEED_COMMANDS if SPEED_COMMANDS[c].compared_by_default]
+
+
+def _controller_list(text: str) -> tuple[str, ...]:
+    """``compare --controllers``: names of the registry, comma-separated, none twice."""
+    from slipplan.tracking.controllers import SPEED_COMMANDS
+
+    names = tuple(n.strip() for n in text.split(","))
+    known = list(SPEED_COMMANDS)
+    for n in names:
+        if n not in known:
+            raise argparse.ArgumentTypeError(
+                f"unknown controller {n!r} (known: {', '.join(known)}), got {text!r}")
+    if len(set(names)) != len(names):
+        raise argparse.ArgumentTypeError(f"a controller is named twice, got {text!r}")
+    return names
 
 
 #: ``--time-scale``: a positive, finite factor.
@@ -275,16 +317,19 @@ _BATCH_PREFIX = {"bad_input": "error", "solver_failed": "solver failed",
 def _cmd_batch(args: argparse.Namespace) -> int:
     from slipplan.batch import batch
     from slipplan.problem import PlanSettings
+    from slipplan.robot import Robot
 
     overrides = overrides_from_args(args, PlanSettings, _PLAN)
+    overrides.update(overrides_from_args(args, Robot, _ROBOT))  # --max-jerk, as in plan
     backend = overrides.pop("backend", None)
     result = batch(args.problems, args.out, backend, n_jobs=args.jobs, dask=args.dask,
-                   dt=args.dt, **overrides)
+                   dt=args.dt, override_label=COMMAND_LINE, **overrides)
     for item in result.items:
         if item.status == "planned":
             rec = item.record
             print(f"planned {item.problem}: {rec['traversal_time_s']:.4f} s, peak friction "
-                  f"utilisation {rec['peak_friction_utilisation']:.4f}, "
+                  f"utilisation {rec['peak_friction_utilisation']:.4f}, friction margin "
+                  f"{rec['friction_margin']:g} ({rec['friction_margin_source']}), "
                   f"{result.profiles[item.problem]}")
         else:
             print(f"{_BATCH_PREFIX[item.status]}: {item.error}", file=sys.stderr)
@@ -319,7 +364,8 @@ def build_parser() -> argparse.ArgumentParser:
     )
     parser.add_argument("--version", action="version", version=f"slipplan {VERSION}")
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
-    p = sub.add_parser("check", help="validate a problem file")
+    p = sub.add_parser("check", help="validate a problem file: refuses what plan refuses "
+                       "(it plans the file, writing nothing)")
     p.add_argument("problem", help="problem file (TOML)")
     p.set_defaults(func=_cmd_check)
 
@@ -351,6 +397,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--dt", type=_time_step, metavar="DT",
                    help="write each profile sampled every DT seconds (s)")
     add_arguments(p, PlanSettings, dest_prefix=_PLAN)
+    add_arguments(p, Robot, dest_prefix=_ROBOT)
     p.set_defaults(func=_cmd_batch)
 
     p = sub.add_parser("simulate", help="drive the course in closed loop and simulate the load")
@@ -370,6 +417,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("problem", help="problem file (TOML)")
     shared = [n for n, s in specs(TrackingSettings).items() if s.cli and n != "controller"]
     add_arguments(p, TrackingSettings, shared, dest_prefix=_TRACKING)
+    p.add_argument("--controllers", type=_controller_list, metavar="C1,C2,...",
+                   help="the speed commands to compare, comma-separated (default: "
+                   + ",".join(_compared_by_default()) + "; replan only when named); an "
+                   "option of one controller needs that controller here")
     p.add_argument("--json", metavar="OUT.json",
                    help="write a list of the runs' metrics ('-': standard output)")
     p.set_defaults(func=_cmd_compare)

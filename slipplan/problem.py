@@ -87,10 +87,16 @@ class PlanSettings(Settings):
         Wanted relative accuracy of the traversal time, which sets the automatic
         (non-uniform) grid; see :mod:`slipplan.planning.discretisation`.
     curvature_jump : str
-        ``"stop"``: the plan comes to rest at a curvature jump wherever the jump makes
-        an infinite yaw acceleration matter (objects off the reference point,
-        footprints, wheel-acceleration limits); ``"error"``: refuse such a course and
-        ask for a clothoid.
+        What to do at a curvature jump wherever it makes an infinite yaw acceleration
+        matter (objects off the reference point, footprints, wheel-acceleration or
+        yaw-acceleration limits): ``"blend"`` (default): plan on the course with each
+        jump replaced by a clothoid transition (:mod:`slipplan.planning.blend`; the plan
+        reports the largest deviation from the drawn course); ``"stop"``: the plan
+        comes to rest at the jump; ``"error"``: refuse such a course and ask for a
+        clothoid.
+    blend_length : float or None
+        Length of each ``"blend"`` transition, m; ``None``: derived from the robot's and
+        the load's limits (:func:`slipplan.planning.blend.default_length`).
     """
 
     TABLE = "plan"
@@ -98,12 +104,16 @@ class PlanSettings(Settings):
 
     backend: str | None = setting(
         None, "str", choices=_backend_names, cli=True,
-        doc="the planner backend (default: native, the first one that imposes every "
-        "constraint of the problem)")
+        doc="the planner backend; unset: native, the first one that imposes every "
+        "constraint of the problem")
     v_start: float | None = setting(None, "float", unit="m/s", ge=0, le=lim.SPEED_MAX, cli=True,
-                                    doc="speed at the start (default 0; see periodic)")
+                                    doc="speed at the start, of the plan and of a run; unset: "
+                                    "0, or on a closed course with no end speed the "
+                                    "periodic lap (plan.periodic)")
     v_end: float | None = setting(None, "float", unit="m/s", ge=0, le=lim.SPEED_MAX, cli=True,
-                                  doc="speed at the end (default 0; see periodic)")
+                                  doc="speed at the end of an open course; unset: 0, or on "
+                                  "a closed course with no end speed the periodic lap "
+                                  "(plan.periodic)")
     periodic: bool | None = setting(
         None, "bool", doc="closed course: the periodic lap (default: when no end speed is set)")
     friction_margin: float = setting(1.0, unit="-", ge=1, le=lim.MARGIN_MAX, cli=True,
@@ -116,8 +126,13 @@ class PlanSettings(Settings):
                                       doc="a uniform grid of this many points")
     grid_tolerance: float = setting(1e-3, unit="-", ge=1e-6, le=0.1, cli=True,
                                     doc="relative accuracy of the traversal time (auto grid)")
-    curvature_jump: str = setting("stop", choices=("stop", "error"),
-                                  doc="where the curvature jumps: stop there, or refuse")
+    curvature_jump: str = setting("blend", choices=("blend", "stop", "error"),
+                                  doc="where the curvature jumps: a clothoid transition "
+                                  "(blend), stop there, or refuse")
+    blend_length: float | None = setting(None, "float", unit="m", ge=lim.LENGTH_MIN,
+                                         le=lim.COURSE_LENGTH_MAX,
+                                         doc="length of each blend transition (default: "
+                                         "from the robot's and the load's limits)")
 
 
 @dataclass(frozen=True)
@@ -320,7 +335,7 @@ class TrackingSettings(Settings):
     time_limit: float | None = setting(None, "float", unit="s", gt=0, le=lim.TIME_MAX,
                                        doc="end an incomplete run here (default from the plan)")
     laps: int | None = setting(None, "int", unit="laps", ge=1, le=1000, cli=True,
-                               doc="laps on a closed course (default 2)")
+                               doc="laps on a closed course; unset: 2")
     plan_friction_margin: float = setting(1.0, unit="-", ge=1, le=lim.MARGIN_MAX,
                                           applies_to="plan",
                                           doc="tracking margin on mu of the tracked plan")
@@ -445,6 +460,10 @@ class Problem:
     source_sha256 : str or None
         SHA-256 (hex) of the file's bytes as read, for the provenance of outputs
         (:mod:`slipplan.provenance`); None for a problem built in Python.
+    file_keys : frozenset of str
+        The dotted keys of the ``[plan]``, ``[tracking]`` and ``[robot]`` tables the file
+        set (``"plan.friction_margin"``): where an effective setting came from
+        (:mod:`slipplan.overrides`).
     """
 
     course: Course
@@ -459,6 +478,7 @@ class Problem:
     source: str | None = None
     backend_options: Mapping[str, Settings] = field(default_factory=dict)
     source_sha256: str | None = None
+    file_keys: frozenset[str] = frozenset()
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "objects", tuple(self.objects))
@@ -865,6 +885,10 @@ def parse_problem(data: Mapping[str, Any], source: str | None = None) -> Problem
         tray=tray,
         source=source,
         backend_options=options,
+        file_keys=frozenset(
+            f"{table}.{k}" for table in ("plan", "tracking", "robot")
+            for k in (root.get(table) or {})
+        ),
     )
     problem.check_plan_settings(problem.plan)
     return problem

@@ -21,9 +21,16 @@ from typing import Any
 import numpy as np
 
 from slipplan.errors import InfeasibleError, ProblemError, SolverError
+from slipplan.overrides import setting_sources
 from slipplan.planning.backend import BACKENDS, Backend, Solution
+from slipplan.planning.blend import blended
 from slipplan.planning.diagnose import max_speeds_at
-from slipplan.planning.discretisation import Discretisation, ServoBudget, discretise
+from slipplan.planning.discretisation import (
+    Discretisation,
+    ServoBudget,
+    discretise,
+    jump_matters,
+)
 from slipplan.planning.result import (
     INTERIOR_ROUNDS,
     INTERIOR_TOL,
@@ -191,6 +198,7 @@ def plan(
     SolverError
         If the backend fails or returns a profile that violates a constraint.
     """
+    given = tuple(overrides) + (("backend",) if backend is not None else ())
     name = _choose_backend(problem, backend or overrides.pop("backend", None))
     settings, options = _split_overrides(problem, name, overrides)
     closed = problem.course.closed
@@ -202,6 +210,15 @@ def plan(
                            "plan.periodic")
     vs = settings.v_start or 0.0
     ve = settings.v_end or 0.0
+    # curvature_jump = "blend": plan on the course with its jumps replaced by clothoids
+    # (slipplan.planning.blend); the plan's problem is that course's, with the report
+    blend, t_blend = None, time.perf_counter()
+    if (settings.curvature_jump == "blend" and problem.course.curvature_jumps
+            and jump_matters(problem)):
+        blend = blended(problem, settings)
+        if blend.course is not problem.course:
+            problem = problem.replace(course=blend.course)
+    t_blend = time.perf_counter() - t_blend  # counted with the grid's time
 
     # A status line (on a terminal or in Jupyter, after a couple of seconds) says which
     # step a long plan is in: a fine grid takes minutes.
@@ -209,7 +226,7 @@ def plan(
         status.step("grid and constraints")
         t0 = time.perf_counter()
         disc = discretise(problem, settings, servo=servo, grid=grid)
-        t_disc = time.perf_counter() - t0
+        t_disc = time.perf_counter() - t0 + t_blend
         if not periodic:
             _check_end_speeds(disc, vs, ve)
         cls = BACKENDS[name]
@@ -230,8 +247,12 @@ def plan(
         solution, interior, util = _hold_rates(disc, solution, vs, ve, periodic, interior,
                                                util)
         status.step("checking the profile")
+        sources = setting_sources(settings, problem.file_keys, given)
+        if sources["backend"] == "problem" and problem.plan.backend is None:
+            sources["backend"] = "default"  # chosen by the registry's order
         return build_plan(problem, disc, solution, backend=name, periodic=periodic,
-                          discretise_time=t_disc, interior=interior, util=util)
+                          discretise_time=t_disc, interior=interior, util=util,
+                          settings=settings, setting_sources=sources, blend=blend)
 
 
 #: Excess over a bound inside the stages (relative) up to which :func:`_hold_inside_stages`

@@ -57,6 +57,7 @@ __all__ = [
     "Discretisation",
     "ServoBudget",
     "discretise",
+    "jump_matters",
     "constraints_at",
     "auto_grid_step",
     "local_spacing",
@@ -330,6 +331,12 @@ def _build_grid(
     return np.concatenate(pieces)
 
 
+def jump_matters(problem: Problem) -> bool:
+    """Whether an infinite yaw acceleration at a curvature jump violates a constraint
+    (objects off the reference point, footprints, wheel- or yaw-acceleration limits)."""
+    return _jump_matters(problem)
+
+
 def _jump_matters(problem: Problem) -> bool:
     """Whether an infinite yaw acceleration at a curvature jump violates a constraint."""
     if math.isfinite(problem.robot.max_wheel_accel) or math.isfinite(problem.robot.max_yaw_accel):
@@ -359,6 +366,11 @@ def discretise(
     grid : array_like, optional
         The grid itself, m (the course's ends, jumps and joints are added); overrides
         the grid settings.
+
+    The course discretised is ``problem.course`` itself: a jump of it that matters
+    is a stop unless ``curvature_jump`` is ``"error"``. ``"blend"`` is applied before,
+    by :func:`slipplan.plan`, which discretises the course with its jumps replaced
+    (:mod:`slipplan.planning.blend`).
 
     Raises
     ------
