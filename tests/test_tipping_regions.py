@@ -11,7 +11,7 @@ import pytest
 from conftest import ROOT
 
 from slipplan import slipmodel as sm
-from slipplan.cli import main
+from slipplan.cli import EXIT_LOAD_LOST, main
 from slipplan.course import Line
 from slipplan.problem import Problem, load_problem
 from slipplan.robot import CarriedObject, Robot
@@ -91,7 +91,8 @@ def test_tipping_ratio_is_the_planners_condition():
 
 def test_curvature_tips_the_bottle_and_the_json_says_so(tmp_path, capsys):
     out = tmp_path / "run.json"
-    assert main(["simulate", str(DELIVERY), "--controller", "curvature", "--json", str(out)]) == 0
+    code = main(["simulate", str(DELIVERY), "--controller", "curvature", "--json", str(out)])
+    assert code == EXIT_LOAD_LOST  # the outputs are written first
     line = capsys.readouterr().out
     m = json.loads(out.read_text())
     assert "bottle" in m["objects_lost"] and not m["load_intact"]

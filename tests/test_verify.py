@@ -19,7 +19,7 @@ from conftest import PROBLEMS, ROOT
 pytest.importorskip("mujoco")
 
 import slipplan  # noqa: E402
-from slipplan.cli import main  # noqa: E402
+from slipplan.cli import EXIT_LOAD_LOST, main  # noqa: E402
 from slipplan.course import Line  # noqa: E402
 from slipplan.errors import ProblemError  # noqa: E402
 from slipplan.physics import TrayMotion, verify, verify_motion  # noqa: E402
@@ -201,7 +201,8 @@ SINE = ROOT / "problems" / "paper_sine.toml"
 def test_cli_replays_a_plan_csv_and_a_run_csv(tmp_path, capsys):
     plan_csv, run_csv = tmp_path / "plan.csv", tmp_path / "run.csv"
     assert main(["plan", str(SINE), "--csv", str(plan_csv)]) == 0
-    assert main(["simulate", str(SINE), "--controller", "curvature", "--csv", str(run_csv)]) == 0
+    code = main(["simulate", str(SINE), "--controller", "curvature", "--csv", str(run_csv)])
+    assert code == EXIT_LOAD_LOST  # the block slides off; the run is still written
     out_json, out_png = tmp_path / "v.json", tmp_path / "v.png"
     assert main(["verify", str(SINE), "--plan-csv", str(plan_csv), "--time-scale", "1.05",
                  "--json", str(out_json), "--plot", str(out_png)]) == 0
