@@ -1027,12 +1027,18 @@ class RateConstraints:
     bound : ndarray, shape (n_rows,)
         Largest rate, units of q per second (m/s^3 for the jerks).
     label : tuple of str
+    point_scale : ndarray, shape (N+1, n_rows), optional
+        A factor on each grid point's discrete rate (:func:`rate_values`): above 1 it
+        tightens the bound there. The planner sets it where the time-domain profile's
+        own jerk exceeds the discrete one (:mod:`slipplan.planning.jerk_time`); None
+        is 1 everywhere.
     """
 
     accel_coef: np.ndarray
     v2_coef: np.ndarray
     bound: np.ndarray
     label: tuple[str, ...]
+    point_scale: np.ndarray | None = None
 
     @property
     def n_rows(self) -> int:
@@ -1093,8 +1099,8 @@ def rate_values(rates: RateConstraints, u, v2, deltas, *, rest_start: bool, rest
     -------
     ndarray, shape (N+1, n_rows)
         The rate arriving at each grid point (at grid point i, from the middle of the
-        stage before to the middle of the stage after), units of q per second; 0 where no
-        stage or no rest lies on one side.
+        stage before to the middle of the stage after), units of q per second, times
+        ``rates.point_scale`` if set; 0 where no stage or no rest lies on one side.
     """
     u = np.asarray(u, dtype=float)
     v = np.sqrt(np.maximum(np.asarray(v2, dtype=float), 0.0))
@@ -1111,4 +1117,6 @@ def rate_values(rates: RateConstraints, u, v2, deltas, *, rest_start: bool, rest
             out[0] = q[0] / half[0]
         if rest_end:
             out[-1] = -q[-1] / half[-1]
+    if rates.point_scale is not None:
+        out = out * rates.point_scale
     return out

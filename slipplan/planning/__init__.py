@@ -209,6 +209,15 @@ def plan(
         status.step("grid and constraints")
         t0 = time.perf_counter()
         disc = discretise(problem, settings, servo=servo, grid=grid)
+        if disc.rates is not None:
+            # a jerk-limited plan grades the grid next to every point at rest
+            from slipplan.planning.jerk_time import graded_grid
+
+            rest = [*disc.stops, *([0.0] if not periodic and vs == 0 else []),
+                    *([float(disc.s[-1])] if not periodic and ve == 0 else [])]
+            if rest:
+                disc = discretise(problem, settings, servo=servo,
+                                  grid=graded_grid(disc.s, rest, float(np.min(disc.rates.bound))))
         t_disc = time.perf_counter() - t0
         if not periodic:
             _check_end_speeds(disc, vs, ve)
@@ -229,9 +238,23 @@ def plan(
             )
         solution, interior, util = _hold_rates(disc, solution, vs, ve, periodic, interior,
                                                util)
+        profile = None
+        if disc.rates is not None:
+            # the time-domain profile, corrected until its own jerk keeps the limit
+            from slipplan.planning.jerk_time import hold_jerk_in_time
+
+            status.step("holding the jerk limit in time")
+
+            def again(d):
+                return cls().solve(d, v2_start=vs * vs, v2_end=ve * ve, periodic=periodic,
+                                   options=options, warm_start=warm_start)
+
+            solution, profile, _ = hold_jerk_in_time(problem, disc, solution, again, periodic)
+            util = None
         status.step("checking the profile")
         return build_plan(problem, disc, solution, backend=name, periodic=periodic,
-                          discretise_time=t_disc, interior=interior, util=util)
+                          discretise_time=t_disc, interior=interior, util=util,
+                          profile=profile)
 
 
 #: Excess over a bound inside the stages (relative) up to which :func:`_hold_inside_stages`

@@ -218,6 +218,10 @@ class _Terms:
             be = rates.v2_coef.T / rates.bound[:, None]
             self.ra = be / 2 - al * k[:, 0]
             self.rb = be / 2 + al * k[:, 0]
+        if rates is None or rates.point_scale is None:
+            self.rw = np.ones((len(self.ra), n + 1))
+        else:
+            self.rw = np.asarray(rates.point_scale, dtype=float).T
         self.D = D
         self.fixed = fixed
         self.ub = disc.v2_upper
@@ -227,7 +231,7 @@ class _Terms:
     def kernel_args(self, rest_start: bool, rest_end: bool) -> tuple:
         """The constraint data as :mod:`.jerk_kernel` takes it (its module docstring).
 
-        One tuple ``(P, Q, PS, p, q, ps, ra, rb, rs, D, free, ub, rest_start,
+        One tuple ``(P, Q, PS, p, q, ps, ra, rb, rs, rw, D, free, ub, rest_start,
         rest_end)`` of C-contiguous float arrays (one numba specialisation), with the
         sums ``PS = P + Q`` (and ``ps``, ``rs``): the values are formed as ``(P + Q)
         x_a + Q (x_b - x_a)``, where ``x_b - x_a`` is exact for neighbours (Sterbenz)
@@ -244,6 +248,7 @@ class _Terms:
             self.ra,
             self.rb,
             self.ra + self.rb,
+            self.rw,
             self.D,
         )
         return (

@@ -13,7 +13,8 @@ Arrays (``N`` stages, ``nb`` balls, ``nr`` rows, ``nq`` rates, all divided by th
 bounds): ``P, Q`` (nb, N, 2) with ``|P x_i + Q x_{i+1}| <= 1`` and ``PS = P + Q``, so
 that the value is formed as ``PS x_i + Q (x_{i+1} - x_i)`` without cancellation; ``p,
 q, ps`` (nr, N) likewise for ``|p x_i + q x_{i+1}| <= 1``; ``ra, rb, rs`` (nq, N) for
-the stage quantity ``ra x_i + rb x_{i+1}``; ``D`` (N,) stage lengths, m; ``free``
+the stage quantity ``ra x_i + rb x_{i+1}``, ``rw`` (nq, N+1) a weight on each point's
+rate (1: the bound itself); ``D`` (N,) stage lengths, m; ``free``
 (N+1,) the points that vary; ``ub`` (N+1,) caps on x, (m/s)^2. In the elastic mode
 (``rho > 0``) ``slack`` (nq, N+1) holds each rate constraint's slack, s, at its point.
 ``zc`` (nb, N) holds each cone's multiplier: its Hessian terms are the primal-dual ones
@@ -100,19 +101,24 @@ def _stop(stats, status, steps, t, convex_steps, T):
 
 
 @njit(inline="always", **_JIT)
-def _rate_at(r, i, n, x, ra, rb, rs):
+def _rate_at(r, i, n, x, ra, rb, rs, rw):
     """Rate constraint r at point i as a term on (x_b, x_b+1, x_b+2): (b, y, c0, c1, c2).
 
-    ``y`` (divided by the bound) is ``q_i - q_{i-1}`` at an interior point, ``q_0`` at a
-    rest start (i = 0) and ``-q_{N-1}`` at a rest end (i = N); ``c`` its coefficients.
-    Its time is ``half_{i-1} + half_i`` inside, ``half_0`` and ``half_{N-1}`` at the ends.
+    ``y`` (divided by the bound, times the point's weight ``rw[r, i]``) is ``q_i -
+    q_{i-1}`` at an interior point, ``q_0`` at a rest start (i = 0) and ``-q_{N-1}`` at
+    a rest end (i = N); ``c`` its coefficients. Its time is ``half_{i-1} + half_i``
+    inside, ``half_0`` and ``half_{N-1}`` at the ends. A weight above 1 tightens the
+    bound at that point (the planner's correction of the time-domain profile's jerk,
+    :mod:`slipplan.planning.jerk_time`).
     """
+    w = rw[r, i]
     if i == 0:
-        return 0, _pair(rs, rb, r, 0, x), ra[r, 0], rb[r, 0], 0.0
+        return 0, w * _pair(rs, rb, r, 0, x), w * ra[r, 0], w * rb[r, 0], 0.0
     if i == n:
-        return (n - 2, -_pair(rs, rb, r, n - 1, x), 0.0, -ra[r, n - 1], -rb[r, n - 1])
+        return (n - 2, -w * _pair(rs, rb, r, n - 1, x), 0.0, -w * ra[r, n - 1],
+                -w * rb[r, n - 1])
     y = _pair(rs, rb, r, i, x) - _pair(rs, rb, r, i - 1, x)
-    return i - 1, y, -ra[r, i - 1], ra[r, i] - rb[r, i - 1], rb[r, i]
+    return (i - 1, w * y, -w * ra[r, i - 1], w * (ra[r, i] - rb[r, i - 1]), w * rb[r, i])
 
 
 @njit(inline="always", **_JIT)
@@ -166,6 +172,7 @@ def assemble(
     ra,
     rb,
     rs,
+    rw,
     D,
     free,
     ub,
@@ -261,7 +268,7 @@ def assemble(
     i0, i1 = _rate_points(n, rest_start, rest_end)
     for r in range(ra.shape[0]):
         for i in range(i0, i1):
-            b, y, cy[0], cy[1], cy[2] = _rate_at(r, i, n, x, ra, rb, rs)
+            b, y, cy[0], cy[1], cy[2] = _rate_at(r, i, n, x, ra, rb, rs, rw)
             Ht[:, :] = 0.0
             dt[:] = 0.0
             tau = 0.0
@@ -428,7 +435,8 @@ def max_step(x, dx, P, Q, PS, p, q, ps, free, ub, to_boundary):
 
 @njit(**_JIT)
 def phi_change(
-    x, dx, a, t, P, Q, PS, p, q, ps, ra, rb, rs, D, free, ub, rest_start, rest_end, rho, slack, ds
+    x, dx, a, t, P, Q, PS, p, q, ps, ra, rb, rs, rw, D, free, ub, rest_start, rest_end, rho, slack,
+    ds,
 ):
     """``Phi_t(x + a dx) - Phi_t(x)`` from exact differences; inf if not strictly feasible.
 
@@ -489,8 +497,8 @@ def phi_change(
     i0, i1 = _rate_points(n, rest_start, rest_end)
     for r in range(ra.shape[0]):
         for i in range(i0, i1):
-            b, y, c0, c1, c2 = _rate_at(r, i, n, x, ra, rb, rs)
-            yn = _rate_at(r, i, n, xn_, ra, rb, rs)[1]
+            b, y, c0, c1, c2 = _rate_at(r, i, n, x, ra, rb, rs, rw)
+            yn = _rate_at(r, i, n, xn_, ra, rb, rs, rw)[1]
             dy = a * (c0 * dx[b] + c1 * dx[b + 1] + c2 * dx[b + 2])
             tau, dtau = _around(half, i, n), _around(dhalf, i, n)
             sl, dsl = 0.0, 0.0
@@ -606,7 +614,7 @@ def barrier_run(
     """Run the barrier method from a strictly feasible x (updated in place).
 
     ``cons`` is the constraint data of the module docstring as one tuple, ``(P, Q, PS,
-    p, q, ps, ra, rb, rs, D, free, ub, rest_start, rest_end)``, in the order
+    p, q, ps, ra, rb, rs, rw, D, free, ub, rest_start, rest_end)``, in the order
     :func:`assemble` and :func:`phi_change` take it.
 
     Centres ``Phi_t`` by damped Newton steps (exact Hessian where it is positive
@@ -625,7 +633,7 @@ def barrier_run(
     (:func:`cone_duals`, kept within a factor ``kappa`` of ``1 / h``) that weight their
     Hessian terms; 0 gives the primal barrier's weights. Returns a status code.
     """
-    P, Q, PS, p, q, ps, ra, rb, rs, D, free, ub, rest_start, rest_end = cons
+    P, Q, PS, p, q, ps, ra, rb, rs, rw, D, free, ub, rest_start, rest_end = cons
     n1 = x.shape[0]
     n = n1 - 1
     nq = ra.shape[0]

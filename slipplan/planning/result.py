@@ -95,9 +95,11 @@ MAX_TIGHTENING = 1e6
 class Plan:
     """A time-optimal velocity profile along a course.
 
-    Every array has one entry per grid point (N+1). The path acceleration is constant
-    on each stage, so ``a[i]`` is the acceleration leaving sample i (the last sample
-    repeats the last stage's).
+    Every array has one entry per grid point (N+1). Without a jerk limit the path
+    acceleration is constant on each stage, so ``a[i]`` is the acceleration leaving
+    sample i (the last sample repeats the last stage's). With one, the plan is its
+    time-domain profile (:attr:`profile`, :mod:`~slipplan.planning.jerk_profile`):
+    ``a[i]`` is the acceleration at sample i, continuous and piecewise linear in time.
 
     Attributes
     ----------
@@ -119,10 +121,9 @@ class Plan:
         ``"wheel_speed"``, ...), or ``"none"``. These four are derived on first use
         (a plan made online is used for its profile), then kept.
     jerk : ndarray or None
-        When the robot has a jerk limit: the path jerk at each sample, m/s^3, the change
-        from the acceleration of the stage arriving to that of the stage leaving over the
-        time between their midpoints (:class:`~slipplan.slipmodel.RateConstraints`); at a
-        rest end, from or to zero acceleration over half a stage. None otherwise.
+        When the robot has a jerk limit: the path jerk ``da/dt`` of the profile leaving
+        each sample (arriving at the last), m/s^3, the true derivative of ``a(t)``
+        (:attr:`profile`). None otherwise.
     traversal_time : float
         s.
     backend : str
@@ -182,6 +183,10 @@ class Plan:
     interior_utilisation: float = 0.0
     interior_rounds: int = 0
     interior_time: float = 0.0
+    #: A jerk-limited plan's time-domain profile (:class:`~slipplan.planning.
+    #: jerk_profile.JerkProfile`): acceleration continuous and piecewise linear in time,
+    #: what :meth:`sample` reads; None without a jerk limit.
+    profile: object = field(repr=False, default=None)
 
     # The per-sample utilisations and labels are derived on first use: planning online
     # (replanning in the loop, sweeps) needs the profile and its check, not these.
@@ -252,13 +257,20 @@ class Plan:
                 "interior": self.interior_time, "assemble": self.assemble_time}
 
     @property
+    def peak_jerk(self) -> float | None:
+        """Largest ``|da/dt|`` of a jerk-limited plan anywhere in time, m/s^3 (its
+        :attr:`profile`'s); None without a jerk limit."""
+        return None if self.profile is None else float(self.profile.peak_jerk)
+
+    @property
     def total_time(self) -> float:
         """End-to-end planning time: build, solve, the interior check (with any solves
         it asked for) and assembling the plan, s."""
         return self.build_time + self.solve_time + self.interior_time + self.assemble_time
 
     def speed_at(self, s) -> np.ndarray:
-        """Planned speed at arc length(s) ``s`` (m), m/s; exact for constant u per stage.
+        """Planned speed at arc length(s) ``s`` (m), m/s; exact for constant u per stage
+        (and for a jerk-limited plan's time-domain profile, :attr:`profile`).
 
         On a periodic lap, ``s`` is taken modulo the lap length.
 
@@ -268,6 +280,8 @@ class Plan:
             For an arc length outside ``[0, L]`` on a plan that is not periodic.
         """
         s = arc_length_query(self, s)
+        if self.profile is not None:
+            return self.profile.state_at_s(s)[0]
         i = stage_index(self.s, s)
         x = self.v[i] ** 2 + 2.0 * self.a[i] * (s - self.s[i])
         return np.sqrt(np.maximum(x, 0.0))
@@ -276,14 +290,18 @@ class Plan:
         """Planned path acceleration at arc length(s) ``s`` (m), m/s^2.
 
         That of the stage ``s`` falls in (the stage that starts there at a grid point);
-        periodic laps and the range as :meth:`speed_at`.
+        a jerk-limited plan's is its time-domain profile's there (continuous); periodic
+        laps and the range as :meth:`speed_at`.
         """
         s = arc_length_query(self, s)
+        if self.profile is not None:
+            return self.profile.state_at_s(s)[1]
         return self.a[stage_index(self.s, s)]
 
     def sample(self, t) -> PlanSamples:
         """The plan at times ``t`` (s from its start), exact for its constant-acceleration
-        stages (:func:`slipplan.planning.sampling.sample_times`).
+        stages, or for a jerk-limited plan's time-domain profile (:attr:`profile`)
+        (:func:`slipplan.planning.sampling.sample_times`).
 
         Returns arc length, pose, curvature, speed, acceleration, yaw rate and wheel
         speeds, each of the shape of ``t``. A time outside ``[0, traversal_time]`` is a
@@ -404,7 +422,8 @@ class Plan:
         ``friction_margin`` (planned with), ``margin_achieved`` (null if unlimited),
         ``peak_utilisation`` (per object: ``friction``, ``tipping``, ``rotation``, null
         where not checked), ``binding_share`` (:meth:`binding_share`),
-        ``load_limited_share``, ``stops_m``, ``grid`` (``points``, ``min_step_m``,
+        ``load_limited_share``, ``stops_m``, ``peak_jerk_mps3`` and ``max_jerk_mps3``
+        (null without a jerk limit), ``grid`` (``points``, ``min_step_m``,
         ``max_step_m``), ``solve_time_s``,
         ``build_time_s``, ``total_time_s``, ``timings_s`` and ``iterations``.
         """
@@ -441,6 +460,8 @@ class Plan:
             "binding_share": self.binding_share(),
             "load_limited_share": self.load_limited_share,
             "stops_m": [float(x) for x in self.stops],
+            "peak_jerk_mps3": num(self.peak_jerk),
+            "max_jerk_mps3": num(self.problem.robot.max_jerk),
             "grid": {
                 "points": int(self.n_points),
                 "min_step_m": num(steps.min()),
@@ -468,6 +489,10 @@ class Plan:
             f"{self.margin_achieved:.3g} x nominal mu), {self.n_points} points, "
             f"planned in {1e3 * self.total_time:.1f} ms"
         )
+        if self.peak_jerk is not None:
+            limit = float(self.problem.robot.max_jerk)
+            txt += f", peak jerk {self.peak_jerk:.4g} m/s^3" + (
+                f" (limit {limit:.4g})" if math.isfinite(limit) else "")
         if self.periodic:
             txt += ", periodic lap"
         if self.stops:
@@ -1014,6 +1039,7 @@ def build_plan(
     discretise_time: float = 0.0,
     interior: tuple[float, int, float] = (0.0, 0, 0.0),
     util=None,
+    profile=None,
 ) -> Plan:
     """Assemble a :class:`Plan` from a backend's solution (squared speeds on the grid).
 
@@ -1052,12 +1078,16 @@ def build_plan(
         raise SolverError(f"{backend} returned a profile at rest on the stage at s = {s[i]:.4g} m")
     t = np.concatenate([[0.0], np.cumsum(dt)])
     a = np.concatenate([u, u[-1:]])
+    jerk = None
+    if profile is not None:
+        # a jerk-limited plan is its time-domain profile (:mod:`.jerk_profile`), whose
+        # jerk :func:`.jerk_time.hold_jerk_in_time` has checked on every piece
+        t, v, a, jerk = profile.t, profile.v, profile.alpha, profile.point_jerk
+    elif disc.rates is not None:
+        jerk = _check_rates(disc, u, x, periodic, backend)
     pts = disc.right
     omega = sm.yaw_rate(pts.kappa, v)
     v_left, v_right = sm.wheel_speeds(pts.kappa, v, problem.robot.tread)
-    jerk = None
-    if disc.rates is not None:
-        jerk = _check_rates(disc, u, x, periodic, backend)
     return Plan(
         problem=problem,
         discretisation=disc,
@@ -1085,6 +1115,7 @@ def build_plan(
         interior_utilisation=float(interior[0]),
         interior_rounds=int(interior[1]),
         interior_time=float(interior[2]),
+        profile=profile,
     )
 
 

@@ -1,14 +1,17 @@
 """A plan read at arbitrary times or arc lengths, exactly.
 
-The plan's path acceleration is constant on each stage ``[s_i, s_{i+1}]``, so inside a
-stage that starts at time ``t_i`` with speed ``v_i`` and acceleration ``a_i``
+Without a jerk limit the plan's path acceleration is constant on each stage ``[s_i,
+s_{i+1}]``, so inside a stage that starts at time ``t_i`` with speed ``v_i`` and
+acceleration ``a_i``
 
     v(t) = v_i + a_i (t - t_i),   s(t) = s_i + v_i (t - t_i) + a_i (t - t_i)^2 / 2,
 
 and, read by arc length, ``v(s)^2 = v_i^2 + 2 a_i (s - s_i)``. Both are exact for the
 plan (not an interpolation of its samples); the pose, curvature, yaw rate and wheel
 speeds then follow from the course at ``s`` (:meth:`slipplan.course.Course.evaluate`)
-and :mod:`slipplan.slipmodel`.
+and :mod:`slipplan.slipmodel`. A jerk-limited plan is read from its time-domain profile
+instead (:mod:`slipplan.planning.jerk_profile`: acceleration continuous and piecewise
+linear in time), just as exactly, with its jerk ``j``.
 
 Queries outside the plan raise :class:`~slipplan.errors.ProblemError`: an arc length
 outside ``[0, L]`` or a time outside ``[0, T]`` (``T`` the traversal time). A periodic
@@ -106,6 +109,9 @@ class PlanSamples:
     omega: np.ndarray
     v_left: np.ndarray
     v_right: np.ndarray
+    #: Path jerk ``da/dt`` of a jerk-limited plan (that of the piece the time falls in),
+    #: m/s^3; None without a jerk limit.
+    j: np.ndarray | None = None
 
     def __len__(self) -> int:
         return int(np.size(self.t))
@@ -117,8 +123,12 @@ class PlanSamples:
                 f"{np.max(self.t):.6g} s)")
 
     def columns(self) -> dict[str, np.ndarray]:
-        """The CSV columns (:data:`SAMPLE_COLUMNS`), flattened, in order."""
-        return {name: np.ravel(getattr(self, attr)) for name, attr in SAMPLE_COLUMNS}
+        """The CSV columns (:data:`SAMPLE_COLUMNS`, and ``j_mps3`` for a jerk-limited
+        plan), flattened, in order."""
+        cols = {name: np.ravel(getattr(self, attr)) for name, attr in SAMPLE_COLUMNS}
+        if self.j is not None:
+            cols["j_mps3"] = np.ravel(self.j)
+        return cols
 
     def csv_text(self) -> str:
         """The samples as CSV text: a header row with units, one row per time."""
@@ -195,6 +205,8 @@ def sample_times(plan: Plan, t) -> PlanSamples:
         For a time outside the plan or not finite.
     """
     t = time_query(plan, t)
+    if getattr(plan, "profile", None) is not None:
+        return _sample_profile(plan, t)
     i = stage_index(plan.t, t)
     tau = t - plan.t[i]
     v_i, a_i = plan.v[i], plan.a[i]
@@ -217,6 +229,24 @@ def sample_times(plan: Plan, t) -> PlanSamples:
         t=t, s=s, x=np.asarray(pts.x, dtype=float), y=np.asarray(pts.y, dtype=float),
         theta=np.asarray(pts.theta, dtype=float), kappa=kappa, v=v, a=a_i.astype(float),
         omega=sm.yaw_rate(kappa, v), v_left=v_left, v_right=v_right,
+    )
+
+
+def _sample_profile(plan: Plan, t: np.ndarray) -> PlanSamples:
+    """A jerk-limited plan at times t: its time-domain profile read exactly
+    (:meth:`slipplan.planning.jerk_profile.JerkProfile.at`), acceleration continuous."""
+    s, v, a, j, i = plan.profile.at(t)
+    pts = plan.problem.course.evaluate(s, side=1)
+    kappa = np.asarray(pts.kappa, dtype=float)
+    at_end = s >= plan.s[i + 1]
+    if np.any(at_end):
+        left = plan.problem.course.evaluate(s, side=-1)
+        kappa = np.where(at_end, left.kappa, kappa)
+    v_left, v_right = sm.wheel_speeds(kappa, v, plan.problem.robot.tread)
+    return PlanSamples(
+        t=t, s=s, x=np.asarray(pts.x, dtype=float), y=np.asarray(pts.y, dtype=float),
+        theta=np.asarray(pts.theta, dtype=float), kappa=kappa, v=v, a=a, omega=sm.yaw_rate(
+            kappa, v), v_left=v_left, v_right=v_right, j=j,
     )
 
 

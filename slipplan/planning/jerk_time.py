@@ -1,0 +1,221 @@
+"""Jerk limits that hold in continuous time: the planner's correction of the grid profile.
+
+The discretised problem limits the jerk between stage midpoints with the stage
+accelerations (:class:`~slipplan.slipmodel.RateConstraints`). What a jerk-limited plan
+delivers is the time-domain profile of :mod:`.jerk_profile`: acceleration continuous and
+piecewise linear in time through the grid's speeds, whose ``da/dt`` differs from the
+discrete rate where the acceleration bends (up to about 1.35 times on a line near the
+ends of the ramps) and at a rest end (the S-curve's ramp from rest is 4/9 of the
+discrete rate there). :func:`hold_jerk_in_time` corrects that, in rounds:
+
+1. build the profile from the solution and evaluate its jerk ``j`` on every piece;
+2. at every grid point whose discrete rate is active, or whose profile jerk exceeds
+   the limit, multiply the point's weight (``RateConstraints.point_scale``) by
+   ``|j| / J`` (the profile's jerk over the limit), and solve again;
+
+for at most :data:`ROUNDS` rounds or until the profile's peak jerk is within
+:data:`JERK_RTOL` of the limit. Then the profile is checked on every stage at
+:data:`CHECK_FRACTIONS` of its time against every object's friction, tipping and
+rotational-slip limits and the speed limits, with :mod:`slipplan.slipmodel` evaluated
+at the profile's own ``s, v, a``, and the whole profile is run ``lambda`` times slower
+(``t -> lambda t``: jerk over ``lambda^3``, every acceleration utilisation over
+``lambda^2``, speeds over ``lambda``) with the smallest ``lambda >= 1`` that brings the
+peak jerk and every checked utilisation within its limit. The plan's traversal time is
+then the duration of a profile that keeps every limit in continuous time; it cannot be
+shorter than the continuous optimum (docs/jerk.md).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+
+import numpy as np
+
+from slipplan import slipmodel as sm
+from slipplan.errors import SolverError
+from slipplan.planning.jerk_profile import JerkProfile, reconstruct
+
+__all__ = ["hold_jerk_in_time", "profile_utilisation", "graded_grid", "ROUNDS", "JERK_RTOL",
+           "CHECK_FRACTIONS", "GRADING"]
+
+#: Re-solves at most with corrected point weights.
+ROUNDS = 8
+#: Relative excess of the profile's peak jerk at which the rounds stop (the rest is
+#: removed by running the profile slower, which costs a third of it in time).
+JERK_RTOL = 3e-3
+#: A discrete rate this close to its bound (relative) counts as active.
+ACTIVE_RTOL = 1e-3
+#: Where in each stage (fractions of its time) the profile's utilisations are checked,
+#: besides the grid points.
+CHECK_FRACTIONS = (0.25, 0.5, 0.75)
+#: Relative margin the final slow-down leaves under every limit.
+SAFETY = 1e-9
+
+
+#: Graded grid next to a point at rest: the first stage is split so that its stages take
+#: about 1/GRADING of the time a jerk-limited start needs to cover it.
+GRADING = 8
+
+
+def graded_grid(s: np.ndarray, rest: list[float], jerk: float) -> np.ndarray:
+    """The grid ``s`` with graded points added next to every point at rest, m.
+
+    A jerk-limited start covers ``j t^3 / 6`` in time t, so a uniform grid's first
+    stage (``Delta``) takes ``(6 Delta / j)^(1/3)``, tens of stages' worth of time, and
+    the discrete jerk there is a poor model of the time-domain one. The added points
+    ``c k^3`` (``c = Delta / GRADING^3``) make the stages next to the rest take about
+    equal times, up to where the grid's own spacing is finer.
+    """
+    s = np.asarray(s, dtype=float)
+    extra = []
+    L = s[-1]
+    for r in rest:
+        for side in (1.0, -1.0):
+            i = int(np.searchsorted(s, r))
+            nb = s[i + 1] if side > 0 and i + 1 < len(s) else (s[i - 1] if i >= 1 else None)
+            if nb is None or not (0.0 <= r <= L):
+                continue
+            delta = abs(nb - r)
+            c = delta / GRADING**3
+            k = np.arange(1, int(np.sqrt(GRADING**3 / 3.0)) + 1, dtype=float)
+            pts = c * k**3
+            pts = pts[pts < delta * (GRADING**1.5 / 5.0)]
+            extra.append(r + side * pts)
+    if not extra:
+        return s
+    out = np.concatenate([s, *extra])
+    out = out[(out >= 0.0) & (out <= L)]
+    return np.unique(out)
+
+
+def _path_rows(disc) -> np.ndarray:
+    """Indices of the path-jerk rows of the rate constraints."""
+    return np.array([j for j, lab in enumerate(disc.rates.label) if lab == "jerk"], dtype=int)
+
+
+def point_jerk_ratio(profile: JerkProfile, bound: float) -> np.ndarray:
+    """The largest ``|da/dt| / bound`` on the pieces on either side of each grid point."""
+    j1, j2 = profile.half_jerks
+    r = np.zeros(len(profile.s))
+    r[:-1] = np.abs(j1)
+    r[1:] = np.maximum(r[1:], np.abs(j2))
+    return r / bound
+
+
+def profile_utilisation(problem, profile: JerkProfile, margin: float,
+                        fractions=CHECK_FRACTIONS) -> tuple[float, float]:
+    """The profile's peak load utilisation and peak speed utilisation.
+
+    Load: every object's friction, tipping and rotational slip (with the planning
+    ``margin`` on mu), evaluated by :mod:`slipplan.slipmodel` at the grid points and at
+    ``fractions`` of every stage's time, from the profile's own ``s, v, a``. Speed: the
+    speed over ``max_speed`` and each wheel's over ``max_wheel_speed``.
+    """
+    tk = profile.t
+    frac = np.asarray(fractions, dtype=float)
+    inner = (tk[:-1, None] + frac[None, :] * profile.h[:, None]).ravel()
+    t = np.concatenate([tk, inner])
+    s, v, a, _, _ = profile.at(t)
+    course = problem.course
+    pts = course.evaluate(s, side=1)
+    kappa, dkappa = np.asarray(pts.kappa), np.asarray(pts.dkappa)
+    g = problem.g
+    load = 0.0
+    for obj in problem.objects:
+        load = max(load, float(np.max(sm.friction_utilisation(obj, kappa, dkappa, v, a, g))))
+        if obj.can_tip:
+            load = max(load, float(np.max(sm.tipping_utilisation(obj, kappa, dkappa, v, a, g))))
+        if obj.has_footprint:
+            load = max(load, float(np.max(
+                sm.rotational_utilisation(obj, kappa, dkappa, v, a, g))))
+    robot = problem.robot
+    speed = 0.0
+    if robot.max_speed is not None and np.isfinite(robot.max_speed):
+        speed = float(np.max(v)) / robot.max_speed
+    if robot.max_wheel_speed is not None and np.isfinite(robot.max_wheel_speed):
+        vl, vr = sm.wheel_speeds(kappa, v, robot.tread)
+        speed = max(speed, float(np.max(np.maximum(np.abs(vl), np.abs(vr)))
+                                 / robot.max_wheel_speed))
+    return load * margin, speed
+
+
+def hold_jerk_in_time(problem, disc, solution, solve, periodic: bool):
+    """Correct the grid profile until its time-domain profile keeps the jerk limit.
+
+    Parameters
+    ----------
+    problem : Problem
+    disc : Discretisation
+        With rate constraints.
+    solution : Solution
+        The backend's solution of ``disc``.
+    solve : callable
+        ``solve(disc) -> Solution``: solves a discretisation (the same backend).
+    periodic : bool
+
+    Returns
+    -------
+    solution, profile, info
+        The last solution, its time-domain profile (run slower where needed) and a dict:
+        ``rounds``, ``slowdown`` (lambda), ``peak_jerk_ratio`` and ``time_s``.
+
+    Raises
+    ------
+    SolverError
+        If no time-domain profile can be built from a solution.
+    """
+    t0 = time.perf_counter()
+    rows = _path_rows(disc)
+    rates = disc.rates
+    n1 = disc.n_stages + 1
+    scale = (np.ones((n1, rates.n_rows)) if rates.point_scale is None
+             else np.array(rates.point_scale, dtype=float))
+    best = None
+    rounds = 0
+    for rounds in range(ROUNDS + 1):
+        v = np.sqrt(np.maximum(np.asarray(solution.v2, dtype=float), 0.0))
+        try:
+            profile = reconstruct(disc.s, v, periodic)
+        except ValueError as err:
+            if best is not None:
+                break
+            raise SolverError(f"no time-domain profile for the jerk-limited plan: {err}") from None
+        peak = 0.0
+        ratios = []
+        for j in rows:
+            r = point_jerk_ratio(profile, float(rates.bound[j]))
+            ratios.append(r)
+            peak = max(peak, float(r.max(initial=0.0)))
+        lam = max(1.0, peak) ** (1.0 / 3.0)
+        if best is None or profile.duration * lam < best[1].duration * best[2]:
+            best = (solution, profile, lam, peak, rounds)
+        if peak <= 1.0 + JERK_RTOL or rounds == ROUNDS or not len(rows):
+            break
+        u = np.diff(v * v) / (2.0 * disc.deltas)
+        cur = dataclasses.replace(rates, point_scale=scale)
+        disc_vals = np.abs(sm.rate_values(
+            cur, u, v * v, disc.deltas, rest_start=not periodic and v[0] == 0.0,
+            rest_end=not periodic and v[-1] == 0.0, periodic=periodic)) / rates.bound
+        # points at rest and their neighbours are only ever tightened: there the
+        # discrete rate couples both sides of a stop, the profile's ramps do not
+        moving = v > 0
+        moving[1:] &= v[:-1] > 0
+        moving[:-1] &= v[1:] > 0
+        for k, j in enumerate(rows):
+            r = ratios[k]
+            # an excess is corrected in full, a slack active point relaxed by half
+            # (in logarithm): relaxing in full makes neighbours take turns to exceed
+            active = (disc_vals[:, j] >= 1.0 - ACTIVE_RTOL) & (r > 0) & moving
+            f = np.where(r > 1.0, r, np.where(active, np.sqrt(np.maximum(r, 1e-300)), 1.0))
+            scale[:, j] *= f
+        disc = dataclasses.replace(disc, rates=dataclasses.replace(rates, point_scale=scale.copy()))
+        solution = solve(disc)
+    solution, profile, lam, peak, rounds = best
+    load, speed = profile_utilisation(problem, profile, disc.friction_margin)
+    lam = max(lam, load**0.5, speed, 1.0) * (1.0 + SAFETY)
+    if lam > 1.0:
+        profile = profile.scaled(lam)
+    info = {"rounds": rounds, "slowdown": lam, "peak_jerk_ratio": peak / lam**3,
+            "time_s": time.perf_counter() - t0}
+    return solution, profile, info
