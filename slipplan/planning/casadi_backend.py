@@ -141,22 +141,23 @@ def _build_solver(
     if periodic:
         g.append(x[0] - x[N])
     rate = ca.SX.sym("rate", N, 2 * n_rates)
+    pw = ca.SX.sym("pw", N + 1, n_rates)  # each point's weight (RateConstraints.point_scale)
     n_rate_g = 0
     if n_rates:
         half = 1.0 / (2.0 * d * root * (c[:-1] + c[1:]))  # half of each stage's time, s
         xm = 0.5 * (x0 + x1)
         for j in range(n_rates):
             q = rate[:, 2 * j] * u + rate[:, 2 * j + 1] * xm  # already divided by the bound
-            diffs = [q[1:] - q[:-1]]
+            diffs = [(q[1:] - q[:-1]) * pw[1:N, j]]
             taus = [half[:-1] + half[1:]]
             if periodic:
-                diffs.append(q[0] - q[N - 1])
+                diffs.append((q[0] - q[N - 1]) * pw[0, j])
                 taus.append(half[N - 1] + half[0])
             if rest_start and not periodic:
-                diffs.append(q[0])
+                diffs.append(q[0] * pw[0, j])
                 taus.append(half[0])
             if rest_end and not periodic:
-                diffs.append(-q[N - 1])
+                diffs.append(-q[N - 1] * pw[N, j])
                 taus.append(half[N - 1])
             dq, tau = ca.vertcat(*diffs), ca.vertcat(*taus)
             g += [dq - tau, -dq - tau]
@@ -164,7 +165,7 @@ def _build_solver(
     f = ca.sum1(tw / (c[:-1] + c[1:]))  # traversal time / (L / sqrt(N X))
     nlp = {
         "x": ca.vertcat(x, u, c),
-        "p": ca.vertcat(tw, d, root, ca.vec(cone), ca.vec(row), ca.vec(rate)),
+        "p": ca.vertcat(tw, d, root, ca.vec(cone), ca.vec(row), ca.vec(rate), ca.vec(pw)),
         "f": f,
         "g": ca.vertcat(*g),
     }
@@ -242,6 +243,9 @@ def _parameters(disc: Discretisation, scale: float) -> np.ndarray:
     for j in range(n_rates):
         rate[:, 2 * j] = rates.accel_coef[:, j] * scale / rates.bound[j]
         rate[:, 2 * j + 1] = rates.v2_coef[:, j] * scale / rates.bound[j]
+    pw = np.ones((N + 1, n_rates))
+    if rates is not None and rates.point_scale is not None:
+        pw[:] = rates.point_scale
     deltas = disc.deltas
     # casadi's vec() stacks columns (column-major)
     return np.concatenate(
@@ -252,6 +256,7 @@ def _parameters(disc: Discretisation, scale: float) -> np.ndarray:
             cone.ravel(order="F"),
             row.ravel(order="F"),
             rate.ravel(order="F"),
+            pw.ravel(order="F"),
         ]
     )
 

@@ -188,7 +188,7 @@ def _solve_mu(h: np.ndarray, dv: np.ndarray, first, last, periodic: bool) -> np.
     if periodic:
         hw = h[-1] + h[0]
         w_prev[0], w_self_a[0] = h[0] / hw, h[-1] / hw
-        w_self_b[-1], w_next[-1] = h[-1] / hw, h[0] / hw
+        w_self_b[-1], w_next[-1] = h[0] / hw, h[-1] / hw
     else:
         if first is None:
             w_self_a[0] = 1.0

@@ -36,7 +36,7 @@ from slipplan import slipmodel as sm
 from slipplan.errors import SolverError
 from slipplan.planning.jerk_profile import JerkProfile, reconstruct
 
-__all__ = ["hold_jerk_in_time", "profile_utilisation", "graded_grid", "ROUNDS", "JERK_RTOL",
+__all__ = ["hold_jerk_in_time", "stage_utilisation", "graded_grid", "ROUNDS", "JERK_RTOL",
            "CHECK_FRACTIONS", "GRADING"]
 
 #: Re-solves at most with corrected point weights.
@@ -103,41 +103,46 @@ def point_jerk_ratio(profile: JerkProfile, bound: float) -> np.ndarray:
     return r / bound
 
 
-def profile_utilisation(problem, profile: JerkProfile, margin: float,
-                        fractions=CHECK_FRACTIONS) -> tuple[float, float]:
-    """The profile's peak load utilisation and peak speed utilisation.
+def stage_utilisation(problem, profile: JerkProfile, margin: float,
+                      fractions=CHECK_FRACTIONS) -> tuple[np.ndarray, np.ndarray]:
+    """The profile's peak load utilisation and peak speed utilisation on every stage.
 
     Load: every object's friction, tipping and rotational slip (with the planning
-    ``margin`` on mu), evaluated by :mod:`slipplan.slipmodel` at the grid points and at
-    ``fractions`` of every stage's time, from the profile's own ``s, v, a``. Speed: the
-    speed over ``max_speed`` and each wheel's over ``max_wheel_speed``.
+    ``margin`` on mu), evaluated by :mod:`slipplan.slipmodel` at both ends of every stage
+    and at ``fractions`` of its time, from the profile's own ``s, v, a``. Speed: the
+    speed over ``max_speed`` and each wheel's over ``max_wheel_speed``. Each of shape (N,).
     """
     tk = profile.t
-    frac = np.asarray(fractions, dtype=float)
-    inner = (tk[:-1, None] + frac[None, :] * profile.h[:, None]).ravel()
-    t = np.concatenate([tk, inner])
-    s, v, a, _, _ = profile.at(t)
+    frac = np.concatenate([[0.0], np.asarray(fractions, dtype=float), [1.0]])
+    t = tk[:-1, None] + frac[None, :] * profile.h[:, None]
+    t[:, -1] = tk[1:]
+    s, v, a, _, _ = profile.at(t.ravel())
+    # the ends of a stage belong to it: its own side of a curvature jump
+    side_left = np.zeros(t.shape, dtype=bool)
+    side_left[:, -1] = True
+    side_left = side_left.ravel()
     course = problem.course
-    pts = course.evaluate(s, side=1)
-    kappa, dkappa = np.asarray(pts.kappa), np.asarray(pts.dkappa)
+    right = course.evaluate(s, side=1)
+    left = course.evaluate(s, side=-1)
+    kappa = np.where(side_left, left.kappa, right.kappa)
+    dkappa = np.where(side_left, left.dkappa, right.dkappa)
     g = problem.g
-    load = 0.0
+    load = np.zeros(len(s))
     for obj in problem.objects:
-        load = max(load, float(np.max(sm.friction_utilisation(obj, kappa, dkappa, v, a, g))))
+        load = np.maximum(load, sm.friction_utilisation(obj, kappa, dkappa, v, a, g))
         if obj.can_tip:
-            load = max(load, float(np.max(sm.tipping_utilisation(obj, kappa, dkappa, v, a, g))))
+            load = np.maximum(load, sm.tipping_utilisation(obj, kappa, dkappa, v, a, g))
         if obj.has_footprint:
-            load = max(load, float(np.max(
-                sm.rotational_utilisation(obj, kappa, dkappa, v, a, g))))
+            load = np.maximum(load, sm.rotational_utilisation(obj, kappa, dkappa, v, a, g))
     robot = problem.robot
-    speed = 0.0
+    speed = np.zeros(len(s))
     if robot.max_speed is not None and np.isfinite(robot.max_speed):
-        speed = float(np.max(v)) / robot.max_speed
+        speed = v / robot.max_speed
     if robot.max_wheel_speed is not None and np.isfinite(robot.max_wheel_speed):
         vl, vr = sm.wheel_speeds(kappa, v, robot.tread)
-        speed = max(speed, float(np.max(np.maximum(np.abs(vl), np.abs(vr)))
-                                 / robot.max_wheel_speed))
-    return load * margin, speed
+        speed = np.maximum(speed, np.maximum(np.abs(vl), np.abs(vr)) / robot.max_wheel_speed)
+    shape = t.shape
+    return (load * margin).reshape(shape).max(axis=1), speed.reshape(shape).max(axis=1)
 
 
 def hold_jerk_in_time(problem, disc, solution, solve, periodic: bool):
@@ -166,11 +171,14 @@ def hold_jerk_in_time(problem, disc, solution, solve, periodic: bool):
         If no time-domain profile can be built from a solution.
     """
     t0 = time.perf_counter()
+    from slipplan.planning.result import _scaled
+
     rows = _path_rows(disc)
     rates = disc.rates
     n1 = disc.n_stages + 1
     scale = (np.ones((n1, rates.n_rows)) if rates.point_scale is None
              else np.array(rates.point_scale, dtype=float))
+    margin = disc.friction_margin
     best = None
     rounds = 0
     for rounds in range(ROUNDS + 1):
@@ -187,21 +195,25 @@ def hold_jerk_in_time(problem, disc, solution, solve, periodic: bool):
             r = point_jerk_ratio(profile, float(rates.bound[j]))
             ratios.append(r)
             peak = max(peak, float(r.max(initial=0.0)))
-        lam = max(1.0, peak) ** (1.0 / 3.0)
+        load, speed = stage_utilisation(problem, profile, margin)
+        lam = max(1.0, peak ** (1.0 / 3.0), float(load.max(initial=0.0)) ** 0.5,
+                  float(speed.max(initial=0.0)))
         if best is None or profile.duration * lam < best[1].duration * best[2]:
             best = (solution, profile, lam, peak, rounds)
-        if peak <= 1.0 + JERK_RTOL or rounds == ROUNDS or not len(rows):
+        if lam <= 1.0 + JERK_RTOL / 3.0 or rounds == ROUNDS:
             break
         u = np.diff(v * v) / (2.0 * disc.deltas)
         cur = dataclasses.replace(rates, point_scale=scale)
         disc_vals = np.abs(sm.rate_values(
             cur, u, v * v, disc.deltas, rest_start=not periodic and v[0] == 0.0,
             rest_end=not periodic and v[-1] == 0.0, periodic=periodic)) / rates.bound
-        # points at rest and their neighbours are only ever tightened: there the
-        # discrete rate couples both sides of a stop, the profile's ramps do not
-        moving = v > 0
-        moving[1:] &= v[:-1] > 0
-        moving[:-1] &= v[1:] > 0
+        # stops inside the course and their neighbours are only ever tightened: there
+        # the discrete rate couples both sides of the stop, the profile's two ramps do not
+        stop = np.zeros(n1, dtype=bool)
+        stop[1:-1] = v[1:-1] == 0.0
+        moving = ~stop
+        moving[1:] &= ~stop[:-1]
+        moving[:-1] &= ~stop[1:]
         for k, j in enumerate(rows):
             r = ratios[k]
             # an excess is corrected in full, a slack active point relaxed by half
@@ -209,11 +221,19 @@ def hold_jerk_in_time(problem, disc, solution, solve, periodic: bool):
             active = (disc_vals[:, j] >= 1.0 - ACTIVE_RTOL) & (r > 0) & moving
             f = np.where(r > 1.0, r, np.where(active, np.sqrt(np.maximum(r, 1e-300)), 1.0))
             scale[:, j] *= f
-        disc = dataclasses.replace(disc, rates=dataclasses.replace(rates, point_scale=scale.copy()))
+        new = dataclasses.replace(rates, point_scale=scale.copy())
+        # a stage whose profile exceeds a load limit inside has its cones and rows
+        # tightened by the excess (every one is homogeneous in (u, v^2))
+        grow = np.where(load > 1.0, load * (1.0 + 1e-6), 1.0)
+        if np.any(grow > 1.0):
+            disc = dataclasses.replace(
+                disc, rates=new, start=_scaled(disc.start, np.concatenate([grow, [1.0]])),
+                end=_scaled(disc.end, np.concatenate([[1.0], grow])))
+        else:
+            disc = dataclasses.replace(disc, rates=new)
         solution = solve(disc)
     solution, profile, lam, peak, rounds = best
-    load, speed = profile_utilisation(problem, profile, disc.friction_margin)
-    lam = max(lam, load**0.5, speed, 1.0) * (1.0 + SAFETY)
+    lam *= 1.0 + SAFETY
     if lam > 1.0:
         profile = profile.scaled(lam)
     info = {"rounds": rounds, "slowdown": lam, "peak_jerk_ratio": peak / lam**3,
