@@ -36,6 +36,7 @@ from slipplan.errors import (
 from slipplan.planning import BACKENDS, Plan, plan
 from slipplan.problem import PlanSettings, Problem, TrackingSettings, load_problem, parse_problem
 from slipplan.robot import CarriedObject, Robot, Tray
+from slipplan.warmup import warm_up
 
 # The closed loop (slipplan.tracking) is imported on first use: planning alone, the
 # CLI's `plan` in a fresh process, does not pay for it.
@@ -69,4 +70,5 @@ __all__ = [
     "PlanSettings", "Problem", "TrackingSettings", "load_problem", "parse_problem",
     "CarriedObject", "Robot", "Tray",
     "Run", "compare", "simulate",
+    "warm_up",
 ]

@@ -90,6 +90,7 @@ ROBOT_LIMIT_COLORS = {
     "yaw_accel": "tab:olive",
     "speed": "tab:gray",
     "stop": "k",
+    "jerk": "gold",
     "none": "tab:blue",
 }
 #: Shades for each family of load constraints, in object order.
@@ -110,6 +111,7 @@ BINDING_NAMES = {
     "wheel_speed": "wheel speed", "max_speed": "max_speed", "yaw_rate": "yaw rate",
     "wheel_accel": "wheel acceleration", "yaw_accel": "yaw acceleration",
     "stop": "stop at a curvature jump", "none": "nothing (transition)",
+    "jerk": "jerk",
 }
 
 
@@ -297,7 +299,9 @@ def course_panel(ax, plan: Plan, fig=None) -> None:
 def time_panels(ax_v, ax_a, plan: Plan) -> None:
     """Speed and wheel speeds (``ax_v``) and the path acceleration (``ax_a``) against
     time. The speed is linear in time on each stage, so the lines are exact; the
-    acceleration is the stages' constant one (steps)."""
+    acceleration is the stages' constant one (steps). A jerk-limited plan's
+    acceleration is piecewise linear in time (lines) and its jerk is drawn against
+    ``max_jerk`` on a second axis."""
     t = plan.t
     ax_v.plot(t, plan.v, color="tab:blue", lw=2.0, label="speed v", zorder=3)
     ax_v.plot(t, plan.v_left, color="tab:green", lw=1.0, label="left wheel", zorder=2)
@@ -307,7 +311,27 @@ def time_panels(ax_v, ax_a, plan: Plan) -> None:
     if robot.max_wheel_speed <= 1.3 * top:
         ax_v.axhline(robot.max_wheel_speed, color="0.45", lw=1.0, ls=(0, (6, 3)), zorder=1,
                      label="max_wheel_speed")
-    ax_a.step(t, plan.a, where="post", color="tab:blue", lw=1.4, label="path acceleration a")
+    if plan.profile is not None:
+        # a jerk-limited plan: acceleration piecewise linear in time, and its jerk
+        # against the limit on a second axis
+        ax_a.plot(t, plan.a, color="tab:blue", lw=1.4, label="path acceleration a")
+        ax_j = ax_a.twinx()
+        j1, j2 = plan.profile.half_jerks
+        tj = np.column_stack([t[:-1], 0.5 * (t[:-1] + t[1:]), 0.5 * (t[:-1] + t[1:]),
+                              t[1:]]).ravel()
+        jj = np.column_stack([j1, j1, j2, j2]).ravel()
+        ax_j.plot(tj, jj, color="gold", lw=1.0, label="jerk da/dt")
+        jmax = float(robot.max_jerk)
+        if np.isfinite(jmax):
+            for sign in (1, -1):
+                ax_j.axhline(sign * jmax, color="goldenrod", lw=1.0, ls=(0, (3, 2)),
+                             label="+- max_jerk" if sign > 0 else None)
+            ax_j.set_ylim(-1.6 * jmax, 1.6 * jmax)
+        ax_j.set_ylabel("jerk [m/s^3]")
+        ax_j.legend(loc="lower right", fontsize=7)
+    else:
+        ax_a.step(t, plan.a, where="post", color="tab:blue", lw=1.4,
+                  label="path acceleration a")
     amax = float(np.max(np.abs(plan.a))) if len(plan.a) else 1.0
     lim = 1.15 * max(amax, 1e-3)
     if robot.max_wheel_accel <= 1.3 * lim:

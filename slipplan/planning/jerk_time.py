@@ -11,18 +11,20 @@ discrete rate there). :func:`hold_jerk_in_time` corrects that, in rounds:
 1. build the profile from the solution and evaluate its jerk ``j`` on every piece;
 2. at every grid point whose discrete rate is active, or whose profile jerk exceeds
    the limit, multiply the point's weight (``RateConstraints.point_scale``) by
-   ``|j| / J`` (the profile's jerk over the limit), and solve again;
+   ``|j| / J`` (its square root where it relaxes), and tighten the cones and rows of
+   every stage whose profile exceeds a load limit inside by the excess; solve again;
 
-for at most :data:`ROUNDS` rounds or until the profile's peak jerk is within
-:data:`JERK_RTOL` of the limit. Then the profile is checked on every stage at
-:data:`CHECK_FRACTIONS` of its time against every object's friction, tipping and
-rotational-slip limits and the speed limits, with :mod:`slipplan.slipmodel` evaluated
-at the profile's own ``s, v, a``, and the whole profile is run ``lambda`` times slower
-(``t -> lambda t``: jerk over ``lambda^3``, every acceleration utilisation over
-``lambda^2``, speeds over ``lambda``) with the smallest ``lambda >= 1`` that brings the
-peak jerk and every checked utilisation within its limit. The plan's traversal time is
-then the duration of a profile that keeps every limit in continuous time; it cannot be
-shorter than the continuous optimum (docs/jerk.md).
+for at most :data:`ROUNDS` rounds, until the profile keeps the limits within
+:data:`JERK_RTOL` and a round gains less than :data:`SETTLED`. The profile is checked on
+every stage at its ends and at :data:`CHECK_FRACTIONS` of its time against every
+object's friction, tipping and rotational-slip limits and the speed limits, with
+:mod:`slipplan.slipmodel` evaluated at the profile's own ``s, v, a``; the best round's
+profile is then run ``lambda`` times slower (``t -> lambda t``: jerk over
+``lambda^3``, every acceleration utilisation over ``lambda^2``, speeds over ``lambda``)
+with the smallest ``lambda >= 1`` that brings the peak jerk and every checked
+utilisation within its limit. The plan's traversal time is then the duration of a
+profile that keeps every limit in continuous time; it cannot be shorter than the
+continuous optimum (docs/jerk.md).
 """
 
 from __future__ import annotations
@@ -40,7 +42,11 @@ __all__ = ["hold_jerk_in_time", "stage_utilisation", "graded_grid", "ROUNDS", "J
            "CHECK_FRACTIONS", "GRADING"]
 
 #: Re-solves at most with corrected point weights.
-ROUNDS = 8
+ROUNDS = 12
+#: The rounds also stop once a round shortens the (slowed-down) profile by less than
+#: this fraction: the relaxation of the points where the profile's jerk is below the
+#: limit (the ramps next to a rest end) has settled.
+SETTLED = 2e-4
 #: Relative excess of the profile's peak jerk at which the rounds stop (the rest is
 #: removed by running the profile slower, which costs a third of it in time).
 JERK_RTOL = 3e-3
@@ -198,9 +204,12 @@ def hold_jerk_in_time(problem, disc, solution, solve, periodic: bool):
         load, speed = stage_utilisation(problem, profile, margin)
         lam = max(1.0, peak ** (1.0 / 3.0), float(load.max(initial=0.0)) ** 0.5,
                   float(speed.max(initial=0.0)))
-        if best is None or profile.duration * lam < best[1].duration * best[2]:
+        total = profile.duration * lam
+        gain = 1.0 - total / (best[1].duration * best[2]) if best is not None else 1.0
+        if best is None or gain > 0:
             best = (solution, profile, lam, peak, rounds)
-        if lam <= 1.0 + JERK_RTOL / 3.0 or rounds == ROUNDS:
+        # done when the limits hold and relaxing the slack points no longer pays
+        if (lam <= 1.0 + JERK_RTOL / 3.0 and gain < SETTLED) or rounds == ROUNDS:
             break
         u = np.diff(v * v) / (2.0 * disc.deltas)
         cur = dataclasses.replace(rates, point_scale=scale)

@@ -215,9 +215,24 @@ class Plan:
 
     @cached_property
     def binding(self) -> np.ndarray:
-        """The constraint that binds at each sample (``"friction:cup"``, ...) or ``"none"``."""
+        """The constraint that binds at each sample (``"friction:cup"``, ...) or ``"none"``.
+
+        A jerk-limited plan labels ``"jerk"`` the samples where nothing else binds and
+        the profile's jerk on either side is within ``BINDING_THRESHOLD`` of the limit."""
         x = self.v**2
-        return binding_labels(self.discretisation, self.a[:-1], x, self.stage_util)
+        if self.profile is None:
+            return binding_labels(self.discretisation, self.a[:-1], x, self.stage_util)
+        u = np.diff(x) / (2.0 * self.discretisation.deltas)
+        labels = binding_labels(self.discretisation, u, x, self.stage_util)
+        limit = float(self.problem.robot.max_jerk)
+        if math.isfinite(limit):
+            j1, j2 = self.profile.half_jerks
+            jerk = np.zeros(len(x))
+            jerk[:-1] = np.abs(j1)
+            jerk[1:] = np.maximum(jerk[1:], np.abs(j2))
+            labels = np.where((labels == "none") & (jerk >= BINDING_THRESHOLD * limit), "jerk",
+                              labels)
+        return labels
 
     @property
     def n_points(self) -> int:
