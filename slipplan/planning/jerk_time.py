@@ -53,8 +53,9 @@ JERK_RTOL = 3e-3
 #: A discrete rate this close to its bound (relative) counts as active.
 ACTIVE_RTOL = 1e-3
 #: Where in each stage (fractions of its time) the profile's utilisations are checked,
-#: besides the grid points.
-CHECK_FRACTIONS = (0.25, 0.5, 0.75)
+#: besides the grid points; on each half stage (one linear piece of the acceleration)
+#: the parabola through every three neighbouring samples bounds the peak between them.
+CHECK_FRACTIONS = (0.125, 0.25, 0.375, 0.5, 0.625, 0.75, 0.875)
 #: Relative margin the final slow-down leaves under every limit.
 SAFETY = 1e-9
 
@@ -115,7 +116,8 @@ def stage_utilisation(problem, profile: JerkProfile, margin: float,
 
     Load: every object's friction, tipping and rotational slip (with the planning
     ``margin`` on mu), evaluated by :mod:`slipplan.slipmodel` at both ends of every stage
-    and at ``fractions`` of its time, from the profile's own ``s, v, a``. Speed: the
+    and at ``fractions`` of its time, from the profile's own ``s, v, a``, with the
+    parabola through every three neighbouring samples on each half stage. Speed: the
     speed over ``max_speed`` and each wheel's over ``max_wheel_speed``. Each of shape (N,).
     """
     tk = profile.t
@@ -147,8 +149,20 @@ def stage_utilisation(problem, profile: JerkProfile, margin: float,
     if robot.max_wheel_speed is not None and np.isfinite(robot.max_wheel_speed):
         vl, vr = sm.wheel_speeds(kappa, v, robot.tread)
         speed = np.maximum(speed, np.maximum(np.abs(vl), np.abs(vr)) / robot.max_wheel_speed)
+    from slipplan.planning.result import _parabola_peak
+
     shape = t.shape
-    return (load * margin).reshape(shape).max(axis=1), speed.reshape(shape).max(axis=1)
+    half = int(np.searchsorted(frac, 0.5))
+    out = []
+    for values in (load * margin, speed):
+        values = values.reshape(shape)
+        if frac[half] == 0.5:  # each linear piece on its own
+            peak = np.maximum(_parabola_peak(values[:, :half + 1], frac[:half + 1]),
+                              _parabola_peak(values[:, half:], frac[half:]))
+        else:
+            peak = values.max(axis=1)
+        out.append(peak)
+    return out[0], out[1]
 
 
 def hold_jerk_in_time(problem, disc, solution, solve, periodic: bool):
