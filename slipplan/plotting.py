@@ -314,7 +314,7 @@ def time_panels(ax_v, ax_a, plan: Plan) -> None:
     if plan.profile is not None:
         # a jerk-limited plan: acceleration piecewise linear in time, and its jerk
         # against the limit on a second axis
-        ax_a.plot(t, plan.a, color="tab:blue", lw=1.4, label="path acceleration a")
+        ax_a.plot(t, plan.profile.alpha, color="tab:blue", lw=1.4, label="path acceleration a")
         ax_j = ax_a.twinx()
         j1, j2 = plan.profile.half_jerks
         tj = np.column_stack([t[:-1], 0.5 * (t[:-1] + t[1:]), 0.5 * (t[:-1] + t[1:]),

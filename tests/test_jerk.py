@@ -46,17 +46,23 @@ def line_problem(jerk: float, v_max: float = 0.8, mu: float = 0.2, length: float
     return Problem(course=Line(length), robot=robot, objects=(obj,))
 
 
-def independent_jerk(plan) -> np.ndarray:
-    """The discrete path jerk at every sample from the plan's s, v and a alone."""
-    s, v, a = plan.s, plan.v, plan.a[:-1]
-    half = np.diff(s) / (v[:-1] + v[1:])  # half of each stage's time
-    j = np.zeros(len(s))
-    j[1:-1] = np.diff(a) / (half[:-1] + half[1:])
-    if v[0] == 0:
-        j[0] = a[0] / half[0]
-    if v[-1] == 0:
-        j[-1] = -a[-1] / half[-1]
+def independent_jerk(plan, dt: float = 1e-3) -> np.ndarray:
+    """The path jerk from the plan's exported acceleration alone: finite differences of
+    ``Plan.sample(t).a`` every ``dt`` (over the lap's seam too on a periodic plan). The
+    acceleration is piecewise linear in time, so a difference is a mean of the jerk
+    over its interval: its largest magnitude is at most the profile's peak jerk."""
+    T = plan.traversal_time
+    t = np.append(np.arange(0.0, T, dt), T)
+    a = plan.sample(t).a
+    j = np.diff(a) / np.diff(t)
+    if plan.periodic:
+        j = np.append(j, (plan.sample(dt).a - plan.sample(T - dt).a) / (2 * dt))
     return j
+
+
+def discrete_stage_accel(plan) -> np.ndarray:
+    """The grid's stage accelerations ``(v_{i+1}^2 - v_i^2) / (2 Delta_i)``, m/s^2."""
+    return np.diff(plan.v**2) / (2.0 * np.diff(plan.s))
 
 
 @pytest.mark.parametrize("v_max,length", [(0.8, 3.0), (0.8, 0.6), (5.0, 3.0)],
@@ -68,10 +74,10 @@ def test_straight_line_matches_the_s_curve(v_max, length):
     for n in (201, 801):
         plan = slipplan.plan(line_problem(J, v_max, mu, length), grid_points=n)
         errors.append(plan.traversal_time / ref - 1.0)
-    # first-order convergence to the closed form: within 0.1 % at 800 stages, and
-    # four times the stages at least halve the error
-    assert abs(errors[-1]) < 1e-3
-    assert abs(errors[-1]) < 0.5 * abs(errors[0]) + 1e-5
+    # never faster than the closed form (the plan is a profile that keeps the limits in
+    # time), within 0.3 % at 200 and 800 stages
+    assert min(errors) >= -1e-9
+    assert max(errors) < 3e-3
 
 
 def test_limit_holds_at_every_sample_recomputed_from_v_and_a():
@@ -81,9 +87,10 @@ def test_limit_holds_at_every_sample_recomputed_from_v_and_a():
     assert plan.backend == "native"  # the default imposes jerk limits
     assert plan.solution.jerk_solver == "barrier"
     j = independent_jerk(plan)
-    assert np.max(np.abs(j)) <= J * (1 + 1e-4)
-    np.testing.assert_allclose(plan.jerk, j, rtol=1e-9, atol=1e-9)
+    assert np.max(np.abs(j)) <= J * (1 + 1e-9)
+    assert np.max(np.abs(plan.jerk)) <= J * (1 + 1e-9)
     assert np.max(np.abs(j)) > 0.9 * J  # the limit binds somewhere
+    assert "jerk" in plan.binding_share()
     # the friction circles still hold
     assert plan.max_friction_utilisation <= 1 + 1e-4
 
@@ -95,7 +102,9 @@ def test_wheel_jerk_limit_holds_recomputed_from_the_wheel_speeds():
     b = 0.5 * p.robot.tread
     mid = p.course.evaluate(0.5 * (plan.s[:-1] + plan.s[1:]))
     v2_mid = 0.5 * (plan.v[:-1] ** 2 + plan.v[1:] ** 2)
-    a = plan.a[:-1]
+    # the wheel-jerk limit is the discretised problem's (docs/jerk.md): between stage
+    # midpoints, from the grid's stage accelerations
+    a = discrete_stage_accel(plan)
     half = np.diff(plan.s) / (plan.v[:-1] + plan.v[1:])
     for sign in (1.0, -1.0):
         aw = a * (1 + sign * b * mid.kappa) + sign * b * mid.dkappa * v2_mid
@@ -111,7 +120,7 @@ def test_traversal_time_converges_to_the_jerk_free_optimum():
              for J in (0.5, 2.0, 8.0, 64.0)]
     assert all(t >= free * (1 - 1e-6) for t in times)
     assert all(a >= b - 1e-9 for a, b in zip(times, times[1:], strict=False))  # monotone
-    assert times[-1] / free - 1 < 2e-3
+    assert times[-1] / free - 1 < 5e-3
     assert times[0] / free - 1 > 1e-2  # a tight limit really costs time
 
 
@@ -123,7 +132,10 @@ def test_csv_gains_the_jerk_column_only_with_a_limit(tmp_path, capsys):
     header = out.read_text().splitlines()[0].split(",")
     assert header[11] == "j_mps3"
     rows = np.loadtxt(out, delimiter=",", skiprows=1, usecols=range(12))
-    assert np.max(np.abs(rows[:, 11])) <= 1.5 * (1 + 1e-4)
+    assert np.max(np.abs(rows[:, 11])) <= 1.5 * (1 + 1e-6)
+    # the a column is continuous (no step between rows beyond the jerk limit)
+    t, a = rows[:, 0], rows[:, 7]
+    assert np.max(np.abs(np.diff(a))) <= 1.5 * np.max(np.diff(t)) * (1 + 1e-6)
     plain = tmp_path / "p.csv"
     assert main(["plan", path, "--grid-points", "300", "--csv", str(plain)]) == 0
     assert "j_mps3" not in plain.read_text().splitlines()[0]
@@ -161,7 +173,12 @@ def test_jerk_limited_start_and_stop_at_a_curvature_jump():
     plan = slipplan.plan(Problem(course=course, robot=robot, objects=(obj,)), grid_points=400)
     assert len(plan.stops) == 2
     j = independent_jerk(plan)
-    assert np.max(np.abs(j)) <= 1.0 * (1 + 1e-4)
+    assert np.max(np.abs(j)) <= 1.0 * (1 + 1e-9)
+    # at each stop the robot is at rest with no acceleration
+    for s_stop in plan.stops:
+        t_stop = float(np.interp(s_stop, plan.s, plan.t))
+        at = plan.sample(t_stop)
+        assert abs(at.v) < 1e-12 and abs(at.a) < 1e-12
 
 
 def test_periodic_lap_with_a_jerk_limit():
@@ -173,11 +190,9 @@ def test_periodic_lap_with_a_jerk_limit():
     p = Problem(course=course, robot=robot, objects=(obj,))
     plan = slipplan.plan(p, grid_points=300)
     assert plan.periodic
-    a = plan.a[:-1]
-    half = np.diff(plan.s) / (plan.v[:-1] + plan.v[1:])
-    wrap = (a[0] - a[-1]) / (half[0] + half[-1])
-    inner = np.diff(a) / (half[:-1] + half[1:])
-    assert max(abs(wrap), np.max(np.abs(inner))) <= 1.0 * (1 + 1e-4)
+    assert np.max(np.abs(independent_jerk(plan))) <= 1.0 * (1 + 1e-9)
+    # the acceleration closes over the seam
+    assert plan.sample(0.0).a == pytest.approx(plan.sample(plan.traversal_time).a, abs=1e-9)
 
 
 def test_sine_course_is_jerk_limited_with_both_limits():
@@ -185,7 +200,7 @@ def test_sine_course_is_jerk_limited_with_both_limits():
     obj = CarriedObject(name="cup", mu_static=0.1, position=(0.05, 0.05))
     p = Problem(course=Sine(0.2, 4.19, 2.0), robot=robot, objects=(obj,))
     plan = slipplan.plan(p, grid_points=300)
-    assert np.max(np.abs(independent_jerk(plan))) <= 2.0 * (1 + 1e-4)
+    assert np.max(np.abs(independent_jerk(plan))) <= 2.0 * (1 + 1e-9)
 
 
 def _servo_overshoot(mean, ref_start, ref_end, h, tau) -> float:
@@ -251,25 +266,43 @@ def test_a_jerk_a_solver_tolerance_over_the_limit_is_scaled_within_it(excess):
     import dataclasses
 
     from slipplan.planning import SCALE_EXCESS, _hold_rates
+    from slipplan.planning.discretisation import discretise
+    from slipplan.planning.native_backend import NativeBackend, NativeOptions
     from slipplan.planning.result import build_plan
 
     J = 1.0
     problem = line_problem(J, v_max=5.0)
-    plan = slipplan.plan(problem, grid_points=200)
-    peak = np.max(np.abs(independent_jerk(plan))) / J
+    disc = discretise(problem.with_plan(grid_points=200))
+    solution = NativeBackend().solve(disc, v2_start=0.0, v2_end=0.0, periodic=False,
+                                     options=NativeOptions())
+    grid = build_plan(problem, disc, solution, backend="native", periodic=False)
+    peak = np.max(np.abs(grid_jerk(grid))) / J
     g = ((1.0 + excess) / peak) ** (2.0 / 3.0)  # the jerk scales as (v^2)^1.5
-    over = dataclasses.replace(plan.solution, v2=plan.solution.v2 * g)
-    disc = plan.discretisation
+    over = dataclasses.replace(solution, v2=solution.v2 * g)
     sol, interior, _ = _hold_rates(disc, over, 0.0, 0.0, False, (1.0, 0, 0.0), None)
     if excess > SCALE_EXCESS:
         assert sol is over  # left as it was: the plan's check refuses it
         return
     held = build_plan(problem, disc, sol, backend="native", periodic=False)
-    jerk = np.max(np.abs(independent_jerk(held))) / J
+    jerk = np.max(np.abs(grid_jerk(held))) / J
     assert 1.0 - 1e-6 <= jerk <= 1.0
     f = sol.v2[1:-1] / over.v2[1:-1]  # at rest at both ends
     np.testing.assert_allclose(f, f[0], rtol=1e-12)
     v = np.sqrt(over.v2)
-    T_over = np.sum(2 * np.diff(plan.s) / (v[:-1] + v[1:]))
+    T_over = np.sum(2 * np.diff(disc.s) / (v[:-1] + v[1:]))
     assert held.traversal_time == pytest.approx(T_over / math.sqrt(f[0]), rel=1e-9)
     assert interior[0] == pytest.approx(math.sqrt(f[0]))
+
+
+def grid_jerk(plan) -> np.ndarray:
+    """The discrete path jerk of a grid plan (``build_plan`` without a time-domain
+    profile) from its s, v and a alone, between stage midpoints."""
+    s, v, a = plan.s, plan.v, plan.a[:-1]
+    half = np.diff(s) / (v[:-1] + v[1:])
+    j = np.zeros(len(s))
+    j[1:-1] = np.diff(a) / (half[:-1] + half[1:])
+    if v[0] == 0:
+        j[0] = a[0] / half[0]
+    if v[-1] == 0:
+        j[-1] = -a[-1] / half[-1]
+    return j

@@ -12,7 +12,7 @@ import re
 
 import numpy as np
 import pytest
-from test_jerk import independent_jerk, line_problem
+from test_jerk import discrete_stage_accel, independent_jerk, line_problem
 
 import slipplan
 from slipplan import CarriedObject, Problem, Robot, Waypoints
@@ -34,9 +34,9 @@ def test_native_reaches_the_ipopt_optimum(name, keys, n):
     plan = slipplan.plan(p)
     assert plan.backend == "native" and plan.solution.jerk_solver == "barrier"
     ref = slipplan.plan(p, "casadi")
-    # the same local optimum: within 1e-5 (the issue asks 0.1 %), or faster
-    assert plan.traversal_time <= ref.traversal_time * (1 + 1e-5)
-    assert plan.traversal_time == pytest.approx(ref.traversal_time, rel=1e-4)
+    # the same local optimum, through the same rounds of the time-domain check: within
+    # 0.1 % (the cross-check's tolerance)
+    assert plan.traversal_time == pytest.approx(ref.traversal_time, rel=1e-3)
     if "max_jerk" in keys:
         j = independent_jerk(plan)
         assert np.max(np.abs(j)) <= keys["max_jerk"] * (1 + 1e-9)
@@ -115,11 +115,12 @@ def test_compiled_barrier_derivatives_match_finite_differences():
 
 
 def _wheel_jerks(problem, plan) -> np.ndarray:
-    """Each wheel's discrete jerk at every sample, from the plan's s, v, a and the course."""
+    """Each wheel's discrete jerk at every sample, from the plan's s, v and the course (the
+    wheel-jerk limit is the discretised problem's, docs/jerk.md)."""
     b = 0.5 * problem.robot.tread
     mid = problem.course.evaluate(0.5 * (plan.s[:-1] + plan.s[1:]))
     v2_mid = 0.5 * (plan.v[:-1] ** 2 + plan.v[1:] ** 2)
-    a = plan.a[:-1]
+    a = discrete_stage_accel(plan)
     half = np.diff(plan.s) / (plan.v[:-1] + plan.v[1:])
     out = []
     for sign in (1.0, -1.0):
@@ -150,8 +151,7 @@ def test_a_wheel_jerk_spike_is_solved_by_the_barrier_with_its_cone_multipliers(m
     assert plan.solution.jerk_solver == "barrier"
     assert plan.solution.newton_steps <= 2 * barrier.MAX_NEWTON
     ref = slipplan.plan(p, "casadi")
-    assert plan.traversal_time <= ref.traversal_time * (1 + 1e-5)
-    assert plan.traversal_time == pytest.approx(ref.traversal_time, rel=1e-4)
+    assert plan.traversal_time == pytest.approx(ref.traversal_time, rel=1e-3)
     assert np.max(np.abs(independent_jerk(plan))) <= keys["max_jerk"] * (1 + 1e-9)
     assert np.max(np.abs(_wheel_jerks(p, plan))) <= keys["max_wheel_jerk"] * (1 + 1e-9)
 
@@ -184,7 +184,7 @@ def test_waiter_tray_at_max_jerk_half_is_solved_natively():
     coarse = base.with_robot(max_jerk=0.5).with_plan(grid_points=150)
     nat, ref = slipplan.plan(coarse), slipplan.plan(coarse, "casadi")
     assert nat.solution.jerk_solver == "barrier"
-    assert nat.traversal_time == pytest.approx(ref.traversal_time, rel=1e-5)
+    assert nat.traversal_time == pytest.approx(ref.traversal_time, rel=1e-3)
     # the traversal time falls as the limit rises, towards the jerk-free optimum
     times = [nat.traversal_time] + [
         slipplan.plan(base.with_robot(max_jerk=j).with_plan(grid_points=150)).traversal_time

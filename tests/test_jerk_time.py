@@ -111,7 +111,7 @@ def test_a_line_sampled_at_a_millisecond_keeps_the_jerk_and_is_consistent(D, v_m
     eps = 0.25 * float(np.min(np.diff(plan.t)))
     a0 = plan.sample(plan.t[:-1]).a
     a1 = plan.sample(plan.t[:-1] + eps).a
-    np.testing.assert_allclose(plan.a[:-1], a0, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(plan.columns()["a_mps2"][:-1], a0, rtol=0, atol=1e-12)
     np.testing.assert_allclose(plan.jerk[:-1], (a1 - a0) / eps, rtol=0, atol=1e-6 * J)
     assert np.all(np.abs(plan.jerk) <= J * (1 + 1e-9))
 

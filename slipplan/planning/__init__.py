@@ -238,7 +238,7 @@ def plan(
             )
         solution, interior, util = _hold_rates(disc, solution, vs, ve, periodic, interior,
                                                util)
-        profile = None
+        profile = jerk_check = None
         if disc.rates is not None:
             # the time-domain profile, corrected until its own jerk keeps the limit
             from slipplan.planning.jerk_time import hold_jerk_in_time
@@ -249,12 +249,13 @@ def plan(
                 return cls().solve(d, v2_start=vs * vs, v2_end=ve * ve, periodic=periodic,
                                    options=options, warm_start=warm_start)
 
-            solution, profile, _ = hold_jerk_in_time(problem, disc, solution, again, periodic)
+            solution, profile, jerk_check = hold_jerk_in_time(problem, disc, solution, again,
+                                                               periodic)
             util = None
         status.step("checking the profile")
         return build_plan(problem, disc, solution, backend=name, periodic=periodic,
                           discretise_time=t_disc, interior=interior, util=util,
-                          profile=profile)
+                          profile=profile, jerk_check=jerk_check)
 
 
 #: Excess over a bound inside the stages (relative) up to which :func:`_hold_inside_stages`

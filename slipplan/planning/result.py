@@ -98,8 +98,11 @@ class Plan:
     Every array has one entry per grid point (N+1). Without a jerk limit the path
     acceleration is constant on each stage, so ``a[i]`` is the acceleration leaving
     sample i (the last sample repeats the last stage's). With one, the plan is its
-    time-domain profile (:attr:`profile`, :mod:`~slipplan.planning.jerk_profile`):
-    ``a[i]`` is the acceleration at sample i, continuous and piecewise linear in time.
+    time-domain profile (:attr:`profile`, :mod:`~slipplan.planning.jerk_profile`), whose
+    acceleration is continuous and piecewise linear in time: ``profile.alpha[i]`` is
+    the acceleration at sample i (the CSV's ``a_mps2`` column, what :meth:`sample`
+    reads), and ``a`` keeps the grid's stage accelerations of the plan's speeds,
+    ``(v_{i+1}^2 - v_i^2) / (2 Delta_i)``.
 
     Attributes
     ----------
@@ -187,13 +190,18 @@ class Plan:
     #: jerk_profile.JerkProfile`): acceleration continuous and piecewise linear in time,
     #: what :meth:`sample` reads; None without a jerk limit.
     profile: object = field(repr=False, default=None)
+    #: What holding the jerk limit in time did (:func:`~slipplan.planning.jerk_time.
+    #: hold_jerk_in_time`): ``rounds`` (solves again), ``slowdown`` (the final
+    #: ``lambda``), ``peak_jerk_ratio`` and ``time_s``; None without a jerk limit.
+    jerk_check: dict | None = field(repr=False, default=None)
 
     # The per-sample utilisations and labels are derived on first use: planning online
     # (replanning in the loop, sweeps) needs the profile and its check, not these.
     @cached_property
     def _utilisations(self) -> tuple[dict, dict, dict]:
         return sample_utilisations(self.problem, self.discretisation, self.v, self.a[:-1],
-                                   self.periodic)
+                                   self.periodic,
+                                   accel=None if self.profile is None else self.profile.alpha)
 
     @cached_property
     def slip_util(self) -> dict[str, np.ndarray]:
@@ -268,8 +276,9 @@ class Plan:
     @property
     def timings(self) -> dict[str, float]:
         """Wall time of every step, s: ``discretise``, the backend's steps, ``assemble``."""
+        extra = {} if self.jerk_check is None else {"jerk_in_time": self.jerk_check["time_s"]}
         return {"discretise": self.discretise_time, **self.solution.timings,
-                "interior": self.interior_time, "assemble": self.assemble_time}
+                "interior": self.interior_time, **extra, "assemble": self.assemble_time}
 
     @property
     def peak_jerk(self) -> float | None:
@@ -281,7 +290,9 @@ class Plan:
     def total_time(self) -> float:
         """End-to-end planning time: build, solve, the interior check (with any solves
         it asked for) and assembling the plan, s."""
-        return self.build_time + self.solve_time + self.interior_time + self.assemble_time
+        jerk = 0.0 if self.jerk_check is None else self.jerk_check["time_s"]
+        return (self.build_time + self.solve_time + self.interior_time + jerk
+                + self.assemble_time)
 
     def speed_at(self, s) -> np.ndarray:
         """Planned speed at arc length(s) ``s`` (m), m/s; exact for constant u per stage
@@ -378,6 +389,8 @@ class Plan:
                 strict=True,
             )
         )
+        if self.profile is not None:
+            cols["a_mps2"] = self.profile.alpha  # the acceleration at the sample itself
         if self.jerk is not None:
             cols["j_mps3"] = self.jerk
         for name, util in self.slip_util.items():
@@ -1055,6 +1068,7 @@ def build_plan(
     interior: tuple[float, int, float] = (0.0, 0, 0.0),
     util=None,
     profile=None,
+    jerk_check: dict | None = None,
 ) -> Plan:
     """Assemble a :class:`Plan` from a backend's solution (squared speeds on the grid).
 
@@ -1097,7 +1111,9 @@ def build_plan(
     if profile is not None:
         # a jerk-limited plan is its time-domain profile (:mod:`.jerk_profile`), whose
         # jerk :func:`.jerk_time.hold_jerk_in_time` has checked on every piece
-        t, v, a, jerk = profile.t, profile.v, profile.alpha, profile.point_jerk
+        t, v, jerk = profile.t, profile.v, profile.point_jerk
+        u = np.diff(v * v) / (2.0 * deltas)  # the grid's stage accelerations of these speeds
+        a = np.concatenate([u, u[-1:]])
     elif disc.rates is not None:
         jerk = _check_rates(disc, u, x, periodic, backend)
     pts = disc.right
@@ -1131,11 +1147,13 @@ def build_plan(
         interior_rounds=int(interior[1]),
         interior_time=float(interior[2]),
         profile=profile,
+        jerk_check=jerk_check,
     )
 
 
 def sample_utilisations(problem: Problem, disc: Discretisation, v: np.ndarray, u: np.ndarray,
-                        periodic: bool) -> tuple[dict, dict, dict]:
+                        periodic: bool, accel: np.ndarray | None = None
+                        ) -> tuple[dict, dict, dict]:
     """Friction, tipping and rotational-slip utilisation of every object at every sample.
 
     Each is the worst of the stage arriving (left limits, ``u_{i-1}``) and the stage
@@ -1153,6 +1171,9 @@ def sample_utilisations(problem: Problem, disc: Discretisation, v: np.ndarray, u
     u : ndarray, shape (N,)
         Stage accelerations, m/s^2.
     periodic : bool
+    accel : ndarray, shape (N+1,), optional
+        The acceleration at each sample itself (a jerk-limited plan's, continuous in
+        time): used on both sides instead of the stages'.
 
     Returns
     -------
@@ -1162,6 +1183,8 @@ def sample_utilisations(problem: Problem, disc: Discretisation, v: np.ndarray, u
     """
     a_in = np.concatenate([u[-1:] if periodic else u[:1], u])
     a_out = np.concatenate([u, u[:1] if periodic else u[-1:]])
+    if accel is not None:
+        a_in = a_out = np.asarray(accel, dtype=float)
     pts = disc.right
     left_k, left_dk = disc.left.kappa.copy(), disc.left.dkappa.copy()
     right_k, right_dk = pts.kappa.copy(), pts.dkappa.copy()
