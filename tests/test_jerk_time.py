@@ -170,3 +170,39 @@ def test_a_very_loose_jerk_limit_converges_to_the_jerk_free_plan():
         times[J] = plan.traversal_time
     assert free <= times[1e4] <= free * (1 + 1e-3)
     assert times[10.0] > times[1e4] + 1e-3 * free  # a real limit costs more
+
+
+def test_the_peak_jerk_is_reported_labelled_and_drawn_against_its_limit(tmp_path):
+    from slipplan.cli import main
+
+    J = 2.0
+    plan = slipplan.plan(line(3.0, 1.0, 0.3, J), grid_points=300)
+    assert plan.peak_jerk == pytest.approx(np.max(np.abs(independent_peak(plan))), rel=1e-6)
+    assert f"peak jerk {plan.peak_jerk:.4g} m/s^3 (limit 2)" in plan.summary()
+    rec = plan.record()
+    assert rec["peak_jerk_mps3"] == pytest.approx(plan.peak_jerk)
+    assert rec["max_jerk_mps3"] == J and rec["jerk_solver"] == "barrier"
+    # on a line the jerk binds wherever friction and speed do not: the ramps
+    assert plan.binding_share()["jerk"] > 0.2
+    out = tmp_path / "r.json"
+    assert main(["plan", "problems/paper_sine.toml", "--max-jerk", "2", "--grid-points", "200",
+                 "--json", str(out)]) == 0
+    import json
+
+    assert json.loads(out.read_text())["peak_jerk_mps3"] <= 2.0 * (1 + 1e-9)
+    pytest.importorskip("matplotlib")
+    fig = plan.plot()
+    jerk_axes = [ax for ax in fig.axes if ax.get_ylabel() == "jerk [m/s^3]"]
+    assert len(jerk_axes) == 1
+    levels = sorted({round(float(ln.get_ydata()[0]), 9) for ln in jerk_axes[0].lines
+                     if len(set(np.ravel(ln.get_ydata()))) == 1})
+    assert levels[0] == -J and levels[-1] == J  # the limit, drawn
+    import matplotlib.pyplot as plt
+
+    plt.close(fig)
+
+
+def independent_peak(plan) -> np.ndarray:
+    """Finite differences of the sampled acceleration every 0.1 ms."""
+    t = np.arange(0.0, plan.traversal_time, 1e-4)
+    return np.diff(plan.sample(t).a) / 1e-4

@@ -450,9 +450,10 @@ class Plan:
         ``friction_margin`` (planned with), ``margin_achieved`` (null if unlimited),
         ``peak_utilisation`` (per object: ``friction``, ``tipping``, ``rotation``, null
         where not checked), ``binding_share`` (:meth:`binding_share`),
-        ``load_limited_share``, ``stops_m``, ``peak_jerk_mps3`` and ``max_jerk_mps3``
-        (null without a jerk limit), ``grid`` (``points``, ``min_step_m``,
-        ``max_step_m``), ``solve_time_s``,
+        ``load_limited_share``, ``stops_m``, ``peak_jerk_mps3``, ``jerk_solver`` (the
+        native backend's: ``"barrier"``, or ``"casadi"`` where it handed the problem to
+        IPOPT) and ``max_jerk_mps3`` (null without a jerk limit), ``grid``
+        (``points``, ``min_step_m``, ``max_step_m``), ``solve_time_s``,
         ``build_time_s``, ``total_time_s``, ``timings_s`` and ``iterations``.
         """
         from slipplan.provenance import provenance
@@ -489,6 +490,7 @@ class Plan:
             "load_limited_share": self.load_limited_share,
             "stops_m": [float(x) for x in self.stops],
             "peak_jerk_mps3": num(self.peak_jerk),
+            "jerk_solver": getattr(self.solution, "jerk_solver", "") or None,
             "max_jerk_mps3": num(self.problem.robot.max_jerk),
             "grid": {
                 "points": int(self.n_points),
@@ -521,6 +523,9 @@ class Plan:
             limit = float(self.problem.robot.max_jerk)
             txt += f", peak jerk {self.peak_jerk:.4g} m/s^3" + (
                 f" (limit {limit:.4g})" if math.isfinite(limit) else "")
+            if getattr(self.solution, "jerk_solver", "") == "casadi" and self.backend == "native":
+                # no silent fallback: the native backend handed the problem to IPOPT
+                txt += f", jerk-limited problem solved by IPOPT ({self.solution.jerk_note})"
         if self.periodic:
             txt += ", periodic lap"
         if self.stops:
