@@ -245,12 +245,16 @@ def plan(
 
             status.step("holding the jerk limit in time")
 
-            def again(d):
+            def again(d, previous):
+                # every round from the caller's warm start: restarting native's barrier
+                # method from the round before saved Newton steps but lost convergence
+                # on waiter_tray and paper_sec62 at max_jerk 10 (IPOPT then took minutes)
                 return cls().solve(d, v2_start=vs * vs, v2_end=ve * ve, periodic=periodic,
                                    options=options, warm_start=warm_start)
 
-            solution, profile, jerk_check = hold_jerk_in_time(problem, disc, solution, again,
-                                                               periodic)
+            solution, profile, jerk_check = hold_jerk_in_time(
+                problem, disc, solution, again, periodic,
+                scalable=periodic or (vs == 0.0 and ve == 0.0))
             util = None
         status.step("checking the profile")
         return build_plan(problem, disc, solution, backend=name, periodic=periodic,

@@ -35,7 +35,7 @@ import time
 import numpy as np
 
 from slipplan import slipmodel as sm
-from slipplan.errors import SolverError
+from slipplan.errors import InfeasibleError, SolverError
 from slipplan.planning.jerk_profile import JerkProfile, reconstruct
 
 __all__ = ["hold_jerk_in_time", "stage_utilisation", "graded_grid", "ROUNDS", "JERK_RTOL",
@@ -165,7 +165,7 @@ def stage_utilisation(problem, profile: JerkProfile, margin: float,
     return out[0], out[1]
 
 
-def hold_jerk_in_time(problem, disc, solution, solve, periodic: bool):
+def hold_jerk_in_time(problem, disc, solution, solve, periodic: bool, scalable: bool = True):
     """Correct the grid profile until its time-domain profile keeps the jerk limit.
 
     Parameters
@@ -176,14 +176,20 @@ def hold_jerk_in_time(problem, disc, solution, solve, periodic: bool):
     solution : Solution
         The backend's solution of ``disc``.
     solve : callable
-        ``solve(disc) -> Solution``: solves a discretisation (the same backend).
+        ``solve(disc, previous) -> Solution``: solves a discretisation (the same
+        backend), ``previous`` the round before's solution (a possible start).
     periodic : bool
+    scalable : bool
+        Whether the profile may be run slower at the end: not where an end speed above 0
+        is given (slowing down would change it); there the rounds' residual excess (at
+        most :data:`JERK_RTOL` of the jerk when they converge) stays, and ``info``
+        reports it (``peak_jerk_ratio``, ``peak_load``).
 
     Returns
     -------
     solution, profile, info
         The last solution, its time-domain profile (run slower where needed) and a dict:
-        ``rounds``, ``slowdown`` (lambda), ``peak_jerk_ratio`` and ``time_s``.
+        ``rounds``, ``slowdown`` (lambda), ``peak_jerk_ratio``, ``peak_load`` and ``time_s``.
 
     Raises
     ------
@@ -216,12 +222,12 @@ def hold_jerk_in_time(problem, disc, solution, solve, periodic: bool):
             ratios.append(r)
             peak = max(peak, float(r.max(initial=0.0)))
         load, speed = stage_utilisation(problem, profile, margin)
-        lam = max(1.0, peak ** (1.0 / 3.0), float(load.max(initial=0.0)) ** 0.5,
-                  float(speed.max(initial=0.0)))
+        peak_load = float(load.max(initial=0.0))
+        lam = max(1.0, peak ** (1.0 / 3.0), peak_load ** 0.5, float(speed.max(initial=0.0)))
         total = profile.duration * lam
         gain = 1.0 - total / (best[1].duration * best[2]) if best is not None else 1.0
         if best is None or gain > 0:
-            best = (solution, profile, lam, peak, rounds)
+            best = (solution, profile, lam, peak, rounds, peak_load)
         # done when the limits hold and relaxing the slack points no longer pays
         if (lam <= 1.0 + JERK_RTOL / 3.0 and gain < SETTLED) or rounds == ROUNDS:
             break
@@ -254,11 +260,14 @@ def hold_jerk_in_time(problem, disc, solution, solve, periodic: bool):
                 end=_scaled(disc.end, np.concatenate([[1.0], grow])))
         else:
             disc = dataclasses.replace(disc, rates=new)
-        solution = solve(disc)
-    solution, profile, lam, peak, rounds = best
-    lam *= 1.0 + SAFETY
+        try:
+            solution = solve(disc, solution)
+        except (SolverError, InfeasibleError):
+            break  # the best round so far stands (a tightened round may not solve)
+    solution, profile, lam, peak, rounds, peak_load = best
+    lam = lam * (1.0 + SAFETY) if scalable else 1.0
     if lam > 1.0:
         profile = profile.scaled(lam)
     info = {"rounds": rounds, "slowdown": lam, "peak_jerk_ratio": peak / lam**3,
-            "time_s": time.perf_counter() - t0}
+            "peak_load": peak_load / lam**2, "time_s": time.perf_counter() - t0}
     return solution, profile, info

@@ -528,9 +528,16 @@ class NativeBackend(Backend):
     rate_constraints = True
 
     def solve(self, disc, *, v2_start, v2_end, periodic, options, warm_start=None) -> Solution:
-        """See :meth:`slipplan.planning.backend.Backend.solve` (``warm_start`` is unused)."""
+        """See :meth:`slipplan.planning.backend.Backend.solve`.
+
+        ``warm_start`` is used by the jerk-limited barrier method only, and only when it
+        is a previous solution of the same grid (``v2``): the time-domain check's
+        rounds (:mod:`.jerk_time`) start each solve from the round before's."""
         if disc.rates is not None:
-            return self._solve_rates(disc, v2_start, v2_end, periodic, options)
+            start = getattr(warm_start, "v2", None)
+            if start is not None and len(start) != len(disc.s):
+                start = None
+            return self._solve_rates(disc, v2_start, v2_end, periodic, options, start)
         gap = options.optimality_gap
         x, _, info = solve_native(
             disc, v2_start=v2_start, v2_end=v2_end, periodic=periodic, kernel=options.kernel,
@@ -549,8 +556,9 @@ class NativeBackend(Backend):
             polished=info["polished"], solve_kernel=info.get("solve_kernel", ""),
         )
 
-    def _solve_rates(self, disc, v2_start, v2_end, periodic, options) -> Solution:
-        """The jerk-limited problem: the jerk-free optimum, then the barrier method."""
+    def _solve_rates(self, disc, v2_start, v2_end, periodic, options, start=None) -> Solution:
+        """The jerk-limited problem: the jerk-free optimum, then the barrier method (from
+        ``start``, squared speeds, when given)."""
         from slipplan.planning import barrier
         from slipplan.planning.casadi_backend import solve_casadi
 
@@ -570,7 +578,7 @@ class NativeBackend(Backend):
         ran = not note  # the barrier runs (and may not converge)
         if ran:
             try:
-                result = barrier.solve_jerk_limited(disc, x_free)
+                result = barrier.solve_jerk_limited(disc, x_free if start is None else start)
             except SolverError as err:
                 note = f"the barrier method did not converge ({err})"
         t2 = time.perf_counter()
@@ -584,8 +592,14 @@ class NativeBackend(Backend):
                 controllable_sets=info["controllable_sets"],
                 newton_steps=result.newton_steps, jerk_solver="barrier",
             )
-        x, _, cinfo = solve_casadi(disc, v2_start=v2_start, v2_end=v2_end, periodic=periodic,
-                                   start_v2=x_free)
+        try:
+            x, _, cinfo = solve_casadi(disc, v2_start=v2_start, v2_end=v2_end,
+                                       periodic=periodic, start_v2=x_free)
+        except SolverError as err:
+            raise SolverError(
+                f"the native backend handed the jerk-limited problem to IPOPT ({note}), "
+                f"which failed too: {err}"
+            ) from None
         t3 = time.perf_counter()
         timings["ipopt"] = t3 - t2
         status = cinfo["return_status"]

@@ -192,7 +192,8 @@ class Plan:
     profile: object = field(repr=False, default=None)
     #: What holding the jerk limit in time did (:func:`~slipplan.planning.jerk_time.
     #: hold_jerk_in_time`): ``rounds`` (solves again), ``slowdown`` (the final
-    #: ``lambda``), ``peak_jerk_ratio`` and ``time_s``; None without a jerk limit.
+    #: ``lambda``), ``peak_jerk_ratio``, ``peak_load`` and ``time_s``; None without a jerk
+    #: limit.
     jerk_check: dict | None = field(repr=False, default=None)
 
     # The per-sample utilisations and labels are derived on first use: planning online
