@@ -531,8 +531,9 @@ class NativeBackend(Backend):
         """See :meth:`slipplan.planning.backend.Backend.solve`.
 
         ``warm_start`` is used by the jerk-limited barrier method only, and only when it
-        is a previous solution of the same grid (``v2``): the time-domain check's
-        rounds (:mod:`.jerk_time`) start each solve from the round before's."""
+        is a previous solution of the same grid (``v2``): the barrier method then starts
+        from it instead of the jerk-free optimum (``slipplan.plan`` does not pass one:
+        benchmarks/README.md, issue 23)."""
         if disc.rates is not None:
             start = getattr(warm_start, "v2", None)
             if start is not None and len(start) != len(disc.s):
