@@ -52,8 +52,16 @@ def test_barrier_reaches_the_ipopt_optimum_and_keeps_every_limit(name, robot_key
         p = slipplan.load_problem(f"problems/{name}.toml").with_robot(**robot_keys)
     p = p.with_plan(grid_points=n)
     disc, result, T = _solve(p)
-    ref = slipplan.plan(p, "casadi", check_interior=False)
-    assert T == pytest.approx(ref.traversal_time, rel=2e-6)
+    # IPOPT on the same discretisation (slipplan.plan would grade the grid next to the
+    # rest ends and hold the jerk in time: a different problem, tests/test_jerk_time.py)
+    from slipplan.planning.barrier import traversal
+    from slipplan.planning.casadi_backend import solve_casadi
+
+    free = slipplan.plan(p.with_robot(max_jerk=math.inf, max_wheel_jerk=math.inf), "casadi",
+                         check_interior=False)
+    x_ref, _, _ = solve_casadi(disc, v2_start=0.0, v2_end=0.0, periodic=False,
+                              start_v2=free.v**2)
+    assert T == pytest.approx(traversal(disc, x_ref), rel=2e-6)
     # every constraint holds, re-checked with the plan's own check
     u = np.diff(result.v2) / (2 * disc.deltas)
     from slipplan.planning.result import max_violation
