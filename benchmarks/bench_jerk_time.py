@@ -24,6 +24,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 
 import slipplan  # noqa: E402
+from slipplan.errors import SolverError  # noqa: E402
 
 PROBLEMS = ("paper_sine", "paper_sec62", "paper_round", "waiter_tray", "delivery_box_bottle",
             "warehouse_waypoints")
@@ -62,13 +63,16 @@ def main(argv=None) -> None:
                f"{plan.solution.jerk_solver} | {plan.traversal_time:.6f} | {free:.6f} |")
         if args.casadi:
             t0 = time.perf_counter()
-            ref = slipplan.plan(p, "casadi")
-            cold = time.perf_counter() - t0
+            try:
+                slipplan.plan(p, "casadi")
+                cold = f"{1e3 * (time.perf_counter() - t0):.0f}"
+            except SolverError as err:  # IPOPT from the jerk-free optimum, graded grid
+                cold = f"fails ({1e3 * (time.perf_counter() - t0):.0f}: {str(err)[:40]})"
             t0 = time.perf_counter()
-            slipplan.plan(p, "casadi", warm_start=plan)
+            ref = slipplan.plan(p, "casadi", warm_start=plan)
             warm = time.perf_counter() - t0
             diff = ref.traversal_time / plan.traversal_time - 1
-            row += f" {1e3 * cold:.0f} | {1e3 * warm:.0f} | {100 * diff:+.4f} % |"
+            row += f" {cold} | {1e3 * warm:.0f} | {100 * diff:+.2e} % |"
         print(row, flush=True)
 
 
