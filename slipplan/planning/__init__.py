@@ -226,6 +226,15 @@ def plan(
         status.step("grid and constraints")
         t0 = time.perf_counter()
         disc = discretise(problem, settings, servo=servo, grid=grid)
+        if disc.rates is not None:
+            # a jerk-limited plan grades the grid next to every point at rest
+            from slipplan.planning.jerk_time import graded_grid
+
+            rest = [*disc.stops, *([0.0] if not periodic and vs == 0 else []),
+                    *([float(disc.s[-1])] if not periodic and ve == 0 else [])]
+            if rest:
+                disc = discretise(problem, settings, servo=servo,
+                                  grid=graded_grid(disc.s, rest, float(np.min(disc.rates.bound))))
         t_disc = time.perf_counter() - t0 + t_blend
         if not periodic:
             _check_end_speeds(disc, vs, ve)
@@ -246,13 +255,32 @@ def plan(
             )
         solution, interior, util = _hold_rates(disc, solution, vs, ve, periodic, interior,
                                                util)
+        profile = jerk_check = None
+        if disc.rates is not None:
+            # the time-domain profile, corrected until its own jerk keeps the limit
+            from slipplan.planning.jerk_time import hold_jerk_in_time
+
+            status.step("holding the jerk limit in time")
+
+            def again(d, previous):
+                # every round from the caller's warm start: restarting native's barrier
+                # method from the round before saved Newton steps but lost convergence
+                # on waiter_tray and paper_sec62 at max_jerk 10 (IPOPT then took minutes)
+                return cls().solve(d, v2_start=vs * vs, v2_end=ve * ve, periodic=periodic,
+                                   options=options, warm_start=warm_start)
+
+            solution, profile, jerk_check = hold_jerk_in_time(
+                problem, disc, solution, again, periodic,
+                scalable=periodic or (vs == 0.0 and ve == 0.0))
+            util = None
         status.step("checking the profile")
         sources = setting_sources(settings, problem.file_keys, given)
         if sources["backend"] == "problem" and problem.plan.backend is None:
             sources["backend"] = "default"  # chosen by the registry's order
         return build_plan(problem, disc, solution, backend=name, periodic=periodic,
                           discretise_time=t_disc, interior=interior, util=util,
-                          settings=settings, setting_sources=sources, blend=blend)
+                          settings=settings, setting_sources=sources, blend=blend,
+                          profile=profile, jerk_check=jerk_check)
 
 
 #: Excess over a bound inside the stages (relative) up to which :func:`_hold_inside_stages`

@@ -96,9 +96,14 @@ MAX_TIGHTENING = 1e6
 class Plan:
     """A time-optimal velocity profile along a course.
 
-    Every array has one entry per grid point (N+1). The path acceleration is constant
-    on each stage, so ``a[i]`` is the acceleration leaving sample i (the last sample
-    repeats the last stage's).
+    Every array has one entry per grid point (N+1). Without a jerk limit the path
+    acceleration is constant on each stage, so ``a[i]`` is the acceleration leaving
+    sample i (the last sample repeats the last stage's). With one, the plan is its
+    time-domain profile (:attr:`profile`, :mod:`~slipplan.planning.jerk_profile`), whose
+    acceleration is continuous and piecewise linear in time: ``profile.alpha[i]`` is
+    the acceleration at sample i (the CSV's ``a_mps2`` column, what :meth:`sample`
+    reads), and ``a`` keeps the grid's stage accelerations of the plan's speeds,
+    ``(v_{i+1}^2 - v_i^2) / (2 Delta_i)``.
 
     Attributes
     ----------
@@ -120,10 +125,9 @@ class Plan:
         ``"wheel_speed"``, ...), or ``"none"``. These four are derived on first use
         (a plan made online is used for its profile), then kept.
     jerk : ndarray or None
-        When the robot has a jerk limit: the path jerk at each sample, m/s^3, the change
-        from the acceleration of the stage arriving to that of the stage leaving over the
-        time between their midpoints (:class:`~slipplan.slipmodel.RateConstraints`); at a
-        rest end, from or to zero acceleration over half a stage. None otherwise.
+        When the robot has a jerk limit: the path jerk ``da/dt`` of the profile leaving
+        each sample (arriving at the last), m/s^3, the true derivative of ``a(t)``
+        (:attr:`profile`). None otherwise.
     traversal_time : float
         s.
     backend : str
@@ -197,13 +201,23 @@ class Plan:
     settings: PlanSettings | None = field(repr=False, default=None)
     setting_sources: dict = field(repr=False, default_factory=dict)
     blend: Blend | None = field(repr=False, default=None)
+    #: A jerk-limited plan's time-domain profile (:class:`~slipplan.planning.
+    #: jerk_profile.JerkProfile`): acceleration continuous and piecewise linear in time,
+    #: what :meth:`sample` reads; None without a jerk limit.
+    profile: object = field(repr=False, default=None)
+    #: What holding the jerk limit in time did (:func:`~slipplan.planning.jerk_time.
+    #: hold_jerk_in_time`): ``rounds`` (solves again), ``slowdown`` (the final
+    #: ``lambda``), ``peak_jerk_ratio``, ``peak_load`` and ``time_s``; None without a jerk
+    #: limit.
+    jerk_check: dict | None = field(repr=False, default=None)
 
     # The per-sample utilisations and labels are derived on first use: planning online
     # (replanning in the loop, sweeps) needs the profile and its check, not these.
     @cached_property
     def _utilisations(self) -> tuple[dict, dict, dict]:
         return sample_utilisations(self.problem, self.discretisation, self.v, self.a[:-1],
-                                   self.periodic)
+                                   self.periodic,
+                                   accel=None if self.profile is None else self.profile.alpha)
 
     @cached_property
     def slip_util(self) -> dict[str, np.ndarray]:
@@ -225,9 +239,24 @@ class Plan:
 
     @cached_property
     def binding(self) -> np.ndarray:
-        """The constraint that binds at each sample (``"friction:cup"``, ...) or ``"none"``."""
+        """The constraint that binds at each sample (``"friction:cup"``, ...) or ``"none"``.
+
+        A jerk-limited plan labels ``"jerk"`` the samples where nothing else binds and
+        the profile's jerk on either side is within ``BINDING_THRESHOLD`` of the limit."""
         x = self.v**2
-        return binding_labels(self.discretisation, self.a[:-1], x, self.stage_util)
+        if self.profile is None:
+            return binding_labels(self.discretisation, self.a[:-1], x, self.stage_util)
+        u = np.diff(x) / (2.0 * self.discretisation.deltas)
+        labels = binding_labels(self.discretisation, u, x, self.stage_util)
+        limit = float(self.problem.robot.max_jerk)
+        if math.isfinite(limit):
+            j1, j2 = self.profile.half_jerks
+            jerk = np.zeros(len(x))
+            jerk[:-1] = np.abs(j1)
+            jerk[1:] = np.maximum(jerk[1:], np.abs(j2))
+            labels = np.where((labels == "none") & (jerk >= BINDING_THRESHOLD * limit), "jerk",
+                              labels)
+        return labels
 
     @property
     def n_points(self) -> int:
@@ -286,17 +315,27 @@ class Plan:
     @property
     def timings(self) -> dict[str, float]:
         """Wall time of every step, s: ``discretise``, the backend's steps, ``assemble``."""
+        extra = {} if self.jerk_check is None else {"jerk_in_time": self.jerk_check["time_s"]}
         return {"discretise": self.discretise_time, **self.solution.timings,
-                "interior": self.interior_time, "assemble": self.assemble_time}
+                "interior": self.interior_time, **extra, "assemble": self.assemble_time}
+
+    @property
+    def peak_jerk(self) -> float | None:
+        """Largest ``|da/dt|`` of a jerk-limited plan anywhere in time, m/s^3 (its
+        :attr:`profile`'s); None without a jerk limit."""
+        return None if self.profile is None else float(self.profile.peak_jerk)
 
     @property
     def total_time(self) -> float:
         """End-to-end planning time: build, solve, the interior check (with any solves
         it asked for) and assembling the plan, s."""
-        return self.build_time + self.solve_time + self.interior_time + self.assemble_time
+        jerk = 0.0 if self.jerk_check is None else self.jerk_check["time_s"]
+        return (self.build_time + self.solve_time + self.interior_time + jerk
+                + self.assemble_time)
 
     def speed_at(self, s) -> np.ndarray:
-        """Planned speed at arc length(s) ``s`` (m), m/s; exact for constant u per stage.
+        """Planned speed at arc length(s) ``s`` (m), m/s; exact for constant u per stage
+        (and for a jerk-limited plan's time-domain profile, :attr:`profile`).
 
         On a periodic lap, ``s`` is taken modulo the lap length.
 
@@ -306,6 +345,8 @@ class Plan:
             For an arc length outside ``[0, L]`` on a plan that is not periodic.
         """
         s = arc_length_query(self, s)
+        if self.profile is not None:
+            return self.profile.state_at_s(s)[0]
         i = stage_index(self.s, s)
         x = self.v[i] ** 2 + 2.0 * self.a[i] * (s - self.s[i])
         return np.sqrt(np.maximum(x, 0.0))
@@ -314,14 +355,18 @@ class Plan:
         """Planned path acceleration at arc length(s) ``s`` (m), m/s^2.
 
         That of the stage ``s`` falls in (the stage that starts there at a grid point);
-        periodic laps and the range as :meth:`speed_at`.
+        a jerk-limited plan's is its time-domain profile's there (continuous); periodic
+        laps and the range as :meth:`speed_at`.
         """
         s = arc_length_query(self, s)
+        if self.profile is not None:
+            return self.profile.state_at_s(s)[1]
         return self.a[stage_index(self.s, s)]
 
     def sample(self, t) -> PlanSamples:
         """The plan at times ``t`` (s from its start), exact for its constant-acceleration
-        stages (:func:`slipplan.planning.sampling.sample_times`).
+        stages, or for a jerk-limited plan's time-domain profile (:attr:`profile`)
+        (:func:`slipplan.planning.sampling.sample_times`).
 
         Returns arc length, pose, curvature, speed, acceleration, yaw rate and wheel
         speeds, each of the shape of ``t``. A time outside ``[0, traversal_time]`` is a
@@ -383,6 +428,8 @@ class Plan:
                 strict=True,
             )
         )
+        if self.profile is not None:
+            cols["a_mps2"] = self.profile.alpha  # the acceleration at the sample itself
         if self.jerk is not None:
             cols["j_mps3"] = self.jerk
         for name, util in self.slip_util.items():
@@ -445,8 +492,10 @@ class Plan:
         checked), ``settings`` (:meth:`settings_record`),
         ``peak_utilisation`` (per object: ``friction``, ``tipping``, ``rotation``, null
         where not checked), ``binding_share`` (:meth:`binding_share`),
-        ``load_limited_share``, ``stops_m``, ``grid`` (``points``, ``min_step_m``,
-        ``max_step_m``), ``solve_time_s``,
+        ``load_limited_share``, ``stops_m``, ``peak_jerk_mps3``, ``jerk_solver`` (the
+        native backend's: ``"barrier"``, or ``"casadi"`` where it handed the problem to
+        IPOPT) and ``max_jerk_mps3`` (null without a jerk limit), ``grid``
+        (``points``, ``min_step_m``, ``max_step_m``), ``solve_time_s``,
         ``build_time_s``, ``total_time_s``, ``timings_s`` and ``iterations``.
         """
         from slipplan.provenance import provenance
@@ -486,6 +535,9 @@ class Plan:
             "binding_share": self.binding_share(),
             "load_limited_share": self.load_limited_share,
             "stops_m": [float(x) for x in self.stops],
+            "peak_jerk_mps3": num(self.peak_jerk),
+            "jerk_solver": getattr(self.solution, "jerk_solver", "") or None,
+            "max_jerk_mps3": num(self.problem.robot.max_jerk),
             "grid": {
                 "points": int(self.n_points),
                 "min_step_m": num(steps.min()),
@@ -538,6 +590,13 @@ class Plan:
             f"{util} (margin achieved {achieved} nominal), planned with {planned}, "
             f"{self.n_points} points, planned in {1e3 * self.total_time:.1f} ms"
         )
+        if self.peak_jerk is not None:
+            limit = float(self.problem.robot.max_jerk)
+            txt += f", peak jerk {self.peak_jerk:.4g} m/s^3" + (
+                f" (limit {limit:.4g})" if math.isfinite(limit) else "")
+            if getattr(self.solution, "jerk_solver", "") == "casadi" and self.backend == "native":
+                # no silent fallback: the native backend handed the problem to IPOPT
+                txt += f", jerk-limited problem solved by IPOPT ({self.solution.jerk_note})"
         if self.periodic:
             txt += ", periodic lap"
         if self.blend is not None and self.blend.transitions:
@@ -1094,6 +1153,8 @@ def build_plan(
     settings: PlanSettings | None = None,
     setting_sources: dict | None = None,
     blend: Blend | None = None,
+    profile=None,
+    jerk_check: dict | None = None,
 ) -> Plan:
     """Assemble a :class:`Plan` from a backend's solution (squared speeds on the grid).
 
@@ -1132,12 +1193,18 @@ def build_plan(
         raise SolverError(f"{backend} returned a profile at rest on the stage at s = {s[i]:.4g} m")
     t = np.concatenate([[0.0], np.cumsum(dt)])
     a = np.concatenate([u, u[-1:]])
+    jerk = None
+    if profile is not None:
+        # a jerk-limited plan is its time-domain profile (:mod:`.jerk_profile`), whose
+        # jerk :func:`.jerk_time.hold_jerk_in_time` has checked on every piece
+        t, v, jerk = profile.t, profile.v, profile.point_jerk
+        u = np.diff(v * v) / (2.0 * deltas)  # the grid's stage accelerations of these speeds
+        a = np.concatenate([u, u[-1:]])
+    elif disc.rates is not None:
+        jerk = _check_rates(disc, u, x, periodic, backend)
     pts = disc.right
     omega = sm.yaw_rate(pts.kappa, v)
     v_left, v_right = sm.wheel_speeds(pts.kappa, v, problem.robot.tread)
-    jerk = None
-    if disc.rates is not None:
-        jerk = _check_rates(disc, u, x, periodic, backend)
     return Plan(
         problem=problem,
         discretisation=disc,
@@ -1168,11 +1235,14 @@ def build_plan(
         settings=settings,
         setting_sources=dict(setting_sources or {}),
         blend=blend,
+        profile=profile,
+        jerk_check=jerk_check,
     )
 
 
 def sample_utilisations(problem: Problem, disc: Discretisation, v: np.ndarray, u: np.ndarray,
-                        periodic: bool) -> tuple[dict, dict, dict]:
+                        periodic: bool, accel: np.ndarray | None = None
+                        ) -> tuple[dict, dict, dict]:
     """Friction, tipping and rotational-slip utilisation of every object at every sample.
 
     Each is the worst of the stage arriving (left limits, ``u_{i-1}``) and the stage
@@ -1190,6 +1260,9 @@ def sample_utilisations(problem: Problem, disc: Discretisation, v: np.ndarray, u
     u : ndarray, shape (N,)
         Stage accelerations, m/s^2.
     periodic : bool
+    accel : ndarray, shape (N+1,), optional
+        The acceleration at each sample itself (a jerk-limited plan's, continuous in
+        time): used on both sides instead of the stages'.
 
     Returns
     -------
@@ -1199,6 +1272,8 @@ def sample_utilisations(problem: Problem, disc: Discretisation, v: np.ndarray, u
     """
     a_in = np.concatenate([u[-1:] if periodic else u[:1], u])
     a_out = np.concatenate([u, u[:1] if periodic else u[-1:]])
+    if accel is not None:
+        a_in = a_out = np.asarray(accel, dtype=float)
     pts = disc.right
     left_k, left_dk = disc.left.kappa.copy(), disc.left.dkappa.copy()
     right_k, right_dk = pts.kappa.copy(), pts.dkappa.copy()
