@@ -316,7 +316,11 @@ class TrackingSettings(Settings):
     pose_noise: float = setting(0.0, unit="m", ge=0, le=1.0, doc="std. dev. of measured x and y")
     heading_noise: float = setting(0.0, unit="rad", ge=0, le=1.0,
                                    doc="std. dev. of measured heading")
-    seed: int = setting(0, unit="-", ge=0, le=2**63 - 1, doc="seed of the noise")
+    seed: int = setting(0, unit="-", ge=0, le=2**63 - 1, cli=True, doc="seed of the noise")
+    sensing: str = setting(
+        "ideal", choices=("ideal", "amr", "amr-jumps"), cli=True,
+        doc="the robot's sensors: exact, or a preset fused by the state estimator "
+        "(figures in [tracking.sensing])")
     time_limit: float | None = setting(None, "float", unit="s", gt=0, le=lim.TIME_MAX,
                                        doc="end an incomplete run here (default from the plan)")
     laps: int | None = setting(None, "int", unit="laps", ge=1, le=1000, cli=True,
@@ -377,7 +381,18 @@ class TrackingSettings(Settings):
 
     def check(self) -> None:
         """``sim_step`` divides ``control_period`` into a whole number of steps; the
-        ``replan`` controller's ``replan_period`` is at least one control period."""
+        ``replan`` controller's ``replan_period`` is at least one control period; the
+        raw ``pose_noise`` and ``heading_noise`` go with ``sensing = "ideal"`` only."""
+        if self.sensing != "ideal":
+            for key in ("pose_noise", "heading_noise"):
+                if getattr(self, key) > 0:
+                    raise ProblemError(
+                        f"is white noise on the exact fix the controllers use directly, "
+                        f"for sensing = 'ideal'; with sensing = {self.sensing!r} set the "
+                        f"fix's noise in [tracking.sensing] (fix_sigma, fix_heading_sigma), "
+                        f"got {getattr(self, key)!r}",
+                        key=f"tracking.{key}",
+                    )
         if self.controller == "replan" and self.replan_period < self.control_period * (
             1.0 - STEP_RATIO_TOL
         ):
@@ -445,6 +460,9 @@ class Problem:
     source_sha256 : str or None
         SHA-256 (hex) of the file's bytes as read, for the provenance of outputs
         (:mod:`slipplan.provenance`); None for a problem built in Python.
+    sensing : SensingSettings or None
+        The ``[tracking.sensing]`` table (:mod:`slipplan.tracking.sensing`): the figures
+        that change the preset's; None: the preset's figures.
     """
 
     course: Course
@@ -459,6 +477,7 @@ class Problem:
     source: str | None = None
     backend_options: Mapping[str, Settings] = field(default_factory=dict)
     source_sha256: str | None = None
+    sensing: Settings | None = None
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "objects", tuple(self.objects))
@@ -509,6 +528,9 @@ class Problem:
             if isinstance(getattr(tracking, key), Mapping):
                 self.friction_scales(getattr(tracking, key), f"tracking.{key}")
         self._check_grid(self.plan)
+        from slipplan.tracking.sensing import sensor_figures
+
+        sensor_figures(tracking.sensing, self.sensing, tracking.control_period, self.source)
 
     def check_plan_settings(self, settings: PlanSettings) -> None:
         """Refuse plan settings that make this problem too large or too slight to plan.
@@ -569,6 +591,20 @@ class Problem:
         so ``stop_time=None`` clears the file's value)."""
         try:
             return self.replace(tracking=self.tracking.replace(**overrides))
+        except ProblemError as err:
+            raise _in_context(err, self.source, None) from None
+
+    def with_sensing(self, **overrides: Any) -> Problem:
+        """A copy with ``[tracking.sensing]`` figures overridden (checked; ``None``
+        restores the preset's); ``preset=`` also sets ``[tracking] sensing``."""
+        from slipplan.tracking.sensing import SensingSettings
+
+        table = self.sensing if self.sensing is not None else SensingSettings(
+            preset=self.tracking.sensing if self.tracking.sensing != "ideal" else "amr")
+        try:
+            table = table.replace(**overrides)
+            tracking = self.tracking.replace(sensing=table.preset)
+            return self.replace(sensing=table, tracking=tracking)
         except ProblemError as err:
             raise _in_context(err, self.source, None) from None
 
@@ -851,7 +887,14 @@ def parse_problem(data: Mapping[str, Any], source: str | None = None) -> Problem
         raw.setdefault("name", f"object{i + 1}")
         objects.append(CarriedObject.from_table(raw, source, f"objects[{i}]"))
     plan, options = _parse_plan(root.get("plan"), source)
-    tracking = TrackingSettings.from_table(root.get("tracking"), source)
+    tracking_table = root.get("tracking")
+    sensing = None
+    if isinstance(tracking_table, Mapping) and isinstance(tracking_table.get("sensing"), Mapping):
+        from slipplan.tracking.sensing import SensingSettings
+
+        sensing = SensingSettings.from_table(tracking_table["sensing"], source)
+        tracking_table = {**tracking_table, "sensing": sensing.preset}
+    tracking = TrackingSettings.from_table(tracking_table, source)
     tray = Tray.from_table(root["tray"], source) if "tray" in root else None
     problem = Problem(
         course=course,
@@ -865,6 +908,7 @@ def parse_problem(data: Mapping[str, Any], source: str | None = None) -> Problem
         tray=tray,
         source=source,
         backend_options=options,
+        sensing=sensing,
     )
     problem.check_plan_settings(problem.plan)
     return problem

@@ -82,6 +82,8 @@ from slipplan.problem import Problem, TrackingSettings
 from slipplan.progress import progress
 from slipplan.settings import specs
 from slipplan.tracking.actuation import servo_command, servo_step
+from slipplan.tracking.estimator import PoseEstimator
+from slipplan.tracking.sensing import Sensors, sensor_figures
 from slipplan.tracking.controllers import (
     SPEED_COMMANDS,
     ControlInput,
@@ -254,6 +256,11 @@ class Simulation:
         self.true_scales = problem.friction_scales(st.friction_scale, "tracking.friction_scale")
         self.rng = np.random.default_rng(st.seed)
         self.noisy = st.pose_noise > 0 or st.heading_noise > 0
+        # Real sensing (:mod:`.sensing`): the controllers see the estimator's pose and
+        # wheel speeds (:mod:`.estimator`), never the truth.
+        figures = sensor_figures(st.sensing, problem.sensing, self.dt_c, problem.source)
+        self.sensors: Sensors | None = None
+        self.estimator: PoseEstimator | None = None
         end = course.evaluate(self.length)
         self.end_xy = (float(end.x), float(end.y))
         self.reference, self.reference_lap = _reference_times(plans, self.n_laps)
@@ -274,6 +281,10 @@ class Simulation:
         self.state = LoopState(t=0.0, x=x, y=y, theta=th, s_true=s0, progress_true=p0,
                                s_meas=s0, progress_meas=p0, prev_progress=p0,
                                util=[0.0] * len(self.bank))
+        if figures is not None:
+            self.sensors = Sensors(figures, problem.robot.tread, self.dt_c, self.rng)
+            self.estimator = PoseEstimator(figures, (x, y, th), problem.robot.tread,
+                                           self.dt_c, self.tau, self.a_servo)
         self.series: dict[str, list] = {k: [] for k in _SERIES}
         self.object_series: list[dict[str, list]] = [
             {"state": [], "dx": [], "dy": [], "util": []} for _ in range(len(self.bank))
@@ -329,9 +340,41 @@ class Simulation:
         st.prev_t, st.prev_progress = st.t, st.progress_true
         return cross, done
 
+    def wheels_seen(self) -> tuple[float, float]:
+        """The wheel speeds the controllers see, m/s: the estimator's, else exact."""
+        if self.estimator is not None:
+            return self.estimator.wheels
+        return self.state.v_left, self.state.v_right
+
+    def speed_seen(self) -> float:
+        """The speed the controllers see, m/s (Eq. 1 of :meth:`wheels_seen`)."""
+        left, right = self.wheels_seen()
+        return 0.5 * (left + right)
+
+    def sense(self, commands: tuple[float, float]) -> None:
+        """The sensors' reading of the last period, into the estimator; a fix that
+        arrives now is fused (:mod:`.sensing`, :mod:`.estimator`)."""
+        st, tread = self.state, self.problem.robot.tread
+        _, vel, omega, _ = self._buffers
+        dt = self.dt_s
+        yaw = float(np.sum(omega)) * dt
+        travel = float(np.sum(vel)) * dt
+        self.sensors.advance(travel - 0.5 * tread * yaw, travel + 0.5 * tread * yaw)
+        self.estimator.predict(self.sensors.encoders(), self.sensors.gyro(yaw), commands)
+        fix = self.sensors.fix(st.t + self.dt_c, st.x, st.y, st.theta, yaw)
+        if fix is not None:
+            self.estimator.correct(fix)
+
     def measure(self) -> tuple[float, float, float]:
-        """The measured pose (with the seeded noise, if any) and its progress."""
+        """The measured pose (with the seeded noise, if any; the estimate with real
+        sensing) and its progress."""
         st, cfg = self.state, self.settings
+        if self.estimator is not None:
+            xm, ym, thm = self.estimator.pose
+            s_new, _ = self.problem.course.project(xm, ym, st.s_meas, PROJECTION_WINDOW)
+            st.progress_meas = self._advance_progress(st.s_meas, st.progress_meas, s_new)
+            st.s_meas = s_new
+            return xm, ym, thm
         if not self.noisy:
             st.s_meas, st.progress_meas = st.s_true, st.progress_true
             return st.x, st.y, st.theta
@@ -346,7 +389,7 @@ class Simulation:
     def guide(self, pose: tuple[float, float, float]) -> tuple[GuidanceOutput, float]:
         """The guidance circle (Sec. 4) and its curvature rate over the last period."""
         st = self.state
-        v_look = self.command_source.guidance_speed(st.progress_meas, st.v)
+        v_look = self.command_source.guidance_speed(st.progress_meas, self.speed_seen())
         gd = self.guidance.update(*pose, st.s_meas, v_look)
         rate = 0.0 if st.kappa_prev is None else (gd.kappa_c - st.kappa_prev) / self.dt_c
         st.kappa_prev = gd.kappa_c
@@ -357,8 +400,8 @@ class Simulation:
         st = self.state
         v_cap = float(sm.speed_cap(gd.kappa_c, self.problem.robot))
         remaining = math.inf if self.closed else self.length - st.progress_meas
-        inp = ControlInput(st.t, st.progress_meas, remaining, st.v, gd.kappa_c, v_cap,
-                           *self._load_seen(), (st.v_left, st.v_right), self._sent)
+        inp = ControlInput(st.t, st.progress_meas, remaining, self.speed_seen(), gd.kappa_c,
+                           v_cap, *self._load_seen(), self.wheels_seen(), self._sent)
         return min(self.command_source.desired_speed(inp), v_cap), v_cap
 
     def _load_seen(self) -> tuple[tuple[bool, ...], tuple[float, ...], tuple[float, ...]]:
@@ -404,16 +447,16 @@ class Simulation:
         if not self._disturbed("hold"):
             return v_command
         if self._held is None:
-            self._held = self.state.v
+            self._held = self.speed_seen()
         return min(v_command, self._held)
 
     def limit(self, gd: GuidanceOutput, kappa_rate: float, v_desired: float,
               v_cap: float) -> _Decision:
         """The limiter of Sec. 5: Eq. 25 bounds, Eq. 26 request, Eq. 27 clamp, Eq. 28."""
-        st = self.state
-        v = st.v
+        wl, wr = self.wheels_seen()
+        v = 0.5 * (wl + wr)
         # An inverted servo's robot is still on the previous circle at the period start.
-        omega = (st.v_right - st.v_left) / self.problem.robot.tread if self.inverts else None
+        omega = (wr - wl) / self.problem.robot.tread if self.inverts else None
         bounds = self.limiter.bounds(gd.kappa_c, kappa_rate, v, omega)
         request = (v_desired - v) / self.horizon  # Eq. 26
         if self.use_limiter:
@@ -456,14 +499,13 @@ class Simulation:
         to Eq. 29's wheel speed at the end of the period
         (:func:`~slipplan.tracking.actuation.servo_command`).
         """
-        st = self.state
         cmd_l, cmd_r = (float(w) for w in sm.wheel_speeds(
             dec.guidance.kappa_c, dec.v_command, self.problem.robot.tread))  # Eq. 29
         if self.inverts:
-            cmd_l, cmd_r = self.command_source.wheel_targets(
-                (st.v_left, st.v_right), (cmd_l, cmd_r))
-            cmd_l = servo_command(st.v_left, cmd_l, self.dt_c, self.tau, self.a_servo)
-            cmd_r = servo_command(st.v_right, cmd_r, self.dt_c, self.tau, self.a_servo)
+            wl, wr = self.wheels_seen()
+            cmd_l, cmd_r = self.command_source.wheel_targets((wl, wr), (cmd_l, cmd_r))
+            cmd_l = servo_command(wl, cmd_l, self.dt_c, self.tau, self.a_servo)
+            cmd_r = servo_command(wr, cmd_r, self.dt_c, self.tau, self.a_servo)
         return cmd_l, cmd_r
 
     def actuate(self, dec: _Decision) -> None:
@@ -496,6 +538,8 @@ class Simulation:
         st.v_left, st.v_right, st.x, st.y, st.theta = vl, vr, x, y, th
         self.bank.advance(st.t, dt, dvdt, vel, omega, domega)
         st.util = self.bank.period_utilisation()
+        if self.estimator is not None:
+            self.sense((cmd_l, cmd_r))
 
     # ------------------------------------------------------------------ the loop
     def run(self) -> Run:

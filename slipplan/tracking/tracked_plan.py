@@ -556,6 +556,7 @@ def predict_driven_paths(problem: Problem, settings: TrackingSettings, plans: Tr
         limiter=False,
         pose_noise=0.0,
         heading_noise=0.0,
+        sensing="ideal",
         disturbance_time=None,
         friction_scale=_DRY_FRICTION,
         time_limit=None,

@@ -1,0 +1,230 @@
+"""The state estimator: the pose and wheel speeds the controllers see, from the sensors.
+
+Two parts, run once per control period (:class:`PoseEstimator`):
+
+- **Wheel speeds**, a model-based observer per wheel. The controller knows the command
+  it held and the servo model it inverts (:func:`~slipplan.tracking.actuation.servo_step`),
+  so it predicts each wheel's speed at the end of the period and the distance it covers
+  over it; the encoder's count of that distance corrects the prediction with the gain
+  :data:`WHEEL_GAIN`. No speed is a difference of raw counts: a count's quantisation
+  reaches the speed only through that gain (the estimate's noise is about
+  ``WHEEL_GAIN / sqrt(2 WHEEL_GAIN)`` of the raw difference's), and a servo that does
+  not behave as modelled is followed within a few periods.
+- **Pose**, an extended Kalman filter on ``(x, y, theta, b)`` with b the gyro's bias:
+  the encoders' mean travel and the period's yaw change propagate it along the arc of
+  each period (Eq. 2); the yaw change is the gyro's (less b) and the encoders'
+  difference over the tread, each weighted by the other's variance (the gyro's white
+  noise; the encoders' count step and radius error), as the odometry frame of a mobile
+  robot fuses wheels and gyro; an absolute fix corrects it when it arrives, at the instant it
+  was measured: the filter keeps the last periods' states, covariances and inputs, and
+  propagates again from the corrected state to now (a fix ``fix_latency`` old is used
+  exactly, not as if it were new). A fix whose innovation is beyond :data:`GATE_CHI2`
+  (chi-square, 3 degrees of freedom) is rejected as an outlier.
+
+What the controllers see is the filter's pose plus an offset that takes up each
+correction's jump and decays with the time constant :data:`BLEND_TIME`: the estimate is
+continuous, so a fix moves the guidance target gradually, not by a step in one period
+(a 1 mm step of the lateral estimate would step the guidance circle's curvature by
+``2 mm / L^2``, 0.2 1/m at L = 0.1 m). The filter's own state, which the offset
+converges to, is :attr:`PoseEstimator.filter_pose`.
+
+No library is used: the filter has four states and one measurement model, the
+delayed-fix replay needs access to its history, and filterpy (the one well-known Python
+Kalman library) is unmaintained since 2018 and offers neither; numpy is enough.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+
+import numpy as np
+
+from slipplan.tracking.actuation import servo_step
+from slipplan.tracking.sensing import Fix, SensorFigures
+
+__all__ = ["PoseEstimator", "WHEEL_GAIN", "BLEND_TIME", "GATE_CHI2"]
+
+#: Gain of each wheel-speed observer on its encoder's distance error (per period).
+WHEEL_GAIN = 0.05
+#: Time constant over which a correction of the pose filter reaches the controllers, s.
+BLEND_TIME = 0.5
+#: Fixes whose squared Mahalanobis innovation exceeds this are rejected (chi^2, 3 dof,
+#: p = 1e-4).
+GATE_CHI2 = 21.1
+#: Random walk of the gyro bias in the filter, rad/s/sqrt(s).
+BIAS_WALK = 1e-5
+#: Sub-steps of the observer's prediction of a wheel's travel over a period.
+_TRAVEL_STEPS = 8
+#: Smallest standard deviations the filter assumes (m, rad), so that an exact sensor
+#: (``noise_scale = 0``) does not make its covariance singular.
+_SIGMA_FLOOR = (1e-6, 1e-7)
+
+
+class PoseEstimator:
+    """EKF on pose and gyro bias, and wheel-speed observers (see the module docstring).
+
+    Parameters
+    ----------
+    figures : SensorFigures
+        The sensors' figures (what the filter assumes of them).
+    pose : (x, y, theta)
+        The start pose, known, m, m, rad.
+    tread : float
+        m.
+    control_period : float
+        s.
+    servo_time_constant, servo_accel : float
+        The servo model the controller inverts, s and m/s^2 (inf: no saturation).
+    """
+
+    def __init__(self, figures: SensorFigures, pose, tread: float, control_period: float,
+                 servo_time_constant: float, servo_accel: float):
+        self.fig = figures
+        self.tread = float(tread)
+        self.dt = float(control_period)
+        self.tau = float(servo_time_constant)
+        self.a_servo = float(servo_accel)
+        k = figures.noise_scale
+        self._var_scale = (k * figures.wheel_radius_error) ** 2
+        self._var_count = figures.encoder_step ** 2 / 6.0
+        self._var_yaw = (k * figures.gyro_noise) ** 2 * self.dt
+        self._var_bias = BIAS_WALK ** 2 * self.dt
+        self.X = np.array([*map(float, pose), 0.0])
+        self.P = np.diag([1e-8, 1e-8, 1e-10, max(k * figures.gyro_bias, 1e-6) ** 2])
+        self.t = 0.0
+        depth = int(math.ceil(figures.fix_latency / self.dt)) + 3
+        self._hist: deque = deque(maxlen=depth)  # (t, X, P, input that led here)
+        self._hist.append((0.0, self.X.copy(), self.P.copy(), None))
+        self.offset = np.zeros(3)
+        self._decay = math.exp(-self.dt / BLEND_TIME)
+        self.wheels = (0.0, 0.0)
+        self._counts = (0.0, 0.0)
+        self.fixes_used = 0
+        self.fixes_rejected = 0
+
+    # ------------------------------------------------------------------ outputs
+    @property
+    def pose(self) -> tuple[float, float, float]:
+        """The pose the controllers see (filter + blending offset), m, m, rad."""
+        x, y, th = self.X[:3] + self.offset
+        return float(x), float(y), float(th)
+
+    @property
+    def filter_pose(self) -> tuple[float, float, float]:
+        """The filter's own pose estimate, m, m, rad."""
+        return float(self.X[0]), float(self.X[1]), float(self.X[2])
+
+    @property
+    def speed(self) -> float:
+        """Estimated speed of the axle midpoint, m/s (Eq. 1)."""
+        return 0.5 * (self.wheels[0] + self.wheels[1])
+
+    # ------------------------------------------------------------------ steps
+    def _wheel(self, v0: float, cmd: float, counted: float) -> float:
+        """One wheel's observer: predicted end speed corrected by the counted travel."""
+        h = self.dt / _TRAVEL_STEPS
+        decay = math.exp(-h / self.tau)
+        v, travel = v0, 0.0
+        for _ in range(_TRAVEL_STEPS):
+            v1 = servo_step(v, cmd, h, self.tau, self.a_servo, decay)
+            travel += 0.5 * (v + v1) * h
+            v = v1
+        return v + WHEEL_GAIN * (counted - travel) / self.dt
+
+    def predict(self, encoders: tuple[float, float], gyro_rate: float,
+                commands: tuple[float, float]) -> None:
+        """Advance one control period.
+
+        Parameters
+        ----------
+        encoders : (left, right)
+            The encoders' cumulative travel now, m.
+        gyro_rate : float
+            The gyro's mean yaw rate over the period, rad/s.
+        commands : (left, right)
+            The wheel commands held over the period, m/s.
+        """
+        dl = encoders[0] - self._counts[0]
+        dr = encoders[1] - self._counts[1]
+        self._counts = (float(encoders[0]), float(encoders[1]))
+        self.wheels = (self._wheel(self.wheels[0], commands[0], dl),
+                       self._wheel(self.wheels[1], commands[1], dr))
+        u = (0.5 * (dl + dr), float(gyro_rate), (dr - dl) / self.tread, abs(dl) + abs(dr))
+        self.X, self.P = self._propagate(self.X, self.P, u)
+        self.t += self.dt
+        self._hist.append((self.t, self.X.copy(), self.P.copy(), u))
+        self.offset *= self._decay
+
+    def _propagate(self, X: np.ndarray, P: np.ndarray, u) -> tuple[np.ndarray, np.ndarray]:
+        ds, rate, enc_yaw, wheel_travel = u
+        dt = self.dt
+        x, y, th, b = X
+        # The yaw change of the period: the gyro's (less its bias) and the encoders'
+        # difference, weighted by their variances (a wheel's radius error counts as
+        # noise on its travel, the count's step as uniform noise).
+        var_enc = (self._var_scale * wheel_travel * wheel_travel
+                   + 2.0 * self._var_count) / (self.tread * self.tread)
+        w_gyro = var_enc / (var_enc + self._var_yaw) if var_enc + self._var_yaw > 0 else 0.5
+        dth = w_gyro * (rate - b) * dt + (1.0 - w_gyro) * enc_yaw
+        var_yaw = w_gyro * self._var_yaw
+        mid = th + 0.5 * dth
+        c, s = math.cos(mid), math.sin(mid)
+        Xn = np.array([x + ds * c, y + ds * s, th + dth, b])
+        F = np.eye(4)
+        F[0, 2], F[1, 2] = -ds * s, ds * c
+        F[0, 3], F[1, 3] = 0.5 * dt * ds * s, -0.5 * dt * ds * c
+        F[2, 3] = -w_gyro * dt
+        var_ds = self._var_scale * ds * ds + self._var_count
+        Q = np.zeros((4, 4))
+        Q[0, 0], Q[0, 1], Q[1, 1] = var_ds * c * c, var_ds * c * s, var_ds * s * s
+        Q[1, 0] = Q[0, 1]
+        Q[2, 2] = var_yaw
+        Q[3, 3] = self._var_bias
+        return Xn, F @ P @ F.T + Q
+
+    def correct(self, fix: Fix) -> bool:
+        """Fuse a fix at the instant it was measured and propagate to now.
+
+        Returns
+        -------
+        bool
+            Whether the fix was used (False: older than the kept history, or rejected
+            by the gate).
+        """
+        hist = self._hist
+        idx = next((i for i, h in enumerate(hist) if abs(h[0] - fix.t_measured) < 0.5 * self.dt),
+                   None)
+        if idx is None:
+            self.fixes_rejected += 1
+            return False
+        _, X, P, _ = hist[idx]
+        z = np.array([fix.x, fix.y, fix.theta])
+        innov = z - X[:3]
+        innov[2] = math.remainder(innov[2], 2.0 * math.pi)
+        sig = max(fix.sigma, _SIGMA_FLOOR[0]), max(fix.heading_sigma, _SIGMA_FLOOR[1])
+        R = np.diag([sig[0] ** 2, sig[0] ** 2, sig[1] ** 2])
+        S = P[:3, :3] + R
+        S_inv = np.linalg.inv(S)
+        if float(innov @ S_inv @ innov) > GATE_CHI2:
+            self.fixes_rejected += 1
+            return False
+        K = P[:, :3] @ S_inv
+        X = X + K @ innov
+        IKH = np.eye(4)
+        IKH[:, :3] -= K
+        P = IKH @ P @ IKH.T + K @ R @ K.T  # Joseph form
+        entries = list(hist)
+        entries[idx] = (entries[idx][0], X, P, entries[idx][3])
+        for j in range(idx + 1, len(entries)):
+            X, P = self._propagate(X, P, entries[j][3])
+            entries[j] = (entries[j][0], X, P, entries[j][3])
+        hist.clear()
+        hist.extend(entries)
+        before = self.X[:3] + self.offset
+        self.X, self.P = X, P
+        jump = before - self.X[:3]
+        jump[2] = math.remainder(jump[2], 2.0 * math.pi)
+        self.offset = jump
+        self.fixes_used += 1
+        return True
