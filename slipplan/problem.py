@@ -77,8 +77,17 @@ class PlanSettings(Settings):
     periodic : bool or None
         Force (true) or forbid (false) the periodic lap of a closed course; ``None``:
         periodic when neither end speed is given.
-    friction_margin : float
-        Plan with ``mu_static / friction_margin`` for every object (>= 1).
+    friction_margin : float or "auto"
+        Plan with ``mu_static / friction_margin`` for every object (>= 1); ``"auto"``:
+        the margin the robot's sensing and the stated friction uncertainty need
+        (:func:`slipplan.margins.auto_margins`).
+    tipping_margin : float, "auto" or None
+        Plan with each tipping limit ``g b / h`` divided by this (>= 1); ``"auto"``: the
+        sensing's part of the auto margin; ``None`` (default): the friction margin's
+        value when that is a number, the sensing's part when it is ``"auto"``.
+    friction_uncertainty : float
+        How far (a fraction) the true friction may lie below the file's; ``"auto"``
+        margins cover it, ``1 / (1 - friction_uncertainty)``. Dimensionless, default 0.
     grid_step : float or None
         Largest grid spacing, m. ``None``: chosen from the course (see the planner).
     grid_points : int or None
@@ -106,8 +115,16 @@ class PlanSettings(Settings):
                                   doc="speed at the end (default 0; see periodic)")
     periodic: bool | None = setting(
         None, "bool", doc="closed course: the periodic lap (default: when no end speed is set)")
-    friction_margin: float = setting(1.0, unit="-", ge=1, le=lim.MARGIN_MAX, cli=True,
-                                     doc="plan with mu_static / friction_margin")
+    friction_margin: float | str = setting(
+        1.0, "float", unit="-", ge=1, le=lim.MARGIN_MAX, cli=True, words=("auto",),
+        doc="plan with mu_static / friction_margin ('auto': from the sensing and "
+        "friction_uncertainty)")
+    tipping_margin: float | str | None = setting(
+        None, "float", unit="-", ge=1, le=lim.MARGIN_MAX, cli=True, words=("auto",),
+        doc="plan with each tipping limit / tipping_margin (default: as friction_margin)")
+    friction_uncertainty: float = setting(
+        0.0, unit="-", ge=0, le=0.5, cli=True,
+        doc="how far the true friction may lie below the file's (covered by 'auto')")
     grid_step: float | None = setting(None, "float", unit="m", ge=lim.GRID_STEP_MIN,
                                       le=lim.COURSE_LENGTH_MAX, cli=True,
                                       doc="a uniform grid with at most this spacing")
@@ -550,8 +567,10 @@ class Problem:
             Naming ``plan.grid_step``, ``plan.friction_margin`` or the object's
             ``mu_static``.
         """
+        from slipplan.margins import plan_margins
+
         self._check_grid(settings)
-        self._check_budget(settings.friction_margin)
+        self._check_budget(plan_margins(self, settings)[0])
 
     def _check_grid(self, settings: PlanSettings) -> None:
         step = settings.grid_step

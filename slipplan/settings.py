@@ -107,6 +107,8 @@ class Spec:
         A problem file must give it.
     default : object
         The default, for declarations that are not dataclass fields (course parameters).
+    words : tuple of str
+        Strings a number setting also takes (``"auto"``: a value derived elsewhere).
     """
 
     kind: str
@@ -127,6 +129,7 @@ class Spec:
     applies_to: str | None = None
     required: bool = False
     default: Any = None
+    words: tuple[str, ...] = ()
 
     def __post_init__(self) -> None:
         if self.kind not in KINDS:  # pragma: no cover - a declaration error
@@ -149,7 +152,10 @@ class Spec:
             parts.append(f"magnitude >= {self.abs_ge:g}")
         if self.kind == "str" and self.allowed():
             return "one of " + ", ".join(map(repr, self.allowed()))
-        return " and ".join(parts)
+        text = " and ".join(parts)
+        for word in self.words:
+            text += f" or {word!r}"
+        return text
 
     def _unit_suffix(self) -> str:
         if self.unit in ("", None):
@@ -163,6 +169,8 @@ class Spec:
             if self.nullable:
                 return None
             raise ProblemError(f"must be set{self._unit_suffix()}, got None", key=key)
+        if isinstance(value, str) and value in self.words:
+            return value
         kind = self.kind
         if kind == "float":
             return self._number(value, key, integer=False)
@@ -331,6 +339,7 @@ def setting(
     cli: bool = False,
     applies_to: str | None = None,
     required: bool = False,
+    words: tuple[str, ...] = (),
 ) -> Any:
     """Declare a field of a :class:`Settings` dataclass.
 
@@ -369,6 +378,7 @@ def setting(
         choices=choices,
         nullable=nullable, allow_inf=allow_inf, min_items=min_items, max_items=max_items, cli=cli,
         applies_to=applies_to, required=required, default=None if required else default,
+        words=words,
     )
     meta = {"spec": spec}
     if required:
@@ -600,6 +610,8 @@ def _arg_type(spec: Spec, flag: str) -> Callable[[str], Any]:
     """An argparse type that parses text into the spec's kind and checks it."""
 
     def parse(text: str) -> Any:
+        if text in spec.words:
+            return text
         try:
             if spec.kind == "float":
                 value: Any = float(text)

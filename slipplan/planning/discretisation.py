@@ -366,8 +366,11 @@ def discretise(
         If the course has a curvature jump that matters and ``plan.curvature_jump`` is
         ``"error"``.
     """
+    from slipplan.margins import plan_margins, with_tipping_margin
+
     settings = problem.plan if settings is None else settings
-    friction_margin = settings.friction_margin
+    friction_margin, tipping_margin = plan_margins(problem, settings)
+    problem = with_tipping_margin(problem, tipping_margin)
     servo = ServoBudget() if servo is None else servo
     course = problem.course
     if grid is not None:

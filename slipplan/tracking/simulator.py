@@ -82,18 +82,18 @@ from slipplan.problem import Problem, TrackingSettings
 from slipplan.progress import progress
 from slipplan.settings import specs
 from slipplan.tracking.actuation import servo_command, servo_step
-from slipplan.tracking.estimator import PoseEstimator
-from slipplan.tracking.sensing import Sensors, sensor_figures
 from slipplan.tracking.controllers import (
     SPEED_COMMANDS,
     ControlInput,
     SpeedCommand,
     TrackedPlans,
 )
+from slipplan.tracking.estimator import PoseEstimator
 from slipplan.tracking.guidance import Guidance, GuidanceOutput
 from slipplan.tracking.limiter import Limiter, LimiterBounds
 from slipplan.tracking.objects import SLIDING, SLIDING_SPINNING, SPINNING, STUCK, ObjectBank
 from slipplan.tracking.run import ObjectTrace, Run, RunList
+from slipplan.tracking.sensing import Sensors, sensor_figures
 from slipplan.tracking.tracked_plan import reference_plans, tracked_plans
 
 __all__ = [

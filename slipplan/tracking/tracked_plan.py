@@ -59,6 +59,7 @@ from slipplan import limits as lim
 from slipplan import slipmodel as sm
 from slipplan.course import Course
 from slipplan.errors import InfeasibleError, ProblemError, SolverError
+from slipplan.margins import plan_margins
 from slipplan.planning.discretisation import ServoBudget
 from slipplan.problem import Problem, TrackingSettings
 from slipplan.tracking.controllers import TrackedPlans
@@ -306,7 +307,7 @@ def reference_plans(problem: Problem, backend: str | None = None) -> TrackedPlan
     return TrackedPlans(
         first=first,
         periodic=periodic,
-        friction_margin=problem.plan.friction_margin,
+        friction_margin=plan_margins(problem)[0],
         nominal_first=first,
         nominal_periodic=periodic,
     )
@@ -330,7 +331,7 @@ def _standing_start(problem: Problem, backend: str | None, seam: float, **option
         )
     except (InfeasibleError, SolverError):
         settings = problem.plan.replace(
-            friction_margin=options.get("friction_margin", problem.plan.friction_margin)
+            friction_margin=options.get("friction_margin", plan_margins(problem)[0])
         )
         disc = discretise(problem, settings, servo=options.get("servo"), grid=options.get("grid"))
         reach = max_end_speed(disc, 0.0)
@@ -684,7 +685,10 @@ def tracked_plans(
         If no such plan exists.
     """
     settings = problem.tracking if settings is None else settings
-    margin = problem.plan.friction_margin * settings.plan_friction_margin
+    friction, tipping = plan_margins(problem)
+    margin = friction * settings.plan_friction_margin
+    # the tracked plans' friction margin is given as a number: keep the tipping one
+    problem = problem.with_plan(tipping_margin=tipping)
     ripple = (
         sm.servo_ripple(settings.control_period, settings.servo_time_constant)
         if settings.plan_servo_ripple
