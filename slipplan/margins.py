@@ -38,7 +38,7 @@ if TYPE_CHECKING:  # pragma: no cover
 __all__ = ["SENSING_ALLOWANCE", "AutoMargins", "auto_margins", "plan_margins"]
 
 #: The added peak utilisation of each sensing preset at its own figures (a fraction).
-SENSING_ALLOWANCE = {"ideal": 0.0, "amr": 0.06, "amr-jumps": 0.10}
+SENSING_ALLOWANCE = {"ideal": 0.0, "amr": 0.10, "amr-jumps": 0.13}
 #: The figures whose ratio to the preset's scales the allowance.
 _NOISE_FIGURES = ("fix_sigma", "fix_heading_sigma", "gyro_noise", "wheel_radius_error")
 

@@ -94,6 +94,7 @@ from slipplan.tracking.limiter import Limiter, LimiterBounds
 from slipplan.tracking.objects import SLIDING, SLIDING_SPINNING, SPINNING, STUCK, ObjectBank
 from slipplan.tracking.run import ObjectTrace, Run, RunList
 from slipplan.tracking.sensing import Sensors, sensor_figures
+from slipplan.tracking.shaping import limit_wheel_targets
 from slipplan.tracking.tracked_plan import reference_plans, tracked_plans
 
 __all__ = [
@@ -504,6 +505,9 @@ class Simulation:
         if self.inverts:
             wl, wr = self.wheels_seen()
             cmd_l, cmd_r = self.command_source.wheel_targets((wl, wr), (cmd_l, cmd_r))
+            if self.estimator is not None:  # bounded command changes (:mod:`.shaping`)
+                cmd_l, cmd_r = limit_wheel_targets(
+                    (wl, wr), (cmd_l, cmd_r), self.problem.robot.max_wheel_accel, self.dt_c)
             cmd_l = servo_command(wl, cmd_l, self.dt_c, self.tau, self.a_servo)
             cmd_r = servo_command(wr, cmd_r, self.dt_c, self.tau, self.a_servo)
         return cmd_l, cmd_r
