@@ -23,7 +23,8 @@ reserves what the loop needs, in two factors:
 
 The friction margin is the product of both; the tipping margin (``tipping_margin =
 "auto"``, or unset with an auto friction margin) the sensing factor only: tipping does
-not depend on the friction. Cost: a few arithmetic operations, no run is simulated when
+not depend on the friction. An unset tipping margin with a numeric friction margin is 1
+(the plans of before). Cost: a few arithmetic operations, no run is simulated when
 a plan is made.
 """
 
@@ -92,8 +93,8 @@ def plan_margins(problem: Problem, settings: PlanSettings | None = None) -> tupl
     if fm == "auto" or tm == "auto" or (tm is None and fm == "auto"):
         auto = auto_margins(problem, settings)
     friction = auto.friction if fm == "auto" else float(fm)
-    if tm is None:
-        tipping = auto.tipping if fm == "auto" else float(fm)
+    if tm is None:  # today's plans: a numeric friction margin leaves tipping alone
+        tipping = auto.tipping if fm == "auto" else 1.0
     else:
         tipping = auto.tipping if tm == "auto" else float(tm)
     return friction, tipping

@@ -83,8 +83,8 @@ class PlanSettings(Settings):
         (:func:`slipplan.margins.auto_margins`).
     tipping_margin : float, "auto" or None
         Plan with each tipping limit ``g b / h`` divided by this (>= 1); ``"auto"``: the
-        sensing's part of the auto margin; ``None`` (default): the friction margin's
-        value when that is a number, the sensing's part when it is ``"auto"``.
+        sensing's part of the auto margin; ``None`` (default): 1 when the friction
+        margin is a number, the sensing's part when it is ``"auto"``.
     friction_uncertainty : float
         How far (a fraction) the true friction may lie below the file's; ``"auto"``
         margins cover it, ``1 / (1 - friction_uncertainty)``. Dimensionless, default 0.
@@ -121,7 +121,8 @@ class PlanSettings(Settings):
         "friction_uncertainty)")
     tipping_margin: float | str | None = setting(
         None, "float", unit="-", ge=1, le=lim.MARGIN_MAX, cli=True, words=("auto",),
-        doc="plan with each tipping limit / tipping_margin (default: as friction_margin)")
+        doc="plan with each tipping limit / tipping_margin (default 1; with an auto "
+        "friction margin its sensing part)")
     friction_uncertainty: float = setting(
         0.0, unit="-", ge=0, le=0.5, cli=True,
         doc="how far the true friction may lie below the file's (covered by 'auto')")
