@@ -45,12 +45,12 @@ def problem_files() -> list[str]:
         glob.glob(os.path.join(ROOT, "benchmarks", "courses", "*.toml")))
 
 
-def prepared(path: str, uncertainty: float):
-    """The problem with mu_k = 0.8 mu_s and the auto margin."""
+def prepared(path: str, uncertainty: float, margin: str | float = "auto"):
+    """The problem with mu_k = 0.8 mu_s and the margin (default the auto margin)."""
     p = slipplan.load_problem(path)
     for o in p.objects:
         p = p.with_object(o.name, mu_kinetic=KINETIC_RATIO * o.mu_static)
-    return p.with_plan(friction_margin="auto", friction_uncertainty=uncertainty)
+    return p.with_plan(friction_margin=margin, friction_uncertainty=uncertainty)
 
 
 def nominal_time(problem, laps: int) -> float:
@@ -93,6 +93,9 @@ def main(argv=None) -> int:
                     help="true friction / the file's (default 1)")
     ap.add_argument("--uncertainty", type=float, default=0.0,
                     help="[plan] friction_uncertainty (default 0)")
+    ap.add_argument("--margin", default="auto",
+                    help="[plan] friction_margin: 'auto' (default) or a number (1.0 measures "
+                    "what the loop adds over a plan without margin)")
     ap.add_argument("--out", help="CSV of every run")
     ap.add_argument("--figure", help="PNG: peak utilisation and time against noise")
     args = ap.parse_args(argv)
@@ -102,7 +105,8 @@ def main(argv=None) -> int:
     rows = []
     t0 = time.perf_counter()
     for path in files:
-        problem = prepared(path, args.uncertainty)
+        margin = args.margin if args.margin == "auto" else float(args.margin)
+        problem = prepared(path, args.uncertainty, margin)
         name = os.path.basename(path)
         for controller in args.controllers:
             if controller == "replan" and problem.course.closed:

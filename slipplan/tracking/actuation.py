@@ -135,6 +135,7 @@ def servo_evidence(
     tau: float,
     a_model: float,
     rtol: float = SATURATION_RTOL,
+    atol: float = 1e-9,
 ) -> tuple[bool, float]:
     """What one period of a wheel's measured response says about its servo's saturation.
 
@@ -166,6 +167,9 @@ def servo_evidence(
         The model's saturation, m/s^2 (finite).
     rtol : float
         Relative shortfall that counts as a saturation (:data:`SATURATION_RTOL`).
+    atol : float
+        Absolute shortfall, m/s, added to it (what the wheel-speed measurement's own
+        error explains; 1e-9 for exact odometry).
 
     Returns
     -------
@@ -180,7 +184,7 @@ def servo_evidence(
     model = servo_step(v0, cmd, period, tau, a_model, decay)
     sign = 1.0 if model >= v0 else -1.0
     short = sign * (model - v1)
-    if short <= rtol * abs(model - v0) + 1e-9:
+    if short <= rtol * abs(model - v0) + atol:
         return False, min(abs(cmd - v0) / tau, a_model)
     moved = sign * (v1 - v0)
     if moved <= 0.0:

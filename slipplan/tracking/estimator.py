@@ -2,14 +2,16 @@
 
 Two parts, run once per control period (:class:`PoseEstimator`):
 
-- **Wheel speeds**, a model-based observer per wheel. The controller knows the command
-  it held and the servo model it inverts (:func:`~slipplan.tracking.actuation.servo_step`),
-  so it predicts each wheel's speed at the end of the period and the distance it covers
-  over it; the encoder's count of that distance corrects the prediction with the gain
-  :data:`WHEEL_GAIN`. No speed is a difference of raw counts: a count's quantisation
-  reaches the speed only through that gain (the estimate's noise is about
-  ``WHEEL_GAIN / sqrt(2 WHEEL_GAIN)`` of the raw difference's), and a servo that does
-  not behave as modelled is followed within a few periods.
+- **Wheels**, a model-based tracking filter per wheel on its travel and speed. The
+  controller knows the command it held and the servo model it inverts
+  (:func:`~slipplan.tracking.actuation.servo_step`), so it predicts each wheel's travel
+  over the period and its speed at the end; the difference between the encoder's
+  cumulative count and the predicted travel corrects the travel with the gain
+  :data:`TRAVEL_GAIN` and the speed with :data:`SPEED_GAIN` (an alpha-beta filter
+  around the servo model, critically damped). No speed is a difference of raw counts,
+  the travel has a resolution finer than a count, and its error stays bounded (the
+  count is cumulative); a servo that does not behave as modelled is followed within
+  about ``1 / TRAVEL_GAIN`` periods.
 - **Pose**, an extended Kalman filter on ``(x, y, theta, b)`` with b the gyro's bias:
   the encoders' mean travel and the period's yaw change propagate it along the arc of
   each period (Eq. 2); the yaw change is the gyro's (less b) and the encoders'
@@ -43,10 +45,12 @@ import numpy as np
 from slipplan.tracking.actuation import servo_step
 from slipplan.tracking.sensing import Fix, SensorFigures
 
-__all__ = ["PoseEstimator", "WHEEL_GAIN", "BLEND_TIME", "GATE_CHI2"]
+__all__ = ["PoseEstimator", "TRAVEL_GAIN", "SPEED_GAIN", "BLEND_TIME", "GATE_CHI2"]
 
-#: Gain of each wheel-speed observer on its encoder's distance error (per period).
-WHEEL_GAIN = 0.05
+#: Gain of each wheel's filter on the error of its travel against the encoder's count.
+TRAVEL_GAIN = 0.1
+#: Gain on the speed, per period (Benedict-Bordner: ``alpha^2 / (2 - alpha)``).
+SPEED_GAIN = TRAVEL_GAIN ** 2 / (2.0 - TRAVEL_GAIN)
 #: Time constant over which a correction of the pose filter reaches the controllers, s.
 BLEND_TIME = 0.5
 #: Fixes whose squared Mahalanobis innovation exceeds this are rejected (chi^2, 3 dof,
@@ -87,7 +91,8 @@ class PoseEstimator:
         self.a_servo = float(servo_accel)
         k = figures.noise_scale
         self._var_scale = (k * figures.wheel_radius_error) ** 2
-        self._var_count = figures.encoder_step ** 2 / 6.0
+        # the filtered travel's noise: a count's uniform error through the filter
+        self._var_count = figures.encoder_step ** 2 / 12.0 * TRAVEL_GAIN / (2.0 - TRAVEL_GAIN)
         self._var_yaw = (k * figures.gyro_noise) ** 2 * self.dt
         self._var_bias = BIAS_WALK ** 2 * self.dt
         self.X = np.array([*map(float, pose), 0.0])
@@ -99,7 +104,7 @@ class PoseEstimator:
         self.offset = np.zeros(3)
         self._decay = math.exp(-self.dt / BLEND_TIME)
         self.wheels = (0.0, 0.0)
-        self._counts = (0.0, 0.0)
+        self._travel = [0.0, 0.0]  # each wheel's filtered travel, m
         self.fixes_used = 0
         self.fixes_rejected = 0
 
@@ -121,8 +126,8 @@ class PoseEstimator:
         return 0.5 * (self.wheels[0] + self.wheels[1])
 
     # ------------------------------------------------------------------ steps
-    def _wheel(self, v0: float, cmd: float, counted: float) -> float:
-        """One wheel's observer: predicted end speed corrected by the counted travel."""
+    def _wheel(self, k: int, v0: float, cmd: float, counted: float) -> tuple[float, float]:
+        """Wheel ``k``'s filter: the period's travel (m) and the speed now (m/s)."""
         h = self.dt / _TRAVEL_STEPS
         decay = math.exp(-h / self.tau)
         v, travel = v0, 0.0
@@ -130,7 +135,10 @@ class PoseEstimator:
             v1 = servo_step(v, cmd, h, self.tau, self.a_servo, decay)
             travel += 0.5 * (v + v1) * h
             v = v1
-        return v + WHEEL_GAIN * (counted - travel) / self.dt
+        error = counted - (self._travel[k] + travel)
+        travel += TRAVEL_GAIN * error
+        self._travel[k] += travel
+        return travel, v + SPEED_GAIN * error / self.dt
 
     def predict(self, encoders: tuple[float, float], gyro_rate: float,
                 commands: tuple[float, float]) -> None:
@@ -145,11 +153,9 @@ class PoseEstimator:
         commands : (left, right)
             The wheel commands held over the period, m/s.
         """
-        dl = encoders[0] - self._counts[0]
-        dr = encoders[1] - self._counts[1]
-        self._counts = (float(encoders[0]), float(encoders[1]))
-        self.wheels = (self._wheel(self.wheels[0], commands[0], dl),
-                       self._wheel(self.wheels[1], commands[1], dr))
+        dl, vl = self._wheel(0, self.wheels[0], commands[0], float(encoders[0]))
+        dr, vr = self._wheel(1, self.wheels[1], commands[1], float(encoders[1]))
+        self.wheels = (vl, vr)
         u = (0.5 * (dl + dr), float(gyro_rate), (dr - dl) / self.tread, abs(dl) + abs(dr))
         self.X, self.P = self._propagate(self.X, self.P, u)
         self.t += self.dt
@@ -161,13 +167,14 @@ class PoseEstimator:
         dt = self.dt
         x, y, th, b = X
         # The yaw change of the period: the gyro's (less its bias) and the encoders'
-        # difference, weighted by their variances (a wheel's radius error counts as
-        # noise on its travel, the count's step as uniform noise).
-        var_enc = (self._var_scale * wheel_travel * wheel_travel
-                   + 2.0 * self._var_count) / (self.tread * self.tread)
+        # difference, weighted by their jitter (the gyro's white noise, the filtered
+        # travels' count noise). A wheel's radius error is no jitter but a slow drift,
+        # which the fixes correct: it grows the covariance, it does not pull in the gyro.
+        var_enc = 2.0 * self._var_count / (self.tread * self.tread)
         w_gyro = var_enc / (var_enc + self._var_yaw) if var_enc + self._var_yaw > 0 else 0.5
         dth = w_gyro * (rate - b) * dt + (1.0 - w_gyro) * enc_yaw
-        var_yaw = w_gyro * self._var_yaw
+        drift = self._var_scale * wheel_travel * wheel_travel / (self.tread * self.tread)
+        var_yaw = w_gyro * self._var_yaw + (1.0 - w_gyro) * drift
         mid = th + 0.5 * dth
         c, s = math.cos(mid), math.sin(mid)
         Xn = np.array([x + ds * c, y + ds * s, th + dth, b])

@@ -631,6 +631,12 @@ _SNAP = 1e-6
 _CLIP_RTOL = 1e-3
 
 
+#: With real sensing, the wheel-speed shortfall (m/s, and per m/s of the wheel's speed)
+#: that the estimate's own error explains and the servo estimate ignores: 3 mm/s, several
+#: times what the encoders' scale error and the estimator's lag leave in a period.
+SENSED_EVIDENCE_ATOL = 0.003
+
+
 class ReplanCommand(PlanCommand):
     """Track a plan made again every ``replan_period`` from the measured state.
 
@@ -734,6 +740,9 @@ class ReplanCommand(PlanCommand):
         #: ``(t, servo_estimate)`` at each change of the estimate, s and m/s^2.
         self.servo_history: list[tuple[float, float]] = []
         self._wheel_used = self._wheel = 1.0
+        # With real sensing the wheel speeds are estimates (:mod:`.estimator`): a
+        # shortfall counts only beyond what their error explains, m/s (per m/s of speed).
+        self._evidence_atol = 1e-9 if settings.sensing == "ideal" else SENSED_EVIDENCE_ATOL
         self._wheels_before: tuple[float, ...] = ()
         self._probe_at = 0.0
         self._probe_from: float | None = None
@@ -853,7 +862,8 @@ class ReplanCommand(PlanCommand):
             return self._wheel
         model, est = self.servo_model, self.servo_estimate
         seen = [
-            servo_evidence(v0, c, v1, self.period, self._tau, model)
+            servo_evidence(v0, c, v1, self.period, self._tau, model,
+                           atol=self._evidence_atol * (1.0 + abs(v1)))
             for v0, c, v1 in zip(before, inp.wheel_commands, inp.wheel_speeds, strict=True)
         ]
         short = [a for saturated, a in seen if saturated]
