@@ -196,7 +196,13 @@ class TrackingSettings(Settings):
     heading_noise : float
         Standard deviation of the measured heading noise, rad.
     seed : int
-        Seed of the noise generator.
+        Seed of the noise generator (and of the sensors' noise and per-run errors).
+    sensing : str
+        The robot's sensors: ``"ideal"`` (default, the exact pose and wheel speeds),
+        ``"amr"`` or ``"amr-jumps"``, presets of encoders, gyro and localisation fixes
+        fused by the state estimator, whose figures a ``[tracking.sensing]`` table
+        changes (:mod:`slipplan.tracking.sensing`). ``pose_noise`` and
+        ``heading_noise`` apply to ``"ideal"`` only.
     time_limit : float or None
         Simulated time after which a run that has not reached the end is reported as
         incomplete, s. ``None``: chosen from the plan.

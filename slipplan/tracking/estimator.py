@@ -24,11 +24,14 @@ Two parts, run once per control period (:class:`PoseEstimator`):
   (chi-square, 3 degrees of freedom) is rejected as an outlier.
 
 What the controllers see is the filter's pose plus an offset that takes up each
-correction's jump and decays with the time constant :data:`BLEND_TIME`: the estimate is
+correction's jump and decays over :data:`BLEND_DISTANCE` of travel: the estimate is
 continuous, so a fix moves the guidance target gradually, not by a step in one period
 (a 1 mm step of the lateral estimate would step the guidance circle's curvature by
-``2 mm / L^2``, 0.2 1/m at L = 0.1 m). The filter's own state, which the offset
-converges to, is :attr:`PoseEstimator.filter_pose`.
+``2 mm / L^2``, 0.2 1/m at L = 0.1 m). Over distance, not time: a correction taken up at
+a rate ``de/dt`` changes the place the ``plan`` command reads its plan at, so braking to
+a stop at ``v`` asks ``(1 + (de/dt) / v)`` times the plan's deceleration; decaying with
+the travel keeps ``(de/dt) / v = e / BLEND_DISTANCE`` bounded down to rest. The
+filter's own state, which the offset converges to, is :attr:`PoseEstimator.filter_pose`.
 
 No library is used: the filter has four states and one measurement model, the
 delayed-fix replay needs access to its history, and filterpy (the one well-known Python
@@ -45,14 +48,14 @@ import numpy as np
 from slipplan.tracking.actuation import servo_step
 from slipplan.tracking.sensing import Fix, SensorFigures
 
-__all__ = ["PoseEstimator", "TRAVEL_GAIN", "SPEED_GAIN", "BLEND_TIME", "GATE_CHI2"]
+__all__ = ["PoseEstimator", "TRAVEL_GAIN", "SPEED_GAIN", "BLEND_DISTANCE", "GATE_CHI2"]
 
 #: Gain of each wheel's filter on the error of its travel against the encoder's count.
 TRAVEL_GAIN = 0.1
 #: Gain on the speed, per period (Benedict-Bordner: ``alpha^2 / (2 - alpha)``).
 SPEED_GAIN = TRAVEL_GAIN ** 2 / (2.0 - TRAVEL_GAIN)
-#: Time constant over which a correction of the pose filter reaches the controllers, s.
-BLEND_TIME = 0.5
+#: Travel over which a correction of the pose filter reaches the controllers, m.
+BLEND_DISTANCE = 0.3
 #: Fixes whose squared Mahalanobis innovation exceeds this are rejected (chi^2, 3 dof,
 #: p = 1e-4).
 GATE_CHI2 = 21.1
@@ -102,7 +105,6 @@ class PoseEstimator:
         self._hist: deque = deque(maxlen=depth)  # (t, X, P, input that led here)
         self._hist.append((0.0, self.X.copy(), self.P.copy(), None))
         self.offset = np.zeros(3)
-        self._decay = math.exp(-self.dt / BLEND_TIME)
         self.wheels = (0.0, 0.0)
         self._travel = [0.0, 0.0]  # each wheel's filtered travel, m
         self.fixes_used = 0
@@ -160,7 +162,7 @@ class PoseEstimator:
         self.X, self.P = self._propagate(self.X, self.P, u)
         self.t += self.dt
         self._hist.append((self.t, self.X.copy(), self.P.copy(), u))
-        self.offset *= self._decay
+        self.offset *= math.exp(-abs(u[0]) / BLEND_DISTANCE)
 
     def _propagate(self, X: np.ndarray, P: np.ndarray, u) -> tuple[np.ndarray, np.ndarray]:
         ds, rate, enc_yaw, wheel_travel = u
