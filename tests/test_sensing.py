@@ -146,13 +146,16 @@ def test_command_change_per_period_bounded_under_noise(seed):
 
     sim.wheel_commands = capture
     sim.run()
-    a_dt = 0.5 * p.tracking.control_period
-    lag = -math.expm1(-p.tracking.control_period / p.tracking.servo_time_constant)
+    a, h, tau = 0.5, p.tracking.control_period, p.tracking.servo_time_constant
+    lag = -math.expm1(-h / tau)
     assert len(sent) > 100
     for (wl, wr), (cl, cr) in sent:
-        # the inverted command for a target within a*dt of the wheel is within a*dt/lag
-        assert abs(cl - wl) <= a_dt / lag * (1 + 1e-9)
-        assert abs(cr - wr) <= a_dt / lag * (1 + 1e-9)
+        # a target within a h of the wheel is inverted into a command within a h / lag
+        # of it, or, where the servo (saturated at a) needs more, a (tau + h)
+        # (actuation.servo_command): never more, whatever the noise
+        bound = max(a * h / lag, a * (tau + h)) * (1 + 1e-9)
+        assert abs(cl - wl) <= bound
+        assert abs(cr - wr) <= bound
 
 
 def test_ideal_sensing_is_the_exact_loop():
@@ -165,8 +168,8 @@ def test_ideal_sensing_is_the_exact_loop():
 
 
 def test_amr_sensing_removes_the_noise_amplification():
-    """paper_sine, amr sensing with its auto margin: no slip, peak under 1; the raw
-    0.5 mm fix fed to the controllers (the issue's measurement) slips."""
+    """paper_sine, amr sensing with its auto margin: no slip, peak under 1 (the raw
+    0.5 mm fix fed to the controllers, the issue's measurement, gave 15 slips)."""
     p = slipplan.load_problem(PAPER_SINE)
     good = slipplan.simulate(p.with_plan(friction_margin="auto"), "plan", sensing="amr").metrics()
     assert good["slip_events"] == 0

@@ -12,12 +12,13 @@ Two parts, run once per control period (:class:`PoseEstimator`):
   the travel has a resolution finer than a count, and its error stays bounded (the
   count is cumulative); a servo that does not behave as modelled is followed within
   about ``1 / TRAVEL_GAIN`` periods.
-- **Pose**, an extended Kalman filter on ``(x, y, theta, b)`` with b the gyro's bias:
-  the encoders' mean travel and the period's yaw change propagate it along the arc of
-  each period (Eq. 2); the yaw change is the gyro's (less b) and the encoders'
-  difference over the tread, each weighted by the other's variance (the gyro's white
-  noise; the encoders' count step and radius error), as the odometry frame of a mobile
-  robot fuses wheels and gyro; an absolute fix corrects it when it arrives, at the instant it
+- **Pose**, an extended Kalman filter on ``(x, y, theta, b, c)`` with b the gyro's bias
+  (rad/s) and c the odometric yaw bias (1/m: the wheels' radius errors turn the
+  encoders' yaw by ``c ds``): the encoders' mean travel and their difference over the
+  tread plus ``c ds`` propagate it along the arc of each period (Eq. 2), and the gyro's
+  yaw change over the period, ``c ds + b dt`` more than the encoders', is fused as a
+  measurement (b is seen at rest, c in motion): the heading has the encoders' low
+  jitter without their drift; an absolute fix corrects it when it arrives, at the instant it
   was measured: the filter keeps the last periods' states, covariances and inputs, and
   propagates again from the corrected state to now (a fix ``fix_latency`` old is used
   exactly, not as if it were new). A fix whose innovation is beyond :data:`GATE_CHI2`
@@ -61,6 +62,8 @@ BLEND_DISTANCE = 0.3
 GATE_CHI2 = 21.1
 #: Random walk of the gyro bias in the filter, rad/s/sqrt(s).
 BIAS_WALK = 1e-5
+#: Random walk of the odometric yaw bias in the filter, 1/m per sqrt(m) of travel.
+C_WALK = 1e-5
 #: Sub-steps of the observer's prediction of a wheel's travel over a period.
 _TRAVEL_STEPS = 8
 #: Smallest standard deviations the filter assumes (m, rad), so that an exact sensor
@@ -96,10 +99,13 @@ class PoseEstimator:
         self._var_scale = (k * figures.wheel_radius_error) ** 2
         # the filtered travel's noise: a count's uniform error through the filter
         self._var_count = figures.encoder_step ** 2 / 12.0 * TRAVEL_GAIN / (2.0 - TRAVEL_GAIN)
-        self._var_yaw = (k * figures.gyro_noise) ** 2 * self.dt
+        self._var_yaw = max((k * figures.gyro_noise) ** 2 * self.dt, _SIGMA_FLOOR[1] ** 2)
+        self._var_enc_yaw = 2.0 * self._var_count / (self.tread * self.tread)
         self._var_bias = BIAS_WALK ** 2 * self.dt
-        self.X = np.array([*map(float, pose), 0.0])
-        self.P = np.diag([1e-8, 1e-8, 1e-10, max(k * figures.gyro_bias, 1e-6) ** 2])
+        self.X = np.array([*map(float, pose), 0.0, 0.0])
+        c_prior = math.sqrt(2.0) * k * figures.wheel_radius_error / self.tread
+        self.P = np.diag([1e-8, 1e-8, 1e-10, max(k * figures.gyro_bias, 1e-6) ** 2,
+                          max(c_prior, 1e-6) ** 2])
         self.t = 0.0
         depth = int(math.ceil(figures.fix_latency / self.dt)) + 3
         self._hist: deque = deque(maxlen=depth)  # (t, X, P, input that led here)
@@ -165,32 +171,46 @@ class PoseEstimator:
         self.offset *= math.exp(-abs(u[0]) / BLEND_DISTANCE)
 
     def _propagate(self, X: np.ndarray, P: np.ndarray, u) -> tuple[np.ndarray, np.ndarray]:
+        """One period: the encoders' arc (Eq. 2), then the gyro's yaw change fused."""
         ds, rate, enc_yaw, wheel_travel = u
         dt = self.dt
-        x, y, th, b = X
-        # The yaw change of the period: the gyro's (less its bias) and the encoders'
-        # difference, weighted by their jitter (the gyro's white noise, the filtered
-        # travels' count noise). A wheel's radius error is no jitter but a slow drift,
-        # which the fixes correct: it grows the covariance, it does not pull in the gyro.
-        var_enc = 2.0 * self._var_count / (self.tread * self.tread)
-        w_gyro = var_enc / (var_enc + self._var_yaw) if var_enc + self._var_yaw > 0 else 0.5
-        dth = w_gyro * (rate - b) * dt + (1.0 - w_gyro) * enc_yaw
-        drift = self._var_scale * wheel_travel * wheel_travel / (self.tread * self.tread)
-        var_yaw = w_gyro * self._var_yaw + (1.0 - w_gyro) * drift
+        x, y, th, b, c_bias = X
+        # The yaw change is the encoders' difference over the tread plus c ds, c the
+        # odometric yaw bias (the wheels' radius error, 1/m): the encoders' jitter is a
+        # count's, far below the gyro's.
+        dth = enc_yaw + c_bias * ds
         mid = th + 0.5 * dth
-        c, s = math.cos(mid), math.sin(mid)
-        Xn = np.array([x + ds * c, y + ds * s, th + dth, b])
-        F = np.eye(4)
-        F[0, 2], F[1, 2] = -ds * s, ds * c
-        F[0, 3], F[1, 3] = 0.5 * dt * ds * s, -0.5 * dt * ds * c
-        F[2, 3] = -w_gyro * dt
+        co, si = math.cos(mid), math.sin(mid)
+        Xn = np.array([x + ds * co, y + ds * si, th + dth, b, c_bias])
+        F = np.eye(5)
+        F[0, 2], F[1, 2] = -ds * si, ds * co
+        F[0, 4], F[1, 4] = -0.5 * ds * ds * si, 0.5 * ds * ds * co
+        F[2, 4] = ds
         var_ds = self._var_scale * ds * ds + self._var_count
-        Q = np.zeros((4, 4))
-        Q[0, 0], Q[0, 1], Q[1, 1] = var_ds * c * c, var_ds * c * s, var_ds * s * s
+        Q = np.zeros((5, 5))
+        Q[0, 0], Q[0, 1], Q[1, 1] = var_ds * co * co, var_ds * co * si, var_ds * si * si
         Q[1, 0] = Q[0, 1]
-        Q[2, 2] = var_yaw
+        Q[2, 2] = self._var_enc_yaw
         Q[3, 3] = self._var_bias
-        return Xn, F @ P @ F.T + Q
+        Q[4, 4] = (C_WALK ** 2) * abs(ds)
+        P = F @ P @ F.T + Q
+        # The gyro measures the same yaw change: rate dt - enc_yaw = c ds + b dt + noise,
+        # which makes b and c observable (b at rest, c in motion).
+        H = np.array([0.0, 0.0, 0.0, dt, ds])
+        r = self._var_yaw + self._var_enc_yaw
+        innov = rate * dt - enc_yaw - (c_bias * ds + b * dt)
+        # Only the biases take the correction (the pose keeps the encoders' low jitter;
+        # a gain on the heading would pass the gyro's white noise into it every period);
+        # the Joseph form keeps the covariance right for that gain.
+        PH = P @ H
+        S = float(H @ PH) + r
+        if S > 0.0:
+            K = PH / S
+            K[:3] = 0.0
+            Xn = Xn + K * innov
+            IKH = np.eye(5) - np.outer(K, H)
+            P = IKH @ P @ IKH.T + r * np.outer(K, K)
+        return Xn, P
 
     def correct(self, fix: Fix) -> bool:
         """Fuse a fix at the instant it was measured and propagate to now.
@@ -220,7 +240,7 @@ class PoseEstimator:
             return False
         K = P[:, :3] @ S_inv
         X = X + K @ innov
-        IKH = np.eye(4)
+        IKH = np.eye(5)
         IKH[:, :3] -= K
         P = IKH @ P @ IKH.T + K @ R @ K.T  # Joseph form
         entries = list(hist)
