@@ -12,12 +12,14 @@ reserves what the loop needs, in two factors:
 - **sensing**, measured: the peak utilisation the closed loop adds over the plan's, as
   a fraction, with the sensors of ``[tracking] sensing`` and the estimator of
   :mod:`slipplan.tracking.estimator`, is :data:`SENSING_ALLOWANCE` for each preset at
-  its own figures (the worst case of ``benchmarks/noise_sweep.py`` over the bundled
-  problems and the made-up courses, seeded, at ``mu_kinetic = 0.8 mu_static``).
-  Figures changed in ``[tracking.sensing]`` scale it by the largest ratio of a noise
-  figure (``fix_sigma``, ``fix_heading_sigma``, ``gyro_noise``, ``wheel_radius_error``,
-  the encoder step) to the preset's, and by ``noise_scale``: the sweep shows the added
-  utilisation growing about in proportion to the noise (README, "Real sensing").
+  its own figures: the smallest margin at which ``benchmarks/noise_sweep.py
+  --margin M`` found no slip on any bundled problem or made-up course (seeded, at
+  ``mu_kinetic = 0.8 mu_static``), paper_sec62's braking into its bend being the case
+  that needs it (the others needed 2-3 %). Figures changed in ``[tracking.sensing]``
+  scale it by the largest ratio of a noise figure (``fix_sigma``,
+  ``fix_heading_sigma``, ``gyro_noise``, ``wheel_radius_error``, the encoder step) to
+  the preset's, and by ``noise_scale`` (a proportional model: conservative at large
+  noise, where the sweep's added utilisation grows more slowly than the noise).
   ``sensing = "ideal"`` needs none (the raw ``pose_noise`` keys are not covered: they
   feed the controllers an unfiltered fix).
 
@@ -39,7 +41,7 @@ if TYPE_CHECKING:  # pragma: no cover
 __all__ = ["SENSING_ALLOWANCE", "AutoMargins", "auto_margins", "plan_margins"]
 
 #: The added peak utilisation of each sensing preset at its own figures (a fraction).
-SENSING_ALLOWANCE = {"ideal": 0.0, "amr": 0.10, "amr-jumps": 0.13}
+SENSING_ALLOWANCE = {"ideal": 0.0, "amr": 0.07, "amr-jumps": 0.08}
 #: The figures whose ratio to the preset's scales the allowance.
 _NOISE_FIGURES = ("fix_sigma", "fix_heading_sigma", "gyro_noise", "wheel_radius_error")
 

@@ -240,3 +240,38 @@ def test_sensing_table_and_cli(write_problem, capsys):
     with pytest.raises(ProblemError, match="tracking.sensing.fix_rate"):
         p.with_sensing(fix_rate=1000.0, fix_mode="periodic")
     assert main(["simulate", str(PAPER_SINE), "--sensing", "bogus"]) == 2
+
+
+def _slick(path):
+    p = slipplan.load_problem(path)
+    for o in p.objects:
+        p = p.with_object(o.name, mu_kinetic=0.8 * o.mu_static)
+    return p
+
+
+def _slips(problem, margin, seeds, preset="amr"):
+    q = problem.with_plan(friction_margin=margin).with_tracking(sensing=preset)
+    return sum(slipplan.simulate(q, "plan", seed=s).metrics()["slip_events"] for s in seeds)
+
+
+@pytest.mark.parametrize("path", [PAPER_SINE, ROOT / "benchmarks" / "courses" / "chicane.toml"])
+def test_auto_margin_against_brute_force(path):
+    """The smallest margin on a 0.02 grid at which the closed loop (amr, mu_k = 0.8 mu_s,
+    two seeds) does not slip: the plan at 1.0 does slip (a margin is needed), and the
+    auto margin is at least the brute-force one (it covers the loop)."""
+    p = _slick(path)
+    seeds = (0, 1)
+    auto = plan_margins(p.with_plan(friction_margin="auto").with_tracking(sensing="amr"))[0]
+    assert _slips(p, 1.0, seeds) > 0
+    needed = next(m for m in (1.02, 1.04, 1.06, 1.08, 1.10) if _slips(p, m, seeds) == 0)
+    assert needed <= auto + 1e-9
+
+
+def test_sweep_worst_case_regression():
+    """The sweep's worst case (benchmarks/noise_sweep.py: paper_sec62, the run that needs
+    the largest allowance) at the auto margin: no slip, nothing lost, true peak <= 1."""
+    p = _slick(ROOT / "problems" / "paper_sec62.toml").with_plan(friction_margin="auto")
+    for preset, seed in (("amr", 0), ("amr-jumps", 0)):
+        m = slipplan.simulate(p, "plan", sensing=preset, seed=seed).metrics()
+        assert m["slip_events"] == 0 and not m["objects_lost"]
+        assert m["max_friction_utilisation"] <= 1.0
