@@ -25,16 +25,20 @@ Two parts, run once per control period (:class:`PoseEstimator`):
   (chi-square, 3 degrees of freedom) is rejected as an outlier.
 
 What the controllers see is the filter's pose plus an offset that takes up each
-correction's jump and decays over :data:`BLEND_DISTANCE` of travel: the estimate is
-continuous, so a fix moves the guidance target gradually, not by a step in one period
-(a 1 mm step of the lateral estimate would step the guidance circle's curvature by
-``2 mm / L^2``, 0.2 1/m at L = 0.1 m). Over distance, not time: a correction taken up at
-a rate ``de/dt`` changes the place the ``plan`` command reads its plan at, so braking to
-a stop at ``v`` asks ``(1 + (de/dt) / v)`` times the plan's deceleration; decaying with
-the travel keeps ``(de/dt) / v = e / BLEND_DISTANCE`` bounded down to rest. The
-filter's own state, which the offset converges to, is :attr:`PoseEstimator.filter_pose`.
+correction's jump and returns to zero over :data:`BLEND_DISTANCE` of travel, critically
+damped. The estimate is continuous, so a fix moves the guidance target gradually, not
+by a step in one period (a 1 mm step of the lateral estimate would step the guidance
+circle's curvature by ``2 mm / L^2``, 0.2 1/m at L = 0.1 m); and its slope is
+continuous too (an offset that decayed exponentially would put a kink in the estimated
+path at every fix, which the guidance turns into a yaw-acceleration impulse: paper_sec62
+braking into its bend asked 5 % more friction of the block from that alone). Over
+distance, not time: a correction taken up at a rate ``de/dt`` changes the place the
+``plan`` command reads its plan at, so braking to a stop at ``v`` asks ``(1 + (de/dt) /
+v)`` times the plan's deceleration; taken up with the travel, ``(de/dt) / v`` stays
+bounded down to rest. The filter's own state, which the offset converges to, is
+:attr:`PoseEstimator.filter_pose`.
 
-No library is used: the filter has four states and one measurement model, the
+No library is used: the filter has five states and two measurement models, the
 delayed-fix replay needs access to its history, and filterpy (the one well-known Python
 Kalman library) is unmaintained since 2018 and offers neither; numpy is enough.
 """
@@ -111,6 +115,7 @@ class PoseEstimator:
         self._hist: deque = deque(maxlen=depth)  # (t, X, P, input that led here)
         self._hist.append((0.0, self.X.copy(), self.P.copy(), None))
         self.offset = np.zeros(3)
+        self._offset_slope = np.zeros(3)  # d offset / d travel, 1 and rad/m
         self.wheels = (0.0, 0.0)
         self._travel = [0.0, 0.0]  # each wheel's filtered travel, m
         self.fixes_used = 0
@@ -168,7 +173,13 @@ class PoseEstimator:
         self.X, self.P = self._propagate(self.X, self.P, u)
         self.t += self.dt
         self._hist.append((self.t, self.X.copy(), self.P.copy(), u))
-        self.offset *= math.exp(-abs(u[0]) / BLEND_DISTANCE)
+        # critically damped over the travel: the offset returns to 0 with no step in
+        # its slope, so the estimated path has no kink where a fix came in
+        ds = abs(u[0])
+        decay = math.exp(-ds / BLEND_DISTANCE)
+        lead = self._offset_slope + self.offset / BLEND_DISTANCE
+        self.offset = (self.offset + lead * ds) * decay
+        self._offset_slope = (self._offset_slope - lead * ds / BLEND_DISTANCE) * decay
 
     def _propagate(self, X: np.ndarray, P: np.ndarray, u) -> tuple[np.ndarray, np.ndarray]:
         """One period: the encoders' arc (Eq. 2), then the gyro's yaw change fused."""
@@ -254,6 +265,6 @@ class PoseEstimator:
         self.X, self.P = X, P
         jump = before - self.X[:3]
         jump[2] = math.remainder(jump[2], 2.0 * math.pi)
-        self.offset = jump
+        self.offset = jump  # the output is continuous; its slope is kept
         self.fixes_used += 1
         return True
