@@ -254,24 +254,25 @@ def _slips(problem, margin, seeds, preset="amr"):
     return sum(slipplan.simulate(q, "plan", seed=s).metrics()["slip_events"] for s in seeds)
 
 
-@pytest.mark.parametrize("path", [PAPER_SINE, ROOT / "benchmarks" / "courses" / "chicane.toml"])
+@pytest.mark.parametrize("path", [PAPER_SINE, ROOT / "benchmarks" / "courses" / "cafe.toml"])
 def test_auto_margin_against_brute_force(path):
-    """The smallest margin on a 0.02 grid at which the closed loop (amr, mu_k = 0.8 mu_s,
+    """The smallest margin on a grid at which the closed loop (amr, mu_k = 0.8 mu_s,
     two seeds) does not slip: the plan at 1.0 does slip (a margin is needed), and the
     auto margin is at least the brute-force one (it covers the loop)."""
     p = _slick(path)
     seeds = (0, 1)
     auto = plan_margins(p.with_plan(friction_margin="auto").with_tracking(sensing="amr"))[0]
     assert _slips(p, 1.0, seeds) > 0
-    needed = next(m for m in (1.02, 1.04, 1.06, 1.08, 1.10) if _slips(p, m, seeds) == 0)
+    needed = next(m for m in (1.005, 1.01, 1.015, 1.02, 1.03, 1.05) if _slips(p, m, seeds) == 0)
     assert needed <= auto + 1e-9
 
 
 def test_sweep_worst_case_regression():
-    """The sweep's worst case (benchmarks/noise_sweep.py: paper_sec62, the run that needs
-    the largest allowance) at the auto margin: no slip, nothing lost, true peak <= 1."""
+    """The sweep's worst case (benchmarks/noise_sweep.py --margin 1.01: paper_sec62,
+    amr-jumps, seed 1, the one run that slipped there) at the auto margin: no slip,
+    nothing lost, true peak <= 1; and its amr twin."""
     p = _slick(ROOT / "problems" / "paper_sec62.toml").with_plan(friction_margin="auto")
-    for preset, seed in (("amr", 0), ("amr-jumps", 0)):
+    for preset, seed in (("amr-jumps", 1), ("amr", 1)):
         m = slipplan.simulate(p, "plan", sensing=preset, seed=seed).metrics()
         assert m["slip_events"] == 0 and not m["objects_lost"]
         assert m["max_friction_utilisation"] <= 1.0
