@@ -12,11 +12,12 @@ reserves what the loop needs, in two factors:
 - **sensing**, measured: the peak utilisation the closed loop adds over the plan's, as
   a fraction, with the sensors of ``[tracking] sensing`` and the estimator of
   :mod:`slipplan.tracking.estimator`, is :data:`SENSING_ALLOWANCE` for each preset at
-  its own figures: 1.5 % for ``amr`` and 2 % for ``amr-jumps``, just above the
+  its own figures: 2 % for ``amr`` and 2.5 % for ``amr-jumps``, just above the
   smallest margin at which ``benchmarks/noise_sweep.py --margin M`` found no slip on
   any bundled problem or made-up course (seeded, ``mu_kinetic = 0.8 mu_static``:
   every run slip-free at 1.02, and at 1.01 all but one, paper_sec62 with jump
-  fixes). Figures changed in ``[tracking.sensing]``
+  fixes; with the true friction 10 % below the file's the chicane needed 0.5 % more).
+  Figures changed in ``[tracking.sensing]``
   scale it by the largest ratio of a noise figure (``fix_sigma``,
   ``fix_heading_sigma``, ``gyro_noise``, ``wheel_radius_error``, the encoder step) to
   the preset's, and by ``noise_scale`` (a proportional model: conservative at large
@@ -42,7 +43,7 @@ if TYPE_CHECKING:  # pragma: no cover
 __all__ = ["SENSING_ALLOWANCE", "AutoMargins", "auto_margins", "plan_margins"]
 
 #: The added peak utilisation of each sensing preset at its own figures (a fraction).
-SENSING_ALLOWANCE = {"ideal": 0.0, "amr": 0.015, "amr-jumps": 0.02}
+SENSING_ALLOWANCE = {"ideal": 0.0, "amr": 0.02, "amr-jumps": 0.025}
 #: The figures whose ratio to the preset's scales the allowance.
 _NOISE_FIGURES = ("fix_sigma", "fix_heading_sigma", "gyro_noise", "wheel_radius_error")
 
