@@ -77,8 +77,17 @@ class PlanSettings(Settings):
     periodic : bool or None
         Force (true) or forbid (false) the periodic lap of a closed course; ``None``:
         periodic when neither end speed is given.
-    friction_margin : float
-        Plan with ``mu_static / friction_margin`` for every object (>= 1).
+    friction_margin : float or "auto"
+        Plan with ``mu_static / friction_margin`` for every object (>= 1); ``"auto"``:
+        the margin the robot's sensing and the stated friction uncertainty need
+        (:func:`slipplan.margins.auto_margins`).
+    tipping_margin : float, "auto" or None
+        Plan with each tipping limit ``g b / h`` divided by this (>= 1); ``"auto"``: the
+        sensing's part of the auto margin; ``None`` (default): 1 when the friction
+        margin is a number, the sensing's part when it is ``"auto"``.
+    friction_uncertainty : float
+        How far (a fraction) the true friction may lie below the file's; ``"auto"``
+        margins cover it, ``1 / (1 - friction_uncertainty)``. Dimensionless, default 0.
     grid_step : float or None
         Largest grid spacing, m. ``None``: chosen from the course (see the planner).
     grid_points : int or None
@@ -116,8 +125,17 @@ class PlanSettings(Settings):
                                   "(plan.periodic)")
     periodic: bool | None = setting(
         None, "bool", doc="closed course: the periodic lap (default: when no end speed is set)")
-    friction_margin: float = setting(1.0, unit="-", ge=1, le=lim.MARGIN_MAX, cli=True,
-                                     doc="plan with mu_static / friction_margin")
+    friction_margin: float | str = setting(
+        1.0, "float", unit="-", ge=1, le=lim.MARGIN_MAX, cli=True, words=("auto",),
+        doc="plan with mu_static / friction_margin ('auto': from the sensing and "
+        "friction_uncertainty)")
+    tipping_margin: float | str | None = setting(
+        None, "float", unit="-", ge=1, le=lim.MARGIN_MAX, cli=True, words=("auto",),
+        doc="plan with each tipping limit / tipping_margin (default 1; with an auto "
+        "friction margin its sensing part)")
+    friction_uncertainty: float = setting(
+        0.0, unit="-", ge=0, le=0.5, cli=True,
+        doc="how far the true friction may lie below the file's (covered by 'auto')")
     grid_step: float | None = setting(None, "float", unit="m", ge=lim.GRID_STEP_MIN,
                                       le=lim.COURSE_LENGTH_MAX, cli=True,
                                       doc="a uniform grid with at most this spacing")
@@ -193,7 +211,13 @@ class TrackingSettings(Settings):
     heading_noise : float
         Standard deviation of the measured heading noise, rad.
     seed : int
-        Seed of the noise generator.
+        Seed of the noise generator (and of the sensors' noise and per-run errors).
+    sensing : str
+        The robot's sensors: ``"ideal"`` (default, the exact pose and wheel speeds),
+        ``"amr"`` or ``"amr-jumps"``, presets of encoders, gyro and localisation fixes
+        fused by the state estimator, whose figures a ``[tracking.sensing]`` table
+        changes (:mod:`slipplan.tracking.sensing`). ``pose_noise`` and
+        ``heading_noise`` apply to ``"ideal"`` only.
     time_limit : float or None
         Simulated time after which a run that has not reached the end is reported as
         incomplete, s. ``None``: chosen from the plan.
@@ -331,7 +355,11 @@ class TrackingSettings(Settings):
     pose_noise: float = setting(0.0, unit="m", ge=0, le=1.0, doc="std. dev. of measured x and y")
     heading_noise: float = setting(0.0, unit="rad", ge=0, le=1.0,
                                    doc="std. dev. of measured heading")
-    seed: int = setting(0, unit="-", ge=0, le=2**63 - 1, doc="seed of the noise")
+    seed: int = setting(0, unit="-", ge=0, le=2**63 - 1, cli=True, doc="seed of the noise")
+    sensing: str = setting(
+        "ideal", choices=("ideal", "amr", "amr-jumps"), cli=True,
+        doc="the robot's sensors: exact, or a preset fused by the state estimator "
+        "(figures in [tracking.sensing])")
     time_limit: float | None = setting(None, "float", unit="s", gt=0, le=lim.TIME_MAX,
                                        doc="end an incomplete run here (default from the plan)")
     laps: int | None = setting(None, "int", unit="laps", ge=1, le=1000, cli=True,
@@ -392,7 +420,18 @@ class TrackingSettings(Settings):
 
     def check(self) -> None:
         """``sim_step`` divides ``control_period`` into a whole number of steps; the
-        ``replan`` controller's ``replan_period`` is at least one control period."""
+        ``replan`` controller's ``replan_period`` is at least one control period; the
+        raw ``pose_noise`` and ``heading_noise`` go with ``sensing = "ideal"`` only."""
+        if self.sensing != "ideal":
+            for key in ("pose_noise", "heading_noise"):
+                if getattr(self, key) > 0:
+                    raise ProblemError(
+                        f"is white noise on the exact fix the controllers use directly, "
+                        f"for sensing = 'ideal'; with sensing = {self.sensing!r} set the "
+                        f"fix's noise in [tracking.sensing] (fix_sigma, fix_heading_sigma), "
+                        f"got {getattr(self, key)!r}",
+                        key=f"tracking.{key}",
+                    )
         if self.controller == "replan" and self.replan_period < self.control_period * (
             1.0 - STEP_RATIO_TOL
         ):
@@ -464,6 +503,9 @@ class Problem:
         The dotted keys of the ``[plan]``, ``[tracking]`` and ``[robot]`` tables the file
         set (``"plan.friction_margin"``): where an effective setting came from
         (:mod:`slipplan.overrides`).
+    sensing : SensingSettings or None
+        The ``[tracking.sensing]`` table (:mod:`slipplan.tracking.sensing`): the figures
+        that change the preset's; None: the preset's figures.
     """
 
     course: Course
@@ -479,6 +521,7 @@ class Problem:
     backend_options: Mapping[str, Settings] = field(default_factory=dict)
     source_sha256: str | None = None
     file_keys: frozenset[str] = frozenset()
+    sensing: Settings | None = None
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "objects", tuple(self.objects))
@@ -529,6 +572,9 @@ class Problem:
             if isinstance(getattr(tracking, key), Mapping):
                 self.friction_scales(getattr(tracking, key), f"tracking.{key}")
         self._check_grid(self.plan)
+        from slipplan.tracking.sensing import sensor_figures
+
+        sensor_figures(tracking.sensing, self.sensing, tracking.control_period, self.source)
 
     def check_plan_settings(self, settings: PlanSettings) -> None:
         """Refuse plan settings that make this problem too large or too slight to plan.
@@ -548,8 +594,10 @@ class Problem:
             Naming ``plan.grid_step``, ``plan.friction_margin`` or the object's
             ``mu_static``.
         """
+        from slipplan.margins import plan_margins
+
         self._check_grid(settings)
-        self._check_budget(settings.friction_margin)
+        self._check_budget(plan_margins(self, settings)[0])
 
     def _check_grid(self, settings: PlanSettings) -> None:
         step = settings.grid_step
@@ -589,6 +637,20 @@ class Problem:
         so ``stop_time=None`` clears the file's value)."""
         try:
             return self.replace(tracking=self.tracking.replace(**overrides))
+        except ProblemError as err:
+            raise _in_context(err, self.source, None) from None
+
+    def with_sensing(self, **overrides: Any) -> Problem:
+        """A copy with ``[tracking.sensing]`` figures overridden (checked; ``None``
+        restores the preset's); ``preset=`` also sets ``[tracking] sensing``."""
+        from slipplan.tracking.sensing import SensingSettings
+
+        table = self.sensing if self.sensing is not None else SensingSettings(
+            preset=self.tracking.sensing if self.tracking.sensing != "ideal" else "amr")
+        try:
+            table = table.replace(**overrides)
+            tracking = self.tracking.replace(sensing=table.preset)
+            return self.replace(sensing=table, tracking=tracking)
         except ProblemError as err:
             raise _in_context(err, self.source, None) from None
 
@@ -871,7 +933,14 @@ def parse_problem(data: Mapping[str, Any], source: str | None = None) -> Problem
         raw.setdefault("name", f"object{i + 1}")
         objects.append(CarriedObject.from_table(raw, source, f"objects[{i}]"))
     plan, options = _parse_plan(root.get("plan"), source)
-    tracking = TrackingSettings.from_table(root.get("tracking"), source)
+    tracking_table = root.get("tracking")
+    sensing = None
+    if isinstance(tracking_table, Mapping) and isinstance(tracking_table.get("sensing"), Mapping):
+        from slipplan.tracking.sensing import SensingSettings
+
+        sensing = SensingSettings.from_table(tracking_table["sensing"], source)
+        tracking_table = {**tracking_table, "sensing": sensing.preset}
+    tracking = TrackingSettings.from_table(tracking_table, source)
     tray = Tray.from_table(root["tray"], source) if "tray" in root else None
     problem = Problem(
         course=course,
@@ -889,6 +958,7 @@ def parse_problem(data: Mapping[str, Any], source: str | None = None) -> Problem
             f"{table}.{k}" for table in ("plan", "tracking", "robot")
             for k in (root.get(table) or {})
         ),
+        sensing=sensing,
     )
     problem.check_plan_settings(problem.plan)
     return problem

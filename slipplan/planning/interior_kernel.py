@@ -39,7 +39,7 @@ __all__ = ["interpolated_peaks", "speed_peaks"]
 def _row_peak(y, f, inv):  # pragma: no cover - compiled
     """The largest value over ``[f[0], f[-1]]`` of samples ``y`` at ``f``, with the
     parabola through every three neighbours (:func:`~slipplan.planning.result.
-    _parabola_peak` for one row); ``inv`` from :func:`_samples` for ``f``."""
+    parabola_peak` for one row); ``inv`` from :func:`_samples` for ``f``."""
     K = y.shape[0]
     peak = y[0]
     for k in range(1, K):

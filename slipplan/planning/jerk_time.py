@@ -149,7 +149,7 @@ def stage_utilisation(problem, profile: JerkProfile, margin: float,
     if robot.max_wheel_speed is not None and np.isfinite(robot.max_wheel_speed):
         vl, vr = sm.wheel_speeds(kappa, v, robot.tread)
         speed = np.maximum(speed, np.maximum(np.abs(vl), np.abs(vr)) / robot.max_wheel_speed)
-    from slipplan.planning.result import _parabola_peak
+    from slipplan.planning.result import parabola_peak
 
     shape = t.shape
     half = int(np.searchsorted(frac, 0.5))
@@ -157,8 +157,8 @@ def stage_utilisation(problem, profile: JerkProfile, margin: float,
     for values in (load * margin, speed):
         values = values.reshape(shape)
         if frac[half] == 0.5:  # each linear piece on its own
-            peak = np.maximum(_parabola_peak(values[:, :half + 1], frac[:half + 1]),
-                              _parabola_peak(values[:, half:], frac[half:]))
+            peak = np.maximum(parabola_peak(values[:, :half + 1], frac[:half + 1]),
+                              parabola_peak(values[:, half:], frac[half:]))
         else:
             peak = values.max(axis=1)
         out.append(peak)
@@ -197,7 +197,7 @@ def hold_jerk_in_time(problem, disc, solution, solve, periodic: bool, scalable: 
         If no time-domain profile can be built from a solution.
     """
     t0 = time.perf_counter()
-    from slipplan.planning.result import _scaled
+    from slipplan.planning.result import scaled_constraints
 
     rows = _path_rows(disc)
     rates = disc.rates
@@ -256,8 +256,8 @@ def hold_jerk_in_time(problem, disc, solution, solve, periodic: bool, scalable: 
         grow = np.where(load > 1.0, load * (1.0 + 1e-6), 1.0)
         if np.any(grow > 1.0):
             disc = dataclasses.replace(
-                disc, rates=new, start=_scaled(disc.start, np.concatenate([grow, [1.0]])),
-                end=_scaled(disc.end, np.concatenate([[1.0], grow])))
+                disc, rates=new, start=scaled_constraints(disc.start, np.concatenate([grow, [1.0]])),
+                end=scaled_constraints(disc.end, np.concatenate([[1.0], grow])))
         else:
             disc = dataclasses.replace(disc, rates=new)
         try:

@@ -948,10 +948,10 @@ class InteriorCheck:
                 # peaks rise above their samples by as little, and stay below it)
                 j = np.argmax(vals.max(axis=2), axis=1)
                 pick = vals[np.arange(M), j]
-                load[o] = _parabola_peak(pick, f)
+                load[o] = parabola_peak(pick, f)
                 ratio[o] = _ratio(load[o], np.maximum(pick[:, 0], pick[:, -1]))
             spv = np.concatenate([sp0[o, None], sp.reshape(F, M).T, sp1[o, None]], axis=1)
-            speed[o] = _parabola_peak(spv, f)
+            speed[o] = parabola_peak(spv, f)
         if e.size:
             i = e[self._ex_owner]
             xi = x[i] + (x[i + 1] - x[i]) * self._ex_pos
@@ -989,8 +989,8 @@ class InteriorCheck:
         N = disc.n_stages
         grow = np.minimum(np.maximum(ratio, load), MAX_TIGHTENING) * (1.0 + 0.1 * INTERIOR_TOL)
         grow = np.where(load > 1.0, grow, 1.0)
-        start = _scaled(disc.start, np.concatenate([grow, [1.0]]))
-        end = _scaled(disc.end, np.concatenate([[1.0], grow]))
+        start = scaled_constraints(disc.start, np.concatenate([grow, [1.0]]))
+        end = scaled_constraints(disc.end, np.concatenate([[1.0], grow]))
         x = np.maximum(np.asarray(v2, dtype=float), 0.0)
         over = np.flatnonzero(speed > 1.0)
         shrink = np.ones(N + 1)
@@ -1004,7 +1004,7 @@ class InteriorCheck:
                                    v2_upper=np.minimum(disc.v2_upper, cap))
 
 
-def _scaled(pc: sm.PathConstraints, factor: np.ndarray) -> sm.PathConstraints:
+def scaled_constraints(pc: sm.PathConstraints, factor: np.ndarray) -> sm.PathConstraints:
     """``pc`` with every cone and row at point p scaled by ``factor[p]`` (the same as
     dividing its bound by it)."""
     return dataclasses.replace(
@@ -1089,7 +1089,7 @@ def _joined(a: sm.PathConstraints, b: sm.PathConstraints, F: int) -> sm.PathCons
     )
 
 
-def _parabola_peak(values: np.ndarray, f: np.ndarray) -> np.ndarray:
+def parabola_peak(values: np.ndarray, f: np.ndarray) -> np.ndarray:
     """The largest value over ``[f[0], f[-1]]`` of the samples ``values[..., k]`` at
     ``f[k]``, with the parabola through every three neighbours between them."""
     peak = values.max(axis=-1)
@@ -1109,7 +1109,7 @@ def _parabola_peak(values: np.ndarray, f: np.ndarray) -> np.ndarray:
 
 def _segmented_peak(values: np.ndarray, f: np.ndarray, seg: np.ndarray,
                     same: np.ndarray) -> np.ndarray:
-    """:func:`_parabola_peak` of every segment of rows: ``values`` and their positions
+    """:func:`parabola_peak` of every segment of rows: ``values`` and their positions
     ``f`` in one array, the segments starting at ``seg``; ``same[k]`` says whether rows
     ``k`` and ``k + 2`` lie in one segment (a parabola through rows ``k .. k + 2``)."""
     y0, y1, y2 = values[:-2], values[1:-1], values[2:]

@@ -59,6 +59,7 @@ from slipplan import limits as lim
 from slipplan import slipmodel as sm
 from slipplan.course import Course
 from slipplan.errors import InfeasibleError, ProblemError, SolverError
+from slipplan.margins import plan_margins
 from slipplan.planning.discretisation import ServoBudget
 from slipplan.problem import Problem, TrackingSettings
 from slipplan.tracking.controllers import TrackedPlans
@@ -312,7 +313,7 @@ def reference_plans(problem: Problem, backend: str | None = None) -> TrackedPlan
     return TrackedPlans(
         first=first,
         periodic=periodic,
-        friction_margin=problem.plan.friction_margin,
+        friction_margin=plan_margins(problem)[0],
         nominal_first=first,
         nominal_periodic=periodic,
     )
@@ -338,7 +339,7 @@ def _standing_start(problem: Problem, backend: str | None, seam: float,
         )
     except (InfeasibleError, SolverError):
         settings = problem.plan.replace(
-            friction_margin=options.get("friction_margin", problem.plan.friction_margin)
+            friction_margin=options.get("friction_margin", plan_margins(problem)[0])
         )
         disc = discretise(problem, settings, servo=options.get("servo"), grid=options.get("grid"))
         reach = max_end_speed(disc, v_start)
@@ -569,6 +570,7 @@ def predict_driven_paths(problem: Problem, settings: TrackingSettings, plans: Tr
         limiter=False,
         pose_noise=0.0,
         heading_noise=0.0,
+        sensing="ideal",
         disturbance_time=None,
         friction_scale=_DRY_FRICTION,
         time_limit=None,
@@ -696,7 +698,10 @@ def tracked_plans(
         If no such plan exists.
     """
     settings = problem.tracking if settings is None else settings
-    margin = problem.plan.friction_margin * settings.plan_friction_margin
+    friction, tipping = plan_margins(problem)
+    margin = friction * settings.plan_friction_margin
+    # the tracked plans' friction margin is given as a number: keep the tipping one
+    problem = problem.with_plan(tipping_margin=tipping)
     ripple = (
         sm.servo_ripple(settings.control_period, settings.servo_time_constant)
         if settings.plan_servo_ripple
