@@ -125,3 +125,16 @@ def test_random_chains_of_lines_and_arcs_blend_every_joint(box):
         assert 0 < blend.deviation <= shifts * (1 + 1e-3) + 1e-9
         inside = (plan.s > 0.05 * drawn.length) & (plan.s < 0.95 * drawn.length)
         assert float(np.min(plan.v[inside])) > 0.05
+
+
+def test_an_auto_margin_sizes_the_transition_as_its_number_does(box):
+    # friction_margin = "auto" is a number only once resolved (slipplan.margins): the
+    # transition it gets must be the one its effective margin, given as a number, gets.
+    from slipplan.margins import plan_margins
+
+    auto = box.with_plan(friction_margin="auto", friction_uncertainty=0.2)
+    number = plan_margins(auto)[0]
+    assert number == pytest.approx(1.0 / 0.8)  # ideal sensing: the uncertainty alone
+    by_auto = slipplan.plan(auto).blend.transitions
+    by_number = slipplan.plan(box.with_plan(friction_margin=number)).blend.transitions
+    assert by_auto == by_number and by_auto[0][1] > 0

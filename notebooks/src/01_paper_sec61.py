@@ -404,15 +404,16 @@ print(f"latest (b) slip: A = {rec['amplitude']:.3f} m, wavenumber {rec['wavenumb
 # %% [markdown]
 # **Finding.** No set-up gives both of the paper's results (the green band is empty);
 # wherever the unrestricted run slips in the paper's window, the restricted run slips
-# too, most often at the same bend or the next one (median and latest first slip
-# printed above: 8.0 s and 14.9 s), or it cannot start. The physics: the limiter of Eq. 25 sees the course only
-# through the guidance circle. At the edge of the friction circle in a tightening bend,
-# all the friction goes to the lateral and yaw terms and none is left to brake, so a
-# limiter without preview can keep the block only where the robot reaches each bend's
-# tightest point below that bend's steady speed limit. Run (a) slipping at 7.7 s says
-# that the ramp's speed has just reached the steady limit of the bend it is in; the time
-# ramp V_0d = 0.03 t keeps growing, Eq. 26 catches up with it after every restriction, and
-# a sine repeats its bends with the same curvature, so the robot enters a later bend of
-# the same kind faster than the first one's limit and the block slips there. The paper's
-# set-up must have differed in something this model does not vary (for example the
-# command's behaviour after the limiter acted, or a speed cap below the bends' limits).
+# too, most often at the same bend or the next one (median and latest first slip printed
+# above: 8.0 s and 14.9 s), or it cannot start. The physics: the limiter of Eq. 25 sees
+# the course only through the guidance circle. At the edge of the friction circle in a
+# tightening bend, all the friction goes to the lateral and yaw terms and none is left
+# to brake, so a limiter without preview can keep the block only where the robot reaches
+# each bend's tightest point below that bend's steady speed limit. Run (a) slipping at
+# 7.7 s says that the ramp's speed has just reached the steady limit of the bend it is
+# in; the time ramp V_0d = 0.03 t keeps growing, Eq. 26 catches up with it after every
+# restriction, and a sine repeats its bends with the same curvature, so the robot enters
+# a later bend of the same kind faster than the first one's limit and the block slips
+# there. The paper's set-up must have differed in something this model does not vary
+# (for example the command's behaviour after the limiter acted, or a speed cap below the
+# bends' limits).

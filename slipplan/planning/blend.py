@@ -45,6 +45,7 @@ import numpy as np
 
 from slipplan import limits as lim
 from slipplan.course import ArcSegment, ClothoidSegment, Course, LineSegment, Segments
+from slipplan.margins import plan_margins
 from slipplan.problem import PlanSettings, Problem
 
 __all__ = ["Blend", "MAX_SHARE", "blended", "default_length"]
@@ -174,7 +175,7 @@ def blended(problem: Problem, settings: PlanSettings) -> Blend:
         i = int(np.argmin(np.abs(ends - j.s)))
         wanted = (settings.blend_length if settings.blend_length is not None else
                   default_length(problem, j.kappa_before, j.kappa_after,
-                                 settings.friction_margin))
+                                 plan_margins(problem, settings)[0]))
         joints.append((i, j.s, wanted))
     lengths = []
     for i, _, wanted in joints:

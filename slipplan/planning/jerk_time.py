@@ -256,7 +256,8 @@ def hold_jerk_in_time(problem, disc, solution, solve, periodic: bool, scalable: 
         grow = np.where(load > 1.0, load * (1.0 + 1e-6), 1.0)
         if np.any(grow > 1.0):
             disc = dataclasses.replace(
-                disc, rates=new, start=scaled_constraints(disc.start, np.concatenate([grow, [1.0]])),
+                disc, rates=new,
+                start=scaled_constraints(disc.start, np.concatenate([grow, [1.0]])),
                 end=scaled_constraints(disc.end, np.concatenate([[1.0], grow])))
         else:
             disc = dataclasses.replace(disc, rates=new)
