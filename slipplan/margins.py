@@ -70,12 +70,16 @@ class AutoMargins:
 
 def auto_margins(problem: Problem, settings: PlanSettings | None = None) -> AutoMargins:
     """The margins ``"auto"`` gives ``problem`` (see the module docstring)."""
-    from slipplan.tracking.sensing import PRESETS, sensor_figures
-
     settings = problem.plan if settings is None else settings
     tracking = problem.tracking
     preset = tracking.sensing
     allowance = SENSING_ALLOWANCE[preset]
+    uncertainty = 1.0 / (1.0 - settings.friction_uncertainty)
+    if preset == "ideal" and problem.sensing is None:
+        # a perfect measurement needs nothing: planning alone does not import the loop
+        return AutoMargins(uncertainty, 1.0, 1.0, uncertainty)
+    from slipplan.tracking.sensing import PRESETS, sensor_figures
+
     figures = sensor_figures(preset, problem.sensing, tracking.control_period, problem.source)
     if figures is not None:
         base = PRESETS[preset]
@@ -85,7 +89,6 @@ def auto_margins(problem: Problem, settings: PlanSettings | None = None) -> Auto
         ratios.append(step / (base["wheel_radius"] / base["encoder_counts"]))
         allowance *= max(ratios) * figures.noise_scale
     sensing = 1.0 + allowance
-    uncertainty = 1.0 / (1.0 - settings.friction_uncertainty)
     return AutoMargins(sensing * uncertainty, sensing, sensing, uncertainty)
 
 

@@ -126,12 +126,12 @@ class PlanSettings(Settings):
     periodic: bool | None = setting(
         None, "bool", doc="closed course: the periodic lap (default: when no end speed is set)")
     friction_margin: float | str = setting(
-        1.0, "float", unit="-", ge=1, le=lim.MARGIN_MAX, cli=True, words=("auto",),
+        "auto", "float", unit="-", ge=1, le=lim.MARGIN_MAX, cli=True, words=("auto",),
         doc="plan with mu_static / friction_margin ('auto': from the sensing and "
         "friction_uncertainty)")
     tipping_margin: float | str | None = setting(
         None, "float", unit="-", ge=1, le=lim.MARGIN_MAX, cli=True, words=("auto",),
-        doc="plan with each tipping limit / tipping_margin (default 1; with an auto "
+        doc="plan with each tipping limit / tipping_margin (unset: 1, or with an auto "
         "friction margin its sensing part)")
     friction_uncertainty: float = setting(
         0.0, unit="-", ge=0, le=0.5, cli=True,
