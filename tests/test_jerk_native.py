@@ -170,11 +170,18 @@ def test_a_solve_that_does_not_converge_stops_within_one_centring_cap(monkeypatc
     free = slipplan.plan(
         p.with_robot(max_jerk=np.inf).with_plan(grid_points=300), check_interior=False
     )
-    monkeypatch.setattr(barrier, "MAX_NEWTON", 20)
+    monkeypatch.setattr(barrier, "FIRST_NEWTON", 20)
     with pytest.raises(SolverError, match="a centring took more than 20") as err:
         barrier.solve_jerk_limited(disc, free.v**2)
     steps = int(re.search(r"after (\d+) Newton steps", str(err.value)).group(1))
     assert steps == 20 < barrier.MAX_STEPS
+    # the later centrings have their own cap (the first ends within FIRST_NEWTON)
+    monkeypatch.setattr(barrier, "FIRST_NEWTON", 600)
+    monkeypatch.setattr(barrier, "MAX_NEWTON", 1)
+    with pytest.raises(SolverError, match="a centring took more than 1 Newton") as err:
+        barrier.solve_jerk_limited(disc, free.v**2)
+    steps = int(re.search(r"after (\d+) Newton steps", str(err.value)).group(1))
+    assert 20 < steps <= 600 + 1
 
 
 def test_waiter_tray_at_max_jerk_half_is_solved_natively():
@@ -198,3 +205,21 @@ def test_waiter_tray_at_max_jerk_half_is_solved_natively():
         for j in (0.6, 0.8, 1.2, 2.0, np.inf)
     ]
     assert np.all(np.diff(times) < 0), times
+
+
+def test_a_blended_corner_at_a_tight_jerk_limit_is_solved_by_the_barrier():
+    # delivery_box_bottle's corner blended by clothoids (the default) at max_jerk 0.5:
+    # the clothoids' ends add jerk-free rate spikes of 2200 times the limit to the
+    # graded rest ends', and the first centring took 306 Newton steps, over the 300
+    # that later centrings get; the plan failed (IPOPT did not converge either)
+    J = 0.5
+    problem = slipplan.load_problem("problems/delivery_box_bottle.toml").with_robot(max_jerk=J)
+    plan = slipplan.plan(problem)
+    assert plan.blend.transitions and plan.solution.jerk_solver == "barrier"
+    t = np.arange(0.0, plan.traversal_time, 1e-3)
+    smp = plan.sample(t)
+    assert abs(smp.a[0]) < 1e-12 and abs(smp.v[0]) < 1e-12
+    assert np.max(np.abs(np.diff(smp.a))) / 1e-3 <= 1.01 * J
+    # stopping at the corner instead costs time: blending is the faster plan
+    stop = slipplan.plan(problem, curvature_jump="stop")
+    assert plan.traversal_time < stop.traversal_time

@@ -54,7 +54,8 @@ periodic lap, path-jerk limits 0.5-8, wheel-jerk limits 1-3): IPOPT's optimum wi
 profile; on waiter_tray at max_jerk 0.5 (jerk-free rates 1600 times the limit) and 2
 it refuses it (jerk 0.012-0.016 % over the limit). A
 solve that does not converge is stopped early: a centring that takes
-:data:`MAX_NEWTON` Newton steps ends it, and :data:`MAX_STEPS` bounds the total.
+:data:`MAX_NEWTON` Newton steps (:data:`FIRST_NEWTON` at the first barrier parameter)
+ends it, and :data:`MAX_STEPS` bounds the total.
 
 **Why the first centring stalled, and the step rule.** The first centring starts far
 from the central path (the start's rate slacks are up to 1600 times their time, the
@@ -141,6 +142,12 @@ NEWTON_TOL = 1e-7
 #: +0.0008 % optimum (measured with the primal barrier). Every case of bench_jerk's
 #: sweep (max_jerk 0.5-8, max_wheel_jerk 1-3) needs at most 161 in one centring.
 MAX_NEWTON = 300
+#: Newton steps per centring at the first barrier parameter, at most: these start at
+#: the elastic start, far off the central path. On delivery_box_bottle at max_jerk 0.5
+#: (its corner blended by clothoids, whose ends add jerk-free rate spikes of up to 2200
+#: times the limit to the graded rest ends' 3100) the first centring takes 306 steps,
+#: the later ones 7-11.
+FIRST_NEWTON = 600
 #: Armijo fraction of the line search.
 ARMIJO = 0.25
 #: Newton steps in all, at most (the sweep's cases need 65-201): bounds the time a
@@ -383,6 +390,7 @@ def solve_barrier(
         gap,
         NEWTON_TOL,
         MAX_NEWTON,
+        FIRST_NEWTON,
         MAX_STEPS,
         ARMIJO,
         TO_BOUNDARY,
@@ -404,7 +412,8 @@ def solve_barrier(
                 jk.NO_PROGRESS: "its line search made no progress",
                 jk.NOT_FACTORISED: "its Newton system is singular",
                 jk.MAX_STEPS_REACHED: f"it took more than {MAX_STEPS} Newton steps",
-                jk.CENTRING_STALLED: f"a centring took more than {MAX_NEWTON} Newton steps",
+                jk.CENTRING_STALLED: "a centring took more than "
+                f"{MAX_NEWTON if t_done else FIRST_NEWTON} Newton steps",
             }
             raise SolverError(
                 f"the jerk-limited barrier method did not converge: {what[status]} (after "

@@ -599,6 +599,7 @@ def barrier_run(
     gap,
     newton_tol,
     max_newton,
+    first_newton,
     max_steps,
     armijo,
     to_boundary,
@@ -625,7 +626,8 @@ def barrier_run(
     updated in place, strictly positive) that the objective charges ``price`` per
     second: ``rho_start`` in the first centring, times ``rho_growth`` per centring at
     the first t, up to ``rho``; only then does t grow. A centring that takes
-    ``max_newton`` steps ends the run (:data:`CENTRING_STALLED`). ``x_done`` receives
+    ``max_newton`` steps (``first_newton`` at the first t, whose centrings start far off
+    the central path) ends the run (:data:`CENTRING_STALLED`). ``x_done`` receives
     the last centred point at the full price; ``stats`` (Newton steps, final t, steps
     not on the exact Hessian, final T, last decrement, last direction kind, the t of
     ``x_done`` or 0); ``trace`` (rows: t, decrement, step, direction kind, price) the
@@ -662,7 +664,7 @@ def barrier_run(
     while True:
         prev = math.inf  # the decrement before the last full step
         centred = False
-        for _ in range(max_newton):
+        for _ in range(max_newton if stats[6] > 0.0 else first_newton):
             T = assemble(
                 x,
                 t,
