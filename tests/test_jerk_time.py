@@ -10,10 +10,9 @@ by :mod:`slipplan.slipmodel` at the sampled ``s, v, a`` (not the planner's numbe
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 import pytest
+from test_jerk import scurve_time  # the S-curve closed form, written once
 
 import slipplan
 from slipplan import CarriedObject, Line, Problem, Robot
@@ -22,24 +21,6 @@ from slipplan.planning.jerk_profile import reconstruct
 
 G = 9.81
 DT = 1e-3
-
-
-def scurve_time(D: float, v_m: float, a_m: float, j_m: float) -> float:
-    """Rest-to-rest time over D with speed, acceleration and jerk limits (physics.md):
-    the accelerating half takes ``v/a_m + a_m/j_m`` if ``v j_m >= a_m^2`` else
-    ``2 sqrt(v/j_m)`` to reach v and covers ``v T_a / 2``; the peak speed is v_m if
-    there is room to cruise, else the root of ``v T_a(v) = D``."""
-
-    def t_acc(v: float) -> float:
-        return v / a_m + a_m / j_m if v * j_m >= a_m * a_m else 2.0 * math.sqrt(v / j_m)
-
-    if v_m * t_acc(v_m) <= D:
-        return 2.0 * t_acc(v_m) + (D - v_m * t_acc(v_m)) / v_m
-    lo, hi = 0.0, v_m
-    for _ in range(200):
-        mid = 0.5 * (lo + hi)
-        lo, hi = (mid, hi) if mid * t_acc(mid) < D else (lo, mid)
-    return 2.0 * t_acc(lo)
 
 
 def ruckig_time(D: float, v_m: float, a_m: float, j_m: float) -> float:

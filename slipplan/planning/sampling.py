@@ -217,25 +217,19 @@ def sample_times(plan: Plan, t) -> PlanSamples:
     s = plan.s[i] + v_i * tau + 0.5 * a_i * tau * tau
     # Rounding must not carry s out of the stage (and so onto the other side of a jump).
     s = np.clip(s, plan.s[i], plan.s[i + 1])
-    pts = plan.problem.course.evaluate(s, side=1)
-    kappa = np.asarray(pts.kappa, dtype=float)
-    # At the very end of a stage, the stage's own (left) curvature applies.
-    at_end = s >= plan.s[i + 1]
-    if np.any(at_end):
-        left = plan.problem.course.evaluate(s, side=-1)
-        kappa = np.where(at_end, left.kappa, kappa)
-    v_left, v_right = sm.wheel_speeds(kappa, v, plan.problem.robot.tread)
-    return PlanSamples(
-        t=t, s=s, x=np.asarray(pts.x, dtype=float), y=np.asarray(pts.y, dtype=float),
-        theta=np.asarray(pts.theta, dtype=float), kappa=kappa, v=v, a=a_i.astype(float),
-        omega=sm.yaw_rate(kappa, v), v_left=v_left, v_right=v_right,
-    )
+    return _on_course(plan, t, s, v, a_i.astype(float), i)
 
 
 def _sample_profile(plan: Plan, t: np.ndarray) -> PlanSamples:
     """A jerk-limited plan at times t: its time-domain profile read exactly
     (:meth:`slipplan.planning.jerk_profile.JerkProfile.at`), acceleration continuous."""
     s, v, a, j, i = plan.profile.at(t)
+    return _on_course(plan, t, s, v, a, i, j)
+
+
+def _on_course(plan: Plan, t, s, v, a, i, j=None) -> PlanSamples:
+    """The samples at arc lengths ``s`` of stages ``i``: pose, curvature, yaw rate and
+    wheel speeds from the course (at a stage's very end, the stage's own left curvature)."""
     pts = plan.problem.course.evaluate(s, side=1)
     kappa = np.asarray(pts.kappa, dtype=float)
     at_end = s >= plan.s[i + 1]
@@ -245,8 +239,8 @@ def _sample_profile(plan: Plan, t: np.ndarray) -> PlanSamples:
     v_left, v_right = sm.wheel_speeds(kappa, v, plan.problem.robot.tread)
     return PlanSamples(
         t=t, s=s, x=np.asarray(pts.x, dtype=float), y=np.asarray(pts.y, dtype=float),
-        theta=np.asarray(pts.theta, dtype=float), kappa=kappa, v=v, a=a, omega=sm.yaw_rate(
-            kappa, v), v_left=v_left, v_right=v_right, j=j,
+        theta=np.asarray(pts.theta, dtype=float), kappa=kappa, v=v, a=a,
+        omega=sm.yaw_rate(kappa, v), v_left=v_left, v_right=v_right, j=j,
     )
 
 
