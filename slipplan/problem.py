@@ -126,7 +126,7 @@ class PlanSettings(Settings):
     periodic: bool | None = setting(
         None, "bool", doc="closed course: the periodic lap (default: when no end speed is set)")
     friction_margin: float | str = setting(
-        "auto", "float", unit="-", ge=1, le=lim.MARGIN_MAX, cli=True, words=("auto",),
+        1.0, "float", unit="-", ge=1, le=lim.MARGIN_MAX, cli=True, words=("auto",),
         doc="plan with mu_static / friction_margin ('auto': from the sensing and "
         "friction_uncertainty)")
     tipping_margin: float | str | None = setting(
